@@ -1,0 +1,203 @@
+//! Inverse kinematics: damped least squares with joint limits and random restarts, in the spirit
+//! of Orocos KDL / TRAC-IK. The first attempt starts at the seed; later attempts start at
+//! deterministic random configurations. Candidates must pass a caller-supplied acceptance test
+//! (usually "collision-free"); among the accepted solutions the one nearest the seed (max-norm)
+//! is returned first.
+use nalgebra::{SMatrix, SVector, Vector3};
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::RobotError;
+use crate::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
+use crate::model::RobotModel;
+use crate::spatial::{is_rotation, rotation_error, Pose};
+use crate::{JointVector, DOF};
+
+/// Tunables of [`solve_ik`]; the defaults reach 1e-6 m / 1e-5 rad.
+#[derive(Debug, Clone, Copy)]
+pub struct IkOptions {
+    /// Iterations per attempt.
+    pub max_iterations: usize,
+    /// Attempts (the seed, then random restarts).
+    pub max_attempts: usize,
+    /// Convergence thresholds.
+    pub position_tolerance: f64,
+    pub orientation_tolerance: f64,
+    /// Damping lambda^2 of the least-squares step.
+    pub damping: f64,
+    /// Largest joint step per iteration (rad).
+    pub max_step: f64,
+    /// How many distinct accepted solutions to collect before stopping.
+    pub solutions: usize,
+    /// Seed of the restart generator (results are deterministic).
+    pub rng_seed: u64,
+}
+
+impl Default for IkOptions {
+    fn default() -> Self {
+        IkOptions {
+            max_iterations: 60,
+            max_attempts: 200,
+            position_tolerance: 1e-6,
+            orientation_tolerance: 1e-5,
+            damping: 1e-6,
+            max_step: 0.4,
+            solutions: 1,
+            rng_seed: 0x1c0ffee,
+        }
+    }
+}
+
+/// One accepted IK solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkSolution {
+    pub q: JointVector,
+    pub position_error: f64,
+    pub orientation_error: f64,
+}
+
+/// Why no solution was returned.
+#[derive(Debug, Clone, PartialEq)]
+pub enum IkFailure {
+    /// The target is farther from the shoulder than the arm reaches.
+    Unreachable { distance: f64, reach: f64 },
+    /// Solutions were found but all were rejected (e.g. in collision).
+    AllRejected { converged: usize },
+    /// No attempt converged; the best residual is reported.
+    NotConverged { position_error: f64, orientation_error: f64 },
+}
+
+impl std::fmt::Display for IkFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IkFailure::Unreachable { distance, reach } => {
+                write!(f, "unreachable: target is {distance:.3} m from the shoulder, the arm reaches {reach:.3} m")
+            }
+            IkFailure::AllRejected { converged } => {
+                write!(f, "{converged} kinematic solutions found, all rejected (collision)")
+            }
+            IkFailure::NotConverged { position_error, orientation_error } => write!(
+                f,
+                "no convergence: best residual {position_error:.2e} m, {orientation_error:.2e} rad"
+            ),
+        }
+    }
+}
+
+/// Upper bound of the distance from the shoulder (joint 2) to the end-effector frame.
+pub fn reach(model: &RobotModel) -> f64 {
+    let link_sum: f64 = model.joints[2..].iter().map(|j| j.origin.position.norm()).sum();
+    link_sum + model.tip.position.norm()
+}
+
+/// Solves for configurations whose end-effector pose equals `target`.
+///
+/// `accept` filters converged candidates (return `true` to keep one). Returns the accepted
+/// solutions sorted by max-norm distance to `seed`, at most `options.solutions` of them.
+pub fn solve_ik(
+    model: &RobotModel,
+    target: &Pose,
+    seed: &JointVector,
+    options: &IkOptions,
+    mut accept: impl FnMut(&JointVector) -> bool,
+) -> Result<Result<Vec<IkSolution>, IkFailure>, RobotError> {
+    if !target.position.iter().all(|v| v.is_finite()) {
+        return Err(RobotError::InvalidInput { field: "position".into(), problem: "must be finite".into() });
+    }
+    if !is_rotation(&target.rotation, 1e-6) {
+        return Err(RobotError::InvalidInput {
+            field: "rotation".into(),
+            problem: "not a rotation matrix (orthonormal, det +1)".into(),
+        });
+    }
+    model.check_configuration("seed", seed)?;
+    let shoulder = model.joints[0].origin.position + model.joints[1].origin.position;
+    let distance = (target.position - shoulder).norm();
+    let reach = reach(model);
+    if distance > reach {
+        return Ok(Err(IkFailure::Unreachable { distance, reach }));
+    }
+
+    let lower = model.lower_limits();
+    let upper = model.upper_limits();
+    let mut rng = ChaCha8Rng::seed_from_u64(options.rng_seed);
+    let mut poses = FramePoses::default();
+    let mut found: Vec<IkSolution> = Vec::new();
+    let mut converged = 0;
+    let mut best = (f64::INFINITY, f64::INFINITY);
+    for attempt in 0..options.max_attempts {
+        let start = if attempt == 0 {
+            *seed
+        } else {
+            std::array::from_fn(|i| lower[i] + (upper[i] - lower[i]) * unit(&mut rng))
+        };
+        let Some(sol) = descend(model, target, start, options, &lower, &upper, &mut poses, &mut best) else {
+            continue;
+        };
+        converged += 1;
+        if found.iter().any(|f| max_distance(&f.q, &sol.q) < 1e-3) || !accept(&sol.q) {
+            continue;
+        }
+        found.push(sol);
+        if found.len() >= options.solutions {
+            break;
+        }
+    }
+    if found.is_empty() {
+        return Ok(Err(if converged > 0 {
+            IkFailure::AllRejected { converged }
+        } else {
+            IkFailure::NotConverged { position_error: best.0, orientation_error: best.1 }
+        }));
+    }
+    found.sort_by(|a, b| max_distance(&a.q, seed).total_cmp(&max_distance(&b.q, seed)));
+    Ok(Ok(found))
+}
+
+fn unit(rng: &mut ChaCha8Rng) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+fn max_distance(a: &JointVector, b: &JointVector) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+/// One damped-least-squares descent from `q`; `Some` when it converged within the limits.
+#[allow(clippy::too_many_arguments)]
+fn descend(
+    model: &RobotModel,
+    target: &Pose,
+    mut q: JointVector,
+    options: &IkOptions,
+    lower: &JointVector,
+    upper: &JointVector,
+    poses: &mut FramePoses,
+    best: &mut (f64, f64),
+) -> Option<IkSolution> {
+    for _ in 0..options.max_iterations {
+        forward_kinematics(model, &q, poses);
+        let ee = end_effector_pose(model, poses);
+        let dp: Vector3<f64> = target.position - ee.position;
+        let dr = rotation_error(&target.rotation, &ee.rotation);
+        let (pe, oe) = (dp.norm(), dr.norm());
+        if pe + oe < best.0 + best.1 {
+            *best = (pe, oe);
+        }
+        if pe < options.position_tolerance && oe < options.orientation_tolerance {
+            return Some(IkSolution { q, position_error: pe, orientation_error: oe });
+        }
+        let e = SVector::<f64, 6>::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+        let j = end_effector_jacobian(model, poses);
+        let jjt: SMatrix<f64, 6, 6> = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * options.damping;
+        let y = jjt.cholesky()?.solve(&e);
+        let mut dq = j.transpose() * y;
+        let norm = dq.amax();
+        if norm > options.max_step {
+            dq *= options.max_step / norm;
+        }
+        for i in 0..DOF {
+            q[i] = (q[i] + dq[i]).clamp(lower[i], upper[i]);
+        }
+    }
+    None
+}

@@ -1,0 +1,136 @@
+//! The constant robot model: joints, merged rigid bodies, end-effector frame, limits, spheres.
+use nalgebra::{Matrix3, Vector3};
+
+use crate::description::{EndEffector, LimitProfile};
+use crate::error::RobotError;
+use crate::spatial::Pose;
+use crate::{JointVector, DOF};
+
+/// A revolute joint about its own z axis.
+#[derive(Debug, Clone)]
+pub struct Joint {
+    pub name: String,
+    /// Pose of the joint frame in the previous moving frame at q = 0 (fixed joints folded in).
+    pub origin: Pose,
+    pub lower: f64,
+    pub upper: f64,
+}
+
+/// The rigid body moved by one joint: its link plus every link fixed to it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Body {
+    pub mass: f64,
+    /// Centre of mass in the joint frame.
+    pub com: Vector3<f64>,
+    /// Inertia about the centre of mass, axes of the joint frame.
+    pub inertia: Matrix3<f64>,
+}
+
+impl Body {
+    /// Combines (mass, com, inertia about com) parts expressed in one frame.
+    pub fn merge(parts: &[(f64, Vector3<f64>, Matrix3<f64>)]) -> Body {
+        let mass: f64 = parts.iter().map(|p| p.0).sum();
+        if mass <= 0.0 {
+            return Body::default();
+        }
+        let com = parts.iter().fold(Vector3::zeros(), |acc, p| acc + p.1 * p.0) / mass;
+        let inertia = parts.iter().fold(Matrix3::zeros(), |acc, (m, c, i)| {
+            let d = c - com;
+            acc + i + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * *m
+        });
+        Body { mass, com, inertia }
+    }
+}
+
+/// A collision sphere fixed to a moving frame (0 = base, i = after joint i).
+#[derive(Debug, Clone, Copy)]
+pub struct CollisionSphere {
+    pub frame: usize,
+    /// Centre in that frame.
+    pub center: Vector3<f64>,
+    pub radius: f64,
+    /// Index into [`RobotModel::collision_groups`] (the URDF link that owns the sphere).
+    pub group: usize,
+}
+
+/// The Panda with one end effector and one limit profile. Constant once loaded.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    pub name: String,
+    pub end_effector: EndEffector,
+    pub limit_profile: LimitProfile,
+    pub joints: [Joint; DOF],
+    pub bodies: [Body; DOF],
+    /// Gravity in the world (base) frame.
+    pub gravity: Vector3<f64>,
+    /// `panda_link8` (flange) in the frame of joint 7.
+    pub flange: Pose,
+    /// The end-effector frame in the frame of joint 7.
+    pub tip: Pose,
+    pub velocity_limits: JointVector,
+    pub effort_limits: JointVector,
+    pub spheres: Vec<CollisionSphere>,
+    pub collision_groups: Vec<String>,
+    /// Pairs of collision groups checked for self-collision.
+    pub self_collision_pairs: Vec<(usize, usize)>,
+    pub ready_configuration: JointVector,
+    /// Floor height for this model: just below the lowest base sphere (SPEC 2).
+    pub default_floor_z: f64,
+    /// Non-fatal findings while loading (e.g. physically inconsistent inertias).
+    pub warnings: Vec<String>,
+}
+
+impl RobotModel {
+    pub fn lower_limits(&self) -> JointVector {
+        std::array::from_fn(|i| self.joints[i].lower)
+    }
+
+    pub fn upper_limits(&self) -> JointVector {
+        std::array::from_fn(|i| self.joints[i].upper)
+    }
+
+    /// True when every joint is finite and within its position limits (inclusive).
+    pub fn within_limits(&self, q: &JointVector) -> bool {
+        q.iter().zip(&self.joints).all(|(v, j)| *v >= j.lower && *v <= j.upper)
+    }
+
+    /// Checks a configuration, naming `field` and the first bad joint in the error.
+    pub fn check_configuration(&self, field: &str, q: &JointVector) -> Result<(), RobotError> {
+        check_finite_vector(field, q)?;
+        for (i, (v, j)) in q.iter().zip(&self.joints).enumerate() {
+            if *v < j.lower || *v > j.upper {
+                return Err(RobotError::InvalidInput {
+                    field: field.to_string(),
+                    problem: format!("joint {} = {v} outside limits [{}, {}]", i + 1, j.lower, j.upper),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Total moving mass (arm links 1-7 plus the end effector).
+    pub fn total_mass(&self) -> f64 {
+        self.bodies.iter().map(|b| b.mass).sum()
+    }
+}
+
+/// Rejects NaN and infinite entries, naming the field and joint.
+pub fn check_finite_vector(field: &str, v: &[f64]) -> Result<(), RobotError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(RobotError::InvalidInput {
+            field: field.to_string(),
+            problem: format!("entry {} is {} (must be finite)", i + 1, v[i]),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Converts a slice to a joint vector, naming `field` on a wrong length or a non-finite entry.
+pub fn joint_vector(field: &str, v: &[f64]) -> Result<JointVector, RobotError> {
+    let q: JointVector = v.try_into().map_err(|_| RobotError::InvalidInput {
+        field: field.to_string(),
+        problem: format!("expected {DOF} values, got {}", v.len()),
+    })?;
+    check_finite_vector(field, &q)?;
+    Ok(q)
+}
