@@ -1,0 +1,417 @@
+//! Sphere-based collision checking in the style of VAMP: robot spheres as structure of arrays,
+//! one bounding sphere per link as a cheap pre-filter, early exit on the first contact.
+//!
+//! A configuration is valid iff it is within the joint limits, no robot sphere intersects a
+//! box or the floor, and no self-collision pair intersects (SPEC 2). As in VAMP, contacts are
+//! strict: touching (distance == radius) is not a collision. The fixed base link is mounted on
+//! the floor and is not tested against it.
+use flashplan_robot::kinematics::{forward_kinematics, FramePoses};
+use flashplan_robot::{JointVector, RobotModel};
+use thiserror::Error;
+
+use crate::scene::Scene;
+
+/// Joint-space resolution of motion checks (max-norm, rad). SPEC 2 asks for at most 0.02.
+pub const DEFAULT_MOTION_RESOLUTION: f64 = 0.02;
+/// Upper bound on robot spheres, so world positions live on the stack.
+pub const MAX_SPHERES: usize = 128;
+const MAX_GROUPS: usize = 64;
+
+#[derive(Debug, Error, PartialEq)]
+pub enum CollisionError {
+    #[error("the robot model has {0} collision spheres; at most {MAX_SPHERES} are supported")]
+    TooManySpheres(usize),
+    #[error("the robot model has {0} collision groups; at most {MAX_GROUPS} are supported")]
+    TooManyGroups(usize),
+    #[error("motion resolution must be finite and > 0, got {0}")]
+    InvalidResolution(f64),
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Group {
+    frame: usize,
+    start: usize,
+    end: usize,
+    /// Bounding sphere in the frame.
+    bound_center: [f64; 3],
+    bound_radius: f64,
+    /// False for the base, which stands on the floor.
+    check_floor: bool,
+}
+
+/// What a robot sphere touches.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ContactKind {
+    JointLimit { joint: usize },
+    Floor,
+    Box { index: usize },
+    SelfCollision { other: String },
+}
+
+/// One contact found by [`CollisionChecker::contacts`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contact {
+    /// The robot link (collision group) involved; empty for joint limits.
+    pub link: String,
+    pub kind: ContactKind,
+    /// Penetration depth (m), > 0.
+    pub depth: f64,
+}
+
+/// Validity checker for one robot in one scene. Cheap to clone; `&self` methods are thread-safe.
+#[derive(Debug, Clone)]
+pub struct CollisionChecker {
+    robot: RobotModel,
+    sx: Vec<f64>,
+    sy: Vec<f64>,
+    sz: Vec<f64>,
+    sr: Vec<f64>,
+    groups: Vec<Group>,
+    group_names: Vec<String>,
+    /// Groups in the order the environment test visits them (end effector first: it moves most).
+    env_order: Vec<usize>,
+    self_pairs: Vec<(usize, usize)>,
+    box_min: [Vec<f64>; 3],
+    box_max: [Vec<f64>; 3],
+    floor_z: f64,
+    resolution: f64,
+}
+
+/// World positions of robot spheres, filled group by group on demand.
+struct SphereCache {
+    x: [f64; MAX_SPHERES],
+    y: [f64; MAX_SPHERES],
+    z: [f64; MAX_SPHERES],
+    done: u64,
+}
+
+impl CollisionChecker {
+    /// Builds the checker for `robot` in `scene` (the scene is assumed validated, see [`Scene::new`]).
+    pub fn new(robot: &RobotModel, scene: &Scene) -> Result<CollisionChecker, CollisionError> {
+        let n = robot.spheres.len();
+        if n > MAX_SPHERES {
+            return Err(CollisionError::TooManySpheres(n));
+        }
+        if robot.collision_groups.len() > MAX_GROUPS {
+            return Err(CollisionError::TooManyGroups(robot.collision_groups.len()));
+        }
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&k| robot.spheres[k].group);
+        let mut c = CollisionChecker {
+            robot: robot.clone(),
+            sx: order.iter().map(|&k| robot.spheres[k].center.x).collect(),
+            sy: order.iter().map(|&k| robot.spheres[k].center.y).collect(),
+            sz: order.iter().map(|&k| robot.spheres[k].center.z).collect(),
+            sr: order.iter().map(|&k| robot.spheres[k].radius).collect(),
+            groups: Vec::new(),
+            group_names: Vec::new(),
+            env_order: Vec::new(),
+            self_pairs: Vec::new(),
+            box_min: Default::default(),
+            box_max: Default::default(),
+            floor_z: scene.floor_z,
+            resolution: DEFAULT_MOTION_RESOLUTION,
+        };
+        // Group index in the model -> index in `groups` (only groups that own spheres exist).
+        let mut group_index = vec![usize::MAX; robot.collision_groups.len()];
+        let mut start = 0;
+        while start < n {
+            let g = robot.spheres[order[start]].group;
+            let mut end = start;
+            while end < n && robot.spheres[order[end]].group == g {
+                end += 1;
+            }
+            let count = (end - start) as f64;
+            let mean = |v: &[f64]| v[start..end].iter().sum::<f64>() / count;
+            let center = [mean(&c.sx), mean(&c.sy), mean(&c.sz)];
+            let radius = (start..end)
+                .map(|k| {
+                    let d = [c.sx[k] - center[0], c.sy[k] - center[1], c.sz[k] - center[2]];
+                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + c.sr[k]
+                })
+                .fold(0.0, f64::max);
+            let frame = robot.spheres[order[start]].frame;
+            group_index[g] = c.groups.len();
+            c.group_names.push(robot.collision_groups[g].clone());
+            c.groups.push(Group { frame, start, end, bound_center: center, bound_radius: radius, check_floor: frame != 0 });
+            start = end;
+        }
+        c.env_order = (0..c.groups.len()).rev().collect();
+        c.self_pairs = robot
+            .self_collision_pairs
+            .iter()
+            .filter_map(|&(a, b)| {
+                let (ga, gb) = (group_index[a], group_index[b]);
+                (ga != usize::MAX && gb != usize::MAX).then_some((ga, gb))
+            })
+            .collect();
+        c.set_scene(scene);
+        Ok(c)
+    }
+
+    /// Replaces the obstacles (keeps the robot tables).
+    pub fn set_scene(&mut self, scene: &Scene) {
+        for axis in 0..3 {
+            self.box_min[axis] = scene.boxes.iter().map(|b| b.min()[axis]).collect();
+            self.box_max[axis] = scene.boxes.iter().map(|b| b.max()[axis]).collect();
+        }
+        self.floor_z = scene.floor_z;
+    }
+
+    /// Sets the motion-check resolution (max-norm, rad).
+    pub fn with_resolution(mut self, resolution: f64) -> Result<Self, CollisionError> {
+        if !(resolution.is_finite() && resolution > 0.0) {
+            return Err(CollisionError::InvalidResolution(resolution));
+        }
+        self.resolution = resolution;
+        Ok(self)
+    }
+
+    pub fn resolution(&self) -> f64 {
+        self.resolution
+    }
+
+    pub fn robot(&self) -> &RobotModel {
+        &self.robot
+    }
+
+    pub fn floor_z(&self) -> f64 {
+        self.floor_z
+    }
+
+    pub fn sphere_count(&self) -> usize {
+        self.sr.len()
+    }
+
+    /// True iff `q` is finite, within limits and collision-free.
+    pub fn is_valid(&self, q: &JointVector) -> bool {
+        if !q.iter().all(|v| v.is_finite()) || !self.robot.within_limits(q) {
+            return false;
+        }
+        let mut poses = FramePoses::default();
+        forward_kinematics(&self.robot, q, &mut poses);
+        self.is_collision_free(&poses)
+    }
+
+    /// Collision test on precomputed frame poses (limits not checked).
+    pub fn is_collision_free(&self, poses: &FramePoses) -> bool {
+        let mut cache = SphereCache { x: [0.0; MAX_SPHERES], y: [0.0; MAX_SPHERES], z: [0.0; MAX_SPHERES], done: 0 };
+        let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
+        for (g, group) in self.groups.iter().enumerate() {
+            bounds[g] = transform(poses, group.frame, group.bound_center);
+        }
+        let n_boxes = self.box_min[0].len();
+        for &g in &self.env_order {
+            let group = &self.groups[g];
+            let [cx, cy, cz] = bounds[g];
+            let br = group.bound_radius;
+            if group.check_floor && cz - br < self.floor_z {
+                self.fill(poses, g, &mut cache);
+                for k in group.start..group.end {
+                    if cache.z[k] - self.sr[k] < self.floor_z {
+                        return false;
+                    }
+                }
+            }
+            for b in 0..n_boxes {
+                if self.box_distance_squared(b, cx, cy, cz) < br * br {
+                    self.fill(poses, g, &mut cache);
+                    for k in group.start..group.end {
+                        let r = self.sr[k];
+                        if self.box_distance_squared(b, cache.x[k], cache.y[k], cache.z[k]) < r * r {
+                            return false;
+                        }
+                    }
+                }
+            }
+        }
+        for &(a, b) in &self.self_pairs {
+            let (ca, cb) = (bounds[a], bounds[b]);
+            let rr = self.groups[a].bound_radius + self.groups[b].bound_radius;
+            if dist2(ca, cb) >= rr * rr {
+                continue;
+            }
+            self.fill(poses, a, &mut cache);
+            self.fill(poses, b, &mut cache);
+            let (ga, gb) = (self.groups[a], self.groups[b]);
+            for i in ga.start..ga.end {
+                for j in gb.start..gb.end {
+                    let r = self.sr[i] + self.sr[j];
+                    if dist2([cache.x[i], cache.y[i], cache.z[i]], [cache.x[j], cache.y[j], cache.z[j]]) < r * r {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    #[inline(always)]
+    fn box_distance_squared(&self, b: usize, x: f64, y: f64, z: f64) -> f64 {
+        let d = |axis: usize, v: f64| {
+            let lo = self.box_min[axis][b] - v;
+            let hi = v - self.box_max[axis][b];
+            lo.max(hi).max(0.0)
+        };
+        let (dx, dy, dz) = (d(0, x), d(1, y), d(2, z));
+        dx * dx + dy * dy + dz * dz
+    }
+
+    #[inline(always)]
+    fn fill(&self, poses: &FramePoses, g: usize, cache: &mut SphereCache) {
+        if cache.done & (1 << g) != 0 {
+            return;
+        }
+        cache.done |= 1 << g;
+        let group = &self.groups[g];
+        let r = &poses.rotations[group.frame];
+        let p = &poses.positions[group.frame];
+        for k in group.start..group.end {
+            let (x, y, z) = (self.sx[k], self.sy[k], self.sz[k]);
+            cache.x[k] = r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + p.x;
+            cache.y[k] = r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + p.y;
+            cache.z[k] = r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + p.z;
+        }
+    }
+
+    /// Number of segments a straight motion is split into at this checker's resolution.
+    pub fn motion_segments(&self, qa: &JointVector, qb: &JointVector) -> usize {
+        let max = qa.iter().zip(qb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        ((max / self.resolution).ceil() as usize).max(1)
+    }
+
+    /// True iff every configuration on the straight joint-space segment qa -> qb is valid,
+    /// checked at the resolution (max-norm). Endpoints first, then the interior in bisection
+    /// order, so a colliding motion is usually rejected after few samples.
+    pub fn is_motion_valid(&self, qa: &JointVector, qb: &JointVector) -> bool {
+        if !self.is_valid(qb) || !self.is_valid(qa) {
+            return false;
+        }
+        self.is_interior_valid(qa, qb)
+    }
+
+    /// Like [`Self::is_motion_valid`] for a segment whose endpoints are known to be valid.
+    pub fn is_interior_valid(&self, qa: &JointVector, qb: &JointVector) -> bool {
+        let n = self.motion_segments(qa, qb);
+        let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
+        let mut poses = FramePoses::default();
+        let mut step = n.next_power_of_two();
+        while step > 1 {
+            let half = step / 2;
+            let mut k = half;
+            while k < n {
+                let t = k as f64 / n as f64;
+                let q: JointVector = std::array::from_fn(|i| qa[i] + delta[i] * t);
+                forward_kinematics(&self.robot, &q, &mut poses);
+                if !self.is_collision_free(&poses) {
+                    return false;
+                }
+                k += step;
+            }
+            step = half;
+        }
+        true
+    }
+
+    /// Every contact at `q` with its depth: the slow, exhaustive explanation of a verdict
+    /// (no bounding spheres, no early exit). Empty iff [`Self::is_valid`] is true for finite q.
+    pub fn contacts(&self, q: &JointVector) -> Vec<Contact> {
+        let mut out = Vec::new();
+        for (i, j) in self.robot.joints.iter().enumerate() {
+            if !(q[i] >= j.lower && q[i] <= j.upper) {
+                let depth = (j.lower - q[i]).max(q[i] - j.upper);
+                out.push(Contact { link: String::new(), kind: ContactKind::JointLimit { joint: i + 1 }, depth });
+            }
+        }
+        let world = self.world_spheres(q);
+        let name = |g: usize| self.group_name(g);
+        for (g, group) in self.groups.iter().enumerate() {
+            for k in group.start..group.end {
+                let (x, y, z) = world[k];
+                let r = self.sr[k];
+                if group.check_floor && z - r < self.floor_z {
+                    out.push(Contact { link: name(g), kind: ContactKind::Floor, depth: self.floor_z - (z - r) });
+                }
+                for b in 0..self.box_min[0].len() {
+                    let d2 = self.box_distance_squared(b, x, y, z);
+                    if d2 < r * r {
+                        out.push(Contact { link: name(g), kind: ContactKind::Box { index: b }, depth: r - d2.sqrt() });
+                    }
+                }
+            }
+        }
+        for &(a, b) in &self.self_pairs {
+            for i in self.groups[a].start..self.groups[a].end {
+                for j in self.groups[b].start..self.groups[b].end {
+                    let (p, q) = (world[i], world[j]);
+                    let d = dist2([p.0, p.1, p.2], [q.0, q.1, q.2]).sqrt();
+                    let r = self.sr[i] + self.sr[j];
+                    if d < r {
+                        out.push(Contact { link: name(a), kind: ContactKind::SelfCollision { other: name(b) }, depth: r - d });
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Smallest signed distance between the robot and the obstacles or itself (m; negative
+    /// when penetrating). Box distances are exact outside a box and 0 - r inside it.
+    pub fn clearance(&self, q: &JointVector) -> f64 {
+        let world = self.world_spheres(q);
+        let mut best = f64::INFINITY;
+        for group in &self.groups {
+            for k in group.start..group.end {
+                let (x, y, z) = world[k];
+                let r = self.sr[k];
+                if group.check_floor {
+                    best = best.min(z - r - self.floor_z);
+                }
+                for b in 0..self.box_min[0].len() {
+                    best = best.min(self.box_distance_squared(b, x, y, z).sqrt() - r);
+                }
+            }
+        }
+        for &(a, b) in &self.self_pairs {
+            for i in self.groups[a].start..self.groups[a].end {
+                for j in self.groups[b].start..self.groups[b].end {
+                    let (p, q) = (world[i], world[j]);
+                    best = best.min(dist2([p.0, p.1, p.2], [q.0, q.1, q.2]).sqrt() - self.sr[i] - self.sr[j]);
+                }
+            }
+        }
+        best
+    }
+
+    /// World centres and radii of all robot spheres at `q` (for drawing and debugging).
+    pub fn spheres_at(&self, q: &JointVector) -> Vec<([f64; 3], f64)> {
+        self.world_spheres(q).into_iter().zip(&self.sr).map(|((x, y, z), r)| ([x, y, z], *r)).collect()
+    }
+
+    fn world_spheres(&self, q: &JointVector) -> Vec<(f64, f64, f64)> {
+        let mut poses = FramePoses::default();
+        forward_kinematics(&self.robot, q, &mut poses);
+        let mut cache = SphereCache { x: [0.0; MAX_SPHERES], y: [0.0; MAX_SPHERES], z: [0.0; MAX_SPHERES], done: 0 };
+        for g in 0..self.groups.len() {
+            self.fill(&poses, g, &mut cache);
+        }
+        (0..self.sr.len()).map(|k| (cache.x[k], cache.y[k], cache.z[k])).collect()
+    }
+
+    fn group_name(&self, g: usize) -> String {
+        self.group_names[g].clone()
+    }
+}
+
+#[inline(always)]
+fn transform(poses: &FramePoses, frame: usize, p: [f64; 3]) -> [f64; 3] {
+    let r = &poses.rotations[frame];
+    let t = &poses.positions[frame];
+    std::array::from_fn(|i| r[(i, 0)] * p[0] + r[(i, 1)] * p[1] + r[(i, 2)] * p[2] + t[i])
+}
+
+#[inline(always)]
+fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let (dx, dy, dz) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+    dx * dx + dy * dy + dz * dz
+}

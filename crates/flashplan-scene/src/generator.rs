@@ -1,0 +1,149 @@
+//! The `random-boxes-v1` scene generator (SPEC 2), deterministic from one seed on every machine
+//! and thread count: query `id` draws from its own ChaCha8 stream (seed, stream = id), uniform
+//! numbers are built from raw 64-bit words (no version-dependent sampling code) and angles use
+//! `libm`'s portable sin/cos.
+use flashplan_robot::{JointVector, RobotModel, DOF};
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use thiserror::Error;
+
+use crate::collision::CollisionChecker;
+use crate::query::{Query, QueryFile};
+use crate::scene::{AlignedBox, Scene};
+
+/// Parameters of random-boxes-v1; [`Default`] is the specification.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RandomBoxesV1 {
+    pub min_boxes: usize,
+    pub max_boxes: usize,
+    pub side: (f64, f64),
+    pub radius: (f64, f64),
+    pub height: (f64, f64),
+    pub obstructor_probability: f64,
+    pub obstructor_radius: (f64, f64),
+    pub obstructor_height: (f64, f64),
+    /// The fixed base, kept free of boxes: a cylinder of this radius up to this height.
+    pub base_radius: f64,
+    pub base_height: f64,
+    /// Rejection-sampling budget for one valid configuration.
+    pub max_attempts: usize,
+}
+
+impl Default for RandomBoxesV1 {
+    fn default() -> Self {
+        RandomBoxesV1 {
+            min_boxes: 1,
+            max_boxes: 6,
+            side: (0.05, 0.35),
+            radius: (0.25, 0.85),
+            height: (0.05, 1.0),
+            obstructor_probability: 0.3,
+            obstructor_radius: (0.15, 0.35),
+            obstructor_height: (0.0, 0.35),
+            base_radius: 0.12,
+            base_height: 0.35,
+            max_attempts: 100_000,
+        }
+    }
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum GeneratorError {
+    #[error("query {id}: no valid {what} found in {attempts} samples (the scene blocks the robot)")]
+    NoValidConfiguration { id: u64, what: &'static str, attempts: usize },
+    #[error("collision model: {0}")]
+    Collision(String),
+}
+
+/// Uniform in [lo, hi) from the top 53 bits of one word.
+fn uniform(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
+    let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+    lo + (hi - lo) * u
+}
+
+impl RandomBoxesV1 {
+    /// True when the box reaches into the base cylinder.
+    pub fn hits_base(&self, b: &AlignedBox) -> bool {
+        let (lo, hi) = (b.min(), b.max());
+        let dx = lo[0].max(0.0f64.min(hi[0]));
+        let dy = lo[1].max(0.0f64.min(hi[1]));
+        dx * dx + dy * dy < self.base_radius * self.base_radius && lo[2] < self.base_height
+    }
+
+    fn draw_box(&self, rng: &mut ChaCha8Rng, obstructor: bool) -> AlignedBox {
+        loop {
+            let size = [uniform(rng, self.side), uniform(rng, self.side), uniform(rng, self.side)];
+            let (radius, z) = if obstructor {
+                (uniform(rng, self.obstructor_radius), uniform(rng, self.obstructor_height))
+            } else {
+                (uniform(rng, self.radius), uniform(rng, self.height))
+            };
+            let angle = uniform(rng, (0.0, std::f64::consts::TAU));
+            let b = AlignedBox { center: [radius * libm::cos(angle), radius * libm::sin(angle), z], size };
+            if !self.hits_base(&b) {
+                return b;
+            }
+        }
+    }
+
+    /// The boxes of scene `id`, and the stream positioned for drawing its configurations.
+    pub fn scene(&self, seed: u64, id: u64) -> (Vec<AlignedBox>, ChaCha8Rng) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(id);
+        let span = (self.max_boxes - self.min_boxes + 1) as f64;
+        let k = self.min_boxes + ((uniform(&mut rng, (0.0, span)) as usize).min(self.max_boxes - self.min_boxes));
+        let obstructor = uniform(&mut rng, (0.0, 1.0)) < self.obstructor_probability;
+        let boxes = (0..k).map(|i| self.draw_box(&mut rng, obstructor && i == 0)).collect();
+        (boxes, rng)
+    }
+
+    /// Query `id`: a scene plus valid q_init and q_goal drawn uniformly within the joint limits.
+    pub fn query(&self, robot: &RobotModel, floor_z: f64, seed: u64, id: u64) -> Result<Query, GeneratorError> {
+        let (boxes, mut rng) = self.scene(seed, id);
+        let scene = Scene { boxes, floor_z };
+        let checker = CollisionChecker::new(robot, &scene).map_err(|e| GeneratorError::Collision(e.to_string()))?;
+        let lower = robot.lower_limits();
+        let upper = robot.upper_limits();
+        let mut draw = |what: &'static str| -> Result<JointVector, GeneratorError> {
+            for _ in 0..self.max_attempts {
+                let q: JointVector = std::array::from_fn(|i| uniform(&mut rng, (lower[i], upper[i])));
+                if checker.is_valid(&q) {
+                    return Ok(q);
+                }
+            }
+            Err(GeneratorError::NoValidConfiguration { id, what, attempts: self.max_attempts })
+        };
+        let q_init = draw("q_init")?;
+        let q_goal = draw("q_goal")?;
+        Ok(Query { id, boxes: scene.boxes, q_init, q_goal })
+    }
+}
+
+/// `count` queries (ids 0..count) of random-boxes-v1 on all cores; identical for any thread
+/// count. `progress` is called once per finished query.
+pub fn generate_queries(
+    generator: &RandomBoxesV1,
+    robot: &RobotModel,
+    floor_z: f64,
+    count: usize,
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<QueryFile, GeneratorError> {
+    let queries = (0..count as u64)
+        .into_par_iter()
+        .map(|id| {
+            let q = generator.query(robot, floor_z, seed, id);
+            progress();
+            q
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(QueryFile {
+        name: format!("random-boxes-v1-seed{seed}"),
+        seed,
+        robot: "panda".into(),
+        floor_z,
+        joint_limits: (0..DOF).map(|i| [robot.joints[i].lower, robot.joints[i].upper]).collect(),
+        queries,
+    })
+}

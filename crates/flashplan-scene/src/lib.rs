@@ -1,0 +1,14 @@
+//! Scenes and collision checking for the Panda: axis-aligned boxes plus the floor
+//! ([`scene`]), a data-oriented sphere collision checker with motion validation
+//! ([`collision`]), the `random-boxes-v1` scene generator ([`generator`]) and the query file
+//! format shared by every command ([`query`]).
+
+pub mod collision;
+pub mod generator;
+pub mod query;
+pub mod scene;
+
+pub use collision::{CollisionChecker, Contact, ContactKind, DEFAULT_MOTION_RESOLUTION};
+pub use generator::{generate_queries, GeneratorError, RandomBoxesV1};
+pub use query::{Query, QueryFile, QueryFileError};
+pub use scene::{AlignedBox, Scene, SceneError};

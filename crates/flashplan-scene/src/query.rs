@@ -1,0 +1,248 @@
+//! The query file format of SPEC 2, used by every command that takes queries:
+//! `{"name", "seed", "robot": "panda", "floor_z", "joint_limits": [[lo, hi] x 7],
+//!   "queries": [{"id", "boxes": [{"center", "size"}], "q_init", "q_goal"}]}`.
+//! Unknown fields are ignored; malformed files get an error naming the query and field.
+use std::collections::HashSet;
+use std::path::Path;
+
+use flashplan_robot::{JointVector, DOF};
+use serde::Serialize;
+use serde_json::Value;
+use thiserror::Error;
+
+use crate::scene::{AlignedBox, Scene};
+
+/// One planning query: a scene's boxes plus start and goal.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Query {
+    pub id: u64,
+    pub boxes: Vec<AlignedBox>,
+    pub q_init: JointVector,
+    pub q_goal: JointVector,
+}
+
+impl Query {
+    pub fn scene(&self, floor_z: f64) -> Scene {
+        Scene { boxes: self.boxes.clone(), floor_z }
+    }
+}
+
+/// A whole query file.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct QueryFile {
+    pub name: String,
+    pub seed: u64,
+    pub robot: String,
+    pub floor_z: f64,
+    pub joint_limits: Vec<[f64; 2]>,
+    pub queries: Vec<Query>,
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum QueryFileError {
+    #[error("cannot read {path}: {problem}")]
+    Io { path: String, problem: String },
+    #[error("malformed JSON: {0}")]
+    Json(String),
+    #[error("{path}: {problem}")]
+    Field { path: String, problem: String },
+}
+
+fn field_err(path: impl Into<String>, problem: impl Into<String>) -> QueryFileError {
+    QueryFileError::Field { path: path.into(), problem: problem.into() }
+}
+
+fn number(v: &Value, path: &str) -> Result<f64, QueryFileError> {
+    let x = v.as_f64().ok_or_else(|| field_err(path, format!("expected a number, got {v}")))?;
+    if !x.is_finite() {
+        return Err(field_err(path, "must be finite"));
+    }
+    Ok(x)
+}
+
+fn numbers<const N: usize>(v: Option<&Value>, path: &str) -> Result<[f64; N], QueryFileError> {
+    let v = v.ok_or_else(|| field_err(path, "missing"))?;
+    let arr = v.as_array().ok_or_else(|| field_err(path, format!("expected a list of {N} numbers")))?;
+    if arr.len() != N {
+        return Err(field_err(path, format!("expected {N} numbers, got {}", arr.len())));
+    }
+    let mut out = [0.0; N];
+    for (i, x) in arr.iter().enumerate() {
+        out[i] = number(x, &format!("{path}[{i}]"))?;
+    }
+    Ok(out)
+}
+
+/// Parses one box object, naming `path` in errors.
+pub fn parse_box(v: &Value, path: &str) -> Result<AlignedBox, QueryFileError> {
+    if !v.is_object() {
+        return Err(field_err(path, "expected an object with center and size"));
+    }
+    let b = AlignedBox {
+        center: numbers::<3>(v.get("center"), &format!("{path}.center"))?,
+        size: numbers::<3>(v.get("size"), &format!("{path}.size"))?,
+    };
+    b.check().map_err(|p| field_err(path, p))?;
+    Ok(b)
+}
+
+impl QueryFile {
+    pub fn from_path(path: &Path) -> Result<QueryFile, QueryFileError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| QueryFileError::Io { path: path.display().to_string(), problem: e.to_string() })?;
+        Self::from_json(&text)
+    }
+
+    /// Parses and validates the text of a query file.
+    pub fn from_json(text: &str) -> Result<QueryFile, QueryFileError> {
+        if text.trim().is_empty() {
+            return Err(QueryFileError::Json("the file is empty".into()));
+        }
+        let root: Value = serde_json::from_str(text).map_err(|e| QueryFileError::Json(e.to_string()))?;
+        let obj = root.as_object().ok_or_else(|| field_err("(root)", "expected a JSON object"))?;
+        let name = match obj.get("name") {
+            None => String::new(),
+            Some(v) => v.as_str().ok_or_else(|| field_err("name", "expected a string"))?.to_string(),
+        };
+        let seed = match obj.get("seed") {
+            None => 0,
+            Some(v) => v.as_u64().ok_or_else(|| field_err("seed", "expected a non-negative integer"))?,
+        };
+        let robot = match obj.get("robot") {
+            None => "panda".to_string(),
+            Some(v) => v.as_str().ok_or_else(|| field_err("robot", "expected a string"))?.to_string(),
+        };
+        if robot != "panda" {
+            return Err(field_err("robot", format!("unsupported robot `{robot}` (only `panda`)")));
+        }
+        let floor_z = match obj.get("floor_z") {
+            None => return Err(field_err("floor_z", "missing")),
+            Some(v) => number(v, "floor_z")?,
+        };
+        let joint_limits = match obj.get("joint_limits") {
+            None => Vec::new(),
+            Some(v) => {
+                let arr = v.as_array().ok_or_else(|| field_err("joint_limits", "expected 7 [lo, hi] pairs"))?;
+                if arr.len() != DOF {
+                    return Err(field_err("joint_limits", format!("expected {DOF} pairs, got {}", arr.len())));
+                }
+                let mut out = Vec::new();
+                for (i, p) in arr.iter().enumerate() {
+                    let path = format!("joint_limits[{i}]");
+                    let pair = numbers::<2>(Some(p), &path)?;
+                    if pair[0] >= pair[1] {
+                        return Err(field_err(path, "lower must be below upper"));
+                    }
+                    out.push(pair);
+                }
+                out
+            }
+        };
+        let list = obj
+            .get("queries")
+            .ok_or_else(|| field_err("queries", "missing"))?
+            .as_array()
+            .ok_or_else(|| field_err("queries", "expected a list"))?;
+        if list.is_empty() {
+            return Err(field_err("queries", "the list is empty"));
+        }
+        let mut queries = Vec::with_capacity(list.len());
+        let mut ids = HashSet::new();
+        for (i, q) in list.iter().enumerate() {
+            let at = format!("queries[{i}]");
+            if !q.is_object() {
+                return Err(field_err(at, "expected an object"));
+            }
+            let id = q
+                .get("id")
+                .ok_or_else(|| field_err(format!("{at}.id"), "missing"))?
+                .as_u64()
+                .ok_or_else(|| field_err(format!("{at}.id"), "expected a non-negative integer"))?;
+            let at = format!("{at} (id {id})");
+            if !ids.insert(id) {
+                return Err(field_err(format!("{at}.id"), "duplicate id"));
+            }
+            let boxes = match q.get("boxes") {
+                None => Vec::new(),
+                Some(v) => {
+                    let arr = v.as_array().ok_or_else(|| field_err(format!("{at}.boxes"), "expected a list"))?;
+                    arr.iter()
+                        .enumerate()
+                        .map(|(k, b)| parse_box(b, &format!("{at}.boxes[{k}]")))
+                        .collect::<Result<Vec<_>, _>>()?
+                }
+            };
+            queries.push(Query {
+                id,
+                boxes,
+                q_init: numbers::<DOF>(q.get("q_init"), &format!("{at}.q_init"))?,
+                q_goal: numbers::<DOF>(q.get("q_goal"), &format!("{at}.q_goal"))?,
+            });
+        }
+        Ok(QueryFile { name, seed, robot, floor_z, joint_limits, queries })
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("query files always serialize")
+    }
+
+    pub fn write(&self, path: &Path) -> Result<(), QueryFileError> {
+        std::fs::write(path, self.to_json())
+            .map_err(|e| QueryFileError::Io { path: path.display().to_string(), problem: e.to_string() })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn good() -> String {
+        r#"{"name": "t", "seed": 1, "robot": "panda", "floor_z": -0.031, "extra": 5,
+            "queries": [{"id": 3, "boxes": [{"center": [0.5, 0, 0.3], "size": [0.1, 0.1, 0.1]}],
+                         "q_init": [0, 0, 0, -1.5, 0, 1.5, 0], "q_goal": [0.1, 0, 0, -1.5, 0, 1.5, 0],
+                         "straight_line_valid": true}]}"#
+            .to_string()
+    }
+
+    fn err_of(text: &str) -> String {
+        QueryFile::from_json(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn parses_and_round_trips_ignoring_unknown_fields() {
+        let f = QueryFile::from_json(&good()).unwrap();
+        assert_eq!(f.queries.len(), 1);
+        assert_eq!(f.queries[0].id, 3);
+        assert_eq!(f.queries[0].boxes[0].size, [0.1, 0.1, 0.1]);
+        let back = QueryFile::from_json(&f.to_json()).unwrap();
+        assert_eq!(back, f);
+    }
+
+    #[test]
+    fn errors_name_the_query_and_field() {
+        let e = err_of(&good().replace("\"q_init\": [0, 0, 0, -1.5, 0, 1.5, 0]", "\"q_init\": [0, 0, 0]"));
+        assert!(e.contains("queries[0] (id 3).q_init") && e.contains("expected 7 numbers, got 3"), "{e}");
+        let e = err_of(&good().replace("[0.1, 0.1, 0.1]", "[0.1, -0.1, 0.1]"));
+        assert!(e.contains("queries[0] (id 3).boxes[0]") && e.contains("size"), "{e}");
+        let e = err_of(&good().replace("[0.1, 0.1, 0.1]", "[0.1, 0, 0.1]"));
+        assert!(e.contains("boxes[0]") && e.contains("> 0"), "{e}");
+        let e = err_of(&good().replace("\"q_goal\": [0.1,", "\"q_goal\": [\"a\","));
+        assert!(e.contains("q_goal[0]") && e.contains("expected a number"), "{e}");
+        let e = err_of(&good().replace("\"floor_z\": -0.031,", ""));
+        assert!(e.contains("floor_z") && e.contains("missing"), "{e}");
+        let e = err_of(&good().replace("\"id\": 3", "\"id\": -3"));
+        assert!(e.contains("queries[0].id"), "{e}");
+    }
+
+    #[test]
+    fn rejects_nan_empty_and_malformed_json() {
+        assert!(err_of("").contains("empty"));
+        assert!(err_of("{\"queries\": [").contains("malformed JSON"));
+        // JSON has no NaN literal; a file that writes one is malformed, not silently accepted.
+        assert!(err_of(&good().replace("-0.031", "NaN")).contains("malformed JSON"));
+        let huge = good().replace("-0.031", "1e400");
+        assert!(QueryFile::from_json(&huge).is_err(), "1e400 overflows to inf and must be rejected");
+        let empty = r#"{"floor_z": 0, "queries": []}"#;
+        assert!(err_of(empty).contains("empty"));
+    }
+}
