@@ -34,6 +34,7 @@ pub struct QueryFile {
     pub seed: u64,
     pub robot: String,
     pub floor_z: f64,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
     pub joint_limits: Vec<[f64; 2]>,
     pub queries: Vec<Query>,
 }
