@@ -1,1 +1,107 @@
-fn main(){}
+//! `flashplan`: the command-line face of the FlashPlan toolkit.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
+
+mod ik_cmd;
+mod robot_cmd;
+mod scene_cmd;
+
+/// Motion planning for time-critical manipulation with a 7-DoF Franka Panda.
+#[derive(Parser)]
+#[command(name = "flashplan", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Options shared by every command that touches the robot.
+#[derive(Args, Clone, Debug)]
+pub struct RobotArgs {
+    /// End effector mounted on the flange: none, hand or catcher.
+    #[arg(long, default_value = "catcher", value_parser = parse_end_effector)]
+    pub end_effector: EndEffector,
+    /// Velocity/torque limit profile: paper or franka.
+    #[arg(long, default_value = "paper", value_parser = parse_limits)]
+    pub limits: LimitProfile,
+    /// Directory with panda.json and the URDFs (default: the embedded robot/ description).
+    #[arg(long)]
+    pub robot_dir: Option<PathBuf>,
+}
+
+fn parse_end_effector(s: &str) -> Result<EndEffector, String> {
+    s.parse()
+}
+
+fn parse_limits(s: &str) -> Result<LimitProfile, String> {
+    s.parse()
+}
+
+impl RobotArgs {
+    /// Loads the model and reports its warnings on stderr.
+    pub fn load(&self) -> Result<RobotModel, String> {
+        let model = match &self.robot_dir {
+            Some(dir) => RobotModel::from_files(dir, self.end_effector, self.limits),
+            None => RobotModel::panda(self.end_effector, self.limits),
+        }
+        .map_err(|e| e.to_string())?;
+        for w in &model.warnings {
+            eprintln!("warning: {w}");
+        }
+        Ok(model)
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate random-boxes-v1 queries (SPEC 2) into a query file.
+    Scenes(scene_cmd::ScenesArgs),
+    /// Check the start, goal and straight segment of every query in a query file.
+    Validate(scene_cmd::ValidateArgs),
+    /// Robot model tools: dynamics and kinematics evaluation, model summary.
+    Robot {
+        #[command(subcommand)]
+        command: robot_cmd::RobotCommand,
+    },
+    /// Inverse kinematics for one pose or a file of poses.
+    Ik(ik_cmd::IkArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Scenes(a) => scene_cmd::scenes(a),
+        Command::Validate(a) => scene_cmd::validate(a),
+        Command::Robot { command } => robot_cmd::run(command),
+        Command::Ik(a) => ik_cmd::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Reads a whole file with an error naming it.
+pub fn read_text(path: &std::path::Path) -> Result<String, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if text.trim().is_empty() {
+        return Err(format!("{}: the file is empty", path.display()));
+    }
+    Ok(text)
+}
+
+/// Writes `text` to `out`, or stdout when `out` is None.
+pub fn write_output(out: &Option<PathBuf>, text: &str) -> Result<(), String> {
+    match out {
+        Some(p) => std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display())),
+        None => {
+            println!("{text}");
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! `flashplan ik`: one pose (`--pose x y z roll pitch yaw`) or a file of poses (`--poses`).
+use std::path::PathBuf;
+
+use clap::Args;
+use flashplan_robot::ik::{solve_ik, IkOptions};
+use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+use flashplan_robot::model::joint_vector;
+use flashplan_robot::spatial::{rotation_error, Pose};
+use flashplan_robot::{JointVector, RobotModel};
+use flashplan_scene::{CollisionChecker, Scene};
+use nalgebra::Matrix3;
+use serde_json::{json, Value};
+
+use crate::{read_text, write_output, RobotArgs};
+
+#[derive(Args)]
+#[command(group = clap::ArgGroup::new("target").required(true).args(["pose", "poses"]))]
+pub struct IkArgs {
+    /// Target pose: x y z roll pitch yaw (m, rad; R = Rz(yaw) Ry(pitch) Rx(roll)).
+    #[arg(long, num_args = 6, value_names = ["X", "Y", "Z", "ROLL", "PITCH", "YAW"], allow_negative_numbers = true)]
+    pose: Option<Vec<f64>>,
+    /// JSON list of {"position": [3], "rpy": [3]} or {"position": [3], "rotation": [3 rows]}.
+    #[arg(long)]
+    poses: Option<PathBuf>,
+    /// Seed configuration (7 values; default: the ready configuration). The nearest solution wins.
+    #[arg(long, num_args = 7, allow_negative_numbers = true)]
+    seed_q: Option<Vec<f64>>,
+    /// Kinematics only: accept solutions in collision.
+    #[arg(long)]
+    ignore_collisions: bool,
+    /// Return up to N distinct solutions (sorted by distance to the seed) instead of one.
+    #[arg(long, default_value_t = 1)]
+    solutions: usize,
+    /// Floor height for the collision test (default: just below the base).
+    #[arg(long)]
+    floor_z: Option<f64>,
+    /// Output file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    robot: RobotArgs,
+}
+
+fn parse_pose(v: &Value, path: &str) -> Result<Pose, String> {
+    let nums = |name: &str, n: usize| -> Result<Vec<f64>, String> {
+        let arr = v
+            .get(name)
+            .and_then(|x| x.as_array())
+            .ok_or_else(|| format!("{path}.{name}: expected a list of {n} numbers"))?;
+        if arr.len() != n {
+            return Err(format!("{path}.{name}: expected {n} numbers, got {}", arr.len()));
+        }
+        arr.iter()
+            .enumerate()
+            .map(|(k, x)| {
+                x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| format!("{path}.{name}[{k}]: expected a finite number"))
+            })
+            .collect()
+    };
+    if !v.is_object() {
+        return Err(format!("{path}: expected an object"));
+    }
+    let p = nums("position", 3)?;
+    let rotation = if v.get("rotation").is_some() {
+        let rows = v.get("rotation").and_then(|x| x.as_array()).ok_or_else(|| format!("{path}.rotation: expected 3 rows"))?;
+        if rows.len() != 3 {
+            return Err(format!("{path}.rotation: expected 3 rows, got {}", rows.len()));
+        }
+        let mut m = Matrix3::zeros();
+        for (r, row) in rows.iter().enumerate() {
+            let vals = row.as_array().filter(|a| a.len() == 3).ok_or_else(|| format!("{path}.rotation[{r}]: expected 3 numbers"))?;
+            for (c, x) in vals.iter().enumerate() {
+                m[(r, c)] = x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| format!("{path}.rotation[{r}][{c}]: expected a finite number"))?;
+            }
+        }
+        m
+    } else if v.get("rpy").is_some() {
+        let rpy = nums("rpy", 3)?;
+        flashplan_robot::spatial::rpy_to_matrix([rpy[0], rpy[1], rpy[2]])
+    } else {
+        return Err(format!("{path}: needs `rpy` or `rotation`"));
+    };
+    Ok(Pose { rotation, position: nalgebra::Vector3::new(p[0], p[1], p[2]) })
+}
+
+/// Solves one pose and returns the output object; input problems are errors naming `path`.
+fn solve_one(
+    robot: &RobotModel,
+    checker: Option<&CollisionChecker>,
+    target: &Pose,
+    seed: &JointVector,
+    options: &IkOptions,
+    path: &str,
+) -> Result<Value, String> {
+    let result = solve_ik(robot, target, seed, options, |q| checker.is_none_or(|c| c.is_valid(q)))
+        .map_err(|e| format!("{path}: {e}"))?;
+    Ok(match result {
+        Ok(solutions) => {
+            let mut poses = FramePoses::default();
+            let report = |q: &JointVector, poses: &mut FramePoses| {
+                forward_kinematics(robot, q, poses);
+                let ee = end_effector_pose(robot, poses);
+                ((target.position - ee.position).norm(), rotation_error(&target.rotation, &ee.rotation).norm())
+            };
+            let (pe, oe) = report(&solutions[0].q, &mut poses);
+            let mut row = json!({"success": true, "q": solutions[0].q, "position_error_m": pe, "orientation_error_rad": oe});
+            if options.solutions > 1 {
+                row["solutions"] = json!(solutions.iter().map(|s| s.q).collect::<Vec<_>>());
+            }
+            row
+        }
+        Err(failure) => json!({"success": false, "q": null, "position_error_m": null,
+                               "orientation_error_rad": null, "reason": failure.to_string()}),
+    })
+}
+
+pub fn run(args: IkArgs) -> Result<(), String> {
+    let robot = args.robot.load()?;
+    if args.solutions == 0 {
+        return Err("--solutions must be at least 1".into());
+    }
+    let seed = match &args.seed_q {
+        Some(v) => joint_vector("--seed-q", v).map_err(|e| e.to_string())?,
+        None => robot.ready_configuration,
+    };
+    robot.check_configuration("--seed-q", &seed).map_err(|e| e.to_string())?;
+    let floor_z = args.floor_z.unwrap_or(robot.default_floor_z);
+    let checker = if args.ignore_collisions {
+        None
+    } else {
+        Some(CollisionChecker::new(&robot, &Scene::empty(floor_z)).map_err(|e| e.to_string())?)
+    };
+    let options = IkOptions { solutions: args.solutions, ..IkOptions::default() };
+    let text = if let Some(p) = &args.pose {
+        let target = Pose::from_xyz_rpy([p[0], p[1], p[2]], [p[3], p[4], p[5]]);
+        if p.iter().any(|v| !v.is_finite()) {
+            return Err("--pose: values must be finite".into());
+        }
+        serde_json::to_string_pretty(&solve_one(&robot, checker.as_ref(), &target, &seed, &options, "--pose")?)
+    } else {
+        let path = args.poses.as_ref().expect("clap requires --pose or --poses");
+        let text = read_text(path)?;
+        let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
+        let list = v.as_array().ok_or_else(|| format!("{}: expected a JSON list of poses", path.display()))?;
+        if list.is_empty() {
+            return Err(format!("{}: the list of poses is empty", path.display()));
+        }
+        let mut out = Vec::with_capacity(list.len());
+        for (i, item) in list.iter().enumerate() {
+            let at = format!("poses[{i}]");
+            let target = parse_pose(item, &at)?;
+            out.push(solve_one(&robot, checker.as_ref(), &target, &seed, &options, &at)?);
+        }
+        let ok = out.iter().filter(|r| r["success"] == json!(true)).count();
+        eprintln!("{ok}/{} poses solved", out.len());
+        serde_json::to_string_pretty(&out)
+    }
+    .expect("json");
+    write_output(&args.out, &text)
+}

@@ -1,0 +1,88 @@
+//! Inverse kinematics: accuracy on FK-generated poses, nearest-solution behaviour, failures.
+use flashplan_robot::ik::{solve_ik, IkFailure, IkOptions};
+use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+use flashplan_robot::spatial::{rotation_error, Pose};
+use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn random_q(model: &RobotModel, rng: &mut ChaCha8Rng) -> JointVector {
+    std::array::from_fn(|i| {
+        let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        model.joints[i].lower + (model.joints[i].upper - model.joints[i].lower) * u
+    })
+}
+
+#[test]
+fn solves_poses_reached_by_random_configurations() {
+    let model = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut poses = FramePoses::default();
+    let n = 2000;
+    let mut ok = 0;
+    for _ in 0..n {
+        let q = random_q(&model, &mut rng);
+        forward_kinematics(&model, &q, &mut poses);
+        let target = end_effector_pose(&model, &poses);
+        if let Ok(Ok(sol)) = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true) {
+            forward_kinematics(&model, &sol[0].q, &mut poses);
+            let got = end_effector_pose(&model, &poses);
+            let pe = (got.position - target.position).norm();
+            let oe = rotation_error(&target.rotation, &got.rotation).norm();
+            assert!(model.within_limits(&sol[0].q));
+            if pe < 1e-3 && oe < 1e-2 {
+                ok += 1;
+            }
+        }
+    }
+    let rate = ok as f64 / n as f64;
+    assert!(rate >= 0.995, "IK success {rate}");
+}
+
+#[test]
+fn the_seed_itself_is_the_nearest_solution_of_its_own_pose() {
+    let model = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+    let mut poses = FramePoses::default();
+    let q = model.ready_configuration;
+    forward_kinematics(&model, &q, &mut poses);
+    let target = end_effector_pose(&model, &poses);
+    let opts = IkOptions { solutions: 3, ..IkOptions::default() };
+    let sols = solve_ik(&model, &target, &q, &opts, |_| true).unwrap().unwrap();
+    assert_eq!(sols.len(), 3, "a 7-DoF arm has many solutions");
+    let d = |a: &JointVector| a.iter().zip(&q).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(d(&sols[0].q) < 1e-6);
+    assert!(d(&sols[0].q) <= d(&sols[1].q) && d(&sols[1].q) <= d(&sols[2].q));
+}
+
+#[test]
+fn rejected_unreachable_and_bad_inputs_are_reported() {
+    let model = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+    let seed = model.ready_configuration;
+    let far = Pose::from_xyz_rpy([2.0, 0.0, 0.5], [0.0, 0.0, 0.0]);
+    let r = solve_ik(&model, &far, &seed, &IkOptions::default(), |_| true).unwrap();
+    assert!(matches!(r, Err(IkFailure::Unreachable { .. })));
+
+    let near = Pose::from_xyz_rpy([0.5, 0.0, 0.4], [std::f64::consts::PI, 0.0, 0.0]);
+    let opts = IkOptions { max_attempts: 5, ..IkOptions::default() };
+    let r = solve_ik(&model, &near, &seed, &opts, |_| false).unwrap();
+    assert!(matches!(r, Err(IkFailure::AllRejected { .. })), "{r:?}");
+
+    let mut bad = near;
+    bad.position.x = f64::NAN;
+    assert!(solve_ik(&model, &bad, &seed, &opts, |_| true).is_err());
+    let mut skew = near;
+    skew.rotation[(0, 0)] = 2.0;
+    assert!(solve_ik(&model, &skew, &seed, &opts, |_| true).unwrap_err().to_string().contains("rotation"));
+    let mut out = seed;
+    out[0] = 4.0;
+    assert!(solve_ik(&model, &near, &out, &opts, |_| true).unwrap_err().to_string().contains("seed"));
+}
+
+#[test]
+fn results_are_deterministic() {
+    let model = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
+    let target = Pose::from_xyz_rpy([0.4, 0.3, 0.3], [3.0, 0.2, 0.5]);
+    let a = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true).unwrap();
+    let b = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true).unwrap();
+    assert_eq!(a, b);
+}
