@@ -1,0 +1,199 @@
+//! Collision checker behaviour on hand-built scenes, and the random-boxes-v1 generator.
+use flashplan_robot::ik::{solve_ik, IkOptions};
+use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+use flashplan_robot::spatial::rotation_error;
+use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
+use flashplan_scene::{generate_queries, AlignedBox, CollisionChecker, ContactKind, RandomBoxesV1, Scene};
+
+fn robot(ee: EndEffector) -> RobotModel {
+    RobotModel::panda(ee, LimitProfile::Paper).unwrap()
+}
+
+fn ee_position(model: &RobotModel, q: &JointVector) -> [f64; 3] {
+    let mut poses = FramePoses::default();
+    forward_kinematics(model, q, &mut poses);
+    let p = end_effector_pose(model, &poses).position;
+    [p.x, p.y, p.z]
+}
+
+fn cube(center: [f64; 3], side: f64) -> AlignedBox {
+    AlignedBox { center, size: [side; 3] }
+}
+
+#[test]
+fn boxes_floor_and_limits_decide_validity() {
+    let m = robot(EndEffector::Catcher);
+    let q = m.ready_configuration;
+    let floor = m.default_floor_z;
+    let free = CollisionChecker::new(&m, &Scene::empty(floor)).unwrap();
+    assert!(free.is_valid(&q));
+    assert!(free.clearance(&q) > 0.0);
+
+    let at_cup = CollisionChecker::new(&m, &Scene::new(vec![cube(ee_position(&m, &q), 0.05)], floor).unwrap()).unwrap();
+    assert!(!at_cup.is_valid(&q));
+    let contacts = at_cup.contacts(&q);
+    assert!(contacts.iter().any(|c| c.link == "panda_catcher" && c.kind == ContactKind::Box { index: 0 }), "{contacts:?}");
+    assert!(at_cup.clearance(&q) < 0.0);
+
+    // The bare flange is shorter: a box just beyond it hits the catcher only.
+    let flange = robot(EndEffector::None);
+    let beyond = {
+        let mut poses = FramePoses::default();
+        forward_kinematics(&m, &q, &mut poses);
+        let p = end_effector_pose(&m, &poses);
+        let c = p.position + p.rotation.column(2) * 0.0;
+        [c.x, c.y, c.z]
+    };
+    let scene = Scene::new(vec![cube(beyond, 0.02)], floor).unwrap();
+    assert!(!CollisionChecker::new(&m, &scene).unwrap().is_valid(&q));
+    assert!(CollisionChecker::new(&flange, &scene).unwrap().is_valid(&q));
+
+    // A raised floor is hit; the base stands on it and is never reported.
+    let high = CollisionChecker::new(&m, &Scene::empty(0.2)).unwrap();
+    let contacts = high.contacts(&q);
+    assert!(!high.is_valid(&q));
+    assert!(contacts.iter().all(|c| c.link != "panda_link0"));
+    assert!(contacts.iter().any(|c| c.kind == ContactKind::Floor));
+
+    let mut out = q;
+    out[3] = 0.1;
+    assert!(!free.is_valid(&out));
+    assert!(matches!(free.contacts(&out)[0].kind, ContactKind::JointLimit { joint: 4 }));
+    let mut nan = q;
+    nan[0] = f64::NAN;
+    assert!(!free.is_valid(&nan));
+}
+
+#[test]
+fn touching_is_not_a_collision() {
+    let m = robot(EndEffector::Catcher);
+    let q = m.ready_configuration;
+    let free = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
+    let c = free.clearance(&q);
+    // Raise the floor to just below / just above the lowest non-base sphere.
+    let lowest = free
+        .spheres_at(&q)
+        .iter()
+        .skip(1)
+        .map(|(p, r)| p[2] - r)
+        .fold(f64::INFINITY, f64::min);
+    assert!(c <= lowest - m.default_floor_z + 1e-12);
+    assert!(CollisionChecker::new(&m, &Scene::empty(lowest - 1e-9)).unwrap().is_valid(&q));
+    assert!(!CollisionChecker::new(&m, &Scene::empty(lowest + 1e-9)).unwrap().is_valid(&q));
+}
+
+const FOLDED: JointVector = [0.0, 0.0, 0.0, -3.0, 0.0, 0.0, 0.0];
+
+#[test]
+fn folded_arm_self_collides() {
+    let m = robot(EndEffector::Hand);
+    let free = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
+    // Elbow fully bent with the hand folded back onto the upper arm (found by search, then fixed).
+    let q = FOLDED;
+    let contacts = free.contacts(&q);
+    assert!(!free.is_valid(&q));
+    assert!(contacts.iter().any(|c| matches!(c.kind, ContactKind::SelfCollision { .. })), "{contacts:?}");
+}
+
+#[test]
+fn motion_through_a_box_is_invalid_although_both_ends_are_valid() {
+    let m = robot(EndEffector::Catcher);
+    let a: JointVector = [-1.2, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8];
+    let b: JointVector = [1.2, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8];
+    let mid: JointVector = [0.0, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8];
+    let scene = Scene::new(vec![cube(ee_position(&m, &mid), 0.1)], m.default_floor_z).unwrap();
+    let c = CollisionChecker::new(&m, &scene).unwrap();
+    assert!(c.is_valid(&a) && c.is_valid(&b) && !c.is_valid(&mid));
+    assert!(!c.is_motion_valid(&a, &b));
+    assert!(c.is_motion_valid(&a, &a));
+    let free = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
+    assert!(free.is_motion_valid(&a, &b));
+    // 2.4 rad on joint 1 at 0.02 rad is 120 segments.
+    assert_eq!(free.motion_segments(&a, &b), 120);
+    assert!(free.clone().with_resolution(0.0).is_err());
+}
+
+#[test]
+fn generator_follows_random_boxes_v1() {
+    let m = robot(EndEffector::Catcher);
+    let g = RandomBoxesV1::default();
+    let file = generate_queries(&g, &m, m.default_floor_z, 400, 11, &|| {}).unwrap();
+    assert_eq!(file.queries.len(), 400);
+    let mut counts = [0usize; 7];
+    for q in &file.queries {
+        assert!((1..=6).contains(&q.boxes.len()));
+        counts[q.boxes.len()] += 1;
+        for b in &q.boxes {
+            assert!(b.size.iter().all(|s| (0.05..0.35).contains(s)));
+            assert!(!g.hits_base(b));
+            let r = (b.center[0].powi(2) + b.center[1].powi(2)).sqrt();
+            let normal = (0.25..0.85).contains(&r) && (0.05..1.0).contains(&b.center[2]);
+            let obstructor = (0.15..0.35).contains(&r) && (0.0..0.35).contains(&b.center[2]);
+            assert!(normal || obstructor, "{b:?}");
+        }
+            let c = CollisionChecker::new(&m, &q.scene(file.floor_z)).unwrap();
+        assert!(c.is_valid(&q.q_init) && c.is_valid(&q.q_goal));
+    }
+    assert!(counts[1..].iter().all(|&c| c > 30), "every box count occurs: {counts:?}");
+
+    // The obstructor is the first box, and only when drawn.
+    let radius = |b: &AlignedBox| (b.center[0].powi(2) + b.center[1].powi(2)).sqrt();
+    let always = RandomBoxesV1 { obstructor_probability: 1.0, ..g };
+    for q in generate_queries(&always, &m, m.default_floor_z, 100, 5, &|| {}).unwrap().queries {
+        assert!(radius(&q.boxes[0]) < 0.35 && q.boxes[0].center[2] < 0.35, "{:?}", q.boxes[0]);
+    }
+    let never = RandomBoxesV1 { obstructor_probability: 0.0, ..g };
+    for q in generate_queries(&never, &m, m.default_floor_z, 100, 5, &|| {}).unwrap().queries {
+        assert!(q.boxes.iter().all(|b| radius(b) >= 0.25));
+    }
+}
+
+#[test]
+fn generator_is_identical_for_any_thread_count() {
+    let m = robot(EndEffector::Hand);
+    let g = RandomBoxesV1::default();
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| generate_queries(&g, &m, -0.031, 64, 99, &|| {}).unwrap())
+    };
+    let one = run(1);
+    assert_eq!(one.to_json(), run(2).to_json());
+    assert_eq!(one.to_json(), run(3).to_json());
+    assert_ne!(one.to_json(), generate_queries(&g, &m, -0.031, 64, 100, &|| {}).unwrap().to_json());
+    // Query k is the same whether 10 or 64 are generated.
+    assert_eq!(generate_queries(&g, &m, -0.031, 10, 99, &|| {}).unwrap().queries[..], one.queries[..10]);
+}
+
+#[test]
+fn ik_solves_poses_of_random_valid_configurations_collision_free() {
+    let m = robot(EndEffector::Catcher);
+    let checker = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
+    let file = generate_queries(&RandomBoxesV1 { min_boxes: 1, max_boxes: 1, ..Default::default() }, &m, m.default_floor_z, 5000, 3, &|| {})
+        .unwrap();
+    let mut poses = FramePoses::default();
+    let (mut n, mut ok) = (0, 0);
+    for q in file.queries.iter().flat_map(|q| [q.q_init, q.q_goal]) {
+        if !checker.is_valid(&q) {
+            continue; // valid in its scene, maybe not in this one: skip
+        }
+        n += 1;
+        forward_kinematics(&m, &q, &mut poses);
+        let target = end_effector_pose(&m, &poses);
+        let Ok(Ok(sol)) = solve_ik(&m, &target, &m.ready_configuration, &IkOptions::default(), |x| checker.is_valid(x)) else {
+            continue;
+        };
+        assert!(checker.is_valid(&sol[0].q));
+        forward_kinematics(&m, &sol[0].q, &mut poses);
+        let got = end_effector_pose(&m, &poses);
+        if (got.position - target.position).norm() < 1e-3 && rotation_error(&target.rotation, &got.rotation).norm() < 1e-2 {
+            ok += 1;
+        }
+    }
+    assert!(n >= 9000, "{n}");
+    let rate = ok as f64 / n as f64;
+    eprintln!("IK: {ok}/{n} = {:.3} %", 100.0 * rate);
+    assert!(rate >= 0.995, "IK success {rate}");
+}
