@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 
+mod bench_cmd;
 mod ik_cmd;
 mod robot_cmd;
 mod scene_cmd;
@@ -67,6 +68,11 @@ enum Command {
     },
     /// Inverse kinematics for one pose or a file of poses.
     Ik(ik_cmd::IkArgs),
+    /// Timing loops for the hot paths (JSON out), used with the peer scripts in bench/peers/.
+    Bench {
+        #[command(subcommand)]
+        command: bench_cmd::BenchCommand,
+    },
 }
 
 fn main() -> ExitCode {
@@ -76,6 +82,7 @@ fn main() -> ExitCode {
         Command::Validate(a) => scene_cmd::validate(a),
         Command::Robot { command } => robot_cmd::run(command),
         Command::Ik(a) => ik_cmd::run(a),
+        Command::Bench { command } => bench_cmd::run(command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

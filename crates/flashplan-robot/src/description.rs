@@ -250,7 +250,7 @@ fn build(
                     ));
                 }
                 let o = pending.compose(&origin);
-                arm_joints.push(Joint { name: j.name.clone(), origin: o, lower: lo, upper: hi });
+                arm_joints.push(Joint::new(j.name.clone(), o, lo, hi));
                 pending = Pose::default();
                 frame_of.insert(j.child.link.as_str(), (arm_joints.len(), Pose::default()));
             }

@@ -5,7 +5,7 @@
 use nalgebra::{Matrix3, SVector, Vector3};
 
 use crate::error::RobotError;
-use crate::kinematics::joint_rotation;
+use crate::kinematics::joint_rotation_sc;
 use crate::model::RobotModel;
 use crate::{JointVector, MassMatrix, DOF};
 
@@ -47,8 +47,9 @@ impl Default for DynamicsWorkspace {
 
 impl DynamicsWorkspace {
     fn set_configuration(&mut self, model: &RobotModel, q: &JointVector) {
+        let sc: [(f64, f64); DOF] = std::array::from_fn(|i| crate::spatial::sin_cos(q[i]));
         for i in 0..DOF {
-            self.rot[i] = joint_rotation(&model.joints[i].origin.rotation, q[i]);
+            self.rot[i] = joint_rotation_sc(&model.joints[i].origin.rotation, sc[i]);
         }
     }
 }

@@ -25,10 +25,10 @@ impl FramePoses {
     }
 }
 
-/// Rotation of a joint frame in its parent at angle `q`: origin rotation times Rz(q).
+
+/// [`joint_rotation`] from a precomputed (sin q, cos q).
 #[inline(always)]
-pub(crate) fn joint_rotation(origin: &Matrix3<f64>, q: f64) -> Matrix3<f64> {
-    let (s, c) = q.sin_cos();
+pub(crate) fn joint_rotation_sc(origin: &Matrix3<f64>, (s, c): (f64, f64)) -> Matrix3<f64> {
     let a0 = origin.column(0);
     let a1 = origin.column(1);
     Matrix3::from_columns(&[a0 * c + a1 * s, a1 * c - a0 * s, origin.column(2).into_owned()])
@@ -36,11 +36,22 @@ pub(crate) fn joint_rotation(origin: &Matrix3<f64>, q: f64) -> Matrix3<f64> {
 
 /// Fills `out` with the world pose of every moving frame at `q`.
 pub fn forward_kinematics(model: &RobotModel, q: &JointVector, out: &mut FramePoses) {
+    // All trigonometry first: the 7 polynomial evaluations are independent and overlap in the
+    // pipeline, while the frame chain below is inherently serial.
+    let sc: [(f64, f64); DOF] = std::array::from_fn(|i| crate::spatial::sin_cos(q[i]));
     for i in 0..DOF {
         let j = &model.joints[i];
         let parent_r = out.rotations[i];
         out.positions[i + 1] = parent_r * j.origin.position + out.positions[i];
-        out.rotations[i + 1] = joint_rotation(&(parent_r * j.origin.rotation), q[i]);
+        let a = match j.signed_permutation {
+            Some(p) => Matrix3::from_columns(&[
+                parent_r.column(p[0].0) * p[0].1,
+                parent_r.column(p[1].0) * p[1].1,
+                parent_r.column(p[2].0) * p[2].1,
+            ]),
+            None => parent_r * j.origin.rotation,
+        };
+        out.rotations[i + 1] = joint_rotation_sc(&a, sc[i]);
     }
 }
 

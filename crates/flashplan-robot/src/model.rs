@@ -14,6 +14,26 @@ pub struct Joint {
     pub origin: Pose,
     pub lower: f64,
     pub upper: f64,
+    /// When the origin rotation is a signed permutation (as every Panda joint's is: 0 or
+    /// +-90 deg about x), column j of it is `sign * e_index`: FK then permutes columns instead of
+    /// multiplying matrices.
+    pub signed_permutation: Option<[(usize, f64); 3]>,
+}
+
+impl Joint {
+    pub fn new(name: String, origin: Pose, lower: f64, upper: f64) -> Joint {
+        let r = origin.rotation;
+        let mut perm = [(0usize, 0.0f64); 3];
+        let mut ok = true;
+        for (j, slot) in perm.iter_mut().enumerate() {
+            let col = r.column(j);
+            match (0..3).find(|&i| (col[i].abs() - 1.0).abs() < 1e-12) {
+                Some(i) if (0..3).all(|k| k == i || col[k].abs() < 1e-12) => *slot = (i, col[i].signum()),
+                _ => ok = false,
+            }
+        }
+        Joint { name, origin, lower, upper, signed_permutation: ok.then_some(perm) }
+    }
 }
 
 /// The rigid body moved by one joint: its link plus every link fixed to it.

@@ -14,8 +14,11 @@ use crate::scene::Scene;
 /// Joint-space resolution of motion checks (max-norm, rad). SPEC 2 asks for at most 0.02.
 pub const DEFAULT_MOTION_RESOLUTION: f64 = 0.02;
 /// Upper bound on robot spheres, so world positions live on the stack.
-pub const MAX_SPHERES: usize = 128;
-const MAX_GROUPS: usize = 64;
+pub const MAX_SPHERES: usize = 64;
+const MAX_GROUPS: usize = 16;
+const MAX_CLUSTERS: usize = 32;
+/// Spheres per cluster: the second level of bounding spheres, between link and sphere.
+const CLUSTER_SIZE: usize = 4;
 
 #[derive(Debug, Error, PartialEq)]
 pub enum CollisionError {
@@ -28,10 +31,19 @@ pub enum CollisionError {
 }
 
 #[derive(Debug, Clone, Copy)]
+struct Cluster {
+    start: usize,
+    end: usize,
+    center: [f64; 3],
+    radius: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
 struct Group {
     frame: usize,
     start: usize,
     end: usize,
+    clusters: (usize, usize),
     /// Bounding sphere in the frame.
     bound_center: [f64; 3],
     bound_radius: f64,
@@ -67,6 +79,7 @@ pub struct CollisionChecker {
     sz: Vec<f64>,
     sr: Vec<f64>,
     groups: Vec<Group>,
+    clusters: Vec<Cluster>,
     group_names: Vec<String>,
     /// Groups in the order the environment test visits them (end effector first: it moves most).
     env_order: Vec<usize>,
@@ -77,12 +90,39 @@ pub struct CollisionChecker {
     resolution: f64,
 }
 
-/// World positions of robot spheres, filled group by group on demand.
+/// World positions of cluster centres (filled per group) and robot spheres (filled per
+/// cluster), computed on demand so a configuration far from everything transforms few spheres.
 struct SphereCache {
     x: [f64; MAX_SPHERES],
     y: [f64; MAX_SPHERES],
     z: [f64; MAX_SPHERES],
-    done: u64,
+    cluster: [[f64; 3]; MAX_CLUSTERS],
+    groups_done: u64,
+    clusters_done: u64,
+}
+
+impl SphereCache {
+    fn new() -> Self {
+        SphereCache {
+            x: [0.0; MAX_SPHERES],
+            y: [0.0; MAX_SPHERES],
+            z: [0.0; MAX_SPHERES],
+            cluster: [[0.0; 3]; MAX_CLUSTERS],
+            groups_done: 0,
+            clusters_done: 0,
+        }
+    }
+}
+
+/// Bounding sphere (centre, radius) of spheres `range` of the SoA arrays.
+fn bounding_sphere(x: &[f64], y: &[f64], z: &[f64], r: &[f64], range: std::ops::Range<usize>) -> ([f64; 3], f64) {
+    let count = range.len() as f64;
+    let mean = |v: &[f64]| v[range.clone()].iter().sum::<f64>() / count;
+    let center = [mean(x), mean(y), mean(z)];
+    let radius = range
+        .map(|k| dist2([x[k], y[k], z[k]], center).sqrt() + r[k])
+        .fold(0.0, f64::max);
+    (center, radius)
 }
 
 impl CollisionChecker {
@@ -97,6 +137,23 @@ impl CollisionChecker {
         }
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by_key(|&k| robot.spheres[k].group);
+        // Within a link, sort along its longest extent so that consecutive spheres form compact
+        // clusters.
+        let mut begin = 0;
+        while begin < n {
+            let g = robot.spheres[order[begin]].group;
+            let end = (begin..n).find(|&k| robot.spheres[order[k]].group != g).unwrap_or(n);
+            let extent = |axis: usize| {
+                let v = order[begin..end].iter().map(|&k| robot.spheres[k].center[axis]);
+                v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+            };
+            let axis = (0..3).max_by(|&a, &b| extent(a).total_cmp(&extent(b))).unwrap_or(0);
+            order[begin..end].sort_by(|&a, &b| robot.spheres[a].center[axis].total_cmp(&robot.spheres[b].center[axis]));
+            begin = end;
+        }
+        if n.div_ceil(CLUSTER_SIZE) + robot.collision_groups.len() > MAX_CLUSTERS {
+            return Err(CollisionError::TooManySpheres(n));
+        }
         let mut c = CollisionChecker {
             robot: robot.clone(),
             sx: order.iter().map(|&k| robot.spheres[k].center.x).collect(),
@@ -104,6 +161,7 @@ impl CollisionChecker {
             sz: order.iter().map(|&k| robot.spheres[k].center.z).collect(),
             sr: order.iter().map(|&k| robot.spheres[k].radius).collect(),
             groups: Vec::new(),
+            clusters: Vec::new(),
             group_names: Vec::new(),
             env_order: Vec::new(),
             self_pairs: Vec::new(),
@@ -121,19 +179,25 @@ impl CollisionChecker {
             while end < n && robot.spheres[order[end]].group == g {
                 end += 1;
             }
-            let count = (end - start) as f64;
-            let mean = |v: &[f64]| v[start..end].iter().sum::<f64>() / count;
-            let center = [mean(&c.sx), mean(&c.sy), mean(&c.sz)];
-            let radius = (start..end)
-                .map(|k| {
-                    let d = [c.sx[k] - center[0], c.sy[k] - center[1], c.sz[k] - center[2]];
-                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + c.sr[k]
-                })
-                .fold(0.0, f64::max);
+            let (center, radius) = bounding_sphere(&c.sx, &c.sy, &c.sz, &c.sr, start..end);
+            let first_cluster = c.clusters.len();
+            for cs in (start..end).step_by(CLUSTER_SIZE) {
+                let ce = (cs + CLUSTER_SIZE).min(end);
+                let (cc, cr) = bounding_sphere(&c.sx, &c.sy, &c.sz, &c.sr, cs..ce);
+                c.clusters.push(Cluster { start: cs, end: ce, center: cc, radius: cr });
+            }
             let frame = robot.spheres[order[start]].frame;
             group_index[g] = c.groups.len();
             c.group_names.push(robot.collision_groups[g].clone());
-            c.groups.push(Group { frame, start, end, bound_center: center, bound_radius: radius, check_floor: frame != 0 });
+            c.groups.push(Group {
+                frame,
+                start,
+                end,
+                clusters: (first_cluster, c.clusters.len()),
+                bound_center: center,
+                bound_radius: radius,
+                check_floor: frame != 0,
+            });
             start = end;
         }
         c.env_order = (0..c.groups.len()).rev().collect();
@@ -195,7 +259,7 @@ impl CollisionChecker {
 
     /// Collision test on precomputed frame poses (limits not checked).
     pub fn is_collision_free(&self, poses: &FramePoses) -> bool {
-        let mut cache = SphereCache { x: [0.0; MAX_SPHERES], y: [0.0; MAX_SPHERES], z: [0.0; MAX_SPHERES], done: 0 };
+        let mut cache = SphereCache::new();
         let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
         for (g, group) in self.groups.iter().enumerate() {
             bounds[g] = transform(poses, group.frame, group.bound_center);
@@ -206,17 +270,32 @@ impl CollisionChecker {
             let [cx, cy, cz] = bounds[g];
             let br = group.bound_radius;
             if group.check_floor && cz - br < self.floor_z {
-                self.fill(poses, g, &mut cache);
-                for k in group.start..group.end {
-                    if cache.z[k] - self.sr[k] < self.floor_z {
-                        return false;
+                self.fill_clusters(poses, g, &mut cache);
+                for c in group.clusters.0..group.clusters.1 {
+                    let cl = &self.clusters[c];
+                    if cache.cluster[c][2] - cl.radius < self.floor_z {
+                        self.fill_spheres(poses, g, c, &mut cache);
+                        for k in cl.start..cl.end {
+                            if cache.z[k] - self.sr[k] < self.floor_z {
+                                return false;
+                            }
+                        }
                     }
                 }
             }
             for b in 0..n_boxes {
-                if self.box_distance_squared(b, cx, cy, cz) < br * br {
-                    self.fill(poses, g, &mut cache);
-                    for k in group.start..group.end {
+                if self.box_distance_squared(b, cx, cy, cz) >= br * br {
+                    continue;
+                }
+                self.fill_clusters(poses, g, &mut cache);
+                for c in group.clusters.0..group.clusters.1 {
+                    let cl = &self.clusters[c];
+                    let [x, y, z] = cache.cluster[c];
+                    if self.box_distance_squared(b, x, y, z) >= cl.radius * cl.radius {
+                        continue;
+                    }
+                    self.fill_spheres(poses, g, c, &mut cache);
+                    for k in cl.start..cl.end {
                         let r = self.sr[k];
                         if self.box_distance_squared(b, cache.x[k], cache.y[k], cache.z[k]) < r * r {
                             return false;
@@ -226,19 +305,30 @@ impl CollisionChecker {
             }
         }
         for &(a, b) in &self.self_pairs {
-            let (ca, cb) = (bounds[a], bounds[b]);
             let rr = self.groups[a].bound_radius + self.groups[b].bound_radius;
-            if dist2(ca, cb) >= rr * rr {
+            if dist2(bounds[a], bounds[b]) >= rr * rr {
                 continue;
             }
-            self.fill(poses, a, &mut cache);
-            self.fill(poses, b, &mut cache);
+            self.fill_clusters(poses, a, &mut cache);
+            self.fill_clusters(poses, b, &mut cache);
             let (ga, gb) = (self.groups[a], self.groups[b]);
-            for i in ga.start..ga.end {
-                for j in gb.start..gb.end {
-                    let r = self.sr[i] + self.sr[j];
-                    if dist2([cache.x[i], cache.y[i], cache.z[i]], [cache.x[j], cache.y[j], cache.z[j]]) < r * r {
-                        return false;
+            for ca in ga.clusters.0..ga.clusters.1 {
+                for cb in gb.clusters.0..gb.clusters.1 {
+                    let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
+                    let rr = ka.radius + kb.radius;
+                    if dist2(cache.cluster[ca], cache.cluster[cb]) >= rr * rr {
+                        continue;
+                    }
+                    self.fill_spheres(poses, a, ca, &mut cache);
+                    self.fill_spheres(poses, b, cb, &mut cache);
+                    for i in ka.start..ka.end {
+                        for j in kb.start..kb.end {
+                            let r = self.sr[i] + self.sr[j];
+                            let d = dist2([cache.x[i], cache.y[i], cache.z[i]], [cache.x[j], cache.y[j], cache.z[j]]);
+                            if d < r * r {
+                                return false;
+                            }
+                        }
                     }
                 }
             }
@@ -258,15 +348,28 @@ impl CollisionChecker {
     }
 
     #[inline(always)]
-    fn fill(&self, poses: &FramePoses, g: usize, cache: &mut SphereCache) {
-        if cache.done & (1 << g) != 0 {
+    fn fill_clusters(&self, poses: &FramePoses, g: usize, cache: &mut SphereCache) {
+        if cache.groups_done & (1 << g) != 0 {
             return;
         }
-        cache.done |= 1 << g;
+        cache.groups_done |= 1 << g;
         let group = &self.groups[g];
-        let r = &poses.rotations[group.frame];
-        let p = &poses.positions[group.frame];
-        for k in group.start..group.end {
+        for c in group.clusters.0..group.clusters.1 {
+            cache.cluster[c] = transform(poses, group.frame, self.clusters[c].center);
+        }
+    }
+
+    #[inline(always)]
+    fn fill_spheres(&self, poses: &FramePoses, g: usize, c: usize, cache: &mut SphereCache) {
+        if cache.clusters_done & (1 << c) != 0 {
+            return;
+        }
+        cache.clusters_done |= 1 << c;
+        let frame = self.groups[g].frame;
+        let r = &poses.rotations[frame];
+        let p = &poses.positions[frame];
+        let cl = &self.clusters[c];
+        for k in cl.start..cl.end {
             let (x, y, z) = (self.sx[k], self.sy[k], self.sz[k]);
             cache.x[k] = r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + p.x;
             cache.y[k] = r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + p.y;
@@ -391,9 +494,11 @@ impl CollisionChecker {
     fn world_spheres(&self, q: &JointVector) -> Vec<(f64, f64, f64)> {
         let mut poses = FramePoses::default();
         forward_kinematics(&self.robot, q, &mut poses);
-        let mut cache = SphereCache { x: [0.0; MAX_SPHERES], y: [0.0; MAX_SPHERES], z: [0.0; MAX_SPHERES], done: 0 };
-        for g in 0..self.groups.len() {
-            self.fill(&poses, g, &mut cache);
+        let mut cache = SphereCache::new();
+        for (g, group) in self.groups.iter().enumerate() {
+            for c in group.clusters.0..group.clusters.1 {
+                self.fill_spheres(&poses, g, c, &mut cache);
+            }
         }
         (0..self.sr.len()).map(|k| (cache.x[k], cache.y[k], cache.z[k])).collect()
     }
