@@ -7,7 +7,9 @@ use std::time::Instant;
 use clap::{Args, Subcommand};
 use flashplan_robot::dynamics::{aba, crba, gravity, rnea, DynamicsWorkspace};
 use flashplan_robot::ik::{solve_ik, IkOptions};
-use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
+use flashplan_robot::kinematics::{
+    end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses,
+};
 use flashplan_robot::model::joint_vector;
 use flashplan_robot::JointVector;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
@@ -96,26 +98,41 @@ fn robot(args: RobotBenchArgs) -> Result<(), String> {
     let model = args.robot.load()?;
     let states: Vec<State> = match &args.states {
         Some(p) => {
-            let v: Value = serde_json::from_str(&read_text(p)?).map_err(|e| format!("{}: malformed JSON: {e}", p.display()))?;
+            let v: Value = serde_json::from_str(&read_text(p)?)
+                .map_err(|e| format!("{}: malformed JSON: {e}", p.display()))?;
             let list = v.as_array().ok_or("states: expected a JSON list")?;
             let get = |s: &Value, i: usize, k: &str| -> Result<JointVector, String> {
-                let nums: Vec<f64> = s[k].as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
+                let nums: Vec<f64> = s[k]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+                    .unwrap_or_default();
                 joint_vector(&format!("states[{i}].{k}"), &nums).map_err(|e| e.to_string())
             };
             list.iter()
                 .enumerate()
-                .map(|(i, s)| Ok(State { q: get(s, i, "q")?, qd: get(s, i, "qd")?, qdd: get(s, i, "qdd")?, tau: get(s, i, "tau")? }))
+                .map(|(i, s)| {
+                    Ok(State {
+                        q: get(s, i, "q")?,
+                        qd: get(s, i, "qd")?,
+                        qdd: get(s, i, "qdd")?,
+                        tau: get(s, i, "tau")?,
+                    })
+                })
                 .collect::<Result<_, String>>()?
         }
         None => {
             let mut rng = ChaCha8Rng::seed_from_u64(1);
-            let mut u = |lo: f64, hi: f64| lo + (hi - lo) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64);
+            let mut u = |lo: f64, hi: f64| {
+                lo + (hi - lo) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+            };
             (0..64)
                 .map(|_| State {
                     q: std::array::from_fn(|i| u(model.joints[i].lower, model.joints[i].upper)),
                     qd: std::array::from_fn(|_| u(-2.0, 2.0)),
                     qdd: std::array::from_fn(|_| u(-5.0, 5.0)),
-                    tau: std::array::from_fn(|i| u(-model.effort_limits[i], model.effort_limits[i])),
+                    tau: std::array::from_fn(|i| {
+                        u(-model.effort_limits[i], model.effort_limits[i])
+                    }),
                 })
                 .collect()
         }
@@ -127,26 +144,44 @@ fn robot(args: RobotBenchArgs) -> Result<(), String> {
     let mut poses = FramePoses::default();
     let reps = 2000;
     let mut results = serde_json::Map::new();
-    results.insert("fk".into(), time_per_input(&states, reps, |s| {
-        forward_kinematics(&model, black_box(&s.q), &mut poses);
-        black_box(end_effector_pose(&model, &poses));
-    }));
-    results.insert("fk_jacobian".into(), time_per_input(&states, reps, |s| {
-        forward_kinematics(&model, black_box(&s.q), &mut poses);
-        black_box(end_effector_jacobian(&model, &poses));
-    }));
-    results.insert("rnea".into(), time_per_input(&states, reps, |s| {
-        black_box(rnea(&model, &mut ws, black_box(&s.q), &s.qd, &s.qdd));
-    }));
-    results.insert("crba".into(), time_per_input(&states, reps, |s| {
-        black_box(crba(&model, &mut ws, black_box(&s.q)));
-    }));
-    results.insert("gravity".into(), time_per_input(&states, reps, |s| {
-        black_box(gravity(&model, &mut ws, black_box(&s.q)));
-    }));
-    results.insert("aba".into(), time_per_input(&states, reps, |s| {
-        black_box(aba(&model, &mut ws, black_box(&s.q), &s.qd, &s.tau).ok());
-    }));
+    results.insert(
+        "fk".into(),
+        time_per_input(&states, reps, |s| {
+            forward_kinematics(&model, black_box(&s.q), &mut poses);
+            black_box(end_effector_pose(&model, &poses));
+        }),
+    );
+    results.insert(
+        "fk_jacobian".into(),
+        time_per_input(&states, reps, |s| {
+            forward_kinematics(&model, black_box(&s.q), &mut poses);
+            black_box(end_effector_jacobian(&model, &poses));
+        }),
+    );
+    results.insert(
+        "rnea".into(),
+        time_per_input(&states, reps, |s| {
+            black_box(rnea(&model, &mut ws, black_box(&s.q), &s.qd, &s.qdd));
+        }),
+    );
+    results.insert(
+        "crba".into(),
+        time_per_input(&states, reps, |s| {
+            black_box(crba(&model, &mut ws, black_box(&s.q)));
+        }),
+    );
+    results.insert(
+        "gravity".into(),
+        time_per_input(&states, reps, |s| {
+            black_box(gravity(&model, &mut ws, black_box(&s.q)));
+        }),
+    );
+    results.insert(
+        "aba".into(),
+        time_per_input(&states, reps, |s| {
+            black_box(aba(&model, &mut ws, black_box(&s.q), &s.qd, &s.tau).ok());
+        }),
+    );
     // IK: targets from FK of the states, seeded at the ready configuration; one call per sample.
     let targets: Vec<_> = states
         .iter()
@@ -156,19 +191,27 @@ fn robot(args: RobotBenchArgs) -> Result<(), String> {
         })
         .collect();
     let options = IkOptions::default();
-    results.insert("ik".into(), time_per_input(&targets, 20, |t| {
-        black_box(solve_ik(&model, t, &model.ready_configuration, &options, |_| true).ok());
-    }));
+    results.insert(
+        "ik".into(),
+        time_per_input(&targets, 20, |t| {
+            black_box(solve_ik(&model, t, &model.ready_configuration, &options, |_| true).ok());
+        }),
+    );
     let report = json!({"end_effector": model.end_effector.name(), "states": states.len(), "results": results});
-    write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
+    write_output(
+        &args.out,
+        &serde_json::to_string_pretty(&report).expect("json"),
+    )
 }
 
 fn collision(args: CollisionBenchArgs) -> Result<(), String> {
     let model = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let mut checker = CollisionChecker::new(&model, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
-    let (mut valid_times, mut invalid_times, mut motion_valid, mut motion_invalid) = (vec![], vec![], vec![], vec![]);
+    let mut checker =
+        CollisionChecker::new(&model, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let (mut valid_times, mut invalid_times, mut motion_valid, mut motion_invalid) =
+        (vec![], vec![], vec![], vec![]);
     for q in &file.queries {
         checker.set_scene(&q.scene(file.floor_z));
         let mut configs = vec![q.q_init, q.q_goal];
@@ -182,13 +225,21 @@ fn collision(args: CollisionBenchArgs) -> Result<(), String> {
             black_box(checker.is_valid(black_box(c)));
         });
         for (c, t) in configs.iter().zip(times) {
-            if checker.is_valid(c) { valid_times.push(t) } else { invalid_times.push(t) }
+            if checker.is_valid(c) {
+                valid_times.push(t)
+            } else {
+                invalid_times.push(t)
+            }
         }
         let line = [(q.q_init, q.q_goal)];
         let t = per_input_ns(&line, 2, |(a, b)| {
             black_box(checker.is_motion_valid(black_box(a), b));
         })[0];
-        if checker.is_motion_valid(&q.q_init, &q.q_goal) { motion_valid.push(t) } else { motion_invalid.push(t) }
+        if checker.is_motion_valid(&q.q_init, &q.q_goal) {
+            motion_valid.push(t)
+        } else {
+            motion_invalid.push(t)
+        }
     }
     let mut all = valid_times.clone();
     all.extend(&invalid_times);
@@ -201,5 +252,8 @@ fn collision(args: CollisionBenchArgs) -> Result<(), String> {
         "is_motion_valid_valid_lines": summarize(motion_valid),
         "is_motion_valid_invalid_lines": summarize(motion_invalid),
     });
-    write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
+    write_output(
+        &args.out,
+        &serde_json::to_string_pretty(&report).expect("json"),
+    )
 }

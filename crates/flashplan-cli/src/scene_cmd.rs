@@ -47,8 +47,15 @@ pub fn scenes(args: ScenesArgs) -> Result<(), String> {
         return Err("--floor-z must be finite".into());
     }
     let bar = progress_bar(args.count as u64, "scenes");
-    let file = generate_queries(&RandomBoxesV1::default(), &robot, floor_z, args.count, args.seed, &|| bar.inc(1))
-        .map_err(|e| e.to_string())?;
+    let file = generate_queries(
+        &RandomBoxesV1::default(),
+        &robot,
+        floor_z,
+        args.count,
+        args.seed,
+        &|| bar.inc(1),
+    )
+    .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     file.write(&args.out).map_err(|e| e.to_string())?;
     eprintln!(
@@ -74,7 +81,8 @@ pub struct ValidateArgs {
 pub fn validate(args: ValidateArgs) -> Result<(), String> {
     let robot = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
-    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let mut checker =
+        CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
     let (mut init_ok, mut goal_ok, mut line_ok) = (0, 0, 0);
     for q in &file.queries {
         checker.set_scene(&q.scene(file.floor_z));

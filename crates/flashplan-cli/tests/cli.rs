@@ -5,7 +5,10 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn flashplan(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flashplan")).args(args).output().expect("binary runs")
+    Command::new(env!("CARGO_BIN_EXE_flashplan"))
+        .args(args)
+        .output()
+        .expect("binary runs")
 }
 
 fn repo(path: &str) -> String {
@@ -36,7 +39,13 @@ fn assert_clear_error(out: &Output, needles: &[&str]) {
 
 #[test]
 fn help_is_everywhere() {
-    for args in [vec!["--help"], vec!["scenes", "--help"], vec!["validate", "--help"], vec!["robot", "eval", "--help"], vec!["ik", "--help"]] {
+    for args in [
+        vec!["--help"],
+        vec!["scenes", "--help"],
+        vec!["validate", "--help"],
+        vec!["robot", "eval", "--help"],
+        vec!["ik", "--help"],
+    ] {
         let out = flashplan(&args);
         assert!(out.status.success());
         assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
@@ -45,10 +54,25 @@ fn help_is_everywhere() {
 
 #[test]
 fn validate_reproduces_vamp_straight_line_verdicts_on_the_dev_set() {
-    let out = flashplan(&["validate", "--queries", &repo("data/queries-dev.json"), "--end-effector", "hand"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    let dev: Value = serde_json::from_str(&std::fs::read_to_string(repo("data/queries-dev.json")).unwrap()).unwrap();
+    let out = flashplan(&[
+        "validate",
+        "--queries",
+        &repo("data/queries-dev.json"),
+        "--end-effector",
+        "hand",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let dev: Value =
+        serde_json::from_str(&std::fs::read_to_string(repo("data/queries-dev.json")).unwrap())
+            .unwrap();
     let dev = dev["queries"].as_array().unwrap();
     assert_eq!(lines.len(), dev.len() + 1);
     let mut agree = 0;
@@ -58,7 +82,11 @@ fn validate_reproduces_vamp_straight_line_verdicts_on_the_dev_set() {
         assert_eq!(row["q_goal_valid"], Value::Bool(true), "VAMP-valid goal");
         agree += (row["straight_line_valid"] == q["straight_line_valid"]) as usize;
     }
-    assert!(agree as f64 >= 0.995 * dev.len() as f64, "{agree}/{}", dev.len());
+    assert!(
+        agree as f64 >= 0.995 * dev.len() as f64,
+        "{agree}/{}",
+        dev.len()
+    );
     let summary = &lines.last().unwrap()["summary"];
     assert_eq!(summary["queries"], 300);
     assert_eq!(summary["end_effector"], "hand");
@@ -70,11 +98,23 @@ fn scenes_are_deterministic_and_validate_as_valid() {
     let b = tmp("b.json");
     for (p, threads) in [(&a, "1"), (&b, "2")] {
         let out = Command::new(env!("CARGO_BIN_EXE_flashplan"))
-            .args(["scenes", "--count", "40", "--seed", "9", "--out", p.to_str().unwrap()])
+            .args([
+                "scenes",
+                "--count",
+                "40",
+                "--seed",
+                "9",
+                "--out",
+                p.to_str().unwrap(),
+            ])
             .env("RAYON_NUM_THREADS", threads)
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     let out = flashplan(&["validate", "--queries", a.to_str().unwrap()]);
@@ -86,8 +126,10 @@ fn scenes_are_deterministic_and_validate_as_valid() {
 
 #[test]
 fn robot_eval_matches_the_pinocchio_fixture() {
-    let fixture: Value =
-        serde_json::from_str(&std::fs::read_to_string(repo("tests/fixtures/pinocchio_dynamics.json")).unwrap()).unwrap();
+    let fixture: Value = serde_json::from_str(
+        &std::fs::read_to_string(repo("tests/fixtures/pinocchio_dynamics.json")).unwrap(),
+    )
+    .unwrap();
     let states = &fixture["variants"]["hand"];
     let input: Vec<Value> = states
         .as_array()
@@ -98,24 +140,51 @@ fn robot_eval_matches_the_pinocchio_fixture() {
         .collect();
     let path = write("states.json", &serde_json::to_string(&input).unwrap());
     let out = flashplan(&["robot", "eval", "--states", &path, "--end-effector", "hand"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let got: Value = serde_json::from_slice(&out.stdout).unwrap();
     let flat = |v: &Value| -> Vec<f64> {
         match v {
-            Value::Array(a) => a.iter().flat_map(|x| match x {
-                Value::Array(_) => x.as_array().unwrap().iter().map(|y| y.as_f64().unwrap()).collect::<Vec<_>>(),
-                _ => vec![x.as_f64().unwrap()],
-            }).collect(),
+            Value::Array(a) => a
+                .iter()
+                .flat_map(|x| match x {
+                    Value::Array(_) => x
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|y| y.as_f64().unwrap())
+                        .collect::<Vec<_>>(),
+                    _ => vec![x.as_f64().unwrap()],
+                })
+                .collect(),
             _ => panic!("not an array"),
         }
     };
     for (k, g) in got.as_array().unwrap().iter().enumerate() {
         let s = &states[k];
-        for key in ["tau_rnea", "gravity", "mass_matrix", "nle", "qdd_aba", "ee_position", "ee_rotation", "ee_jacobian", "link_origins"] {
+        for key in [
+            "tau_rnea",
+            "gravity",
+            "mass_matrix",
+            "nle",
+            "qdd_aba",
+            "ee_position",
+            "ee_rotation",
+            "ee_jacobian",
+            "link_origins",
+        ] {
             let (a, b) = (flat(&g[key]), flat(&s[key]));
             assert_eq!(a.len(), b.len(), "{key}");
             let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-            let err = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale;
+            let err = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+                / scale;
             assert!(err < 1e-9, "state {k} {key}: {err}");
         }
     }
@@ -124,7 +193,11 @@ fn robot_eval_matches_the_pinocchio_fixture() {
 #[test]
 fn ik_single_pose_and_file() {
     let out = flashplan(&["ik", "--pose", "0.5", "0.0", "0.5", "3.14159", "0", "0"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["success"], true);
     assert!(v["position_error_m"].as_f64().unwrap() < 1e-3);
@@ -137,7 +210,11 @@ fn ik_single_pose_and_file() {
             {"position": [0.4, -0.2, 0.5], "rotation": [[1, 0, 0], [0, -1, 0], [0, 0, -1]]}]"#,
     );
     let out = flashplan(&["ik", "--poses", &poses]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 3);
@@ -154,39 +231,92 @@ fn bad_input_gets_clear_errors() {
     let mut v: Value = serde_json::from_str(&dev).unwrap();
     v["queries"][2]["q_goal"] = serde_json::json!([0.0, 0.0, 0.0]);
     let short = write("short.json", &v.to_string());
-    assert_clear_error(&flashplan(&["validate", "--queries", &short]), &["queries[2] (id 2).q_goal", "expected 7 numbers"]);
+    assert_clear_error(
+        &flashplan(&["validate", "--queries", &short]),
+        &["queries[2] (id 2).q_goal", "expected 7 numbers"],
+    );
 
     let mut v: Value = serde_json::from_str(&dev).unwrap();
     v["queries"][1]["boxes"][0]["size"] = serde_json::json!([0.1, -0.2, 0.1]);
     let neg = write("neg.json", &v.to_string());
-    assert_clear_error(&flashplan(&["validate", "--queries", &neg]), &["queries[1] (id 1).boxes[0]", "size"]);
+    assert_clear_error(
+        &flashplan(&["validate", "--queries", &neg]),
+        &["queries[1] (id 1).boxes[0]", "size"],
+    );
 
     let nan = write("nan.json", &dev.replacen("-0.031", "NaN", 1));
-    assert_clear_error(&flashplan(&["validate", "--queries", &nan]), &["malformed JSON"]);
+    assert_clear_error(
+        &flashplan(&["validate", "--queries", &nan]),
+        &["malformed JSON"],
+    );
     let empty = write("empty.json", "");
     assert_clear_error(&flashplan(&["validate", "--queries", &empty]), &["empty"]);
-    assert_clear_error(&flashplan(&["validate", "--queries", "/nonexistent/q.json"]), &["cannot read"]);
+    assert_clear_error(
+        &flashplan(&["validate", "--queries", "/nonexistent/q.json"]),
+        &["cannot read"],
+    );
 
     // A start outside the limits is reported per query, with the joint named.
     let mut v: Value = serde_json::from_str(&dev).unwrap();
     v["queries"][0]["q_init"][3] = serde_json::json!(0.5);
-    let out = flashplan(&["validate", "--queries", &write("limits.json", &v.to_string())]);
+    let out = flashplan(&[
+        "validate",
+        "--queries",
+        &write("limits.json", &v.to_string()),
+    ]);
     assert!(out.status.success());
-    let first: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().next().unwrap()).unwrap();
+    let first: Value =
+        serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().next().unwrap()).unwrap();
     assert_eq!(first["q_init_valid"], false);
-    assert!(first["errors"][0].as_str().unwrap().contains("joint 4"), "{first}");
+    assert!(
+        first["errors"][0].as_str().unwrap().contains("joint 4"),
+        "{first}"
+    );
 
-    let states = write("bad_states.json", r#"[{"q": [0, 0, 0, -1.5, 0, 1.5, 0], "qd": [0, 0], "qdd": [0,0,0,0,0,0,0], "tau": [0,0,0,0,0,0,0]}]"#);
-    assert_clear_error(&flashplan(&["robot", "eval", "--states", &states]), &["states[0].qd", "expected 7 values, got 2"]);
-    let states = write("out_states.json", r#"[{"q": [0, 0, 0, 1.5, 0, 1.5, 0], "qd": [0,0,0,0,0,0,0], "qdd": [0,0,0,0,0,0,0], "tau": [0,0,0,0,0,0,0]}]"#);
-    assert_clear_error(&flashplan(&["robot", "eval", "--states", &states]), &["states[0].q", "joint 4"]);
-    assert_clear_error(&flashplan(&["robot", "eval", "--states", &write("no_states.json", "[]")]), &["empty"]);
+    let states = write(
+        "bad_states.json",
+        r#"[{"q": [0, 0, 0, -1.5, 0, 1.5, 0], "qd": [0, 0], "qdd": [0,0,0,0,0,0,0], "tau": [0,0,0,0,0,0,0]}]"#,
+    );
+    assert_clear_error(
+        &flashplan(&["robot", "eval", "--states", &states]),
+        &["states[0].qd", "expected 7 values, got 2"],
+    );
+    let states = write(
+        "out_states.json",
+        r#"[{"q": [0, 0, 0, 1.5, 0, 1.5, 0], "qd": [0,0,0,0,0,0,0], "qdd": [0,0,0,0,0,0,0], "tau": [0,0,0,0,0,0,0]}]"#,
+    );
+    assert_clear_error(
+        &flashplan(&["robot", "eval", "--states", &states]),
+        &["states[0].q", "joint 4"],
+    );
+    assert_clear_error(
+        &flashplan(&["robot", "eval", "--states", &write("no_states.json", "[]")]),
+        &["empty"],
+    );
 
-    let poses = write("bad_poses.json", r#"[{"position": [0.5, 0.1], "rpy": [0, 0, 0]}]"#);
-    assert_clear_error(&flashplan(&["ik", "--poses", &poses]), &["poses[0].position", "expected 3 numbers"]);
-    let poses = write("rot_poses.json", r#"[{"position": [0.5, 0.1, 0.3], "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]]}]"#);
-    assert_clear_error(&flashplan(&["ik", "--poses", &poses]), &["poses[0]", "rotation"]);
-    assert_clear_error(&flashplan(&["ik", "--pose", "0.5", "0", "0.5", "0", "0", "0", "--seed-q", "0", "0", "0", "0", "0", "0", "0"]), &["--seed-q", "joint 4"]);
+    let poses = write(
+        "bad_poses.json",
+        r#"[{"position": [0.5, 0.1], "rpy": [0, 0, 0]}]"#,
+    );
+    assert_clear_error(
+        &flashplan(&["ik", "--poses", &poses]),
+        &["poses[0].position", "expected 3 numbers"],
+    );
+    let poses = write(
+        "rot_poses.json",
+        r#"[{"position": [0.5, 0.1, 0.3], "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]]}]"#,
+    );
+    assert_clear_error(
+        &flashplan(&["ik", "--poses", &poses]),
+        &["poses[0]", "rotation"],
+    );
+    assert_clear_error(
+        &flashplan(&[
+            "ik", "--pose", "0.5", "0", "0.5", "0", "0", "0", "--seed-q", "0", "0", "0", "0", "0",
+            "0", "0",
+        ]),
+        &["--seed-q", "joint 4"],
+    );
 
     let out = flashplan(&["validate", "--queries", &short, "--end-effector", "gripper"]);
     assert_ne!(out.status.code(), Some(0));

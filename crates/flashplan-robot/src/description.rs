@@ -90,7 +90,9 @@ impl FromStr for LimitProfile {
         match s {
             "paper" => Ok(LimitProfile::Paper),
             "franka" => Ok(LimitProfile::Franka),
-            _ => Err(format!("unknown limit profile `{s}` (valid: paper, franka)")),
+            _ => Err(format!(
+                "unknown limit profile `{s}` (valid: paper, franka)"
+            )),
         }
     }
 }
@@ -120,7 +122,10 @@ struct LimitConfig {
 
 impl RobotModel {
     /// The project's embedded Panda description.
-    pub fn panda(end_effector: EndEffector, limits: LimitProfile) -> Result<RobotModel, RobotError> {
+    pub fn panda(
+        end_effector: EndEffector,
+        limits: LimitProfile,
+    ) -> Result<RobotModel, RobotError> {
         let urdf = match end_effector {
             EndEffector::None => PANDA_NONE,
             EndEffector::Hand => PANDA_HAND,
@@ -130,17 +135,26 @@ impl RobotModel {
     }
 
     /// Loads `DIR/panda.json` and the URDF it names for `end_effector`.
-    pub fn from_files(dir: &Path, end_effector: EndEffector, limits: LimitProfile) -> Result<RobotModel, RobotError> {
+    pub fn from_files(
+        dir: &Path,
+        end_effector: EndEffector,
+        limits: LimitProfile,
+    ) -> Result<RobotModel, RobotError> {
         let read = |p: &Path| {
-            std::fs::read_to_string(p).map_err(|source| RobotError::Io { path: p.display().to_string(), source })
+            std::fs::read_to_string(p).map_err(|source| RobotError::Io {
+                path: p.display().to_string(),
+                source,
+            })
         };
         let config_text = read(&dir.join("panda.json"))?;
-        let config: RobotConfig =
-            serde_json::from_str(&config_text).map_err(|e| RobotError::Config(format!("panda.json: {e}")))?;
+        let config: RobotConfig = serde_json::from_str(&config_text)
+            .map_err(|e| RobotError::Config(format!("panda.json: {e}")))?;
         let ee = config
             .end_effectors
             .get(end_effector.name())
-            .ok_or_else(|| RobotError::Config(format!("panda.json: end_effectors has no `{end_effector}`")))?;
+            .ok_or_else(|| {
+                RobotError::Config(format!("panda.json: end_effectors has no `{end_effector}`"))
+            })?;
         let urdf = read(&dir.join(&ee.urdf))?;
         Self::from_strings(&urdf, &config_text, end_effector, limits)
     }
@@ -152,16 +166,24 @@ impl RobotModel {
         end_effector: EndEffector,
         limits: LimitProfile,
     ) -> Result<RobotModel, RobotError> {
-        let config: RobotConfig =
-            serde_json::from_str(config).map_err(|e| RobotError::Config(format!("panda.json: {e}")))?;
-        let robot = urdf_rs::read_from_string(urdf).map_err(|e| RobotError::UrdfParse(e.to_string()))?;
+        let config: RobotConfig = serde_json::from_str(config)
+            .map_err(|e| RobotError::Config(format!("panda.json: {e}")))?;
+        let robot =
+            urdf_rs::read_from_string(urdf).map_err(|e| RobotError::UrdfParse(e.to_string()))?;
         build(&robot, &config, end_effector, limits)
     }
 }
 
+/// Mass, centre of mass and inertia about it, in a moving frame.
+type InertialPart = (f64, Vector3<f64>, Matrix3<f64>);
+
 fn check_finite(element: &str, field: &str, values: &[f64]) -> Result<(), RobotError> {
     match values.iter().find(|v| !v.is_finite()) {
-        Some(v) => Err(RobotError::description(element, field, format!("must be finite, got {v}"))),
+        Some(v) => Err(RobotError::description(
+            element,
+            field,
+            format!("must be finite, got {v}"),
+        )),
         None => Ok(()),
     }
 }
@@ -182,30 +204,53 @@ fn build(
         .ok_or_else(|| RobotError::Config(format!("limit_profiles has no `{limits}`")))?;
     for (field, v) in [("velocity", &profile.velocity), ("effort", &profile.effort)] {
         if v.iter().any(|x| !x.is_finite() || *x <= 0.0) {
-            return Err(RobotError::Config(format!("limit_profiles.{limits}.{field}: every limit must be finite and > 0")));
+            return Err(RobotError::Config(format!(
+                "limit_profiles.{limits}.{field}: every limit must be finite and > 0"
+            )));
         }
     }
 
-    let links: HashMap<&str, &urdf_rs::Link> = robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    let links: HashMap<&str, &urdf_rs::Link> =
+        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     if !links.contains_key(config.base_link.as_str()) {
-        return Err(RobotError::description("robot", "link", format!("base link `{}` not found", config.base_link)));
+        return Err(RobotError::description(
+            "robot",
+            "link",
+            format!("base link `{}` not found", config.base_link),
+        ));
     }
     if !links.contains_key(ee.tip_link.as_str()) {
-        return Err(RobotError::description("robot", "link", format!("end-effector link `{}` not found", ee.tip_link)));
+        return Err(RobotError::description(
+            "robot",
+            "link",
+            format!("end-effector link `{}` not found", ee.tip_link),
+        ));
     }
     let mut joint_by_child: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
     for j in &robot.joints {
         let element = format!("joint `{}`", j.name);
         if !links.contains_key(j.parent.link.as_str()) {
-            return Err(RobotError::description(element, "parent", format!("unknown link `{}`", j.parent.link)));
+            return Err(RobotError::description(
+                element,
+                "parent",
+                format!("unknown link `{}`", j.parent.link),
+            ));
         }
         if !links.contains_key(j.child.link.as_str()) {
-            return Err(RobotError::description(element, "child", format!("unknown link `{}`", j.child.link)));
+            return Err(RobotError::description(
+                element,
+                "child",
+                format!("unknown link `{}`", j.child.link),
+            ));
         }
         check_finite(&element, "origin.xyz", &j.origin.xyz.0)?;
         check_finite(&element, "origin.rpy", &j.origin.rpy.0)?;
         if joint_by_child.insert(j.child.link.as_str(), j).is_some() {
-            return Err(RobotError::description(element, "child", format!("link `{}` has two parents", j.child.link)));
+            return Err(RobotError::description(
+                element,
+                "child",
+                format!("link `{}` has two parents", j.child.link),
+            ));
         }
     }
 
@@ -214,7 +259,11 @@ fn build(
     let mut link = ee.tip_link.as_str();
     while link != config.base_link {
         let j = joint_by_child.get(link).ok_or_else(|| {
-            RobotError::description(format!("link `{link}`"), "parent", "not connected to the base link")
+            RobotError::description(
+                format!("link `{link}`"),
+                "parent",
+                "not connected to the base link",
+            )
         })?;
         chain.push(*j);
         link = j.parent.link.as_str();
@@ -238,7 +287,10 @@ fn build(
                     return Err(RobotError::description(
                         element,
                         "axis.xyz",
-                        format!("only revolute joints about z (0 0 1) are supported, got {:?}", j.axis.xyz.0),
+                        format!(
+                            "only revolute joints about z (0 0 1) are supported, got {:?}",
+                            j.axis.xyz.0
+                        ),
                     ));
                 }
                 let (lo, hi) = (j.limit.lower, j.limit.upper);
@@ -258,13 +310,21 @@ fn build(
                 let (frame, parent_pose) = frame_of[j.parent.link.as_str()];
                 let pose = parent_pose.compose(&origin);
                 if frame != arm_joints.len() {
-                    return Err(RobotError::description(element, "parent", "fixed joint off the chain order"));
+                    return Err(RobotError::description(
+                        element,
+                        "parent",
+                        "fixed joint off the chain order",
+                    ));
                 }
                 pending = pose;
                 frame_of.insert(j.child.link.as_str(), (frame, pose));
             }
             ref other => {
-                return Err(RobotError::description(element, "type", format!("unsupported joint type {other:?} on the arm chain")))
+                return Err(RobotError::description(
+                    element,
+                    "type",
+                    format!("unsupported joint type {other:?} on the arm chain"),
+                ))
             }
         }
     }
@@ -272,11 +332,18 @@ fn build(
         return Err(RobotError::description(
             "robot",
             "joint",
-            format!("expected {DOF} revolute joints from base to tip, found {}", arm_joints.len()),
+            format!(
+                "expected {DOF} revolute joints from base to tip, found {}",
+                arm_joints.len()
+            ),
         ));
     }
     if frame_of[ee.tip_link.as_str()].0 != DOF {
-        return Err(RobotError::description(format!("link `{}`", ee.tip_link), "parent", "tip must follow the last joint"));
+        return Err(RobotError::description(
+            format!("link `{}`", ee.tip_link),
+            "parent",
+            "tip must follow the last joint",
+        ));
     }
     let tip_pose = frame_of[ee.tip_link.as_str()].1;
 
@@ -305,27 +372,45 @@ fn build(
 
     // Merge every link's inertial into its moving frame's body (as Pinocchio does with fixed joints).
     let mut warnings = Vec::new();
-    let mut parts: Vec<Vec<(f64, Vector3<f64>, Matrix3<f64>)>> = vec![Vec::new(); DOF + 1];
+    let mut parts: Vec<Vec<InertialPart>> = vec![Vec::new(); DOF + 1];
     let mut spheres = Vec::new();
     let mut groups: Vec<String> = Vec::new();
     for l in &robot.links {
         let Some(&(frame, pose)) = frame_of.get(l.name.as_str()) else {
-            return Err(RobotError::description(format!("link `{}`", l.name), "parent", "not connected to the base link"));
+            return Err(RobotError::description(
+                format!("link `{}`", l.name),
+                "parent",
+                "not connected to the base link",
+            ));
         };
         let element = format!("link `{}`", l.name);
         let inertial = &l.inertial;
         let m = inertial.mass.value;
         if !m.is_finite() || m < 0.0 {
-            return Err(RobotError::description(&element, "inertial.mass", format!("must be finite and >= 0, got {m}")));
+            return Err(RobotError::description(
+                &element,
+                "inertial.mass",
+                format!("must be finite and >= 0, got {m}"),
+            ));
         }
         check_finite(&element, "inertial.origin.xyz", &inertial.origin.xyz.0)?;
         check_finite(&element, "inertial.origin.rpy", &inertial.origin.rpy.0)?;
         let i = &inertial.inertia;
-        check_finite(&element, "inertial.inertia", &[i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz])?;
-        let inertia = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+        check_finite(
+            &element,
+            "inertial.inertia",
+            &[i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz],
+        )?;
+        let inertia = Matrix3::new(
+            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+        );
         let eig = SymmetricEigen::new(inertia).eigenvalues;
         if eig.iter().any(|&e| e < -1e-12) {
-            return Err(RobotError::description(&element, "inertial.inertia", format!("not positive semi-definite (eigenvalues {eig:?})")));
+            return Err(RobotError::description(
+                &element,
+                "inertial.inertia",
+                format!("not positive semi-definite (eigenvalues {eig:?})"),
+            ));
         }
         let (a, b, c) = (eig[0], eig[1], eig[2]);
         let tol = 1e-12;
@@ -336,7 +421,10 @@ fn build(
                 l.name
             ));
         }
-        let inertial_pose = pose.compose(&Pose::from_xyz_rpy(inertial.origin.xyz.0, inertial.origin.rpy.0));
+        let inertial_pose = pose.compose(&Pose::from_xyz_rpy(
+            inertial.origin.xyz.0,
+            inertial.origin.rpy.0,
+        ));
         if m > 0.0 || inertia.abs().max() > 0.0 {
             let r = inertial_pose.rotation;
             parts[frame].push((m, inertial_pose.position, r * inertia * r.transpose()));
@@ -352,12 +440,25 @@ fn build(
                         "only spheres are supported in the collision model",
                     ));
                 };
-                check_finite(&element, &format!("collision[{k}].origin.xyz"), &col.origin.xyz.0)?;
+                check_finite(
+                    &element,
+                    &format!("collision[{k}].origin.xyz"),
+                    &col.origin.xyz.0,
+                )?;
                 if !radius.is_finite() || radius <= 0.0 {
-                    return Err(RobotError::description(&element, format!("collision[{k}].geometry.sphere.radius"), format!("must be > 0, got {radius}")));
+                    return Err(RobotError::description(
+                        &element,
+                        format!("collision[{k}].geometry.sphere.radius"),
+                        format!("must be > 0, got {radius}"),
+                    ));
                 }
                 let center = pose.transform_point(&Vector3::from(col.origin.xyz.0));
-                spheres.push(CollisionSphere { frame, center, radius, group });
+                spheres.push(CollisionSphere {
+                    frame,
+                    center,
+                    radius,
+                    group,
+                });
             }
         }
     }
@@ -379,16 +480,26 @@ fn build(
     let ready = config.ready_configuration;
     for (i, j) in joints.iter().enumerate() {
         if !(ready[i] >= j.lower && ready[i] <= j.upper) {
-            return Err(RobotError::Config(format!("ready_configuration[{i}] = {} outside the limits of {}", ready[i], j.name)));
+            return Err(RobotError::Config(format!(
+                "ready_configuration[{i}] = {} outside the limits of {}",
+                ready[i], j.name
+            )));
         }
     }
-    let flange = frame_of.get("panda_link8").map(|&(_, p)| p).unwrap_or_default();
+    let flange = frame_of
+        .get("panda_link8")
+        .map(|&(_, p)| p)
+        .unwrap_or_default();
     let base_min_z = spheres
         .iter()
         .filter(|s| s.frame == 0)
         .map(|s| s.center.z - s.radius)
         .fold(f64::INFINITY, f64::min);
-    let default_floor_z = if base_min_z.is_finite() { base_min_z.min(0.0) - config.floor_clearance } else { 0.0 };
+    let default_floor_z = if base_min_z.is_finite() {
+        base_min_z.min(0.0) - config.floor_clearance
+    } else {
+        0.0
+    };
 
     Ok(RobotModel {
         name: robot.name.clone(),

@@ -64,7 +64,10 @@ pub enum IkFailure {
     /// Solutions were found but all were rejected (e.g. in collision).
     AllRejected { converged: usize },
     /// No attempt converged; the best residual is reported.
-    NotConverged { position_error: f64, orientation_error: f64 },
+    NotConverged {
+        position_error: f64,
+        orientation_error: f64,
+    },
 }
 
 impl std::fmt::Display for IkFailure {
@@ -74,9 +77,15 @@ impl std::fmt::Display for IkFailure {
                 write!(f, "unreachable: target is {distance:.3} m from the shoulder, the arm reaches {reach:.3} m")
             }
             IkFailure::AllRejected { converged } => {
-                write!(f, "{converged} kinematic solutions found, all rejected (collision)")
+                write!(
+                    f,
+                    "{converged} kinematic solutions found, all rejected (collision)"
+                )
             }
-            IkFailure::NotConverged { position_error, orientation_error } => write!(
+            IkFailure::NotConverged {
+                position_error,
+                orientation_error,
+            } => write!(
                 f,
                 "no convergence: best residual {position_error:.2e} m, {orientation_error:.2e} rad"
             ),
@@ -86,7 +95,10 @@ impl std::fmt::Display for IkFailure {
 
 /// Upper bound of the distance from the shoulder (joint 2) to the end-effector frame.
 pub fn reach(model: &RobotModel) -> f64 {
-    let link_sum: f64 = model.joints[2..].iter().map(|j| j.origin.position.norm()).sum();
+    let link_sum: f64 = model.joints[2..]
+        .iter()
+        .map(|j| j.origin.position.norm())
+        .sum();
     link_sum + model.tip.position.norm()
 }
 
@@ -102,7 +114,10 @@ pub fn solve_ik(
     mut accept: impl FnMut(&JointVector) -> bool,
 ) -> Result<Result<Vec<IkSolution>, IkFailure>, RobotError> {
     if !target.position.iter().all(|v| v.is_finite()) {
-        return Err(RobotError::InvalidInput { field: "position".into(), problem: "must be finite".into() });
+        return Err(RobotError::InvalidInput {
+            field: "position".into(),
+            problem: "must be finite".into(),
+        });
     }
     if !is_rotation(&target.rotation, 1e-6) {
         return Err(RobotError::InvalidInput {
@@ -131,7 +146,9 @@ pub fn solve_ik(
         } else {
             std::array::from_fn(|i| lower[i] + (upper[i] - lower[i]) * unit(&mut rng))
         };
-        let Some(sol) = descend(model, target, start, options, &lower, &upper, &mut poses, &mut best) else {
+        let Some(sol) = descend(
+            model, target, start, options, &lower, &upper, &mut poses, &mut best,
+        ) else {
             continue;
         };
         converged += 1;
@@ -147,7 +164,10 @@ pub fn solve_ik(
         return Ok(Err(if converged > 0 {
             IkFailure::AllRejected { converged }
         } else {
-            IkFailure::NotConverged { position_error: best.0, orientation_error: best.1 }
+            IkFailure::NotConverged {
+                position_error: best.0,
+                orientation_error: best.1,
+            }
         }));
     }
     found.sort_by(|a, b| max_distance(&a.q, seed).total_cmp(&max_distance(&b.q, seed)));
@@ -159,7 +179,10 @@ fn unit(rng: &mut ChaCha8Rng) -> f64 {
 }
 
 fn max_distance(a: &JointVector, b: &JointVector) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 /// One damped-least-squares descent from `q`; `Some` when it converged within the limits.
@@ -184,11 +207,16 @@ fn descend(
             *best = (pe, oe);
         }
         if pe < options.position_tolerance && oe < options.orientation_tolerance {
-            return Some(IkSolution { q, position_error: pe, orientation_error: oe });
+            return Some(IkSolution {
+                q,
+                position_error: pe,
+                orientation_error: oe,
+            });
         }
         let e = SVector::<f64, 6>::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
         let j = end_effector_jacobian(model, poses);
-        let jjt: SMatrix<f64, 6, 6> = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * options.damping;
+        let jjt: SMatrix<f64, 6, 6> =
+            j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * options.damping;
         let y = jjt.cholesky()?.solve(&e);
         let mut dq = j.transpose() * y;
         let norm = dq.amax();

@@ -15,23 +15,32 @@ pub struct FramePoses {
 
 impl Default for FramePoses {
     fn default() -> Self {
-        FramePoses { rotations: [Matrix3::identity(); DOF + 1], positions: [Vector3::zeros(); DOF + 1] }
+        FramePoses {
+            rotations: [Matrix3::identity(); DOF + 1],
+            positions: [Vector3::zeros(); DOF + 1],
+        }
     }
 }
 
 impl FramePoses {
     pub fn pose(&self, frame: usize) -> Pose {
-        Pose { rotation: self.rotations[frame], position: self.positions[frame] }
+        Pose {
+            rotation: self.rotations[frame],
+            position: self.positions[frame],
+        }
     }
 }
-
 
 /// [`joint_rotation`] from a precomputed (sin q, cos q).
 #[inline(always)]
 pub(crate) fn joint_rotation_sc(origin: &Matrix3<f64>, (s, c): (f64, f64)) -> Matrix3<f64> {
     let a0 = origin.column(0);
     let a1 = origin.column(1);
-    Matrix3::from_columns(&[a0 * c + a1 * s, a1 * c - a0 * s, origin.column(2).into_owned()])
+    Matrix3::from_columns(&[
+        a0 * c + a1 * s,
+        a1 * c - a0 * s,
+        origin.column(2).into_owned(),
+    ])
 }
 
 /// Fills `out` with the world pose of every moving frame at `q`.
@@ -39,8 +48,7 @@ pub fn forward_kinematics(model: &RobotModel, q: &JointVector, out: &mut FramePo
     // All trigonometry first: the 7 polynomial evaluations are independent and overlap in the
     // pipeline, while the frame chain below is inherently serial.
     let sc: [(f64, f64); DOF] = std::array::from_fn(|i| crate::spatial::sin_cos(q[i]));
-    for i in 0..DOF {
-        let j = &model.joints[i];
+    for (i, (j, sc)) in model.joints.iter().zip(sc).enumerate() {
         let parent_r = out.rotations[i];
         out.positions[i + 1] = parent_r * j.origin.position + out.positions[i];
         let a = match j.signed_permutation {
@@ -51,7 +59,7 @@ pub fn forward_kinematics(model: &RobotModel, q: &JointVector, out: &mut FramePo
             ]),
             None => parent_r * j.origin.rotation,
         };
-        out.rotations[i + 1] = joint_rotation_sc(&a, sc[i]);
+        out.rotations[i + 1] = joint_rotation_sc(&a, sc);
     }
 }
 

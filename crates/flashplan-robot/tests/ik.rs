@@ -24,7 +24,13 @@ fn solves_poses_reached_by_random_configurations() {
         let q = random_q(&model, &mut rng);
         forward_kinematics(&model, &q, &mut poses);
         let target = end_effector_pose(&model, &poses);
-        if let Ok(Ok(sol)) = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true) {
+        if let Ok(Ok(sol)) = solve_ik(
+            &model,
+            &target,
+            &model.ready_configuration,
+            &IkOptions::default(),
+            |_| true,
+        ) {
             forward_kinematics(&model, &sol[0].q, &mut poses);
             let got = end_effector_pose(&model, &poses);
             let pe = (got.position - target.position).norm();
@@ -46,10 +52,20 @@ fn the_seed_itself_is_the_nearest_solution_of_its_own_pose() {
     let q = model.ready_configuration;
     forward_kinematics(&model, &q, &mut poses);
     let target = end_effector_pose(&model, &poses);
-    let opts = IkOptions { solutions: 3, ..IkOptions::default() };
-    let sols = solve_ik(&model, &target, &q, &opts, |_| true).unwrap().unwrap();
+    let opts = IkOptions {
+        solutions: 3,
+        ..IkOptions::default()
+    };
+    let sols = solve_ik(&model, &target, &q, &opts, |_| true)
+        .unwrap()
+        .unwrap();
     assert_eq!(sols.len(), 3, "a 7-DoF arm has many solutions");
-    let d = |a: &JointVector| a.iter().zip(&q).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let d = |a: &JointVector| {
+        a.iter()
+            .zip(&q)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
     assert!(d(&sols[0].q) < 1e-6);
     assert!(d(&sols[0].q) <= d(&sols[1].q) && d(&sols[1].q) <= d(&sols[2].q));
 }
@@ -63,7 +79,10 @@ fn rejected_unreachable_and_bad_inputs_are_reported() {
     assert!(matches!(r, Err(IkFailure::Unreachable { .. })));
 
     let near = Pose::from_xyz_rpy([0.5, 0.0, 0.4], [std::f64::consts::PI, 0.0, 0.0]);
-    let opts = IkOptions { max_attempts: 5, ..IkOptions::default() };
+    let opts = IkOptions {
+        max_attempts: 5,
+        ..IkOptions::default()
+    };
     let r = solve_ik(&model, &near, &seed, &opts, |_| false).unwrap();
     assert!(matches!(r, Err(IkFailure::AllRejected { .. })), "{r:?}");
 
@@ -72,17 +91,37 @@ fn rejected_unreachable_and_bad_inputs_are_reported() {
     assert!(solve_ik(&model, &bad, &seed, &opts, |_| true).is_err());
     let mut skew = near;
     skew.rotation[(0, 0)] = 2.0;
-    assert!(solve_ik(&model, &skew, &seed, &opts, |_| true).unwrap_err().to_string().contains("rotation"));
+    assert!(solve_ik(&model, &skew, &seed, &opts, |_| true)
+        .unwrap_err()
+        .to_string()
+        .contains("rotation"));
     let mut out = seed;
     out[0] = 4.0;
-    assert!(solve_ik(&model, &near, &out, &opts, |_| true).unwrap_err().to_string().contains("seed"));
+    assert!(solve_ik(&model, &near, &out, &opts, |_| true)
+        .unwrap_err()
+        .to_string()
+        .contains("seed"));
 }
 
 #[test]
 fn results_are_deterministic() {
     let model = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
     let target = Pose::from_xyz_rpy([0.4, 0.3, 0.3], [3.0, 0.2, 0.5]);
-    let a = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true).unwrap();
-    let b = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true).unwrap();
+    let a = solve_ik(
+        &model,
+        &target,
+        &model.ready_configuration,
+        &IkOptions::default(),
+        |_| true,
+    )
+    .unwrap();
+    let b = solve_ik(
+        &model,
+        &target,
+        &model.ready_configuration,
+        &IkOptions::default(),
+        |_| true,
+    )
+    .unwrap();
     assert_eq!(a, b);
 }
