@@ -25,6 +25,8 @@ pub enum BenchCommand {
     Robot(RobotBenchArgs),
     /// is_valid and is_motion_valid on the configurations and straight lines of a query file.
     Collision(CollisionBenchArgs),
+    /// Every planner on every query, single-threaded: latency.csv, summary.csv, latency.png.
+    Planners(crate::plan_cmd::BenchPlannersArgs),
 }
 
 #[derive(Args)]
@@ -55,6 +57,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), String> {
     match cmd {
         BenchCommand::Robot(a) => robot(a),
         BenchCommand::Collision(a) => collision(a),
+        BenchCommand::Planners(a) => crate::plan_cmd::run_bench(a),
     }
 }
 

@@ -7,6 +7,8 @@ use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 
 mod bench_cmd;
 mod ik_cmd;
+mod plan_cmd;
+mod plot;
 mod robot_cmd;
 mod scene_cmd;
 
@@ -68,6 +70,8 @@ enum Command {
     },
     /// Inverse kinematics for one pose or a file of poses.
     Ik(ik_cmd::IkArgs),
+    /// Plan every query of a query file with one classical planner.
+    Plan(plan_cmd::PlanArgs),
     /// Timing loops for the hot paths (JSON out), used with the peer scripts in bench/peers/.
     Bench {
         #[command(subcommand)]
@@ -82,6 +86,7 @@ fn main() -> ExitCode {
         Command::Validate(a) => scene_cmd::validate(a),
         Command::Robot { command } => robot_cmd::run(command),
         Command::Ik(a) => ik_cmd::run(a),
+        Command::Plan(a) => plan_cmd::run_plan(a),
         Command::Bench { command } => bench_cmd::run(command),
     };
     match result {

@@ -2,9 +2,12 @@
 use std::path::PathBuf;
 
 use clap::Args;
+use flashplan_planning::path::{self, CurveKind, ExecutedCurve};
+use flashplan_robot::model::joint_vector;
+use flashplan_robot::JointVector;
 use flashplan_scene::{generate_queries, CollisionChecker, QueryFile, RandomBoxesV1, Scene};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde_json::json;
+use serde_json::{json, Value};
 
 use crate::RobotArgs;
 
@@ -74,6 +77,10 @@ pub struct ValidateArgs {
     /// Query file.
     #[arg(long)]
     queries: PathBuf,
+    /// A results file (from any planner) to check against the queries instead: per id
+    /// path_valid, executed_curve_valid, starts_at_q_init, ends_at_q_goal.
+    #[arg(long)]
+    results: Option<PathBuf>,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -83,6 +90,9 @@ pub fn validate(args: ValidateArgs) -> Result<(), String> {
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
     let mut checker =
         CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    if let Some(results) = &args.results {
+        return validate_results(&file, &mut checker, results);
+    }
     let (mut init_ok, mut goal_ok, mut line_ok) = (0, 0, 0);
     for q in &file.queries {
         checker.set_scene(&q.scene(file.floor_z));
@@ -117,6 +127,127 @@ pub fn validate(args: ValidateArgs) -> Result<(), String> {
          (end effector {}, resolution {} rad max-norm)",
         robot.end_effector,
         checker.resolution()
+    );
+    Ok(())
+}
+
+/// One entry of a results file, as far as validation needs it.
+struct ResultEntry {
+    id: u64,
+    success: bool,
+    path: Vec<JointVector>,
+    curve: CurveKind,
+}
+
+fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
+    let text = crate::read_text(path)?;
+    let v: Value = serde_json::from_str(&text)
+        .map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
+    let list = match &v {
+        Value::Array(a) => a,
+        Value::Object(o) => o.get("results").and_then(|r| r.as_array()).ok_or_else(|| {
+            format!(
+                "{}: expected a list of results or an object with `results`",
+                path.display()
+            )
+        })?,
+        _ => return Err(format!("{}: expected a list of results", path.display())),
+    };
+    list.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let at = format!("results[{i}]");
+            let id = r
+                .get("id")
+                .and_then(|x| x.as_u64())
+                .ok_or_else(|| format!("{at}.id: expected a non-negative integer"))?;
+            let at = format!("{at} (id {id})");
+            let points = match r.get("path") {
+                None | Some(Value::Null) => Vec::new(),
+                Some(Value::Array(a)) => a
+                    .iter()
+                    .enumerate()
+                    .map(|(k, p)| {
+                        let nums: Vec<f64> = p
+                            .as_array()
+                            .ok_or_else(|| format!("{at}.path[{k}]: expected 7 numbers"))?
+                            .iter()
+                            .map(|x| {
+                                x.as_f64()
+                                    .ok_or_else(|| format!("{at}.path[{k}]: expected numbers"))
+                            })
+                            .collect::<Result<_, _>>()?;
+                        joint_vector(&format!("{at}.path[{k}]"), &nums).map_err(|e| e.to_string())
+                    })
+                    .collect::<Result<Vec<_>, String>>()?,
+                Some(_) => return Err(format!("{at}.path: expected a list of configurations")),
+            };
+            let success = r
+                .get("success")
+                .and_then(|x| x.as_bool())
+                .unwrap_or(!points.is_empty());
+            let curve = match r.get("executed_curve").and_then(|x| x.as_str()) {
+                None => CurveKind::Spline,
+                Some("spline") => CurveKind::Spline,
+                Some("polyline") => CurveKind::Polyline,
+                Some(other) => {
+                    return Err(format!(
+                        "{at}.executed_curve: unknown `{other}` (spline or polyline)"
+                    ))
+                }
+            };
+            Ok(ResultEntry {
+                id,
+                success,
+                path: points,
+                curve,
+            })
+        })
+        .collect()
+}
+
+fn validate_results(
+    file: &QueryFile,
+    checker: &mut CollisionChecker,
+    results: &std::path::Path,
+) -> Result<(), String> {
+    let entries = parse_results(results)?;
+    let by_id: std::collections::HashMap<u64, &flashplan_scene::Query> =
+        file.queries.iter().map(|q| (q.id, q)).collect();
+    let close =
+        |a: &JointVector, b: &JointVector| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-6);
+    let (mut n_success, mut n_path, mut n_curve, mut n_ends) = (0, 0, 0, 0);
+    for e in &entries {
+        let q = by_id
+            .get(&e.id)
+            .ok_or_else(|| format!("results: id {} is not in the query file", e.id))?;
+        checker.set_scene(&q.scene(file.floor_z));
+        let has_path = e.success && !e.path.is_empty();
+        let path_valid = has_path && path::is_polyline_valid(checker, &e.path);
+        let curve_valid = has_path
+            && ExecutedCurve::through(e.curve, &e.path)
+                .map(|c| c.is_valid(checker))
+                .unwrap_or(false);
+        let starts = has_path && close(&e.path[0], &q.q_init);
+        let ends = has_path && close(&e.path[e.path.len() - 1], &q.q_goal);
+        n_success += e.success as usize;
+        n_path += path_valid as usize;
+        n_curve += curve_valid as usize;
+        n_ends += (starts && ends) as usize;
+        println!(
+            "{}",
+            json!({"id": e.id, "success": e.success, "path_valid": path_valid, "executed_curve_valid": curve_valid,
+                   "starts_at_q_init": starts, "ends_at_q_goal": ends})
+        );
+    }
+    println!(
+        "{}",
+        json!({"summary": {"results": entries.len(), "success": n_success, "path_valid": n_path,
+               "executed_curve_valid": n_curve, "starts_and_ends_right": n_ends}})
+    );
+    eprintln!(
+        "{} results: {n_success} claim success, {n_path} paths valid, {n_curve} executed curves valid, {n_ends} start and end right",
+        entries.len()
     );
     Ok(())
 }

@@ -1,0 +1,227 @@
+//! `flashplan plan`, `flashplan validate --results` (in scene_cmd) and `flashplan bench planners`.
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use flashplan_planning::planners::PAPER_PLANNERS;
+use flashplan_planning::{
+    plan, planner_by_name, PlanRequest, PlanResult, Termination, PLANNER_NAMES,
+};
+use flashplan_scene::{CollisionChecker, QueryFile, Scene};
+use serde_json::{json, Value};
+
+use crate::scene_cmd::progress_bar;
+use crate::{write_output, RobotArgs};
+
+#[derive(Args)]
+pub struct PlanArgs {
+    /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect, trrt, bitrrt, pdst, est.
+    #[arg(long)]
+    planner: String,
+    /// Query file.
+    #[arg(long)]
+    queries: PathBuf,
+    /// Results file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Time limit per query (s).
+    #[arg(long, default_value_t = 2.0)]
+    time_limit: f64,
+    /// Optional iteration limit per query (the first limit reached stops).
+    #[arg(long)]
+    max_iterations: Option<u64>,
+    /// Seed; query k plans with seed + k.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Shortcut the solution before returning it.
+    #[arg(long)]
+    simplify: bool,
+    #[command(flatten)]
+    robot: RobotArgs,
+}
+
+pub fn check_planner(name: &str) -> Result<(), String> {
+    if planner_by_name(name).is_none() {
+        return Err(format!(
+            "unknown planner `{name}` (valid: {})",
+            PLANNER_NAMES.join(", ")
+        ));
+    }
+    Ok(())
+}
+
+fn termination(time_limit: f64, max_iterations: Option<u64>) -> Result<Termination, String> {
+    if !(time_limit.is_finite() && time_limit > 0.0) {
+        return Err(format!(
+            "--time-limit must be finite and > 0, got {time_limit}"
+        ));
+    }
+    Ok(match max_iterations {
+        Some(n) => Termination::either(time_limit, n),
+        None => Termination::time_limit_s(time_limit),
+    })
+}
+
+pub fn result_json(id: u64, r: &PlanResult) -> Value {
+    json!({
+        "id": id, "success": r.success, "status": r.status, "planning_time_us": r.planning_time_us,
+        "path": r.path, "path_length": r.path_length, "validity_checks": r.validity_checks,
+        "motion_checks": r.motion_checks, "iterations": r.iterations,
+        "executed_curve": r.executed_curve,
+    })
+}
+
+/// Median, p90, p99, max of `v` (sorted in place); zeros when empty.
+pub fn percentiles(v: &mut [f64]) -> [f64; 4] {
+    if v.is_empty() {
+        return [0.0; 4];
+    }
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    [q(0.5), q(0.9), q(0.99), q(1.0)]
+}
+
+pub fn run_plan(args: PlanArgs) -> Result<(), String> {
+    check_planner(&args.planner)?;
+    let term = termination(args.time_limit, args.max_iterations)?;
+    let robot = args.robot.load()?;
+    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
+    let mut checker =
+        CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let bar = progress_bar(file.queries.len() as u64, &args.planner);
+    let mut rows = Vec::new();
+    let mut times = Vec::new();
+    for (k, q) in file.queries.iter().enumerate() {
+        checker.set_scene(&q.scene(file.floor_z));
+        let req = PlanRequest {
+            termination: term.clone(),
+            seed: args.seed + k as u64,
+            simplify: args.simplify,
+        };
+        let r = plan(&args.planner, &checker, &q.q_init, &q.q_goal, &req)
+            .map_err(|e| format!("query {}: {e}", q.id))?;
+        if r.success {
+            times.push(r.planning_time_us);
+        }
+        rows.push(result_json(q.id, &r));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let solved = times.len();
+    let [median, p90, p99, max] = percentiles(&mut times);
+    let summary = json!({"planner": args.planner, "queries": rows.len(), "solved": solved,
+        "median_us": median, "p90_us": p90, "p99_us": p99, "max_us": max,
+        "time_limit_s": args.time_limit, "seed": args.seed, "simplify": args.simplify,
+        "end_effector": robot.end_effector.name(), "limits": robot.limit_profile.name()});
+    let out = json!({"planner": args.planner, "queries": args.queries.display().to_string(), "summary": summary, "results": rows});
+    write_output(
+        &args.out,
+        &serde_json::to_string_pretty(&out).expect("json"),
+    )?;
+    eprintln!(
+        "{}: solved {solved}/{} queries; planning time over solved: median {median:.0} us, p90 {p90:.0}, p99 {p99:.0}, max {max:.0}",
+        args.planner,
+        file.queries.len()
+    );
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct BenchPlannersArgs {
+    /// Query file.
+    #[arg(long)]
+    queries: PathBuf,
+    /// Comma-separated planner names, or `all` (the paper's eight).
+    #[arg(long, default_value = "all")]
+    planners: String,
+    /// Time limit per query (s).
+    #[arg(long, default_value_t = 2.0)]
+    time_limit: f64,
+    /// Seed; query k plans with seed + k.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output directory: latency.csv, summary.csv, latency.png.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    robot: RobotArgs,
+}
+
+pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
+    let names: Vec<String> = if args.planners == "all" {
+        PAPER_PLANNERS.iter().map(|s| s.to_string()).collect()
+    } else {
+        args.planners
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .collect()
+    };
+    for n in &names {
+        check_planner(n)?;
+    }
+    let term = termination(args.time_limit, None)?;
+    let robot = args.robot.load()?;
+    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    let checkers: Vec<CollisionChecker> = file
+        .queries
+        .iter()
+        .map(|q| CollisionChecker::new(&robot, &q.scene(file.floor_z)))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    let mut latency =
+        String::from("planner,id,success,planning_time_us,path_length,validity_checks\n");
+    let mut groups = Vec::new();
+    let mut summary =
+        String::from("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us\n");
+    for name in &names {
+        let bar = progress_bar(file.queries.len() as u64, name);
+        let mut times = Vec::new();
+        for (k, (q, checker)) in file.queries.iter().zip(&checkers).enumerate() {
+            let req = PlanRequest {
+                termination: term.clone(),
+                seed: args.seed + k as u64,
+                simplify: false,
+            };
+            let r = plan(name, checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+            let _ = writeln!(
+                latency,
+                "{name},{},{},{:.3},{:.6},{}",
+                q.id, r.success, r.planning_time_us, r.path_length, r.validity_checks
+            );
+            if r.success {
+                times.push(r.planning_time_us);
+            }
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        let solved = times.len();
+        let [median, p90, p99, max] = percentiles(&mut times);
+        let n = file.queries.len();
+        let _ = writeln!(
+            summary,
+            "{name},{n},{solved},{:.4},{median:.1},{p90:.1},{p99:.1},{max:.1}",
+            solved as f64 / n as f64
+        );
+        eprintln!("{name:>12}: {solved}/{n} solved, median {median:.0} us, p90 {p90:.0}, p99 {p99:.0}, max {max:.0}");
+        groups.push((name.clone(), times));
+    }
+    write_file(&args.out.join("latency.csv"), &latency)?;
+    write_file(&args.out.join("summary.csv"), &summary)?;
+    let title = format!(
+        "Planning time on {} ({} queries, solved only)",
+        file.name,
+        file.queries.len()
+    );
+    crate::plot::latency_boxplot(&args.out.join("latency.png"), &title, &groups)?;
+    eprintln!(
+        "wrote {0}/latency.csv, {0}/summary.csv, {0}/latency.png",
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn write_file(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}

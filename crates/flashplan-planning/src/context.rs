@@ -1,0 +1,45 @@
+//! The planning context: the state space plus validity and motion checking, with counters
+//! (OMPL's SpaceInformation with its StateValidityChecker and MotionValidator).
+use flashplan_robot::JointVector;
+use flashplan_scene::CollisionChecker;
+
+use crate::space::StateSpace;
+
+pub struct PlanningContext<'a> {
+    pub checker: &'a CollisionChecker,
+    pub space: StateSpace,
+    /// Configurations checked, including the samples inside motion checks.
+    pub validity_checks: u64,
+    pub motion_checks: u64,
+}
+
+impl<'a> PlanningContext<'a> {
+    pub fn new(checker: &'a CollisionChecker) -> Self {
+        PlanningContext {
+            checker,
+            space: StateSpace::new(checker.robot()),
+            validity_checks: 0,
+            motion_checks: 0,
+        }
+    }
+
+    #[inline]
+    pub fn is_valid(&mut self, q: &JointVector) -> bool {
+        self.validity_checks += 1;
+        self.checker.is_valid(q)
+    }
+
+    /// Straight motion whose endpoints are already known valid (the usual case in trees).
+    #[inline]
+    pub fn is_motion_valid(&mut self, a: &JointVector, b: &JointVector) -> bool {
+        self.motion_checks += 1;
+        self.validity_checks += self.checker.motion_segments(a, b).saturating_sub(1) as u64;
+        self.checker.is_interior_valid(a, b)
+    }
+
+    /// Clearance (m) for clearance-based costs (TRRT, BiTRRT).
+    pub fn clearance(&mut self, q: &JointVector) -> f64 {
+        self.validity_checks += 1;
+        self.checker.clearance(q)
+    }
+}

@@ -1,0 +1,168 @@
+//! Motion planning in the style of OMPL: a joint-space [`space::StateSpace`], a
+//! [`context::PlanningContext`] that validates states and motions (and counts the checks),
+//! [`termination::Termination`] conditions, one module per planner behind the
+//! [`planners::Planner`] trait, and [`path`] tools (length, shortcutting, RDP, arc-length
+//! re-timing and the executed curve of SPEC 5).
+//!
+//! ```
+//! use flashplan_planning::{plan, PlanRequest, termination::Termination};
+//! use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
+//! use flashplan_scene::{CollisionChecker, Scene};
+//! let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+//! let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z)).unwrap();
+//! let q_init = robot.ready_configuration;
+//! let mut q_goal = q_init;
+//! q_goal[0] += 1.0;
+//! let result = plan("rrtconnect", &checker, &q_init, &q_goal, &PlanRequest::default()).unwrap();
+//! assert!(result.success);
+//! ```
+
+pub mod context;
+pub mod path;
+pub mod planners;
+pub mod space;
+pub mod termination;
+pub mod tree;
+
+use std::time::Instant;
+
+use flashplan_robot::JointVector;
+use flashplan_scene::CollisionChecker;
+use rand_chacha::rand_core::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use thiserror::Error;
+
+pub use context::PlanningContext;
+pub use planners::{planner_by_name, Planner, PLANNER_NAMES};
+pub use termination::Termination;
+
+/// What a planning call is asked to do.
+#[derive(Debug, Clone)]
+pub struct PlanRequest {
+    pub termination: Termination,
+    pub seed: u64,
+    /// Shortcut the solution (same seed, deterministic) before returning it.
+    pub simplify: bool,
+}
+
+impl Default for PlanRequest {
+    fn default() -> Self {
+        PlanRequest {
+            termination: Termination::time_limit_s(2.0),
+            seed: 0,
+            simplify: false,
+        }
+    }
+}
+
+/// How a planning call ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    Solved,
+    InvalidStart,
+    InvalidGoal,
+    /// The termination condition fired before a solution was found.
+    Timeout,
+}
+
+/// The result of one planning call.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanResult {
+    pub planner: String,
+    pub success: bool,
+    pub status: PlanStatus,
+    /// From the call to the first collision-free path (plus simplification when requested).
+    pub planning_time_us: f64,
+    /// Waypoints from q_init to q_goal; empty on failure.
+    pub path: Vec<JointVector>,
+    pub path_length: f64,
+    /// Configurations checked (including those inside motion checks).
+    pub validity_checks: u64,
+    pub motion_checks: u64,
+    pub iterations: u64,
+    /// The executed curve this path is certified for (dense validation, SPEC 5): the smooth
+    /// spline when it is collision-free, else the rest-to-rest polyline. None on failure.
+    pub executed_curve: Option<path::CurveKind>,
+    /// Time spent certifying the executed curve (not part of `planning_time_us`).
+    pub curve_check_us: f64,
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum PlanError {
+    #[error("unknown planner `{0}` (valid: {list})", list = PLANNER_NAMES.join(", "))]
+    UnknownPlanner(String),
+    #[error("{0}")]
+    InvalidInput(String),
+}
+
+/// Plans from `q_init` to `q_goal` with the planner called `name`.
+pub fn plan(
+    name: &str,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    request: &PlanRequest,
+) -> Result<PlanResult, PlanError> {
+    let mut planner =
+        planner_by_name(name).ok_or_else(|| PlanError::UnknownPlanner(name.to_string()))?;
+    plan_with(planner.as_mut(), checker, q_init, q_goal, request)
+}
+
+/// Plans with a planner object (reusable between queries).
+pub fn plan_with(
+    planner: &mut dyn Planner,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    request: &PlanRequest,
+) -> Result<PlanResult, PlanError> {
+    for (field, q) in [("q_init", q_init), ("q_goal", q_goal)] {
+        if q.iter().any(|v| !v.is_finite()) {
+            return Err(PlanError::InvalidInput(format!(
+                "{field} has a non-finite value"
+            )));
+        }
+    }
+    let start = Instant::now();
+    let mut ctx = PlanningContext::new(checker);
+    let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
+    let name = planner.name().to_string();
+    let finish = |ctx: &PlanningContext, status, path: Vec<JointVector>, iterations| PlanResult {
+        planner: name.clone(),
+        success: status == PlanStatus::Solved,
+        status,
+        planning_time_us: start.elapsed().as_secs_f64() * 1e6,
+        path_length: path::length(&path),
+        path,
+        validity_checks: ctx.validity_checks,
+        motion_checks: ctx.motion_checks,
+        iterations,
+        executed_curve: None,
+        curve_check_us: 0.0,
+    };
+    if !ctx.is_valid(q_init) {
+        return Ok(finish(&ctx, PlanStatus::InvalidStart, Vec::new(), 0));
+    }
+    if !ctx.is_valid(q_goal) {
+        return Ok(finish(&ctx, PlanStatus::InvalidGoal, Vec::new(), 0));
+    }
+    let mut term = request.termination.clone();
+    term.start();
+    let outcome = planner.solve(&mut ctx, q_init, q_goal, &mut term, &mut rng);
+    let iterations = outcome.iterations;
+    match outcome.path {
+        Some(mut p) => {
+            if request.simplify {
+                p = path::shortcut(&mut ctx, &p, 100, &mut rng);
+            }
+            let mut result = finish(&ctx, PlanStatus::Solved, p, iterations);
+            let t = Instant::now();
+            result.executed_curve = Some(path::certify_executed_curve(checker, &result.path));
+            result.curve_check_us = t.elapsed().as_secs_f64() * 1e6;
+            Ok(result)
+        }
+        None => Ok(finish(&ctx, PlanStatus::Timeout, Vec::new(), iterations)),
+    }
+}

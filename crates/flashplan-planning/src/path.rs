@@ -1,0 +1,394 @@
+//! Path tools: length, validity of the straight segments, the shortcut simplifier,
+//! Ramer-Douglas-Peucker reduction in joint space, re-timing by normalized arc length, and the
+//! EXECUTED curve of SPEC 5 with its dense validation. Anything that executes or validates a
+//! trajectory uses these.
+use flashplan_robot::{JointVector, DOF};
+use flashplan_scene::CollisionChecker;
+use rand_chacha::ChaCha8Rng;
+
+use crate::context::PlanningContext;
+use crate::space::{unit, StateSpace};
+
+/// Sum of joint-space L2 segment lengths.
+pub fn length(path: &[JointVector]) -> f64 {
+    path.windows(2)
+        .map(|w| StateSpace::distance(&w[0], &w[1]))
+        .sum()
+}
+
+/// Every waypoint valid and every straight segment valid at the checker's resolution.
+pub fn is_polyline_valid(checker: &CollisionChecker, path: &[JointVector]) -> bool {
+    !path.is_empty()
+        && path.iter().all(|q| checker.is_valid(q))
+        && path
+            .windows(2)
+            .all(|w| checker.is_interior_valid(&w[0], &w[1]))
+}
+
+/// Random shortcutting (OMPL's `reduceVertices` in spirit): pick two waypoints, connect them
+/// straight when the motion is valid, drop what lay between. `attempts` tries; deterministic
+/// for a given rng state. Never lengthens the path.
+pub fn shortcut(
+    ctx: &mut PlanningContext,
+    path: &[JointVector],
+    attempts: usize,
+    rng: &mut ChaCha8Rng,
+) -> Vec<JointVector> {
+    let mut p = path.to_vec();
+    // Straight line first: the best shortcut there is.
+    if p.len() > 2 && ctx.is_motion_valid(&p[0], &p[p.len() - 1]) {
+        return vec![p[0], p[p.len() - 1]];
+    }
+    let mut failures = 0;
+    for _ in 0..attempts {
+        if p.len() <= 2 || failures > attempts / 4 + 5 {
+            break;
+        }
+        let n = p.len();
+        let i = (unit(rng) * n as f64) as usize % n;
+        let j = (unit(rng) * n as f64) as usize % n;
+        let (a, b) = (i.min(j), i.max(j));
+        if b <= a + 1 {
+            continue;
+        }
+        if ctx.is_motion_valid(&p[a], &p[b]) {
+            p.drain(a + 1..b);
+            failures = 0;
+        } else {
+            failures += 1;
+        }
+    }
+    p
+}
+
+/// Distance of `p` from the segment a-b in joint space (L2).
+pub fn point_segment_distance(p: &JointVector, a: &JointVector, b: &JointVector) -> f64 {
+    let ab: JointVector = std::array::from_fn(|i| b[i] - a[i]);
+    let len2: f64 = ab.iter().map(|x| x * x).sum();
+    let t = if len2 > 0.0 {
+        ((0..DOF).map(|i| (p[i] - a[i]) * ab[i]).sum::<f64>() / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    StateSpace::distance(p, &StateSpace::interpolate(a, b, t))
+}
+
+/// Ramer-Douglas-Peucker with a tolerance (rad, joint-space L2).
+pub fn rdp(path: &[JointVector], tolerance: f64) -> Vec<JointVector> {
+    if path.len() <= 2 {
+        return path.to_vec();
+    }
+    let mut keep = vec![false; path.len()];
+    keep[0] = true;
+    keep[path.len() - 1] = true;
+    let mut stack = vec![(0, path.len() - 1)];
+    while let Some((a, b)) = stack.pop() {
+        if let Some((k, d)) = farthest(path, a, b) {
+            if d > tolerance {
+                keep[k] = true;
+                stack.push((a, k));
+                stack.push((k, b));
+            }
+        }
+    }
+    path.iter()
+        .zip(keep)
+        .filter(|(_, k)| *k)
+        .map(|(q, _)| *q)
+        .collect()
+}
+
+/// RDP to a target point count: repeatedly keeps the point farthest from the current
+/// simplification (the RDP order), until `count` points are kept or the path is exact.
+pub fn rdp_to_count(path: &[JointVector], count: usize) -> Vec<JointVector> {
+    if path.len() <= count.max(2) {
+        return path.to_vec();
+    }
+    let mut kept = vec![0, path.len() - 1];
+    while kept.len() < count {
+        let best = kept
+            .windows(2)
+            .filter_map(|w| farthest(path, w[0], w[1]))
+            .max_by(|x, y| x.1.total_cmp(&y.1));
+        match best {
+            Some((k, d)) if d > 0.0 => {
+                let pos = kept.partition_point(|&i| i < k);
+                kept.insert(pos, k);
+            }
+            _ => break,
+        }
+    }
+    kept.iter().map(|&i| path[i]).collect()
+}
+
+fn farthest(path: &[JointVector], a: usize, b: usize) -> Option<(usize, f64)> {
+    (a + 1..b)
+        .map(|k| (k, point_segment_distance(&path[k], &path[a], &path[b])))
+        .max_by(|x, y| x.1.total_cmp(&y.1))
+}
+
+/// Normalized cumulative arc length of each waypoint: s_0 = 0, s_last = 1 (a path of identical
+/// points gets evenly spaced s).
+pub fn arc_length_times(path: &[JointVector]) -> Vec<f64> {
+    let n = path.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    if n == 1 {
+        return vec![0.0];
+    }
+    let mut s = vec![0.0; n];
+    for i in 1..n {
+        s[i] = s[i - 1] + StateSpace::distance(&path[i - 1], &path[i]);
+    }
+    let total = s[n - 1];
+    if total <= 0.0 {
+        return (0..n).map(|i| i as f64 / (n - 1) as f64).collect();
+    }
+    s.iter_mut().for_each(|v| *v /= total);
+    s[n - 1] = 1.0;
+    s
+}
+
+/// How the executed curve passes through its knots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CurveKind {
+    /// Per-joint clamped cubic spline through (s_i, q_i) with q'(0) = q'(1) = 0: C2, smooth,
+    /// may bulge between knots (so it is validated densely, limits included).
+    Spline,
+    /// Rest-to-rest polyline: each straight segment with a quintic time law (zero velocity and
+    /// acceleration at every knot): C2 and exactly on the straight segments.
+    Polyline,
+}
+
+/// The executed curve q(s), s in [0, 1] (SPEC 5: t = s T, qdot = q'/T, qddot = q''/T^2).
+#[derive(Debug, Clone)]
+pub struct ExecutedCurve {
+    pub kind: CurveKind,
+    pub s: Vec<f64>,
+    pub q: Vec<JointVector>,
+    /// Spline second derivatives at the knots (Spline only).
+    m: Vec<JointVector>,
+}
+
+impl ExecutedCurve {
+    /// Builds the curve through (s_i, q_i). Knots with equal s (padding) are merged; s must be
+    /// non-decreasing from 0 to 1 and finite.
+    pub fn new(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, String> {
+        if s.len() != q.len() || s.is_empty() {
+            return Err(format!(
+                "need as many times as points (got {} and {})",
+                s.len(),
+                q.len()
+            ));
+        }
+        if s.iter().any(|v| !v.is_finite()) || q.iter().flatten().any(|v| !v.is_finite()) {
+            return Err("times and points must be finite".into());
+        }
+        if s.windows(2).any(|w| w[1] < w[0]) {
+            return Err("times must be non-decreasing".into());
+        }
+        let (mut ks, mut kq) = (vec![s[0]], vec![q[0]]);
+        for i in 1..s.len() {
+            if s[i] - ks[ks.len() - 1] > 1e-12 {
+                ks.push(s[i]);
+                kq.push(q[i]);
+            } else if StateSpace::distance(&q[i], &kq[kq.len() - 1]) > 1e-9 {
+                return Err(format!(
+                    "points {} and {} share a time but differ",
+                    i - 1,
+                    i
+                ));
+            }
+        }
+        if ks.len() == 1 {
+            // A single configuration: the curve stays there.
+            ks = vec![0.0, 1.0];
+            kq = vec![kq[0], kq[0]];
+        }
+        let m = match kind {
+            CurveKind::Spline => clamped_spline_moments(&ks, &kq),
+            CurveKind::Polyline => Vec::new(),
+        };
+        Ok(ExecutedCurve {
+            kind,
+            s: ks,
+            q: kq,
+            m,
+        })
+    }
+
+    /// Curve through `path` re-timed by arc length.
+    pub fn through(kind: CurveKind, path: &[JointVector]) -> Result<ExecutedCurve, String> {
+        Self::new(kind, &arc_length_times(path), path)
+    }
+
+    fn segment(&self, s: f64) -> usize {
+        let n = self.s.len();
+        self.s.partition_point(|&x| x <= s).clamp(1, n - 1) - 1
+    }
+
+    /// q(s), q'(s), q''(s).
+    pub fn evaluate(&self, s: f64) -> (JointVector, JointVector, JointVector) {
+        let s = s.clamp(0.0, 1.0);
+        self.evaluate_in(self.segment(s), s)
+    }
+
+    /// The formulas of segment `i` (knots i, i+1) at `s`.
+    fn evaluate_in(&self, i: usize, s: f64) -> (JointVector, JointVector, JointVector) {
+        let (s0, s1) = (self.s[i], self.s[i + 1]);
+        let h = s1 - s0;
+        let (a, b) = (&self.q[i], &self.q[i + 1]);
+        match self.kind {
+            CurveKind::Polyline => {
+                let u = (s - s0) / h;
+                let (p, dp, ddp) = quintic(u);
+                (
+                    std::array::from_fn(|j| a[j] + (b[j] - a[j]) * p),
+                    std::array::from_fn(|j| (b[j] - a[j]) * dp / h),
+                    std::array::from_fn(|j| (b[j] - a[j]) * ddp / (h * h)),
+                )
+            }
+            CurveKind::Spline => {
+                let (ma, mb) = (&self.m[i], &self.m[i + 1]);
+                let (t0, t1) = (s1 - s, s - s0);
+                let q = std::array::from_fn(|j| {
+                    ma[j] * t0.powi(3) / (6.0 * h)
+                        + mb[j] * t1.powi(3) / (6.0 * h)
+                        + (a[j] / h - ma[j] * h / 6.0) * t0
+                        + (b[j] / h - mb[j] * h / 6.0) * t1
+                });
+                let dq = std::array::from_fn(|j| {
+                    -ma[j] * t0 * t0 / (2.0 * h) + mb[j] * t1 * t1 / (2.0 * h)
+                        - (a[j] / h - ma[j] * h / 6.0)
+                        + (b[j] / h - mb[j] * h / 6.0)
+                });
+                let ddq = std::array::from_fn(|j| (ma[j] * t0 + mb[j] * t1) / h);
+                (q, dq, ddq)
+            }
+        }
+    }
+
+    pub fn position(&self, s: f64) -> JointVector {
+        self.evaluate(s).0
+    }
+
+    /// Sample parameters such that consecutive configurations differ by at most `resolution`
+    /// (max-norm): per segment, the exact maximum of |q'| bounds the step.
+    pub fn dense_samples(&self, resolution: f64) -> Vec<f64> {
+        let mut out = vec![0.0];
+        for i in 0..self.s.len() - 1 {
+            let (s0, s1) = (self.s[i], self.s[i + 1]);
+            let bound = self.max_speed(i) * (s1 - s0);
+            let n = ((bound / resolution).ceil() as usize).max(1);
+            for k in 1..=n {
+                out.push(s0 + (s1 - s0) * k as f64 / n as f64);
+            }
+        }
+        out
+    }
+
+    /// max over the segment of max_j |q_j'(s)|.
+    fn max_speed(&self, i: usize) -> f64 {
+        let (s0, s1) = (self.s[i], self.s[i + 1]);
+        let h = s1 - s0;
+        match self.kind {
+            // Quintic law: peak speed 15/8 of the mean.
+            CurveKind::Polyline => (0..DOF)
+                .map(|j| (self.q[i + 1][j] - self.q[i][j]).abs() / h * 1.875)
+                .fold(0.0, f64::max),
+            CurveKind::Spline => {
+                // q' is quadratic in s on the segment: check ends and the stationary point.
+                let mut cands = vec![s0, s1];
+                for j in 0..DOF {
+                    let (ma, mb) = (self.m[i][j], self.m[i + 1][j]);
+                    if (mb - ma).abs() > 1e-15 {
+                        // q'' = (ma (s1 - s) + mb (s - s0)) / h = 0.
+                        let s = (ma * s1 - mb * s0) / (ma - mb);
+                        if s > s0 && s < s1 {
+                            cands.push(s);
+                        }
+                    }
+                }
+                let mut best: f64 = 0.0;
+                for s in cands {
+                    let (_, dq, _) = self.evaluate_in(i, s);
+                    best = best.max(dq.iter().map(|v| v.abs()).fold(0.0, f64::max));
+                }
+                best
+            }
+        }
+    }
+
+    /// Dense validation: every sample valid (limits, collisions) at the checker's resolution.
+    pub fn is_valid(&self, checker: &CollisionChecker) -> bool {
+        self.first_invalid(checker).is_none()
+    }
+
+    /// The first invalid sample parameter, if any.
+    pub fn first_invalid(&self, checker: &CollisionChecker) -> Option<f64> {
+        self.dense_samples(checker.resolution())
+            .into_iter()
+            .find(|&s| !checker.is_valid(&self.position(s)))
+    }
+}
+
+/// The curve a valid polyline path will be executed on: the spline when its dense validation
+/// passes, else the rest-to-rest polyline, which stays on the (already valid) segments.
+pub fn certify_executed_curve(checker: &CollisionChecker, path: &[JointVector]) -> CurveKind {
+    match ExecutedCurve::through(CurveKind::Spline, path) {
+        Ok(c) if c.is_valid(checker) => CurveKind::Spline,
+        _ => CurveKind::Polyline,
+    }
+}
+
+/// Quintic rest-to-rest law p(u) = 10u^3 - 15u^4 + 6u^5 with its derivatives.
+fn quintic(u: f64) -> (f64, f64, f64) {
+    let u = u.clamp(0.0, 1.0);
+    let (u2, u3) = (u * u, u * u * u);
+    (
+        u3 * (10.0 - 15.0 * u + 6.0 * u2),
+        30.0 * u2 * (1.0 - 2.0 * u + u2),
+        60.0 * u * (1.0 - 3.0 * u + 2.0 * u2),
+    )
+}
+
+/// Second derivatives of the clamped cubic spline (zero end slopes), per joint, by the
+/// tridiagonal (Thomas) algorithm.
+fn clamped_spline_moments(s: &[f64], q: &[JointVector]) -> Vec<JointVector> {
+    let n = s.len();
+    let h: Vec<f64> = (0..n - 1).map(|i| s[i + 1] - s[i]).collect();
+    let mut m = vec![[0.0; DOF]; n];
+    for j in 0..DOF {
+        // Rows: 2h0 m0 + h0 m1 = 6((q1-q0)/h0 - 0); h_{i-1} m_{i-1} + 2(h_{i-1}+h_i) m_i + h_i m_{i+1}
+        // = 6(slope_i - slope_{i-1}); h_{n-2} m_{n-2} + 2h_{n-2} m_{n-1} = 6(0 - slope_{n-2}).
+        let slope: Vec<f64> = (0..n - 1).map(|i| (q[i + 1][j] - q[i][j]) / h[i]).collect();
+        let mut diag = vec![0.0; n];
+        let mut upper = vec![0.0; n];
+        let mut lower = vec![0.0; n];
+        let mut rhs = vec![0.0; n];
+        diag[0] = 2.0 * h[0];
+        upper[0] = h[0];
+        rhs[0] = 6.0 * slope[0];
+        for i in 1..n - 1 {
+            lower[i] = h[i - 1];
+            diag[i] = 2.0 * (h[i - 1] + h[i]);
+            upper[i] = h[i];
+            rhs[i] = 6.0 * (slope[i] - slope[i - 1]);
+        }
+        lower[n - 1] = h[n - 2];
+        diag[n - 1] = 2.0 * h[n - 2];
+        rhs[n - 1] = -6.0 * slope[n - 2];
+        for i in 1..n {
+            let w = lower[i] / diag[i - 1];
+            diag[i] -= w * upper[i - 1];
+            rhs[i] -= w * rhs[i - 1];
+        }
+        m[n - 1][j] = rhs[n - 1] / diag[n - 1];
+        for i in (0..n - 1).rev() {
+            m[i][j] = (rhs[i] - upper[i] * m[i + 1][j]) / diag[i];
+        }
+    }
+    m
+}

@@ -1,0 +1,117 @@
+//! RRT-Connect (Kuffner & LaValle 2000): two trees, one extends towards a sample, the other
+//! greedily connects to the new state; the trees swap roles every iteration. As VAMP does, the
+//! straight segment start-goal is tried first (`check_direct`).
+use flashplan_robot::JointVector;
+use rand_chacha::ChaCha8Rng;
+
+use super::{resolve_range, Outcome, Planner};
+use crate::context::PlanningContext;
+use crate::space::StateSpace;
+use crate::termination::Termination;
+use crate::tree::Tree;
+
+#[derive(Debug, Clone)]
+pub struct RrtConnect {
+    /// Longest edge (rad, L2); 0 = OMPL's default (0.2 x maximum extent).
+    pub range: f64,
+    /// Try the straight line first (one motion check) before growing trees.
+    pub check_direct: bool,
+}
+
+impl Default for RrtConnect {
+    fn default() -> Self {
+        RrtConnect {
+            range: 0.0,
+            check_direct: true,
+        }
+    }
+}
+
+#[derive(PartialEq)]
+enum Extend {
+    Trapped,
+    Advanced(usize),
+    Reached(usize),
+}
+
+fn extend(ctx: &mut PlanningContext, tree: &mut Tree, target: &JointVector, range: f64) -> Extend {
+    let near = tree.nearest(target);
+    let q = StateSpace::steer(&tree.states[near], target, range);
+    if !ctx.is_valid(&q) || !ctx.is_motion_valid(&tree.states[near], &q) {
+        return Extend::Trapped;
+    }
+    let id = tree.add(q, near);
+    if q == *target {
+        Extend::Reached(id)
+    } else {
+        Extend::Advanced(id)
+    }
+}
+
+impl Planner for RrtConnect {
+    fn name(&self) -> &'static str {
+        "rrtconnect"
+    }
+
+    fn solve(
+        &mut self,
+        ctx: &mut PlanningContext,
+        q_init: &JointVector,
+        q_goal: &JointVector,
+        term: &mut Termination,
+        rng: &mut ChaCha8Rng,
+    ) -> Outcome {
+        if self.check_direct && ctx.is_motion_valid(q_init, q_goal) {
+            return Outcome {
+                path: Some(vec![*q_init, *q_goal]),
+                iterations: 0,
+            };
+        }
+        let range = resolve_range(self.range, ctx);
+        let mut start_tree = Tree::with_root(*q_init);
+        let mut goal_tree = Tree::with_root(*q_goal);
+        let mut from_start = true;
+        let mut it = 0;
+        while !term.should_stop(it) {
+            it += 1;
+            let q_rand = ctx.space.sample_uniform(rng);
+            let (a, b) = if from_start {
+                (&mut start_tree, &mut goal_tree)
+            } else {
+                (&mut goal_tree, &mut start_tree)
+            };
+            let new_a = match extend(ctx, a, &q_rand, range) {
+                Extend::Trapped => None,
+                Extend::Advanced(id) | Extend::Reached(id) => Some(id),
+            };
+            if let Some(new_a) = new_a {
+                let target = a.states[new_a];
+                loop {
+                    match extend(ctx, b, &target, range) {
+                        Extend::Advanced(_) => continue,
+                        Extend::Trapped => break,
+                        Extend::Reached(new_b) => {
+                            let mut pa = a.path_to(new_a);
+                            let mut pb = b.path_to(new_b);
+                            pb.pop(); // the meeting state appears in both
+                            pb.reverse();
+                            pa.extend(pb);
+                            if !from_start {
+                                pa.reverse();
+                            }
+                            return Outcome {
+                                path: Some(pa),
+                                iterations: it,
+                            };
+                        }
+                    }
+                }
+            }
+            from_start = !from_start;
+        }
+        Outcome {
+            path: None,
+            iterations: it,
+        }
+    }
+}

@@ -1,0 +1,56 @@
+//! Termination conditions (OMPL's PlannerTerminationCondition): a time limit, an iteration
+//! limit, or both (whichever comes first). Planners stop at the first exact solution unless
+//! they run in an anytime mode, which then uses the whole budget.
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone)]
+pub struct Termination {
+    pub time_limit: Option<Duration>,
+    pub max_iterations: Option<u64>,
+    started: Option<Instant>,
+}
+
+impl Termination {
+    pub fn time_limit_s(seconds: f64) -> Self {
+        Termination {
+            time_limit: Some(Duration::from_secs_f64(seconds.max(0.0))),
+            max_iterations: None,
+            started: None,
+        }
+    }
+
+    pub fn iterations(n: u64) -> Self {
+        Termination {
+            time_limit: None,
+            max_iterations: Some(n),
+            started: None,
+        }
+    }
+
+    /// Both limits; the first reached stops the planner.
+    pub fn either(seconds: f64, iterations: u64) -> Self {
+        Termination {
+            max_iterations: Some(iterations),
+            ..Self::time_limit_s(seconds)
+        }
+    }
+
+    pub(crate) fn start(&mut self) {
+        self.started = Some(Instant::now());
+    }
+
+    /// True when the planner must stop after `iterations` iterations. The clock is read
+    /// only every 16 iterations: it costs as much as a collision check.
+    #[inline]
+    pub fn should_stop(&self, iterations: u64) -> bool {
+        if let Some(n) = self.max_iterations {
+            if iterations >= n {
+                return true;
+            }
+        }
+        match (self.time_limit, self.started) {
+            (Some(limit), Some(t0)) if iterations % 16 == 0 => t0.elapsed() >= limit,
+            _ => false,
+        }
+    }
+}

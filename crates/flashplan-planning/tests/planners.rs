@@ -1,0 +1,306 @@
+//! Every planner on fixed scenes: solved, valid (dense executed curve), deterministic; limits,
+//! infeasible and invalid problems handled.
+use flashplan_planning::path::{self, CurveKind, ExecutedCurve};
+use flashplan_planning::planners::PLANNER_NAMES;
+use flashplan_planning::{plan, PlanRequest, PlanStatus, Termination};
+use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
+use flashplan_scene::{AlignedBox, CollisionChecker, QueryFile, Scene};
+
+fn robot() -> RobotModel {
+    RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap()
+}
+
+fn ee(m: &RobotModel, q: &JointVector) -> [f64; 3] {
+    let mut poses = FramePoses::default();
+    forward_kinematics(m, q, &mut poses);
+    let p = end_effector_pose(m, &poses).position;
+    [p.x, p.y, p.z]
+}
+
+const A: JointVector = [-1.2, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8];
+const B: JointVector = [1.2, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8];
+const MID: JointVector = [0.0, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8];
+
+/// Scenes: (name, checker, start, goal), each solvable, several with the straight line blocked.
+fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
+    let m = robot();
+    let floor = m.default_floor_z;
+    let mut out = Vec::new();
+    out.push((
+        "free".to_string(),
+        CollisionChecker::new(&m, &Scene::empty(floor)).unwrap(),
+        A,
+        B,
+    ));
+    // A box on the straight line between A and B.
+    let blocker = AlignedBox {
+        center: ee(&m, &MID),
+        size: [0.15, 0.15, 0.15],
+    };
+    let blocked = CollisionChecker::new(&m, &Scene::new(vec![blocker], floor).unwrap()).unwrap();
+    assert!(!blocked.is_motion_valid(&A, &B));
+    out.push(("blocked".to_string(), blocked, A, B));
+    // Narrow passage: a wall in front of the robot with a 0.3 m window.
+    let c = ee(&m, &MID);
+    let x = c[0];
+    let wall = |y0: f64, y1: f64, z0: f64, z1: f64| AlignedBox {
+        center: [x, 0.5 * (y0 + y1), 0.5 * (z0 + z1)],
+        size: [0.04, y1 - y0, z1 - z0],
+    };
+    let window = (c[2] - 0.15, c[2] + 0.15);
+    let boxes = vec![
+        wall(-0.8, 0.8, window.1, 1.2),
+        wall(-0.8, 0.8, 0.0, window.0),
+        wall(-0.8, -0.15, window.0, window.1),
+        wall(0.15, 0.8, window.0, window.1),
+    ];
+    let narrow = CollisionChecker::new(&m, &Scene::new(boxes, floor).unwrap()).unwrap();
+    let inside: JointVector = [0.0, 0.9, 0.0, -1.2, 0.0, 2.1, 0.8];
+    let outside: JointVector = [0.0, -0.3, 0.0, -2.4, 0.0, 2.1, 0.8];
+    if narrow.is_valid(&inside) && narrow.is_valid(&outside) {
+        out.push(("narrow".to_string(), narrow, outside, inside));
+    }
+    // Dev-set queries whose straight line is blocked (VAMP's verdict), with the catcher.
+    let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).unwrap();
+    for q in dev.queries.iter().take(40) {
+        let c = CollisionChecker::new(&m, &q.scene(dev.floor_z)).unwrap();
+        if c.is_valid(&q.q_init)
+            && c.is_valid(&q.q_goal)
+            && !c.is_motion_valid(&q.q_init, &q.q_goal)
+        {
+            out.push((format!("dev{}", q.id), c, q.q_init, q.q_goal));
+        }
+        if out.len() >= 6 {
+            break;
+        }
+    }
+    assert!(out.len() >= 5, "{}", out.len());
+    out
+}
+
+#[test]
+fn every_planner_solves_every_scene_with_a_valid_executed_curve() {
+    for (name, checker, start, goal) in scenes() {
+        for planner in PLANNER_NAMES {
+            let req = PlanRequest {
+                termination: Termination::either(20.0, 200_000),
+                seed: 1,
+                simplify: false,
+            };
+            let r = plan(planner, &checker, &start, &goal, &req).unwrap();
+            assert!(r.success, "{planner} failed on {name}: {:?}", r.status);
+            assert_eq!(r.path.first(), Some(&start), "{planner}/{name}");
+            assert_eq!(r.path.last(), Some(&goal), "{planner}/{name}");
+            assert!(
+                path::is_polyline_valid(&checker, &r.path),
+                "{planner}/{name}: invalid segments"
+            );
+            let kind = r.executed_curve.unwrap();
+            let curve = ExecutedCurve::through(kind, &r.path).unwrap();
+            assert!(
+                curve.is_valid(&checker),
+                "{planner}/{name}: executed curve invalid"
+            );
+            assert!(r.validity_checks > 0 && r.planning_time_us > 0.0);
+        }
+    }
+}
+
+#[test]
+fn planners_are_deterministic_per_seed() {
+    let (_, checker, start, goal) = scenes().swap_remove(1);
+    for planner in PLANNER_NAMES {
+        let req = |seed| PlanRequest {
+            termination: Termination::iterations(100_000),
+            seed,
+            simplify: true,
+        };
+        let a = plan(planner, &checker, &start, &goal, &req(7)).unwrap();
+        let b = plan(planner, &checker, &start, &goal, &req(7)).unwrap();
+        assert_eq!(a.path, b.path, "{planner}");
+        assert_eq!(a.validity_checks, b.validity_checks, "{planner}");
+    }
+}
+
+/// A goal whose end effector sits in a dense lattice of small cubes: the goal is valid, but no
+/// motion of more than a few millimetres leaves it.
+fn caged() -> (CollisionChecker, JointVector, JointVector) {
+    let m = robot();
+    let goal: JointVector = [0.6, 0.5, 0.0, -1.6, 0.0, 2.1, 0.8];
+    let start = m.ready_configuration;
+    let probe = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
+    let c = ee(&m, &goal);
+    let mut boxes = Vec::new();
+    let (n, spacing, side) = (9, 0.045, 0.025);
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                let off = |t: usize| (t as f64 - (n - 1) as f64 / 2.0) * spacing;
+                let b = AlignedBox {
+                    center: [c[0] + off(i), c[1] + off(j), c[2] + off(k)],
+                    size: [side; 3],
+                };
+                let one =
+                    CollisionChecker::new(&m, &Scene::new(vec![b], m.default_floor_z).unwrap())
+                        .unwrap();
+                if one.is_valid(&goal) && one.is_valid(&start) {
+                    boxes.push(b);
+                }
+            }
+        }
+    }
+    assert!(probe.is_valid(&goal) && probe.is_valid(&start));
+    let checker =
+        CollisionChecker::new(&m, &Scene::new(boxes, m.default_floor_z).unwrap()).unwrap();
+    assert!(checker.is_valid(&goal) && checker.is_valid(&start));
+    (checker, start, goal)
+}
+
+#[test]
+fn infeasible_problem_fails_cleanly_at_the_iteration_limit() {
+    let (checker, start, goal) = caged();
+    for planner in PLANNER_NAMES {
+        let req = PlanRequest {
+            termination: Termination::iterations(60),
+            seed: 3,
+            simplify: false,
+        };
+        let r = plan(planner, &checker, &start, &goal, &req).unwrap();
+        assert!(!r.success, "{planner} escaped the cage");
+        assert_eq!(r.status, PlanStatus::Timeout);
+        assert_eq!(
+            r.iterations, 60,
+            "{planner} did not stop at the iteration limit"
+        );
+        assert!(r.path.is_empty() && r.executed_curve.is_none());
+    }
+}
+
+#[test]
+fn invalid_start_or_goal_is_reported_not_planned() {
+    let (_, checker, start, goal) = scenes().swap_remove(1);
+    let bad = MID; // inside the blocker
+    assert!(!checker.is_valid(&bad));
+    let req = PlanRequest::default();
+    let r = plan("rrtconnect", &checker, &bad, &goal, &req).unwrap();
+    assert_eq!(r.status, PlanStatus::InvalidStart);
+    assert_eq!(r.iterations, 0);
+    let r = plan("rrt", &checker, &start, &bad, &req).unwrap();
+    assert_eq!(r.status, PlanStatus::InvalidGoal);
+    let mut out = start;
+    out[3] = 0.5; // beyond joint 4's limit
+    assert_eq!(
+        plan("prm", &checker, &out, &goal, &req).unwrap().status,
+        PlanStatus::InvalidStart
+    );
+    let e = plan("dijkstra", &checker, &start, &goal, &req)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("rrtconnect") && e.contains("est"), "{e}");
+}
+
+#[test]
+fn anytime_rrt_star_uses_its_budget_and_does_not_lengthen() {
+    let (_, checker, start, goal) = scenes().swap_remove(1);
+    let first = plan(
+        "rrtstar",
+        &checker,
+        &start,
+        &goal,
+        &PlanRequest {
+            termination: Termination::iterations(3000),
+            seed: 5,
+            simplify: false,
+        },
+    )
+    .unwrap();
+    let any = plan(
+        "rrtstar-anytime",
+        &checker,
+        &start,
+        &goal,
+        &PlanRequest {
+            termination: Termination::iterations(3000),
+            seed: 5,
+            simplify: false,
+        },
+    )
+    .unwrap();
+    assert!(first.success && any.success);
+    assert!(first.iterations < 3000);
+    assert_eq!(any.iterations, 3000);
+    assert!(any.path_length <= first.path_length + 1e-9);
+}
+
+#[test]
+fn executed_curves_interpolate_and_rest_at_the_ends() {
+    let path = vec![A, MID, B];
+    for kind in [CurveKind::Spline, CurveKind::Polyline] {
+        let c = ExecutedCurve::through(kind, &path).unwrap();
+        let s = path::arc_length_times(&path);
+        for (si, qi) in s.iter().zip(&path) {
+            let q = c.position(*si);
+            assert!(
+                q.iter().zip(qi).all(|(a, b)| (a - b).abs() < 1e-12),
+                "{kind:?} misses a knot"
+            );
+        }
+        let (_, v0, _) = c.evaluate(0.0);
+        let (_, v1, _) = c.evaluate(1.0);
+        assert!(
+            v0.iter().chain(&v1).all(|v| v.abs() < 1e-12),
+            "{kind:?} does not rest"
+        );
+        // Continuity of q' and q'' across the interior knot (C2).
+        let (_, da, aa) = c.evaluate(s[1] - 1e-9);
+        let (_, db, ab) = c.evaluate(s[1] + 1e-9);
+        assert!(da.iter().zip(&db).all(|(x, y)| (x - y).abs() < 1e-5));
+        assert!(aa.iter().zip(&ab).all(|(x, y)| (x - y).abs() < 1e-3));
+        // Dense samples never step more than the resolution.
+        let samples = c.dense_samples(0.02);
+        for w in samples.windows(2) {
+            let (a, b) = (c.position(w[0]), c.position(w[1]));
+            assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= 0.02 + 1e-12));
+        }
+    }
+    // The polyline stays on the segments.
+    let c = ExecutedCurve::through(CurveKind::Polyline, &path).unwrap();
+    let q = c.position(0.25);
+    assert!(path::point_segment_distance(&q, &A, &MID) < 1e-12);
+    assert!(ExecutedCurve::new(CurveKind::Spline, &[0.0, 0.5], &[A]).is_err());
+    assert!(ExecutedCurve::new(CurveKind::Spline, &[0.5, 0.0], &[A, B]).is_err());
+}
+
+#[test]
+fn rdp_and_shortcut_reduce_paths() {
+    let line: Vec<JointVector> = (0..=10)
+        .map(|k| flashplan_planning::space::StateSpace::interpolate(&A, &B, k as f64 / 10.0))
+        .collect();
+    assert_eq!(path::rdp(&line, 1e-9).len(), 2, "collinear points drop");
+    // A single corner M' with collinear points on both legs.
+    let mut corner = MID;
+    corner[1] += 0.5;
+    let leg = |from: &JointVector, to: &JointVector, t: f64| {
+        flashplan_planning::space::StateSpace::interpolate(from, to, t)
+    };
+    let bent = vec![A, leg(&A, &corner, 0.5), corner, leg(&corner, &B, 0.5), B];
+    assert_eq!(path::rdp(&bent, 0.1), vec![A, corner, B]);
+    assert_eq!(path::rdp(&bent, 1.0).len(), 2);
+    let reduced = path::rdp_to_count(&bent, 3);
+    assert_eq!(reduced, vec![A, corner, B]);
+    assert_eq!(path::rdp_to_count(&bent, 20).len(), bent.len());
+    let s = path::arc_length_times(&line);
+    assert_eq!(s[0], 0.0);
+    assert_eq!(*s.last().unwrap(), 1.0);
+    assert!((s[5] - 0.5).abs() < 1e-12);
+
+    let m = robot();
+    let free = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
+    let mut ctx = flashplan_planning::PlanningContext::new(&free);
+    let mut rng =
+        <rand_chacha::ChaCha8Rng as rand_chacha::rand_core::SeedableRng>::seed_from_u64(1);
+    let short = path::shortcut(&mut ctx, &bent, 50, &mut rng);
+    assert_eq!(short, vec![A, B]);
+    assert!(path::length(&short) <= path::length(&bent));
+}
