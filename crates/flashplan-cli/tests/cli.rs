@@ -322,3 +322,141 @@ fn bad_input_gets_clear_errors() {
     assert_ne!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stderr).contains("valid: none, hand, catcher"));
 }
+
+#[test]
+fn plan_then_validate_results_independently() {
+    let dev = std::fs::read_to_string(repo("data/queries-dev.json")).unwrap();
+    let mut v: Value = serde_json::from_str(&dev).unwrap();
+    v["queries"] = Value::Array(v["queries"].as_array().unwrap()[..12].to_vec());
+    let queries = write("plan_q.json", &v.to_string());
+    let results = tmp("plan_r.json");
+    let out = flashplan(&[
+        "plan",
+        "--planner",
+        "rrtconnect",
+        "--queries",
+        &queries,
+        "--out",
+        results.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--simplify",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("solved"));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+    let rows = r["results"].as_array().unwrap();
+    assert_eq!(rows.len(), 12);
+    for row in rows {
+        for key in [
+            "id",
+            "success",
+            "planning_time_us",
+            "path",
+            "path_length",
+            "validity_checks",
+        ] {
+            assert!(row.get(key).is_some(), "{key} missing");
+        }
+    }
+    let out = flashplan(&[
+        "validate",
+        "--queries",
+        &queries,
+        "--results",
+        results.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    for (l, row) in lines.iter().zip(rows) {
+        if row["success"] == true {
+            for key in [
+                "path_valid",
+                "executed_curve_valid",
+                "starts_at_q_init",
+                "ends_at_q_goal",
+            ] {
+                assert_eq!(l[key], true, "{key} for {l}");
+            }
+        }
+    }
+
+    // A tampered path (a waypoint moved into a box) is caught.
+    let mut bad = r.clone();
+    let (qi, first) = rows
+        .iter()
+        .enumerate()
+        .find(|(_, x)| x["success"] == true)
+        .unwrap();
+    let mut path = first["path"].as_array().unwrap().clone();
+    path[0] = serde_json::json!([0.0, 0.0, 0.0, -3.0, 0.0, 0.0, 0.0]); // folded: self-collision, wrong start
+    bad["results"][qi]["path"] = Value::Array(path);
+    let bad_path = write("plan_bad.json", &bad.to_string());
+    let out = flashplan(&["validate", "--queries", &queries, "--results", &bad_path]);
+    let l: Value = serde_json::from_str(
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .nth(qi)
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(l["path_valid"], false);
+    assert_eq!(l["starts_at_q_init"], false);
+
+    let out = flashplan(&["plan", "--planner", "astar", "--queries", &queries]);
+    assert_clear_error(&out, &["unknown planner `astar`", "rrtconnect"]);
+    let out = flashplan(&[
+        "validate",
+        "--queries",
+        &queries,
+        "--results",
+        &write("r_bad.json", r#"[{"id": 0, "path": [[1, 2]]}]"#),
+    ]);
+    assert_clear_error(&out, &["results[0] (id 0).path[0]", "expected 7 values"]);
+}
+
+#[test]
+fn bench_planners_writes_csvs_and_a_plot() {
+    let dev = std::fs::read_to_string(repo("data/queries-dev.json")).unwrap();
+    let mut v: Value = serde_json::from_str(&dev).unwrap();
+    v["queries"] = Value::Array(v["queries"].as_array().unwrap()[..4].to_vec());
+    let queries = write("bench_q.json", &v.to_string());
+    let dir = tmp("bench_out");
+    let out = flashplan(&[
+        "bench",
+        "planners",
+        "--queries",
+        &queries,
+        "--planners",
+        "rrtconnect,prm",
+        "--time-limit",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let latency = std::fs::read_to_string(dir.join("latency.csv")).unwrap();
+    assert_eq!(latency.lines().count(), 1 + 2 * 4);
+    let summary = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    assert!(
+        summary.starts_with("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us")
+    );
+    assert_eq!(summary.lines().count(), 3);
+    let png = std::fs::read(dir.join("latency.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}

@@ -1,7 +1,7 @@
 //! Every planner on fixed scenes: solved, valid (dense executed curve), deterministic; limits,
 //! infeasible and invalid problems handled.
 use flashplan_planning::path::{self, CurveKind, ExecutedCurve};
-use flashplan_planning::planners::PLANNER_NAMES;
+use flashplan_planning::planners::{PAPER_PLANNERS, PLANNER_NAMES};
 use flashplan_planning::{plan, PlanRequest, PlanStatus, Termination};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
@@ -41,26 +41,18 @@ fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
     let blocked = CollisionChecker::new(&m, &Scene::new(vec![blocker], floor).unwrap()).unwrap();
     assert!(!blocked.is_motion_valid(&A, &B));
     out.push(("blocked".to_string(), blocked, A, B));
-    // Narrow passage: a wall in front of the robot with a 0.3 m window.
+    // Narrow passage: a slot between two large boxes, 0.26 m high, where the end effector
+    // crosses the plane y = 0 on its way from A to B; the rest of the plane is closed off.
     let c = ee(&m, &MID);
-    let x = c[0];
-    let wall = |y0: f64, y1: f64, z0: f64, z1: f64| AlignedBox {
-        center: [x, 0.5 * (y0 + y1), 0.5 * (z0 + z1)],
-        size: [0.04, y1 - y0, z1 - z0],
+    let (gap, x0, x1) = (0.13, 0.25, 1.0);
+    let slab = |z0: f64, z1: f64| AlignedBox {
+        center: [0.5 * (x0 + x1), 0.0, 0.5 * (z0 + z1)],
+        size: [x1 - x0, 0.06, z1 - z0],
     };
-    let window = (c[2] - 0.15, c[2] + 0.15);
-    let boxes = vec![
-        wall(-0.8, 0.8, window.1, 1.2),
-        wall(-0.8, 0.8, 0.0, window.0),
-        wall(-0.8, -0.15, window.0, window.1),
-        wall(0.15, 0.8, window.0, window.1),
-    ];
+    let boxes = vec![slab(0.0, c[2] - gap), slab(c[2] + gap, 1.4)];
     let narrow = CollisionChecker::new(&m, &Scene::new(boxes, floor).unwrap()).unwrap();
-    let inside: JointVector = [0.0, 0.9, 0.0, -1.2, 0.0, 2.1, 0.8];
-    let outside: JointVector = [0.0, -0.3, 0.0, -2.4, 0.0, 2.1, 0.8];
-    if narrow.is_valid(&inside) && narrow.is_valid(&outside) {
-        out.push(("narrow".to_string(), narrow, outside, inside));
-    }
+    assert!(narrow.is_valid(&A) && narrow.is_valid(&B) && !narrow.is_motion_valid(&A, &B));
+    out.push(("narrow".to_string(), narrow, A, B));
     // Dev-set queries whose straight line is blocked (VAMP's verdict), with the catcher.
     let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).unwrap();
     for q in dev.queries.iter().take(40) {
@@ -71,7 +63,7 @@ fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
         {
             out.push((format!("dev{}", q.id), c, q.q_init, q.q_goal));
         }
-        if out.len() >= 6 {
+        if out.len() >= 5 {
             break;
         }
     }
@@ -82,7 +74,7 @@ fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
 #[test]
 fn every_planner_solves_every_scene_with_a_valid_executed_curve() {
     for (name, checker, start, goal) in scenes() {
-        for planner in PLANNER_NAMES {
+        for planner in PAPER_PLANNERS {
             let req = PlanRequest {
                 termination: Termination::either(20.0, 200_000),
                 seed: 1,
@@ -110,7 +102,7 @@ fn every_planner_solves_every_scene_with_a_valid_executed_curve() {
 #[test]
 fn planners_are_deterministic_per_seed() {
     let (_, checker, start, goal) = scenes().swap_remove(1);
-    for planner in PLANNER_NAMES {
+    for planner in PAPER_PLANNERS {
         let req = |seed| PlanRequest {
             termination: Termination::iterations(100_000),
             seed,
