@@ -49,7 +49,7 @@ impl Termination {
             }
         }
         match (self.time_limit, self.started) {
-            (Some(limit), Some(t0)) if iterations % 16 == 0 => t0.elapsed() >= limit,
+            (Some(limit), Some(t0)) if iterations.is_multiple_of(16) => t0.elapsed() >= limit,
             _ => false,
         }
     }

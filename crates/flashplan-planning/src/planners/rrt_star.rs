@@ -139,12 +139,12 @@ impl Planner for RrtStar {
 /// Gamma(n/2 + 1), the denominator of the n-ball volume.
 fn gamma_half_integer(n: usize) -> f64 {
     // Gamma(k + 1) = k!; Gamma(k + 1/2) = (2k)! sqrt(pi) / (4^k k!).
-    let mut g = if n % 2 == 0 {
+    let mut g = if n.is_multiple_of(2) {
         1.0
     } else {
         std::f64::consts::PI.sqrt() / 2.0
     };
-    let mut x = if n % 2 == 0 { 1.0 } else { 1.5 };
+    let mut x = if n.is_multiple_of(2) { 1.0 } else { 1.5 };
     let target = n as f64 / 2.0 + 1.0;
     while x < target - 1e-9 {
         g *= x;
