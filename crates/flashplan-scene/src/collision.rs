@@ -14,6 +14,18 @@ use thiserror::Error;
 
 use crate::scene::Scene;
 
+/// True if the condition holds in any lane; evaluated for every lane (branch-free) so the
+/// loop vectorizes. A macro rather than a closure so the body is inlined in the AVX2 copy.
+macro_rules! any {
+    (|$l:ident| $cond:expr) => {{
+        let mut hit = false;
+        for $l in 0..LANES {
+            hit |= $cond;
+        }
+        hit
+    }};
+}
+
 /// Joint-space resolution of motion checks (max-norm, rad). SPEC 2 asks for at most 0.02.
 pub const DEFAULT_MOTION_RESOLUTION: f64 = 0.02;
 /// Upper bound on robot spheres, so world positions live on the stack.
@@ -91,6 +103,37 @@ pub struct CollisionChecker {
     box_max: [Vec<f64>; 3],
     floor_z: f64,
     resolution: f64,
+}
+
+/// Configurations checked together by [`CollisionChecker::any_collision`].
+pub const LANES: usize = 4;
+
+/// [`SphereCache`] for [`LANES`] configurations at once, lane-minor.
+struct LaneCache {
+    x: [[f64; LANES]; MAX_SPHERES],
+    y: [[f64; LANES]; MAX_SPHERES],
+    z: [[f64; LANES]; MAX_SPHERES],
+    cluster: [[[f64; LANES]; 3]; MAX_CLUSTERS],
+    groups_done: u64,
+    clusters_done: u64,
+}
+
+impl LaneCache {
+    fn new() -> Self {
+        LaneCache {
+            x: [[0.0; LANES]; MAX_SPHERES],
+            y: [[0.0; LANES]; MAX_SPHERES],
+            z: [[0.0; LANES]; MAX_SPHERES],
+            cluster: [[[0.0; LANES]; 3]; MAX_CLUSTERS],
+            groups_done: 0,
+            clusters_done: 0,
+        }
+    }
+}
+
+#[inline(always)]
+fn dist2_lane(a: &[[f64; LANES]; 3], b: &[[f64; LANES]; 3], l: usize) -> f64 {
+    dist2([a[0][l], a[1][l], a[2][l]], [b[0][l], b[1][l], b[2][l]])
 }
 
 /// World positions of cluster centres (filled per group) and robot spheres (filled per
@@ -424,26 +467,225 @@ impl CollisionChecker {
     }
 
     /// Like [`Self::is_motion_valid`] for a segment whose endpoints are known to be valid.
+    /// Interior samples are visited in bisection order and checked [`LANES`] at a time.
     pub fn is_interior_valid(&self, qa: &JointVector, qb: &JointVector) -> bool {
         let n = self.motion_segments(qa, qb);
         let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
-        let mut poses = FramePoses::default();
+        let mut batch = [*qa; LANES];
+        let mut filled = 0;
         let mut step = n.next_power_of_two();
         while step > 1 {
             let half = step / 2;
             let mut k = half;
             while k < n {
                 let t = k as f64 / n as f64;
-                let q: JointVector = std::array::from_fn(|i| qa[i] + delta[i] * t);
-                forward_kinematics(&self.robot, &q, &mut poses);
-                if !self.is_collision_free(&poses) {
-                    return false;
+                batch[filled] = std::array::from_fn(|i| qa[i] + delta[i] * t);
+                filled += 1;
+                if filled == LANES {
+                    if self.any_collision(&batch) {
+                        return false;
+                    }
+                    filled = 0;
                 }
                 k += step;
             }
             step = half;
         }
-        true
+        // Pad a partial batch with its first member (already a sample of this motion).
+        for l in filled..LANES {
+            batch[l] = batch[0];
+        }
+        filled == 0 || !self.any_collision(&batch)
+    }
+
+    /// True iff every configuration is valid (limits and collisions), checked [`LANES`] at a time.
+    pub fn all_valid(&self, qs: &[JointVector]) -> bool {
+        if !qs
+            .iter()
+            .all(|q| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q))
+        {
+            return false;
+        }
+        qs.chunks(LANES).all(|chunk| {
+            let batch: [JointVector; LANES] =
+                std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
+            !self.any_collision(&batch)
+        })
+    }
+
+    /// True iff any of the configurations (finite, within limits) is in collision. Same
+    /// arithmetic as [`Self::is_collision_free`] per lane (so the same verdicts), with the sphere
+    /// stage vectorized across the lanes; compiled for AVX2 when the CPU has it.
+    pub fn any_collision(&self, qs: &[JointVector; LANES]) -> bool {
+        let mut poses = [FramePoses::default(); LANES];
+        for (p, q) in poses.iter_mut().zip(qs) {
+            forward_kinematics(&self.robot, q, p);
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                return unsafe { self.any_collision_avx2(&poses) };
+            }
+        }
+        self.any_collision_lanes(&poses)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn any_collision_avx2(&self, poses: &[FramePoses; LANES]) -> bool {
+        self.any_collision_lanes(poses)
+    }
+
+    #[inline(always)]
+    fn any_collision_lanes(&self, poses: &[FramePoses; LANES]) -> bool {
+        let mut cache = LaneCache::new();
+        let mut bounds = [[[0.0f64; LANES]; 3]; MAX_GROUPS];
+        for (g, group) in self.groups.iter().enumerate() {
+            for (l, pose) in poses.iter().enumerate() {
+                let p = transform(pose, group.frame, group.bound_center);
+                for a in 0..3 {
+                    bounds[g][a][l] = p[a];
+                }
+            }
+        }
+        let n_boxes = self.box_min[0].len();
+        for &g in &self.env_order {
+            let group = &self.groups[g];
+            let [cx, cy, cz] = &bounds[g];
+            let br = group.bound_radius;
+            if group.check_floor && any!(|l| cz[l] - br < self.floor_z) {
+                self.fill_clusters_lanes(poses, g, &mut cache);
+                for c in group.clusters.0..group.clusters.1 {
+                    let cl = &self.clusters[c];
+                    if any!(|l| cache.cluster[c][2][l] - cl.radius < self.floor_z) {
+                        self.fill_spheres_lanes(poses, g, c, &mut cache);
+                        for k in cl.start..cl.end {
+                            if any!(|l| cache.z[k][l] - self.sr[k] < self.floor_z) {
+                                return true;
+                            }
+                        }
+                    }
+                }
+            }
+            for b in 0..n_boxes {
+                if !any!(|l| self.box_distance_squared(b, cx[l], cy[l], cz[l]) < br * br) {
+                    continue;
+                }
+                self.fill_clusters_lanes(poses, g, &mut cache);
+                for c in group.clusters.0..group.clusters.1 {
+                    let cl = &self.clusters[c];
+                    let [x, y, z] = &cache.cluster[c];
+                    if !any!(
+                        |l| self.box_distance_squared(b, x[l], y[l], z[l]) < cl.radius * cl.radius
+                    ) {
+                        continue;
+                    }
+                    self.fill_spheres_lanes(poses, g, c, &mut cache);
+                    for k in cl.start..cl.end {
+                        let r = self.sr[k];
+                        if any!(|l| self.box_distance_squared(
+                            b,
+                            cache.x[k][l],
+                            cache.y[k][l],
+                            cache.z[k][l]
+                        ) < r * r)
+                        {
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+        for &(a, b) in &self.self_pairs {
+            let rr = self.groups[a].bound_radius + self.groups[b].bound_radius;
+            if !any!(|l| dist2_lane(&bounds[a], &bounds[b], l) < rr * rr) {
+                continue;
+            }
+            self.fill_clusters_lanes(poses, a, &mut cache);
+            self.fill_clusters_lanes(poses, b, &mut cache);
+            let (ga, gb) = (self.groups[a], self.groups[b]);
+            for ca in ga.clusters.0..ga.clusters.1 {
+                for cb in gb.clusters.0..gb.clusters.1 {
+                    let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
+                    let rr = ka.radius + kb.radius;
+                    if !any!(|l| dist2_lane(&cache.cluster[ca], &cache.cluster[cb], l) < rr * rr) {
+                        continue;
+                    }
+                    self.fill_spheres_lanes(poses, a, ca, &mut cache);
+                    self.fill_spheres_lanes(poses, b, cb, &mut cache);
+                    for i in ka.start..ka.end {
+                        for j in kb.start..kb.end {
+                            let r = self.sr[i] + self.sr[j];
+                            let hit = any!(|l| {
+                                dist2(
+                                    [cache.x[i][l], cache.y[i][l], cache.z[i][l]],
+                                    [cache.x[j][l], cache.y[j][l], cache.z[j][l]],
+                                ) < r * r
+                            });
+                            if hit {
+                                return true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    #[inline(always)]
+    fn fill_clusters_lanes(&self, poses: &[FramePoses; LANES], g: usize, cache: &mut LaneCache) {
+        if cache.groups_done & (1 << g) != 0 {
+            return;
+        }
+        cache.groups_done |= 1 << g;
+        let group = &self.groups[g];
+        for c in group.clusters.0..group.clusters.1 {
+            for (l, pose) in poses.iter().enumerate() {
+                let p = transform(pose, group.frame, self.clusters[c].center);
+                for a in 0..3 {
+                    cache.cluster[c][a][l] = p[a];
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn fill_spheres_lanes(
+        &self,
+        poses: &[FramePoses; LANES],
+        g: usize,
+        c: usize,
+        cache: &mut LaneCache,
+    ) {
+        if cache.clusters_done & (1 << c) != 0 {
+            return;
+        }
+        cache.clusters_done |= 1 << c;
+        let frame = self.groups[g].frame;
+        let cl = &self.clusters[c];
+        // Lane-major copies of the frame so the loop below is a plain vector loop.
+        let mut r = [[0.0f64; LANES]; 9];
+        let mut t = [[0.0f64; LANES]; 3];
+        for (l, pose) in poses.iter().enumerate() {
+            let m = &pose.rotations[frame];
+            for i in 0..3 {
+                for j in 0..3 {
+                    r[3 * i + j][l] = m[(i, j)];
+                }
+                t[i][l] = pose.positions[frame][i];
+            }
+        }
+        for k in cl.start..cl.end {
+            let (x, y, z) = (self.sx[k], self.sy[k], self.sz[k]);
+            for l in 0..LANES {
+                // Same expression order as `fill_spheres`: identical results per lane.
+                cache.x[k][l] = r[0][l] * x + r[1][l] * y + r[2][l] * z + t[0][l];
+                cache.y[k][l] = r[3][l] * x + r[4][l] * y + r[5][l] * z + t[1][l];
+                cache.z[k][l] = r[6][l] * x + r[7][l] * y + r[8][l] * z + t[2][l];
+            }
+        }
     }
 
     /// Every contact at `q` with its depth: the slow, exhaustive explanation of a verdict

@@ -8,7 +8,7 @@ pub mod generator;
 pub mod query;
 pub mod scene;
 
-pub use collision::{CollisionChecker, Contact, ContactKind, DEFAULT_MOTION_RESOLUTION};
+pub use collision::{CollisionChecker, Contact, ContactKind, DEFAULT_MOTION_RESOLUTION, LANES};
 pub use generator::{generate_queries, GeneratorError, RandomBoxesV1};
 pub use query::{Query, QueryFile, QueryFileError};
 pub use scene::{AlignedBox, Scene, SceneError};

@@ -58,6 +58,19 @@ fn configuration_and_motion_verdicts_agree_with_vamp() {
     for (s, scene) in verdicts.scenes.iter().enumerate() {
         let scene_obj = Scene::new(scene.boxes.clone(), verdicts.floor_z).unwrap();
         let checker = CollisionChecker::new(&robot, &scene_obj).unwrap();
+        // The vectorized batch path gives the scalar verdicts, batch by batch.
+        for chunk in scene.configs.chunks(flashplan_scene::LANES) {
+            if chunk.len() == flashplan_scene::LANES {
+                let batch: [JointVector; flashplan_scene::LANES] =
+                    std::array::from_fn(|l| chunk[l]);
+                let scalar_any = chunk.iter().any(|q| !checker.is_valid(q));
+                assert_eq!(
+                    checker.any_collision(&batch),
+                    scalar_any,
+                    "scene {s}: batch vs scalar"
+                );
+            }
+        }
         for (q, &vamp) in scene.configs.iter().zip(&scene.valid) {
             configs += 1;
             let ours = checker.is_valid(q);
