@@ -321,9 +321,15 @@ impl ExecutedCurve {
         }
     }
 
-    /// Dense validation: every sample valid (limits, collisions) at the checker's resolution.
+    /// Dense validation: every sample valid (limits, collisions) at the checker's resolution,
+    /// checked in batches (the first invalid sample is found by [`Self::first_invalid`]).
     pub fn is_valid(&self, checker: &CollisionChecker) -> bool {
-        self.first_invalid(checker).is_none()
+        let samples: Vec<JointVector> = self
+            .dense_samples(checker.resolution())
+            .into_iter()
+            .map(|s| self.position(s))
+            .collect();
+        checker.all_valid(&samples)
     }
 
     /// The first invalid sample parameter, if any.

@@ -54,6 +54,20 @@ impl StateSpace {
         Self::distance(&self.lower, &self.upper)
     }
 
+    /// `goal` with probability `goal_bias`, else a uniform sample (OMPL's goal biasing).
+    pub fn sample_goal_biased(
+        &self,
+        goal: &JointVector,
+        goal_bias: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> JointVector {
+        if unit(rng) < goal_bias {
+            *goal
+        } else {
+            self.sample_uniform(rng)
+        }
+    }
+
     pub fn sample_uniform(&self, rng: &mut ChaCha8Rng) -> JointVector {
         std::array::from_fn(|i| self.lower[i] + (self.upper[i] - self.lower[i]) * unit(rng))
     }

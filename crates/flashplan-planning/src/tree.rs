@@ -66,3 +66,23 @@ impl Tree {
         p
     }
 }
+
+/// The start-to-goal path through two trees that meet: `a` reached state `node_a`, `b` reached
+/// the same state as `node_b`. `a_is_start` says which tree grew from the start.
+pub fn join_trees(
+    a: &Tree,
+    node_a: usize,
+    b: &Tree,
+    node_b: usize,
+    a_is_start: bool,
+) -> Vec<JointVector> {
+    let mut path = a.path_to(node_a);
+    let mut rest = b.path_to(node_b);
+    rest.pop(); // the meeting state is in both
+    rest.reverse();
+    path.extend(rest);
+    if !a_is_start {
+        path.reverse();
+    }
+    path
+}

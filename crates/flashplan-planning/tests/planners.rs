@@ -296,3 +296,27 @@ fn rdp_and_shortcut_reduce_paths() {
     assert_eq!(short, vec![A, B]);
     assert!(path::length(&short) <= path::length(&bent));
 }
+
+#[test]
+fn dense_validation_catches_a_curve_through_a_box() {
+    let m = robot();
+    let scene = Scene::new(
+        vec![AlignedBox {
+            center: ee(&m, &MID),
+            size: [0.1; 3],
+        }],
+        m.default_floor_z,
+    )
+    .unwrap();
+    let checker = CollisionChecker::new(&m, &scene).unwrap();
+    for kind in [CurveKind::Spline, CurveKind::Polyline] {
+        let c = ExecutedCurve::through(kind, &[A, B]).unwrap();
+        assert!(!c.is_valid(&checker), "{kind:?}");
+        let s = c.first_invalid(&checker).unwrap();
+        assert!(s > 0.0 && s < 1.0);
+    }
+    let free = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
+    assert!(ExecutedCurve::through(CurveKind::Spline, &[A, B])
+        .unwrap()
+        .is_valid(&free));
+}

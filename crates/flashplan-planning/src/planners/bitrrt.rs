@@ -9,7 +9,7 @@ use super::{resolve_range, Outcome, Planner};
 use crate::context::PlanningContext;
 use crate::space::StateSpace;
 use crate::termination::Termination;
-use crate::tree::Tree;
+use crate::tree::{join_trees, Tree};
 
 #[derive(Debug, Clone)]
 pub struct BiTrrt {
@@ -109,16 +109,8 @@ impl Planner for BiTrrt {
                         Step::Advanced(_) => continue,
                         Step::Trapped => break,
                         Step::Reached(bid) => {
-                            let mut pa = a.tree.path_to(id);
-                            let mut pb = b.tree.path_to(bid);
-                            pb.pop();
-                            pb.reverse();
-                            pa.extend(pb);
-                            if !from_start {
-                                pa.reverse();
-                            }
                             return Outcome {
-                                path: Some(pa),
+                                path: Some(join_trees(&a.tree, id, &b.tree, bid, from_start)),
                                 iterations: it,
                             };
                         }

@@ -8,7 +8,7 @@ use super::{resolve_range, Outcome, Planner};
 use crate::context::PlanningContext;
 use crate::space::StateSpace;
 use crate::termination::Termination;
-use crate::tree::Tree;
+use crate::tree::{join_trees, Tree};
 
 #[derive(Debug, Clone)]
 pub struct RrtConnect {
@@ -91,16 +91,8 @@ impl Planner for RrtConnect {
                         Extend::Advanced(_) => continue,
                         Extend::Trapped => break,
                         Extend::Reached(new_b) => {
-                            let mut pa = a.path_to(new_a);
-                            let mut pb = b.path_to(new_b);
-                            pb.pop(); // the meeting state appears in both
-                            pb.reverse();
-                            pa.extend(pb);
-                            if !from_start {
-                                pa.reverse();
-                            }
                             return Outcome {
-                                path: Some(pa),
+                                path: Some(join_trees(a, new_a, b, new_b, from_start)),
                                 iterations: it,
                             };
                         }

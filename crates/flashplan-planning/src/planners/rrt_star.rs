@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::{resolve_range, Outcome, Planner};
 use crate::context::PlanningContext;
-use crate::space::{unit, StateSpace};
+use crate::space::StateSpace;
 use crate::termination::Termination;
 use crate::tree::Tree;
 
@@ -66,11 +66,7 @@ impl Planner for RrtStar {
         let mut it = 0;
         while !term.should_stop(it) {
             it += 1;
-            let target = if unit(rng) < self.goal_bias {
-                *q_goal
-            } else {
-                ctx.space.sample_uniform(rng)
-            };
+            let target = ctx.space.sample_goal_biased(q_goal, self.goal_bias, rng);
             let nearest = tree.nearest(&target);
             let q_new = StateSpace::steer(&tree.states[nearest], &target, range);
             if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(&tree.states[nearest], &q_new) {

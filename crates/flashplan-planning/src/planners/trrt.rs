@@ -139,11 +139,7 @@ impl Planner for Trrt {
         let mut it = 0;
         while !term.should_stop(it) {
             it += 1;
-            let target = if unit(rng) < self.goal_bias {
-                *q_goal
-            } else {
-                ctx.space.sample_uniform(rng)
-            };
+            let target = ctx.space.sample_goal_biased(q_goal, self.goal_bias, rng);
             let near = tree.nearest(&target);
             let q_new = StateSpace::steer(&tree.states[near], &target, range);
             let d = StateSpace::distance(&tree.states[near], &q_new);
