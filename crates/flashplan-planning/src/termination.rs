@@ -7,6 +7,9 @@ use std::time::{Duration, Instant};
 pub struct Termination {
     pub time_limit: Option<Duration>,
     pub max_iterations: Option<u64>,
+    /// Stop at the first exact solution (default). Only optimizing planners (RRT*) can go on
+    /// after one; with `false` they use the whole budget to improve it.
+    pub first_solution: bool,
     started: Option<Instant>,
 }
 
@@ -15,6 +18,7 @@ impl Termination {
         Termination {
             time_limit: Some(Duration::from_secs_f64(seconds.max(0.0))),
             max_iterations: None,
+            first_solution: true,
             started: None,
         }
     }
@@ -23,6 +27,7 @@ impl Termination {
         Termination {
             time_limit: None,
             max_iterations: Some(n),
+            first_solution: true,
             started: None,
         }
     }
@@ -33,6 +38,12 @@ impl Termination {
             max_iterations: Some(iterations),
             ..Self::time_limit_s(seconds)
         }
+    }
+
+    /// Keep optimizing after the first solution until a limit is reached.
+    pub fn anytime(mut self) -> Self {
+        self.first_solution = false;
+        self
     }
 
     pub(crate) fn start(&mut self) {

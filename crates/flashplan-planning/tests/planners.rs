@@ -320,3 +320,23 @@ fn dense_validation_catches_a_curve_through_a_box() {
         .unwrap()
         .is_valid(&free));
 }
+
+#[test]
+fn first_solution_termination_is_a_switch() {
+    let (_, checker, start, goal) = scenes().swap_remove(1);
+    let term = Termination::iterations(2000).anytime();
+    let r = plan(
+        "rrtstar",
+        &checker,
+        &start,
+        &goal,
+        &PlanRequest {
+            termination: term,
+            seed: 5,
+            simplify: false,
+        },
+    )
+    .unwrap();
+    assert!(r.success);
+    assert_eq!(r.iterations, 2000, "anytime termination keeps RRT* running");
+}

@@ -117,7 +117,7 @@ impl Planner for RrtStar {
                 best_goal = Some(id);
             }
             if let Some(g) = best_goal {
-                if !self.anytime {
+                if !self.anytime && term.first_solution {
                     return Outcome {
                         path: Some(tree.path_to(g)),
                         iterations: it,
