@@ -23,6 +23,7 @@ import json
 import math
 import subprocess
 import sys
+import tempfile
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -201,7 +202,7 @@ def main():
 
     ours = {}
     if args.with_flashplan:
-        sub = out / "queries-subset.json"
+        sub = Path(tempfile.mkdtemp(prefix="flashplan-ompl-")) / "queries-subset.json"
         sub.write_text(json.dumps({**data, "queries": queries}))
         subprocess.run([str(ROOT / "target/release/flashplan"), "bench", "planners", "--queries", str(sub), "--planners", "all",
                         "--time-limit", str(args.time_limit), "--out", str(out), "--end-effector", args.end_effector], check=True)
