@@ -11,27 +11,54 @@ pub struct Gains {
     pub kd: JointVector,
 }
 
-impl Default for Gains {
-    /// Franka's example joint-impedance gains, stiffer on the wrist for the catcher's light
-    /// distal links: kp = 600, 600, 600, 600, 250, 150, 50; kd = 50, 50, 50, 20, 20, 20, 10.
-    fn default() -> Self {
-        Gains { kp: [600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0], kd: [50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0] }
+/// Closed-loop bandwidth of [`Gains::for_model`] (rad/s).
+pub const DEFAULT_BANDWIDTH: f64 = 40.0;
+
+impl Gains {
+    /// Critically damped per joint around the ready configuration: kp = M_ii w^2,
+    /// kd = 2 M_ii w. Scaling by the joint's own inertia matters here: the rigid-body model has
+    /// no motor armature, so the wrist with the catcher has M_77 ~ 2e-3 kg m^2 and gains sized for
+    /// the real arm (Franka's examples: kp 600 / kd 50 on the shoulder, 50 / 10 on the wrist)
+    /// make a 1 kHz zero-order-hold loop unstable on it.
+    pub fn for_model(model: &RobotModel, bandwidth: f64) -> Gains {
+        let mut ws = DynamicsWorkspace::default();
+        let m = *flashplan_robot::dynamics::crba(model, &mut ws, &model.ready_configuration);
+        Gains {
+            kp: std::array::from_fn(|i| m[(i, i)] * bandwidth * bandwidth),
+            kd: std::array::from_fn(|i| 2.0 * m[(i, i)] * bandwidth),
+        }
     }
+}
+
+/// Control law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ControlMode {
+    /// tau = Kp e + Kd e_dot + g(q): what the Franka torque interface runs.
+    PdGravity,
+    /// Computed torque: tau = M(q) (qdd_d + w^2 e + 2 w e_dot) + C(q, qd) qd + g(q), with the
+    /// same bandwidth w on every joint: decouples the arm, so tracking does not depend on the
+    /// (here very uneven, see [`Gains::for_model`]) inertia of the joints.
+    ComputedTorque { bandwidth: f64 },
 }
 
 #[derive(Debug, Clone)]
 pub struct Controller {
     pub gains: Gains,
-    pub feed_forward: bool,
+    pub mode: ControlMode,
     ws: DynamicsWorkspace,
 }
 
 impl Controller {
-    pub fn new(gains: Gains, feed_forward: bool) -> Self {
-        Controller { gains, feed_forward, ws: DynamicsWorkspace::default() }
+    pub fn new(gains: Gains, mode: ControlMode) -> Self {
+        Controller {
+            gains,
+            mode,
+            ws: DynamicsWorkspace::default(),
+        }
     }
 
-    /// Torque command for the measured (q, qd) and desired (q_d, qd_d, qdd_d), saturated.
+    /// Torque command for the measured (q, qd) and desired (q_d, qd_d, qdd_d), saturated at
+    /// the model's effort limits.
     pub fn torque(
         &mut self,
         model: &RobotModel,
@@ -41,20 +68,21 @@ impl Controller {
         qd_d: &JointVector,
         qdd_d: &JointVector,
     ) -> JointVector {
-        // Feed-forward: RNEA at the desired state already contains gravity at q_d; use the
-        // measured q for gravity compensation as the Franka interface does.
-        let base = if self.feed_forward {
-            let ff = rnea(model, &mut self.ws, q_d, qd_d, qdd_d);
-            let g_d = gravity(model, &mut self.ws, q_d);
-            let g = gravity(model, &mut self.ws, q);
-            std::array::from_fn(|i| ff[i] - g_d[i] + g[i])
-        } else {
-            gravity(model, &mut self.ws, q)
+        let raw: JointVector = match self.mode {
+            ControlMode::PdGravity => {
+                let g = gravity(model, &mut self.ws, q);
+                std::array::from_fn(|i| {
+                    g[i] + self.gains.kp[i] * (q_d[i] - q[i]) + self.gains.kd[i] * (qd_d[i] - qd[i])
+                })
+            }
+            ControlMode::ComputedTorque { bandwidth: w } => {
+                // RNEA with the commanded acceleration gives M a + C qd + g in one pass.
+                let a: JointVector = std::array::from_fn(|i| {
+                    qdd_d[i] + w * w * (q_d[i] - q[i]) + 2.0 * w * (qd_d[i] - qd[i])
+                });
+                rnea(model, &mut self.ws, q, qd, &a)
+            }
         };
-        std::array::from_fn(|i| {
-            let tau = base[i] + self.gains.kp[i] * (q_d[i] - q[i]) + self.gains.kd[i] * (qd_d[i] - qd[i]);
-            tau.clamp(-model.effort_limits[i], model.effort_limits[i])
-        })
+        std::array::from_fn(|i| raw[i].clamp(-model.effort_limits[i], model.effort_limits[i]))
     }
 }
-

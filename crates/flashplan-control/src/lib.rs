@@ -4,5 +4,5 @@
 pub mod controller;
 pub mod timing;
 
-pub use controller::{Controller, Gains};
+pub use controller::{ControlMode, Controller, Gains};
 pub use timing::{time_scale, Binding, TimeScaling, TimingError, TimingSamples};

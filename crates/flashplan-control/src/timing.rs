@@ -61,11 +61,21 @@ pub struct TimingSamples {
 
 impl TimingSamples {
     /// K uniformly spaced samples (s = 0 and 1 included); 2K RNEA calls.
-    pub fn new(model: &RobotModel, curve: &ExecutedCurve, k: usize, ws: &mut DynamicsWorkspace) -> Result<Self, TimingError> {
+    pub fn new(
+        model: &RobotModel,
+        curve: &ExecutedCurve,
+        k: usize,
+        ws: &mut DynamicsWorkspace,
+    ) -> Result<Self, TimingError> {
         if k < 2 {
             return Err(TimingError::TooFewSamples(k));
         }
-        let mut out = TimingSamples { s: Vec::with_capacity(k), a: Vec::with_capacity(k), g: Vec::with_capacity(k), dq: Vec::with_capacity(k) };
+        let mut out = TimingSamples {
+            s: Vec::with_capacity(k),
+            a: Vec::with_capacity(k),
+            g: Vec::with_capacity(k),
+            dq: Vec::with_capacity(k),
+        };
         for j in 0..k {
             let s = j as f64 / (k - 1) as f64;
             let (q, dq, ddq) = curve.evaluate(s);
@@ -94,8 +104,8 @@ impl TimingSamples {
     fn velocity_bound(&self, model: &RobotModel) -> (f64, usize) {
         let mut best = (0.0, 0);
         for dq in &self.dq {
-            for i in 0..DOF {
-                let t = dq[i].abs() / model.velocity_limits[i];
+            for (i, (v, limit)) in dq.iter().zip(&model.velocity_limits).enumerate() {
+                let t = v.abs() / limit;
                 if t > best.0 {
                     best = (t, i);
                 }
@@ -115,7 +125,11 @@ impl TimingSamples {
             for i in 0..DOF {
                 let limit = alpha * model.effort_limits[i];
                 if g[i].abs() > limit {
-                    return Err(TimingError::GravityExceedsLimit { joint: i + 1, s: self.s[k], ratio: g[i].abs() / model.effort_limits[i] });
+                    return Err(TimingError::GravityExceedsLimit {
+                        joint: i + 1,
+                        s: self.s[k],
+                        ratio: g[i].abs() / model.effort_limits[i],
+                    });
                 }
                 let bound = if a[i] > 0.0 {
                     (limit - g[i]) / a[i]
@@ -130,7 +144,11 @@ impl TimingSamples {
                 }
             }
         }
-        let t_torque = if x_max.is_finite() { 1.0 / x_max.sqrt() } else { 0.0 };
+        let t_torque = if x_max.is_finite() {
+            1.0 / x_max.sqrt()
+        } else {
+            0.0
+        };
         let (t_velocity, velocity_joint) = self.velocity_bound(model);
         let (t_star, binding_joint, binding) = if t_torque == 0.0 && t_velocity == 0.0 {
             (0.0, 0, Binding::None)
@@ -139,18 +157,34 @@ impl TimingSamples {
         } else {
             (t_velocity, velocity_joint + 1, Binding::Velocity)
         };
-        Ok(TimeScaling { t_star, binding_joint, binding, t_torque, t_velocity })
+        Ok(TimeScaling {
+            t_star,
+            binding_joint,
+            binding,
+            t_torque,
+            t_velocity,
+        })
     }
 }
 
 /// Time scaling with the closed form on [`DEFAULT_SAMPLES`] samples (the hot path).
-pub fn time_scale(model: &RobotModel, curve: &ExecutedCurve, alpha: f64, ws: &mut DynamicsWorkspace) -> Result<TimeScaling, TimingError> {
+pub fn time_scale(
+    model: &RobotModel,
+    curve: &ExecutedCurve,
+    alpha: f64,
+    ws: &mut DynamicsWorkspace,
+) -> Result<TimeScaling, TimingError> {
     TimingSamples::new(model, curve, DEFAULT_SAMPLES, ws)?.solve(model, alpha)
 }
 
 /// The paper's method: binary search on Phi(T) <= alpha (relative tolerance `tol`), then the
 /// velocity limits. Agrees with [`time_scale`] to within `tol`.
-pub fn time_scale_bisection(samples: &TimingSamples, model: &RobotModel, alpha: f64, tol: f64) -> Result<f64, TimingError> {
+pub fn time_scale_bisection(
+    samples: &TimingSamples,
+    model: &RobotModel,
+    alpha: f64,
+    tol: f64,
+) -> Result<f64, TimingError> {
     let exact = samples.solve(model, alpha)?; // also validates gravity feasibility and alpha
     let (t_velocity, _) = samples.velocity_bound(model);
     if exact.t_torque == 0.0 {
