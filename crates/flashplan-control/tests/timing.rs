@@ -117,7 +117,6 @@ fn gravity_beyond_the_limits_and_bad_inputs_are_errors() {
 fn k_is_converged() {
     // T* changes by less than 0.5 % from K to 2K at the default K.
     let m = model();
-    let mut ws = DynamicsWorkspace::default();
     for path in [vec![A, B], vec![A, C, B], vec![C, A]] {
         let curve = ExecutedCurve::through(CurveKind::Spline, &path).unwrap();
         let t = |k| {
