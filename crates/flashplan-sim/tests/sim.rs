@@ -106,8 +106,8 @@ fn torques_saturate_at_the_profile_limits() {
     );
     let far: JointVector = std::array::from_fn(|i| Q0[i] + 1.0);
     let tau = ctrl.torque(&m, &Q0, &[0.0; 7], &far, &[0.0; 7], &[0.0; 7]);
-    for i in 0..7 {
-        assert!(tau[i].abs() <= m.effort_limits[i] + 1e-12);
+    for (t, limit) in tau.iter().zip(&m.effort_limits) {
+        assert!(t.abs() <= limit + 1e-12);
     }
     assert_eq!(tau[0], m.effort_limits[0]);
 }
