@@ -9,6 +9,7 @@ mod bench_cmd;
 mod ik_cmd;
 mod plan_cmd;
 mod plot;
+mod timing_cmd;
 mod robot_cmd;
 mod scene_cmd;
 
@@ -72,6 +73,8 @@ enum Command {
     Ik(ik_cmd::IkArgs),
     /// Plan every query of a query file with one classical planner.
     Plan(plan_cmd::PlanArgs),
+    /// Torque-constrained time scaling (T*) of every path in a results file.
+    Timing(timing_cmd::TimingArgs),
     /// Timing loops for the hot paths (JSON out), used with the peer scripts in bench/peers/.
     Bench {
         #[command(subcommand)]
@@ -87,6 +90,7 @@ fn main() -> ExitCode {
         Command::Robot { command } => robot_cmd::run(command),
         Command::Ik(a) => ik_cmd::run(a),
         Command::Plan(a) => plan_cmd::run_plan(a),
+        Command::Timing(a) => timing_cmd::run(a),
         Command::Bench { command } => bench_cmd::run(command),
     };
     match result {
