@@ -6,12 +6,13 @@ use clap::{Args, Parser, Subcommand};
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 
 mod bench_cmd;
+mod catch_cmd;
 mod ik_cmd;
 mod plan_cmd;
 mod plot;
-mod timing_cmd;
 mod robot_cmd;
 mod scene_cmd;
+mod timing_cmd;
 
 /// Motion planning for time-critical manipulation with a 7-DoF Franka Panda.
 #[derive(Parser)]
@@ -75,6 +76,8 @@ enum Command {
     Plan(plan_cmd::PlanArgs),
     /// Torque-constrained time scaling (T*) of every path in a results file.
     Timing(timing_cmd::TimingArgs),
+    /// Ball catching with several planners on the same throws: Table I (SPEC 6).
+    Catch(catch_cmd::CatchArgs),
     /// Timing loops for the hot paths (JSON out), used with the peer scripts in bench/peers/.
     Bench {
         #[command(subcommand)]
@@ -91,6 +94,7 @@ fn main() -> ExitCode {
         Command::Ik(a) => ik_cmd::run(a),
         Command::Plan(a) => plan_cmd::run_plan(a),
         Command::Timing(a) => timing_cmd::run(a),
+        Command::Catch(a) => catch_cmd::run(a),
         Command::Bench { command } => bench_cmd::run(command),
     };
     match result {

@@ -31,6 +31,10 @@ pub struct IkOptions {
     pub solutions: usize,
     /// Seed of the restart generator (results are deterministic).
     pub rng_seed: u64,
+    /// Ignore rotation about the tool z axis (5-DoF task): for a round end effector such as the
+    /// catcher only the direction of its axis matters. The orientation error is then the angle
+    /// between the tool z axes.
+    pub free_roll: bool,
 }
 
 impl Default for IkOptions {
@@ -44,6 +48,7 @@ impl Default for IkOptions {
             max_step: 0.4,
             solutions: 1,
             rng_seed: 0x1c0ffee,
+            free_roll: false,
         }
     }
 }
@@ -174,6 +179,26 @@ pub fn solve_ik(
     Ok(Ok(found))
 }
 
+/// Rotation vector turning axis `from` onto axis `to` (shortest arc).
+fn axis_alignment_error(from: &Vector3<f64>, to: &Vector3<f64>) -> Vector3<f64> {
+    let axis = from.cross(to);
+    let (s, c) = (axis.norm(), from.dot(to));
+    let angle = s.atan2(c);
+    if s > 1e-12 {
+        axis * (angle / s)
+    } else if c < 0.0 {
+        // Opposite axes: any perpendicular rotation by pi.
+        let helper = if from.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        from.cross(&helper).normalize() * std::f64::consts::PI
+    } else {
+        Vector3::zeros()
+    }
+}
+
 fn unit(rng: &mut ChaCha8Rng) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
@@ -201,7 +226,14 @@ fn descend(
         forward_kinematics(model, &q, poses);
         let ee = end_effector_pose(model, poses);
         let dp: Vector3<f64> = target.position - ee.position;
-        let dr = rotation_error(&target.rotation, &ee.rotation);
+        let dr = if options.free_roll {
+            axis_alignment_error(
+                &ee.rotation.column(2).into_owned(),
+                &target.rotation.column(2).into_owned(),
+            )
+        } else {
+            rotation_error(&target.rotation, &ee.rotation)
+        };
         let (pe, oe) = (dp.norm(), dr.norm());
         if pe + oe < best.0 + best.1 {
             *best = (pe, oe);
