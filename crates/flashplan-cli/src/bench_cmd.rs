@@ -7,9 +7,7 @@ use std::time::Instant;
 use clap::{Args, Subcommand};
 use flashplan_robot::dynamics::{aba, crba, gravity, rnea, DynamicsWorkspace};
 use flashplan_robot::ik::{solve_ik, IkOptions};
-use flashplan_robot::kinematics::{
-    end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses,
-};
+use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::model::joint_vector;
 use flashplan_robot::JointVector;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
@@ -101,14 +99,12 @@ fn robot(args: RobotBenchArgs) -> Result<(), String> {
     let model = args.robot.load()?;
     let states: Vec<State> = match &args.states {
         Some(p) => {
-            let v: Value = serde_json::from_str(&read_text(p)?)
-                .map_err(|e| format!("{}: malformed JSON: {e}", p.display()))?;
+            let v: Value =
+                serde_json::from_str(&read_text(p)?).map_err(|e| format!("{}: malformed JSON: {e}", p.display()))?;
             let list = v.as_array().ok_or("states: expected a JSON list")?;
             let get = |s: &Value, i: usize, k: &str| -> Result<JointVector, String> {
-                let nums: Vec<f64> = s[k]
-                    .as_array()
-                    .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
-                    .unwrap_or_default();
+                let nums: Vec<f64> =
+                    s[k].as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
                 joint_vector(&format!("states[{i}].{k}"), &nums).map_err(|e| e.to_string())
             };
             list.iter()
@@ -125,17 +121,13 @@ fn robot(args: RobotBenchArgs) -> Result<(), String> {
         }
         None => {
             let mut rng = ChaCha8Rng::seed_from_u64(1);
-            let mut u = |lo: f64, hi: f64| {
-                lo + (hi - lo) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
-            };
+            let mut u = |lo: f64, hi: f64| lo + (hi - lo) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64);
             (0..64)
                 .map(|_| State {
                     q: std::array::from_fn(|i| u(model.joints[i].lower, model.joints[i].upper)),
                     qd: std::array::from_fn(|_| u(-2.0, 2.0)),
                     qdd: std::array::from_fn(|_| u(-5.0, 5.0)),
-                    tau: std::array::from_fn(|i| {
-                        u(-model.effort_limits[i], model.effort_limits[i])
-                    }),
+                    tau: std::array::from_fn(|i| u(-model.effort_limits[i], model.effort_limits[i])),
                 })
                 .collect()
         }
@@ -201,20 +193,15 @@ fn robot(args: RobotBenchArgs) -> Result<(), String> {
         }),
     );
     let report = json!({"end_effector": model.end_effector.name(), "states": states.len(), "results": results});
-    write_output(
-        &args.out,
-        &serde_json::to_string_pretty(&report).expect("json"),
-    )
+    write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }
 
 fn collision(args: CollisionBenchArgs) -> Result<(), String> {
     let model = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let mut checker =
-        CollisionChecker::new(&model, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
-    let (mut valid_times, mut invalid_times, mut motion_valid, mut motion_invalid) =
-        (vec![], vec![], vec![], vec![]);
+    let mut checker = CollisionChecker::new(&model, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let (mut valid_times, mut invalid_times, mut motion_valid, mut motion_invalid) = (vec![], vec![], vec![], vec![]);
     for q in &file.queries {
         checker.set_scene(&q.scene(file.floor_z));
         let mut configs = vec![q.q_init, q.q_goal];
@@ -255,8 +242,5 @@ fn collision(args: CollisionBenchArgs) -> Result<(), String> {
         "is_motion_valid_valid_lines": summarize(motion_valid),
         "is_motion_valid_invalid_lines": summarize(motion_invalid),
     });
-    write_output(
-        &args.out,
-        &serde_json::to_string_pretty(&report).expect("json"),
-    )
+    write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }

@@ -3,9 +3,7 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_experiments::catching::{
-    episode_rng, highest_speed_at, CatchSetup, CatchTask, Episode, Outcome,
-};
+use flashplan_experiments::catching::{episode_rng, highest_speed_at, CatchSetup, CatchTask, Episode, Outcome};
 use rand_chacha::rand_core::Rng;
 
 use crate::plan_cmd::check_planner;
@@ -44,26 +42,13 @@ pub struct CatchArgs {
 fn csv_row(e: &Episode, index: usize, set: &str) -> String {
     format!(
         "{set},{index},{},{:.3},{:?},{:.6},{:.6},{:.6},{:.6},{:.5},{:.3},{}\n",
-        e.planner,
-        e.speed_x,
-        e.outcome,
-        e.t_arr,
-        e.t_plan,
-        e.t_control,
-        e.t_star,
-        e.distance,
-        e.angle_deg,
-        e.boxes
+        e.planner, e.speed_x, e.outcome, e.t_arr, e.t_plan, e.t_control, e.t_star, e.distance, e.angle_deg, e.boxes
     )
     .replace("NaN", "")
 }
 
 pub fn run(args: CatchArgs) -> Result<(), String> {
-    let planners: Vec<String> = args
-        .planners
-        .split(',')
-        .map(|s| s.trim().to_string())
-        .collect();
+    let planners: Vec<String> = args.planners.split(',').map(|s| s.trim().to_string()).collect();
     for p in &planners {
         check_planner(p)?;
     }
@@ -76,9 +61,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
     let replay: Option<Vec<f64>> = match &args.latency {
         None => None,
         Some(spec) => {
-            let file = spec
-                .strip_prefix("replay:")
-                .ok_or("--latency must be replay:FILE")?;
+            let file = spec.strip_prefix("replay:").ok_or("--latency must be replay:FILE")?;
             let text = crate::read_text(std::path::Path::new(file))?;
             let v: Vec<f64> = text
                 .lines()
@@ -100,14 +83,14 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
     };
     let robot = args.robot.load()?;
     let setup = CatchSetup::default();
-    let task =
-        CatchTask::new(robot.clone(), setup).ok_or("no catch-ready configuration (IK failed)")?;
+    let task = CatchTask::new(robot.clone(), setup).ok_or("no catch-ready configuration (IK failed)")?;
     let q_ready = task.q_ready;
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let latency_at = |k: usize| replay.as_ref().map(|v| v[k % v.len()]);
 
-    let mut episodes_csv = String::from("set,index,planner,speed_x,outcome,t_arr_s,t_plan_s,t_control_s,t_star_s,distance_m,angle_deg,boxes\n");
+    let mut episodes_csv = String::from(
+        "set,index,planner,speed_x,outcome,t_arr_s,t_plan_s,t_control_s,t_star_s,distance_m,angle_deg,boxes\n",
+    );
     let mut baseline: Vec<Vec<Episode>> = vec![Vec::new(); planners.len()];
     let bar = progress_bar(args.episodes as u64, "catch");
     for k in 0..args.episodes {
@@ -149,46 +132,27 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
                 bar.inc(1);
             }
             for p in 0..planners.len() {
-                let rate = if valid[p] > 0 {
-                    caught[p] as f64 / valid[p] as f64
-                } else {
-                    0.0
-                };
+                let rate = if valid[p] > 0 { caught[p] as f64 / valid[p] as f64 } else { 0.0 };
                 sweep[p].push((speed, rate));
-                let _ = writeln!(
-                    sweep_csv,
-                    "{},{speed:.2},{},{},{rate:.4}",
-                    planners[p], valid[p], caught[p]
-                );
+                let _ = writeln!(sweep_csv, "{},{speed:.2},{},{},{rate:.4}", planners[p], valid[p], caught[p]);
             }
         }
         bar.finish_and_clear();
     }
 
-    let label = if replay.is_some() {
-        " (replayed latency)"
-    } else {
-        ""
-    };
+    let label = if replay.is_some() { " (replayed latency)" } else { "" };
     let mut md = format!(
         "# Table I: ball catching\n\n{} episodes on |v_x| ~ U[5, 10] m/s, seed {}, end effector {}, limits {}{label}.\n\
          Success rate over episodes with an IK solution (those without are listed apart).\n\n\
          | planner | episodes | success_rate | avg_t_control_ms | avg_t_plan_ms | vx75 | vx50 | no IK |\n|---|---|---|---|---|---|---|---|\n",
         args.episodes, args.seed, robot.end_effector, robot.limit_profile
     );
-    let mut csv = String::from(
-        "planner,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,vx75,vx50,no_ik,latency\n",
-    );
+    let mut csv =
+        String::from("planner,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,vx75,vx50,no_ik,latency\n");
     for (p, name) in planners.iter().enumerate() {
         let eps = &baseline[p];
-        let with_ik: Vec<&Episode> = eps
-            .iter()
-            .filter(|e| e.outcome != Outcome::NoIkSolution)
-            .collect();
-        let caught = with_ik
-            .iter()
-            .filter(|e| e.outcome == Outcome::Caught)
-            .count();
+        let with_ik: Vec<&Episode> = eps.iter().filter(|e| e.outcome != Outcome::NoIkSolution).collect();
+        let caught = with_ik.iter().filter(|e| e.outcome == Outcome::Caught).count();
         let planned: Vec<&&Episode> = with_ik.iter().filter(|e| e.t_plan.is_finite()).collect();
         let avg = |f: &dyn Fn(&Episode) -> f64| {
             if planned.is_empty() {
@@ -197,11 +161,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
                 planned.iter().map(|e| f(e)).sum::<f64>() / planned.len() as f64
             }
         };
-        let sr = if with_ik.is_empty() {
-            0.0
-        } else {
-            caught as f64 / with_ik.len() as f64
-        };
+        let sr = if with_ik.is_empty() { 0.0 } else { caught as f64 / with_ik.len() as f64 };
         let (tc, tp) = (avg(&|e| e.t_control * 1e3), avg(&|e| e.t_plan * 1e3));
         let v75 = highest_speed_at(&sweep[p], 0.75);
         let v50 = highest_speed_at(&sweep[p], 0.5);
@@ -225,9 +185,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
             if replay.is_some() { "replay" } else { "live" }
         );
     }
-    md.push_str(
-        "\nFailure reasons per episode: episodes.csv (outcome column). Sweep: sweep.csv.\n",
-    );
+    md.push_str("\nFailure reasons per episode: episodes.csv (outcome column). Sweep: sweep.csv.\n");
     let write = |name: &str, text: &str| {
         std::fs::write(args.out.join(name), text).map_err(|e| format!("cannot write {name}: {e}"))
     };

@@ -48,10 +48,7 @@ fn parse_pose(v: &Value, path: &str) -> Result<Pose, String> {
             .and_then(|x| x.as_array())
             .ok_or_else(|| format!("{path}.{name}: expected a list of {n} numbers"))?;
         if arr.len() != n {
-            return Err(format!(
-                "{path}.{name}: expected {n} numbers, got {}",
-                arr.len()
-            ));
+            return Err(format!("{path}.{name}: expected {n} numbers, got {}", arr.len()));
         }
         arr.iter()
             .enumerate()
@@ -67,15 +64,10 @@ fn parse_pose(v: &Value, path: &str) -> Result<Pose, String> {
     }
     let p = nums("position", 3)?;
     let rotation = if v.get("rotation").is_some() {
-        let rows = v
-            .get("rotation")
-            .and_then(|x| x.as_array())
-            .ok_or_else(|| format!("{path}.rotation: expected 3 rows"))?;
+        let rows =
+            v.get("rotation").and_then(|x| x.as_array()).ok_or_else(|| format!("{path}.rotation: expected 3 rows"))?;
         if rows.len() != 3 {
-            return Err(format!(
-                "{path}.rotation: expected 3 rows, got {}",
-                rows.len()
-            ));
+            return Err(format!("{path}.rotation: expected 3 rows, got {}", rows.len()));
         }
         let mut m = Matrix3::zeros();
         for (r, row) in rows.iter().enumerate() {
@@ -84,9 +76,10 @@ fn parse_pose(v: &Value, path: &str) -> Result<Pose, String> {
                 .filter(|a| a.len() == 3)
                 .ok_or_else(|| format!("{path}.rotation[{r}]: expected 3 numbers"))?;
             for (c, x) in vals.iter().enumerate() {
-                m[(r, c)] = x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| {
-                    format!("{path}.rotation[{r}][{c}]: expected a finite number")
-                })?;
+                m[(r, c)] = x
+                    .as_f64()
+                    .filter(|f| f.is_finite())
+                    .ok_or_else(|| format!("{path}.rotation[{r}][{c}]: expected a finite number"))?;
             }
         }
         m
@@ -96,10 +89,7 @@ fn parse_pose(v: &Value, path: &str) -> Result<Pose, String> {
     } else {
         return Err(format!("{path}: needs `rpy` or `rotation`"));
     };
-    Ok(Pose {
-        rotation,
-        position: nalgebra::Vector3::new(p[0], p[1], p[2]),
-    })
+    Ok(Pose { rotation, position: nalgebra::Vector3::new(p[0], p[1], p[2]) })
 }
 
 /// Solves one pose and returns the output object; input problems are errors naming `path`.
@@ -111,23 +101,19 @@ fn solve_one(
     options: &IkOptions,
     path: &str,
 ) -> Result<Value, String> {
-    let result = solve_ik(robot, target, seed, options, |q| {
-        checker.is_none_or(|c| c.is_valid(q))
-    })
-    .map_err(|e| format!("{path}: {e}"))?;
+    let result = solve_ik(robot, target, seed, options, |q| checker.is_none_or(|c| c.is_valid(q)))
+        .map_err(|e| format!("{path}: {e}"))?;
     Ok(match result {
         Ok(solutions) => {
             let mut poses = FramePoses::default();
             let report = |q: &JointVector, poses: &mut FramePoses| {
                 forward_kinematics(robot, q, poses);
                 let ee = end_effector_pose(robot, poses);
-                (
-                    (target.position - ee.position).norm(),
-                    rotation_error(&target.rotation, &ee.rotation).norm(),
-                )
+                ((target.position - ee.position).norm(), rotation_error(&target.rotation, &ee.rotation).norm())
             };
             let (pe, oe) = report(&solutions[0].q, &mut poses);
-            let mut row = json!({"success": true, "q": solutions[0].q, "position_error_m": pe, "orientation_error_rad": oe});
+            let mut row =
+                json!({"success": true, "q": solutions[0].q, "position_error_m": pe, "orientation_error_rad": oe});
             if options.solutions > 1 {
                 row["solutions"] = json!(solutions.iter().map(|s| s.q).collect::<Vec<_>>());
             }
@@ -147,43 +133,25 @@ pub fn run(args: IkArgs) -> Result<(), String> {
         Some(v) => joint_vector("--seed-q", v).map_err(|e| e.to_string())?,
         None => robot.ready_configuration,
     };
-    robot
-        .check_configuration("--seed-q", &seed)
-        .map_err(|e| e.to_string())?;
+    robot.check_configuration("--seed-q", &seed).map_err(|e| e.to_string())?;
     let floor_z = args.floor_z.unwrap_or(robot.default_floor_z);
     let checker = if args.ignore_collisions {
         None
     } else {
         Some(CollisionChecker::new(&robot, &Scene::empty(floor_z)).map_err(|e| e.to_string())?)
     };
-    let options = IkOptions {
-        solutions: args.solutions,
-        ..IkOptions::default()
-    };
+    let options = IkOptions { solutions: args.solutions, ..IkOptions::default() };
     let text = if let Some(p) = &args.pose {
         let target = Pose::from_xyz_rpy([p[0], p[1], p[2]], [p[3], p[4], p[5]]);
         if p.iter().any(|v| !v.is_finite()) {
             return Err("--pose: values must be finite".into());
         }
-        serde_json::to_string_pretty(&solve_one(
-            &robot,
-            checker.as_ref(),
-            &target,
-            &seed,
-            &options,
-            "--pose",
-        )?)
+        serde_json::to_string_pretty(&solve_one(&robot, checker.as_ref(), &target, &seed, &options, "--pose")?)
     } else {
-        let path = args
-            .poses
-            .as_ref()
-            .expect("clap requires --pose or --poses");
+        let path = args.poses.as_ref().expect("clap requires --pose or --poses");
         let text = read_text(path)?;
-        let v: Value = serde_json::from_str(&text)
-            .map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
-        let list = v
-            .as_array()
-            .ok_or_else(|| format!("{}: expected a JSON list of poses", path.display()))?;
+        let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
+        let list = v.as_array().ok_or_else(|| format!("{}: expected a JSON list of poses", path.display()))?;
         if list.is_empty() {
             return Err(format!("{}: the list of poses is empty", path.display()));
         }
@@ -191,14 +159,7 @@ pub fn run(args: IkArgs) -> Result<(), String> {
         for (i, item) in list.iter().enumerate() {
             let at = format!("poses[{i}]");
             let target = parse_pose(item, &at)?;
-            out.push(solve_one(
-                &robot,
-                checker.as_ref(),
-                &target,
-                &seed,
-                &options,
-                &at,
-            )?);
+            out.push(solve_one(&robot, checker.as_ref(), &target, &seed, &options, &at)?);
         }
         let ok = out.iter().filter(|r| r["success"] == json!(true)).count();
         eprintln!("{ok}/{} poses solved", out.len());

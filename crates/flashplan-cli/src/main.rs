@@ -108,8 +108,7 @@ fn main() -> ExitCode {
 
 /// Reads a whole file with an error naming it.
 pub fn read_text(path: &std::path::Path) -> Result<String, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     if text.trim().is_empty() {
         return Err(format!("{}: the file is empty", path.display()));
     }
@@ -119,9 +118,7 @@ pub fn read_text(path: &std::path::Path) -> Result<String, String> {
 /// Writes `text` to `out`, or stdout when `out` is None.
 pub fn write_output(out: &Option<PathBuf>, text: &str) -> Result<(), String> {
     match out {
-        Some(p) => {
-            std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))
-        }
+        Some(p) => std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display())),
         None => {
             println!("{text}");
             Ok(())

@@ -4,9 +4,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use flashplan_planning::planners::PAPER_PLANNERS;
-use flashplan_planning::{
-    plan, planner_by_name, PlanRequest, PlanResult, Termination, PLANNER_NAMES,
-};
+use flashplan_planning::{plan, planner_by_name, PlanRequest, PlanResult, Termination, PLANNER_NAMES};
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 use serde_json::{json, Value};
 
@@ -42,19 +40,14 @@ pub struct PlanArgs {
 
 pub fn check_planner(name: &str) -> Result<(), String> {
     if planner_by_name(name).is_none() {
-        return Err(format!(
-            "unknown planner `{name}` (valid: {})",
-            PLANNER_NAMES.join(", ")
-        ));
+        return Err(format!("unknown planner `{name}` (valid: {})", PLANNER_NAMES.join(", ")));
     }
     Ok(())
 }
 
 fn termination(time_limit: f64, max_iterations: Option<u64>) -> Result<Termination, String> {
     if !(time_limit.is_finite() && time_limit > 0.0) {
-        return Err(format!(
-            "--time-limit must be finite and > 0, got {time_limit}"
-        ));
+        return Err(format!("--time-limit must be finite and > 0, got {time_limit}"));
     }
     Ok(match max_iterations {
         Some(n) => Termination::either(time_limit, n),
@@ -86,20 +79,15 @@ pub fn run_plan(args: PlanArgs) -> Result<(), String> {
     let term = termination(args.time_limit, args.max_iterations)?;
     let robot = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
-    let mut checker =
-        CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
     let bar = progress_bar(file.queries.len() as u64, &args.planner);
     let mut rows = Vec::new();
     let mut times = Vec::new();
     for (k, q) in file.queries.iter().enumerate() {
         checker.set_scene(&q.scene(file.floor_z));
-        let req = PlanRequest {
-            termination: term.clone(),
-            seed: args.seed + k as u64,
-            simplify: args.simplify,
-        };
-        let r = plan(&args.planner, &checker, &q.q_init, &q.q_goal, &req)
-            .map_err(|e| format!("query {}: {e}", q.id))?;
+        let req = PlanRequest { termination: term.clone(), seed: args.seed + k as u64, simplify: args.simplify };
+        let r =
+            plan(&args.planner, &checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
         if r.success {
             times.push(r.planning_time_us);
         }
@@ -114,10 +102,7 @@ pub fn run_plan(args: PlanArgs) -> Result<(), String> {
         "time_limit_s": args.time_limit, "seed": args.seed, "simplify": args.simplify,
         "end_effector": robot.end_effector.name(), "limits": robot.limit_profile.name()});
     let out = json!({"planner": args.planner, "queries": args.queries.display().to_string(), "summary": summary, "results": rows});
-    write_output(
-        &args.out,
-        &serde_json::to_string_pretty(&out).expect("json"),
-    )?;
+    write_output(&args.out, &serde_json::to_string_pretty(&out).expect("json"))?;
     eprintln!(
         "{}: solved {solved}/{} queries; planning time over solved: median {median:.0} us, p90 {p90:.0}, p99 {p99:.0}, max {max:.0}",
         args.planner,
@@ -151,10 +136,7 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     let names: Vec<String> = if args.planners == "all" {
         PAPER_PLANNERS.iter().map(|s| s.to_string()).collect()
     } else {
-        args.planners
-            .split(',')
-            .map(|s| s.trim().to_string())
-            .collect()
+        args.planners.split(',').map(|s| s.trim().to_string()).collect()
     };
     for n in &names {
         check_planner(n)?;
@@ -162,28 +144,21 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     let term = termination(args.time_limit, None)?;
     let robot = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let checkers: Vec<CollisionChecker> = file
         .queries
         .iter()
         .map(|q| CollisionChecker::new(&robot, &q.scene(file.floor_z)))
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
-    let mut latency =
-        String::from("planner,id,success,planning_time_us,path_length,validity_checks\n");
+    let mut latency = String::from("planner,id,success,planning_time_us,path_length,validity_checks\n");
     let mut groups = Vec::new();
-    let mut summary =
-        String::from("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us\n");
+    let mut summary = String::from("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us\n");
     for name in &names {
         let bar = progress_bar(file.queries.len() as u64, name);
         let mut times = Vec::new();
         for (k, (q, checker)) in file.queries.iter().zip(&checkers).enumerate() {
-            let req = PlanRequest {
-                termination: term.clone(),
-                seed: args.seed + k as u64,
-                simplify: false,
-            };
+            let req = PlanRequest { termination: term.clone(), seed: args.seed + k as u64, simplify: false };
             let r = plan(name, checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
             let _ = writeln!(
                 latency,
@@ -209,16 +184,9 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     }
     write_file(&args.out.join("latency.csv"), &latency)?;
     write_file(&args.out.join("summary.csv"), &summary)?;
-    let title = format!(
-        "Planning time on {} ({} queries, solved only)",
-        file.name,
-        file.queries.len()
-    );
+    let title = format!("Planning time on {} ({} queries, solved only)", file.name, file.queries.len());
     crate::plot::latency_boxplot(&args.out.join("latency.png"), &title, &groups)?;
-    eprintln!(
-        "wrote {0}/latency.csv, {0}/summary.csv, {0}/latency.png",
-        args.out.display()
-    );
+    eprintln!("wrote {0}/latency.csv, {0}/summary.csv, {0}/latency.png", args.out.display());
     Ok(())
 }
 

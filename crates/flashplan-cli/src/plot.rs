@@ -23,11 +23,7 @@ fn log_quartiles(v: &[f64]) -> Quartiles {
 }
 
 /// A log-scale box plot of latencies (us) per named group, like the paper's Fig. 4.
-pub fn latency_boxplot(
-    path: &Path,
-    title: &str,
-    groups: &[(String, Vec<f64>)],
-) -> Result<(), String> {
+pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> Result<(), String> {
     register_font();
     let groups: Vec<&(String, Vec<f64>)> = groups.iter().filter(|(_, v)| !v.is_empty()).collect();
     if groups.is_empty() {
@@ -35,13 +31,9 @@ pub fn latency_boxplot(
     }
     let all = groups.iter().flat_map(|(_, v)| v.iter().copied());
     let (lo, hi) = all.fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
-    let (lo, hi) = (
-        (lo * 0.5).max(1e-3).log10().floor() as f32,
-        (hi * 2.0).log10().ceil() as f32,
-    );
+    let (lo, hi) = ((lo * 0.5).max(1e-3).log10().floor() as f32, (hi * 2.0).log10().ceil() as f32);
     let names: Vec<String> = groups.iter().map(|(n, _)| n.clone()).collect();
-    let root = BitMapBackend::new(path, ((220 + 110 * names.len() as u32).max(720), 620))
-        .into_drawing_area();
+    let root = BitMapBackend::new(path, ((220 + 110 * names.len() as u32).max(720), 620)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(&root)

@@ -47,40 +47,28 @@ pub fn run(cmd: RobotCommand) -> Result<(), String> {
 fn field(state: &Value, index: usize, name: &str) -> Result<flashplan_robot::JointVector, String> {
     let path = format!("states[{index}].{name}");
     let v = state.get(name).ok_or_else(|| format!("{path}: missing"))?;
-    let arr = v
-        .as_array()
-        .ok_or_else(|| format!("{path}: expected a list of 7 numbers"))?;
+    let arr = v.as_array().ok_or_else(|| format!("{path}: expected a list of 7 numbers"))?;
     let nums = arr
         .iter()
         .enumerate()
-        .map(|(k, x)| {
-            x.as_f64()
-                .ok_or_else(|| format!("{path}[{k}]: expected a number, got {x}"))
-        })
+        .map(|(k, x)| x.as_f64().ok_or_else(|| format!("{path}[{k}]: expected a number, got {x}")))
         .collect::<Result<Vec<f64>, String>>()?;
     joint_vector(&path, &nums).map_err(|e| e.to_string())
 }
 
 /// A matrix as a JSON list of rows.
 fn rows(n_rows: usize, n_cols: usize, at: impl Fn(usize, usize) -> f64) -> Value {
-    json!((0..n_rows)
-        .map(|r| (0..n_cols).map(|c| at(r, c)).collect::<Vec<f64>>())
-        .collect::<Vec<_>>())
+    json!((0..n_rows).map(|r| (0..n_cols).map(|c| at(r, c)).collect::<Vec<f64>>()).collect::<Vec<_>>())
 }
 
 fn eval(args: EvalArgs) -> Result<(), String> {
     let robot = args.robot.load()?;
     let text = read_text(&args.states)?;
-    let parsed: Value = serde_json::from_str(&text)
-        .map_err(|e| format!("{}: malformed JSON: {e}", args.states.display()))?;
-    let list = parsed
-        .as_array()
-        .ok_or_else(|| format!("{}: expected a JSON list of states", args.states.display()))?;
+    let parsed: Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", args.states.display()))?;
+    let list = parsed.as_array().ok_or_else(|| format!("{}: expected a JSON list of states", args.states.display()))?;
     if list.is_empty() {
-        return Err(format!(
-            "{}: the list of states is empty",
-            args.states.display()
-        ));
+        return Err(format!("{}: the list of states is empty", args.states.display()));
     }
     let mut ws = DynamicsWorkspace::default();
     let mut poses = FramePoses::default();
@@ -90,25 +78,19 @@ fn eval(args: EvalArgs) -> Result<(), String> {
             return Err(format!("states[{i}]: expected an object"));
         }
         let q = field(s, i, "q")?;
-        robot
-            .check_configuration(&format!("states[{i}].q"), &q)
-            .map_err(|e| e.to_string())?;
+        robot.check_configuration(&format!("states[{i}].q"), &q).map_err(|e| e.to_string())?;
         let qd = field(s, i, "qd")?;
         let qdd = field(s, i, "qdd")?;
         let tau = field(s, i, "tau")?;
         let tau_rnea = rnea(&robot, &mut ws, &q, &qd, &qdd);
         let g = gravity(&robot, &mut ws, &q);
         let nle = nonlinear_effects(&robot, &mut ws, &q, &qd);
-        let qdd_aba =
-            aba(&robot, &mut ws, &q, &qd, &tau).map_err(|e| format!("states[{i}]: {e}"))?;
+        let qdd_aba = aba(&robot, &mut ws, &q, &qd, &tau).map_err(|e| format!("states[{i}]: {e}"))?;
         let m = *crba(&robot, &mut ws, &q);
         forward_kinematics(&robot, &q, &mut poses);
         let ee = end_effector_pose(&robot, &poses);
         let jac = end_effector_jacobian(&robot, &poses);
-        let origins: Vec<[f64; 3]> = link_origins(&robot, &poses)
-            .iter()
-            .map(|o| [o.x, o.y, o.z])
-            .collect();
+        let origins: Vec<[f64; 3]> = link_origins(&robot, &poses).iter().map(|o| [o.x, o.y, o.z]).collect();
         out.push(json!({
             "tau_rnea": tau_rnea,
             "gravity": g,
@@ -121,10 +103,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
             "link_origins": origins,
         }));
     }
-    write_output(
-        &args.out,
-        &serde_json::to_string_pretty(&out).expect("json"),
-    )
+    write_output(&args.out, &serde_json::to_string_pretty(&out).expect("json"))
 }
 
 fn info(args: InfoArgs) -> Result<(), String> {

@@ -50,15 +50,8 @@ pub fn scenes(args: ScenesArgs) -> Result<(), String> {
         return Err("--floor-z must be finite".into());
     }
     let bar = progress_bar(args.count as u64, "scenes");
-    let file = generate_queries(
-        &RandomBoxesV1::default(),
-        &robot,
-        floor_z,
-        args.count,
-        args.seed,
-        &|| bar.inc(1),
-    )
-    .map_err(|e| e.to_string())?;
+    let file = generate_queries(&RandomBoxesV1::default(), &robot, floor_z, args.count, args.seed, &|| bar.inc(1))
+        .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     file.write(&args.out).map_err(|e| e.to_string())?;
     eprintln!(
@@ -88,8 +81,7 @@ pub struct ValidateArgs {
 pub fn validate(args: ValidateArgs) -> Result<(), String> {
     let robot = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
-    let mut checker =
-        CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
     if let Some(results) = &args.results {
         return validate_results(&file, &mut checker, results);
     }
@@ -141,16 +133,13 @@ struct ResultEntry {
 
 fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
     let text = crate::read_text(path)?;
-    let v: Value = serde_json::from_str(&text)
-        .map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
     let list = match &v {
         Value::Array(a) => a,
-        Value::Object(o) => o.get("results").and_then(|r| r.as_array()).ok_or_else(|| {
-            format!(
-                "{}: expected a list of results or an object with `results`",
-                path.display()
-            )
-        })?,
+        Value::Object(o) => o
+            .get("results")
+            .and_then(|r| r.as_array())
+            .ok_or_else(|| format!("{}: expected a list of results or an object with `results`", path.display()))?,
         _ => return Err(format!("{}: expected a list of results", path.display())),
     };
     list.iter()
@@ -172,62 +161,38 @@ fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
                             .as_array()
                             .ok_or_else(|| format!("{at}.path[{k}]: expected 7 numbers"))?
                             .iter()
-                            .map(|x| {
-                                x.as_f64()
-                                    .ok_or_else(|| format!("{at}.path[{k}]: expected numbers"))
-                            })
+                            .map(|x| x.as_f64().ok_or_else(|| format!("{at}.path[{k}]: expected numbers")))
                             .collect::<Result<_, _>>()?;
                         joint_vector(&format!("{at}.path[{k}]"), &nums).map_err(|e| e.to_string())
                     })
                     .collect::<Result<Vec<_>, String>>()?,
                 Some(_) => return Err(format!("{at}.path: expected a list of configurations")),
             };
-            let success = r
-                .get("success")
-                .and_then(|x| x.as_bool())
-                .unwrap_or(!points.is_empty());
+            let success = r.get("success").and_then(|x| x.as_bool()).unwrap_or(!points.is_empty());
             let curve = match r.get("executed_curve").and_then(|x| x.as_str()) {
                 None => CurveKind::Spline,
                 Some("spline") => CurveKind::Spline,
                 Some("polyline") => CurveKind::Polyline,
-                Some(other) => {
-                    return Err(format!(
-                        "{at}.executed_curve: unknown `{other}` (spline or polyline)"
-                    ))
-                }
+                Some(other) => return Err(format!("{at}.executed_curve: unknown `{other}` (spline or polyline)")),
             };
-            Ok(ResultEntry {
-                id,
-                success,
-                path: points,
-                curve,
-            })
+            Ok(ResultEntry { id, success, path: points, curve })
         })
         .collect()
 }
 
-fn validate_results(
-    file: &QueryFile,
-    checker: &mut CollisionChecker,
-    results: &std::path::Path,
-) -> Result<(), String> {
+fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &std::path::Path) -> Result<(), String> {
     let entries = parse_results(results)?;
     let by_id: std::collections::HashMap<u64, &flashplan_scene::Query> =
         file.queries.iter().map(|q| (q.id, q)).collect();
-    let close =
-        |a: &JointVector, b: &JointVector| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-6);
+    let close = |a: &JointVector, b: &JointVector| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-6);
     let (mut n_success, mut n_path, mut n_curve, mut n_ends) = (0, 0, 0, 0);
     for e in &entries {
-        let q = by_id
-            .get(&e.id)
-            .ok_or_else(|| format!("results: id {} is not in the query file", e.id))?;
+        let q = by_id.get(&e.id).ok_or_else(|| format!("results: id {} is not in the query file", e.id))?;
         checker.set_scene(&q.scene(file.floor_z));
         let has_path = e.success && !e.path.is_empty();
         let path_valid = has_path && path::is_polyline_valid(checker, &e.path);
-        let curve_valid = has_path
-            && ExecutedCurve::through(e.curve, &e.path)
-                .map(|c| c.is_valid(checker))
-                .unwrap_or(false);
+        let curve_valid =
+            has_path && ExecutedCurve::through(e.curve, &e.path).map(|c| c.is_valid(checker)).unwrap_or(false);
         let starts = has_path && close(&e.path[0], &q.q_init);
         let ends = has_path && close(&e.path[e.path.len() - 1], &q.q_goal);
         n_success += e.success as usize;

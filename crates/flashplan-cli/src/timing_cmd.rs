@@ -39,8 +39,8 @@ pub fn run(args: TimingArgs) -> Result<(), String> {
         other => return Err(format!("--curve: unknown `{other}` (spline or polyline)")),
     };
     let text = read_text(&args.results)?;
-    let v: Value = serde_json::from_str(&text)
-        .map_err(|e| format!("{}: malformed JSON: {e}", args.results.display()))?;
+    let v: Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", args.results.display()))?;
     let list = v
         .get("results")
         .and_then(|r| r.as_array())
@@ -49,17 +49,13 @@ pub fn run(args: TimingArgs) -> Result<(), String> {
     let mut ws = DynamicsWorkspace::default();
     let mut out = Vec::new();
     for (i, r) in list.iter().enumerate() {
-        let id = r
-            .get("id")
-            .and_then(|x| x.as_u64())
-            .ok_or_else(|| format!("results[{i}].id: expected an integer"))?;
+        let id = r.get("id").and_then(|x| x.as_u64()).ok_or_else(|| format!("results[{i}].id: expected an integer"))?;
         if r.get("success") != Some(&Value::Bool(true)) {
             continue;
         }
-        let path: Vec<flashplan_robot::JointVector> = serde_json::from_value(r["path"].clone())
-            .map_err(|e| format!("results[{i}] (id {id}).path: {e}"))?;
-        let curve = ExecutedCurve::through(kind, &path)
-            .map_err(|e| format!("results[{i}] (id {id}): {e}"))?;
+        let path: Vec<flashplan_robot::JointVector> =
+            serde_json::from_value(r["path"].clone()).map_err(|e| format!("results[{i}] (id {id}).path: {e}"))?;
+        let curve = ExecutedCurve::through(kind, &path).map_err(|e| format!("results[{i}] (id {id}): {e}"))?;
         let t0 = Instant::now();
         let scaled = TimingSamples::new(&model, &curve, args.samples, &mut ws)
             .and_then(|s| s.solve(&model, args.alpha))
@@ -76,6 +72,10 @@ pub fn run(args: TimingArgs) -> Result<(), String> {
         model.limit_profile,
         args.alpha
     );
-    write_output(&args.out, &serde_json::to_string_pretty(&json!({"curve": args.curve, "alpha": args.alpha,
-        "limits": model.limit_profile.name(), "end_effector": model.end_effector.name(), "paths": out})).expect("json"))
+    write_output(
+        &args.out,
+        &serde_json::to_string_pretty(&json!({"curve": args.curve, "alpha": args.alpha,
+        "limits": model.limit_profile.name(), "end_effector": model.end_effector.name(), "paths": out}))
+        .expect("json"),
+    )
 }

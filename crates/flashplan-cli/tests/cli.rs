@@ -5,10 +5,7 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn flashplan(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flashplan"))
-        .args(args)
-        .output()
-        .expect("binary runs")
+    Command::new(env!("CARGO_BIN_EXE_flashplan")).args(args).output().expect("binary runs")
 }
 
 fn repo(path: &str) -> String {
@@ -54,25 +51,11 @@ fn help_is_everywhere() {
 
 #[test]
 fn validate_reproduces_vamp_straight_line_verdicts_on_the_dev_set() {
-    let out = flashplan(&[
-        "validate",
-        "--queries",
-        &repo("data/queries-dev.json"),
-        "--end-effector",
-        "hand",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    let dev: Value =
-        serde_json::from_str(&std::fs::read_to_string(repo("data/queries-dev.json")).unwrap())
-            .unwrap();
+    let out = flashplan(&["validate", "--queries", &repo("data/queries-dev.json"), "--end-effector", "hand"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<Value> =
+        String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let dev: Value = serde_json::from_str(&std::fs::read_to_string(repo("data/queries-dev.json")).unwrap()).unwrap();
     let dev = dev["queries"].as_array().unwrap();
     assert_eq!(lines.len(), dev.len() + 1);
     let mut agree = 0;
@@ -82,11 +65,7 @@ fn validate_reproduces_vamp_straight_line_verdicts_on_the_dev_set() {
         assert_eq!(row["q_goal_valid"], Value::Bool(true), "VAMP-valid goal");
         agree += (row["straight_line_valid"] == q["straight_line_valid"]) as usize;
     }
-    assert!(
-        agree as f64 >= 0.995 * dev.len() as f64,
-        "{agree}/{}",
-        dev.len()
-    );
+    assert!(agree as f64 >= 0.995 * dev.len() as f64, "{agree}/{}", dev.len());
     let summary = &lines.last().unwrap()["summary"];
     assert_eq!(summary["queries"], 300);
     assert_eq!(summary["end_effector"], "hand");
@@ -98,23 +77,11 @@ fn scenes_are_deterministic_and_validate_as_valid() {
     let b = tmp("b.json");
     for (p, threads) in [(&a, "1"), (&b, "2")] {
         let out = Command::new(env!("CARGO_BIN_EXE_flashplan"))
-            .args([
-                "scenes",
-                "--count",
-                "40",
-                "--seed",
-                "9",
-                "--out",
-                p.to_str().unwrap(),
-            ])
+            .args(["scenes", "--count", "40", "--seed", "9", "--out", p.to_str().unwrap()])
             .env("RAYON_NUM_THREADS", threads)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     }
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     let out = flashplan(&["validate", "--queries", a.to_str().unwrap()]);
@@ -126,10 +93,9 @@ fn scenes_are_deterministic_and_validate_as_valid() {
 
 #[test]
 fn robot_eval_matches_the_pinocchio_fixture() {
-    let fixture: Value = serde_json::from_str(
-        &std::fs::read_to_string(repo("tests/fixtures/pinocchio_dynamics.json")).unwrap(),
-    )
-    .unwrap();
+    let fixture: Value =
+        serde_json::from_str(&std::fs::read_to_string(repo("tests/fixtures/pinocchio_dynamics.json")).unwrap())
+            .unwrap();
     let states = &fixture["variants"]["hand"];
     let input: Vec<Value> = states
         .as_array()
@@ -140,23 +106,14 @@ fn robot_eval_matches_the_pinocchio_fixture() {
         .collect();
     let path = write("states.json", &serde_json::to_string(&input).unwrap());
     let out = flashplan(&["robot", "eval", "--states", &path, "--end-effector", "hand"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let got: Value = serde_json::from_slice(&out.stdout).unwrap();
     let flat = |v: &Value| -> Vec<f64> {
         match v {
             Value::Array(a) => a
                 .iter()
                 .flat_map(|x| match x {
-                    Value::Array(_) => x
-                        .as_array()
-                        .unwrap()
-                        .iter()
-                        .map(|y| y.as_f64().unwrap())
-                        .collect::<Vec<_>>(),
+                    Value::Array(_) => x.as_array().unwrap().iter().map(|y| y.as_f64().unwrap()).collect::<Vec<_>>(),
                     _ => vec![x.as_f64().unwrap()],
                 })
                 .collect(),
@@ -179,12 +136,7 @@ fn robot_eval_matches_the_pinocchio_fixture() {
             let (a, b) = (flat(&g[key]), flat(&s[key]));
             assert_eq!(a.len(), b.len(), "{key}");
             let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-            let err = a
-                .iter()
-                .zip(&b)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max)
-                / scale;
+            let err = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale;
             assert!(err < 1e-9, "state {k} {key}: {err}");
         }
     }
@@ -193,11 +145,7 @@ fn robot_eval_matches_the_pinocchio_fixture() {
 #[test]
 fn ik_single_pose_and_file() {
     let out = flashplan(&["ik", "--pose", "0.5", "0.0", "0.5", "3.14159", "0", "0"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["success"], true);
     assert!(v["position_error_m"].as_f64().unwrap() < 1e-3);
@@ -210,11 +158,7 @@ fn ik_single_pose_and_file() {
             {"position": [0.4, -0.2, 0.5], "rotation": [[1, 0, 0], [0, -1, 0], [0, 0, -1]]}]"#,
     );
     let out = flashplan(&["ik", "--poses", &poses]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = v.as_array().unwrap();
     assert_eq!(rows.len(), 3);
@@ -239,39 +183,22 @@ fn bad_input_gets_clear_errors() {
     let mut v: Value = serde_json::from_str(&dev).unwrap();
     v["queries"][1]["boxes"][0]["size"] = serde_json::json!([0.1, -0.2, 0.1]);
     let neg = write("neg.json", &v.to_string());
-    assert_clear_error(
-        &flashplan(&["validate", "--queries", &neg]),
-        &["queries[1] (id 1).boxes[0]", "size"],
-    );
+    assert_clear_error(&flashplan(&["validate", "--queries", &neg]), &["queries[1] (id 1).boxes[0]", "size"]);
 
     let nan = write("nan.json", &dev.replacen("-0.031", "NaN", 1));
-    assert_clear_error(
-        &flashplan(&["validate", "--queries", &nan]),
-        &["malformed JSON"],
-    );
+    assert_clear_error(&flashplan(&["validate", "--queries", &nan]), &["malformed JSON"]);
     let empty = write("empty.json", "");
     assert_clear_error(&flashplan(&["validate", "--queries", &empty]), &["empty"]);
-    assert_clear_error(
-        &flashplan(&["validate", "--queries", "/nonexistent/q.json"]),
-        &["cannot read"],
-    );
+    assert_clear_error(&flashplan(&["validate", "--queries", "/nonexistent/q.json"]), &["cannot read"]);
 
     // A start outside the limits is reported per query, with the joint named.
     let mut v: Value = serde_json::from_str(&dev).unwrap();
     v["queries"][0]["q_init"][3] = serde_json::json!(0.5);
-    let out = flashplan(&[
-        "validate",
-        "--queries",
-        &write("limits.json", &v.to_string()),
-    ]);
+    let out = flashplan(&["validate", "--queries", &write("limits.json", &v.to_string())]);
     assert!(out.status.success());
-    let first: Value =
-        serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().next().unwrap()).unwrap();
+    let first: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().next().unwrap()).unwrap();
     assert_eq!(first["q_init_valid"], false);
-    assert!(
-        first["errors"][0].as_str().unwrap().contains("joint 4"),
-        "{first}"
-    );
+    assert!(first["errors"][0].as_str().unwrap().contains("joint 4"), "{first}");
 
     let states = write(
         "bad_states.json",
@@ -285,36 +212,16 @@ fn bad_input_gets_clear_errors() {
         "out_states.json",
         r#"[{"q": [0, 0, 0, 1.5, 0, 1.5, 0], "qd": [0,0,0,0,0,0,0], "qdd": [0,0,0,0,0,0,0], "tau": [0,0,0,0,0,0,0]}]"#,
     );
-    assert_clear_error(
-        &flashplan(&["robot", "eval", "--states", &states]),
-        &["states[0].q", "joint 4"],
-    );
-    assert_clear_error(
-        &flashplan(&["robot", "eval", "--states", &write("no_states.json", "[]")]),
-        &["empty"],
-    );
+    assert_clear_error(&flashplan(&["robot", "eval", "--states", &states]), &["states[0].q", "joint 4"]);
+    assert_clear_error(&flashplan(&["robot", "eval", "--states", &write("no_states.json", "[]")]), &["empty"]);
 
-    let poses = write(
-        "bad_poses.json",
-        r#"[{"position": [0.5, 0.1], "rpy": [0, 0, 0]}]"#,
-    );
+    let poses = write("bad_poses.json", r#"[{"position": [0.5, 0.1], "rpy": [0, 0, 0]}]"#);
+    assert_clear_error(&flashplan(&["ik", "--poses", &poses]), &["poses[0].position", "expected 3 numbers"]);
+    let poses =
+        write("rot_poses.json", r#"[{"position": [0.5, 0.1, 0.3], "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]]}]"#);
+    assert_clear_error(&flashplan(&["ik", "--poses", &poses]), &["poses[0]", "rotation"]);
     assert_clear_error(
-        &flashplan(&["ik", "--poses", &poses]),
-        &["poses[0].position", "expected 3 numbers"],
-    );
-    let poses = write(
-        "rot_poses.json",
-        r#"[{"position": [0.5, 0.1, 0.3], "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]]}]"#,
-    );
-    assert_clear_error(
-        &flashplan(&["ik", "--poses", &poses]),
-        &["poses[0]", "rotation"],
-    );
-    assert_clear_error(
-        &flashplan(&[
-            "ik", "--pose", "0.5", "0", "0.5", "0", "0", "0", "--seed-q", "0", "0", "0", "0", "0",
-            "0", "0",
-        ]),
+        &flashplan(&["ik", "--pose", "0.5", "0", "0.5", "0", "0", "0", "--seed-q", "0", "0", "0", "0", "0", "0", "0"]),
         &["--seed-q", "joint 4"],
     );
 
@@ -342,51 +249,23 @@ fn plan_then_validate_results_independently() {
         "3",
         "--simplify",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stderr).contains("solved"));
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
     let rows = r["results"].as_array().unwrap();
     assert_eq!(rows.len(), 12);
     for row in rows {
-        for key in [
-            "id",
-            "success",
-            "planning_time_us",
-            "path",
-            "path_length",
-            "validity_checks",
-        ] {
+        for key in ["id", "success", "planning_time_us", "path", "path_length", "validity_checks"] {
             assert!(row.get(key).is_some(), "{key} missing");
         }
     }
-    let out = flashplan(&[
-        "validate",
-        "--queries",
-        &queries,
-        "--results",
-        results.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let lines: Vec<Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let out = flashplan(&["validate", "--queries", &queries, "--results", results.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<Value> =
+        String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     for (l, row) in lines.iter().zip(rows) {
         if row["success"] == true {
-            for key in [
-                "path_valid",
-                "executed_curve_valid",
-                "starts_at_q_init",
-                "ends_at_q_goal",
-            ] {
+            for key in ["path_valid", "executed_curve_valid", "starts_at_q_init", "ends_at_q_goal"] {
                 assert_eq!(l[key], true, "{key} for {l}");
             }
         }
@@ -394,23 +273,13 @@ fn plan_then_validate_results_independently() {
 
     // A tampered path (a waypoint moved into a box) is caught.
     let mut bad = r.clone();
-    let (qi, first) = rows
-        .iter()
-        .enumerate()
-        .find(|(_, x)| x["success"] == true)
-        .unwrap();
+    let (qi, first) = rows.iter().enumerate().find(|(_, x)| x["success"] == true).unwrap();
     let mut path = first["path"].as_array().unwrap().clone();
     path[0] = serde_json::json!([0.0, 0.0, 0.0, -3.0, 0.0, 0.0, 0.0]); // folded: self-collision, wrong start
     bad["results"][qi]["path"] = Value::Array(path);
     let bad_path = write("plan_bad.json", &bad.to_string());
     let out = flashplan(&["validate", "--queries", &queries, "--results", &bad_path]);
-    let l: Value = serde_json::from_str(
-        String::from_utf8_lossy(&out.stdout)
-            .lines()
-            .nth(qi)
-            .unwrap(),
-    )
-    .unwrap();
+    let l: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().nth(qi).unwrap()).unwrap();
     assert_eq!(l["path_valid"], false);
     assert_eq!(l["starts_at_q_init"], false);
 
@@ -445,17 +314,11 @@ fn bench_planners_writes_csvs_and_a_plot() {
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let latency = std::fs::read_to_string(dir.join("latency.csv")).unwrap();
     assert_eq!(latency.lines().count(), 1 + 2 * 4);
     let summary = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
-    assert!(
-        summary.starts_with("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us")
-    );
+    assert!(summary.starts_with("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us"));
     assert_eq!(summary.lines().count(), 3);
     let png = std::fs::read(dir.join("latency.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");

@@ -50,11 +50,7 @@ pub struct Controller {
 
 impl Controller {
     pub fn new(gains: Gains, mode: ControlMode) -> Self {
-        Controller {
-            gains,
-            mode,
-            ws: DynamicsWorkspace::default(),
-        }
+        Controller { gains, mode, ws: DynamicsWorkspace::default() }
     }
 
     /// Torque command for the measured (q, qd) and desired (q_d, qd_d, qdd_d), saturated at
@@ -77,9 +73,8 @@ impl Controller {
             }
             ControlMode::ComputedTorque { bandwidth: w } => {
                 // RNEA with the commanded acceleration gives M a + C qd + g in one pass.
-                let a: JointVector = std::array::from_fn(|i| {
-                    qdd_d[i] + w * w * (q_d[i] - q[i]) + 2.0 * w * (qd_d[i] - qd[i])
-                });
+                let a: JointVector =
+                    std::array::from_fn(|i| qdd_d[i] + w * w * (q_d[i] - q[i]) + 2.0 * w * (qd_d[i] - qd[i]));
                 rnea(model, &mut self.ws, q, qd, &a)
             }
         };

@@ -144,11 +144,7 @@ impl TimingSamples {
                 }
             }
         }
-        let t_torque = if x_max.is_finite() {
-            1.0 / x_max.sqrt()
-        } else {
-            0.0
-        };
+        let t_torque = if x_max.is_finite() { 1.0 / x_max.sqrt() } else { 0.0 };
         let (t_velocity, velocity_joint) = self.velocity_bound(model);
         let (t_star, binding_joint, binding) = if t_torque == 0.0 && t_velocity == 0.0 {
             (0.0, 0, Binding::None)
@@ -157,13 +153,7 @@ impl TimingSamples {
         } else {
             (t_velocity, velocity_joint + 1, Binding::Velocity)
         };
-        Ok(TimeScaling {
-            t_star,
-            binding_joint,
-            binding,
-            t_torque,
-            t_velocity,
-        })
+        Ok(TimeScaling { t_star, binding_joint, binding, t_torque, t_velocity })
     }
 }
 

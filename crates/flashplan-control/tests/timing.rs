@@ -33,10 +33,7 @@ fn phi_is_monotone_and_t_star_is_tight() {
         assert!(r.t_star > 0.0);
         assert!(samples.phi(&m, r.t_star) <= 1.0 + 1e-9);
         if r.binding == Binding::Torque {
-            assert!(
-                samples.phi(&m, 0.99 * r.t_star) > 1.0,
-                "{kind:?}: T* is not the smallest"
-            );
+            assert!(samples.phi(&m, 0.99 * r.t_star) > 1.0, "{kind:?}: T* is not the smallest");
         } else {
             // Velocity binds: going faster breaks the joint's velocity limit.
             let j = r.binding_joint - 1;
@@ -44,11 +41,7 @@ fn phi_is_monotone_and_t_star_is_tight() {
             assert!(peak / (0.99 * r.t_star) > m.velocity_limits[j]);
         }
         let bisect = time_scale_bisection(&samples, &m, 1.0, 1e-9).unwrap();
-        assert!(
-            (bisect - r.t_star).abs() <= 1e-6 * r.t_star,
-            "{kind:?}: bisection {bisect} vs exact {}",
-            r.t_star
-        );
+        assert!((bisect - r.t_star).abs() <= 1e-6 * r.t_star, "{kind:?}: bisection {bisect} vs exact {}", r.t_star);
         // A safety margin slows the motion down.
         let slow = time_scale(&m, &curve, 0.8, &mut ws).unwrap();
         assert!(slow.t_torque > r.t_torque);
@@ -71,19 +64,12 @@ fn single_joint_move_matches_the_closed_form() {
     let t_torque = (m11 * delta * 10.0 / 3f64.sqrt() / m.effort_limits[0]).sqrt();
     let t_velocity = 15.0 / 8.0 * delta / m.velocity_limits[0];
     let r = time_scale(&m, &curve, 1.0, &mut ws).unwrap();
-    assert!(
-        (r.t_velocity - t_velocity).abs() < 1e-3 * t_velocity,
-        "{} vs {t_velocity}",
-        r.t_velocity
-    );
+    assert!((r.t_velocity - t_velocity).abs() < 1e-3 * t_velocity, "{} vs {t_velocity}", r.t_velocity);
     // Joint 1's torque bound; other joints feel only reaction torques of this move.
     let samples = TimingSamples::new(&m, &curve, 2000, &mut ws).unwrap();
     let x_joint1 = samples.a.iter().map(|a| a[0].abs()).fold(0.0, f64::max) / m.effort_limits[0];
     let t_joint1 = x_joint1.sqrt();
-    assert!(
-        (t_joint1 - t_torque).abs() < 1e-4 * t_torque,
-        "{t_joint1} vs {t_torque}"
-    );
+    assert!((t_joint1 - t_torque).abs() < 1e-4 * t_torque, "{t_joint1} vs {t_torque}");
     assert!(r.t_star >= t_velocity.max(t_torque) * (1.0 - 1e-3));
 }
 
@@ -93,19 +79,10 @@ fn gravity_beyond_the_limits_and_bad_inputs_are_errors() {
     m.effort_limits = [1.0; 7];
     let mut ws = DynamicsWorkspace::default();
     let curve = ExecutedCurve::through(CurveKind::Spline, &[A, B]).unwrap();
-    assert!(matches!(
-        time_scale(&m, &curve, 1.0, &mut ws),
-        Err(TimingError::GravityExceedsLimit { .. })
-    ));
+    assert!(matches!(time_scale(&m, &curve, 1.0, &mut ws), Err(TimingError::GravityExceedsLimit { .. })));
     let m = model();
-    assert!(matches!(
-        time_scale(&m, &curve, 0.0, &mut ws),
-        Err(TimingError::InvalidMargin(_))
-    ));
-    assert!(matches!(
-        TimingSamples::new(&m, &curve, 1, &mut ws),
-        Err(TimingError::TooFewSamples(1))
-    ));
+    assert!(matches!(time_scale(&m, &curve, 0.0, &mut ws), Err(TimingError::InvalidMargin(_))));
+    assert!(matches!(TimingSamples::new(&m, &curve, 1, &mut ws), Err(TimingError::TooFewSamples(1))));
     // A curve that does not move takes no time.
     let still = ExecutedCurve::through(CurveKind::Spline, &[A, A]).unwrap();
     let r = time_scale(&m, &still, 1.0, &mut ws).unwrap();
@@ -120,11 +97,7 @@ fn k_is_converged() {
     for path in [vec![A, B], vec![A, C, B], vec![C, A]] {
         let curve = ExecutedCurve::through(CurveKind::Spline, &path).unwrap();
         let t = |k| {
-            TimingSamples::new(&m, &curve, k, &mut DynamicsWorkspace::default())
-                .unwrap()
-                .solve(&m, 1.0)
-                .unwrap()
-                .t_star
+            TimingSamples::new(&m, &curve, k, &mut DynamicsWorkspace::default()).unwrap().solve(&m, 1.0).unwrap().t_star
         };
         let (a, b) = (t(DEFAULT_SAMPLES), t(2 * DEFAULT_SAMPLES));
         assert!((a - b).abs() < 0.005 * b, "{a} vs {b}");

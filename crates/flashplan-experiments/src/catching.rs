@@ -92,44 +92,19 @@ impl CatchSetup {
     pub fn throw(&self, speed_x: f64, rng: &mut ChaCha8Rng) -> Throw {
         let r = self.disk_radius * unit(rng).sqrt();
         let a = std::f64::consts::TAU * unit(rng);
-        let intercept = [
-            self.plane_x,
-            self.disk_center[1] + r * a.cos(),
-            self.disk_center[2] + r * a.sin(),
-        ];
-        let launch = [
-            self.launch_x,
-            uniform(rng, self.launch_lateral),
-            uniform(rng, self.launch_height),
-        ];
-        let (velocity, flight_time) =
-            Ball::launch_velocity(launch, intercept, -speed_x.abs(), self.gravity)
-                .expect("the launch is in front of the plane");
-        Throw {
-            launch,
-            velocity,
-            intercept,
-            speed_x: speed_x.abs(),
-            flight_time,
-        }
+        let intercept = [self.plane_x, self.disk_center[1] + r * a.cos(), self.disk_center[2] + r * a.sin()];
+        let launch = [self.launch_x, uniform(rng, self.launch_lateral), uniform(rng, self.launch_height)];
+        let (velocity, flight_time) = Ball::launch_velocity(launch, intercept, -speed_x.abs(), self.gravity)
+            .expect("the launch is in front of the plane");
+        Throw { launch, velocity, intercept, speed_x: speed_x.abs(), flight_time }
     }
 
     /// Boxes that block neither the ball's flight (sampled every 2 cm, 0.05 m clearance) nor the
     /// catch (0.25 m around the intercept point), nor the catch-ready configuration.
-    pub fn scene(
-        &self,
-        robot: &RobotModel,
-        throw: &Throw,
-        q_ready: &JointVector,
-        rng: &mut ChaCha8Rng,
-    ) -> Scene {
+    pub fn scene(&self, robot: &RobotModel, throw: &Throw, q_ready: &JointVector, rng: &mut ChaCha8Rng) -> Scene {
         let count = (unit(rng) * (self.max_boxes + 1) as f64) as usize;
         let generator = RandomBoxesV1::default();
-        let ball = Ball {
-            position: throw.launch,
-            velocity: throw.velocity,
-            gravity: self.gravity,
-        };
+        let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: self.gravity };
         let mut boxes: Vec<AlignedBox> = Vec::new();
         let mut tries = 0;
         while boxes.len() < count.min(self.max_boxes) && tries < 200 {
@@ -138,32 +113,19 @@ impl CatchSetup {
             let b = candidates.swap_remove(0);
             let near = |p: [f64; 3], margin: f64| b.distance_squared(p) < margin * margin;
             let steps = (throw.flight_time / 0.002).ceil() as usize;
-            let blocks_flight = (0..=steps).any(|k| {
-                near(
-                    ball.state(throw.flight_time * k as f64 / steps as f64).0,
-                    0.05,
-                )
-            });
+            let blocks_flight =
+                (0..=steps).any(|k| near(ball.state(throw.flight_time * k as f64 / steps as f64).0, 0.05));
             if blocks_flight || near(throw.intercept, 0.25) {
                 continue;
             }
             let mut trial = boxes.clone();
             trial.push(b);
-            let scene = Scene {
-                boxes: trial,
-                floor_z: robot.default_floor_z,
-            };
-            if CollisionChecker::new(robot, &scene)
-                .map(|c| c.is_valid(q_ready))
-                .unwrap_or(false)
-            {
+            let scene = Scene { boxes: trial, floor_z: robot.default_floor_z };
+            if CollisionChecker::new(robot, &scene).map(|c| c.is_valid(q_ready)).unwrap_or(false) {
                 boxes.push(b);
             }
         }
-        Scene {
-            boxes,
-            floor_z: robot.default_floor_z,
-        }
+        Scene { boxes, floor_z: robot.default_floor_z }
     }
 }
 
@@ -181,31 +143,27 @@ pub fn catch_rotation(ball_velocity: [f64; 3], reference_x: Vector3<f64>) -> Mat
 }
 
 /// The catch-ready configuration: the catcher 5 cm behind the disk centre, facing the thrower
-/// (+x). The pose is cramped for the Panda (facing away from the base only 0.45 m in front of
+/// (+x, tilted up towards the incoming ball by 20 degrees, or 10 or 0 where the arm cannot). The pose is cramped for the Panda (facing away from the base only 0.45 m in front of
 /// it) and has many IK branches, so the branch is chosen for the task: among up to 32 distinct
 /// collision-free solutions, the one whose velocity-weighted max-norm distance to the nearest
-/// IK solution of 13 catch poses spread over the disk is smallest on average (the time it takes
+/// IK solution of 39 catch poses spread over the disk (13 points x 3 tilts) is smallest on average (the time it takes
 /// to reach a catch pose is what matters). Deterministic.
 pub fn catch_ready_configuration(robot: &RobotModel, setup: &CatchSetup) -> Option<JointVector> {
     let checker = CollisionChecker::new(robot, &Scene::empty(robot.default_floor_z)).ok()?;
-    let facing = catch_rotation([-1.0, 0.0, 0.0], -Vector3::z());
-    let pose_at = |p: [f64; 3]| Pose {
-        rotation: facing,
-        position: Vector3::from(p),
+    // Balls arrive descending (10-40 degrees on the baseline throws), so the catcher faces the
+    // thrower tilted up by the typical 20 degrees, and the branch is scored on tilts 10-40.
+    let facing_up = |deg: f64| {
+        let a = deg.to_radians();
+        catch_rotation([-a.cos(), 0.0, -a.sin()], -Vector3::z())
     };
+    let pose_at = |p: [f64; 3], deg: f64| Pose { rotation: facing_up(deg), position: Vector3::from(p) };
     let [cx, cy, cz] = setup.disk_center;
     let seed = robot.ready_configuration;
-    let many = IkOptions {
-        max_attempts: 2000,
-        solutions: 32,
-        free_roll: true,
-        ..IkOptions::default()
-    };
-    let candidates = solve_ik(robot, &pose_at([cx - 0.05, cy, cz]), &seed, &many, |q| {
-        checker.is_valid(q)
-    })
-    .ok()?
-    .ok()?;
+    let many = IkOptions { max_attempts: 2000, solutions: 32, free_roll: true, ..IkOptions::default() };
+    // The largest tilt (of 20, 10, 0 degrees) the arm reaches there.
+    let candidates = [20.0, 10.0, 0.0].into_iter().find_map(|deg| {
+        solve_ik(robot, &pose_at([cx - 0.05, cy, cz], deg), &seed, &many, |q| checker.is_valid(q)).ok()?.ok()
+    })?;
     let mut targets = vec![[cx, cy, cz]];
     for ring in [0.5, 1.0] {
         for k in 0..6 {
@@ -214,40 +172,23 @@ pub fn catch_ready_configuration(robot: &RobotModel, setup: &CatchSetup) -> Opti
             targets.push([cx, cy + r * a.cos(), cz + r * a.sin()]);
         }
     }
-    let some = IkOptions {
-        max_attempts: 600,
-        solutions: 16,
-        free_roll: true,
-        ..IkOptions::default()
-    };
+    let some = IkOptions { max_attempts: 600, solutions: 16, free_roll: true, ..IkOptions::default() };
     let target_solutions: Vec<Vec<JointVector>> = targets
         .iter()
-        .filter_map(|&t| {
-            solve_ik(robot, &pose_at(t), &seed, &some, |q| checker.is_valid(q))
-                .ok()?
-                .ok()
-        })
+        .flat_map(|&t| [10.0, 25.0, 40.0].map(|deg| (t, deg)))
+        .filter_map(|(t, deg)| solve_ik(robot, &pose_at(t, deg), &seed, &some, |q| checker.is_valid(q)).ok()?.ok())
         .map(|s| s.into_iter().map(|x| x.q).collect())
         .collect();
     let time_to = |a: &JointVector, b: &JointVector| {
-        (0..7)
-            .map(|i| (a[i] - b[i]).abs() / robot.velocity_limits[i])
-            .fold(0.0, f64::max)
+        (0..7).map(|i| (a[i] - b[i]).abs() / robot.velocity_limits[i]).fold(0.0, f64::max)
     };
     let score = |c: &JointVector| -> f64 {
         target_solutions
             .iter()
-            .map(|sols| {
-                sols.iter()
-                    .map(|s| time_to(c, s))
-                    .fold(f64::INFINITY, f64::min)
-            })
+            .map(|sols| sols.iter().map(|s| time_to(c, s)).fold(f64::INFINITY, f64::min))
             .sum::<f64>()
     };
-    candidates
-        .into_iter()
-        .map(|s| s.q)
-        .min_by(|a, b| score(a).total_cmp(&score(b)))
+    candidates.into_iter().map(|s| s.q).min_by(|a, b| score(a).total_cmp(&score(b)))
 }
 
 /// Why an episode failed (or `Caught`).
@@ -293,11 +234,7 @@ impl CatchTask {
     /// The task with its catch-ready configuration (None when no IK solution exists).
     pub fn new(robot: RobotModel, setup: CatchSetup) -> Option<CatchTask> {
         let q_ready = catch_ready_configuration(&robot, &setup)?;
-        Some(CatchTask {
-            robot,
-            setup,
-            q_ready,
-        })
+        Some(CatchTask { robot, setup, q_ready })
     }
 
     /// Runs one episode; see [`run_episode`].
@@ -336,26 +273,21 @@ pub fn run_episode(
         angle_deg: f64::NAN,
         boxes: scene.boxes.len(),
     };
+    if t_arr <= 0.0 {
+        // The ball arrives before it is even perceived.
+        episode.outcome = Outcome::TooLate;
+        return episode;
+    }
     let checker = match CollisionChecker::new(robot, scene) {
         Ok(c) => c,
         Err(_) => return episode,
     };
-    let ball = Ball {
-        position: throw.launch,
-        velocity: throw.velocity,
-        gravity: setup.gravity,
-    };
+    let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
     let (_, v_at_plane) = ball.state(throw.flight_time);
     let mut poses = FramePoses::default();
     forward_kinematics(robot, q_ready, &mut poses);
-    let ready_x = end_effector_pose(robot, &poses)
-        .rotation
-        .column(0)
-        .into_owned();
-    let target = Pose {
-        rotation: catch_rotation(v_at_plane, ready_x),
-        position: Vector3::from(throw.intercept),
-    };
+    let ready_x = end_effector_pose(robot, &poses).rotation.column(0).into_owned();
+    let target = Pose { rotation: catch_rotation(v_at_plane, ready_x), position: Vector3::from(throw.intercept) };
 
     // Perception happened; the clock for t_plan starts with the catch-pose computation.
     let t0 = Instant::now();
@@ -365,11 +297,7 @@ pub fn run_episode(
         robot,
         &target,
         q_ready,
-        &IkOptions {
-            free_roll: true,
-            solutions: CATCH_IK_SOLUTIONS,
-            ..IkOptions::default()
-        },
+        &IkOptions { free_roll: true, solutions: CATCH_IK_SOLUTIONS, ..IkOptions::default() },
         |q| checker.is_valid(q),
     );
     let q_goal = match ik {
@@ -379,11 +307,8 @@ pub fn run_episode(
             return episode;
         }
     };
-    let request = PlanRequest {
-        termination: Termination::time_limit_s(setup.planning_time_limit),
-        seed,
-        simplify: true,
-    };
+    let request =
+        PlanRequest { termination: Termination::time_limit_s(setup.planning_time_limit), seed, simplify: true };
     let result = match plan(planner, &checker, q_ready, &q_goal, &request) {
         Ok(r) if r.success => r,
         _ => return episode,
@@ -392,9 +317,7 @@ pub fn run_episode(
     let t_plan = latency_override.unwrap_or(measured);
     episode.t_plan = t_plan;
     episode.t_control = t_arr - t_plan;
-    let kind = result
-        .executed_curve
-        .unwrap_or(flashplan_planning::path::CurveKind::Polyline);
+    let kind = result.executed_curve.unwrap_or(flashplan_planning::path::CurveKind::Polyline);
     let curve = match ExecutedCurve::through(kind, &result.path) {
         Ok(c) => c,
         Err(_) => return episode,
@@ -416,9 +339,7 @@ pub fn run_episode(
     };
     let mut ctrl = Controller::new(
         Gains::for_model(robot, setup.bandwidth),
-        ControlMode::ComputedTorque {
-            bandwidth: setup.bandwidth,
-        },
+        ControlMode::ComputedTorque { bandwidth: setup.bandwidth },
     );
     let duration = episode.t_control;
     let steps = (duration / DEFAULT_DT).round() as usize;
@@ -428,13 +349,7 @@ pub fn run_episode(
         let (q_d, dq, ddq) = curve.evaluate(s);
         let moving = s < 1.0;
         let qd_d: JointVector = std::array::from_fn(|i| if moving { dq[i] / t_scale } else { 0.0 });
-        let qdd_d: JointVector = std::array::from_fn(|i| {
-            if moving {
-                ddq[i] / (t_scale * t_scale)
-            } else {
-                0.0
-            }
-        });
+        let qdd_d: JointVector = std::array::from_fn(|i| if moving { ddq[i] / (t_scale * t_scale) } else { 0.0 });
         let tau = ctrl.torque(robot, &sim.q, &sim.qd, &q_d, &qd_d, &qdd_d);
         match sim.step(&tau, Some(&checker)) {
             Ok(StepEvent::Collision) | Err(_) => {
@@ -447,23 +362,36 @@ pub fn run_episode(
     forward_kinematics(robot, &sim.q, &mut poses);
     let ee = end_effector_pose(robot, &poses);
     let (ball_p, ball_v) = ball.state(throw.flight_time);
-    episode.distance = (ee.position - Vector3::from(ball_p)).norm();
-    let reversed = -Vector3::from(ball_v).normalize();
-    episode.angle_deg = ee
-        .rotation
-        .column(2)
-        .dot(&reversed)
-        .clamp(-1.0, 1.0)
-        .acos()
-        .to_degrees();
-    episode.outcome = if episode.distance > setup.success_distance {
+    let (outcome, distance, angle) = judge_catch(setup, false, &ee, ball_p, ball_v);
+    episode.distance = distance;
+    episode.angle_deg = angle;
+    episode.outcome = outcome;
+    episode
+}
+
+/// The success test of SPEC 6 when the ball reaches the plane: no collision, catcher centre
+/// within `success_distance` of the ball, flange z axis within `success_angle_deg` of the
+/// reversed ball velocity. Returns the outcome, the distance (m) and the angle (deg).
+pub fn judge_catch(
+    setup: &CatchSetup,
+    collided: bool,
+    catcher: &Pose,
+    ball_position: [f64; 3],
+    ball_velocity: [f64; 3],
+) -> (Outcome, f64, f64) {
+    let distance = (catcher.position - Vector3::from(ball_position)).norm();
+    let reversed = -Vector3::from(ball_velocity).normalize();
+    let angle = catcher.rotation.column(2).dot(&reversed).clamp(-1.0, 1.0).acos().to_degrees();
+    let outcome = if collided {
+        Outcome::Collision
+    } else if distance > setup.success_distance {
         Outcome::MissedDistance
-    } else if episode.angle_deg > setup.success_angle_deg {
+    } else if angle > setup.success_angle_deg {
         Outcome::MissedAngle
     } else {
         Outcome::Caught
     };
-    episode
+    (outcome, distance, angle)
 }
 
 /// Deterministic stream for episode `index` of a run seeded with `seed`.
@@ -488,9 +416,5 @@ pub struct PlannerSummary {
 
 /// Highest swept speed whose success rate is at least `level` (the sweep is (speed, rate)).
 pub fn highest_speed_at(sweep: &[(f64, f64)], level: f64) -> Option<f64> {
-    sweep
-        .iter()
-        .filter(|(_, r)| *r >= level)
-        .map(|(v, _)| *v)
-        .fold(None, |m, v| Some(m.map_or(v, |x: f64| x.max(v))))
+    sweep.iter().filter(|(_, r)| *r >= level).map(|(v, _)| *v).fold(None, |m, v| Some(m.map_or(v, |x: f64| x.max(v))))
 }

@@ -17,13 +17,7 @@ fn benches(c: &mut Criterion) {
         .queries
         .iter()
         .take(20)
-        .map(|q| {
-            (
-                CollisionChecker::new(&robot, &q.scene(file.floor_z)).unwrap(),
-                q.q_init,
-                q.q_goal,
-            )
-        })
+        .map(|q| (CollisionChecker::new(&robot, &q.scene(file.floor_z)).unwrap(), q.q_init, q.q_goal))
         .collect();
     let mut group = c.benchmark_group("plan");
     group.sample_size(10);
@@ -33,11 +27,7 @@ fn benches(c: &mut Criterion) {
             b.iter(|| {
                 k = (k + 1) % problems.len();
                 let (checker, qi, qg) = &problems[k];
-                let req = PlanRequest {
-                    termination: Termination::time_limit_s(1.0),
-                    seed: k as u64,
-                    simplify: false,
-                };
+                let req = PlanRequest { termination: Termination::time_limit_s(1.0), seed: k as u64, simplify: false };
                 black_box(plan(name, checker, qi, qg, &req).unwrap())
             })
         });
@@ -47,12 +37,7 @@ fn benches(c: &mut Criterion) {
         .iter()
         .filter_map(|(checker, qi, qg)| {
             let r = plan("rrtconnect", checker, qi, qg, &PlanRequest::default()).unwrap();
-            r.success.then(|| {
-                (
-                    checker,
-                    ExecutedCurve::through(CurveKind::Polyline, &r.path).unwrap(),
-                )
-            })
+            r.success.then(|| (checker, ExecutedCurve::through(CurveKind::Polyline, &r.path).unwrap()))
         })
         .collect();
     let mut k = 0;

@@ -15,12 +15,7 @@ pub struct PlanningContext<'a> {
 
 impl<'a> PlanningContext<'a> {
     pub fn new(checker: &'a CollisionChecker) -> Self {
-        PlanningContext {
-            checker,
-            space: StateSpace::new(checker.robot()),
-            validity_checks: 0,
-            motion_checks: 0,
-        }
+        PlanningContext { checker, space: StateSpace::new(checker.robot()), validity_checks: 0, motion_checks: 0 }
     }
 
     #[inline]

@@ -48,11 +48,7 @@ pub struct PlanRequest {
 
 impl Default for PlanRequest {
     fn default() -> Self {
-        PlanRequest {
-            termination: Termination::time_limit_s(2.0),
-            seed: 0,
-            simplify: false,
-        }
+        PlanRequest { termination: Termination::time_limit_s(2.0), seed: 0, simplify: false }
     }
 }
 
@@ -105,8 +101,7 @@ pub fn plan(
     q_goal: &JointVector,
     request: &PlanRequest,
 ) -> Result<PlanResult, PlanError> {
-    let mut planner =
-        planner_by_name(name).ok_or_else(|| PlanError::UnknownPlanner(name.to_string()))?;
+    let mut planner = planner_by_name(name).ok_or_else(|| PlanError::UnknownPlanner(name.to_string()))?;
     plan_with(planner.as_mut(), checker, q_init, q_goal, request)
 }
 
@@ -120,9 +115,7 @@ pub fn plan_with(
 ) -> Result<PlanResult, PlanError> {
     for (field, q) in [("q_init", q_init), ("q_goal", q_goal)] {
         if q.iter().any(|v| !v.is_finite()) {
-            return Err(PlanError::InvalidInput(format!(
-                "{field} has a non-finite value"
-            )));
+            return Err(PlanError::InvalidInput(format!("{field} has a non-finite value")));
         }
     }
     let start = Instant::now();

@@ -11,18 +11,14 @@ use crate::space::{unit, StateSpace};
 
 /// Sum of joint-space L2 segment lengths.
 pub fn length(path: &[JointVector]) -> f64 {
-    path.windows(2)
-        .map(|w| StateSpace::distance(&w[0], &w[1]))
-        .sum()
+    path.windows(2).map(|w| StateSpace::distance(&w[0], &w[1])).sum()
 }
 
 /// Every waypoint valid and every straight segment valid at the checker's resolution.
 pub fn is_polyline_valid(checker: &CollisionChecker, path: &[JointVector]) -> bool {
     !path.is_empty()
         && path.iter().all(|q| checker.is_valid(q))
-        && path
-            .windows(2)
-            .all(|w| checker.is_interior_valid(&w[0], &w[1]))
+        && path.windows(2).all(|w| checker.is_interior_valid(&w[0], &w[1]))
 }
 
 /// Random shortcutting (OMPL's `reduceVertices` in spirit): pick two waypoints, connect them
@@ -65,11 +61,8 @@ pub fn shortcut(
 pub fn point_segment_distance(p: &JointVector, a: &JointVector, b: &JointVector) -> f64 {
     let ab: JointVector = std::array::from_fn(|i| b[i] - a[i]);
     let len2: f64 = ab.iter().map(|x| x * x).sum();
-    let t = if len2 > 0.0 {
-        ((0..DOF).map(|i| (p[i] - a[i]) * ab[i]).sum::<f64>() / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t =
+        if len2 > 0.0 { ((0..DOF).map(|i| (p[i] - a[i]) * ab[i]).sum::<f64>() / len2).clamp(0.0, 1.0) } else { 0.0 };
     StateSpace::distance(p, &StateSpace::interpolate(a, b, t))
 }
 
@@ -91,11 +84,7 @@ pub fn rdp(path: &[JointVector], tolerance: f64) -> Vec<JointVector> {
             }
         }
     }
-    path.iter()
-        .zip(keep)
-        .filter(|(_, k)| *k)
-        .map(|(q, _)| *q)
-        .collect()
+    path.iter().zip(keep).filter(|(_, k)| *k).map(|(q, _)| *q).collect()
 }
 
 /// RDP to a target point count: repeatedly keeps the point farthest from the current
@@ -106,10 +95,7 @@ pub fn rdp_to_count(path: &[JointVector], count: usize) -> Vec<JointVector> {
     }
     let mut kept = vec![0, path.len() - 1];
     while kept.len() < count {
-        let best = kept
-            .windows(2)
-            .filter_map(|w| farthest(path, w[0], w[1]))
-            .max_by(|x, y| x.1.total_cmp(&y.1));
+        let best = kept.windows(2).filter_map(|w| farthest(path, w[0], w[1])).max_by(|x, y| x.1.total_cmp(&y.1));
         match best {
             Some((k, d)) if d > 0.0 => {
                 let pos = kept.partition_point(|&i| i < k);
@@ -122,9 +108,7 @@ pub fn rdp_to_count(path: &[JointVector], count: usize) -> Vec<JointVector> {
 }
 
 fn farthest(path: &[JointVector], a: usize, b: usize) -> Option<(usize, f64)> {
-    (a + 1..b)
-        .map(|k| (k, point_segment_distance(&path[k], &path[a], &path[b])))
-        .max_by(|x, y| x.1.total_cmp(&y.1))
+    (a + 1..b).map(|k| (k, point_segment_distance(&path[k], &path[a], &path[b]))).max_by(|x, y| x.1.total_cmp(&y.1))
 }
 
 /// Normalized cumulative arc length of each waypoint: s_0 = 0, s_last = 1 (a path of identical
@@ -177,11 +161,7 @@ impl ExecutedCurve {
     /// non-decreasing from 0 to 1 and finite.
     pub fn new(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, String> {
         if s.len() != q.len() || s.is_empty() {
-            return Err(format!(
-                "need as many times as points (got {} and {})",
-                s.len(),
-                q.len()
-            ));
+            return Err(format!("need as many times as points (got {} and {})", s.len(), q.len()));
         }
         if s.iter().any(|v| !v.is_finite()) || q.iter().flatten().any(|v| !v.is_finite()) {
             return Err("times and points must be finite".into());
@@ -195,11 +175,7 @@ impl ExecutedCurve {
                 ks.push(s[i]);
                 kq.push(q[i]);
             } else if StateSpace::distance(&q[i], &kq[kq.len() - 1]) > 1e-9 {
-                return Err(format!(
-                    "points {} and {} share a time but differ",
-                    i - 1,
-                    i
-                ));
+                return Err(format!("points {} and {} share a time but differ", i - 1, i));
             }
         }
         if ks.len() == 1 {
@@ -211,12 +187,7 @@ impl ExecutedCurve {
             CurveKind::Spline => clamped_spline_moments(&ks, &kq),
             CurveKind::Polyline => Vec::new(),
         };
-        Ok(ExecutedCurve {
-            kind,
-            s: ks,
-            q: kq,
-            m,
-        })
+        Ok(ExecutedCurve { kind, s: ks, q: kq, m })
     }
 
     /// Curve through `path` re-timed by arc length.
@@ -260,8 +231,7 @@ impl ExecutedCurve {
                         + (b[j] / h - mb[j] * h / 6.0) * t1
                 });
                 let dq = std::array::from_fn(|j| {
-                    -ma[j] * t0 * t0 / (2.0 * h) + mb[j] * t1 * t1 / (2.0 * h)
-                        - (a[j] / h - ma[j] * h / 6.0)
+                    -ma[j] * t0 * t0 / (2.0 * h) + mb[j] * t1 * t1 / (2.0 * h) - (a[j] / h - ma[j] * h / 6.0)
                         + (b[j] / h - mb[j] * h / 6.0)
                 });
                 let ddq = std::array::from_fn(|j| (ma[j] * t0 + mb[j] * t1) / h);
@@ -295,9 +265,9 @@ impl ExecutedCurve {
         let h = s1 - s0;
         match self.kind {
             // Quintic law: peak speed 15/8 of the mean.
-            CurveKind::Polyline => (0..DOF)
-                .map(|j| (self.q[i + 1][j] - self.q[i][j]).abs() / h * 1.875)
-                .fold(0.0, f64::max),
+            CurveKind::Polyline => {
+                (0..DOF).map(|j| (self.q[i + 1][j] - self.q[i][j]).abs() / h * 1.875).fold(0.0, f64::max)
+            }
             CurveKind::Spline => {
                 // q' is quadratic in s on the segment: check ends and the stationary point.
                 let mut cands = vec![s0, s1];
@@ -324,19 +294,14 @@ impl ExecutedCurve {
     /// Dense validation: every sample valid (limits, collisions) at the checker's resolution,
     /// checked in batches (the first invalid sample is found by [`Self::first_invalid`]).
     pub fn is_valid(&self, checker: &CollisionChecker) -> bool {
-        let samples: Vec<JointVector> = self
-            .dense_samples(checker.resolution())
-            .into_iter()
-            .map(|s| self.position(s))
-            .collect();
+        let samples: Vec<JointVector> =
+            self.dense_samples(checker.resolution()).into_iter().map(|s| self.position(s)).collect();
         checker.all_valid(&samples)
     }
 
     /// The first invalid sample parameter, if any.
     pub fn first_invalid(&self, checker: &CollisionChecker) -> Option<f64> {
-        self.dense_samples(checker.resolution())
-            .into_iter()
-            .find(|&s| !checker.is_valid(&self.position(s)))
+        self.dense_samples(checker.resolution()).into_iter().find(|&s| !checker.is_valid(&self.position(s)))
     }
 }
 
@@ -353,11 +318,7 @@ pub fn certify_executed_curve(checker: &CollisionChecker, path: &[JointVector]) 
 fn quintic(u: f64) -> (f64, f64, f64) {
     let u = u.clamp(0.0, 1.0);
     let (u2, u3) = (u * u, u * u * u);
-    (
-        u3 * (10.0 - 15.0 * u + 6.0 * u2),
-        30.0 * u2 * (1.0 - 2.0 * u + u2),
-        60.0 * u * (1.0 - 3.0 * u + 2.0 * u2),
-    )
+    (u3 * (10.0 - 15.0 * u + 6.0 * u2), 30.0 * u2 * (1.0 - 2.0 * u + u2), 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2))
 }
 
 /// Second derivatives of the clamped cubic spline (zero end slopes), per joint, by the

@@ -11,10 +11,7 @@ pub struct StateSpace {
 
 impl StateSpace {
     pub fn new(robot: &RobotModel) -> Self {
-        StateSpace {
-            lower: robot.lower_limits(),
-            upper: robot.upper_limits(),
-        }
+        StateSpace { lower: robot.lower_limits(), upper: robot.upper_limits() }
     }
 
     /// Euclidean distance (OMPL's RealVectorStateSpace metric).
@@ -55,12 +52,7 @@ impl StateSpace {
     }
 
     /// `goal` with probability `goal_bias`, else a uniform sample (OMPL's goal biasing).
-    pub fn sample_goal_biased(
-        &self,
-        goal: &JointVector,
-        goal_bias: f64,
-        rng: &mut ChaCha8Rng,
-    ) -> JointVector {
+    pub fn sample_goal_biased(&self, goal: &JointVector, goal_bias: f64, rng: &mut ChaCha8Rng) -> JointVector {
         if unit(rng) < goal_bias {
             *goal
         } else {
@@ -73,15 +65,8 @@ impl StateSpace {
     }
 
     /// Uniform in the box of half-width `radius` around `center`, clamped to the limits.
-    pub fn sample_near(
-        &self,
-        center: &JointVector,
-        radius: f64,
-        rng: &mut ChaCha8Rng,
-    ) -> JointVector {
-        std::array::from_fn(|i| {
-            (center[i] + radius * (2.0 * unit(rng) - 1.0)).clamp(self.lower[i], self.upper[i])
-        })
+    pub fn sample_near(&self, center: &JointVector, radius: f64, rng: &mut ChaCha8Rng) -> JointVector {
+        std::array::from_fn(|i| (center[i] + radius * (2.0 * unit(rng) - 1.0)).clamp(self.lower[i], self.upper[i]))
     }
 }
 

@@ -24,20 +24,12 @@ impl Termination {
     }
 
     pub fn iterations(n: u64) -> Self {
-        Termination {
-            time_limit: None,
-            max_iterations: Some(n),
-            first_solution: true,
-            started: None,
-        }
+        Termination { time_limit: None, max_iterations: Some(n), first_solution: true, started: None }
     }
 
     /// Both limits; the first reached stops the planner.
     pub fn either(seconds: f64, iterations: u64) -> Self {
-        Termination {
-            max_iterations: Some(iterations),
-            ..Self::time_limit_s(seconds)
-        }
+        Termination { max_iterations: Some(iterations), ..Self::time_limit_s(seconds) }
     }
 
     /// Keep optimizing after the first solution until a limit is reached.

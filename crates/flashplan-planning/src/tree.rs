@@ -14,10 +14,7 @@ pub struct Tree {
 
 impl Tree {
     pub fn with_root(root: JointVector) -> Tree {
-        Tree {
-            states: vec![root],
-            parents: vec![NO_PARENT],
-        }
+        Tree { states: vec![root], parents: vec![NO_PARENT] }
     }
 
     pub fn len(&self) -> usize {
@@ -50,9 +47,7 @@ impl Tree {
     /// Indices within `radius` of `q`.
     pub fn near(&self, q: &JointVector, radius: f64) -> Vec<usize> {
         let r2 = radius * radius;
-        (0..self.states.len())
-            .filter(|&i| StateSpace::distance_squared(&self.states[i], q) <= r2)
-            .collect()
+        (0..self.states.len()).filter(|&i| StateSpace::distance_squared(&self.states[i], q) <= r2).collect()
     }
 
     /// States from the root to `node`.
@@ -69,13 +64,7 @@ impl Tree {
 
 /// The start-to-goal path through two trees that meet: `a` reached state `node_a`, `b` reached
 /// the same state as `node_b`. `a_is_start` says which tree grew from the start.
-pub fn join_trees(
-    a: &Tree,
-    node_a: usize,
-    b: &Tree,
-    node_b: usize,
-    a_is_start: bool,
-) -> Vec<JointVector> {
+pub fn join_trees(a: &Tree, node_a: usize, b: &Tree, node_b: usize, a_is_start: bool) -> Vec<JointVector> {
     let mut path = a.path_to(node_a);
     let mut rest = b.path_to(node_b);
     rest.pop(); // the meeting state is in both

@@ -27,17 +27,9 @@ fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
     let m = robot();
     let floor = m.default_floor_z;
     let mut out = Vec::new();
-    out.push((
-        "free".to_string(),
-        CollisionChecker::new(&m, &Scene::empty(floor)).unwrap(),
-        A,
-        B,
-    ));
+    out.push(("free".to_string(), CollisionChecker::new(&m, &Scene::empty(floor)).unwrap(), A, B));
     // A box on the straight line between A and B.
-    let blocker = AlignedBox {
-        center: ee(&m, &MID),
-        size: [0.15, 0.15, 0.15],
-    };
+    let blocker = AlignedBox { center: ee(&m, &MID), size: [0.15, 0.15, 0.15] };
     let blocked = CollisionChecker::new(&m, &Scene::new(vec![blocker], floor).unwrap()).unwrap();
     assert!(!blocked.is_motion_valid(&A, &B));
     out.push(("blocked".to_string(), blocked, A, B));
@@ -57,10 +49,7 @@ fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
     let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).unwrap();
     for q in dev.queries.iter().take(40) {
         let c = CollisionChecker::new(&m, &q.scene(dev.floor_z)).unwrap();
-        if c.is_valid(&q.q_init)
-            && c.is_valid(&q.q_goal)
-            && !c.is_motion_valid(&q.q_init, &q.q_goal)
-        {
+        if c.is_valid(&q.q_init) && c.is_valid(&q.q_goal) && !c.is_motion_valid(&q.q_init, &q.q_goal) {
             out.push((format!("dev{}", q.id), c, q.q_init, q.q_goal));
         }
         if out.len() >= 5 {
@@ -75,25 +64,15 @@ fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
 fn every_planner_solves_every_scene_with_a_valid_executed_curve() {
     for (name, checker, start, goal) in scenes() {
         for planner in PAPER_PLANNERS {
-            let req = PlanRequest {
-                termination: Termination::either(20.0, 200_000),
-                seed: 1,
-                simplify: false,
-            };
+            let req = PlanRequest { termination: Termination::either(20.0, 200_000), seed: 1, simplify: false };
             let r = plan(planner, &checker, &start, &goal, &req).unwrap();
             assert!(r.success, "{planner} failed on {name}: {:?}", r.status);
             assert_eq!(r.path.first(), Some(&start), "{planner}/{name}");
             assert_eq!(r.path.last(), Some(&goal), "{planner}/{name}");
-            assert!(
-                path::is_polyline_valid(&checker, &r.path),
-                "{planner}/{name}: invalid segments"
-            );
+            assert!(path::is_polyline_valid(&checker, &r.path), "{planner}/{name}: invalid segments");
             let kind = r.executed_curve.unwrap();
             let curve = ExecutedCurve::through(kind, &r.path).unwrap();
-            assert!(
-                curve.is_valid(&checker),
-                "{planner}/{name}: executed curve invalid"
-            );
+            assert!(curve.is_valid(&checker), "{planner}/{name}: executed curve invalid");
             assert!(r.validity_checks > 0 && r.planning_time_us > 0.0);
         }
     }
@@ -103,11 +82,7 @@ fn every_planner_solves_every_scene_with_a_valid_executed_curve() {
 fn planners_are_deterministic_per_seed() {
     let (_, checker, start, goal) = scenes().swap_remove(1);
     for planner in PAPER_PLANNERS {
-        let req = |seed| PlanRequest {
-            termination: Termination::iterations(100_000),
-            seed,
-            simplify: true,
-        };
+        let req = |seed| PlanRequest { termination: Termination::iterations(100_000), seed, simplify: true };
         let a = plan(planner, &checker, &start, &goal, &req(7)).unwrap();
         let b = plan(planner, &checker, &start, &goal, &req(7)).unwrap();
         assert_eq!(a.path, b.path, "{planner}");
@@ -129,13 +104,8 @@ fn caged() -> (CollisionChecker, JointVector, JointVector) {
         for j in 0..n {
             for k in 0..n {
                 let off = |t: usize| (t as f64 - (n - 1) as f64 / 2.0) * spacing;
-                let b = AlignedBox {
-                    center: [c[0] + off(i), c[1] + off(j), c[2] + off(k)],
-                    size: [side; 3],
-                };
-                let one =
-                    CollisionChecker::new(&m, &Scene::new(vec![b], m.default_floor_z).unwrap())
-                        .unwrap();
+                let b = AlignedBox { center: [c[0] + off(i), c[1] + off(j), c[2] + off(k)], size: [side; 3] };
+                let one = CollisionChecker::new(&m, &Scene::new(vec![b], m.default_floor_z).unwrap()).unwrap();
                 if one.is_valid(&goal) && one.is_valid(&start) {
                     boxes.push(b);
                 }
@@ -143,8 +113,7 @@ fn caged() -> (CollisionChecker, JointVector, JointVector) {
         }
     }
     assert!(probe.is_valid(&goal) && probe.is_valid(&start));
-    let checker =
-        CollisionChecker::new(&m, &Scene::new(boxes, m.default_floor_z).unwrap()).unwrap();
+    let checker = CollisionChecker::new(&m, &Scene::new(boxes, m.default_floor_z).unwrap()).unwrap();
     assert!(checker.is_valid(&goal) && checker.is_valid(&start));
     (checker, start, goal)
 }
@@ -153,18 +122,11 @@ fn caged() -> (CollisionChecker, JointVector, JointVector) {
 fn infeasible_problem_fails_cleanly_at_the_iteration_limit() {
     let (checker, start, goal) = caged();
     for planner in PLANNER_NAMES {
-        let req = PlanRequest {
-            termination: Termination::iterations(60),
-            seed: 3,
-            simplify: false,
-        };
+        let req = PlanRequest { termination: Termination::iterations(60), seed: 3, simplify: false };
         let r = plan(planner, &checker, &start, &goal, &req).unwrap();
         assert!(!r.success, "{planner} escaped the cage");
         assert_eq!(r.status, PlanStatus::Timeout);
-        assert_eq!(
-            r.iterations, 60,
-            "{planner} did not stop at the iteration limit"
-        );
+        assert_eq!(r.iterations, 60, "{planner} did not stop at the iteration limit");
         assert!(r.path.is_empty() && r.executed_curve.is_none());
     }
 }
@@ -182,13 +144,8 @@ fn invalid_start_or_goal_is_reported_not_planned() {
     assert_eq!(r.status, PlanStatus::InvalidGoal);
     let mut out = start;
     out[3] = 0.5; // beyond joint 4's limit
-    assert_eq!(
-        plan("prm", &checker, &out, &goal, &req).unwrap().status,
-        PlanStatus::InvalidStart
-    );
-    let e = plan("dijkstra", &checker, &start, &goal, &req)
-        .unwrap_err()
-        .to_string();
+    assert_eq!(plan("prm", &checker, &out, &goal, &req).unwrap().status, PlanStatus::InvalidStart);
+    let e = plan("dijkstra", &checker, &start, &goal, &req).unwrap_err().to_string();
     assert!(e.contains("rrtconnect") && e.contains("est"), "{e}");
 }
 
@@ -200,11 +157,7 @@ fn anytime_rrt_star_uses_its_budget_and_does_not_lengthen() {
         &checker,
         &start,
         &goal,
-        &PlanRequest {
-            termination: Termination::iterations(3000),
-            seed: 5,
-            simplify: false,
-        },
+        &PlanRequest { termination: Termination::iterations(3000), seed: 5, simplify: false },
     )
     .unwrap();
     let any = plan(
@@ -212,11 +165,7 @@ fn anytime_rrt_star_uses_its_budget_and_does_not_lengthen() {
         &checker,
         &start,
         &goal,
-        &PlanRequest {
-            termination: Termination::iterations(3000),
-            seed: 5,
-            simplify: false,
-        },
+        &PlanRequest { termination: Termination::iterations(3000), seed: 5, simplify: false },
     )
     .unwrap();
     assert!(first.success && any.success);
@@ -233,17 +182,11 @@ fn executed_curves_interpolate_and_rest_at_the_ends() {
         let s = path::arc_length_times(&path);
         for (si, qi) in s.iter().zip(&path) {
             let q = c.position(*si);
-            assert!(
-                q.iter().zip(qi).all(|(a, b)| (a - b).abs() < 1e-12),
-                "{kind:?} misses a knot"
-            );
+            assert!(q.iter().zip(qi).all(|(a, b)| (a - b).abs() < 1e-12), "{kind:?} misses a knot");
         }
         let (_, v0, _) = c.evaluate(0.0);
         let (_, v1, _) = c.evaluate(1.0);
-        assert!(
-            v0.iter().chain(&v1).all(|v| v.abs() < 1e-12),
-            "{kind:?} does not rest"
-        );
+        assert!(v0.iter().chain(&v1).all(|v| v.abs() < 1e-12), "{kind:?} does not rest");
         // Continuity of q' and q'' across the interior knot (C2).
         let (_, da, aa) = c.evaluate(s[1] - 1e-9);
         let (_, db, ab) = c.evaluate(s[1] + 1e-9);
@@ -266,16 +209,14 @@ fn executed_curves_interpolate_and_rest_at_the_ends() {
 
 #[test]
 fn rdp_and_shortcut_reduce_paths() {
-    let line: Vec<JointVector> = (0..=10)
-        .map(|k| flashplan_planning::space::StateSpace::interpolate(&A, &B, k as f64 / 10.0))
-        .collect();
+    let line: Vec<JointVector> =
+        (0..=10).map(|k| flashplan_planning::space::StateSpace::interpolate(&A, &B, k as f64 / 10.0)).collect();
     assert_eq!(path::rdp(&line, 1e-9).len(), 2, "collinear points drop");
     // A single corner M' with collinear points on both legs.
     let mut corner = MID;
     corner[1] += 0.5;
-    let leg = |from: &JointVector, to: &JointVector, t: f64| {
-        flashplan_planning::space::StateSpace::interpolate(from, to, t)
-    };
+    let leg =
+        |from: &JointVector, to: &JointVector, t: f64| flashplan_planning::space::StateSpace::interpolate(from, to, t);
     let bent = vec![A, leg(&A, &corner, 0.5), corner, leg(&corner, &B, 0.5), B];
     assert_eq!(path::rdp(&bent, 0.1), vec![A, corner, B]);
     assert_eq!(path::rdp(&bent, 1.0).len(), 2);
@@ -290,8 +231,7 @@ fn rdp_and_shortcut_reduce_paths() {
     let m = robot();
     let free = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
     let mut ctx = flashplan_planning::PlanningContext::new(&free);
-    let mut rng =
-        <rand_chacha::ChaCha8Rng as rand_chacha::rand_core::SeedableRng>::seed_from_u64(1);
+    let mut rng = <rand_chacha::ChaCha8Rng as rand_chacha::rand_core::SeedableRng>::seed_from_u64(1);
     let short = path::shortcut(&mut ctx, &bent, 50, &mut rng);
     assert_eq!(short, vec![A, B]);
     assert!(path::length(&short) <= path::length(&bent));
@@ -300,14 +240,7 @@ fn rdp_and_shortcut_reduce_paths() {
 #[test]
 fn dense_validation_catches_a_curve_through_a_box() {
     let m = robot();
-    let scene = Scene::new(
-        vec![AlignedBox {
-            center: ee(&m, &MID),
-            size: [0.1; 3],
-        }],
-        m.default_floor_z,
-    )
-    .unwrap();
+    let scene = Scene::new(vec![AlignedBox { center: ee(&m, &MID), size: [0.1; 3] }], m.default_floor_z).unwrap();
     let checker = CollisionChecker::new(&m, &scene).unwrap();
     for kind in [CurveKind::Spline, CurveKind::Polyline] {
         let c = ExecutedCurve::through(kind, &[A, B]).unwrap();
@@ -316,27 +249,15 @@ fn dense_validation_catches_a_curve_through_a_box() {
         assert!(s > 0.0 && s < 1.0);
     }
     let free = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
-    assert!(ExecutedCurve::through(CurveKind::Spline, &[A, B])
-        .unwrap()
-        .is_valid(&free));
+    assert!(ExecutedCurve::through(CurveKind::Spline, &[A, B]).unwrap().is_valid(&free));
 }
 
 #[test]
 fn first_solution_termination_is_a_switch() {
     let (_, checker, start, goal) = scenes().swap_remove(1);
     let term = Termination::iterations(2000).anytime();
-    let r = plan(
-        "rrtstar",
-        &checker,
-        &start,
-        &goal,
-        &PlanRequest {
-            termination: term,
-            seed: 5,
-            simplify: false,
-        },
-    )
-    .unwrap();
+    let r =
+        plan("rrtstar", &checker, &start, &goal, &PlanRequest { termination: term, seed: 5, simplify: false }).unwrap();
     assert!(r.success);
     assert_eq!(r.iterations, 2000, "anytime termination keeps RRT* running");
 }

@@ -5,9 +5,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, Criterion};
 use flashplan_robot::dynamics::{aba, crba, rnea, DynamicsWorkspace};
 use flashplan_robot::ik::{solve_ik, IkOptions};
-use flashplan_robot::kinematics::{
-    end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses,
-};
+use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
 use serde::Deserialize;
 
@@ -58,9 +56,7 @@ fn benches(c: &mut Criterion) {
             black_box(rnea(&model, &mut ws, black_box(&s.q), &s.qd, &s.qdd))
         })
     });
-    c.bench_function("crba", |b| {
-        b.iter(|| black_box(*crba(&model, &mut ws, black_box(&next().q))))
-    });
+    c.bench_function("crba", |b| b.iter(|| black_box(*crba(&model, &mut ws, black_box(&next().q)))));
     c.bench_function("aba", |b| {
         b.iter(|| {
             let s = next();
@@ -79,14 +75,7 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             k = (k + 1) % targets.len();
             black_box(
-                solve_ik(
-                    &model,
-                    &targets[k],
-                    &model.ready_configuration,
-                    &IkOptions::default(),
-                    |_| true,
-                )
-                .unwrap(),
+                solve_ik(&model, &targets[k], &model.ready_configuration, &IkOptions::default(), |_| true).unwrap(),
             )
         })
     });

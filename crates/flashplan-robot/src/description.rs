@@ -90,9 +90,7 @@ impl FromStr for LimitProfile {
         match s {
             "paper" => Ok(LimitProfile::Paper),
             "franka" => Ok(LimitProfile::Franka),
-            _ => Err(format!(
-                "unknown limit profile `{s}` (valid: paper, franka)"
-            )),
+            _ => Err(format!("unknown limit profile `{s}` (valid: paper, franka)")),
         }
     }
 }
@@ -122,10 +120,7 @@ struct LimitConfig {
 
 impl RobotModel {
     /// The project's embedded Panda description.
-    pub fn panda(
-        end_effector: EndEffector,
-        limits: LimitProfile,
-    ) -> Result<RobotModel, RobotError> {
+    pub fn panda(end_effector: EndEffector, limits: LimitProfile) -> Result<RobotModel, RobotError> {
         let urdf = match end_effector {
             EndEffector::None => PANDA_NONE,
             EndEffector::Hand => PANDA_HAND,
@@ -135,26 +130,17 @@ impl RobotModel {
     }
 
     /// Loads `DIR/panda.json` and the URDF it names for `end_effector`.
-    pub fn from_files(
-        dir: &Path,
-        end_effector: EndEffector,
-        limits: LimitProfile,
-    ) -> Result<RobotModel, RobotError> {
+    pub fn from_files(dir: &Path, end_effector: EndEffector, limits: LimitProfile) -> Result<RobotModel, RobotError> {
         let read = |p: &Path| {
-            std::fs::read_to_string(p).map_err(|source| RobotError::Io {
-                path: p.display().to_string(),
-                source,
-            })
+            std::fs::read_to_string(p).map_err(|source| RobotError::Io { path: p.display().to_string(), source })
         };
         let config_text = read(&dir.join("panda.json"))?;
-        let config: RobotConfig = serde_json::from_str(&config_text)
-            .map_err(|e| RobotError::Config(format!("panda.json: {e}")))?;
+        let config: RobotConfig =
+            serde_json::from_str(&config_text).map_err(|e| RobotError::Config(format!("panda.json: {e}")))?;
         let ee = config
             .end_effectors
             .get(end_effector.name())
-            .ok_or_else(|| {
-                RobotError::Config(format!("panda.json: end_effectors has no `{end_effector}`"))
-            })?;
+            .ok_or_else(|| RobotError::Config(format!("panda.json: end_effectors has no `{end_effector}`")))?;
         let urdf = read(&dir.join(&ee.urdf))?;
         Self::from_strings(&urdf, &config_text, end_effector, limits)
     }
@@ -166,10 +152,9 @@ impl RobotModel {
         end_effector: EndEffector,
         limits: LimitProfile,
     ) -> Result<RobotModel, RobotError> {
-        let config: RobotConfig = serde_json::from_str(config)
-            .map_err(|e| RobotError::Config(format!("panda.json: {e}")))?;
-        let robot =
-            urdf_rs::read_from_string(urdf).map_err(|e| RobotError::UrdfParse(e.to_string()))?;
+        let config: RobotConfig =
+            serde_json::from_str(config).map_err(|e| RobotError::Config(format!("panda.json: {e}")))?;
+        let robot = urdf_rs::read_from_string(urdf).map_err(|e| RobotError::UrdfParse(e.to_string()))?;
         build(&robot, &config, end_effector, limits)
     }
 }
@@ -179,11 +164,7 @@ type InertialPart = (f64, Vector3<f64>, Matrix3<f64>);
 
 fn check_finite(element: &str, field: &str, values: &[f64]) -> Result<(), RobotError> {
     match values.iter().find(|v| !v.is_finite()) {
-        Some(v) => Err(RobotError::description(
-            element,
-            field,
-            format!("must be finite, got {v}"),
-        )),
+        Some(v) => Err(RobotError::description(element, field, format!("must be finite, got {v}"))),
         None => Ok(()),
     }
 }
@@ -210,47 +191,26 @@ fn build(
         }
     }
 
-    let links: HashMap<&str, &urdf_rs::Link> =
-        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    let links: HashMap<&str, &urdf_rs::Link> = robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
     if !links.contains_key(config.base_link.as_str()) {
-        return Err(RobotError::description(
-            "robot",
-            "link",
-            format!("base link `{}` not found", config.base_link),
-        ));
+        return Err(RobotError::description("robot", "link", format!("base link `{}` not found", config.base_link)));
     }
     if !links.contains_key(ee.tip_link.as_str()) {
-        return Err(RobotError::description(
-            "robot",
-            "link",
-            format!("end-effector link `{}` not found", ee.tip_link),
-        ));
+        return Err(RobotError::description("robot", "link", format!("end-effector link `{}` not found", ee.tip_link)));
     }
     let mut joint_by_child: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
     for j in &robot.joints {
         let element = format!("joint `{}`", j.name);
         if !links.contains_key(j.parent.link.as_str()) {
-            return Err(RobotError::description(
-                element,
-                "parent",
-                format!("unknown link `{}`", j.parent.link),
-            ));
+            return Err(RobotError::description(element, "parent", format!("unknown link `{}`", j.parent.link)));
         }
         if !links.contains_key(j.child.link.as_str()) {
-            return Err(RobotError::description(
-                element,
-                "child",
-                format!("unknown link `{}`", j.child.link),
-            ));
+            return Err(RobotError::description(element, "child", format!("unknown link `{}`", j.child.link)));
         }
         check_finite(&element, "origin.xyz", &j.origin.xyz.0)?;
         check_finite(&element, "origin.rpy", &j.origin.rpy.0)?;
         if joint_by_child.insert(j.child.link.as_str(), j).is_some() {
-            return Err(RobotError::description(
-                element,
-                "child",
-                format!("link `{}` has two parents", j.child.link),
-            ));
+            return Err(RobotError::description(element, "child", format!("link `{}` has two parents", j.child.link)));
         }
     }
 
@@ -259,11 +219,7 @@ fn build(
     let mut link = ee.tip_link.as_str();
     while link != config.base_link {
         let j = joint_by_child.get(link).ok_or_else(|| {
-            RobotError::description(
-                format!("link `{link}`"),
-                "parent",
-                "not connected to the base link",
-            )
+            RobotError::description(format!("link `{link}`"), "parent", "not connected to the base link")
         })?;
         chain.push(*j);
         link = j.parent.link.as_str();
@@ -287,10 +243,7 @@ fn build(
                     return Err(RobotError::description(
                         element,
                         "axis.xyz",
-                        format!(
-                            "only revolute joints about z (0 0 1) are supported, got {:?}",
-                            j.axis.xyz.0
-                        ),
+                        format!("only revolute joints about z (0 0 1) are supported, got {:?}", j.axis.xyz.0),
                     ));
                 }
                 let (lo, hi) = (j.limit.lower, j.limit.upper);
@@ -310,11 +263,7 @@ fn build(
                 let (frame, parent_pose) = frame_of[j.parent.link.as_str()];
                 let pose = parent_pose.compose(&origin);
                 if frame != arm_joints.len() {
-                    return Err(RobotError::description(
-                        element,
-                        "parent",
-                        "fixed joint off the chain order",
-                    ));
+                    return Err(RobotError::description(element, "parent", "fixed joint off the chain order"));
                 }
                 pending = pose;
                 frame_of.insert(j.child.link.as_str(), (frame, pose));
@@ -332,10 +281,7 @@ fn build(
         return Err(RobotError::description(
             "robot",
             "joint",
-            format!(
-                "expected {DOF} revolute joints from base to tip, found {}",
-                arm_joints.len()
-            ),
+            format!("expected {DOF} revolute joints from base to tip, found {}", arm_joints.len()),
         ));
     }
     if frame_of[ee.tip_link.as_str()].0 != DOF {
@@ -396,14 +342,8 @@ fn build(
         check_finite(&element, "inertial.origin.xyz", &inertial.origin.xyz.0)?;
         check_finite(&element, "inertial.origin.rpy", &inertial.origin.rpy.0)?;
         let i = &inertial.inertia;
-        check_finite(
-            &element,
-            "inertial.inertia",
-            &[i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz],
-        )?;
-        let inertia = Matrix3::new(
-            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
-        );
+        check_finite(&element, "inertial.inertia", &[i.ixx, i.ixy, i.ixz, i.iyy, i.iyz, i.izz])?;
+        let inertia = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
         let eig = SymmetricEigen::new(inertia).eigenvalues;
         if eig.iter().any(|&e| e < -1e-12) {
             return Err(RobotError::description(
@@ -421,10 +361,7 @@ fn build(
                 l.name
             ));
         }
-        let inertial_pose = pose.compose(&Pose::from_xyz_rpy(
-            inertial.origin.xyz.0,
-            inertial.origin.rpy.0,
-        ));
+        let inertial_pose = pose.compose(&Pose::from_xyz_rpy(inertial.origin.xyz.0, inertial.origin.rpy.0));
         if m > 0.0 || inertia.abs().max() > 0.0 {
             let r = inertial_pose.rotation;
             parts[frame].push((m, inertial_pose.position, r * inertia * r.transpose()));
@@ -440,11 +377,7 @@ fn build(
                         "only spheres are supported in the collision model",
                     ));
                 };
-                check_finite(
-                    &element,
-                    &format!("collision[{k}].origin.xyz"),
-                    &col.origin.xyz.0,
-                )?;
+                check_finite(&element, &format!("collision[{k}].origin.xyz"), &col.origin.xyz.0)?;
                 if !radius.is_finite() || radius <= 0.0 {
                     return Err(RobotError::description(
                         &element,
@@ -453,12 +386,7 @@ fn build(
                     ));
                 }
                 let center = pose.transform_point(&Vector3::from(col.origin.xyz.0));
-                spheres.push(CollisionSphere {
-                    frame,
-                    center,
-                    radius,
-                    group,
-                });
+                spheres.push(CollisionSphere { frame, center, radius, group });
             }
         }
     }
@@ -486,20 +414,10 @@ fn build(
             )));
         }
     }
-    let flange = frame_of
-        .get("panda_link8")
-        .map(|&(_, p)| p)
-        .unwrap_or_default();
-    let base_min_z = spheres
-        .iter()
-        .filter(|s| s.frame == 0)
-        .map(|s| s.center.z - s.radius)
-        .fold(f64::INFINITY, f64::min);
-    let default_floor_z = if base_min_z.is_finite() {
-        base_min_z.min(0.0) - config.floor_clearance
-    } else {
-        0.0
-    };
+    let flange = frame_of.get("panda_link8").map(|&(_, p)| p).unwrap_or_default();
+    let base_min_z =
+        spheres.iter().filter(|s| s.frame == 0).map(|s| s.center.z - s.radius).fold(f64::INFINITY, f64::min);
+    let default_floor_z = if base_min_z.is_finite() { base_min_z.min(0.0) - config.floor_clearance } else { 0.0 };
 
     Ok(RobotModel {
         name: robot.name.clone(),

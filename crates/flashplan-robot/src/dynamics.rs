@@ -78,11 +78,7 @@ fn rnea_at_configuration(
     let mut omega = Vector3::zeros();
     let mut omega_dot = Vector3::zeros();
     // Gravity enters as an upward acceleration of the base (Featherstone's trick).
-    let mut acc = if with_gravity {
-        -model.gravity
-    } else {
-        Vector3::zeros()
-    };
+    let mut acc = if with_gravity { -model.gravity } else { Vector3::zeros() };
     for i in 0..DOF {
         let rt = ws.rot[i].transpose();
         let p = &model.joints[i].origin.position;
@@ -112,10 +108,7 @@ fn rnea_at_configuration(
         let (f_c, n_c) = if i + 1 < DOF {
             let r = &ws.rot[i + 1];
             let fc = r * f_child;
-            (
-                fc,
-                r * n_child + model.joints[i + 1].origin.position.cross(&fc),
-            )
+            (fc, r * n_child + model.joints[i + 1].origin.position.cross(&fc))
         } else {
             (Vector3::zeros(), Vector3::zeros())
         };
@@ -146,22 +139,13 @@ pub fn nonlinear_effects(
 }
 
 /// Coriolis and centrifugal torques C(q, qd) qd alone (no gravity).
-pub fn coriolis(
-    model: &RobotModel,
-    ws: &mut DynamicsWorkspace,
-    q: &JointVector,
-    qd: &JointVector,
-) -> JointVector {
+pub fn coriolis(model: &RobotModel, ws: &mut DynamicsWorkspace, q: &JointVector, qd: &JointVector) -> JointVector {
     ws.set_configuration(model, q);
     rnea_at_configuration(model, ws, Some(qd), None, false)
 }
 
 /// Joint-space mass matrix M(q) by the composite-rigid-body algorithm (stored in `ws.mass_matrix`).
-pub fn crba<'w>(
-    model: &RobotModel,
-    ws: &'w mut DynamicsWorkspace,
-    q: &JointVector,
-) -> &'w MassMatrix {
+pub fn crba<'w>(model: &RobotModel, ws: &'w mut DynamicsWorkspace, q: &JointVector) -> &'w MassMatrix {
     ws.set_configuration(model, q);
     crba_at_configuration(model, ws);
     &ws.mass_matrix
@@ -174,8 +158,7 @@ fn crba_at_configuration(model: &RobotModel, ws: &mut DynamicsWorkspace) {
         let b = &model.bodies[i];
         let mut m = b.mass;
         let mut h = b.com * b.mass;
-        let mut inertia =
-            b.inertia + (eye * b.com.norm_squared() - b.com * b.com.transpose()) * b.mass;
+        let mut inertia = b.inertia + (eye * b.com.norm_squared() - b.com * b.com.transpose()) * b.mass;
         if i + 1 < DOF {
             let r = &ws.rot[i + 1];
             let p = &model.joints[i + 1].origin.position;
@@ -219,10 +202,7 @@ pub fn aba(
     ws.set_configuration(model, q);
     let nle = rnea_at_configuration(model, ws, Some(qd), None, true);
     crba_at_configuration(model, ws);
-    let chol = ws
-        .mass_matrix
-        .cholesky()
-        .ok_or(RobotError::SingularMassMatrix)?;
+    let chol = ws.mass_matrix.cholesky().ok_or(RobotError::SingularMassMatrix)?;
     let rhs = SVector::<f64, DOF>::from_fn(|i, _| tau[i] - nle[i]);
     let qdd = chol.solve(&rhs);
     Ok(std::array::from_fn(|i| qdd[i]))

@@ -9,20 +9,13 @@ pub enum RobotError {
     UrdfParse(String),
     /// An element of the description has an invalid field.
     #[error("robot description: {element}: field `{field}`: {problem}")]
-    Description {
-        element: String,
-        field: String,
-        problem: String,
-    },
+    Description { element: String, field: String, problem: String },
     /// The configuration file beside the URDF is malformed.
     #[error("robot configuration: {0}")]
     Config(String),
     /// A file could not be read.
     #[error("cannot read {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
     /// An input vector is wrong (length, NaN/inf, out of limits).
     #[error("{field}: {problem}")]
     InvalidInput { field: String, problem: String },
@@ -37,10 +30,6 @@ impl RobotError {
         field: impl Into<String>,
         problem: impl Into<String>,
     ) -> Self {
-        RobotError::Description {
-            element: element.into(),
-            field: field.into(),
-            problem: problem.into(),
-        }
+        RobotError::Description { element: element.into(), field: field.into(), problem: problem.into() }
     }
 }

@@ -69,10 +69,7 @@ pub enum IkFailure {
     /// Solutions were found but all were rejected (e.g. in collision).
     AllRejected { converged: usize },
     /// No attempt converged; the best residual is reported.
-    NotConverged {
-        position_error: f64,
-        orientation_error: f64,
-    },
+    NotConverged { position_error: f64, orientation_error: f64 },
 }
 
 impl std::fmt::Display for IkFailure {
@@ -82,28 +79,18 @@ impl std::fmt::Display for IkFailure {
                 write!(f, "unreachable: target is {distance:.3} m from the shoulder, the arm reaches {reach:.3} m")
             }
             IkFailure::AllRejected { converged } => {
-                write!(
-                    f,
-                    "{converged} kinematic solutions found, all rejected (collision)"
-                )
+                write!(f, "{converged} kinematic solutions found, all rejected (collision)")
             }
-            IkFailure::NotConverged {
-                position_error,
-                orientation_error,
-            } => write!(
-                f,
-                "no convergence: best residual {position_error:.2e} m, {orientation_error:.2e} rad"
-            ),
+            IkFailure::NotConverged { position_error, orientation_error } => {
+                write!(f, "no convergence: best residual {position_error:.2e} m, {orientation_error:.2e} rad")
+            }
         }
     }
 }
 
 /// Upper bound of the distance from the shoulder (joint 2) to the end-effector frame.
 pub fn reach(model: &RobotModel) -> f64 {
-    let link_sum: f64 = model.joints[2..]
-        .iter()
-        .map(|j| j.origin.position.norm())
-        .sum();
+    let link_sum: f64 = model.joints[2..].iter().map(|j| j.origin.position.norm()).sum();
     link_sum + model.tip.position.norm()
 }
 
@@ -119,10 +106,7 @@ pub fn solve_ik(
     mut accept: impl FnMut(&JointVector) -> bool,
 ) -> Result<Result<Vec<IkSolution>, IkFailure>, RobotError> {
     if !target.position.iter().all(|v| v.is_finite()) {
-        return Err(RobotError::InvalidInput {
-            field: "position".into(),
-            problem: "must be finite".into(),
-        });
+        return Err(RobotError::InvalidInput { field: "position".into(), problem: "must be finite".into() });
     }
     if !is_rotation(&target.rotation, 1e-6) {
         return Err(RobotError::InvalidInput {
@@ -151,9 +135,7 @@ pub fn solve_ik(
         } else {
             std::array::from_fn(|i| lower[i] + (upper[i] - lower[i]) * unit(&mut rng))
         };
-        let Some(sol) = descend(
-            model, target, start, options, &lower, &upper, &mut poses, &mut best,
-        ) else {
+        let Some(sol) = descend(model, target, start, options, &lower, &upper, &mut poses, &mut best) else {
             continue;
         };
         converged += 1;
@@ -169,10 +151,7 @@ pub fn solve_ik(
         return Ok(Err(if converged > 0 {
             IkFailure::AllRejected { converged }
         } else {
-            IkFailure::NotConverged {
-                position_error: best.0,
-                orientation_error: best.1,
-            }
+            IkFailure::NotConverged { position_error: best.0, orientation_error: best.1 }
         }));
     }
     found.sort_by(|a, b| max_distance(&a.q, seed).total_cmp(&max_distance(&b.q, seed)));
@@ -188,11 +167,7 @@ fn axis_alignment_error(from: &Vector3<f64>, to: &Vector3<f64>) -> Vector3<f64> 
         axis * (angle / s)
     } else if c < 0.0 {
         // Opposite axes: any perpendicular rotation by pi.
-        let helper = if from.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
+        let helper = if from.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
         from.cross(&helper).normalize() * std::f64::consts::PI
     } else {
         Vector3::zeros()
@@ -204,13 +179,12 @@ fn unit(rng: &mut ChaCha8Rng) -> f64 {
 }
 
 fn max_distance(a: &JointVector, b: &JointVector) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
 
 /// One damped-least-squares descent from `q`; `Some` when it converged within the limits.
+/// A joint pinned at a limit with the step pushing it outward is dropped from the Jacobian for
+/// that step, so the other joints take over instead of the descent stalling at the limit.
 #[allow(clippy::too_many_arguments)]
 fn descend(
     model: &RobotModel,
@@ -222,15 +196,17 @@ fn descend(
     poses: &mut FramePoses,
     best: &mut (f64, f64),
 ) -> Option<IkSolution> {
+    let zt = target.rotation.column(2).into_owned();
+    // Two axes orthogonal to the target tool axis, for the 5-DoF (free roll) task.
+    let helper = if zt.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let u = zt.cross(&helper).normalize();
+    let v = zt.cross(&u);
     for _ in 0..options.max_iterations {
         forward_kinematics(model, &q, poses);
         let ee = end_effector_pose(model, poses);
         let dp: Vector3<f64> = target.position - ee.position;
         let dr = if options.free_roll {
-            axis_alignment_error(
-                &ee.rotation.column(2).into_owned(),
-                &target.rotation.column(2).into_owned(),
-            )
+            axis_alignment_error(&ee.rotation.column(2).into_owned(), &zt)
         } else {
             rotation_error(&target.rotation, &ee.rotation)
         };
@@ -239,18 +215,21 @@ fn descend(
             *best = (pe, oe);
         }
         if pe < options.position_tolerance && oe < options.orientation_tolerance {
-            return Some(IkSolution {
-                q,
-                position_error: pe,
-                orientation_error: oe,
-            });
+            return Some(IkSolution { q, position_error: pe, orientation_error: oe });
         }
-        let e = SVector::<f64, 6>::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
-        let j = end_effector_jacobian(model, poses);
-        let jjt: SMatrix<f64, 6, 6> =
-            j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * options.damping;
-        let y = jjt.cholesky()?.solve(&e);
-        let mut dq = j.transpose() * y;
+        let mut j = end_effector_jacobian(model, poses);
+        let mut dq = dls_step(&j, &dp, &dr, options, &u, &v)?;
+        let mut locked = false;
+        for i in 0..DOF {
+            let pushes_out = (q[i] <= lower[i] && dq[i] < 0.0) || (q[i] >= upper[i] && dq[i] > 0.0);
+            if pushes_out {
+                j.column_mut(i).fill(0.0);
+                locked = true;
+            }
+        }
+        if locked {
+            dq = dls_step(&j, &dp, &dr, options, &u, &v)?;
+        }
         let norm = dq.amax();
         if norm > options.max_step {
             dq *= options.max_step / norm;
@@ -260,4 +239,33 @@ fn descend(
         }
     }
     None
+}
+
+/// dq = J^T (J J^T + lambda^2 I)^-1 e, with the angular rows projected on (u, v) for free roll.
+fn dls_step(
+    j: &crate::Jacobian,
+    dp: &Vector3<f64>,
+    dr: &Vector3<f64>,
+    options: &IkOptions,
+    u: &Vector3<f64>,
+    v: &Vector3<f64>,
+) -> Option<SVector<f64, DOF>> {
+    if options.free_roll {
+        let mut j5 = SMatrix::<f64, 5, DOF>::zeros();
+        for c in 0..DOF {
+            let w = Vector3::new(j[(3, c)], j[(4, c)], j[(5, c)]);
+            for r in 0..3 {
+                j5[(r, c)] = j[(r, c)];
+            }
+            j5[(3, c)] = u.dot(&w);
+            j5[(4, c)] = v.dot(&w);
+        }
+        let e = SVector::<f64, 5>::new(dp.x, dp.y, dp.z, u.dot(dr), v.dot(dr));
+        let jjt: SMatrix<f64, 5, 5> = j5 * j5.transpose() + SMatrix::<f64, 5, 5>::identity() * options.damping;
+        Some(j5.transpose() * jjt.cholesky()?.solve(&e))
+    } else {
+        let e = SVector::<f64, 6>::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+        let jjt: SMatrix<f64, 6, 6> = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * options.damping;
+        Some(j.transpose() * jjt.cholesky()?.solve(&e))
+    }
 }

@@ -15,19 +15,13 @@ pub struct FramePoses {
 
 impl Default for FramePoses {
     fn default() -> Self {
-        FramePoses {
-            rotations: [Matrix3::identity(); DOF + 1],
-            positions: [Vector3::zeros(); DOF + 1],
-        }
+        FramePoses { rotations: [Matrix3::identity(); DOF + 1], positions: [Vector3::zeros(); DOF + 1] }
     }
 }
 
 impl FramePoses {
     pub fn pose(&self, frame: usize) -> Pose {
-        Pose {
-            rotation: self.rotations[frame],
-            position: self.positions[frame],
-        }
+        Pose { rotation: self.rotations[frame], position: self.positions[frame] }
     }
 }
 
@@ -36,11 +30,7 @@ impl FramePoses {
 pub(crate) fn joint_rotation_sc(origin: &Matrix3<f64>, (s, c): (f64, f64)) -> Matrix3<f64> {
     let a0 = origin.column(0);
     let a1 = origin.column(1);
-    Matrix3::from_columns(&[
-        a0 * c + a1 * s,
-        a1 * c - a0 * s,
-        origin.column(2).into_owned(),
-    ])
+    Matrix3::from_columns(&[a0 * c + a1 * s, a1 * c - a0 * s, origin.column(2).into_owned()])
 }
 
 /// Fills `out` with the world pose of every moving frame at `q`.

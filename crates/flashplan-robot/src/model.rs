@@ -28,19 +28,11 @@ impl Joint {
         for (j, slot) in perm.iter_mut().enumerate() {
             let col = r.column(j);
             match (0..3).find(|&i| (col[i].abs() - 1.0).abs() < 1e-12) {
-                Some(i) if (0..3).all(|k| k == i || col[k].abs() < 1e-12) => {
-                    *slot = (i, col[i].signum())
-                }
+                Some(i) if (0..3).all(|k| k == i || col[k].abs() < 1e-12) => *slot = (i, col[i].signum()),
                 _ => ok = false,
             }
         }
-        Joint {
-            name,
-            origin,
-            lower,
-            upper,
-            signed_permutation: ok.then_some(perm),
-        }
+        Joint { name, origin, lower, upper, signed_permutation: ok.then_some(perm) }
     }
 }
 
@@ -61,10 +53,7 @@ impl Body {
         if mass <= 0.0 {
             return Body::default();
         }
-        let com = parts
-            .iter()
-            .fold(Vector3::zeros(), |acc, p| acc + p.1 * p.0)
-            / mass;
+        let com = parts.iter().fold(Vector3::zeros(), |acc, p| acc + p.1 * p.0) / mass;
         let inertia = parts.iter().fold(Matrix3::zeros(), |acc, (m, c, i)| {
             let d = c - com;
             acc + i + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * *m
@@ -122,9 +111,7 @@ impl RobotModel {
 
     /// True when every joint is finite and within its position limits (inclusive).
     pub fn within_limits(&self, q: &JointVector) -> bool {
-        q.iter()
-            .zip(&self.joints)
-            .all(|(v, j)| *v >= j.lower && *v <= j.upper)
+        q.iter().zip(&self.joints).all(|(v, j)| *v >= j.lower && *v <= j.upper)
     }
 
     /// Checks a configuration, naming `field` and the first bad joint in the error.
@@ -134,12 +121,7 @@ impl RobotModel {
             if *v < j.lower || *v > j.upper {
                 return Err(RobotError::InvalidInput {
                     field: field.to_string(),
-                    problem: format!(
-                        "joint {} = {v} outside limits [{}, {}]",
-                        i + 1,
-                        j.lower,
-                        j.upper
-                    ),
+                    problem: format!("joint {} = {v} outside limits [{}, {}]", i + 1, j.lower, j.upper),
                 });
             }
         }

@@ -10,28 +10,19 @@ pub struct Pose {
 
 impl Default for Pose {
     fn default() -> Self {
-        Pose {
-            rotation: Matrix3::identity(),
-            position: Vector3::zeros(),
-        }
+        Pose { rotation: Matrix3::identity(), position: Vector3::zeros() }
     }
 }
 
 impl Pose {
     /// Pose from position and fixed-axis roll, pitch, yaw (R = Rz(yaw) Ry(pitch) Rx(roll), as URDF).
     pub fn from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Self {
-        Pose {
-            rotation: rpy_to_matrix(rpy),
-            position: Vector3::from(xyz),
-        }
+        Pose { rotation: rpy_to_matrix(rpy), position: Vector3::from(xyz) }
     }
 
     /// `self * other`: the pose of `other`'s frame expressed in `self`'s parent.
     pub fn compose(&self, other: &Pose) -> Pose {
-        Pose {
-            rotation: self.rotation * other.rotation,
-            position: self.rotation * other.position + self.position,
-        }
+        Pose { rotation: self.rotation * other.rotation, position: self.rotation * other.position + self.position }
     }
 
     /// Maps a point from this frame into the parent frame.
@@ -73,18 +64,9 @@ mod tests {
         let expected = Rotation3::from_axis_angle(&Vector3::z_axis(), y)
             * Rotation3::from_axis_angle(&Vector3::y_axis(), p)
             * Rotation3::from_axis_angle(&Vector3::x_axis(), r);
-        assert!(
-            (rpy_to_matrix([r, p, y]) - expected.into_inner())
-                .abs()
-                .max()
-                < 1e-15
-        );
+        assert!((rpy_to_matrix([r, p, y]) - expected.into_inner()).abs().max() < 1e-15);
         let back = matrix_to_rpy(&rpy_to_matrix([r, p, y]));
-        assert!(
-            (back[0] - r).abs() < 1e-12
-                && (back[1] - p).abs() < 1e-12
-                && (back[2] - y).abs() < 1e-12
-        );
+        assert!((back[0] - r).abs() < 1e-12 && (back[1] - p).abs() < 1e-12 && (back[2] - y).abs() < 1e-12);
     }
 
     #[test]
@@ -121,8 +103,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
                     + r2 * (-1.0 / 5040.0
                         + r2 * (1.0 / 362_880.0
                             + r2 * (-1.0 / 39_916_800.0
-                                + r2 * (1.0 / 6_227_020_800.0
-                                    + r2 * (-1.0 / 1_307_674_368_000.0))))))));
+                                + r2 * (1.0 / 6_227_020_800.0 + r2 * (-1.0 / 1_307_674_368_000.0))))))));
     let c = 1.0
         + r2 * (-0.5
             + r2 * (1.0 / 24.0
@@ -130,8 +111,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
                     + r2 * (1.0 / 40_320.0
                         + r2 * (-1.0 / 3_628_800.0
                             + r2 * (1.0 / 479_001_600.0
-                                + r2 * (-1.0 / 87_178_291_200.0
-                                    + r2 * (1.0 / 20_922_789_888_000.0))))))));
+                                + r2 * (-1.0 / 87_178_291_200.0 + r2 * (1.0 / 20_922_789_888_000.0))))))));
     let odd = quadrant & 1 != 0;
     let sin_sign = 1.0 - 2.0 * ((quadrant >> 1) & 1) as f64;
     let cos_sign = 1.0 - 2.0 * (((quadrant + 1) >> 1) & 1) as f64;

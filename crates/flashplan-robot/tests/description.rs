@@ -13,23 +13,11 @@ fn load(urdf: &str) -> Result<RobotModel, RobotError> {
 #[allow(clippy::approx_constant)] // 3.14 rad/s is the paper's number, not pi
 fn limit_profiles_follow_the_spec() {
     let paper = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
-    assert_eq!(
-        paper.velocity_limits,
-        [2.62, 2.62, 2.62, 2.62, 3.14, 3.14, 3.14]
-    );
-    assert_eq!(
-        paper.effort_limits,
-        [87.0, 87.0, 87.0, 87.0, 20.0, 20.0, 20.0]
-    );
+    assert_eq!(paper.velocity_limits, [2.62, 2.62, 2.62, 2.62, 3.14, 3.14, 3.14]);
+    assert_eq!(paper.effort_limits, [87.0, 87.0, 87.0, 87.0, 20.0, 20.0, 20.0]);
     let franka = RobotModel::panda(EndEffector::Catcher, LimitProfile::Franka).unwrap();
-    assert_eq!(
-        franka.velocity_limits,
-        [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]
-    );
-    assert_eq!(
-        franka.effort_limits,
-        [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
-    );
+    assert_eq!(franka.velocity_limits, [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]);
+    assert_eq!(franka.effort_limits, [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]);
     assert_eq!(paper.joints[3].lower, -3.0718);
     assert_eq!(paper.joints[5].upper, 3.7525);
 }
@@ -69,10 +57,7 @@ fn malformed_descriptions_name_the_element_and_field() {
     let err = |urdf: String| load(&urdf).unwrap_err().to_string();
 
     let e = err(CATCHER.replacen("<mass value=\"2.7907\"/>", "<mass value=\"-2.7907\"/>", 1));
-    assert!(
-        e.contains("panda_link1") && e.contains("inertial.mass"),
-        "{e}"
-    );
+    assert!(e.contains("panda_link1") && e.contains("inertial.mass"), "{e}");
 
     let e = err(CATCHER.replacen("<mass value=\"2.7907\"/>", "<mass value=\"heavy\"/>", 1));
     assert!(e.contains("URDF parse error"), "{e}");
@@ -86,11 +71,7 @@ fn malformed_descriptions_name_the_element_and_field() {
     let e = err(CATCHER.replacen("<sphere radius=\"0.08\"/>", "<sphere radius=\"0.0\"/>", 1));
     assert!(e.contains("panda_link0") && e.contains("radius"), "{e}");
 
-    let e = err(CATCHER.replacen(
-        "<parent link=\"panda_link3\"/>",
-        "<parent link=\"panda_link33\"/>",
-        1,
-    ));
+    let e = err(CATCHER.replacen("<parent link=\"panda_link3\"/>", "<parent link=\"panda_link33\"/>", 1));
     assert!(e.contains("panda_joint4") && e.contains("parent"), "{e}");
 
     let e = err(CATCHER.replacen("ixx=\"0.01564782655\"", "ixx=\"-1.0\"", 1));
@@ -99,14 +80,9 @@ fn malformed_descriptions_name_the_element_and_field() {
     let e = err("<robot name=\"x\"><link name=\"a\"".to_string());
     assert!(e.contains("URDF parse error"), "{e}");
 
-    let e = RobotModel::from_strings(
-        CATCHER,
-        "{\"base_link\": 3}",
-        EndEffector::Catcher,
-        LimitProfile::Paper,
-    )
-    .unwrap_err()
-    .to_string();
+    let e = RobotModel::from_strings(CATCHER, "{\"base_link\": 3}", EndEffector::Catcher, LimitProfile::Paper)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("panda.json"), "{e}");
 }
 
@@ -117,11 +93,7 @@ fn files_on_disk_load_like_the_embedded_ones() {
     let b = RobotModel::panda(EndEffector::Hand, LimitProfile::Franka).unwrap();
     assert_eq!(a.spheres.len(), b.spheres.len());
     assert_eq!(a.total_mass(), b.total_mass());
-    let e = RobotModel::from_files(
-        std::path::Path::new("/nonexistent"),
-        EndEffector::Hand,
-        LimitProfile::Paper,
-    );
+    let e = RobotModel::from_files(std::path::Path::new("/nonexistent"), EndEffector::Hand, LimitProfile::Paper);
     assert!(e.unwrap_err().to_string().contains("cannot read"));
 }
 
@@ -135,11 +107,6 @@ fn configuration_checks_name_field_and_joint() {
     q[3] = f64::NAN;
     let e = m.check_configuration("q", &q).unwrap_err().to_string();
     assert!(e.contains("finite"), "{e}");
-    let e = flashplan_robot::model::joint_vector("qd", &[1.0, 2.0])
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("qd") && e.contains("expected 7 values, got 2"),
-        "{e}"
-    );
+    let e = flashplan_robot::model::joint_vector("qd", &[1.0, 2.0]).unwrap_err().to_string();
+    assert!(e.contains("qd") && e.contains("expected 7 values, got 2"), "{e}");
 }

@@ -24,13 +24,7 @@ fn solves_poses_reached_by_random_configurations() {
         let q = random_q(&model, &mut rng);
         forward_kinematics(&model, &q, &mut poses);
         let target = end_effector_pose(&model, &poses);
-        if let Ok(Ok(sol)) = solve_ik(
-            &model,
-            &target,
-            &model.ready_configuration,
-            &IkOptions::default(),
-            |_| true,
-        ) {
+        if let Ok(Ok(sol)) = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true) {
             forward_kinematics(&model, &sol[0].q, &mut poses);
             let got = end_effector_pose(&model, &poses);
             let pe = (got.position - target.position).norm();
@@ -52,20 +46,10 @@ fn the_seed_itself_is_the_nearest_solution_of_its_own_pose() {
     let q = model.ready_configuration;
     forward_kinematics(&model, &q, &mut poses);
     let target = end_effector_pose(&model, &poses);
-    let opts = IkOptions {
-        solutions: 3,
-        ..IkOptions::default()
-    };
-    let sols = solve_ik(&model, &target, &q, &opts, |_| true)
-        .unwrap()
-        .unwrap();
+    let opts = IkOptions { solutions: 3, ..IkOptions::default() };
+    let sols = solve_ik(&model, &target, &q, &opts, |_| true).unwrap().unwrap();
     assert_eq!(sols.len(), 3, "a 7-DoF arm has many solutions");
-    let d = |a: &JointVector| {
-        a.iter()
-            .zip(&q)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max)
-    };
+    let d = |a: &JointVector| a.iter().zip(&q).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
     assert!(d(&sols[0].q) < 1e-6);
     assert!(d(&sols[0].q) <= d(&sols[1].q) && d(&sols[1].q) <= d(&sols[2].q));
 }
@@ -79,10 +63,7 @@ fn rejected_unreachable_and_bad_inputs_are_reported() {
     assert!(matches!(r, Err(IkFailure::Unreachable { .. })));
 
     let near = Pose::from_xyz_rpy([0.5, 0.0, 0.4], [std::f64::consts::PI, 0.0, 0.0]);
-    let opts = IkOptions {
-        max_attempts: 5,
-        ..IkOptions::default()
-    };
+    let opts = IkOptions { max_attempts: 5, ..IkOptions::default() };
     let r = solve_ik(&model, &near, &seed, &opts, |_| false).unwrap();
     assert!(matches!(r, Err(IkFailure::AllRejected { .. })), "{r:?}");
 
@@ -91,37 +72,39 @@ fn rejected_unreachable_and_bad_inputs_are_reported() {
     assert!(solve_ik(&model, &bad, &seed, &opts, |_| true).is_err());
     let mut skew = near;
     skew.rotation[(0, 0)] = 2.0;
-    assert!(solve_ik(&model, &skew, &seed, &opts, |_| true)
-        .unwrap_err()
-        .to_string()
-        .contains("rotation"));
+    assert!(solve_ik(&model, &skew, &seed, &opts, |_| true).unwrap_err().to_string().contains("rotation"));
     let mut out = seed;
     out[0] = 4.0;
-    assert!(solve_ik(&model, &near, &out, &opts, |_| true)
-        .unwrap_err()
-        .to_string()
-        .contains("seed"));
+    assert!(solve_ik(&model, &near, &out, &opts, |_| true).unwrap_err().to_string().contains("seed"));
 }
 
 #[test]
 fn results_are_deterministic() {
     let model = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
     let target = Pose::from_xyz_rpy([0.4, 0.3, 0.3], [3.0, 0.2, 0.5]);
-    let a = solve_ik(
-        &model,
-        &target,
-        &model.ready_configuration,
-        &IkOptions::default(),
-        |_| true,
-    )
-    .unwrap();
-    let b = solve_ik(
-        &model,
-        &target,
-        &model.ready_configuration,
-        &IkOptions::default(),
-        |_| true,
-    )
-    .unwrap();
+    let a = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true).unwrap();
+    let b = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true).unwrap();
     assert_eq!(a, b);
+}
+
+#[test]
+fn free_roll_matches_the_tool_axis_only() {
+    let model = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+    let mut poses = FramePoses::default();
+    let q: JointVector = [0.3, 0.2, -0.2, -1.9, 0.4, 2.0, 0.3];
+    forward_kinematics(&model, &q, &mut poses);
+    let mut target = end_effector_pose(&model, &poses);
+    // Spin the target about its own z axis: the same catch for a round end effector.
+    let spin = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), 1.2).into_inner();
+    target.rotation *= spin;
+    let opts = IkOptions { free_roll: true, ..IkOptions::default() };
+    let sol = solve_ik(&model, &target, &model.ready_configuration, &opts, |_| true).unwrap().unwrap();
+    forward_kinematics(&model, &sol[0].q, &mut poses);
+    let got = end_effector_pose(&model, &poses);
+    assert!((got.position - target.position).norm() < 1e-5);
+    assert!((got.rotation.column(2) - target.rotation.column(2)).norm() < 1e-4);
+    // With full orientation the spun target is matched about z too.
+    let full = solve_ik(&model, &target, &model.ready_configuration, &IkOptions::default(), |_| true).unwrap().unwrap();
+    forward_kinematics(&model, &full[0].q, &mut poses);
+    assert!(rotation_error(&target.rotation, &end_effector_pose(&model, &poses).rotation).norm() < 1e-4);
 }

@@ -37,11 +37,7 @@ fn fixture() -> Fixture {
 fn rel_err(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
     let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
-        / scale
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
 }
 
 fn for_each_state(mut check: impl FnMut(EndEffector, &RobotModel, &State)) {
@@ -76,10 +72,7 @@ fn crba_matches_pinocchio() {
     let mut ws = DynamicsWorkspace::default();
     for_each_state(|ee, m, s| {
         let mm = crba(m, &mut ws, &s.q);
-        let ours: Vec<f64> = (0..7)
-            .flat_map(|r| (0..7).map(move |c| (r, c)))
-            .map(|(r, c)| mm[(r, c)])
-            .collect();
+        let ours: Vec<f64> = (0..7).flat_map(|r| (0..7).map(move |c| (r, c))).map(|(r, c)| mm[(r, c)]).collect();
         let theirs: Vec<f64> = s.mass_matrix.iter().flatten().copied().collect();
         let e = rel_err(&ours, &theirs);
         assert!(e < TOL, "{ee}: crba rel err {e}");
@@ -91,12 +84,7 @@ fn aba_matches_pinocchio_relative() {
     let mut ws = DynamicsWorkspace::default();
     for_each_state(|ee, m, s| {
         let qdd = aba(m, &mut ws, &s.q, &s.qd, &s.tau).unwrap();
-        let num: f64 = qdd
-            .iter()
-            .zip(&s.qdd_aba)
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let num: f64 = qdd.iter().zip(&s.qdd_aba).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
         let den: f64 = s.qdd_aba.iter().map(|b| b * b).sum::<f64>().sqrt();
         assert!(num / den < TOL, "{ee}: aba rel err {}", num / den);
     });
@@ -113,25 +101,16 @@ fn kinematics_match_pinocchio() {
             assert!(e < 1e-12, "{ee}: link{} origin err {e}", k + 1);
         }
         let pose = end_effector_pose(m, &poses);
-        assert!(
-            rel_err(pose.position.as_slice(), &s.ee_position) < 1e-12,
-            "{ee}: ee position"
-        );
+        assert!(rel_err(pose.position.as_slice(), &s.ee_position) < 1e-12, "{ee}: ee position");
         for r in 0..3 {
             for c in 0..3 {
-                assert!(
-                    (pose.rotation[(r, c)] - s.ee_rotation[r][c]).abs() < 1e-12,
-                    "{ee}: ee rotation"
-                );
+                assert!((pose.rotation[(r, c)] - s.ee_rotation[r][c]).abs() < 1e-12, "{ee}: ee rotation");
             }
         }
         let jac = end_effector_jacobian(m, &poses);
         for r in 0..6 {
             for c in 0..7 {
-                assert!(
-                    (jac[(r, c)] - s.ee_jacobian[r][c]).abs() < 1e-12,
-                    "{ee}: jacobian ({r},{c})"
-                );
+                assert!((jac[(r, c)] - s.ee_jacobian[r][c]).abs() < 1e-12, "{ee}: jacobian ({r},{c})");
             }
         }
     });
@@ -143,9 +122,7 @@ fn the_comparison_detects_a_wrong_end_effector() {
     let fx = fixture();
     let model = RobotModel::panda(EndEffector::None, LimitProfile::Paper).unwrap();
     let mut ws = DynamicsWorkspace::default();
-    let worst = fx.variants["catcher"]
-        .iter()
-        .map(|s| rel_err(&gravity(&model, &mut ws, &s.q), &s.gravity))
-        .fold(0.0, f64::max);
+    let worst =
+        fx.variants["catcher"].iter().map(|s| rel_err(&gravity(&model, &mut ws, &s.q), &s.gravity)).fold(0.0, f64::max);
     assert!(worst > 1e-3, "catcher mass invisible in gravity: {worst}");
 }

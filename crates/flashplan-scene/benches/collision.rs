@@ -13,13 +13,7 @@ fn benches(c: &mut Criterion) {
         let checkers: Vec<(CollisionChecker, JointVector, JointVector)> = file
             .queries
             .iter()
-            .map(|q| {
-                (
-                    CollisionChecker::new(&model, &q.scene(file.floor_z)).unwrap(),
-                    q.q_init,
-                    q.q_goal,
-                )
-            })
+            .map(|q| (CollisionChecker::new(&model, &q.scene(file.floor_z)).unwrap(), q.q_init, q.q_goal))
             .collect();
         let mut i = 0;
         c.bench_function(&format!("is_valid/{ee}"), |b| {

@@ -161,19 +161,11 @@ impl SphereCache {
 }
 
 /// Bounding sphere (centre, radius) of spheres `range` of the SoA arrays.
-fn bounding_sphere(
-    x: &[f64],
-    y: &[f64],
-    z: &[f64],
-    r: &[f64],
-    range: std::ops::Range<usize>,
-) -> ([f64; 3], f64) {
+fn bounding_sphere(x: &[f64], y: &[f64], z: &[f64], r: &[f64], range: std::ops::Range<usize>) -> ([f64; 3], f64) {
     let count = range.len() as f64;
     let mean = |v: &[f64]| v[range.clone()].iter().sum::<f64>() / count;
     let center = [mean(x), mean(y), mean(z)];
-    let radius = range
-        .map(|k| dist2([x[k], y[k], z[k]], center).sqrt() + r[k])
-        .fold(0.0, f64::max);
+    let radius = range.map(|k| dist2([x[k], y[k], z[k]], center).sqrt() + r[k]).fold(0.0, f64::max);
     (center, radius)
 }
 
@@ -194,21 +186,13 @@ impl CollisionChecker {
         let mut begin = 0;
         while begin < n {
             let g = robot.spheres[order[begin]].group;
-            let end = (begin..n)
-                .find(|&k| robot.spheres[order[k]].group != g)
-                .unwrap_or(n);
+            let end = (begin..n).find(|&k| robot.spheres[order[k]].group != g).unwrap_or(n);
             let extent = |axis: usize| {
-                let v = order[begin..end]
-                    .iter()
-                    .map(|&k| robot.spheres[k].center[axis]);
+                let v = order[begin..end].iter().map(|&k| robot.spheres[k].center[axis]);
                 v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
             };
-            let axis = (0..3)
-                .max_by(|&a, &b| extent(a).total_cmp(&extent(b)))
-                .unwrap_or(0);
-            order[begin..end].sort_by(|&a, &b| {
-                robot.spheres[a].center[axis].total_cmp(&robot.spheres[b].center[axis])
-            });
+            let axis = (0..3).max_by(|&a, &b| extent(a).total_cmp(&extent(b))).unwrap_or(0);
+            order[begin..end].sort_by(|&a, &b| robot.spheres[a].center[axis].total_cmp(&robot.spheres[b].center[axis]));
             begin = end;
         }
         if n.div_ceil(CLUSTER_SIZE) + robot.collision_groups.len() > MAX_CLUSTERS {
@@ -244,12 +228,7 @@ impl CollisionChecker {
             for cs in (start..end).step_by(CLUSTER_SIZE) {
                 let ce = (cs + CLUSTER_SIZE).min(end);
                 let (cc, cr) = bounding_sphere(&c.sx, &c.sy, &c.sz, &c.sr, cs..ce);
-                c.clusters.push(Cluster {
-                    start: cs,
-                    end: ce,
-                    center: cc,
-                    radius: cr,
-                });
+                c.clusters.push(Cluster { start: cs, end: ce, center: cc, radius: cr });
             }
             let frame = robot.spheres[order[start]].frame;
             group_index[g] = c.groups.len();
@@ -362,8 +341,7 @@ impl CollisionChecker {
                     self.fill_spheres(poses, g, c, &mut cache);
                     for k in cl.start..cl.end {
                         let r = self.sr[k];
-                        if self.box_distance_squared(b, cache.x[k], cache.y[k], cache.z[k]) < r * r
-                        {
+                        if self.box_distance_squared(b, cache.x[k], cache.y[k], cache.z[k]) < r * r {
                             return false;
                         }
                     }
@@ -390,10 +368,7 @@ impl CollisionChecker {
                     for i in ka.start..ka.end {
                         for j in kb.start..kb.end {
                             let r = self.sr[i] + self.sr[j];
-                            let d = dist2(
-                                [cache.x[i], cache.y[i], cache.z[i]],
-                                [cache.x[j], cache.y[j], cache.z[j]],
-                            );
+                            let d = dist2([cache.x[i], cache.y[i], cache.z[i]], [cache.x[j], cache.y[j], cache.z[j]]);
                             if d < r * r {
                                 return false;
                             }
@@ -448,11 +423,7 @@ impl CollisionChecker {
 
     /// Number of segments a straight motion is split into at this checker's resolution.
     pub fn motion_segments(&self, qa: &JointVector, qb: &JointVector) -> usize {
-        let max = qa
-            .iter()
-            .zip(qb)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let max = qa.iter().zip(qb).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         ((max / self.resolution).ceil() as usize).max(1)
     }
 
@@ -500,15 +471,11 @@ impl CollisionChecker {
 
     /// True iff every configuration is valid (limits and collisions), checked [`LANES`] at a time.
     pub fn all_valid(&self, qs: &[JointVector]) -> bool {
-        if !qs
-            .iter()
-            .all(|q| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q))
-        {
+        if !qs.iter().all(|q| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q)) {
             return false;
         }
         qs.chunks(LANES).all(|chunk| {
-            let batch: [JointVector; LANES] =
-                std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
+            let batch: [JointVector; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
             !self.any_collision(&batch)
         })
     }
@@ -576,21 +543,13 @@ impl CollisionChecker {
                 for c in group.clusters.0..group.clusters.1 {
                     let cl = &self.clusters[c];
                     let [x, y, z] = &cache.cluster[c];
-                    if !any!(
-                        |l| self.box_distance_squared(b, x[l], y[l], z[l]) < cl.radius * cl.radius
-                    ) {
+                    if !any!(|l| self.box_distance_squared(b, x[l], y[l], z[l]) < cl.radius * cl.radius) {
                         continue;
                     }
                     self.fill_spheres_lanes(poses, g, c, &mut cache);
                     for k in cl.start..cl.end {
                         let r = self.sr[k];
-                        if any!(|l| self.box_distance_squared(
-                            b,
-                            cache.x[k][l],
-                            cache.y[k][l],
-                            cache.z[k][l]
-                        ) < r * r)
-                        {
+                        if any!(|l| self.box_distance_squared(b, cache.x[k][l], cache.y[k][l], cache.z[k][l]) < r * r) {
                             return true;
                         }
                     }
@@ -652,13 +611,7 @@ impl CollisionChecker {
     }
 
     #[inline(always)]
-    fn fill_spheres_lanes(
-        &self,
-        poses: &[FramePoses; LANES],
-        g: usize,
-        c: usize,
-        cache: &mut LaneCache,
-    ) {
+    fn fill_spheres_lanes(&self, poses: &[FramePoses; LANES], g: usize, c: usize, cache: &mut LaneCache) {
         if cache.clusters_done & (1 << c) != 0 {
             return;
         }
@@ -695,11 +648,7 @@ impl CollisionChecker {
         for (i, j) in self.robot.joints.iter().enumerate() {
             if !(q[i] >= j.lower && q[i] <= j.upper) {
                 let depth = (j.lower - q[i]).max(q[i] - j.upper);
-                out.push(Contact {
-                    link: String::new(),
-                    kind: ContactKind::JointLimit { joint: i + 1 },
-                    depth,
-                });
+                out.push(Contact { link: String::new(), kind: ContactKind::JointLimit { joint: i + 1 }, depth });
             }
         }
         let world = self.world_spheres(q);
@@ -709,20 +658,12 @@ impl CollisionChecker {
                 let (x, y, z) = world[k];
                 let r = self.sr[k];
                 if group.check_floor && z - r < self.floor_z {
-                    out.push(Contact {
-                        link: name(g),
-                        kind: ContactKind::Floor,
-                        depth: self.floor_z - (z - r),
-                    });
+                    out.push(Contact { link: name(g), kind: ContactKind::Floor, depth: self.floor_z - (z - r) });
                 }
                 for b in 0..self.box_min[0].len() {
                     let d2 = self.box_distance_squared(b, x, y, z);
                     if d2 < r * r {
-                        out.push(Contact {
-                            link: name(g),
-                            kind: ContactKind::Box { index: b },
-                            depth: r - d2.sqrt(),
-                        });
+                        out.push(Contact { link: name(g), kind: ContactKind::Box { index: b }, depth: r - d2.sqrt() });
                     }
                 }
             }
@@ -767,9 +708,7 @@ impl CollisionChecker {
             for i in self.groups[a].start..self.groups[a].end {
                 for j in self.groups[b].start..self.groups[b].end {
                     let (p, q) = (world[i], world[j]);
-                    best = best.min(
-                        dist2([p.0, p.1, p.2], [q.0, q.1, q.2]).sqrt() - self.sr[i] - self.sr[j],
-                    );
+                    best = best.min(dist2([p.0, p.1, p.2], [q.0, q.1, q.2]).sqrt() - self.sr[i] - self.sr[j]);
                 }
             }
         }
@@ -778,11 +717,7 @@ impl CollisionChecker {
 
     /// World centres and radii of all robot spheres at `q` (for drawing and debugging).
     pub fn spheres_at(&self, q: &JointVector) -> Vec<([f64; 3], f64)> {
-        self.world_spheres(q)
-            .into_iter()
-            .zip(&self.sr)
-            .map(|((x, y, z), r)| ([x, y, z], *r))
-            .collect()
+        self.world_spheres(q).into_iter().zip(&self.sr).map(|((x, y, z), r)| ([x, y, z], *r)).collect()
     }
 
     fn world_spheres(&self, q: &JointVector) -> Vec<(f64, f64, f64)> {
@@ -794,9 +729,7 @@ impl CollisionChecker {
                 self.fill_spheres(&poses, g, c, &mut cache);
             }
         }
-        (0..self.sr.len())
-            .map(|k| (cache.x[k], cache.y[k], cache.z[k]))
-            .collect()
+        (0..self.sr.len()).map(|k| (cache.x[k], cache.y[k], cache.z[k])).collect()
     }
 
     fn group_name(&self, g: usize) -> String {

@@ -50,14 +50,8 @@ impl Default for RandomBoxesV1 {
 
 #[derive(Debug, Error, PartialEq)]
 pub enum GeneratorError {
-    #[error(
-        "query {id}: no valid {what} found in {attempts} samples (the scene blocks the robot)"
-    )]
-    NoValidConfiguration {
-        id: u64,
-        what: &'static str,
-        attempts: usize,
-    },
+    #[error("query {id}: no valid {what} found in {attempts} samples (the scene blocks the robot)")]
+    NoValidConfiguration { id: u64, what: &'static str, attempts: usize },
     #[error("collision model: {0}")]
     Collision(String),
 }
@@ -79,24 +73,14 @@ impl RandomBoxesV1 {
 
     fn draw_box(&self, rng: &mut ChaCha8Rng, obstructor: bool) -> AlignedBox {
         loop {
-            let size = [
-                uniform(rng, self.side),
-                uniform(rng, self.side),
-                uniform(rng, self.side),
-            ];
+            let size = [uniform(rng, self.side), uniform(rng, self.side), uniform(rng, self.side)];
             let (radius, z) = if obstructor {
-                (
-                    uniform(rng, self.obstructor_radius),
-                    uniform(rng, self.obstructor_height),
-                )
+                (uniform(rng, self.obstructor_radius), uniform(rng, self.obstructor_height))
             } else {
                 (uniform(rng, self.radius), uniform(rng, self.height))
             };
             let angle = uniform(rng, (0.0, std::f64::consts::TAU));
-            let b = AlignedBox {
-                center: [radius * libm::cos(angle), radius * libm::sin(angle), z],
-                size,
-            };
+            let b = AlignedBox { center: [radius * libm::cos(angle), radius * libm::sin(angle), z], size };
             if !self.hits_base(&b) {
                 return b;
             }
@@ -108,51 +92,31 @@ impl RandomBoxesV1 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(id);
         let span = (self.max_boxes - self.min_boxes + 1) as f64;
-        let k = self.min_boxes
-            + ((uniform(&mut rng, (0.0, span)) as usize).min(self.max_boxes - self.min_boxes));
+        let k = self.min_boxes + ((uniform(&mut rng, (0.0, span)) as usize).min(self.max_boxes - self.min_boxes));
         let obstructor = uniform(&mut rng, (0.0, 1.0)) < self.obstructor_probability;
-        let boxes = (0..k)
-            .map(|i| self.draw_box(&mut rng, obstructor && i == 0))
-            .collect();
+        let boxes = (0..k).map(|i| self.draw_box(&mut rng, obstructor && i == 0)).collect();
         (boxes, rng)
     }
 
     /// Query `id`: a scene plus valid q_init and q_goal drawn uniformly within the joint limits.
-    pub fn query(
-        &self,
-        robot: &RobotModel,
-        floor_z: f64,
-        seed: u64,
-        id: u64,
-    ) -> Result<Query, GeneratorError> {
+    pub fn query(&self, robot: &RobotModel, floor_z: f64, seed: u64, id: u64) -> Result<Query, GeneratorError> {
         let (boxes, mut rng) = self.scene(seed, id);
         let scene = Scene { boxes, floor_z };
-        let checker = CollisionChecker::new(robot, &scene)
-            .map_err(|e| GeneratorError::Collision(e.to_string()))?;
+        let checker = CollisionChecker::new(robot, &scene).map_err(|e| GeneratorError::Collision(e.to_string()))?;
         let lower = robot.lower_limits();
         let upper = robot.upper_limits();
         let mut draw = |what: &'static str| -> Result<JointVector, GeneratorError> {
             for _ in 0..self.max_attempts {
-                let q: JointVector =
-                    std::array::from_fn(|i| uniform(&mut rng, (lower[i], upper[i])));
+                let q: JointVector = std::array::from_fn(|i| uniform(&mut rng, (lower[i], upper[i])));
                 if checker.is_valid(&q) {
                     return Ok(q);
                 }
             }
-            Err(GeneratorError::NoValidConfiguration {
-                id,
-                what,
-                attempts: self.max_attempts,
-            })
+            Err(GeneratorError::NoValidConfiguration { id, what, attempts: self.max_attempts })
         };
         let q_init = draw("q_init")?;
         let q_goal = draw("q_goal")?;
-        Ok(Query {
-            id,
-            boxes: scene.boxes,
-            q_init,
-            q_goal,
-        })
+        Ok(Query { id, boxes: scene.boxes, q_init, q_goal })
     }
 }
 
@@ -179,9 +143,7 @@ pub fn generate_queries(
         seed,
         robot: "panda".into(),
         floor_z,
-        joint_limits: (0..DOF)
-            .map(|i| [robot.joints[i].lower, robot.joints[i].upper])
-            .collect(),
+        joint_limits: (0..DOF).map(|i| [robot.joints[i].lower, robot.joints[i].upper]).collect(),
         queries,
     })
 }

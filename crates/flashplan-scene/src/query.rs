@@ -23,10 +23,7 @@ pub struct Query {
 
 impl Query {
     pub fn scene(&self, floor_z: f64) -> Scene {
-        Scene {
-            boxes: self.boxes.clone(),
-            floor_z,
-        }
+        Scene { boxes: self.boxes.clone(), floor_z }
     }
 }
 
@@ -53,16 +50,11 @@ pub enum QueryFileError {
 }
 
 fn field_err(path: impl Into<String>, problem: impl Into<String>) -> QueryFileError {
-    QueryFileError::Field {
-        path: path.into(),
-        problem: problem.into(),
-    }
+    QueryFileError::Field { path: path.into(), problem: problem.into() }
 }
 
 fn number(v: &Value, path: &str) -> Result<f64, QueryFileError> {
-    let x = v
-        .as_f64()
-        .ok_or_else(|| field_err(path, format!("expected a number, got {v}")))?;
+    let x = v.as_f64().ok_or_else(|| field_err(path, format!("expected a number, got {v}")))?;
     if !x.is_finite() {
         return Err(field_err(path, "must be finite"));
     }
@@ -71,14 +63,9 @@ fn number(v: &Value, path: &str) -> Result<f64, QueryFileError> {
 
 fn numbers<const N: usize>(v: Option<&Value>, path: &str) -> Result<[f64; N], QueryFileError> {
     let v = v.ok_or_else(|| field_err(path, "missing"))?;
-    let arr = v
-        .as_array()
-        .ok_or_else(|| field_err(path, format!("expected a list of {N} numbers")))?;
+    let arr = v.as_array().ok_or_else(|| field_err(path, format!("expected a list of {N} numbers")))?;
     if arr.len() != N {
-        return Err(field_err(
-            path,
-            format!("expected {N} numbers, got {}", arr.len()),
-        ));
+        return Err(field_err(path, format!("expected {N} numbers, got {}", arr.len())));
     }
     let mut out = [0.0; N];
     for (i, x) in arr.iter().enumerate() {
@@ -102,10 +89,8 @@ pub fn parse_box(v: &Value, path: &str) -> Result<AlignedBox, QueryFileError> {
 
 impl QueryFile {
     pub fn from_path(path: &Path) -> Result<QueryFile, QueryFileError> {
-        let text = std::fs::read_to_string(path).map_err(|e| QueryFileError::Io {
-            path: path.display().to_string(),
-            problem: e.to_string(),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| QueryFileError::Io { path: path.display().to_string(), problem: e.to_string() })?;
         Self::from_json(&text)
     }
 
@@ -114,36 +99,22 @@ impl QueryFile {
         if text.trim().is_empty() {
             return Err(QueryFileError::Json("the file is empty".into()));
         }
-        let root: Value =
-            serde_json::from_str(text).map_err(|e| QueryFileError::Json(e.to_string()))?;
-        let obj = root
-            .as_object()
-            .ok_or_else(|| field_err("(root)", "expected a JSON object"))?;
+        let root: Value = serde_json::from_str(text).map_err(|e| QueryFileError::Json(e.to_string()))?;
+        let obj = root.as_object().ok_or_else(|| field_err("(root)", "expected a JSON object"))?;
         let name = match obj.get("name") {
             None => String::new(),
-            Some(v) => v
-                .as_str()
-                .ok_or_else(|| field_err("name", "expected a string"))?
-                .to_string(),
+            Some(v) => v.as_str().ok_or_else(|| field_err("name", "expected a string"))?.to_string(),
         };
         let seed = match obj.get("seed") {
             None => 0,
-            Some(v) => v
-                .as_u64()
-                .ok_or_else(|| field_err("seed", "expected a non-negative integer"))?,
+            Some(v) => v.as_u64().ok_or_else(|| field_err("seed", "expected a non-negative integer"))?,
         };
         let robot = match obj.get("robot") {
             None => "panda".to_string(),
-            Some(v) => v
-                .as_str()
-                .ok_or_else(|| field_err("robot", "expected a string"))?
-                .to_string(),
+            Some(v) => v.as_str().ok_or_else(|| field_err("robot", "expected a string"))?.to_string(),
         };
         if robot != "panda" {
-            return Err(field_err(
-                "robot",
-                format!("unsupported robot `{robot}` (only `panda`)"),
-            ));
+            return Err(field_err("robot", format!("unsupported robot `{robot}` (only `panda`)")));
         }
         let floor_z = match obj.get("floor_z") {
             None => return Err(field_err("floor_z", "missing")),
@@ -152,14 +123,9 @@ impl QueryFile {
         let joint_limits = match obj.get("joint_limits") {
             None => Vec::new(),
             Some(v) => {
-                let arr = v
-                    .as_array()
-                    .ok_or_else(|| field_err("joint_limits", "expected 7 [lo, hi] pairs"))?;
+                let arr = v.as_array().ok_or_else(|| field_err("joint_limits", "expected 7 [lo, hi] pairs"))?;
                 if arr.len() != DOF {
-                    return Err(field_err(
-                        "joint_limits",
-                        format!("expected {DOF} pairs, got {}", arr.len()),
-                    ));
+                    return Err(field_err("joint_limits", format!("expected {DOF} pairs, got {}", arr.len())));
                 }
                 let mut out = Vec::new();
                 for (i, p) in arr.iter().enumerate() {
@@ -200,9 +166,7 @@ impl QueryFile {
             let boxes = match q.get("boxes") {
                 None => Vec::new(),
                 Some(v) => {
-                    let arr = v
-                        .as_array()
-                        .ok_or_else(|| field_err(format!("{at}.boxes"), "expected a list"))?;
+                    let arr = v.as_array().ok_or_else(|| field_err(format!("{at}.boxes"), "expected a list"))?;
                     arr.iter()
                         .enumerate()
                         .map(|(k, b)| parse_box(b, &format!("{at}.boxes[{k}]")))
@@ -216,14 +180,7 @@ impl QueryFile {
                 q_goal: numbers::<DOF>(q.get("q_goal"), &format!("{at}.q_goal"))?,
             });
         }
-        Ok(QueryFile {
-            name,
-            seed,
-            robot,
-            floor_z,
-            joint_limits,
-            queries,
-        })
+        Ok(QueryFile { name, seed, robot, floor_z, joint_limits, queries })
     }
 
     pub fn to_json(&self) -> String {
@@ -231,10 +188,8 @@ impl QueryFile {
     }
 
     pub fn write(&self, path: &Path) -> Result<(), QueryFileError> {
-        std::fs::write(path, self.to_json()).map_err(|e| QueryFileError::Io {
-            path: path.display().to_string(),
-            problem: e.to_string(),
-        })
+        std::fs::write(path, self.to_json())
+            .map_err(|e| QueryFileError::Io { path: path.display().to_string(), problem: e.to_string() })
     }
 }
 
@@ -266,26 +221,14 @@ mod tests {
 
     #[test]
     fn errors_name_the_query_and_field() {
-        let e = err_of(&good().replace(
-            "\"q_init\": [0, 0, 0, -1.5, 0, 1.5, 0]",
-            "\"q_init\": [0, 0, 0]",
-        ));
-        assert!(
-            e.contains("queries[0] (id 3).q_init") && e.contains("expected 7 numbers, got 3"),
-            "{e}"
-        );
+        let e = err_of(&good().replace("\"q_init\": [0, 0, 0, -1.5, 0, 1.5, 0]", "\"q_init\": [0, 0, 0]"));
+        assert!(e.contains("queries[0] (id 3).q_init") && e.contains("expected 7 numbers, got 3"), "{e}");
         let e = err_of(&good().replace("[0.1, 0.1, 0.1]", "[0.1, -0.1, 0.1]"));
-        assert!(
-            e.contains("queries[0] (id 3).boxes[0]") && e.contains("size"),
-            "{e}"
-        );
+        assert!(e.contains("queries[0] (id 3).boxes[0]") && e.contains("size"), "{e}");
         let e = err_of(&good().replace("[0.1, 0.1, 0.1]", "[0.1, 0, 0.1]"));
         assert!(e.contains("boxes[0]") && e.contains("> 0"), "{e}");
         let e = err_of(&good().replace("\"q_goal\": [0.1,", "\"q_goal\": [\"a\","));
-        assert!(
-            e.contains("q_goal[0]") && e.contains("expected a number"),
-            "{e}"
-        );
+        assert!(e.contains("q_goal[0]") && e.contains("expected a number"), "{e}");
         let e = err_of(&good().replace("\"floor_z\": -0.031,", ""));
         assert!(e.contains("floor_z") && e.contains("missing"), "{e}");
         let e = err_of(&good().replace("\"id\": 3", "\"id\": -3"));
@@ -299,10 +242,7 @@ mod tests {
         // JSON has no NaN literal; a file that writes one is malformed, not silently accepted.
         assert!(err_of(&good().replace("-0.031", "NaN")).contains("malformed JSON"));
         let huge = good().replace("-0.031", "1e400");
-        assert!(
-            QueryFile::from_json(&huge).is_err(),
-            "1e400 overflows to inf and must be rejected"
-        );
+        assert!(QueryFile::from_json(&huge).is_err(), "1e400 overflows to inf and must be rejected");
         let empty = r#"{"floor_z": 0, "queries": []}"#;
         assert!(err_of(empty).contains("empty"));
     }

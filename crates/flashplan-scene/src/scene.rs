@@ -19,9 +19,7 @@ impl AlignedBox {
     /// Squared distance from a point to the box (0 inside).
     pub fn distance_squared(&self, p: [f64; 3]) -> f64 {
         let (lo, hi) = (self.min(), self.max());
-        (0..3)
-            .map(|i| (lo[i] - p[i]).max(0.0).max(p[i] - hi[i]).powi(2))
-            .sum()
+        (0..3).map(|i| (lo[i] - p[i]).max(0.0).max(p[i] - hi[i]).powi(2)).sum()
     }
     /// Rejects non-finite centres and non-positive or non-finite sizes.
     pub fn check(&self) -> Result<(), String> {
@@ -57,17 +55,13 @@ impl Scene {
             return Err(SceneError::InvalidFloor(floor_z));
         }
         for (index, b) in boxes.iter().enumerate() {
-            b.check()
-                .map_err(|problem| SceneError::InvalidBox { index, problem })?;
+            b.check().map_err(|problem| SceneError::InvalidBox { index, problem })?;
         }
         Ok(Scene { boxes, floor_z })
     }
 
     /// Only the floor.
     pub fn empty(floor_z: f64) -> Scene {
-        Scene {
-            boxes: Vec::new(),
-            floor_z,
-        }
+        Scene { boxes: Vec::new(), floor_z }
     }
 }

@@ -3,9 +3,7 @@ use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::spatial::rotation_error;
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
-use flashplan_scene::{
-    generate_queries, AlignedBox, CollisionChecker, ContactKind, RandomBoxesV1, Scene,
-};
+use flashplan_scene::{generate_queries, AlignedBox, CollisionChecker, ContactKind, RandomBoxesV1, Scene};
 
 fn robot(ee: EndEffector) -> RobotModel {
     RobotModel::panda(ee, LimitProfile::Paper).unwrap()
@@ -19,10 +17,7 @@ fn ee_position(model: &RobotModel, q: &JointVector) -> [f64; 3] {
 }
 
 fn cube(center: [f64; 3], side: f64) -> AlignedBox {
-    AlignedBox {
-        center,
-        size: [side; 3],
-    }
+    AlignedBox { center, size: [side; 3] }
 }
 
 #[test]
@@ -34,17 +29,11 @@ fn boxes_floor_and_limits_decide_validity() {
     assert!(free.is_valid(&q));
     assert!(free.clearance(&q) > 0.0);
 
-    let at_cup = CollisionChecker::new(
-        &m,
-        &Scene::new(vec![cube(ee_position(&m, &q), 0.05)], floor).unwrap(),
-    )
-    .unwrap();
+    let at_cup = CollisionChecker::new(&m, &Scene::new(vec![cube(ee_position(&m, &q), 0.05)], floor).unwrap()).unwrap();
     assert!(!at_cup.is_valid(&q));
     let contacts = at_cup.contacts(&q);
     assert!(
-        contacts
-            .iter()
-            .any(|c| c.link == "panda_catcher" && c.kind == ContactKind::Box { index: 0 }),
+        contacts.iter().any(|c| c.link == "panda_catcher" && c.kind == ContactKind::Box { index: 0 }),
         "{contacts:?}"
     );
     assert!(at_cup.clearance(&q) < 0.0);
@@ -72,10 +61,7 @@ fn boxes_floor_and_limits_decide_validity() {
     let mut out = q;
     out[3] = 0.1;
     assert!(!free.is_valid(&out));
-    assert!(matches!(
-        free.contacts(&out)[0].kind,
-        ContactKind::JointLimit { joint: 4 }
-    ));
+    assert!(matches!(free.contacts(&out)[0].kind, ContactKind::JointLimit { joint: 4 }));
     let mut nan = q;
     nan[0] = f64::NAN;
     assert!(!free.is_valid(&nan));
@@ -88,19 +74,10 @@ fn touching_is_not_a_collision() {
     let free = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
     let c = free.clearance(&q);
     // Raise the floor to just below / just above the lowest non-base sphere.
-    let lowest = free
-        .spheres_at(&q)
-        .iter()
-        .skip(1)
-        .map(|(p, r)| p[2] - r)
-        .fold(f64::INFINITY, f64::min);
+    let lowest = free.spheres_at(&q).iter().skip(1).map(|(p, r)| p[2] - r).fold(f64::INFINITY, f64::min);
     assert!(c <= lowest - m.default_floor_z + 1e-12);
-    assert!(CollisionChecker::new(&m, &Scene::empty(lowest - 1e-9))
-        .unwrap()
-        .is_valid(&q));
-    assert!(!CollisionChecker::new(&m, &Scene::empty(lowest + 1e-9))
-        .unwrap()
-        .is_valid(&q));
+    assert!(CollisionChecker::new(&m, &Scene::empty(lowest - 1e-9)).unwrap().is_valid(&q));
+    assert!(!CollisionChecker::new(&m, &Scene::empty(lowest + 1e-9)).unwrap().is_valid(&q));
 }
 
 const FOLDED: JointVector = [0.0, 0.0, 0.0, -3.0, 0.0, 0.0, 0.0];
@@ -113,12 +90,7 @@ fn folded_arm_self_collides() {
     let q = FOLDED;
     let contacts = free.contacts(&q);
     assert!(!free.is_valid(&q));
-    assert!(
-        contacts
-            .iter()
-            .any(|c| matches!(c.kind, ContactKind::SelfCollision { .. })),
-        "{contacts:?}"
-    );
+    assert!(contacts.iter().any(|c| matches!(c.kind, ContactKind::SelfCollision { .. })), "{contacts:?}");
 }
 
 #[test]
@@ -160,35 +132,16 @@ fn generator_follows_random_boxes_v1() {
         let c = CollisionChecker::new(&m, &q.scene(file.floor_z)).unwrap();
         assert!(c.is_valid(&q.q_init) && c.is_valid(&q.q_goal));
     }
-    assert!(
-        counts[1..].iter().all(|&c| c > 30),
-        "every box count occurs: {counts:?}"
-    );
+    assert!(counts[1..].iter().all(|&c| c > 30), "every box count occurs: {counts:?}");
 
     // The obstructor is the first box, and only when drawn.
     let radius = |b: &AlignedBox| (b.center[0].powi(2) + b.center[1].powi(2)).sqrt();
-    let always = RandomBoxesV1 {
-        obstructor_probability: 1.0,
-        ..g
-    };
-    for q in generate_queries(&always, &m, m.default_floor_z, 100, 5, &|| {})
-        .unwrap()
-        .queries
-    {
-        assert!(
-            radius(&q.boxes[0]) < 0.35 && q.boxes[0].center[2] < 0.35,
-            "{:?}",
-            q.boxes[0]
-        );
+    let always = RandomBoxesV1 { obstructor_probability: 1.0, ..g };
+    for q in generate_queries(&always, &m, m.default_floor_z, 100, 5, &|| {}).unwrap().queries {
+        assert!(radius(&q.boxes[0]) < 0.35 && q.boxes[0].center[2] < 0.35, "{:?}", q.boxes[0]);
     }
-    let never = RandomBoxesV1 {
-        obstructor_probability: 0.0,
-        ..g
-    };
-    for q in generate_queries(&never, &m, m.default_floor_z, 100, 5, &|| {})
-        .unwrap()
-        .queries
-    {
+    let never = RandomBoxesV1 { obstructor_probability: 0.0, ..g };
+    for q in generate_queries(&never, &m, m.default_floor_z, 100, 5, &|| {}).unwrap().queries {
         assert!(q.boxes.iter().all(|b| radius(b) >= 0.25));
     }
 }
@@ -207,19 +160,9 @@ fn generator_is_identical_for_any_thread_count() {
     let one = run(1);
     assert_eq!(one.to_json(), run(2).to_json());
     assert_eq!(one.to_json(), run(3).to_json());
-    assert_ne!(
-        one.to_json(),
-        generate_queries(&g, &m, -0.031, 64, 100, &|| {})
-            .unwrap()
-            .to_json()
-    );
+    assert_ne!(one.to_json(), generate_queries(&g, &m, -0.031, 64, 100, &|| {}).unwrap().to_json());
     // Query k is the same whether 10 or 64 are generated.
-    assert_eq!(
-        generate_queries(&g, &m, -0.031, 10, 99, &|| {})
-            .unwrap()
-            .queries[..],
-        one.queries[..10]
-    );
+    assert_eq!(generate_queries(&g, &m, -0.031, 10, 99, &|| {}).unwrap().queries[..], one.queries[..10]);
 }
 
 #[test]
@@ -227,11 +170,7 @@ fn ik_solves_poses_of_random_valid_configurations_collision_free() {
     let m = robot(EndEffector::Catcher);
     let checker = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
     let file = generate_queries(
-        &RandomBoxesV1 {
-            min_boxes: 1,
-            max_boxes: 1,
-            ..Default::default()
-        },
+        &RandomBoxesV1 { min_boxes: 1, max_boxes: 1, ..Default::default() },
         &m,
         m.default_floor_z,
         5000,
@@ -248,13 +187,8 @@ fn ik_solves_poses_of_random_valid_configurations_collision_free() {
         n += 1;
         forward_kinematics(&m, &q, &mut poses);
         let target = end_effector_pose(&m, &poses);
-        let Ok(Ok(sol)) = solve_ik(
-            &m,
-            &target,
-            &m.ready_configuration,
-            &IkOptions::default(),
-            |x| checker.is_valid(x),
-        ) else {
+        let Ok(Ok(sol)) = solve_ik(&m, &target, &m.ready_configuration, &IkOptions::default(), |x| checker.is_valid(x))
+        else {
             continue;
         };
         assert!(checker.is_valid(&sol[0].q));

@@ -23,21 +23,13 @@ struct VerdictScene {
 }
 
 fn load() -> Verdicts {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../tests/fixtures/vamp_verdicts.json"
-    );
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/vamp_verdicts.json");
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 /// VAMP's planner motion check: a segment of L2 length d at 8 * ceil(32 d / 8) states.
 fn vamp_resolution_valid(checker: &CollisionChecker, a: &JointVector, b: &JointVector) -> bool {
-    let d = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).powi(2))
-        .sum::<f64>()
-        .sqrt();
+    let d = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
     let n = 8 * ((32.0 * d / 8.0).ceil() as usize).max(1);
     (0..=n).all(|k| {
         let t = k as f64 / n as f64;
@@ -52,8 +44,7 @@ fn configuration_and_motion_verdicts_agree_with_vamp() {
     let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
     let (mut configs, mut config_agree, mut config_boundary) = (0usize, 0usize, 0usize);
     let (mut motions, mut motion_agree) = (0usize, 0usize);
-    let (mut finer_resolution, mut motion_boundary, mut motion_unexplained) =
-        (0usize, 0usize, 0usize);
+    let (mut finer_resolution, mut motion_boundary, mut motion_unexplained) = (0usize, 0usize, 0usize);
     let mut config_unexplained = Vec::new();
     for (s, scene) in verdicts.scenes.iter().enumerate() {
         let scene_obj = Scene::new(scene.boxes.clone(), verdicts.floor_z).unwrap();
@@ -61,25 +52,16 @@ fn configuration_and_motion_verdicts_agree_with_vamp() {
         // The vectorized batch path gives the scalar verdicts, batch by batch.
         for chunk in scene.configs.chunks(flashplan_scene::LANES) {
             if chunk.len() == flashplan_scene::LANES {
-                let batch: [JointVector; flashplan_scene::LANES] =
-                    std::array::from_fn(|l| chunk[l]);
+                let batch: [JointVector; flashplan_scene::LANES] = std::array::from_fn(|l| chunk[l]);
                 let scalar_any = chunk.iter().any(|q| !checker.is_valid(q));
-                assert_eq!(
-                    checker.any_collision(&batch),
-                    scalar_any,
-                    "scene {s}: batch vs scalar"
-                );
+                assert_eq!(checker.any_collision(&batch), scalar_any, "scene {s}: batch vs scalar");
             }
         }
         for (q, &vamp) in scene.configs.iter().zip(&scene.valid) {
             configs += 1;
             let ours = checker.is_valid(q);
             // The fast path must agree with the exhaustive explanation.
-            assert_eq!(
-                ours,
-                checker.contacts(q).is_empty(),
-                "scene {s}: fast path vs contacts at {q:?}"
-            );
+            assert_eq!(ours, checker.contacts(q).is_empty(), "scene {s}: fast path vs contacts at {q:?}");
             if ours == vamp {
                 config_agree += 1;
             } else if checker.clearance(q).abs() < 1e-4 {
@@ -120,14 +102,8 @@ fn configuration_and_motion_verdicts_agree_with_vamp() {
     );
     assert_eq!(configs, 20_000);
     assert_eq!(motions, 5_000);
-    assert!(
-        config_rate >= 0.999,
-        "configuration agreement {config_rate}"
-    );
+    assert!(config_rate >= 0.999, "configuration agreement {config_rate}");
     assert!(motion_rate >= 0.995, "motion agreement {motion_rate}");
-    assert!(
-        config_unexplained.is_empty(),
-        "unexplained configuration disagreements: {config_unexplained:?}"
-    );
+    assert!(config_unexplained.is_empty(), "unexplained configuration disagreements: {config_unexplained:?}");
     assert_eq!(motion_unexplained, 0, "motions VAMP rejects but we accept");
 }

@@ -45,48 +45,26 @@ pub struct ArmSimulator {
 }
 
 impl ArmSimulator {
-    pub fn new(
-        model: RobotModel,
-        q: JointVector,
-        qd: JointVector,
-        dt: f64,
-    ) -> Result<Self, SimError> {
+    pub fn new(model: RobotModel, q: JointVector, qd: JointVector, dt: f64) -> Result<Self, SimError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(SimError::InvalidStep(dt));
         }
-        Ok(ArmSimulator {
-            model,
-            q,
-            qd,
-            time: 0.0,
-            dt,
-            ws: DynamicsWorkspace::default(),
-        })
+        Ok(ArmSimulator { model, q, qd, time: 0.0, dt, ws: DynamicsWorkspace::default() })
     }
 
-    fn acceleration(
-        &mut self,
-        q: &JointVector,
-        qd: &JointVector,
-        tau: &JointVector,
-    ) -> Result<JointVector, SimError> {
+    fn acceleration(&mut self, q: &JointVector, qd: &JointVector, tau: &JointVector) -> Result<JointVector, SimError> {
         aba(&self.model, &mut self.ws, q, qd, tau).map_err(|e| SimError::Dynamics(e.to_string()))
     }
 
     /// One RK4 step with torque `tau`; then limits and (when a checker is given) collisions.
-    pub fn step(
-        &mut self,
-        tau: &JointVector,
-        checker: Option<&CollisionChecker>,
-    ) -> Result<StepEvent, SimError> {
+    pub fn step(&mut self, tau: &JointVector, checker: Option<&CollisionChecker>) -> Result<StepEvent, SimError> {
         if tau.iter().any(|t| !t.is_finite()) {
             return Err(SimError::NonFiniteTorque);
         }
         let h = self.dt;
         let (q0, v0) = (self.q, self.qd);
-        let add = |a: &JointVector, b: &JointVector, s: f64| -> JointVector {
-            std::array::from_fn(|i| a[i] + b[i] * s)
-        };
+        let add =
+            |a: &JointVector, b: &JointVector, s: f64| -> JointVector { std::array::from_fn(|i| a[i] + b[i] * s) };
         let a1 = self.acceleration(&q0, &v0, tau)?;
         let (q2, v2) = (add(&q0, &v0, h / 2.0), add(&v0, &a1, h / 2.0));
         let a2 = self.acceleration(&q2, &v2, tau)?;
@@ -138,11 +116,7 @@ pub struct Ball {
 
 impl Ball {
     pub fn new(position: [f64; 3], velocity: [f64; 3]) -> Ball {
-        Ball {
-            position,
-            velocity,
-            gravity: 9.81,
-        }
+        Ball { position, velocity, gravity: 9.81 }
     }
 
     /// Closed-form state at time `t`.
@@ -152,22 +126,13 @@ impl Ball {
             self.position[1] + self.velocity[1] * t,
             self.position[2] + self.velocity[2] * t - 0.5 * self.gravity * t * t,
         ];
-        let v = [
-            self.velocity[0],
-            self.velocity[1],
-            self.velocity[2] - self.gravity * t,
-        ];
+        let v = [self.velocity[0], self.velocity[1], self.velocity[2] - self.gravity * t];
         (p, v)
     }
 
     /// Launch velocity that takes the ball from `from` to `to` with horizontal speed `vx`
     /// along x (|vx| > 0), by ballistics: flight time |dx| / |vx|.
-    pub fn launch_velocity(
-        from: [f64; 3],
-        to: [f64; 3],
-        vx: f64,
-        gravity: f64,
-    ) -> Option<([f64; 3], f64)> {
+    pub fn launch_velocity(from: [f64; 3], to: [f64; 3], vx: f64, gravity: f64) -> Option<([f64; 3], f64)> {
         let dx = to[0] - from[0];
         if vx.abs() < 1e-9 || dx.abs() < 1e-9 || dx.signum() != vx.signum() {
             return None;

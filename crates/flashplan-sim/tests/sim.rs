@@ -26,11 +26,7 @@ fn kinetic_energy_is_conserved_without_gravity_and_torque() {
         assert_eq!(sim.step(&[0.0; 7], None).unwrap(), StepEvent::Ok);
     }
     let e1 = sim.kinetic_energy();
-    assert!(
-        ((e1 - e0) / e0).abs() < 1e-6,
-        "energy drift {}",
-        (e1 - e0) / e0
-    );
+    assert!(((e1 - e0) / e0).abs() < 1e-6, "energy drift {}", (e1 - e0) / e0);
     assert!((sim.time - 1.0).abs() < 1e-9);
 }
 
@@ -45,22 +41,9 @@ fn falling_arm_matches_a_fine_step_reference() {
             reference.step(&[0.0; 7], None).unwrap();
         }
     }
-    let err = sim
-        .q
-        .iter()
-        .zip(&reference.q)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    let moved = sim
-        .q
-        .iter()
-        .zip(&Q0)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    assert!(
-        moved > 0.05,
-        "the unactuated arm falls ({moved} rad in 0.2 s)"
-    );
+    let err = sim.q.iter().zip(&reference.q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let moved = sim.q.iter().zip(&Q0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(moved > 0.05, "the unactuated arm falls ({moved} rad in 0.2 s)");
     assert!(err < 1e-6, "1 kHz RK4 vs 20 kHz reference: {err} rad");
 }
 
@@ -73,9 +56,7 @@ fn computed_torque_tracks_a_slow_trajectory_within_a_millimetre() {
     let mut sim = ArmSimulator::new(m.clone(), Q0, [0.0; 7], DEFAULT_DT).unwrap();
     let mut ctrl = Controller::new(
         Gains::for_model(&m, DEFAULT_BANDWIDTH),
-        ControlMode::ComputedTorque {
-            bandwidth: DEFAULT_BANDWIDTH,
-        },
+        ControlMode::ComputedTorque { bandwidth: DEFAULT_BANDWIDTH },
     );
     let mut poses = FramePoses::default();
     let ee = |q: &JointVector, poses: &mut FramePoses| {
@@ -100,10 +81,7 @@ fn computed_torque_tracks_a_slow_trajectory_within_a_millimetre() {
 #[test]
 fn torques_saturate_at_the_profile_limits() {
     let m = model();
-    let mut ctrl = Controller::new(
-        Gains::for_model(&m, DEFAULT_BANDWIDTH),
-        ControlMode::PdGravity,
-    );
+    let mut ctrl = Controller::new(Gains::for_model(&m, DEFAULT_BANDWIDTH), ControlMode::PdGravity);
     let far: JointVector = std::array::from_fn(|i| Q0[i] + 1.0);
     let tau = ctrl.torque(&m, &Q0, &[0.0; 7], &far, &[0.0; 7], &[0.0; 7]);
     for (t, limit) in tau.iter().zip(&m.effort_limits) {
@@ -124,10 +102,7 @@ fn ballistics_are_exact() {
     }
     assert!((t - 4.0 / 7.0).abs() < 1e-15);
     assert!((vel[2] - (v[2] - 9.81 * t)).abs() < 1e-12);
-    assert!(
-        Ball::launch_velocity(from, to, 7.0, 9.81).is_none(),
-        "thrown away from the plane"
-    );
+    assert!(Ball::launch_velocity(from, to, 7.0, 9.81).is_none(), "thrown away from the plane");
 }
 
 #[test]
@@ -137,14 +112,9 @@ fn collisions_and_joint_limits_are_detected() {
     let mut poses = FramePoses::default();
     forward_kinematics(&m, &Q0, &mut poses);
     let p = end_effector_pose(&m, &poses).position;
-    let scene = Scene::new(
-        vec![AlignedBox {
-            center: [p.x, p.y, p.z - 0.2],
-            size: [0.4, 0.4, 0.1],
-        }],
-        m.default_floor_z,
-    )
-    .unwrap();
+    let scene =
+        Scene::new(vec![AlignedBox { center: [p.x, p.y, p.z - 0.2], size: [0.4, 0.4, 0.1] }], m.default_floor_z)
+            .unwrap();
     let checker = CollisionChecker::new(&m, &scene).unwrap();
     assert!(checker.is_valid(&Q0));
     let mut sim = ArmSimulator::new(m.clone(), Q0, [0.0; 7], DEFAULT_DT).unwrap();
@@ -159,13 +129,7 @@ fn collisions_and_joint_limits_are_detected() {
 
     let mut q = Q0;
     q[0] = m.joints[0].upper - 1e-3;
-    let mut sim = ArmSimulator::new(
-        m.clone(),
-        q,
-        [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        DEFAULT_DT,
-    )
-    .unwrap();
+    let mut sim = ArmSimulator::new(m.clone(), q, [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], DEFAULT_DT).unwrap();
     let mut limit = None;
     for _ in 0..10 {
         if let StepEvent::JointLimit { joint } = sim.step(&[0.0; 7], None).unwrap() {
@@ -191,11 +155,6 @@ fn pd_with_gravity_compensation_holds_and_reaches_a_setpoint() {
         let tau = ctrl.torque(&m, &sim.q, &sim.qd, &target, &[0.0; 7], &[0.0; 7]);
         sim.step(&tau, None).unwrap();
     }
-    let err = sim
-        .q
-        .iter()
-        .zip(&target)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let err = sim.q.iter().zip(&target).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(err < 1e-3, "PD regulation error {err} rad");
 }

@@ -20,10 +20,7 @@ pub struct BiTrrt {
 
 impl Default for BiTrrt {
     fn default() -> Self {
-        BiTrrt {
-            range: 0.0,
-            transition: Transition::default(),
-        }
+        BiTrrt { range: 0.0, transition: Transition::default() }
     }
 }
 
@@ -39,13 +36,7 @@ enum Step {
     Reached(usize),
 }
 
-fn extend(
-    ctx: &mut PlanningContext,
-    t: &mut CostTree,
-    target: &JointVector,
-    range: f64,
-    rng: &mut ChaCha8Rng,
-) -> Step {
+fn extend(ctx: &mut PlanningContext, t: &mut CostTree, target: &JointVector, range: f64, rng: &mut ChaCha8Rng) -> Step {
     let near = t.tree.nearest(target);
     let from = t.tree.states[near];
     let q = StateSpace::steer(&from, target, range);
@@ -82,26 +73,16 @@ impl Planner for BiTrrt {
         let range = resolve_range(self.range, ctx);
         let c0 = state_cost(ctx, q_init);
         let c1 = state_cost(ctx, q_goal);
-        let mut start = CostTree {
-            tree: Tree::with_root(*q_init),
-            costs: vec![c0],
-            ts: TransitionState::new(self.transition, c0),
-        };
-        let mut goal = CostTree {
-            tree: Tree::with_root(*q_goal),
-            costs: vec![c1],
-            ts: TransitionState::new(self.transition, c1),
-        };
+        let mut start =
+            CostTree { tree: Tree::with_root(*q_init), costs: vec![c0], ts: TransitionState::new(self.transition, c0) };
+        let mut goal =
+            CostTree { tree: Tree::with_root(*q_goal), costs: vec![c1], ts: TransitionState::new(self.transition, c1) };
         let mut from_start = true;
         let mut it = 0;
         while !term.should_stop(it) {
             it += 1;
             let q_rand = ctx.space.sample_uniform(rng);
-            let (a, b) = if from_start {
-                (&mut start, &mut goal)
-            } else {
-                (&mut goal, &mut start)
-            };
+            let (a, b) = if from_start { (&mut start, &mut goal) } else { (&mut goal, &mut start) };
             if let Step::Advanced(id) | Step::Reached(id) = extend(ctx, a, &q_rand, range, rng) {
                 let target = a.tree.states[id];
                 loop {
@@ -119,9 +100,6 @@ impl Planner for BiTrrt {
             }
             from_start = !from_start;
         }
-        Outcome {
-            path: None,
-            iterations: it,
-        }
+        Outcome { path: None, iterations: it }
     }
 }

@@ -19,10 +19,7 @@ pub struct Est {
 
 impl Default for Est {
     fn default() -> Self {
-        Est {
-            range: 0.0,
-            goal_bias: 0.05,
-        }
+        Est { range: 0.0, goal_bias: 0.05 }
     }
 }
 
@@ -58,11 +55,7 @@ impl Planner for Est {
                 }
             }
             let from = tree.states[chosen];
-            let target = if unit(rng) < self.goal_bias {
-                *q_goal
-            } else {
-                ctx.space.sample_near(&from, range, rng)
-            };
+            let target = if unit(rng) < self.goal_bias { *q_goal } else { ctx.space.sample_near(&from, range, rng) };
             let q_new = StateSpace::steer(&from, &target, range);
             if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(&from, &q_new) {
                 continue;
@@ -79,15 +72,9 @@ impl Planner for Est {
             density.push(own);
             weight_sum += 1.0 / (1.0 + own as f64);
             if q_new == *q_goal {
-                return Outcome {
-                    path: Some(tree.path_to(id)),
-                    iterations: it,
-                };
+                return Outcome { path: Some(tree.path_to(id)), iterations: it };
             }
         }
-        Outcome {
-            path: None,
-            iterations: it,
-        }
+        Outcome { path: None, iterations: it }
     }
 }

@@ -39,39 +39,18 @@ pub trait Planner: Send {
 
 /// Names accepted by [`planner_by_name`] (`rrtstar` stops at the first solution;
 /// `rrtstar-anytime` keeps improving until the termination condition).
-pub const PLANNER_NAMES: [&str; 9] = [
-    "rrt",
-    "prm",
-    "rrtstar",
-    "rrtstar-anytime",
-    "rrtconnect",
-    "trrt",
-    "bitrrt",
-    "pdst",
-    "est",
-];
+pub const PLANNER_NAMES: [&str; 9] =
+    ["rrt", "prm", "rrtstar", "rrtstar-anytime", "rrtconnect", "trrt", "bitrrt", "pdst", "est"];
 
 /// The eight planners of the paper (RRT* in first-solution mode).
-pub const PAPER_PLANNERS: [&str; 8] = [
-    "rrt",
-    "prm",
-    "rrtstar",
-    "rrtconnect",
-    "trrt",
-    "bitrrt",
-    "pdst",
-    "est",
-];
+pub const PAPER_PLANNERS: [&str; 8] = ["rrt", "prm", "rrtstar", "rrtconnect", "trrt", "bitrrt", "pdst", "est"];
 
 pub fn planner_by_name(name: &str) -> Option<Box<dyn Planner>> {
     Some(match name {
         "rrt" => Box::new(rrt::Rrt::default()),
         "prm" => Box::new(prm::Prm::default()),
         "rrtstar" => Box::new(rrt_star::RrtStar::default()),
-        "rrtstar-anytime" => Box::new(rrt_star::RrtStar {
-            anytime: true,
-            ..Default::default()
-        }),
+        "rrtstar-anytime" => Box::new(rrt_star::RrtStar { anytime: true, ..Default::default() }),
         "rrtconnect" => Box::new(rrt_connect::RrtConnect::default()),
         "trrt" => Box::new(trrt::Trrt::default()),
         "bitrrt" => Box::new(bitrrt::BiTrrt::default()),

@@ -22,10 +22,7 @@ pub struct Pdst {
 
 impl Default for Pdst {
     fn default() -> Self {
-        Pdst {
-            range: 0.0,
-            goal_bias: 0.05,
-        }
+        Pdst { range: 0.0, goal_bias: 0.05 }
     }
 }
 
@@ -64,21 +61,10 @@ impl Planner for Pdst {
     ) -> Outcome {
         let range = resolve_range(self.range, ctx);
         let (lo, hi) = (ctx.space.lower, ctx.space.upper);
-        let project = |q: &JointVector| -> [f64; PROJECTED] {
-            std::array::from_fn(|i| (q[i] - lo[i]) / (hi[i] - lo[i]))
-        };
-        let mut cells = vec![Cell {
-            lo: [0.0; PROJECTED],
-            hi: [1.0; PROJECTED],
-            depth: 0,
-        }];
-        let mut motions = vec![Motion {
-            start: *q_init,
-            end: *q_init,
-            parent: NO_PARENT,
-            selections: 0,
-            cell: 0,
-        }];
+        let project =
+            |q: &JointVector| -> [f64; PROJECTED] { std::array::from_fn(|i| (q[i] - lo[i]) / (hi[i] - lo[i])) };
+        let mut cells = vec![Cell { lo: [0.0; PROJECTED], hi: [1.0; PROJECTED], depth: 0 }];
+        let mut motions = vec![Motion { start: *q_init, end: *q_init, parent: NO_PARENT, selections: 0, cell: 0 }];
         // Cells are split in place (lower half keeps the index), so all cells are leaves and
         // they tile the unit box.
         let cell_of = |cells: &[Cell], p: &[f64; PROJECTED]| -> u32 {
@@ -93,22 +79,10 @@ impl Planner for Pdst {
             let (sel, _) = motions
                 .iter()
                 .enumerate()
-                .map(|(i, m)| {
-                    (
-                        i,
-                        cells[m.cell as usize].volume() / (1.0 + m.selections as f64),
-                    )
-                })
-                .fold(
-                    (0, f64::NEG_INFINITY),
-                    |best, x| if x.1 > best.1 { x } else { best },
-                );
+                .map(|(i, m)| (i, cells[m.cell as usize].volume() / (1.0 + m.selections as f64)))
+                .fold((0, f64::NEG_INFINITY), |best, x| if x.1 > best.1 { x } else { best });
             let from = StateSpace::interpolate(&motions[sel].start, &motions[sel].end, unit(rng));
-            let target = if unit(rng) < self.goal_bias {
-                *q_goal
-            } else {
-                ctx.space.sample_uniform(rng)
-            };
+            let target = if unit(rng) < self.goal_bias { *q_goal } else { ctx.space.sample_uniform(rng) };
             let q_new = StateSpace::steer(&from, &target, range);
             motions[sel].selections += 1;
             // Split the selected motion's cell in two along its next axis; motions keep the half
@@ -117,11 +91,7 @@ impl Planner for Pdst {
             if cells[c].depth < 30 {
                 let axis = cells[c].depth as usize % PROJECTED;
                 let mid = 0.5 * (cells[c].lo[axis] + cells[c].hi[axis]);
-                let mut upper = Cell {
-                    lo: cells[c].lo,
-                    hi: cells[c].hi,
-                    depth: cells[c].depth + 1,
-                };
+                let mut upper = Cell { lo: cells[c].lo, hi: cells[c].hi, depth: cells[c].depth + 1 };
                 upper.lo[axis] = mid;
                 cells[c].hi[axis] = mid;
                 cells[c].depth += 1;
@@ -137,13 +107,7 @@ impl Planner for Pdst {
                 continue;
             }
             let cell = cell_of(&cells, &project(&q_new));
-            motions.push(Motion {
-                start: from,
-                end: q_new,
-                parent: sel as u32,
-                selections: 0,
-                cell,
-            });
+            motions.push(Motion { start: from, end: q_new, parent: sel as u32, selections: 0, cell });
             if q_new == *q_goal {
                 // Each motion starts on its parent's segment: the path visits the start points.
                 let mut chain = Vec::new();
@@ -159,15 +123,9 @@ impl Planner for Pdst {
                 }
                 path.push(*q_goal);
                 path.dedup();
-                return Outcome {
-                    path: Some(path),
-                    iterations: it,
-                };
+                return Outcome { path: Some(path), iterations: it };
             }
         }
-        Outcome {
-            path: None,
-            iterations: it,
-        }
+        Outcome { path: None, iterations: it }
     }
 }

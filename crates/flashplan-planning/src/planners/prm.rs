@@ -138,27 +138,17 @@ impl Planner for Prm {
         term: &mut Termination,
         rng: &mut ChaCha8Rng,
     ) -> Outcome {
-        let mut map = Roadmap {
-            states: Vec::new(),
-            edges: Vec::new(),
-            component: Vec::new(),
-        };
+        let mut map = Roadmap { states: Vec::new(), edges: Vec::new(), component: Vec::new() };
         let start = map.add(*q_init);
         let goal = map.add(*q_goal);
         map.connect(ctx, goal, self.neighbors);
         let mut it = 0;
         loop {
             if map.find(start) == map.find(goal) {
-                return Outcome {
-                    path: map.shortest_path(start, goal),
-                    iterations: it,
-                };
+                return Outcome { path: map.shortest_path(start, goal), iterations: it };
             }
             if term.should_stop(it) {
-                return Outcome {
-                    path: None,
-                    iterations: it,
-                };
+                return Outcome { path: None, iterations: it };
             }
             it += 1;
             let q = ctx.space.sample_uniform(rng);

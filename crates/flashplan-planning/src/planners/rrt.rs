@@ -18,10 +18,7 @@ pub struct Rrt {
 
 impl Default for Rrt {
     fn default() -> Self {
-        Rrt {
-            range: 0.0,
-            goal_bias: 0.05,
-        }
+        Rrt { range: 0.0, goal_bias: 0.05 }
     }
 }
 
@@ -51,15 +48,9 @@ impl Planner for Rrt {
             }
             let id = tree.add(q_new, near);
             if q_new == *q_goal {
-                return Outcome {
-                    path: Some(tree.path_to(id)),
-                    iterations: it,
-                };
+                return Outcome { path: Some(tree.path_to(id)), iterations: it };
             }
         }
-        Outcome {
-            path: None,
-            iterations: it,
-        }
+        Outcome { path: None, iterations: it }
     }
 }

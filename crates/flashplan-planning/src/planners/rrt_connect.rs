@@ -20,10 +20,7 @@ pub struct RrtConnect {
 
 impl Default for RrtConnect {
     fn default() -> Self {
-        RrtConnect {
-            range: 0.0,
-            check_direct: true,
-        }
+        RrtConnect { range: 0.0, check_direct: true }
     }
 }
 
@@ -62,10 +59,7 @@ impl Planner for RrtConnect {
         rng: &mut ChaCha8Rng,
     ) -> Outcome {
         if self.check_direct && ctx.is_motion_valid(q_init, q_goal) {
-            return Outcome {
-                path: Some(vec![*q_init, *q_goal]),
-                iterations: 0,
-            };
+            return Outcome { path: Some(vec![*q_init, *q_goal]), iterations: 0 };
         }
         let range = resolve_range(self.range, ctx);
         let mut start_tree = Tree::with_root(*q_init);
@@ -75,11 +69,7 @@ impl Planner for RrtConnect {
         while !term.should_stop(it) {
             it += 1;
             let q_rand = ctx.space.sample_uniform(rng);
-            let (a, b) = if from_start {
-                (&mut start_tree, &mut goal_tree)
-            } else {
-                (&mut goal_tree, &mut start_tree)
-            };
+            let (a, b) = if from_start { (&mut start_tree, &mut goal_tree) } else { (&mut goal_tree, &mut start_tree) };
             let new_a = match extend(ctx, a, &q_rand, range) {
                 Extend::Trapped => None,
                 Extend::Advanced(id) | Extend::Reached(id) => Some(id),
@@ -91,19 +81,13 @@ impl Planner for RrtConnect {
                         Extend::Advanced(_) => continue,
                         Extend::Trapped => break,
                         Extend::Reached(new_b) => {
-                            return Outcome {
-                                path: Some(join_trees(a, new_a, b, new_b, from_start)),
-                                iterations: it,
-                            };
+                            return Outcome { path: Some(join_trees(a, new_a, b, new_b, from_start)), iterations: it };
                         }
                     }
                 }
             }
             from_start = !from_start;
         }
-        Outcome {
-            path: None,
-            iterations: it,
-        }
+        Outcome { path: None, iterations: it }
     }
 }

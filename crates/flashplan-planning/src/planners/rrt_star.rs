@@ -22,12 +22,7 @@ pub struct RrtStar {
 
 impl Default for RrtStar {
     fn default() -> Self {
-        RrtStar {
-            range: 0.0,
-            goal_bias: 0.05,
-            rewire_factor: 1.1,
-            anytime: false,
-        }
+        RrtStar { range: 0.0, goal_bias: 0.05, rewire_factor: 1.1, anytime: false }
     }
 }
 
@@ -51,14 +46,9 @@ impl Planner for RrtStar {
         let range = resolve_range(self.range, ctx);
         let d = DOF as f64;
         // gamma_RRG (OMPL): rewire * 2 (1 + 1/d)^(1/d) (measure / unit-ball volume)^(1/d).
-        let measure: f64 = (0..DOF)
-            .map(|i| ctx.space.upper[i] - ctx.space.lower[i])
-            .product();
+        let measure: f64 = (0..DOF).map(|i| ctx.space.upper[i] - ctx.space.lower[i]).product();
         let unit_ball = std::f64::consts::PI.powf(d / 2.0) / gamma_half_integer(DOF);
-        let gamma = self.rewire_factor
-            * 2.0
-            * (1.0 + 1.0 / d).powf(1.0 / d)
-            * (measure / unit_ball).powf(1.0 / d);
+        let gamma = self.rewire_factor * 2.0 * (1.0 + 1.0 / d).powf(1.0 / d) * (measure / unit_ball).powf(1.0 / d);
         let mut tree = Tree::with_root(*q_init);
         let mut cost = vec![0.0f64];
         let mut children: Vec<Vec<u32>> = vec![Vec::new()];
@@ -118,28 +108,18 @@ impl Planner for RrtStar {
             }
             if let Some(g) = best_goal {
                 if !self.anytime && term.first_solution {
-                    return Outcome {
-                        path: Some(tree.path_to(g)),
-                        iterations: it,
-                    };
+                    return Outcome { path: Some(tree.path_to(g)), iterations: it };
                 }
             }
         }
-        Outcome {
-            path: best_goal.map(|g| tree.path_to(g)),
-            iterations: it,
-        }
+        Outcome { path: best_goal.map(|g| tree.path_to(g)), iterations: it }
     }
 }
 
 /// Gamma(n/2 + 1), the denominator of the n-ball volume.
 fn gamma_half_integer(n: usize) -> f64 {
     // Gamma(k + 1) = k!; Gamma(k + 1/2) = (2k)! sqrt(pi) / (4^k k!).
-    let mut g = if n.is_multiple_of(2) {
-        1.0
-    } else {
-        std::f64::consts::PI.sqrt() / 2.0
-    };
+    let mut g = if n.is_multiple_of(2) { 1.0 } else { std::f64::consts::PI.sqrt() / 2.0 };
     let mut x = if n.is_multiple_of(2) { 1.0 } else { 1.5 };
     let target = n as f64 / 2.0 + 1.0;
     while x < target - 1e-9 {

@@ -111,11 +111,7 @@ pub struct Trrt {
 
 impl Default for Trrt {
     fn default() -> Self {
-        Trrt {
-            range: 0.0,
-            goal_bias: 0.05,
-            transition: Transition::default(),
-        }
+        Trrt { range: 0.0, goal_bias: 0.05, transition: Transition::default() }
     }
 }
 
@@ -147,23 +143,15 @@ impl Planner for Trrt {
                 continue;
             }
             let c = state_cost(ctx, &q_new);
-            if !ts.accept(c, costs[near], d, rng)
-                || !ctx.is_motion_valid(&tree.states[near], &q_new)
-            {
+            if !ts.accept(c, costs[near], d, rng) || !ctx.is_motion_valid(&tree.states[near], &q_new) {
                 continue;
             }
             let id = tree.add(q_new, near);
             costs.push(c);
             if q_new == *q_goal {
-                return Outcome {
-                    path: Some(tree.path_to(id)),
-                    iterations: it,
-                };
+                return Outcome { path: Some(tree.path_to(id)), iterations: it };
             }
         }
-        Outcome {
-            path: None,
-            iterations: it,
-        }
+        Outcome { path: None, iterations: it }
     }
 }
