@@ -323,3 +323,79 @@ fn bench_planners_writes_csvs_and_a_plot() {
     let png = std::fs::read(dir.join("latency.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 }
+
+#[test]
+fn timing_and_catch_commands() {
+    let dev = std::fs::read_to_string(repo("data/queries-dev.json")).unwrap();
+    let mut v: Value = serde_json::from_str(&dev).unwrap();
+    v["queries"] = Value::Array(v["queries"].as_array().unwrap()[..6].to_vec());
+    let queries = write("timing_q.json", &v.to_string());
+    let results = tmp("timing_r.json");
+    let out = flashplan(&[
+        "plan",
+        "--planner",
+        "rrtconnect",
+        "--queries",
+        &queries,
+        "--out",
+        results.to_str().unwrap(),
+        "--end-effector",
+        "hand",
+    ]);
+    assert!(out.status.success());
+    let out = flashplan(&["timing", "--results", results.to_str().unwrap(), "--end-effector", "hand"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let t: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let paths = t["paths"].as_array().unwrap();
+    assert!(!paths.is_empty());
+    for p in paths {
+        assert!(p["t_star"].as_f64().unwrap() > 0.0);
+        assert!(["torque", "velocity"].contains(&p["binding"].as_str().unwrap()));
+    }
+    assert_clear_error(&flashplan(&["timing", "--results", results.to_str().unwrap(), "--alpha", "0"]), &["alpha"]);
+
+    let dir = tmp("catch_out");
+    let out = flashplan(&[
+        "catch",
+        "--planners",
+        "rrtconnect,prm",
+        "--episodes",
+        "4",
+        "--sweep-throws",
+        "2",
+        "--sweep-min",
+        "8",
+        "--sweep-max",
+        "8.25",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = std::fs::read_to_string(dir.join("table1.csv")).unwrap();
+    assert!(table.starts_with("planner,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,vx75,vx50"));
+    assert_eq!(table.lines().count(), 3);
+    let episodes = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();
+    assert_eq!(episodes.lines().count(), 1 + 2 * 4 + 2 * 2 * 2);
+    assert!(std::fs::read_to_string(dir.join("table1.md")).unwrap().contains("| rrtconnect |"));
+    let lat = write("latency.txt", "1.5\n300\n");
+    let out = flashplan(&[
+        "catch",
+        "--planners",
+        "rrtconnect",
+        "--episodes",
+        "2",
+        "--sweep-throws",
+        "0",
+        "--latency",
+        &format!("replay:{lat}"),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    assert!(std::fs::read_to_string(dir.join("table1.md")).unwrap().contains("replayed latency"));
+    assert_clear_error(
+        &flashplan(&["catch", "--planners", "nope", "--out", dir.to_str().unwrap()]),
+        &["unknown planner"],
+    );
+    assert_clear_error(&flashplan(&["catch", "--latency", "live", "--out", dir.to_str().unwrap()]), &["replay:FILE"]);
+}
