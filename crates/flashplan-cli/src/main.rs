@@ -7,9 +7,11 @@ use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 
 mod bench_cmd;
 mod catch_cmd;
+mod figures_cmd;
 mod ik_cmd;
 mod plan_cmd;
 mod plot;
+mod report_cmd;
 mod robot_cmd;
 mod scene_cmd;
 mod timing_cmd;
@@ -78,6 +80,13 @@ enum Command {
     Timing(timing_cmd::TimingArgs),
     /// Ball catching with several planners on the same throws: Table I (SPEC 6).
     Catch(catch_cmd::CatchArgs),
+    /// Regenerate Fig. 4-7 and Table I into one directory with an index.md.
+    Report(report_cmd::ReportArgs),
+    /// The paper's figures 5-7 as PNG files.
+    Figures {
+        #[command(subcommand)]
+        command: figures_cmd::FiguresCommand,
+    },
     /// Timing loops for the hot paths (JSON out), used with the peer scripts in bench/peers/.
     Bench {
         #[command(subcommand)]
@@ -95,6 +104,8 @@ fn main() -> ExitCode {
         Command::Plan(a) => plan_cmd::run_plan(a),
         Command::Timing(a) => timing_cmd::run(a),
         Command::Catch(a) => catch_cmd::run(a),
+        Command::Report(a) => report_cmd::run(a),
+        Command::Figures { command } => figures_cmd::run(command),
         Command::Bench { command } => bench_cmd::run(command),
     };
     match result {

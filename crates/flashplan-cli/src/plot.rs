@@ -67,3 +67,174 @@ pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) 
     root.present().map_err(err)?;
     Ok(())
 }
+
+/// Several named series over a shared x axis, drawn as lines in one panel.
+pub struct Panel<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+    /// Markers (x, y) drawn as circles, e.g. goal values.
+    pub markers: Vec<(f64, f64)>,
+}
+
+/// Panels stacked vertically in one PNG.
+pub fn line_panels(path: &Path, panels: &[Panel]) -> Result<(), String> {
+    register_font();
+    let root = BitMapBackend::new(path, (900, 380 * panels.len() as u32)).into_drawing_area();
+    let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
+    root.fill(&WHITE).map_err(err)?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (area, panel) in areas.iter().zip(panels) {
+        let pts = panel.series.iter().flat_map(|(_, s)| s.iter()).chain(panel.markers.iter());
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for &(x, y) in pts {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if !x0.is_finite() {
+            continue;
+        }
+        let pad = 0.05 * (y1 - y0).max(1e-9);
+        let mut chart = ChartBuilder::on(area)
+            .caption(panel.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
+            .map_err(err)?;
+        chart.configure_mesh().x_desc(panel.x_label).y_desc(panel.y_label).draw().map_err(err)?;
+        for (k, (name, s)) in panel.series.iter().enumerate() {
+            let color = Palette99::pick(k).to_rgba();
+            chart
+                .draw_series(LineSeries::new(s.iter().copied(), color.stroke_width(2)))
+                .map_err(err)?
+                .label(name.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        }
+        chart.draw_series(panel.markers.iter().map(|&(x, y)| Circle::new((x, y), 5, BLACK.filled()))).map_err(err)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// A heat map of `values` on a regular grid (None = no value, drawn grey), with a colour bar
+/// legend in the title range.
+pub fn heat_map(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    grid: &[Vec<Option<f64>>],
+) -> Result<(), String> {
+    register_font();
+    let values: Vec<f64> = grid.iter().flatten().flatten().copied().collect();
+    if values.is_empty() {
+        return Err("no values to plot".into());
+    }
+    let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let root = BitMapBackend::new(path, (760, 700)).into_drawing_area();
+    let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
+    root.fill(&WHITE).map_err(err)?;
+    let caption = format!("{title} (min {lo:.0}, max {hi:.0})");
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 17))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x_range.0..x_range.1, y_range.0..y_range.1)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(x_label).y_desc(y_label).disable_mesh().draw().map_err(err)?;
+    let ny = grid.len();
+    let nx = grid.first().map_or(0, |r| r.len());
+    let dx = (x_range.1 - x_range.0) / nx as f64;
+    let dy = (y_range.1 - y_range.0) / ny as f64;
+    chart
+        .draw_series(grid.iter().enumerate().flat_map(|(j, row)| {
+            row.iter().enumerate().map(move |(i, v)| {
+                let color = match v {
+                    // Log colour scale: latency spans decades.
+                    Some(v) => {
+                        let t = if hi > lo {
+                            (v.max(1e-9).ln() - lo.max(1e-9).ln()) / (hi.ln() - lo.max(1e-9).ln())
+                        } else {
+                            0.0
+                        };
+                        ViridisRGB::get_color(t.clamp(0.0, 1.0))
+                    }
+                    None => RGBColor(220, 220, 220),
+                };
+                let (x, y) = (x_range.0 + i as f64 * dx, y_range.0 + j as f64 * dy);
+                Rectangle::new([(x, y), (x + dx, y + dy)], color.filled())
+            })
+        }))
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Paths drawn in two projections (top x-y, side x-z) with boxes as rectangles.
+pub fn path_projections(
+    path: &Path,
+    title: &str,
+    boxes: &[([f64; 3], [f64; 3])],
+    paths: &[(String, Vec<[f64; 3]>)],
+) -> Result<(), String> {
+    register_font();
+    let root = BitMapBackend::new(path, (1100, 520)).into_drawing_area();
+    let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
+    let halves = root.split_evenly((1, 2));
+    for (half, (a, b, name)) in halves.iter().zip([(0usize, 1usize, "top view (x, y)"), (0, 2, "side view (x, z)")]) {
+        let y_range = if b == 1 { -0.9..0.9 } else { -0.05..1.3 };
+        let mut chart = ChartBuilder::on(half)
+            .caption(name, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-0.4..1.0, y_range)
+            .map_err(err)?;
+        chart.configure_mesh().x_desc("x (m)").y_desc(if b == 1 { "y (m)" } else { "z (m)" }).draw().map_err(err)?;
+        chart
+            .draw_series(boxes.iter().map(|(lo, hi)| {
+                Rectangle::new([(lo[a], lo[b]), (hi[a], hi[b])], RGBColor(200, 80, 80).mix(0.35).filled())
+            }))
+            .map_err(err)?;
+        for (k, (label, pts)) in paths.iter().enumerate() {
+            let color = Palette99::pick(k).to_rgba();
+            chart
+                .draw_series(LineSeries::new(pts.iter().map(|p| (p[a], p[b])), color.stroke_width(2)))
+                .map_err(err)?
+                .label(label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+            if let (Some(s), Some(e)) = (pts.first(), pts.last()) {
+                chart
+                    .draw_series([
+                        Circle::new((s[a], s[b]), 5, color.filled()),
+                        Circle::new((e[a], e[b]), 5, BLACK.filled()),
+                    ])
+                    .map_err(err)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
+    }
+    Ok(())
+}

@@ -399,3 +399,21 @@ fn timing_and_catch_commands() {
     );
     assert_clear_error(&flashplan(&["catch", "--latency", "live", "--out", dir.to_str().unwrap()]), &["replay:FILE"]);
 }
+
+#[test]
+fn quick_report_regenerates_figures_and_table() {
+    let dir = tmp("report");
+    let out = flashplan(&["report", "--quick", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let index = std::fs::read_to_string(dir.join("index.md")).unwrap();
+    for needle in ["Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Table I", "| rrtconnect |"] {
+        assert!(index.contains(needle), "{needle} missing from index.md");
+    }
+    for png in ["fig4/latency.png", "figures/trajectory_rrtconnect.png", "figures/spatial_rrtconnect.png"] {
+        assert_eq!(&std::fs::read(dir.join(png)).unwrap()[1..4], b"PNG", "{png}");
+    }
+    assert!(std::fs::read_dir(dir.join("figures"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .any(|e| e.file_name().to_string_lossy().starts_with("paths_")));
+}

@@ -1,0 +1,253 @@
+//! `flashplan figures trajectory|paths|spatial`: Figs. 5-7 of the paper for a classical planner
+//! (the learned planner joins when it exists).
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Subcommand};
+use flashplan_control::timing::{TimingSamples, DEFAULT_SAMPLES};
+use flashplan_experiments::catching::{catch_rotation, CatchSetup, CatchTask};
+use flashplan_planning::path::{certify_executed_curve, ExecutedCurve};
+use flashplan_planning::{plan, PlanRequest, Termination};
+use flashplan_robot::dynamics::DynamicsWorkspace;
+use flashplan_robot::ik::{solve_ik, IkOptions};
+use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+use flashplan_robot::{JointVector, Pose};
+use flashplan_scene::{CollisionChecker, QueryFile, Scene};
+use flashplan_sim::Ball;
+use nalgebra::Vector3;
+
+use crate::plot::{heat_map, line_panels, path_projections, Panel};
+use crate::scene_cmd::progress_bar;
+use crate::RobotArgs;
+
+#[derive(Subcommand)]
+pub enum FiguresCommand {
+    /// Fig. 7: a time-normalized joint trajectory (goal marked) and its torques after time scaling.
+    Trajectory(FigureArgs),
+    /// Fig. 6: end-effector paths of the planners in three dev-set scenes, with the boxes.
+    Paths(FigureArgs),
+    /// Fig. 5: planning time over a grid of intercept points on the disk, q_init fixed.
+    Spatial(SpatialArgs),
+}
+
+#[derive(Args, Clone)]
+pub struct FigureArgs {
+    /// Comma-separated planners.
+    #[arg(long, default_value = "rrtconnect")]
+    planners: String,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    robot: RobotArgs,
+}
+
+#[derive(Args, Clone)]
+pub struct SpatialArgs {
+    #[command(flatten)]
+    common: FigureArgs,
+    /// Grid cells per side over the disk's bounding square.
+    #[arg(long, default_value_t = 15)]
+    grid: usize,
+    /// Planning runs per cell (median reported).
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+}
+
+pub fn run(cmd: FiguresCommand) -> Result<(), String> {
+    match cmd {
+        FiguresCommand::Trajectory(a) => trajectory(&a),
+        FiguresCommand::Paths(a) => paths(&a),
+        FiguresCommand::Spatial(a) => spatial(&a),
+    }
+}
+
+fn planners(list: &str) -> Result<Vec<String>, String> {
+    let v: Vec<String> = list.split(',').map(|s| s.trim().to_string()).collect();
+    for p in &v {
+        crate::plan_cmd::check_planner(p)?;
+    }
+    Ok(v)
+}
+
+fn mkdir(p: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))
+}
+
+/// The catch goal for an intercept point, with the ball thrown at `speed` from the launch
+/// point straight in front of it at 1.1 m.
+fn catch_goal(task: &CatchTask, checker: &CollisionChecker, intercept: [f64; 3], speed: f64) -> Option<JointVector> {
+    let launch = [task.setup.launch_x, intercept[1], 1.1];
+    let (v0, t) = Ball::launch_velocity(launch, intercept, -speed, task.setup.gravity)?;
+    let (_, v) = Ball::new(launch, v0).state(t);
+    let target = Pose { rotation: catch_rotation(v, -Vector3::z()), position: Vector3::from(intercept) };
+    let opts = IkOptions { free_roll: true, solutions: 8, ..IkOptions::default() };
+    solve_ik(&task.robot, &target, &task.q_ready, &opts, |q| checker.is_valid(q)).ok()?.ok().map(|s| s[0].q)
+}
+
+fn trajectory(args: &FigureArgs) -> Result<(), String> {
+    let robot = args.robot.load()?;
+    let task = CatchTask::new(robot.clone(), CatchSetup::default()).ok_or("no catch-ready configuration")?;
+    let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z)).map_err(|e| e.to_string())?;
+    mkdir(&args.out)?;
+    let intercept = [task.setup.plane_x, 0.15, 0.45];
+    let goal = catch_goal(&task, &checker, intercept, 8.0).ok_or("no IK solution for the figure's catch pose")?;
+    for name in planners(&args.planners)? {
+        let req = PlanRequest { termination: Termination::time_limit_s(1.0), seed: args.seed, simplify: true };
+        let r = plan(&name, &checker, &task.q_ready, &goal, &req).map_err(|e| e.to_string())?;
+        if !r.success {
+            return Err(format!("{name} found no path for the figure"));
+        }
+        let kind = certify_executed_curve(&checker, &r.path);
+        let curve = ExecutedCurve::through(kind, &r.path)?;
+        let mut ws = DynamicsWorkspace::default();
+        let samples = TimingSamples::new(&robot, &curve, DEFAULT_SAMPLES, &mut ws).map_err(|e| e.to_string())?;
+        let scaled = samples.solve(&robot, 1.0).map_err(|e| e.to_string())?;
+        let t = scaled.t_star.max(1e-9);
+        let joints: Vec<(String, Vec<(f64, f64)>)> = (0..7)
+            .map(|i| {
+                (
+                    format!("q{}", i + 1),
+                    (0..=200).map(|k| (k as f64 / 200.0, curve.position(k as f64 / 200.0)[i])).collect(),
+                )
+            })
+            .collect();
+        let torques: Vec<(String, Vec<(f64, f64)>)> = (0..7)
+            .map(|i| {
+                let pts = samples.s.iter().zip(samples.a.iter().zip(&samples.g));
+                (
+                    format!("tau{} / max", i + 1),
+                    pts.map(|(s, (a, g))| (s * t, (a[i] / (t * t) + g[i]) / robot.effort_limits[i])).collect(),
+                )
+            })
+            .collect();
+        let title_q = format!("{name}: time-normalized joint trajectory ({kind:?} curve), goal marked");
+        let title_t = format!(
+            "joint torques after time scaling: T* = {:.3} s ({:?}-bound, joint {})",
+            scaled.t_star, scaled.binding, scaled.binding_joint
+        );
+        let panels = [
+            Panel {
+                title: &title_q,
+                x_label: "s",
+                y_label: "q (rad)",
+                series: joints,
+                markers: goal.iter().map(|&g| (1.0, g)).collect(),
+            },
+            Panel { title: &title_t, x_label: "t (s)", y_label: "tau / tau_max", series: torques, markers: vec![] },
+        ];
+        let file = args.out.join(format!("trajectory_{name}.png"));
+        line_panels(&file, &panels)?;
+        eprintln!("wrote {}", file.display());
+    }
+    Ok(())
+}
+
+fn paths(args: &FigureArgs) -> Result<(), String> {
+    let robot = args.robot.load()?;
+    let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).map_err(|e| e.to_string())?;
+    mkdir(&args.out)?;
+    let names = planners(&args.planners)?;
+    let mut poses = FramePoses::default();
+    let mut drawn = 0;
+    for q in &dev.queries {
+        if drawn == 3 {
+            break;
+        }
+        let checker = CollisionChecker::new(&robot, &q.scene(dev.floor_z)).map_err(|e| e.to_string())?;
+        if !checker.is_valid(&q.q_init) || !checker.is_valid(&q.q_goal) || checker.is_motion_valid(&q.q_init, &q.q_goal)
+        {
+            continue; // three scenes where the straight line is blocked
+        }
+        let mut drawn_paths = Vec::new();
+        for name in &names {
+            let req = PlanRequest { termination: Termination::time_limit_s(2.0), seed: args.seed, simplify: true };
+            let r = plan(name, &checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+            if !r.success {
+                continue;
+            }
+            let curve = ExecutedCurve::through(
+                r.executed_curve.unwrap_or(flashplan_planning::path::CurveKind::Polyline),
+                &r.path,
+            )?;
+            let pts: Vec<[f64; 3]> = (0..=200)
+                .map(|k| {
+                    forward_kinematics(&robot, &curve.position(k as f64 / 200.0), &mut poses);
+                    let p = end_effector_pose(&robot, &poses).position;
+                    [p.x, p.y, p.z]
+                })
+                .collect();
+            drawn_paths.push((name.clone(), pts));
+        }
+        let boxes: Vec<([f64; 3], [f64; 3])> = q.boxes.iter().map(|b| (b.min(), b.max())).collect();
+        let file = args.out.join(format!("paths_query{}.png", q.id));
+        path_projections(
+            &file,
+            &format!("end-effector paths, dev query {} ({} boxes)", q.id, q.boxes.len()),
+            &boxes,
+            &drawn_paths,
+        )?;
+        eprintln!("wrote {}", file.display());
+        drawn += 1;
+    }
+    Ok(())
+}
+
+fn spatial(args: &SpatialArgs) -> Result<(), String> {
+    let a = &args.common;
+    let robot = a.robot.load()?;
+    let task = CatchTask::new(robot.clone(), CatchSetup::default()).ok_or("no catch-ready configuration")?;
+    let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z)).map_err(|e| e.to_string())?;
+    mkdir(&a.out)?;
+    let n = args.grid.max(2);
+    let (c, r) = (task.setup.disk_center, task.setup.disk_radius);
+    for name in planners(&a.planners)? {
+        let bar = progress_bar((n * n) as u64, &name);
+        let mut grid = vec![vec![None; n]; n];
+        let mut csv = String::from("y,z,median_planning_time_us\n");
+        for (j, row) in grid.iter_mut().enumerate() {
+            for (i, cell) in row.iter_mut().enumerate() {
+                bar.inc(1);
+                let y = c[1] - r + 2.0 * r * (i as f64 + 0.5) / n as f64;
+                let z = c[2] - r + 2.0 * r * (j as f64 + 0.5) / n as f64;
+                if (y - c[1]).powi(2) + (z - c[2]).powi(2) > r * r {
+                    continue;
+                }
+                let Some(goal) = catch_goal(&task, &checker, [task.setup.plane_x, y, z], 8.0) else { continue };
+                let mut times: Vec<f64> = (0..args.runs.max(1))
+                    .filter_map(|k| {
+                        let req = PlanRequest {
+                            termination: Termination::time_limit_s(1.0),
+                            seed: a.seed + k as u64,
+                            simplify: false,
+                        };
+                        let r = plan(&name, &checker, &task.q_ready, &goal, &req).ok()?;
+                        r.success.then_some(r.planning_time_us)
+                    })
+                    .collect();
+                if times.is_empty() {
+                    continue;
+                }
+                times.sort_by(f64::total_cmp);
+                let median = times[times.len() / 2];
+                *cell = Some(median);
+                csv.push_str(&format!("{y:.4},{z:.4},{median:.1}\n"));
+            }
+        }
+        bar.finish_and_clear();
+        let file = a.out.join(format!("spatial_{name}.png"));
+        heat_map(
+            &file,
+            &format!("{name}: median planning time (us) over intercept points"),
+            "y (m)",
+            "z (m)",
+            (c[1] - r, c[1] + r),
+            (c[2] - r, c[2] + r),
+            &grid,
+        )?;
+        std::fs::write(a.out.join(format!("spatial_{name}.csv")), csv).map_err(|e| e.to_string())?;
+        eprintln!("wrote {}", file.display());
+    }
+    Ok(())
+}
