@@ -7,6 +7,7 @@ use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 
 mod bench_cmd;
 mod catch_cmd;
+mod dataset_cmd;
 mod figures_cmd;
 mod ik_cmd;
 mod plan_cmd;
@@ -80,6 +81,11 @@ enum Command {
     Timing(timing_cmd::TimingArgs),
     /// Ball catching with several planners on the same throws: Table I (SPEC 6).
     Catch(catch_cmd::CatchArgs),
+    /// Expert datasets for the FlashPlan network (SPEC 4).
+    Dataset {
+        #[command(subcommand)]
+        command: dataset_cmd::DatasetCommand,
+    },
     /// Regenerate Fig. 4-7 and Table I into one directory with an index.md.
     Report(report_cmd::ReportArgs),
     /// The paper's figures 5-7 as PNG files.
@@ -104,6 +110,7 @@ fn main() -> ExitCode {
         Command::Plan(a) => plan_cmd::run_plan(a),
         Command::Timing(a) => timing_cmd::run(a),
         Command::Catch(a) => catch_cmd::run(a),
+        Command::Dataset { command } => dataset_cmd::run(command),
         Command::Report(a) => report_cmd::run(a),
         Command::Figures { command } => figures_cmd::run(command),
         Command::Bench { command } => bench_cmd::run(command),

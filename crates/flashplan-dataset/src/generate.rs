@@ -1,0 +1,181 @@
+//! Expert dataset generation (SPEC 4): random-boxes-v1 queries labelled by RRT-Connect with a
+//! fixed ITERATION budget (wall-clock budgets would make labels depend on the machine).
+//! - failure: infeasible, all path points q_init, s_i = i / (N - 1);
+//! - success: shortcut, RDP (tolerance 0.05 rad), re-timed by normalized arc length; shorter
+//!   paths are padded by repeating the last point at s = 1, longer ones reduced to N by RDP with
+//!   a target count; a reduced path must still be valid (polyline at the checker's resolution),
+//!   else the sample is dropped and counted.
+//!
+//! Sample `id` depends only on (seed, id): the output is identical for any thread count, and
+//! shards (`id % n == i`) merge into the same dataset.
+use flashplan_planning::path::{self, arc_length_times};
+use flashplan_planning::{plan, PlanRequest, Termination};
+use flashplan_robot::{JointVector, RobotModel};
+use flashplan_scene::{AlignedBox, CollisionChecker, GeneratorError, RandomBoxesV1};
+use rand_chacha::rand_core::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::encoding::{encode_context, encode_grid, Context};
+use crate::N_POINTS;
+
+/// The expert's fixed budget and the path post-processing.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct ExpertConfig {
+    pub max_iterations: u64,
+    pub shortcut_attempts: usize,
+    pub rdp_tolerance: f64,
+}
+
+impl Default for ExpertConfig {
+    fn default() -> Self {
+        ExpertConfig { max_iterations: 20_000, shortcut_attempts: 100, rdp_tolerance: 0.05 }
+    }
+}
+
+/// 0 train, 1 val, 2 test: 80/10/10 by id.
+pub fn split_of(id: u64) -> u8 {
+    match id % 10 {
+        8 => 1,
+        9 => 2,
+        _ => 0,
+    }
+}
+
+/// One labelled sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    pub id: u64,
+    pub split: u8,
+    pub feasible: bool,
+    pub context: Context,
+    pub grid: Vec<f32>,
+    pub s: [f32; N_POINTS],
+    /// Path points in radians.
+    pub q: [JointVector; N_POINTS],
+    pub q_init: JointVector,
+    pub q_goal: JointVector,
+    pub boxes: Vec<AlignedBox>,
+    /// Expert planning time (us); not part of the stored tensors (machine-dependent).
+    pub expert_us: f64,
+}
+
+/// What labelling one id gave.
+#[derive(Debug, Clone)]
+pub enum Labelled {
+    Sample(Box<Sample>),
+    /// Reduced to N points the path was no longer valid.
+    Dropped {
+        id: u64,
+    },
+}
+
+/// Labels query `id` of random-boxes-v1 (seed).
+pub fn label(
+    robot: &RobotModel,
+    floor_z: f64,
+    seed: u64,
+    id: u64,
+    expert: &ExpertConfig,
+) -> Result<Labelled, GeneratorError> {
+    let query = RandomBoxesV1::default().query(robot, floor_z, seed, id)?;
+    let scene = query.scene(floor_z);
+    let checker = CollisionChecker::new(robot, &scene).map_err(|e| GeneratorError::Collision(e.to_string()))?;
+    let req = PlanRequest {
+        termination: Termination::iterations(expert.max_iterations),
+        seed: seed ^ id.rotate_left(17),
+        simplify: false,
+    };
+    let result = plan("rrtconnect", &checker, &query.q_init, &query.q_goal, &req).expect("rrtconnect exists");
+    let context =
+        encode_context(robot, &query.q_init, &query.q_goal, &query.boxes).expect("random-boxes-v1 has at most 6 boxes");
+    let mut sample = Sample {
+        id,
+        split: split_of(id),
+        feasible: result.success,
+        context,
+        grid: encode_grid(&query.boxes),
+        s: std::array::from_fn(|i| i as f32 / (N_POINTS - 1) as f32),
+        q: [query.q_init; N_POINTS],
+        q_init: query.q_init,
+        q_goal: query.q_goal,
+        boxes: query.boxes.clone(),
+        expert_us: result.planning_time_us,
+    };
+    if !result.success {
+        return Ok(Labelled::Sample(Box::new(sample)));
+    }
+    let mut ctx = flashplan_planning::PlanningContext::new(&checker);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ id);
+    let short = path::shortcut(&mut ctx, &result.path, expert.shortcut_attempts, &mut rng);
+    let mut reduced = path::rdp(&short, expert.rdp_tolerance);
+    if reduced.len() > N_POINTS {
+        reduced = path::rdp_to_count(&short, N_POINTS);
+        if !path::is_polyline_valid(&checker, &reduced) {
+            return Ok(Labelled::Dropped { id });
+        }
+    }
+    let times = arc_length_times(&reduced);
+    // Pad by repeating the last point at s = 1.
+    let last = reduced.len() - 1;
+    sample.q = std::array::from_fn(|k| reduced[k.min(last)]);
+    sample.s = std::array::from_fn(|k| if k <= last { times[k] as f32 } else { 1.0 });
+    Ok(Labelled::Sample(Box::new(sample)))
+}
+
+/// Counts and timings of a generation run.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct Counts {
+    pub requested: usize,
+    pub samples: usize,
+    pub feasible: usize,
+    pub infeasible: usize,
+    pub dropped: usize,
+    pub train: usize,
+    pub val: usize,
+    pub test: usize,
+}
+
+/// Labels ids 0..n (those of shard `i` of `shards` when sharded) on all cores.
+pub fn generate(
+    robot: &RobotModel,
+    floor_z: f64,
+    n: usize,
+    seed: u64,
+    shard: (usize, usize),
+    expert: &ExpertConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(Vec<Sample>, Counts), GeneratorError> {
+    let (i, shards) = shard;
+    let ids: Vec<u64> = (0..n as u64).filter(|id| (*id as usize) % shards.max(1) == i).collect();
+    let labelled: Vec<Labelled> = ids
+        .par_iter()
+        .map(|&id| {
+            let l = label(robot, floor_z, seed, id, expert);
+            progress();
+            l
+        })
+        .collect::<Result<_, _>>()?;
+    let mut counts = Counts { requested: ids.len(), ..Counts::default() };
+    let mut samples = Vec::with_capacity(labelled.len());
+    for l in labelled {
+        match l {
+            Labelled::Dropped { .. } => counts.dropped += 1,
+            Labelled::Sample(s) => samples.push(*s),
+        }
+    }
+    counts.tally(&samples);
+    Ok((samples, counts))
+}
+
+impl Counts {
+    pub fn tally(&mut self, samples: &[Sample]) {
+        self.samples = samples.len();
+        self.feasible = samples.iter().filter(|s| s.feasible).count();
+        self.infeasible = self.samples - self.feasible;
+        self.train = samples.iter().filter(|s| s.split == 0).count();
+        self.val = samples.iter().filter(|s| s.split == 1).count();
+        self.test = samples.iter().filter(|s| s.split == 2).count();
+    }
+}

@@ -1,0 +1,138 @@
+//! Encodings on hand-built scenes; labels; determinism across thread counts; shards merge into
+//! the same dataset; storage round trip.
+use flashplan_dataset::encoding::{denormalize, encode_context, encode_grid, normalize, EncodeError};
+use flashplan_dataset::generate::{generate, split_of, ExpertConfig};
+use flashplan_dataset::store::{read, write, Meta, GENERATOR_VERSION};
+use flashplan_dataset::{GRID, N_POINTS};
+use flashplan_planning::path::is_polyline_valid;
+use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
+use flashplan_scene::{AlignedBox, CollisionChecker, Scene};
+
+fn robot() -> RobotModel {
+    RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap()
+}
+
+#[test]
+fn context_and_grid_encode_hand_built_scenes() {
+    let m = robot();
+    let lo = m.lower_limits();
+    let hi = m.upper_limits();
+    let mid: [f64; 7] = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
+    let b = AlignedBox { center: [0.5, -0.25, 0.3], size: [0.2, 0.1, 0.4] };
+    let c = encode_context(&m, &lo, &mid, &[b]).unwrap();
+    assert!(c[0].iter().all(|&v| (v + 1.0).abs() < 1e-6), "lower limits map to -1");
+    assert!(c[1].iter().all(|&v| v.abs() < 1e-6), "mid-range maps to 0");
+    assert_eq!(c[2], [0.5, -0.25, 0.3, 0.2, 0.1, 0.4, 1.0]);
+    assert!(c[3..].iter().all(|row| row.iter().all(|&v| v == 0.0)), "absent boxes are zeros");
+    let back = denormalize(&m, &normalize(&m, &mid));
+    assert!(back.iter().zip(&mid).all(|(a, b)| (a - b).abs() < 1e-6));
+
+    let g = encode_grid(&[b]);
+    // Cells of 1/32 m; centres inside x in [0.4, 0.6] are columns 45..50, y in [-0.3, -0.2] rows 22..25.
+    let occupied: Vec<(usize, usize)> =
+        (0..GRID * GRID).filter(|&k| g[k] == 1.0).map(|k| (k / GRID, k % GRID)).collect();
+    let rows: Vec<usize> = occupied.iter().map(|p| p.0).collect();
+    let cols: Vec<usize> = occupied.iter().map(|p| p.1).collect();
+    assert_eq!((*rows.iter().min().unwrap(), *rows.iter().max().unwrap()), (22, 25));
+    assert_eq!((*cols.iter().min().unwrap(), *cols.iter().max().unwrap()), (45, 50));
+    assert_eq!(occupied.len(), 4 * 6);
+    assert!(encode_grid(&[]).iter().all(|&v| v == 0.0));
+
+    let seven = vec![b; 7];
+    assert_eq!(encode_context(&m, &lo, &mid, &seven), Err(EncodeError::TooManyBoxes(7)));
+    let mut nan = mid;
+    nan[2] = f64::NAN;
+    assert!(encode_context(&m, &nan, &mid, &[]).is_err());
+}
+
+#[test]
+fn labels_follow_spec_4() {
+    let m = robot();
+    let (samples, counts) = generate(&m, m.default_floor_z, 60, 5, (0, 1), &ExpertConfig::default(), &|| {}).unwrap();
+    assert_eq!(counts.requested, 60);
+    assert_eq!(counts.samples + counts.dropped, 60);
+    assert!(counts.feasible > 40, "{counts:?}");
+    for s in &samples {
+        assert_eq!(s.split, split_of(s.id));
+        assert_eq!(s.s[0], 0.0);
+        assert!(s.s.windows(2).all(|w| w[1] >= w[0]), "s non-decreasing");
+        assert_eq!(s.q[0], s.q_init);
+        let checker = CollisionChecker::new(&m, &Scene { boxes: s.boxes.clone(), floor_z: m.default_floor_z }).unwrap();
+        if s.feasible {
+            assert_eq!(s.s[N_POINTS - 1], 1.0);
+            assert_eq!(s.q[N_POINTS - 1], s.q_goal);
+            assert!(is_polyline_valid(&checker, &s.q), "labelled path {} invalid", s.id);
+        } else {
+            assert!(s.q.iter().all(|q| *q == s.q_init), "infeasible: all points q_init");
+        }
+    }
+}
+
+fn meta(counts: flashplan_dataset::generate::Counts) -> Meta {
+    Meta {
+        generator: GENERATOR_VERSION.into(),
+        seed: 2,
+        end_effector: "catcher".into(),
+        limits: "paper".into(),
+        floor_z: -0.031,
+        expert: ExpertConfig::default(),
+        feasible_fraction: 0.0,
+        counts,
+        shard: None,
+        seconds: 0.0,
+        expert_median_us: 0.0,
+    }
+}
+
+#[test]
+fn identical_for_any_thread_count_and_shards_merge_to_the_same_dataset() {
+    let m = robot();
+    let run = |threads: usize, shard: (usize, usize)| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| generate(&m, m.default_floor_z, 30, 2, shard, &ExpertConfig::default(), &|| {}).unwrap())
+    };
+    let (one, counts) = run(1, (0, 1));
+    let (two, _) = run(2, (0, 1));
+    let strip = |v: &[flashplan_dataset::generate::Sample]| {
+        v.iter()
+            .map(|s| {
+                let mut s = s.clone();
+                s.expert_us = 0.0;
+                s
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(&one), strip(&two));
+
+    let dir = std::env::temp_dir().join(format!("flashplan-ds-{}", std::process::id()));
+    write(&dir.join("full"), &one, &meta(counts.clone())).unwrap();
+    let (back, back_meta) = read(&dir.join("full")).unwrap();
+    assert_eq!(back.len(), one.len());
+    assert_eq!(back_meta.counts, counts);
+    for (a, b) in back.iter().zip(&one) {
+        assert_eq!(
+            (a.id, a.split, a.feasible, a.context, &a.grid, a.s),
+            (b.id, b.split, b.feasible, b.context, &b.grid, b.s)
+        );
+        assert_eq!((a.q_init, a.q_goal, &a.boxes), (b.q_init, b.q_goal, &b.boxes), "exact f64 fields");
+        assert!(a.q.iter().flatten().zip(b.q.iter().flatten()).all(|(x, y)| (x - y).abs() < 1e-6));
+    }
+    // Shards 0/3, 1/3, 2/3 together hold exactly the unsharded samples.
+    let mut merged: Vec<_> = (0..3).flat_map(|i| run(2, (i, 3)).0).collect();
+    merged.sort_by_key(|s| s.id);
+    assert_eq!(strip(&merged), strip(&one));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn unreadable_datasets_are_clear_errors() {
+    let dir = std::env::temp_dir().join(format!("flashplan-ds-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    assert!(read(&dir).unwrap_err().to_string().contains("dataset.safetensors"));
+    std::fs::write(dir.join("dataset.safetensors"), b"not a safetensors file").unwrap();
+    assert!(read(&dir).is_err());
+    std::fs::remove_dir_all(&dir).ok();
+}
