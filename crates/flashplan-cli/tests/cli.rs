@@ -417,3 +417,39 @@ fn quick_report_regenerates_figures_and_table() {
         .filter_map(|e| e.ok())
         .any(|e| e.file_name().to_string_lossy().starts_with("paths_")));
 }
+
+#[test]
+fn dataset_generation_is_byte_identical_across_threads_and_shards() {
+    let gen = |dir: &PathBuf, threads: &str, shard: Option<&str>| {
+        let mut args = vec!["dataset", "generate", "--samples", "24", "--seed", "4", "--out", dir.to_str().unwrap()];
+        if let Some(s) = shard {
+            args.extend(["--shard", s]);
+        }
+        let out = Command::new(env!("CARGO_BIN_EXE_flashplan"))
+            .args(&args)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    };
+    let (a, b, s0, s1, m) = (tmp("ds_a"), tmp("ds_b"), tmp("ds_s0"), tmp("ds_s1"), tmp("ds_m"));
+    gen(&a, "1", None);
+    gen(&b, "2", None);
+    gen(&s0, "2", Some("0/2"));
+    gen(&s1, "1", Some("1/2"));
+    let out =
+        flashplan(&["dataset", "merge", "--out", m.to_str().unwrap(), s0.to_str().unwrap(), s1.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = |d: &PathBuf| std::fs::read(d.join("dataset.safetensors")).unwrap();
+    assert_eq!(bytes(&a), bytes(&b), "thread count changed the dataset");
+    assert_eq!(bytes(&a), bytes(&m), "merged shards differ from the unsharded dataset");
+    let meta: Value = serde_json::from_str(&std::fs::read_to_string(m.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["counts"]["requested"], 24);
+    assert_clear_error(
+        &flashplan(&["dataset", "generate", "--samples", "5", "--shard", "3/2", "--out", a.to_str().unwrap()]),
+        &["--shard"],
+    );
+    let out =
+        flashplan(&["dataset", "merge", "--out", m.to_str().unwrap(), s0.to_str().unwrap(), s0.to_str().unwrap()]);
+    assert_clear_error(&out, &["overlap"]);
+}
