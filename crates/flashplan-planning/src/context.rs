@@ -32,6 +32,25 @@ impl<'a> PlanningContext<'a> {
         self.checker.is_interior_valid(a, b)
     }
 
+    /// Walks the straight motion from the valid state `a` towards `b` at the checker's resolution
+    /// and returns the last valid sample before the first invalid one (`b` itself when the whole
+    /// motion is valid), or None when not even the first step is valid: OMPL's
+    /// `checkMotion(s1, s2, lastValid)`.
+    pub fn last_valid(&mut self, a: &JointVector, b: &JointVector) -> Option<JointVector> {
+        self.motion_checks += 1;
+        let n = self.checker.motion_segments(a, b);
+        let mut last = None;
+        for k in 1..=n {
+            let q = StateSpace::interpolate(a, b, k as f64 / n as f64);
+            self.validity_checks += 1;
+            if !self.checker.is_valid(&q) {
+                break;
+            }
+            last = Some(q);
+        }
+        last
+    }
+
     /// Clearance (m) for clearance-based costs (TRRT, BiTRRT).
     pub fn clearance(&mut self, q: &JointVector) -> f64 {
         self.validity_checks += 1;

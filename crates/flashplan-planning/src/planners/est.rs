@@ -1,14 +1,24 @@
-//! EST (Hsu, Latombe & Motwani 1997; OMPL's EST): expand the tree from nodes chosen with
-//! probability inversely proportional to their local density (neighbours within half the
-//! range), towards a random state near the chosen node, or the goal with `goal_bias`.
+//! EST (Hsu, Latombe & Motwani 1997), in OMPL's form: the tree's states are binned in a grid over
+//! a projection of the state space (joints 1-3, 16 cells per axis); expansion picks a cell with
+//! probability proportional to 1 / (1 + its size), so sparsely covered regions grow first, then a
+//! state in it uniformly, and tries the straight motion to a random state within `range` of it
+//! per joint (OMPL's sampleUniformNear) or, with probability `goal_bias`, to the goal itself
+//! (OMPL connects to the goal sample directly, without a range limit). Solved when a motion
+//! reaches the goal.
+use std::collections::HashMap;
+
 use flashplan_robot::JointVector;
 use rand_chacha::ChaCha8Rng;
 
 use super::{resolve_range, Outcome, Planner};
 use crate::context::PlanningContext;
 use crate::space::{unit, StateSpace};
+
 use crate::termination::Termination;
 use crate::tree::Tree;
+
+/// Grid cells per projected axis.
+const CELLS: f64 = 16.0;
 
 #[derive(Debug, Clone)]
 pub struct Est {
@@ -20,6 +30,46 @@ pub struct Est {
 impl Default for Est {
     fn default() -> Self {
         Est { range: 0.0, goal_bias: 0.05 }
+    }
+}
+
+/// The projection grid with per-cell weights 1 / (1 + size).
+struct Density {
+    index: HashMap<[u8; 3], usize>,
+    members: Vec<Vec<u32>>,
+    total_weight: f64,
+}
+
+impl Density {
+    fn key(q: &JointVector, space: &StateSpace) -> [u8; 3] {
+        std::array::from_fn(|i| {
+            (((q[i] - space.lower[i]) / (space.upper[i] - space.lower[i]) * CELLS) as i64).clamp(0, CELLS as i64 - 1)
+                as u8
+        })
+    }
+
+    fn add(&mut self, node: usize, q: &JointVector, space: &StateSpace) {
+        let key = Self::key(q, space);
+        let next = self.members.len();
+        let cell = *self.index.entry(key).or_insert(next);
+        if cell == next {
+            self.members.push(Vec::new());
+        }
+        let n = self.members[cell].len() as f64;
+        self.total_weight += 1.0 / (2.0 + n) - if n > 0.0 { 1.0 / (1.0 + n) } else { 0.0 };
+        self.members[cell].push(node as u32);
+    }
+
+    fn select(&self, rng: &mut ChaCha8Rng) -> usize {
+        let mut r = unit(rng) * self.total_weight;
+        for m in &self.members {
+            r -= 1.0 / (1.0 + m.len() as f64);
+            if r <= 0.0 {
+                return m[(unit(rng) * m.len() as f64) as usize % m.len()] as usize;
+            }
+        }
+        let last = self.members.last().expect("the root's cell exists");
+        last[(unit(rng) * last.len() as f64) as usize % last.len()] as usize
     }
 }
 
@@ -37,40 +87,21 @@ impl Planner for Est {
         rng: &mut ChaCha8Rng,
     ) -> Outcome {
         let range = resolve_range(self.range, ctx);
-        let density_radius2 = (0.5 * range).powi(2);
+        let space = ctx.space;
         let mut tree = Tree::with_root(*q_init);
-        let mut density = vec![0u32];
-        let mut weight_sum = 1.0;
+        let mut density = Density { index: HashMap::new(), members: Vec::new(), total_weight: 0.0 };
+        density.add(0, q_init, &space);
         let mut it = 0;
         while !term.should_stop(it) {
             it += 1;
-            // Roulette selection with weight 1 / (1 + density).
-            let mut r = unit(rng) * weight_sum;
-            let mut chosen = tree.len() - 1;
-            for (i, d) in density.iter().enumerate() {
-                r -= 1.0 / (1.0 + *d as f64);
-                if r <= 0.0 {
-                    chosen = i;
-                    break;
-                }
-            }
+            let chosen = density.select(rng);
             let from = tree.states[chosen];
-            let target = if unit(rng) < self.goal_bias { *q_goal } else { ctx.space.sample_near(&from, range, rng) };
-            let q_new = StateSpace::steer(&from, &target, range);
+            let q_new = if unit(rng) < self.goal_bias { *q_goal } else { space.sample_near(&from, range, rng) };
             if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(&from, &q_new) {
                 continue;
             }
-            let mut own = 0;
-            for (i, s) in tree.states.iter().enumerate() {
-                if StateSpace::distance_squared(s, &q_new) <= density_radius2 {
-                    weight_sum += 1.0 / (2.0 + density[i] as f64) - 1.0 / (1.0 + density[i] as f64);
-                    density[i] += 1;
-                    own += 1;
-                }
-            }
             let id = tree.add(q_new, chosen);
-            density.push(own);
-            weight_sum += 1.0 / (1.0 + own as f64);
+            density.add(id, &q_new, &space);
             if q_new == *q_goal {
                 return Outcome { path: Some(tree.path_to(id)), iterations: it };
             }

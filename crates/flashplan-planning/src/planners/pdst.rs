@@ -2,6 +2,9 @@
 //! (segments); each iteration takes the motion with the highest priority (large cell, rarely
 //! selected), starts a new motion from a random point along it, and splits the selected motion's
 //! cell of a binary subdivision of a projection of the state space (joints 1-3, normalized).
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
 use flashplan_robot::JointVector;
 use rand_chacha::ChaCha8Rng;
 
@@ -32,12 +35,44 @@ struct Motion {
     parent: u32,
     selections: u32,
     cell: u32,
+    /// Bumped whenever the motion's priority changes (stale heap entries are skipped).
+    version: u32,
 }
 
 struct Cell {
     lo: [f64; PROJECTED],
     hi: [f64; PROJECTED],
     depth: u32,
+    members: Vec<u32>,
+}
+
+enum Node {
+    Leaf(usize),
+    Split { axis: usize, mid: f64, lower: usize, upper: usize },
+}
+
+/// Heap entry: higher score first, then the lower motion index (deterministic ties).
+struct Entry {
+    score: f64,
+    motion: usize,
+    version: u32,
+}
+
+impl PartialEq for Entry {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.score.total_cmp(&o.score).then_with(|| o.motion.cmp(&self.motion))
+    }
 }
 
 impl Cell {
@@ -63,51 +98,95 @@ impl Planner for Pdst {
         let (lo, hi) = (ctx.space.lower, ctx.space.upper);
         let project =
             |q: &JointVector| -> [f64; PROJECTED] { std::array::from_fn(|i| (q[i] - lo[i]) / (hi[i] - lo[i])) };
-        let mut cells = vec![Cell { lo: [0.0; PROJECTED], hi: [1.0; PROJECTED], depth: 0 }];
-        let mut motions = vec![Motion { start: *q_init, end: *q_init, parent: NO_PARENT, selections: 0, cell: 0 }];
-        // Cells are split in place (lower half keeps the index), so all cells are leaves and
-        // they tile the unit box.
-        let cell_of = |cells: &[Cell], p: &[f64; PROJECTED]| -> u32 {
-            (0..cells.len())
-                .find(|&c| (0..PROJECTED).all(|i| p[i] >= cells[c].lo[i] && p[i] <= cells[c].hi[i]))
-                .unwrap_or(0) as u32
+        let mut cells = vec![Cell { lo: [0.0; PROJECTED], hi: [1.0; PROJECTED], depth: 0, members: vec![0] }];
+        let mut motions =
+            vec![Motion { start: *q_init, end: *q_init, parent: NO_PARENT, selections: 0, cell: 0, version: 0 }];
+        // Binary space partition for point location; cells are its leaves.
+        let mut bsp = vec![Node::Leaf(0)];
+        let mut leaf_of = vec![0usize];
+        // Max-heap of (priority, lowest index first) with lazy invalidation by version.
+        let mut heap = BinaryHeap::new();
+        let push = |heap: &mut BinaryHeap<Entry>, m: usize, motions: &[Motion], cells: &[Cell]| {
+            let score = cells[motions[m].cell as usize].volume() / (1.0 + motions[m].selections as f64);
+            heap.push(Entry { score, motion: m, version: motions[m].version });
         };
+        push(&mut heap, 0, &motions, &cells);
         let mut it = 0;
         while !term.should_stop(it) {
             it += 1;
             // Highest priority: cell volume / (1 + selections).
-            let (sel, _) = motions
-                .iter()
-                .enumerate()
-                .map(|(i, m)| (i, cells[m.cell as usize].volume() / (1.0 + m.selections as f64)))
-                .fold((0, f64::NEG_INFINITY), |best, x| if x.1 > best.1 { x } else { best });
+            let sel = loop {
+                let e = heap.pop().expect("every motion has a current entry");
+                if e.version == motions[e.motion].version {
+                    break e.motion;
+                }
+            };
             let from = StateSpace::interpolate(&motions[sel].start, &motions[sel].end, unit(rng));
             let target = if unit(rng) < self.goal_bias { *q_goal } else { ctx.space.sample_uniform(rng) };
             let q_new = StateSpace::steer(&from, &target, range);
             motions[sel].selections += 1;
-            // Split the selected motion's cell in two along its next axis; motions keep the half
-            // containing their end point.
+            // Split the selected motion's cell in two along its next axis; its motions keep the
+            // half containing their end point.
             let c = motions[sel].cell as usize;
             if cells[c].depth < 30 {
                 let axis = cells[c].depth as usize % PROJECTED;
                 let mid = 0.5 * (cells[c].lo[axis] + cells[c].hi[axis]);
-                let mut upper = Cell { lo: cells[c].lo, hi: cells[c].hi, depth: cells[c].depth + 1 };
+                let mut upper =
+                    Cell { lo: cells[c].lo, hi: cells[c].hi, depth: cells[c].depth + 1, members: Vec::new() };
                 upper.lo[axis] = mid;
                 cells[c].hi[axis] = mid;
                 cells[c].depth += 1;
-                let new_cell = cells.len() as u32;
+                let new_cell = cells.len();
+                let (lower_node, upper_node) = (bsp.len(), bsp.len() + 1);
+                bsp[leaf_of[c]] = Node::Split { axis, mid, lower: lower_node, upper: upper_node };
+                bsp.push(Node::Leaf(c));
+                bsp.push(Node::Leaf(new_cell));
+                leaf_of[c] = lower_node;
+                leaf_of.push(upper_node);
+                let members = std::mem::take(&mut cells[c].members);
+                for m in members {
+                    let dest = if project(&motions[m as usize].end)[axis] > mid { new_cell } else { c };
+                    motions[m as usize].cell = dest as u32;
+                    motions[m as usize].version += 1;
+                    if dest == c {
+                        cells[c].members.push(m);
+                    } else {
+                        upper.members.push(m);
+                    }
+                }
                 cells.push(upper);
-                for m in motions.iter_mut().filter(|m| m.cell as usize == c) {
-                    if project(&m.end)[axis] > mid {
-                        m.cell = new_cell;
+                for k in 0..2 {
+                    let cell = if k == 0 { c } else { new_cell };
+                    for i in 0..cells[cell].members.len() {
+                        let m = cells[cell].members[i] as usize;
+                        push(&mut heap, m, &motions, &cells);
                     }
                 }
             }
+            // The selected motion's priority changed (and maybe its cell): one fresh entry.
+            motions[sel].version += 1;
+            push(&mut heap, sel, &motions, &cells);
             if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(&from, &q_new) {
                 continue;
             }
-            let cell = cell_of(&cells, &project(&q_new));
-            motions.push(Motion { start: from, end: q_new, parent: sel as u32, selections: 0, cell });
+            let p = project(&q_new);
+            let mut node = 0;
+            let cell = loop {
+                match bsp[node] {
+                    Node::Leaf(c) => break c,
+                    Node::Split { axis, mid, lower, upper } => node = if p[axis] > mid { upper } else { lower },
+                }
+            };
+            motions.push(Motion {
+                start: from,
+                end: q_new,
+                parent: sel as u32,
+                selections: 0,
+                cell: cell as u32,
+                version: 0,
+            });
+            cells[cell].members.push(motions.len() as u32 - 1);
+            push(&mut heap, motions.len() - 1, &motions, &cells);
             if q_new == *q_goal {
                 // Each motion starts on its parent's segment: the path visits the start points.
                 let mut chain = Vec::new();
