@@ -33,6 +33,80 @@ pub(crate) fn joint_rotation_sc(origin: &Matrix3<f64>, (s, c): (f64, f64)) -> Ma
     Matrix3::from_columns(&[a0 * c + a1 * s, a1 * c - a0 * s, origin.column(2).into_owned()])
 }
 
+/// World poses of the moving frames of `L` configurations at once, lane-minor:
+/// `r[frame][3 * row + col][lane]`, `p[frame][row][lane]` (frame 0 is the base).
+#[derive(Debug, Clone, Copy)]
+pub struct LanePoses<const L: usize> {
+    pub r: [[[f64; L]; 9]; DOF + 1],
+    pub p: [[[f64; L]; 3]; DOF + 1],
+}
+
+/// Forward kinematics of `L` configurations with every step a loop over the lanes (so it
+/// vectorizes). Per lane it performs [`forward_kinematics`]'s operations in the same order, so
+/// the frames are bit-identical (tested), and batch and scalar collision checks agree exactly.
+#[inline(always)]
+pub fn forward_kinematics_lanes<const L: usize>(model: &RobotModel, qs: &[JointVector; L]) -> LanePoses<L> {
+    let mut out = LanePoses { r: [[[0.0; L]; 9]; DOF + 1], p: [[[0.0; L]; 3]; DOF + 1] };
+    for d in [0, 4, 8] {
+        out.r[0][d] = [1.0; L];
+    }
+    // All trigonometry first: the polynomial evaluations are independent and overlap in the
+    // pipeline, while the frame chain below is inherently serial.
+    let mut sin = [[0.0; L]; DOF];
+    let mut cos = [[0.0; L]; DOF];
+    for i in 0..DOF {
+        for l in 0..L {
+            let (s, c) = crate::spatial::sin_cos(qs[l][i]);
+            sin[i][l] = s;
+            cos[i][l] = c;
+        }
+    }
+    for (i, j) in model.joints.iter().enumerate() {
+        let r = out.r[i];
+        let o = &j.origin;
+        let op = [o.position.x, o.position.y, o.position.z];
+        for row in 0..3 {
+            for l in 0..L {
+                out.p[i + 1][row][l] =
+                    r[3 * row][l] * op[0] + r[3 * row + 1][l] * op[1] + r[3 * row + 2][l] * op[2] + out.p[i][row][l];
+            }
+        }
+        // A = R_parent * R_origin: a signed column permutation for the Panda's joints.
+        let mut a = [[0.0; L]; 9];
+        match j.signed_permutation {
+            Some(perm) => {
+                for row in 0..3 {
+                    for (col, &(src, sign)) in perm.iter().enumerate() {
+                        for l in 0..L {
+                            a[3 * row + col][l] = r[3 * row + src][l] * sign;
+                        }
+                    }
+                }
+            }
+            None => {
+                for row in 0..3 {
+                    for col in 0..3 {
+                        let (o0, o1, o2) = (o.rotation[(0, col)], o.rotation[(1, col)], o.rotation[(2, col)]);
+                        for l in 0..L {
+                            a[3 * row + col][l] = r[3 * row][l] * o0 + r[3 * row + 1][l] * o1 + r[3 * row + 2][l] * o2;
+                        }
+                    }
+                }
+            }
+        }
+        // R = A * Rz(q): column 0 = a0 c + a1 s, column 1 = a1 c - a0 s, column 2 = a2.
+        for row in 0..3 {
+            for l in 0..L {
+                let (a0, a1) = (a[3 * row][l], a[3 * row + 1][l]);
+                out.r[i + 1][3 * row][l] = a0 * cos[i][l] + a1 * sin[i][l];
+                out.r[i + 1][3 * row + 1][l] = a1 * cos[i][l] - a0 * sin[i][l];
+                out.r[i + 1][3 * row + 2][l] = a[3 * row + 2][l];
+            }
+        }
+    }
+    out
+}
+
 /// Fills `out` with the world pose of every moving frame at `q`.
 pub fn forward_kinematics(model: &RobotModel, q: &JointVector, out: &mut FramePoses) {
     // All trigonometry first: the 7 polynomial evaluations are independent and overlap in the

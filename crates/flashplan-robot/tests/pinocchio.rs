@@ -126,3 +126,34 @@ fn the_comparison_detects_a_wrong_end_effector() {
         fx.variants["catcher"].iter().map(|s| rel_err(&gravity(&model, &mut ws, &s.q), &s.gravity)).fold(0.0, f64::max);
     assert!(worst > 1e-3, "catcher mass invisible in gravity: {worst}");
 }
+
+#[test]
+fn lane_kinematics_is_bit_identical_to_scalar() {
+    use flashplan_robot::kinematics::forward_kinematics_lanes;
+    let fx = fixture();
+    let mut poses = FramePoses::default();
+    for ee in EndEffector::ALL {
+        let model = RobotModel::panda(ee, LimitProfile::Paper).unwrap();
+        for chunk in fx.variants[ee.name()].chunks(4) {
+            if chunk.len() < 4 {
+                continue;
+            }
+            let qs: [JointVector; 4] = std::array::from_fn(|l| chunk[l].q);
+            let lanes = forward_kinematics_lanes::<4>(&model, &qs);
+            for (l, q) in qs.iter().enumerate() {
+                forward_kinematics(&model, q, &mut poses);
+                for f in 0..8 {
+                    for row in 0..3 {
+                        assert_eq!(lanes.p[f][row][l].to_bits(), poses.positions[f][row].to_bits(), "{ee} frame {f}");
+                        for col in 0..3 {
+                            assert_eq!(
+                                lanes.r[f][3 * row + col][l].to_bits(),
+                                poses.rotations[f][(row, col)].to_bits()
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -8,7 +8,7 @@
 // Index loops over parallel structure-of-arrays slices are the point of this module.
 #![allow(clippy::needless_range_loop)]
 
-use flashplan_robot::kinematics::{forward_kinematics, FramePoses};
+use flashplan_robot::kinematics::{forward_kinematics, forward_kinematics_lanes, FramePoses, LanePoses};
 use flashplan_robot::{JointVector, RobotModel};
 use thiserror::Error;
 
@@ -129,6 +129,15 @@ impl LaneCache {
             clusters_done: 0,
         }
     }
+}
+
+/// [`transform`] per lane, same arithmetic.
+#[inline(always)]
+fn transform_lanes(poses: &LanePoses<LANES>, frame: usize, p: [f64; 3]) -> [[f64; LANES]; 3] {
+    let (r, t) = (&poses.r[frame], &poses.p[frame]);
+    std::array::from_fn(|i| {
+        std::array::from_fn(|l| r[3 * i][l] * p[0] + r[3 * i + 1][l] * p[1] + r[3 * i + 2][l] * p[2] + t[i][l])
+    })
 }
 
 #[inline(always)]
@@ -484,10 +493,7 @@ impl CollisionChecker {
     /// arithmetic as [`Self::is_collision_free`] per lane (so the same verdicts), with the sphere
     /// stage vectorized across the lanes; compiled for AVX2 when the CPU has it.
     pub fn any_collision(&self, qs: &[JointVector; LANES]) -> bool {
-        let mut poses = [FramePoses::default(); LANES];
-        for (p, q) in poses.iter_mut().zip(qs) {
-            forward_kinematics(&self.robot, q, p);
-        }
+        let poses = forward_kinematics_lanes::<LANES>(&self.robot, qs);
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
@@ -500,21 +506,16 @@ impl CollisionChecker {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn any_collision_avx2(&self, poses: &[FramePoses; LANES]) -> bool {
+    unsafe fn any_collision_avx2(&self, poses: &LanePoses<LANES>) -> bool {
         self.any_collision_lanes(poses)
     }
 
     #[inline(always)]
-    fn any_collision_lanes(&self, poses: &[FramePoses; LANES]) -> bool {
+    fn any_collision_lanes(&self, poses: &LanePoses<LANES>) -> bool {
         let mut cache = LaneCache::new();
         let mut bounds = [[[0.0f64; LANES]; 3]; MAX_GROUPS];
         for (g, group) in self.groups.iter().enumerate() {
-            for (l, pose) in poses.iter().enumerate() {
-                let p = transform(pose, group.frame, group.bound_center);
-                for a in 0..3 {
-                    bounds[g][a][l] = p[a];
-                }
-            }
+            bounds[g] = transform_lanes(poses, group.frame, group.bound_center);
         }
         let n_boxes = self.box_min[0].len();
         for &g in &self.env_order {
@@ -594,42 +595,26 @@ impl CollisionChecker {
     }
 
     #[inline(always)]
-    fn fill_clusters_lanes(&self, poses: &[FramePoses; LANES], g: usize, cache: &mut LaneCache) {
+    fn fill_clusters_lanes(&self, poses: &LanePoses<LANES>, g: usize, cache: &mut LaneCache) {
         if cache.groups_done & (1 << g) != 0 {
             return;
         }
         cache.groups_done |= 1 << g;
         let group = &self.groups[g];
         for c in group.clusters.0..group.clusters.1 {
-            for (l, pose) in poses.iter().enumerate() {
-                let p = transform(pose, group.frame, self.clusters[c].center);
-                for a in 0..3 {
-                    cache.cluster[c][a][l] = p[a];
-                }
-            }
+            cache.cluster[c] = transform_lanes(poses, group.frame, self.clusters[c].center);
         }
     }
 
     #[inline(always)]
-    fn fill_spheres_lanes(&self, poses: &[FramePoses; LANES], g: usize, c: usize, cache: &mut LaneCache) {
+    fn fill_spheres_lanes(&self, poses: &LanePoses<LANES>, g: usize, c: usize, cache: &mut LaneCache) {
         if cache.clusters_done & (1 << c) != 0 {
             return;
         }
         cache.clusters_done |= 1 << c;
         let frame = self.groups[g].frame;
         let cl = &self.clusters[c];
-        // Lane-major copies of the frame so the loop below is a plain vector loop.
-        let mut r = [[0.0f64; LANES]; 9];
-        let mut t = [[0.0f64; LANES]; 3];
-        for (l, pose) in poses.iter().enumerate() {
-            let m = &pose.rotations[frame];
-            for i in 0..3 {
-                for j in 0..3 {
-                    r[3 * i + j][l] = m[(i, j)];
-                }
-                t[i][l] = pose.positions[frame][i];
-            }
-        }
+        let (r, t) = (&poses.r[frame], &poses.p[frame]);
         for k in cl.start..cl.end {
             let (x, y, z) = (self.sx[k], self.sy[k], self.sz[k]);
             for l in 0..LANES {
