@@ -44,6 +44,8 @@ pub struct LanePoses<const L: usize> {
 /// Forward kinematics of `L` configurations with every step a loop over the lanes (so it
 /// vectorizes). Per lane it performs [`forward_kinematics`]'s operations in the same order, so
 /// the frames are bit-identical (tested), and batch and scalar collision checks agree exactly.
+// Index loops over lane-minor arrays are the point: they are what vectorizes.
+#[allow(clippy::needless_range_loop)]
 #[inline(always)]
 pub fn forward_kinematics_lanes<const L: usize>(model: &RobotModel, qs: &[JointVector; L]) -> LanePoses<L> {
     let mut out = LanePoses { r: [[[0.0; L]; 9]; DOF + 1], p: [[[0.0; L]; 3]; DOF + 1] };
