@@ -24,6 +24,14 @@ fn write(name: &str, text: &str) -> String {
     p.display().to_string()
 }
 
+/// The first `n` dev queries as a query file named `name` in the test directory.
+fn dev_subset(n: usize, name: &str) -> String {
+    let dev = std::fs::read_to_string(repo("data/queries-dev.json")).unwrap();
+    let mut v: Value = serde_json::from_str(&dev).unwrap();
+    v["queries"] = Value::Array(v["queries"].as_array().unwrap()[..n].to_vec());
+    write(name, &v.to_string())
+}
+
 /// A clear error: exit code 2 (not a panic's 101) and a message containing every `needle`.
 fn assert_clear_error(out: &Output, needles: &[&str]) {
     let err = String::from_utf8_lossy(&out.stderr);
@@ -232,10 +240,7 @@ fn bad_input_gets_clear_errors() {
 
 #[test]
 fn plan_then_validate_results_independently() {
-    let dev = std::fs::read_to_string(repo("data/queries-dev.json")).unwrap();
-    let mut v: Value = serde_json::from_str(&dev).unwrap();
-    v["queries"] = Value::Array(v["queries"].as_array().unwrap()[..12].to_vec());
-    let queries = write("plan_q.json", &v.to_string());
+    let queries = dev_subset(12, "plan_q.json");
     let results = tmp("plan_r.json");
     let out = flashplan(&[
         "plan",
@@ -297,10 +302,7 @@ fn plan_then_validate_results_independently() {
 
 #[test]
 fn bench_planners_writes_csvs_and_a_plot() {
-    let dev = std::fs::read_to_string(repo("data/queries-dev.json")).unwrap();
-    let mut v: Value = serde_json::from_str(&dev).unwrap();
-    v["queries"] = Value::Array(v["queries"].as_array().unwrap()[..4].to_vec());
-    let queries = write("bench_q.json", &v.to_string());
+    let queries = dev_subset(4, "bench_q.json");
     let dir = tmp("bench_out");
     let out = flashplan(&[
         "bench",
@@ -326,10 +328,7 @@ fn bench_planners_writes_csvs_and_a_plot() {
 
 #[test]
 fn timing_and_catch_commands() {
-    let dev = std::fs::read_to_string(repo("data/queries-dev.json")).unwrap();
-    let mut v: Value = serde_json::from_str(&dev).unwrap();
-    v["queries"] = Value::Array(v["queries"].as_array().unwrap()[..6].to_vec());
-    let queries = write("timing_q.json", &v.to_string());
+    let queries = dev_subset(6, "timing_q.json");
     let results = tmp("timing_r.json");
     let out = flashplan(&[
         "plan",
