@@ -6,7 +6,7 @@ use clap::Args;
 use flashplan_experiments::catching::{episode_rng, highest_speed_at, CatchSetup, CatchTask, Episode, Outcome};
 use rand_chacha::rand_core::Rng;
 
-use crate::plan_cmd::check_planner;
+use crate::plan_cmd::{check_planner, make_planner};
 use crate::scene_cmd::progress_bar;
 use crate::RobotArgs;
 
@@ -35,6 +35,9 @@ pub struct CatchArgs {
     /// Output directory: table1.md, table1.csv, episodes.csv, sweep.csv.
     #[arg(long)]
     out: PathBuf,
+    /// FlashPlan model directory (default: the embedded default model).
+    #[arg(long)]
+    model: Option<PathBuf>,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -87,6 +90,8 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
     let q_ready = task.q_ready;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let latency_at = |k: usize| replay.as_ref().map(|v| v[k % v.len()]);
+    let mut objects =
+        planners.iter().map(|n| make_planner(n, args.model.as_deref(), &robot)).collect::<Result<Vec<_>, _>>()?;
 
     let mut episodes_csv = String::from(
         "set,index,planner,speed_x,outcome,t_arr_s,t_plan_s,t_control_s,t_star_s,distance_m,angle_deg,boxes\n",
@@ -98,8 +103,8 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
         let speed = 5.0 + 5.0 * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64);
         let throw = setup.throw(speed, &mut rng);
         let scene = setup.scene(&robot, &throw, &q_ready, &mut rng);
-        for (p, name) in planners.iter().enumerate() {
-            let e = task.episode(&throw, &scene, name, k as u64, latency_at(k));
+        for (p, planner) in objects.iter_mut().enumerate() {
+            let e = task.episode(&throw, &scene, planner.as_mut(), k as u64, latency_at(k));
             episodes_csv.push_str(&csv_row(&e, k, "baseline"));
             baseline[p].push(e);
         }
@@ -121,8 +126,8 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
                 let mut rng = episode_rng(args.seed, index);
                 let throw = setup.throw(speed, &mut rng);
                 let scene = setup.scene(&robot, &throw, &q_ready, &mut rng);
-                for (p, name) in planners.iter().enumerate() {
-                    let e = task.episode(&throw, &scene, name, index, latency_at(t));
+                for (p, planner) in objects.iter_mut().enumerate() {
+                    let e = task.episode(&throw, &scene, planner.as_mut(), index, latency_at(t));
                     if e.outcome != Outcome::NoIkSolution {
                         valid[p] += 1;
                         caught[p] += (e.outcome == Outcome::Caught) as usize;

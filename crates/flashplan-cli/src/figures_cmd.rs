@@ -6,7 +6,7 @@ use clap::{Args, Subcommand};
 use flashplan_control::timing::{TimingSamples, DEFAULT_SAMPLES};
 use flashplan_experiments::catching::{catch_rotation, CatchSetup, CatchTask};
 use flashplan_planning::path::{certify_executed_curve, ExecutedCurve};
-use flashplan_planning::{plan, PlanRequest, Termination};
+use flashplan_planning::{PlanRequest, Termination};
 use flashplan_robot::dynamics::DynamicsWorkspace;
 use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
@@ -15,6 +15,7 @@ use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 use flashplan_sim::Ball;
 use nalgebra::Vector3;
 
+use crate::plan_cmd::make_planner;
 use crate::plot::{heat_map, line_panels, path_projections, Panel};
 use crate::scene_cmd::progress_bar;
 use crate::RobotArgs;
@@ -39,6 +40,9 @@ pub struct FigureArgs {
     /// Output directory.
     #[arg(long)]
     out: PathBuf,
+    /// FlashPlan model directory (default: the embedded default model).
+    #[arg(long)]
+    model: Option<PathBuf>,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -94,13 +98,18 @@ fn trajectory(args: &FigureArgs) -> Result<(), String> {
     let intercept = [task.setup.plane_x, 0.15, 0.45];
     let goal = catch_goal(&task, &checker, intercept, 8.0).ok_or("no IK solution for the figure's catch pose")?;
     for name in planners(&args.planners)? {
+        let mut planner = make_planner(&name, args.model.as_deref(), &robot)?;
         let req = PlanRequest { termination: Termination::time_limit_s(1.0), seed: args.seed, simplify: true };
-        let r = plan(&name, &checker, &task.q_ready, &goal, &req).map_err(|e| e.to_string())?;
+        let r = planner.plan(&checker, &task.q_ready, &goal, &req).map_err(|e| e.to_string())?;
         if !r.success {
             return Err(format!("{name} found no path for the figure"));
         }
-        let kind = certify_executed_curve(&checker, &r.path);
-        let curve = ExecutedCurve::through(kind, &r.path)?;
+        // A classical path is certified (spline or polyline); the learned one runs as predicted.
+        let curve = match r.times {
+            Some(_) => r.executed()?,
+            None => ExecutedCurve::through(certify_executed_curve(&checker, &r.path), &r.path)?,
+        };
+        let kind = curve.kind;
         let mut ws = DynamicsWorkspace::default();
         let samples = TimingSamples::new(&robot, &curve, DEFAULT_SAMPLES, &mut ws).map_err(|e| e.to_string())?;
         let scaled = samples.solve(&robot, 1.0).map_err(|e| e.to_string())?;
@@ -149,6 +158,8 @@ fn paths(args: &FigureArgs) -> Result<(), String> {
     let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).map_err(|e| e.to_string())?;
     mkdir(&args.out)?;
     let names = planners(&args.planners)?;
+    let mut objects =
+        names.iter().map(|n| make_planner(n, args.model.as_deref(), &robot)).collect::<Result<Vec<_>, _>>()?;
     let mut poses = FramePoses::default();
     let mut drawn = 0;
     for q in &dev.queries {
@@ -161,16 +172,13 @@ fn paths(args: &FigureArgs) -> Result<(), String> {
             continue; // three scenes where the straight line is blocked
         }
         let mut drawn_paths = Vec::new();
-        for name in &names {
+        for (name, planner) in names.iter().zip(objects.iter_mut()) {
             let req = PlanRequest { termination: Termination::time_limit_s(2.0), seed: args.seed, simplify: true };
-            let r = plan(name, &checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+            let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
             if !r.success {
                 continue;
             }
-            let curve = ExecutedCurve::through(
-                r.executed_curve.unwrap_or(flashplan_planning::path::CurveKind::Polyline),
-                &r.path,
-            )?;
+            let curve = r.executed()?;
             let pts: Vec<[f64; 3]> = (0..=200)
                 .map(|k| {
                     forward_kinematics(&robot, &curve.position(k as f64 / 200.0), &mut poses);
@@ -203,6 +211,7 @@ fn spatial(args: &SpatialArgs) -> Result<(), String> {
     let n = args.grid.max(2);
     let (c, r) = (task.setup.disk_center, task.setup.disk_radius);
     for name in planners(&a.planners)? {
+        let mut planner = make_planner(&name, a.model.as_deref(), &robot)?;
         let bar = progress_bar((n * n) as u64, &name);
         let mut grid = vec![vec![None; n]; n];
         let mut csv = String::from("y,z,median_planning_time_us\n");
@@ -222,7 +231,7 @@ fn spatial(args: &SpatialArgs) -> Result<(), String> {
                             seed: a.seed + k as u64,
                             simplify: false,
                         };
-                        let r = plan(&name, &checker, &task.q_ready, &goal, &req).ok()?;
+                        let r = planner.plan(&checker, &task.q_ready, &goal, &req).ok()?;
                         r.success.then_some(r.planning_time_us)
                     })
                     .collect();

@@ -10,6 +10,7 @@ mod catch_cmd;
 mod dataset_cmd;
 mod figures_cmd;
 mod ik_cmd;
+mod network_cmd;
 mod plan_cmd;
 mod plot;
 mod report_cmd;
@@ -86,6 +87,10 @@ enum Command {
         #[command(subcommand)]
         command: dataset_cmd::DatasetCommand,
     },
+    /// Train the FlashPlan network on a dataset (SPEC 4).
+    Train(network_cmd::TrainArgs),
+    /// Evaluate a FlashPlan model on a dataset split or a query file.
+    Eval(network_cmd::EvalArgs),
     /// Regenerate Fig. 4-7 and Table I into one directory with an index.md.
     Report(report_cmd::ReportArgs),
     /// The paper's figures 5-7 as PNG files.
@@ -111,6 +116,8 @@ fn main() -> ExitCode {
         Command::Timing(a) => timing_cmd::run(a),
         Command::Catch(a) => catch_cmd::run(a),
         Command::Dataset { command } => dataset_cmd::run(command),
+        Command::Train(a) => network_cmd::run_train(a),
+        Command::Eval(a) => network_cmd::run_eval(a),
         Command::Report(a) => report_cmd::run(a),
         Command::Figures { command } => figures_cmd::run(command),
         Command::Bench { command } => bench_cmd::run(command),

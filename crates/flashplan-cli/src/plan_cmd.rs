@@ -3,8 +3,10 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
+use flashplan_network::{planner_names, ModelSource};
 use flashplan_planning::planners::PAPER_PLANNERS;
-use flashplan_planning::{plan, planner_by_name, PlanRequest, PlanResult, Termination, PLANNER_NAMES};
+use flashplan_planning::{PlanRequest, PlanResult, QueryPlanner, Termination};
+use flashplan_robot::RobotModel;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 use serde_json::{json, Value};
 
@@ -13,9 +15,14 @@ use crate::{write_output, RobotArgs};
 
 #[derive(Args)]
 pub struct PlanArgs {
-    /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect, trrt, bitrrt, pdst, est.
+    /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect, trrt, bitrrt, pdst, est, or
+    /// flashplan (the learned planner: success = predicted feasible, path and times = the
+    /// network's trajectory as predicted).
     #[arg(long)]
     planner: String,
+    /// FlashPlan model directory (default: the embedded default model).
+    #[arg(long)]
+    model: Option<PathBuf>,
     /// Query file.
     #[arg(long)]
     queries: PathBuf,
@@ -39,10 +46,16 @@ pub struct PlanArgs {
 }
 
 pub fn check_planner(name: &str) -> Result<(), String> {
-    if planner_by_name(name).is_none() {
-        return Err(format!("unknown planner `{name}` (valid: {})", PLANNER_NAMES.join(", ")));
+    if !planner_names().contains(&name) {
+        return Err(format!("unknown planner `{name}` (valid: {})", planner_names().join(", ")));
     }
     Ok(())
+}
+
+/// A planner object by name; `flashplan` loads the model once (`model` or the embedded default).
+pub fn make_planner(name: &str, model: Option<&Path>, robot: &RobotModel) -> Result<Box<dyn QueryPlanner>, String> {
+    check_planner(name)?;
+    flashplan_network::planner_by_name(name, &ModelSource::from_option(model), robot).map_err(|e| e.to_string())
 }
 
 fn termination(time_limit: f64, max_iterations: Option<u64>) -> Result<Termination, String> {
@@ -60,7 +73,7 @@ pub fn result_json(id: u64, r: &PlanResult) -> Value {
         "id": id, "success": r.success, "status": r.status, "planning_time_us": r.planning_time_us,
         "path": r.path, "path_length": r.path_length, "validity_checks": r.validity_checks,
         "motion_checks": r.motion_checks, "iterations": r.iterations,
-        "executed_curve": r.executed_curve,
+        "executed_curve": r.executed_curve, "times": r.times, "feasibility": r.feasibility,
     })
 }
 
@@ -75,9 +88,9 @@ pub fn percentiles(v: &mut [f64]) -> [f64; 4] {
 }
 
 pub fn run_plan(args: PlanArgs) -> Result<(), String> {
-    check_planner(&args.planner)?;
     let term = termination(args.time_limit, args.max_iterations)?;
     let robot = args.robot.load()?;
+    let mut planner = make_planner(&args.planner, args.model.as_deref(), &robot)?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
     let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
     let bar = progress_bar(file.queries.len() as u64, &args.planner);
@@ -86,8 +99,7 @@ pub fn run_plan(args: PlanArgs) -> Result<(), String> {
     for (k, q) in file.queries.iter().enumerate() {
         checker.set_scene(&q.scene(file.floor_z));
         let req = PlanRequest { termination: term.clone(), seed: args.seed + k as u64, simplify: args.simplify };
-        let r =
-            plan(&args.planner, &checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
+        let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
         if r.success {
             times.push(r.planning_time_us);
         }
@@ -116,7 +128,8 @@ pub struct BenchPlannersArgs {
     /// Query file.
     #[arg(long)]
     queries: PathBuf,
-    /// Comma-separated planner names, or `all` (the paper's eight).
+    /// Comma-separated planner names, or `all` (the paper's eight and flashplan; its
+    /// "solved" is "predicted feasible").
     #[arg(long, default_value = "all")]
     planners: String,
     /// Time limit per query (s).
@@ -128,13 +141,16 @@ pub struct BenchPlannersArgs {
     /// Output directory: latency.csv, summary.csv, latency.png.
     #[arg(long)]
     out: PathBuf,
+    /// FlashPlan model directory (default: the embedded default model).
+    #[arg(long)]
+    model: Option<PathBuf>,
     #[command(flatten)]
     robot: RobotArgs,
 }
 
 pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     let names: Vec<String> = if args.planners == "all" {
-        PAPER_PLANNERS.iter().map(|s| s.to_string()).collect()
+        PAPER_PLANNERS.iter().chain(&["flashplan"]).map(|s| s.to_string()).collect()
     } else {
         args.planners.split(',').map(|s| s.trim().to_string()).collect()
     };
@@ -155,11 +171,12 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     let mut groups = Vec::new();
     let mut summary = String::from("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us\n");
     for name in &names {
+        let mut planner = make_planner(name, args.model.as_deref(), &robot)?;
         let bar = progress_bar(file.queries.len() as u64, name);
         let mut times = Vec::new();
         for (k, (q, checker)) in file.queries.iter().zip(&checkers).enumerate() {
             let req = PlanRequest { termination: term.clone(), seed: args.seed + k as u64, simplify: false };
-            let r = plan(name, checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+            let r = planner.plan(checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
             let _ = writeln!(
                 latency,
                 "{name},{},{},{:.3},{:.6},{}",

@@ -129,6 +129,8 @@ struct ResultEntry {
     success: bool,
     path: Vec<JointVector>,
     curve: CurveKind,
+    /// The planner's own path-point times (the learned planner), else arc length.
+    times: Option<Vec<f64>>,
 }
 
 fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
@@ -175,7 +177,21 @@ fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
                 Some("polyline") => CurveKind::Polyline,
                 Some(other) => return Err(format!("{at}.executed_curve: unknown `{other}` (spline or polyline)")),
             };
-            Ok(ResultEntry { id, success, path: points, curve })
+            let times = match r.get("times") {
+                None | Some(Value::Null) => None,
+                Some(Value::Array(a)) => Some(
+                    a.iter()
+                        .map(|x| {
+                            x.as_f64().filter(|v| v.is_finite()).ok_or_else(|| format!("{at}.times: expected numbers"))
+                        })
+                        .collect::<Result<Vec<f64>, String>>()?,
+                ),
+                Some(_) => return Err(format!("{at}.times: expected a list of numbers")),
+            };
+            if times.as_ref().is_some_and(|t| t.len() != points.len()) {
+                return Err(format!("{at}.times: {} times for {} path points", times.unwrap().len(), points.len()));
+            }
+            Ok(ResultEntry { id, success, path: points, curve, times })
         })
         .collect()
 }
@@ -191,8 +207,11 @@ fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &
         checker.set_scene(&q.scene(file.floor_z));
         let has_path = e.success && !e.path.is_empty();
         let path_valid = has_path && path::is_polyline_valid(checker, &e.path);
-        let curve_valid =
-            has_path && ExecutedCurve::through(e.curve, &e.path).map(|c| c.is_valid(checker)).unwrap_or(false);
+        let curve = match &e.times {
+            Some(s) => ExecutedCurve::from_predicted(e.curve, s, &e.path),
+            None => ExecutedCurve::through(e.curve, &e.path),
+        };
+        let curve_valid = has_path && curve.map(|c| c.is_valid(checker)).unwrap_or(false);
         let starts = has_path && close(&e.path[0], &q.q_init);
         let ends = has_path && close(&e.path[e.path.len() - 1], &q.q_goal);
         n_success += e.success as usize;

@@ -70,6 +70,14 @@ pub fn encode_context(
 /// Occupancy grid, row-major: index = row (y) * GRID + column (x).
 pub fn encode_grid(boxes: &[AlignedBox]) -> Vec<f32> {
     let mut g = vec![0.0f32; GRID * GRID];
+    encode_grid_into(boxes, &mut g);
+    g
+}
+
+/// [`encode_grid`] into a reused buffer of GRID x GRID cells (the planning hot path).
+pub fn encode_grid_into(boxes: &[AlignedBox], g: &mut [f32]) {
+    assert_eq!(g.len(), GRID * GRID, "grid buffer must hold {GRID} x {GRID} cells");
+    g.fill(0.0);
     let cell = 2.0 / GRID as f64;
     for b in boxes {
         let (lo, hi) = (b.min(), b.max());
@@ -86,5 +94,4 @@ pub fn encode_grid(boxes: &[AlignedBox]) -> Vec<f32> {
             }
         }
     }
-    g
 }

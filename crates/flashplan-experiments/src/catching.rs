@@ -10,8 +10,7 @@ use std::time::Instant;
 
 use flashplan_control::timing::time_scale;
 use flashplan_control::{ControlMode, Controller, Gains};
-use flashplan_planning::path::ExecutedCurve;
-use flashplan_planning::{plan, PlanRequest, Termination};
+use flashplan_planning::{PlanRequest, QueryPlanner, Termination};
 use flashplan_robot::dynamics::DynamicsWorkspace;
 use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
@@ -242,7 +241,7 @@ impl CatchTask {
         &self,
         throw: &Throw,
         scene: &Scene,
-        planner: &str,
+        planner: &mut dyn QueryPlanner,
         seed: u64,
         latency_override: Option<f64>,
     ) -> Episode {
@@ -255,14 +254,14 @@ pub fn run_episode(
     task: &CatchTask,
     throw: &Throw,
     scene: &Scene,
-    planner: &str,
+    planner: &mut dyn QueryPlanner,
     seed: u64,
     latency_override: Option<f64>,
 ) -> Episode {
     let (robot, setup, q_ready) = (&task.robot, &task.setup, &task.q_ready);
     let t_arr = throw.flight_time - setup.perception_latency;
     let mut episode = Episode {
-        planner: planner.to_string(),
+        planner: planner.name().to_string(),
         speed_x: throw.speed_x,
         outcome: Outcome::PlanningFailed,
         t_arr,
@@ -309,7 +308,7 @@ pub fn run_episode(
     };
     let request =
         PlanRequest { termination: Termination::time_limit_s(setup.planning_time_limit), seed, simplify: true };
-    let result = match plan(planner, &checker, q_ready, &q_goal, &request) {
+    let result = match planner.plan(&checker, q_ready, &q_goal, &request) {
         Ok(r) if r.success => r,
         _ => return episode,
     };
@@ -317,8 +316,8 @@ pub fn run_episode(
     let t_plan = latency_override.unwrap_or(measured);
     episode.t_plan = t_plan;
     episode.t_control = t_arr - t_plan;
-    let kind = result.executed_curve.unwrap_or(flashplan_planning::path::CurveKind::Polyline);
-    let curve = match ExecutedCurve::through(kind, &result.path) {
+    // The planner's own times when it gives them (the learned planner), else arc length.
+    let curve = match result.executed() {
         Ok(c) => c,
         Err(_) => return episode,
     };

@@ -60,17 +60,17 @@ fn a_slow_central_throw_is_caught_and_a_throw_faster_than_perception_is_late() {
     let launch = [4.5, 0.0, 0.6];
     let (velocity, flight_time) = Ball::launch_velocity(launch, intercept, -10.0, setup.gravity).unwrap();
     let slow = flashplan_experiments::catching::Throw { launch, velocity, intercept, speed_x: 10.0, flight_time };
-    let e = task.episode(&slow, &free, "rrtconnect", 0, None);
+    let e = task.episode(&slow, &free, &mut rrtc(), 0, None);
     assert_eq!(e.outcome, Outcome::Caught, "{e:?}");
     assert!(e.t_plan > 0.0 && e.t_control < e.t_arr && e.t_star <= e.t_control);
     assert!(e.distance <= 0.05 && e.angle_deg <= 20.0);
 
     let (velocity, flight_time) = Ball::launch_velocity(launch, intercept, -60.0, setup.gravity).unwrap();
     let fast = flashplan_experiments::catching::Throw { launch, velocity, intercept, speed_x: 60.0, flight_time };
-    assert_eq!(task.episode(&fast, &free, "rrtconnect", 0, None).outcome, Outcome::TooLate);
+    assert_eq!(task.episode(&fast, &free, &mut rrtc(), 0, None).outcome, Outcome::TooLate);
 
     // A replayed latency longer than the flight leaves no time to move.
-    let e = task.episode(&slow, &free, "rrtconnect", 0, Some(5.0));
+    let e = task.episode(&slow, &free, &mut rrtc(), 0, Some(5.0));
     assert_eq!(e.outcome, Outcome::TooLate);
     assert_eq!(e.t_plan, 5.0);
 }
@@ -92,4 +92,8 @@ fn catch_scenes_spare_the_ball_and_the_ready_pose() {
         let checker = flashplan_scene::CollisionChecker::new(&task.robot, &scene).unwrap();
         assert!(checker.is_valid(&task.q_ready));
     }
+}
+
+fn rrtc() -> flashplan_planning::Classical {
+    flashplan_planning::Classical::by_name("rrtconnect").unwrap()
 }

@@ -61,6 +61,8 @@ pub enum PlanStatus {
     InvalidGoal,
     /// The termination condition fired before a solution was found.
     Timeout,
+    /// A learned planner's feasibility head said no (its trajectory is still reported).
+    PredictedInfeasible,
 }
 
 /// The result of one planning call.
@@ -83,6 +85,63 @@ pub struct PlanResult {
     pub executed_curve: Option<path::CurveKind>,
     /// Time spent certifying the executed curve (not part of `planning_time_us`).
     pub curve_check_us: f64,
+    /// Normalized times s_i of the path points when the planner chose them (the learned
+    /// planner); None means re-timing by arc length.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub times: Option<Vec<f64>>,
+    /// A learned planner's feasibility score in [0, 1].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub feasibility: Option<f64>,
+}
+
+impl PlanResult {
+    /// The executed curve of this result: through the planner's own times when it gave them
+    /// (knots closer than [`path::MIN_KNOT_GAP`] merged), else re-timed by arc length.
+    pub fn executed(&self) -> Result<path::ExecutedCurve, String> {
+        let kind = self.executed_curve.unwrap_or(path::CurveKind::Spline);
+        match &self.times {
+            Some(s) => path::ExecutedCurve::from_predicted(kind, s, &self.path),
+            None => path::ExecutedCurve::through(kind, &self.path),
+        }
+    }
+}
+
+/// Anything that answers a planning query: the classical planners (through [`plan_with`]) and
+/// the learned planner of the network crate.
+pub trait QueryPlanner: Send {
+    fn name(&self) -> &str;
+    fn plan(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        q_goal: &JointVector,
+        request: &PlanRequest,
+    ) -> Result<PlanResult, PlanError>;
+}
+
+/// A classical planner as a [`QueryPlanner`].
+pub struct Classical(pub Box<dyn Planner>);
+
+impl Classical {
+    pub fn by_name(name: &str) -> Result<Classical, PlanError> {
+        planner_by_name(name).map(Classical).ok_or_else(|| PlanError::UnknownPlanner(name.to_string()))
+    }
+}
+
+impl QueryPlanner for Classical {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+
+    fn plan(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        q_goal: &JointVector,
+        request: &PlanRequest,
+    ) -> Result<PlanResult, PlanError> {
+        plan_with(self.0.as_mut(), checker, q_init, q_goal, request)
+    }
 }
 
 #[derive(Debug, Error, PartialEq)]
@@ -134,6 +193,8 @@ pub fn plan_with(
         iterations,
         executed_curve: None,
         curve_check_us: 0.0,
+        times: None,
+        feasibility: None,
     };
     if !ctx.is_valid(q_init) {
         return Ok(finish(&ctx, PlanStatus::InvalidStart, Vec::new(), 0));

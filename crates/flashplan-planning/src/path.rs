@@ -146,6 +146,9 @@ pub enum CurveKind {
     Polyline,
 }
 
+/// Smallest gap in s between two knots of a predicted trajectory's executed curve.
+pub const MIN_KNOT_GAP: f64 = 1e-3;
+
 /// The executed curve q(s), s in [0, 1] (SPEC 5: t = s T, qdot = q'/T, qddot = q''/T^2).
 #[derive(Debug, Clone)]
 pub struct ExecutedCurve {
@@ -188,6 +191,32 @@ impl ExecutedCurve {
             CurveKind::Polyline => Vec::new(),
         };
         Ok(ExecutedCurve { kind, s: ks, q: kq, m })
+    }
+
+    /// Curve through a learned planner's (s_i, q_i): knots closer than [`MIN_KNOT_GAP`] in s
+    /// to the previous kept knot are merged (the later point wins at s = 1, where the network
+    /// pads; elsewhere the earlier point is kept), so near-equal predicted times never make
+    /// a spike or an error.
+    pub fn from_predicted(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, String> {
+        if s.len() != q.len() || s.is_empty() {
+            return Err(format!("need as many times as points (got {} and {})", s.len(), q.len()));
+        }
+        let (mut ks, mut kq) = (vec![s[0]], vec![q[0]]);
+        for i in 1..s.len() {
+            let last = ks.len() - 1;
+            if s[i] - ks[last] >= MIN_KNOT_GAP {
+                ks.push(s[i]);
+                kq.push(q[i]);
+            } else if i == s.len() - 1 && last > 0 {
+                ks[last] = s[i];
+                kq[last] = q[i];
+            }
+        }
+        if ks.len() == 1 {
+            ks.push(s[s.len() - 1].max(ks[0] + MIN_KNOT_GAP));
+            kq.push(q[q.len() - 1]);
+        }
+        Self::new(kind, &ks, &kq)
     }
 
     /// Curve through `path` re-timed by arc length.
@@ -297,6 +326,26 @@ impl ExecutedCurve {
         let samples: Vec<JointVector> =
             self.dense_samples(checker.resolution()).into_iter().map(|s| self.position(s)).collect();
         checker.all_valid(&samples)
+    }
+
+    /// Dense validation split by cause: (collision-free, within joint limits). A sample outside
+    /// the limits is still checked for collisions at the configuration it reaches.
+    pub fn verdict(&self, checker: &CollisionChecker) -> (bool, bool) {
+        let robot = checker.robot();
+        let mut poses = flashplan_robot::kinematics::FramePoses::default();
+        let (mut free, mut within) = (true, true);
+        for s in self.dense_samples(checker.resolution()) {
+            let q = self.position(s);
+            within &= robot.within_limits(&q);
+            if free {
+                robot.forward_kinematics(&q, &mut poses);
+                free = checker.is_collision_free(&poses);
+            }
+            if !free && !within {
+                break;
+            }
+        }
+        (free, within)
     }
 
     /// The first invalid sample parameter, if any.

@@ -103,6 +103,8 @@ pub struct CollisionChecker {
     box_max: [Vec<f64>; 3],
     floor_z: f64,
     resolution: f64,
+    /// The scene's boxes as given (the learned planner encodes them).
+    boxes: Vec<crate::scene::AlignedBox>,
 }
 
 /// Configurations checked together by [`CollisionChecker::any_collision`].
@@ -221,6 +223,7 @@ impl CollisionChecker {
             box_min: Default::default(),
             box_max: Default::default(),
             floor_z: scene.floor_z,
+            boxes: Vec::new(),
             resolution: DEFAULT_MOTION_RESOLUTION,
         };
         // Group index in the model -> index in `groups` (only groups that own spheres exist).
@@ -273,6 +276,12 @@ impl CollisionChecker {
             self.box_max[axis] = scene.boxes.iter().map(|b| b.max()[axis]).collect();
         }
         self.floor_z = scene.floor_z;
+        self.boxes.clone_from(&scene.boxes);
+    }
+
+    /// The obstacles of the current scene.
+    pub fn boxes(&self) -> &[crate::scene::AlignedBox] {
+        &self.boxes
     }
 
     /// Sets the motion-check resolution (max-norm, rad).

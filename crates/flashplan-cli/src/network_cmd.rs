@@ -1,0 +1,316 @@
+//! `flashplan train` and `flashplan eval`: the FlashPlan network's training and evaluation.
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use flashplan_dataset::generate::Sample;
+use flashplan_dataset::store::read;
+use flashplan_network::loss::LossWeights;
+use flashplan_network::planner::FEASIBLE_THRESHOLD;
+use flashplan_network::train::{train, EpochRow, Tensors, TrainOptions};
+use flashplan_network::{LearnedPlanner, ModelSource, NetworkConfig};
+use flashplan_planning::path::{CurveKind, ExecutedCurve};
+use flashplan_planning::{plan, PlanRequest, Termination};
+use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
+use flashplan_scene::{CollisionChecker, QueryFile, Scene};
+use serde_json::json;
+
+use crate::plot::{line_panels, Panel};
+use crate::scene_cmd::progress_bar;
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// Dataset directory (from `flashplan dataset generate`).
+    #[arg(long)]
+    data: PathBuf,
+    /// Model directory to write: config.json, model.safetensors (best by validation loss),
+    /// metrics.csv, fig8_feasibility_accuracy.png, training.json.
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value_t = 40)]
+    epochs: usize,
+    #[arg(long, default_value_t = 64)]
+    batch: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    lr: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Network sizes: `default` (the shipped model) or `paper`.
+    #[arg(long, default_value = "default")]
+    preset: String,
+    /// Weight of an infeasible sample in the feasibility loss (default: sqrt of the
+    /// feasible/infeasible ratio of the training split; 1 = the paper's plain BCE).
+    #[arg(long)]
+    infeasible_weight: Option<f64>,
+}
+
+/// The robot a dataset was generated for.
+fn dataset_robot(end_effector: &str, limits: &str) -> Result<RobotModel, String> {
+    let ee: EndEffector = end_effector.parse()?;
+    let lp: LimitProfile = limits.parse()?;
+    RobotModel::panda(ee, lp).map_err(|e| e.to_string())
+}
+
+fn split(samples: &[Sample], which: u8) -> Vec<&Sample> {
+    samples.iter().filter(|s| s.split == which).collect()
+}
+
+pub fn run_train(args: TrainArgs) -> Result<(), String> {
+    let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
+    let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
+    let network = NetworkConfig::preset(&args.preset).map_err(|e| e.to_string())?;
+    let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
+    let feasible = train_set.iter().filter(|s| s.feasible).count();
+    let infeasible = train_set.len() - feasible;
+    let infeasible_class = match args.infeasible_weight {
+        Some(w) if w.is_finite() && w > 0.0 => w,
+        Some(w) => return Err(format!("--infeasible-weight must be finite and > 0, got {w}")),
+        None if infeasible > 0 => (feasible as f64 / infeasible as f64).sqrt(),
+        None => 1.0,
+    };
+    let weights = LossWeights { infeasible_class, ..LossWeights::default() };
+    eprintln!(
+        "training `{}` ({} multiply-adds per query) on {} samples ({feasible} feasible), validating on {}; infeasible weight {infeasible_class:.2}",
+        args.preset,
+        network.multiply_adds(),
+        train_set.len(),
+        val_set.len()
+    );
+    let opts = TrainOptions {
+        network,
+        epochs: args.epochs,
+        batch: args.batch,
+        learning_rate: args.lr,
+        seed: args.seed,
+        weights,
+        progress: true,
+    };
+    let train_t = Tensors::from_samples(&robot, &train_set);
+    let val_t = Tensors::from_samples(&robot, &val_set);
+    let report = train(&robot, &train_t, &val_t, &opts, &args.out, |row: &EpochRow| {
+        eprintln!(
+            "epoch {:>3}: train loss {:.4} acc {:.3} | val loss {:.4} acc {:.3} | {:.1} s",
+            row.epoch, row.train.loss, row.train.accuracy, row.val.loss, row.val.accuracy, row.seconds
+        );
+    })
+    .map_err(|e| e.to_string())?;
+    plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &report.epochs)?;
+    let summary = json!({
+        "dataset": args.data.display().to_string(), "dataset_seed": meta.seed, "preset": args.preset,
+        "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "seed": args.seed,
+        "parameters": report.parameters, "multiply_adds": opts.network.multiply_adds(),
+        "loss_weights": report.weights, "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
+        "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
+        "threads": rayon::current_num_threads(),
+    });
+    std::fs::write(args.out.join("training.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
+        .map_err(|e| format!("cannot write training.json: {e}"))?;
+    eprintln!(
+        "best epoch {} (val loss {:.4}); {} parameters; {:.0} s -> {}",
+        report.best_epoch,
+        report.best_val_loss,
+        report.parameters,
+        report.seconds,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Fig. 8: training and validation accuracy of the feasibility head per epoch.
+pub fn plot_feasibility_accuracy(path: &Path, rows: &[EpochRow]) -> Result<(), String> {
+    let series = |f: fn(&EpochRow) -> f64| rows.iter().map(|r| (r.epoch as f64, 100.0 * f(r))).collect::<Vec<_>>();
+    line_panels(
+        path,
+        &[Panel {
+            title: "Fig. 8: feasibility head accuracy",
+            x_label: "epoch",
+            y_label: "accuracy (%)",
+            series: vec![
+                ("train".into(), series(|r| r.train.accuracy)),
+                ("validation".into(), series(|r| r.val.accuracy)),
+            ],
+            markers: Vec::new(),
+        }],
+    )
+}
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// Model directory (default: the embedded default model).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Dataset directory to evaluate on (with --split).
+    #[arg(long, conflicts_with = "queries")]
+    data: Option<PathBuf>,
+    /// train, val or test.
+    #[arg(long, default_value = "test")]
+    split: String,
+    /// A query file instead: each query is labelled by RRT-Connect with --label-time-limit.
+    #[arg(long)]
+    queries: Option<PathBuf>,
+    /// Budget of the RRT-Connect labels for --queries (s; 100,000 iterations at most).
+    #[arg(long, default_value_t = 1.0)]
+    label_time_limit: f64,
+    /// JSON summary file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Executed curve the predictions are checked on: spline (what `--planner flashplan`
+    /// executes) or polyline (rest-to-rest through the same points).
+    #[arg(long, default_value = "spline", value_parser = ["spline", "polyline"])]
+    curve: String,
+    #[command(flatten)]
+    robot: crate::RobotArgs,
+}
+
+/// One evaluated query.
+struct Case {
+    scene: Scene,
+    q_init: JointVector,
+    q_goal: JointVector,
+    feasible: bool,
+    /// The expert's path points and times (dataset mode).
+    expert: Option<(Vec<f64>, Vec<JointVector>)>,
+}
+
+pub fn run_eval(args: EvalArgs) -> Result<(), String> {
+    let source = ModelSource::from_option(args.model.as_deref());
+    let (cases, robot, label) = match (&args.data, &args.queries) {
+        (Some(dir), None) => {
+            let which = match args.split.as_str() {
+                "train" => 0,
+                "val" => 1,
+                "test" => 2,
+                other => return Err(format!("--split `{other}`: expected train, val or test")),
+            };
+            let (samples, meta) = read(dir).map_err(|e| e.to_string())?;
+            let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
+            let cases: Vec<Case> = samples
+                .iter()
+                .filter(|s| s.split == which)
+                .map(|s| {
+                    Ok(Case {
+                        scene: Scene::new(s.boxes.clone(), meta.floor_z).map_err(|e| e.to_string())?,
+                        q_init: s.q_init,
+                        q_goal: s.q_goal,
+                        feasible: s.feasible,
+                        expert: Some((s.s.iter().map(|&v| v as f64).collect(), s.q.to_vec())),
+                    })
+                })
+                .collect::<Result<_, String>>()?;
+            (cases, robot, format!("dataset {} split {}", dir.display(), args.split))
+        }
+        (None, Some(file)) => {
+            let robot = args.robot.load()?;
+            let qf = QueryFile::from_path(file).map_err(|e| e.to_string())?;
+            let mut checker = CollisionChecker::new(&robot, &Scene::empty(qf.floor_z)).map_err(|e| e.to_string())?;
+            let bar = progress_bar(qf.queries.len() as u64, "labelling (rrtconnect)");
+            let req = PlanRequest {
+                termination: Termination::either(args.label_time_limit, 100_000),
+                seed: 0,
+                simplify: false,
+            };
+            let mut cases = Vec::new();
+            for q in &qf.queries {
+                let scene = q.scene(qf.floor_z);
+                checker.set_scene(&scene);
+                let r = plan("rrtconnect", &checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+                cases.push(Case { scene, q_init: q.q_init, q_goal: q.q_goal, feasible: r.success, expert: None });
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            let label = format!(
+                "queries {} labelled by RRT-Connect ({} s or 100,000 iterations)",
+                file.display(),
+                args.label_time_limit
+            );
+            (cases, robot, label)
+        }
+        _ => return Err("give --data DIR (with --split) or --queries FILE".into()),
+    };
+    if cases.is_empty() {
+        return Err("nothing to evaluate: the split or query file is empty".into());
+    }
+    let kind = if args.curve == "polyline" { CurveKind::Polyline } else { CurveKind::Spline };
+    let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
+    let mut checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z)).map_err(|e| e.to_string())?;
+    let (mut tp, mut fp, mut tn, mut fneg) = (0usize, 0usize, 0usize, 0usize);
+    let (mut mse_sum, mut mse_n, mut goal_err) = (0.0, 0usize, Vec::new());
+    let (mut labelled_feasible, mut free, mut valid, mut free_when_predicted) = (0usize, 0usize, 0usize, 0usize);
+    let (mut predicted_and_feasible, mut line_free, mut expert_valid) = (0usize, 0usize, 0usize);
+    let bar = progress_bar(cases.len() as u64, "evaluating");
+    for c in &cases {
+        checker.set_scene(&c.scene);
+        let t = planner.predict(&checker, &c.q_init, &c.q_goal).map_err(|e| e.to_string())?;
+        let predicted = t.feasibility >= FEASIBLE_THRESHOLD;
+        match (predicted, c.feasible) {
+            (true, true) => tp += 1,
+            (true, false) => fp += 1,
+            (false, false) => tn += 1,
+            (false, true) => fneg += 1,
+        }
+        goal_err.push(t.raw_goal_error);
+        if let Some((_, expert)) = &c.expert {
+            for (a, b) in t.q.iter().zip(expert) {
+                mse_sum += a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
+                mse_n += a.len();
+            }
+        }
+        if c.feasible {
+            labelled_feasible += 1;
+            let (is_free, within) = ExecutedCurve::from_predicted(kind, &t.s, &t.q)
+                .map(|curve| curve.verdict(&checker))
+                .unwrap_or((false, false));
+            free += is_free as usize;
+            valid += (is_free && within) as usize;
+            // References on the same queries: the straight line, and the expert's own labels
+            // executed the same way (the best an imitation of them can do).
+            let line = ExecutedCurve::new(CurveKind::Spline, &[0.0, 1.0], &[c.q_init, c.q_goal]);
+            line_free += line.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false) as usize;
+            if let Some((s, q)) = &c.expert {
+                let curve = ExecutedCurve::from_predicted(kind, s, q);
+                expert_valid += curve.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false) as usize;
+            }
+            if predicted {
+                predicted_and_feasible += 1;
+                free_when_predicted += (is_free && within) as usize;
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let n = cases.len();
+    let ratio = |a: usize, b: usize| if b == 0 { serde_json::Value::Null } else { json!(a as f64 / b as f64) };
+    goal_err.sort_by(f64::total_cmp);
+    let summary = json!({
+        "model": source.describe(), "evaluated_on": label, "n": n,
+        "feasible_labels": labelled_feasible, "infeasible_labels": n - labelled_feasible,
+        "feasibility_accuracy": (tp + tn) as f64 / n as f64,
+        "precision": ratio(tp, tp + fp), "recall": ratio(tp, tp + fneg),
+        "infeasible_recall": ratio(tn, tn + fp),
+        "confusion": {"tp": tp, "fp": fp, "tn": tn, "fn": fneg},
+        "path_point_mse_rad2": if mse_n > 0 { json!(mse_sum / mse_n as f64) } else { serde_json::Value::Null },
+        "raw_goal_error_rad": goal_err.iter().sum::<f64>() / n as f64,
+        "raw_goal_error_median_rad": goal_err[n / 2],
+        "collision_free_rate": ratio(free, labelled_feasible),
+        "valid_rate": ratio(valid, labelled_feasible),
+        "valid_rate_when_predicted_feasible": ratio(free_when_predicted, predicted_and_feasible),
+        "reference_straight_line_valid_rate": ratio(line_free, labelled_feasible),
+        "reference_expert_labels_valid_rate": if args.data.is_some() { ratio(expert_valid, labelled_feasible) } else { serde_json::Value::Null },
+        "executed_curve": format!("{} through the post-processed (s_i, q_i), dense check at the checker's resolution", args.curve),
+    });
+    crate::write_output(&args.out, &serde_json::to_string_pretty(&summary).expect("json"))?;
+    let pct = |v: &serde_json::Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
+    eprintln!(
+        "{n} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {labelled_feasible} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}); raw goal error mean {:.4} rad",
+        pct(&summary["feasibility_accuracy"]),
+        pct(&summary["precision"]),
+        pct(&summary["recall"]),
+        pct(&summary["infeasible_recall"]),
+        pct(&summary["collision_free_rate"]),
+        pct(&summary["valid_rate"]),
+        pct(&summary["reference_straight_line_valid_rate"]),
+        pct(&summary["reference_expert_labels_valid_rate"]),
+        summary["raw_goal_error_rad"].as_f64().unwrap_or(f64::NAN)
+    );
+    Ok(())
+}

@@ -1,0 +1,136 @@
+//! The network's sizes, in one struct saved as `config.json` beside the weights.
+use serde::{Deserialize, Serialize};
+
+use flashplan_dataset::{CONTEXT_ROWS, GRID, N_POINTS};
+use flashplan_robot::DOF;
+
+use crate::NetworkError;
+
+/// Sizes of the three sub-networks (SPEC 4). The input shapes (context rows, grid size, N)
+/// are stored too, so a model directory says what it was trained on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NetworkConfig {
+    /// Rows of the context tensor (2 + max boxes) and its width (7).
+    pub context_rows: usize,
+    pub context_cols: usize,
+    /// Side of the square occupancy grid.
+    pub grid: usize,
+    /// Path points N.
+    pub n_points: usize,
+    /// Channels of the context network (stem and residual blocks, 3x3, padding 1).
+    pub context_channels: usize,
+    pub residual_blocks: usize,
+    /// Output channels of the map network's conv blocks; each halves the resolution (3x3,
+    /// stride 2, padding 1).
+    pub map_channels: Vec<usize>,
+    /// Side of the map network's adaptive average pooling output.
+    pub map_pool: usize,
+    /// Widths of the shared MLP's hidden layers.
+    pub mlp_hidden: Vec<usize>,
+    /// Dropout probability (after the second activation of each residual block, and after
+    /// every hidden MLP layer).
+    pub dropout: f64,
+}
+
+impl NetworkConfig {
+    /// The shipped model: sized for a <= 0.25 ms single-query forward on one core (about
+    /// 2 M multiply-adds).
+    pub fn default_model() -> NetworkConfig {
+        NetworkConfig {
+            context_rows: CONTEXT_ROWS,
+            context_cols: DOF,
+            grid: GRID,
+            n_points: N_POINTS,
+            context_channels: 16,
+            residual_blocks: 2,
+            map_channels: vec![8, 16, 32, 32],
+            map_pool: 2,
+            mlp_hidden: vec![256, 256],
+            dropout: 0.1,
+        }
+    }
+
+    /// A "paper-sized" configuration. The paper gives no layer sizes; this is our reading of
+    /// a typical ResNet-style planner of its latency class (about 1.4 M parameters).
+    pub fn paper() -> NetworkConfig {
+        NetworkConfig {
+            context_channels: 32,
+            residual_blocks: 3,
+            map_channels: vec![16, 32, 64, 64],
+            map_pool: 2,
+            mlp_hidden: vec![512, 512],
+            ..Self::default_model()
+        }
+    }
+
+    /// Named presets: `default`, `paper`.
+    pub fn preset(name: &str) -> Result<NetworkConfig, NetworkError> {
+        match name {
+            "default" => Ok(Self::default_model()),
+            "paper" => Ok(Self::paper()),
+            other => Err(NetworkError::Config(format!("unknown preset `{other}` (default, paper)"))),
+        }
+    }
+
+    /// Checks that the sizes are usable and match what the encoders produce.
+    pub fn validate(&self) -> Result<(), NetworkError> {
+        let bad = |m: String| Err(NetworkError::Config(m));
+        if (self.context_rows, self.context_cols, self.grid, self.n_points) != (CONTEXT_ROWS, DOF, GRID, N_POINTS) {
+            return bad(format!(
+                "inputs {}x{} context, {}x{} grid, N = {} do not match this build's encoders ({CONTEXT_ROWS}x{DOF}, {GRID}x{GRID}, N = {N_POINTS})",
+                self.context_rows, self.context_cols, self.grid, self.grid, self.n_points
+            ));
+        }
+        if self.context_channels == 0 || self.map_channels.is_empty() || self.map_channels.contains(&0) {
+            return bad("channel counts must be positive and map_channels non-empty".into());
+        }
+        if self.mlp_hidden.is_empty() || self.mlp_hidden.contains(&0) {
+            return bad("mlp_hidden must list positive widths".into());
+        }
+        if self.map_pool == 0 || self.map_pool > self.map_resolution() {
+            return bad(format!("map_pool {} must be in 1..={}", self.map_pool, self.map_resolution()));
+        }
+        if !(0.0..1.0).contains(&self.dropout) {
+            return bad(format!("dropout {} must be in [0, 1)", self.dropout));
+        }
+        Ok(())
+    }
+
+    /// Spatial side after the map network's stride-2 blocks.
+    pub fn map_resolution(&self) -> usize {
+        self.map_channels.iter().fold(self.grid, |side, _| side.div_ceil(2))
+    }
+
+    pub fn context_features(&self) -> usize {
+        self.context_channels * self.context_rows * self.context_cols
+    }
+
+    pub fn map_features(&self) -> usize {
+        self.map_channels[self.map_channels.len() - 1] * self.map_pool * self.map_pool
+    }
+
+    /// Outputs of the three heads: 1 feasibility logit, N times, N x 7 configurations.
+    pub fn head_outputs(&self) -> (usize, usize, usize) {
+        (1, self.n_points, self.n_points * self.context_cols)
+    }
+
+    /// Multiply-adds of one forward pass (convolutions and linear layers).
+    pub fn multiply_adds(&self) -> usize {
+        let cells = self.context_rows * self.context_cols;
+        let c = self.context_channels;
+        let mut total = cells * c * 9 + self.residual_blocks * 2 * cells * c * c * 9;
+        let (mut side, mut cin) = (self.grid, 1);
+        for &cout in &self.map_channels {
+            side = side.div_ceil(2);
+            total += side * side * cout * cin * 9;
+            cin = cout;
+        }
+        let mut width = self.context_features() + self.map_features();
+        for &h in &self.mlp_hidden {
+            total += width * h;
+            width = h;
+        }
+        let (f, s, q) = self.head_outputs();
+        total + width * (f + s + q)
+    }
+}

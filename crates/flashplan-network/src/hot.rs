@@ -1,0 +1,389 @@
+//! The planning hot path: the network's eval-mode forward over the SAME safetensors weights as
+//! the burn model, without the framework. BatchNorm is folded into the convolutions at load
+//! time, a convolution is im2col + one GEMM (`matrixmultiply`) with the folded bias and ReLU
+//! fused, a dense layer is a row-streaming GEMV that skips the zeros ReLU leaves behind, and all
+//! buffers live in a reusable [`Workspace`]: a forward allocates nothing.
+use std::collections::HashMap;
+
+use safetensors::{Dtype, SafeTensors};
+
+use crate::config::NetworkConfig;
+use crate::NetworkError;
+
+/// BatchNorm's epsilon in burn's default configuration (used by the training model).
+const BN_EPSILON: f32 = 1e-5;
+
+/// Raw outputs of one forward pass (before post-processing).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawOutput {
+    pub feasibility_logit: f32,
+    /// Sigmoid of the time head, N values.
+    pub s: Vec<f32>,
+    /// Normalized path points, N x 7 row-major.
+    pub q: Vec<f32>,
+}
+
+/// Named f32 tensors read from a safetensors file.
+pub struct WeightFile {
+    tensors: HashMap<String, (Vec<usize>, Vec<f32>)>,
+}
+
+impl WeightFile {
+    pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<WeightFile, NetworkError> {
+        let st = SafeTensors::deserialize(bytes)
+            .map_err(|e| NetworkError::Weights(format!("{origin}: not a safetensors file: {e}")))?;
+        let mut tensors = HashMap::new();
+        for (name, view) in st.tensors() {
+            if view.dtype() != Dtype::F32 {
+                continue; // step counters and the like
+            }
+            let data = view.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4"))).collect();
+            tensors.insert(name, (view.shape().to_vec(), data));
+        }
+        Ok(WeightFile { tensors })
+    }
+
+    /// The tensor `name`, checked against the expected shape.
+    pub fn get(&self, name: &str, shape: &[usize]) -> Result<&[f32], NetworkError> {
+        let (s, data) =
+            self.tensors.get(name).ok_or_else(|| NetworkError::Weights(format!("tensor `{name}` is missing")))?;
+        if s != shape {
+            return Err(NetworkError::Weights(format!(
+                "tensor `{name}` has shape {s:?}, the configuration needs {shape:?}"
+            )));
+        }
+        if data.iter().any(|v| !v.is_finite()) {
+            return Err(NetworkError::Weights(format!("tensor `{name}` holds non-finite values")));
+        }
+        Ok(data)
+    }
+}
+
+/// A 3x3 convolution (padding 1) with BatchNorm folded in, then ReLU.
+#[derive(Debug, Clone)]
+struct Conv {
+    cin: usize,
+    cout: usize,
+    stride: usize,
+    in_hw: (usize, usize),
+    out_hw: (usize, usize),
+    /// [cout, cin * 9], row-major.
+    weight: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+impl Conv {
+    fn load(
+        w: &WeightFile,
+        prefix: &str,
+        cin: usize,
+        cout: usize,
+        stride: usize,
+        in_hw: (usize, usize),
+    ) -> Result<Conv, NetworkError> {
+        let kernel = w.get(&format!("{prefix}.conv.weight"), &[cout, cin, 3, 3])?;
+        let conv_bias = w.get(&format!("{prefix}.conv.bias"), &[cout])?;
+        let gamma = w.get(&format!("{prefix}.bn.gamma"), &[cout])?;
+        let beta = w.get(&format!("{prefix}.bn.beta"), &[cout])?;
+        let mean = w.get(&format!("{prefix}.bn.running_mean"), &[cout])?;
+        let var = w.get(&format!("{prefix}.bn.running_var"), &[cout])?;
+        let k = cin * 9;
+        let mut weight = kernel.to_vec();
+        let mut bias = vec![0.0; cout];
+        for o in 0..cout {
+            let scale = gamma[o] / (var[o] + BN_EPSILON).sqrt();
+            weight[o * k..(o + 1) * k].iter_mut().for_each(|x| *x *= scale);
+            bias[o] = (conv_bias[o] - mean[o]) * scale + beta[o];
+        }
+        let out = |n: usize| (n + 2 - 3) / stride + 1;
+        Ok(Conv { cin, cout, stride, in_hw, out_hw: (out(in_hw.0), out(in_hw.1)), weight, bias })
+    }
+
+    fn out_len(&self) -> usize {
+        self.cout * self.out_hw.0 * self.out_hw.1
+    }
+
+    fn cols_len(&self) -> usize {
+        self.cin * 9 * self.out_hw.0 * self.out_hw.1
+    }
+
+    /// out = ReLU(W * im2col(input) + b); `cols` is scratch.
+    fn forward(&self, input: &[f32], cols: &mut [f32], out: &mut [f32]) {
+        let (ih, iw) = self.in_hw;
+        let (oh, ow) = self.out_hw;
+        let n = oh * ow;
+        let k = self.cin * 9;
+        let cols = &mut cols[..k * n];
+        for ci in 0..self.cin {
+            let plane = &input[ci * ih * iw..(ci + 1) * ih * iw];
+            for ky in 0..3 {
+                for kx in 0..3 {
+                    let row = &mut cols[((ci * 9) + ky * 3 + kx) * n..][..n];
+                    for oy in 0..oh {
+                        let y = (oy * self.stride + ky) as isize - 1;
+                        let dst = &mut row[oy * ow..(oy + 1) * ow];
+                        if y < 0 || y >= ih as isize {
+                            dst.fill(0.0);
+                            continue;
+                        }
+                        let src = &plane[y as usize * iw..(y as usize + 1) * iw];
+                        for (ox, d) in dst.iter_mut().enumerate() {
+                            let x = (ox * self.stride + kx) as isize - 1;
+                            *d = if x < 0 || x >= iw as isize { 0.0 } else { src[x as usize] };
+                        }
+                    }
+                }
+            }
+        }
+        let out = &mut out[..self.cout * n];
+        for (o, row) in out.chunks_exact_mut(n).enumerate() {
+            row.fill(self.bias[o]);
+        }
+        // SAFETY: the slices hold exactly cout x k, k x n and cout x n row-major elements.
+        unsafe {
+            matrixmultiply::sgemm(
+                self.cout,
+                k,
+                n,
+                1.0,
+                self.weight.as_ptr(),
+                k as isize,
+                1,
+                cols.as_ptr(),
+                n as isize,
+                1,
+                1.0,
+                out.as_mut_ptr(),
+                n as isize,
+                1,
+            );
+        }
+        out.iter_mut().for_each(|v| *v = v.max(0.0));
+    }
+}
+
+/// y = x W + b (burn's layout: W is [d_in, d_out]), optionally ReLU.
+#[derive(Debug, Clone)]
+struct Dense {
+    d_in: usize,
+    d_out: usize,
+    weight: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+impl Dense {
+    fn load(w: &WeightFile, prefix: &str, d_in: usize, d_out: usize) -> Result<Dense, NetworkError> {
+        Ok(Dense {
+            d_in,
+            d_out,
+            weight: w.get(&format!("{prefix}.weight"), &[d_in, d_out])?.to_vec(),
+            bias: w.get(&format!("{prefix}.bias"), &[d_out])?.to_vec(),
+        })
+    }
+
+    /// Stacks several layers with the same input into one (the three heads).
+    fn concat(parts: &[Dense]) -> Dense {
+        let d_in = parts[0].d_in;
+        let d_out = parts.iter().map(|p| p.d_out).sum();
+        let mut weight = Vec::with_capacity(d_in * d_out);
+        for i in 0..d_in {
+            for p in parts {
+                weight.extend_from_slice(&p.weight[i * p.d_out..(i + 1) * p.d_out]);
+            }
+        }
+        Dense { d_in, d_out, weight, bias: parts.iter().flat_map(|p| p.bias.iter().copied()).collect() }
+    }
+
+    fn forward(&self, x: &[f32], y: &mut [f32], relu: bool) {
+        let y = &mut y[..self.d_out];
+        y.copy_from_slice(&self.bias);
+        for (i, &xi) in x[..self.d_in].iter().enumerate() {
+            if xi == 0.0 {
+                continue; // ReLU zeros: skip their rows of W
+            }
+            let row = &self.weight[i * self.d_out..(i + 1) * self.d_out];
+            for (yj, wj) in y.iter_mut().zip(row) {
+                *yj += xi * wj;
+            }
+        }
+        if relu {
+            y.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+    }
+}
+
+/// The eval-mode network, ready for the hot path.
+#[derive(Debug, Clone)]
+pub struct HotNetwork {
+    config: NetworkConfig,
+    context_stem: Conv,
+    residual: Vec<(Conv, Conv)>,
+    map: Vec<Conv>,
+    mlp: Vec<Dense>,
+    heads: Dense,
+}
+
+/// Reusable buffers for [`HotNetwork::forward`].
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    ctx: [Vec<f32>; 3],
+    map: [Vec<f32>; 2],
+    cols: Vec<f32>,
+    features: Vec<f32>,
+    hidden: [Vec<f32>; 2],
+    heads: Vec<f32>,
+}
+
+impl HotNetwork {
+    pub fn from_weights(config: &NetworkConfig, w: &WeightFile) -> Result<HotNetwork, NetworkError> {
+        config.validate()?;
+        let c = config.context_channels;
+        let ctx_hw = (config.context_rows, config.context_cols);
+        let context_stem = Conv::load(w, "context_stem", 1, c, 1, ctx_hw)?;
+        let residual = (0..config.residual_blocks)
+            .map(|b| {
+                Ok((
+                    Conv::load(w, &format!("residual.{b}.first"), c, c, 1, ctx_hw)?,
+                    Conv::load(w, &format!("residual.{b}.second"), c, c, 1, ctx_hw)?,
+                ))
+            })
+            .collect::<Result<_, NetworkError>>()?;
+        let mut map = Vec::new();
+        let (mut cin, mut hw) = (1, (config.grid, config.grid));
+        for (b, &cout) in config.map_channels.iter().enumerate() {
+            let conv = Conv::load(w, &format!("map.{b}"), cin, cout, 2, hw)?;
+            hw = conv.out_hw;
+            cin = cout;
+            map.push(conv);
+        }
+        let mut width = config.context_features() + config.map_features();
+        let mut mlp = Vec::new();
+        for (l, &h) in config.mlp_hidden.iter().enumerate() {
+            mlp.push(Dense::load(w, &format!("mlp.{l}"), width, h)?);
+            width = h;
+        }
+        let (f, s, q) = config.head_outputs();
+        let heads = Dense::concat(&[
+            Dense::load(w, "head_feasibility", width, f)?,
+            Dense::load(w, "head_s", width, s)?,
+            Dense::load(w, "head_q", width, q)?,
+        ]);
+        Ok(HotNetwork { config: config.clone(), context_stem, residual, map, mlp, heads })
+    }
+
+    pub fn config(&self) -> &NetworkConfig {
+        &self.config
+    }
+
+    pub fn workspace(&self) -> Workspace {
+        let ctx = self.context_stem.out_len();
+        let map_max = self.map.iter().map(Conv::out_len).max().unwrap_or(0);
+        let cols = self
+            .map
+            .iter()
+            .chain(std::iter::once(&self.context_stem))
+            .chain(self.residual.iter().map(|(a, _)| a))
+            .map(Conv::cols_len)
+            .max()
+            .unwrap_or(0);
+        let hidden = self.mlp.iter().map(|d| d.d_out).max().unwrap_or(0);
+        Workspace {
+            ctx: [vec![0.0; ctx], vec![0.0; ctx], vec![0.0; ctx]],
+            map: [vec![0.0; map_max], vec![0.0; map_max]],
+            cols: vec![0.0; cols],
+            features: vec![0.0; self.config.context_features() + self.config.map_features()],
+            hidden: [vec![0.0; hidden], vec![0.0; hidden]],
+            heads: vec![0.0; self.heads.d_out],
+        }
+    }
+
+    /// One eval-mode forward pass. `context` is rows x 7 and `grid` G x G, row-major, as the
+    /// encoders produce them. Writes the raw outputs into `out` (reused between calls).
+    pub fn forward(&self, context: &[f32], grid: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
+        let cfg = &self.config;
+        let cells = cfg.context_rows * cfg.context_cols;
+        assert_eq!(context.len(), cells, "context must be {} x {}", cfg.context_rows, cfg.context_cols);
+        assert_eq!(grid.len(), cfg.grid * cfg.grid, "grid must be {0} x {0}", cfg.grid);
+        // Context network: stem, then residual blocks (x + F(x)).
+        let [x, y, z] = &mut ws.ctx;
+        self.context_stem.forward(context, &mut ws.cols, x);
+        for (first, second) in &self.residual {
+            first.forward(x, &mut ws.cols, y);
+            second.forward(y, &mut ws.cols, z);
+            x.iter_mut().zip(z.iter()).for_each(|(a, b)| *a += b);
+        }
+        let ctx_len = cfg.context_features();
+        ws.features[..ctx_len].copy_from_slice(&x[..ctx_len]);
+        // Map network: stride-2 conv blocks, then adaptive average pooling.
+        let [a, b] = &mut ws.map;
+        for (i, conv) in self.map.iter().enumerate() {
+            match i {
+                0 => conv.forward(grid, &mut ws.cols, a),
+                _ if i % 2 == 1 => conv.forward(a, &mut ws.cols, b),
+                _ => conv.forward(b, &mut ws.cols, a),
+            }
+        }
+        let input: &[f32] = if self.map.len() % 2 == 1 { a } else { b };
+        let last = self.map.last().expect("validated: non-empty");
+        adaptive_average_pool(input, last.cout, last.out_hw, cfg.map_pool, &mut ws.features[ctx_len..]);
+        // Shared MLP and the three heads (one stacked GEMV).
+        let [h0, h1] = &mut ws.hidden;
+        for (l, layer) in self.mlp.iter().enumerate() {
+            match l {
+                0 => layer.forward(&ws.features, h0, true),
+                _ if l % 2 == 1 => layer.forward(h0, h1, true),
+                _ => layer.forward(h1, h0, true),
+            }
+        }
+        let src: &[f32] = if self.mlp.len() % 2 == 1 { h0 } else { h1 };
+        self.heads.forward(src, &mut ws.heads, false);
+        // The q head is an offset from the straight line q_init -> q_goal (see the burn model).
+        let (n, dof) = (cfg.n_points, cfg.context_cols);
+        out.feasibility_logit = ws.heads[0];
+        out.s.resize(n, 0.0);
+        out.q.resize(n * dof, 0.0);
+        for i in 0..n {
+            out.s[i] = sigmoid(ws.heads[1 + i]);
+            let f = i as f32 / (n - 1) as f32;
+            for j in 0..dof {
+                let line = context[j] + (context[dof + j] - context[j]) * f;
+                out.q[i * dof + j] = line + ws.heads[1 + n + i * dof + j];
+            }
+        }
+    }
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// Adaptive average pooling as burn/PyTorch define it: bin i covers rows
+/// floor(i H / out) .. ceil((i + 1) H / out).
+fn adaptive_average_pool(input: &[f32], channels: usize, (h, w): (usize, usize), side: usize, out: &mut [f32]) {
+    for c in 0..channels {
+        let plane = &input[c * h * w..(c + 1) * h * w];
+        for oy in 0..side {
+            let (y0, y1) = (oy * h / side, ((oy + 1) * h).div_ceil(side));
+            for ox in 0..side {
+                let (x0, x1) = (ox * w / side, ((ox + 1) * w).div_ceil(side));
+                let mut sum = 0.0;
+                for y in y0..y1 {
+                    sum += plane[y * w + x0..y * w + x1].iter().sum::<f32>();
+                }
+                out[(c * side + oy) * side + ox] = sum / ((y1 - y0) * (x1 - x0)) as f32;
+            }
+        }
+    }
+}
+
+impl RawOutput {
+    pub fn new() -> RawOutput {
+        RawOutput { feasibility_logit: 0.0, s: Vec::new(), q: Vec::new() }
+    }
+}
+
+impl Default for RawOutput {
+    fn default() -> Self {
+        Self::new()
+    }
+}

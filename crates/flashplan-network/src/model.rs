@@ -1,0 +1,163 @@
+//! The FlashPlan network in burn (SPEC 4): context network (conv stem + residual blocks), map
+//! network (stride-2 conv blocks + adaptive average pooling), shared MLP and three heads.
+//! This is the training model and the reference forward; [`crate::hot`] runs the same
+//! weights on the planning hot path.
+use burn::module::Module;
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::pool::{AdaptiveAvgPool2d, AdaptiveAvgPool2dConfig};
+use burn::nn::{BatchNorm, BatchNormConfig, Dropout, DropoutConfig, Linear, LinearConfig, PaddingConfig2d};
+use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::{Device, Tensor};
+
+use crate::config::NetworkConfig;
+
+/// Conv2D -> BatchNorm -> ReLU.
+#[derive(Module, Debug)]
+pub struct ConvBlock {
+    pub conv: Conv2d,
+    pub bn: BatchNorm,
+}
+
+impl ConvBlock {
+    fn new(cin: usize, cout: usize, stride: usize, device: &Device) -> ConvBlock {
+        ConvBlock {
+            conv: Conv2dConfig::new([cin, cout], [3, 3])
+                .with_stride([stride, stride])
+                .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                .init(device),
+            bn: BatchNormConfig::new(cout).init(device),
+        }
+    }
+
+    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        relu(self.bn.forward(self.conv.forward(x)))
+    }
+}
+
+/// y = x + Dropout(ReLU(BN(conv(ReLU(BN(conv(x))))))): dropout after the second activation,
+/// identity skip (He et al.).
+#[derive(Module, Debug)]
+pub struct ResidualBlock {
+    pub first: ConvBlock,
+    pub second: ConvBlock,
+    pub dropout: Dropout,
+}
+
+impl ResidualBlock {
+    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let y = self.dropout.forward(self.second.forward(self.first.forward(x.clone())));
+        x + y
+    }
+}
+
+/// The network's raw outputs for a batch.
+#[derive(Debug, Clone)]
+pub struct Prediction {
+    /// Feasibility logit, [B, 1].
+    pub feasibility_logit: Tensor<2>,
+    /// Path-point times in (0, 1), [B, N] (before sorting/pinning).
+    pub s: Tensor<2>,
+    /// Path points normalized by the joint limits, [B, N, 7].
+    pub q: Tensor<3>,
+}
+
+#[derive(Module, Debug)]
+pub struct FlashPlanNet {
+    pub context_stem: ConvBlock,
+    pub residual: Vec<ResidualBlock>,
+    pub map: Vec<ConvBlock>,
+    pub pool: AdaptiveAvgPool2d,
+    pub mlp: Vec<Linear>,
+    pub mlp_dropout: Dropout,
+    pub head_feasibility: Linear,
+    pub head_s: Linear,
+    pub head_q: Linear,
+    pub n_points: usize,
+    pub dof: usize,
+}
+
+impl FlashPlanNet {
+    /// A freshly initialized network (burn's default initializers; seed the device first for
+    /// reproducibility).
+    pub fn new(config: &NetworkConfig, device: &Device) -> FlashPlanNet {
+        let c = config.context_channels;
+        let residual = (0..config.residual_blocks)
+            .map(|_| ResidualBlock {
+                first: ConvBlock::new(c, c, 1, device),
+                second: ConvBlock::new(c, c, 1, device),
+                dropout: DropoutConfig::new(config.dropout).init(),
+            })
+            .collect();
+        let mut cin = 1;
+        let map = config
+            .map_channels
+            .iter()
+            .map(|&cout| {
+                let block = ConvBlock::new(cin, cout, 2, device);
+                cin = cout;
+                block
+            })
+            .collect();
+        let mut width = config.context_features() + config.map_features();
+        let mlp = config
+            .mlp_hidden
+            .iter()
+            .map(|&h| {
+                let layer = LinearConfig::new(width, h).init(device);
+                width = h;
+                layer
+            })
+            .collect();
+        let (f, s, q) = config.head_outputs();
+        FlashPlanNet {
+            context_stem: ConvBlock::new(1, c, 1, device),
+            residual,
+            map,
+            pool: AdaptiveAvgPool2dConfig::new([config.map_pool, config.map_pool]).init(),
+            mlp,
+            mlp_dropout: DropoutConfig::new(config.dropout).init(),
+            head_feasibility: LinearConfig::new(width, f).init(device),
+            head_s: LinearConfig::new(width, s).init(device),
+            head_q: LinearConfig::new(width, q).init(device),
+            n_points: config.n_points,
+            dof: config.context_cols,
+        }
+    }
+
+    /// context: [B, 1, rows, 7]; grid: [B, 1, G, G].
+    ///
+    /// The q head predicts offsets from the straight line between q_init and q_goal (rows 0
+    /// and 1 of the context): path point i = q_init + (q_goal - q_init) i / (N - 1) + delta_i.
+    /// A skip connection from input to output, so the network learns the detour, not the
+    /// endpoints; its last point is still its own prediction (the goal error is reported).
+    pub fn forward(&self, context: Tensor<4>, grid: Tensor<4>) -> Prediction {
+        let [batch, _, _, dof] = context.dims();
+        let endpoints: Tensor<2> = context.clone().narrow(2, 0, 2).reshape([batch, 2 * dof]);
+        let mut x = self.context_stem.forward(context);
+        for block in &self.residual {
+            x = block.forward(x);
+        }
+        let x: Tensor<2> = x.flatten(1, 3);
+        let mut m = grid;
+        for block in &self.map {
+            m = block.forward(m);
+        }
+        let m: Tensor<2> = self.pool.forward(m).flatten(1, 3);
+        let mut h = Tensor::cat(vec![x, m], 1);
+        for layer in &self.mlp {
+            h = self.mlp_dropout.forward(relu(layer.forward(h)));
+        }
+        let n = self.n_points;
+        let q_init: Tensor<3> = endpoints.clone().narrow(1, 0, dof).reshape([batch, 1, dof]);
+        let q_goal: Tensor<3> = endpoints.narrow(1, dof, dof).reshape([batch, 1, dof]);
+        let fractions: Vec<f32> = (0..n).map(|i| i as f32 / (n - 1) as f32).collect();
+        let fractions: Tensor<3> = Tensor::<1>::from_floats(fractions.as_slice(), &h.device()).reshape([1, n, 1]);
+        let line = q_init.clone() + (q_goal - q_init) * fractions;
+        let delta: Tensor<3> = self.head_q.forward(h.clone()).reshape([batch, n, dof]);
+        Prediction {
+            feasibility_logit: self.head_feasibility.forward(h.clone()),
+            s: sigmoid(self.head_s.forward(h)),
+            q: line + delta,
+        }
+    }
+}

@@ -1,0 +1,213 @@
+//! Post-processing (SPEC 4 / issue item 3) and the learned planner behind the planning
+//! interface: a query in, one forward pass, a time-normalized trajectory out.
+use std::time::Instant;
+
+use flashplan_dataset::encoding::{denormalize, encode_context, encode_grid_into};
+use flashplan_planning::path::{length, CurveKind};
+use flashplan_planning::{PlanError, PlanRequest, PlanResult, PlanStatus, QueryPlanner};
+use flashplan_robot::{JointVector, RobotModel, DOF};
+use flashplan_scene::CollisionChecker;
+use rayon::prelude::*;
+
+use crate::hot::{HotNetwork, RawOutput, Workspace};
+use crate::store::{ModelCard, ModelSource};
+use crate::NetworkError;
+
+/// A post-processed prediction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// The feasibility head's score in [0, 1].
+    pub feasibility: f64,
+    /// Sorted, clamped to [0, 1], s_1 = 0, s_N = 1.
+    pub s: Vec<f64>,
+    /// Path points in rad, q_1 = q_init and q_N = q_goal pinned.
+    pub q: Vec<JointVector>,
+    /// |q_N - q_goal| (Euclidean, rad) of the network's own last point, before pinning.
+    pub raw_goal_error: f64,
+}
+
+/// Score threshold of "predicted feasible".
+pub const FEASIBLE_THRESHOLD: f64 = 0.5;
+
+/// Sorts and clamps the times (s_1 = 0, s_N = 1; the path order is the index order, so q is
+/// not permuted), denormalizes the points and pins the endpoints.
+pub fn post_process(robot: &RobotModel, raw: &RawOutput, q_init: &JointVector, q_goal: &JointVector) -> Trajectory {
+    let n = raw.s.len();
+    let mut s: Vec<f64> = raw.s.iter().map(|&v| (v as f64).clamp(0.0, 1.0)).collect();
+    s.sort_by(f64::total_cmp);
+    s[0] = 0.0;
+    s[n - 1] = 1.0;
+    let mut q: Vec<JointVector> =
+        raw.q.chunks_exact(DOF).map(|c| denormalize(robot, &std::array::from_fn(|j| c[j]))).collect();
+    let raw_goal_error = q[n - 1].iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    q[0] = *q_init;
+    q[n - 1] = *q_goal;
+    let logit = raw.feasibility_logit as f64;
+    Trajectory { feasibility: 1.0 / (1.0 + (-logit).exp()), s, q, raw_goal_error }
+}
+
+/// The learned planner: the model is loaded once; a query costs encode + forward +
+/// post-process, with all buffers reused.
+pub struct LearnedPlanner {
+    robot: RobotModel,
+    net: HotNetwork,
+    card: ModelCard,
+    ws: Workspace,
+    raw: RawOutput,
+    grid: Vec<f32>,
+    /// The last prediction (for callers that want the raw goal error).
+    pub last: Option<Trajectory>,
+}
+
+impl LearnedPlanner {
+    /// Loads the model and checks it was trained for `robot`.
+    pub fn new(source: &ModelSource, robot: &RobotModel) -> Result<LearnedPlanner, NetworkError> {
+        let (net, card) = source.load_hot()?;
+        if card.end_effector != robot.end_effector.name() || card.limits != robot.limit_profile.name() {
+            return Err(NetworkError::ModelDir {
+                path: source.describe(),
+                problem: format!(
+                    "trained for end effector `{}` with `{}` limits; this robot has `{}` with `{}` limits",
+                    card.end_effector,
+                    card.limits,
+                    robot.end_effector.name(),
+                    robot.limit_profile.name()
+                ),
+            });
+        }
+        let ws = net.workspace();
+        let grid = vec![0.0; card.network.grid * card.network.grid];
+        Ok(LearnedPlanner { robot: robot.clone(), net, card, ws, raw: RawOutput::new(), grid, last: None })
+    }
+
+    pub fn card(&self) -> &ModelCard {
+        &self.card
+    }
+
+    pub fn network(&self) -> &HotNetwork {
+        &self.net
+    }
+
+    /// Encode + forward + post-process for one query in the scene of `checker`.
+    pub fn predict(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        q_goal: &JointVector,
+    ) -> Result<Trajectory, NetworkError> {
+        let context = encode_context(&self.robot, q_init, q_goal, checker.boxes())
+            .map_err(|e| NetworkError::Query(e.to_string()))?;
+        encode_grid_into(checker.boxes(), &mut self.grid);
+        self.net.forward(context.as_flattened(), &self.grid, &mut self.ws, &mut self.raw);
+        Ok(post_process(&self.robot, &self.raw, q_init, q_goal))
+    }
+
+    /// Many queries at once (all cores, one workspace per worker); `scenes[k]` holds the
+    /// obstacles of query k.
+    pub fn predict_batch(
+        &self,
+        checkers: &[&CollisionChecker],
+        queries: &[(JointVector, JointVector)],
+    ) -> Vec<Result<Trajectory, NetworkError>> {
+        queries
+            .par_iter()
+            .zip(checkers.par_iter())
+            .map_init(
+                || (self.net.workspace(), RawOutput::new(), vec![0.0f32; self.grid.len()]),
+                |(ws, raw, grid), ((q_init, q_goal), checker)| {
+                    let context = encode_context(&self.robot, q_init, q_goal, checker.boxes())
+                        .map_err(|e| NetworkError::Query(e.to_string()))?;
+                    encode_grid_into(checker.boxes(), grid);
+                    self.net.forward(context.as_flattened(), grid, ws, raw);
+                    Ok(post_process(&self.robot, raw, q_init, q_goal))
+                },
+            )
+            .collect()
+    }
+}
+
+impl QueryPlanner for LearnedPlanner {
+    fn name(&self) -> &str {
+        "flashplan"
+    }
+
+    /// `success` is "predicted feasible"; `path` and `times` are the network's trajectory as
+    /// predicted (post-processed, never repaired), to be executed on the spline through them.
+    /// Start and goal are checked first like every planner does.
+    fn plan(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        q_goal: &JointVector,
+        _request: &PlanRequest,
+    ) -> Result<PlanResult, PlanError> {
+        for (field, q) in [("q_init", q_init), ("q_goal", q_goal)] {
+            if q.iter().any(|v| !v.is_finite()) {
+                return Err(PlanError::InvalidInput(format!("{field} has a non-finite value")));
+            }
+        }
+        let start = Instant::now();
+        let invalid = if !checker.is_valid(q_init) {
+            Some(PlanStatus::InvalidStart)
+        } else if !checker.is_valid(q_goal) {
+            Some(PlanStatus::InvalidGoal)
+        } else {
+            None
+        };
+        let mut result = PlanResult {
+            planner: "flashplan".into(),
+            success: false,
+            status: PlanStatus::PredictedInfeasible,
+            planning_time_us: 0.0,
+            path: Vec::new(),
+            path_length: 0.0,
+            validity_checks: 2,
+            motion_checks: 0,
+            iterations: 1,
+            executed_curve: None,
+            curve_check_us: 0.0,
+            times: None,
+            feasibility: None,
+        };
+        if let Some(status) = invalid {
+            result.status = status;
+            result.planning_time_us = start.elapsed().as_secs_f64() * 1e6;
+            return Ok(result);
+        }
+        let t = self.predict(checker, q_init, q_goal).map_err(|e| PlanError::InvalidInput(e.to_string()))?;
+        result.planning_time_us = start.elapsed().as_secs_f64() * 1e6;
+        result.success = t.feasibility >= FEASIBLE_THRESHOLD;
+        if result.success {
+            result.status = PlanStatus::Solved;
+        }
+        result.path_length = length(&t.q);
+        result.path.clone_from(&t.q);
+        result.times = Some(t.s.clone());
+        result.feasibility = Some(t.feasibility);
+        result.executed_curve = Some(CurveKind::Spline);
+        self.last = Some(t);
+        Ok(result)
+    }
+}
+
+/// Names accepted by [`planner_by_name`]: the classical planners and `flashplan`.
+pub fn planner_names() -> Vec<&'static str> {
+    let mut names = flashplan_planning::PLANNER_NAMES.to_vec();
+    names.push("flashplan");
+    names
+}
+
+/// Any planner by name, classical or learned (`flashplan`, loaded from `model`), as one
+/// [`QueryPlanner`].
+pub fn planner_by_name(
+    name: &str,
+    model: &ModelSource,
+    robot: &RobotModel,
+) -> Result<Box<dyn QueryPlanner>, NetworkError> {
+    if name == "flashplan" {
+        return Ok(Box::new(LearnedPlanner::new(model, robot)?));
+    }
+    flashplan_planning::Classical::by_name(name)
+        .map(|p| Box::new(p) as Box<dyn QueryPlanner>)
+        .map_err(|_| NetworkError::Query(format!("unknown planner `{name}` (valid: {})", planner_names().join(", "))))
+}

@@ -1,0 +1,283 @@
+//! Training: Adam on the multi-task loss, BatchNorm and dropout in train mode on the autodiff
+//! device and in eval mode for validation, per-epoch metrics, best checkpoint by validation loss.
+//!
+//! Train-split metrics are accumulated over the epoch's training batches (train mode, dropout
+//! on); validation metrics come from a separate eval-mode pass.
+use std::path::Path;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use flashplan_dataset::encoding::normalize;
+use flashplan_dataset::generate::Sample;
+use flashplan_robot::{RobotModel, DOF};
+use indicatif::{ProgressBar, ProgressStyle};
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::config::NetworkConfig;
+use crate::loss::{loss, LossTerms, LossWeights, Targets};
+use crate::model::FlashPlanNet;
+use crate::store::{save, ModelCard};
+use crate::NetworkError;
+
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    pub network: NetworkConfig,
+    pub epochs: usize,
+    pub batch: usize,
+    pub learning_rate: f64,
+    pub seed: u64,
+    pub weights: LossWeights,
+    pub progress: bool,
+}
+
+/// Network inputs and targets of a set of samples, flattened (one row per sample).
+#[derive(Debug, Clone, Default)]
+pub struct Tensors {
+    pub n: usize,
+    pub context: Vec<f32>,
+    pub grid: Vec<f32>,
+    pub feasible: Vec<f32>,
+    pub s: Vec<f32>,
+    /// Normalized path points.
+    pub q: Vec<f32>,
+    pub q_goal: Vec<f32>,
+}
+
+impl Tensors {
+    /// Flattens `samples`; path points are normalized by the joint limits of `robot`.
+    pub fn from_samples(robot: &RobotModel, samples: &[&Sample]) -> Tensors {
+        let mut t = Tensors { n: samples.len(), ..Default::default() };
+        for s in samples {
+            t.context.extend(s.context.iter().flatten());
+            t.grid.extend_from_slice(&s.grid);
+            t.feasible.push(s.feasible as u8 as f32);
+            t.s.extend_from_slice(&s.s);
+            for q in &s.q {
+                t.q.extend(normalize(robot, q));
+            }
+            t.q_goal.extend(normalize(robot, &s.q_goal));
+        }
+        t
+    }
+
+    /// Inputs and targets of the samples at `idx` as tensors on `device`.
+    fn batch(&self, idx: &[usize], device: &Device) -> (Tensor<4>, Tensor<4>, Targets) {
+        let b = idx.len();
+        let ctx_len = self.context.len() / self.n;
+        let grid_len = self.grid.len() / self.n;
+        let rows = ctx_len / DOF;
+        let side = (grid_len as f64).sqrt() as usize;
+        let n_points = self.s.len() / self.n;
+        let gather = |v: &[f32], w: usize| -> Vec<f32> {
+            idx.iter().flat_map(|&i| v[i * w..(i + 1) * w].iter().copied()).collect()
+        };
+        let t4 = |v: Vec<f32>, shape: [usize; 4]| Tensor::<4>::from_data(TensorData::new(v, shape), device);
+        let t2 = |v: Vec<f32>, shape: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, shape), device);
+        let context = t4(gather(&self.context, ctx_len), [b, 1, rows, DOF]);
+        let grid = t4(gather(&self.grid, grid_len), [b, 1, side, side]);
+        let targets = Targets {
+            feasible: t2(gather(&self.feasible, 1), [b, 1]),
+            s: t2(gather(&self.s, n_points), [b, n_points]),
+            q: Tensor::<3>::from_data(TensorData::new(gather(&self.q, n_points * DOF), [b, n_points, DOF]), device),
+            q_goal: t2(gather(&self.q_goal, DOF), [b, DOF]),
+        };
+        (context, grid, targets)
+    }
+}
+
+/// Running sums of the loss terms and the feasibility confusion counts.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Metrics {
+    pub loss: f64,
+    pub feasibility: f64,
+    pub times: f64,
+    pub points: f64,
+    pub goal: f64,
+    pub differences: f64,
+    pub accuracy: f64,
+    #[serde(skip)]
+    samples: usize,
+    #[serde(skip)]
+    correct: usize,
+}
+
+fn scalar(t: &Tensor<1>) -> f64 {
+    t.to_data().as_slice::<f32>().expect("f32 loss")[0] as f64
+}
+
+impl Metrics {
+    fn add(&mut self, terms: &LossTerms, logits: &Tensor<2>, feasible: &[f32]) {
+        let b = feasible.len();
+        let w = b as f64;
+        self.loss += scalar(&terms.total) * w;
+        self.feasibility += scalar(&terms.feasibility) * w;
+        self.times += scalar(&terms.times) * w;
+        self.points += scalar(&terms.points) * w;
+        self.goal += scalar(&terms.goal) * w;
+        self.differences += scalar(&terms.differences) * w;
+        let data = logits.to_data();
+        let logits = data.as_slice::<f32>().expect("f32 logits");
+        self.correct += logits.iter().zip(feasible).filter(|(l, y)| (**l >= 0.0) == (**y > 0.5)).count();
+        self.samples += b;
+    }
+
+    fn finish(mut self) -> Metrics {
+        let n = self.samples.max(1) as f64;
+        for v in [
+            &mut self.loss,
+            &mut self.feasibility,
+            &mut self.times,
+            &mut self.points,
+            &mut self.goal,
+            &mut self.differences,
+        ] {
+            *v /= n;
+        }
+        self.accuracy = self.correct as f64 / n;
+        self
+    }
+}
+
+/// One row of metrics.csv.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct EpochRow {
+    pub epoch: usize,
+    pub train: Metrics,
+    pub val: Metrics,
+    pub seconds: f64,
+}
+
+pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_accuracy,seconds";
+
+impl EpochRow {
+    pub fn csv(&self) -> String {
+        let m = |m: &Metrics| {
+            format!(
+                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
+                m.loss, m.feasibility, m.times, m.points, m.goal, m.differences, m.accuracy
+            )
+        };
+        format!("{},{},{},{:.2}", self.epoch, m(&self.train), m(&self.val), self.seconds)
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainReport {
+    pub epochs: Vec<EpochRow>,
+    pub best_epoch: usize,
+    pub best_val_loss: f64,
+    pub seconds: f64,
+    pub parameters: usize,
+    pub train_samples: usize,
+    pub val_samples: usize,
+    pub weights: LossWeights,
+}
+
+/// Mean loss and accuracy of `model` (eval mode) over `data`.
+pub fn evaluate(model: &FlashPlanNet, data: &Tensors, batch: usize, w: &LossWeights, device: &Device) -> Metrics {
+    let mut m = Metrics::default();
+    let idx: Vec<usize> = (0..data.n).collect();
+    for chunk in idx.chunks(batch) {
+        let (context, grid, targets) = data.batch(chunk, device);
+        let pred = model.forward(context, grid);
+        let terms = loss(&pred, &targets, w);
+        let feasible: Vec<f32> = chunk.iter().map(|&i| data.feasible[i]).collect();
+        m.add(&terms, &pred.feasibility_logit, &feasible);
+    }
+    m.finish()
+}
+
+/// Trains on `train`, selects by loss on `val`, and writes the best checkpoint (and
+/// metrics.csv after every epoch) into `out`. `on_epoch` sees each row as it is done.
+pub fn train(
+    robot: &RobotModel,
+    train: &Tensors,
+    val: &Tensors,
+    opts: &TrainOptions,
+    out: &Path,
+    mut on_epoch: impl FnMut(&EpochRow),
+) -> Result<TrainReport, NetworkError> {
+    opts.network.validate()?;
+    if train.n == 0 || val.n == 0 {
+        return Err(NetworkError::Dataset(format!(
+            "need training and validation samples (got {} and {})",
+            train.n, val.n
+        )));
+    }
+    if opts.batch == 0 || opts.epochs == 0 || !(opts.learning_rate.is_finite() && opts.learning_rate > 0.0) {
+        return Err(NetworkError::Config("epochs and batch must be > 0 and the learning rate finite and > 0".into()));
+    }
+    let started = Instant::now();
+    let plain = crate::device();
+    plain.seed(opts.seed);
+    let device = plain.clone().autodiff();
+    let mut model = FlashPlanNet::new(&opts.network, &device);
+    let parameters = model.num_params();
+    let mut optim = AdamConfig::new().init();
+    let card = ModelCard::new(opts.network.clone(), robot.end_effector.name(), robot.limit_profile.name());
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let mut rows: Vec<EpochRow> = Vec::new();
+    let (mut best_epoch, mut best_val) = (0, f64::INFINITY);
+    let steps = train.n.div_ceil(opts.batch);
+    let bar = if opts.progress { ProgressBar::new((opts.epochs * steps) as u64) } else { ProgressBar::hidden() };
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps {per_sec} ETA {eta}")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    std::fs::create_dir_all(out)
+        .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
+    for epoch in 1..=opts.epochs {
+        let t0 = Instant::now();
+        let mut order: Vec<usize> = (0..train.n).collect();
+        for i in (1..order.len()).rev() {
+            order.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+        }
+        let mut m = Metrics::default();
+        for chunk in order.chunks(opts.batch) {
+            if chunk.len() < 2 {
+                continue; // BatchNorm needs two samples for batch statistics
+            }
+            let (context, grid, targets) = train.batch(chunk, &device);
+            let pred = model.forward(context, grid);
+            let terms = loss(&pred, &targets, &opts.weights);
+            let feasible: Vec<f32> = chunk.iter().map(|&i| train.feasible[i]).collect();
+            m.add(&terms, &pred.feasibility_logit, &feasible);
+            let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+            model = optim.step(opts.learning_rate, model, grads);
+            bar.set_message(format!("epoch {epoch}/{}", opts.epochs));
+            bar.inc(1);
+        }
+        let eval_model = model.valid();
+        let val_m = evaluate(&eval_model, val, 256, &opts.weights, &plain);
+        let row = EpochRow { epoch, train: m.finish(), val: val_m, seconds: t0.elapsed().as_secs_f64() };
+        if row.val.loss < best_val {
+            best_val = row.val.loss;
+            best_epoch = epoch;
+            save(out, &eval_model, &card)?;
+        }
+        rows.push(row);
+        on_epoch(&row);
+        let csv: String = std::iter::once(METRICS_HEADER.to_string())
+            .chain(rows.iter().map(EpochRow::csv))
+            .collect::<Vec<_>>()
+            .join("\n");
+        std::fs::write(out.join("metrics.csv"), csv + "\n")
+            .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
+    }
+    bar.finish_and_clear();
+    Ok(TrainReport {
+        epochs: rows,
+        best_epoch,
+        best_val_loss: best_val,
+        seconds: started.elapsed().as_secs_f64(),
+        parameters,
+        train_samples: train.n,
+        val_samples: val.n,
+        weights: opts.weights,
+    })
+}

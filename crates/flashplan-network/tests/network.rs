@@ -1,0 +1,310 @@
+//! The network: hot path vs burn, weights round trip, loss terms, overfitting, post-processing,
+//! bad model directories.
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+use flashplan_dataset::generate::{generate, ExpertConfig, Sample};
+use flashplan_network::hot::{HotNetwork, RawOutput, WeightFile};
+use flashplan_network::loss::{bce_with_logits, loss, LossWeights, Targets};
+use flashplan_network::model::{FlashPlanNet, Prediction};
+use flashplan_network::store::{save, to_bytes, ModelCard};
+use flashplan_network::train::{train, Tensors, TrainOptions};
+use flashplan_network::{post_process, LearnedPlanner, ModelSource, NetworkConfig, NetworkError};
+use flashplan_planning::{PlanRequest, QueryPlanner};
+use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
+use flashplan_scene::{AlignedBox, CollisionChecker, Scene};
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn robot() -> RobotModel {
+    RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap()
+}
+
+fn small_config() -> NetworkConfig {
+    NetworkConfig {
+        context_channels: 4,
+        residual_blocks: 1,
+        map_channels: vec![4, 8, 8],
+        map_pool: 2,
+        mlp_hidden: vec![32, 16],
+        dropout: 0.1,
+        ..NetworkConfig::default_model()
+    }
+}
+
+fn random_inputs(rng: &mut ChaCha8Rng, batch: usize, cfg: &NetworkConfig) -> (Vec<f32>, Vec<f32>) {
+    let mut uniform = || (rng.next_u32() as f64 / u32::MAX as f64) as f32 * 2.0 - 1.0;
+    let ctx: Vec<f32> = (0..batch * cfg.context_rows * cfg.context_cols).map(|_| uniform()).collect();
+    let grid: Vec<f32> = (0..batch * cfg.grid * cfg.grid).map(|_| (uniform() > 0.3) as u8 as f32).collect();
+    (ctx, grid)
+}
+
+fn burn_forward(model: &FlashPlanNet, cfg: &NetworkConfig, ctx: &[f32], grid: &[f32], device: &Device) -> Prediction {
+    let b = ctx.len() / (cfg.context_rows * cfg.context_cols);
+    let c = Tensor::<4>::from_data(TensorData::new(ctx.to_vec(), [b, 1, cfg.context_rows, cfg.context_cols]), device);
+    let g = Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [b, 1, cfg.grid, cfg.grid]), device);
+    model.forward(c, g)
+}
+
+fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
+    t.to_data().as_slice::<f32>().unwrap().to_vec()
+}
+
+/// A model whose BatchNorm statistics and weights moved away from their initial values (a
+/// few training steps on random data), so that folding is really exercised.
+fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
+    let r = robot();
+    let samples = tiny_dataset(16, seed);
+    let refs: Vec<&Sample> = samples.iter().collect();
+    let t = Tensors::from_samples(&r, &refs);
+    let dir = tempdir("trained");
+    let opts = TrainOptions {
+        network: cfg.clone(),
+        epochs: 3,
+        batch: 8,
+        learning_rate: 1e-2,
+        seed,
+        weights: LossWeights::default(),
+        progress: false,
+    };
+    train(&r, &t, &t, &opts, &dir, |_| {}).unwrap();
+    ModelSource::Dir(dir).load_burn(&flashplan_network::device()).unwrap().0
+}
+
+fn tiny_dataset(n: usize, seed: u64) -> Vec<Sample> {
+    let r = robot();
+    generate(&r, r.default_floor_z, n, seed, (0, 1), &ExpertConfig::default(), &|| {}).unwrap().0
+}
+
+fn tempdir(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!(
+        "flashplan-net-{tag}-{}-{:?}",
+        std::process::id(),
+        std::thread::current().id()
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn hot_path_matches_burn_within_1e4() {
+    let cfg = small_config();
+    let device = flashplan_network::device();
+    let model = trained_model(&cfg, 3);
+    let bytes = to_bytes(&model).unwrap();
+    let hot = HotNetwork::from_weights(&cfg, &WeightFile::from_bytes(&bytes, "test").unwrap()).unwrap();
+    let mut ws = hot.workspace();
+    let mut out = RawOutput::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (ctx, grid) = random_inputs(&mut rng, 8, &cfg);
+    let pred = burn_forward(&model, &cfg, &ctx, &grid, &device);
+    let (logits, s, q) = (values(&pred.feasibility_logit), values(&pred.s), values(&pred.q));
+    let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid * cfg.grid);
+    let mut worst = 0.0f32;
+    for b in 0..8 {
+        hot.forward(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &mut ws, &mut out);
+        worst = worst.max((out.feasibility_logit - logits[b]).abs());
+        for (x, y) in out.s.iter().zip(&s[b * 8..(b + 1) * 8]) {
+            worst = worst.max((x - y).abs());
+        }
+        for (x, y) in out.q.iter().zip(&q[b * 56..(b + 1) * 56]) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    assert!(worst < 1e-4, "hot path differs from burn by {worst}");
+    // The outputs are not trivially equal (a model that ignores its inputs would pass above).
+    assert!(logits.iter().any(|&l| (l - logits[0]).abs() > 1e-4), "logits do not depend on the input");
+}
+
+#[test]
+fn weights_round_trip_through_safetensors_to_identical_outputs() {
+    let cfg = small_config();
+    let device = flashplan_network::device();
+    let model = trained_model(&cfg, 4);
+    let dir = tempdir("roundtrip");
+    save(&dir, &model, &ModelCard::new(cfg.clone(), "catcher", "paper")).unwrap();
+    let (loaded, card) = ModelSource::Dir(dir.clone()).load_burn(&device).unwrap();
+    assert_eq!(card.network, cfg);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let (ctx, grid) = random_inputs(&mut rng, 4, &cfg);
+    let a = burn_forward(&model, &cfg, &ctx, &grid, &device);
+    let b = burn_forward(&loaded, &cfg, &ctx, &grid, &device);
+    assert_eq!(values(&a.q), values(&b.q));
+    assert_eq!(values(&a.feasibility_logit), values(&b.feasibility_logit));
+    // Inference is deterministic: the hot path gives bit-identical answers twice.
+    let (hot, _) = ModelSource::Dir(dir).load_hot().unwrap();
+    let (mut ws, mut o1, mut o2) = (hot.workspace(), RawOutput::new(), RawOutput::new());
+    hot.forward(&ctx[..56], &grid[..4096], &mut ws, &mut o1);
+    hot.forward(&ctx[56..112], &grid[4096..8192], &mut ws, &mut o2);
+    hot.forward(&ctx[..56], &grid[..4096], &mut ws, &mut o2);
+    assert_eq!(o1, o2);
+}
+
+#[test]
+fn loss_terms_match_hand_computed_values() {
+    let device = flashplan_network::device();
+    let t2 = |v: Vec<f32>, s: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, s), &device);
+    let t3 = |v: Vec<f32>, s: [usize; 3]| Tensor::<3>::from_data(TensorData::new(v, s), &device);
+    // Batch 1, N = 2, 7 joints.
+    let pred = Prediction {
+        feasibility_logit: t2(vec![0.0], [1, 1]),
+        s: t2(vec![0.1, 0.9], [1, 2]),
+        q: t3((0..14).map(|i| i as f32 * 0.1).collect(), [1, 2, 7]),
+    };
+    let targets = Targets {
+        feasible: t2(vec![1.0], [1, 1]),
+        s: t2(vec![0.0, 1.0], [1, 2]),
+        q: t3(vec![0.0; 14], [1, 2, 7]),
+        q_goal: t2(vec![1.0; 7], [1, 7]),
+    };
+    let terms = loss(&pred, &targets, &LossWeights::default());
+    let v = |t: &Tensor<1>| values(t)[0] as f64;
+    let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+    close(v(&terms.feasibility), std::f64::consts::LN_2); // BCE(sigmoid(0), 1)
+    close(v(&terms.times), (0.01 + 0.01) / 2.0);
+    let q: Vec<f64> = (0..14).map(|i| i as f64 * 0.1).collect();
+    close(v(&terms.points), q.iter().map(|x| x * x).sum::<f64>() / 14.0);
+    close(v(&terms.goal), q[7..].iter().map(|x| (x - 1.0) * (x - 1.0)).sum::<f64>() / 7.0);
+    // First differences: every joint moves 0.7 in the prediction, 0 in the target.
+    close(v(&terms.differences), 0.49);
+    let total =
+        v(&terms.feasibility) + v(&terms.times) + 5.0 * v(&terms.points) + v(&terms.goal) + 5.0 * v(&terms.differences);
+    close(v(&terms.total), total);
+    // The infeasible-class weight scales only the negative samples' BCE.
+    let bce = bce_with_logits(t2(vec![2.0, 2.0], [2, 1]), t2(vec![1.0, 0.0], [2, 1]), 3.0);
+    let expected = ((1.0 + (-2.0f64).exp()).ln() + 3.0 * (1.0 + 2.0f64.exp()).ln()) / 2.0;
+    close(v(&bce), expected);
+}
+
+#[test]
+fn a_tiny_training_run_overfits_16_samples() {
+    let r = robot();
+    let samples = tiny_dataset(16, 11);
+    let refs: Vec<&Sample> = samples.iter().collect();
+    let t = Tensors::from_samples(&r, &refs);
+    let dir = tempdir("overfit");
+    let opts = TrainOptions {
+        network: NetworkConfig { dropout: 0.0, ..small_config() },
+        epochs: 400,
+        batch: 16,
+        learning_rate: 3e-3,
+        seed: 2,
+        weights: LossWeights::default(),
+        progress: false,
+    };
+    let report = train(&r, &t, &t, &opts, &dir, |_| {}).unwrap();
+    let first = report.epochs[0].train.loss;
+    let last = report.epochs.last().unwrap().train.loss;
+    assert!(last * 10.0 <= first, "loss fell only from {first} to {last}");
+    let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 401, "header + one row per epoch");
+    assert!(dir.join("model.safetensors").is_file() && dir.join("config.json").is_file());
+}
+
+#[test]
+fn post_processing_sorts_clamps_and_pins() {
+    let r = robot();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 0.5;
+    let raw = RawOutput { feasibility_logit: 2.0, s: vec![0.3, 0.2, 0.5, 0.4, 0.6, 0.8, 0.7, 0.95], q: vec![0.1; 56] };
+    let t = post_process(&r, &raw, &q_init, &q_goal);
+    assert_eq!(t.s[0], 0.0);
+    assert_eq!(t.s[7], 1.0);
+    assert!(t.s.windows(2).all(|w| w[0] <= w[1]));
+    assert_eq!(t.q[0], q_init);
+    assert_eq!(t.q[7], q_goal);
+    assert!((t.feasibility - 1.0 / (1.0 + (-2.0f64).exp())).abs() < 1e-12);
+    // The raw goal error is the distance of the network's own last point to q_goal.
+    let own = flashplan_dataset::encoding::denormalize(&r, &[0.1; 7]);
+    let err = own.iter().zip(&q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    assert!((t.raw_goal_error - err).abs() < 1e-6);
+}
+
+#[test]
+fn bad_model_directories_give_clear_errors() {
+    let missing = ModelSource::Dir("/nonexistent/flashplan-model".into());
+    assert!(matches!(missing.load_hot(), Err(NetworkError::ModelDir { .. })));
+    let dir = tempdir("bad");
+    let cfg = small_config();
+    let device = flashplan_network::device();
+    let model = FlashPlanNet::new(&cfg, &device);
+    save(&dir, &model, &ModelCard::new(cfg.clone(), "catcher", "paper")).unwrap();
+    // Malformed config.json.
+    std::fs::write(dir.join("config.json"), "{ not json").unwrap();
+    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    assert!(e.contains("config.json"), "{e}");
+    // A config that does not match the weights.
+    let other = NetworkConfig { context_channels: 6, ..cfg.clone() };
+    std::fs::write(dir.join("config.json"), serde_json::to_string(&ModelCard::new(other, "catcher", "paper")).unwrap())
+        .unwrap();
+    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    assert!(e.contains("shape"), "{e}");
+    // Invalid sizes.
+    let zero = NetworkConfig { mlp_hidden: vec![], ..cfg.clone() };
+    std::fs::write(dir.join("config.json"), serde_json::to_string(&ModelCard::new(zero, "catcher", "paper")).unwrap())
+        .unwrap();
+    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    assert!(e.contains("mlp_hidden"), "{e}");
+    // Weights that are not safetensors.
+    std::fs::write(
+        dir.join("config.json"),
+        serde_json::to_string(&ModelCard::new(cfg.clone(), "catcher", "paper")).unwrap(),
+    )
+    .unwrap();
+    std::fs::write(dir.join("model.safetensors"), b"garbage").unwrap();
+    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    assert!(e.contains("safetensors"), "{e}");
+    // A model trained for another robot.
+    save(&dir, &model, &ModelCard::new(cfg, "hand", "paper")).unwrap();
+    let e = LearnedPlanner::new(&ModelSource::Dir(dir), &robot()).err().unwrap().to_string();
+    assert!(e.contains("trained for end effector `hand`"), "{e}");
+}
+
+#[test]
+fn the_embedded_default_model_plans_behind_the_planning_interface() {
+    let r = robot();
+    let mut planner = LearnedPlanner::new(&ModelSource::Embedded, &r).unwrap();
+    let scene =
+        Scene::new(vec![AlignedBox { center: [0.5, 0.4, 0.3], size: [0.2, 0.2, 0.2] }], r.default_floor_z).unwrap();
+    let checker = CollisionChecker::new(&r, &scene).unwrap();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] -= 1.0;
+    let res = planner.plan(&checker, &q_init, &q_goal, &PlanRequest::default()).unwrap();
+    assert_eq!(res.path.len(), 8);
+    assert_eq!(res.path[0], q_init);
+    assert_eq!(res.path[7], q_goal);
+    let f = res.feasibility.unwrap();
+    assert!((0.0..=1.0).contains(&f));
+    assert_eq!(res.success, f >= 0.5);
+    let curve = res.executed().unwrap();
+    assert_eq!(curve.position(0.0), q_init);
+    // Same query twice: same answer (the model is loaded once, buffers reused).
+    let again = planner.plan(&checker, &q_init, &q_goal, &PlanRequest::default()).unwrap();
+    assert_eq!(again.path, res.path);
+    assert_eq!(again.times, res.times);
+    // Batch inference gives the same trajectories as one at a time.
+    let batch = planner.predict_batch(&[&checker, &checker], &[(q_init, q_goal), (q_init, q_goal)]);
+    assert_eq!(batch[0].as_ref().unwrap().q, res.path);
+    // Bad input is an error, not a panic.
+    let mut nan = q_goal;
+    nan[3] = f64::NAN;
+    assert!(planner.plan(&checker, &q_init, &nan, &PlanRequest::default()).is_err());
+    let many: Vec<AlignedBox> =
+        (0..7).map(|i| AlignedBox { center: [0.6, -0.6 + 0.2 * i as f64, 0.1], size: [0.05; 3] }).collect();
+    let crowded = CollisionChecker::new(&r, &Scene::new(many, r.default_floor_z).unwrap()).unwrap();
+    let e = planner.plan(&crowded, &q_init, &q_goal, &PlanRequest::default()).unwrap_err().to_string();
+    assert!(e.contains("7 boxes"), "{e}");
+}
+
+#[test]
+fn model_size_helpers_are_consistent() {
+    let cfg = NetworkConfig::default_model();
+    cfg.validate().unwrap();
+    let model = FlashPlanNet::new(&cfg, &flashplan_network::device());
+    // Parameters of convs, BN (gamma, beta) and linears.
+    assert!(model.num_params() > 100_000);
+    assert_eq!(cfg.map_resolution(), 4);
+    assert!(cfg.multiply_adds() < NetworkConfig::paper().multiply_adds());
+}
