@@ -9,7 +9,7 @@ use flashplan_robot::dynamics::{aba, crba, gravity, rnea, DynamicsWorkspace};
 use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::model::joint_vector;
-use flashplan_robot::JointVector;
+use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -25,6 +25,31 @@ pub enum BenchCommand {
     Collision(CollisionBenchArgs),
     /// Every planner on every query, single-threaded: latency.csv, summary.csv, latency.png.
     Planners(crate::plan_cmd::BenchPlannersArgs),
+    /// The learned planner's single-query latency (encode + forward + post-process), one
+    /// thread, for the shipped model and the paper-sized configuration, beside burn's forward.
+    Network(NetworkBenchArgs),
+}
+
+#[derive(Args)]
+pub struct NetworkBenchArgs {
+    /// Fresh random-boxes-v1 queries to time (one call each, after a warm-up pass).
+    #[arg(long, default_value_t = 2000)]
+    queries: usize,
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Queries also run through burn's own forward (batch 1), the framework peer.
+    #[arg(long, default_value_t = 200)]
+    burn_queries: usize,
+    /// FlashPlan model directory (default: the embedded default model).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Output file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Also write the encoded inputs and the hot path's raw outputs of every query
+    /// (safetensors: context, grid, logit, s, q) for bench/peers/onnxruntime.py.
+    #[arg(long)]
+    dump: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -56,6 +81,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), String> {
         BenchCommand::Robot(a) => robot(a),
         BenchCommand::Collision(a) => collision(a),
         BenchCommand::Planners(a) => crate::plan_cmd::run_bench(a),
+        BenchCommand::Network(a) => network(a),
     }
 }
 
@@ -243,4 +269,162 @@ fn collision(args: CollisionBenchArgs) -> Result<(), String> {
         "is_motion_valid_invalid_lines": summarize(motion_invalid),
     });
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
+}
+
+/// Percentiles of per-call times in microseconds.
+fn summarize_us(mut v: Vec<f64>) -> Value {
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+    json!({"median_us": q(0.5), "p90_us": q(0.9), "p99_us": q(0.99), "max_us": q(1.0),
+           "p99_over_median": q(0.99) / q(0.5), "samples": v.len()})
+}
+
+fn network(args: NetworkBenchArgs) -> Result<(), String> {
+    use flashplan_network::model::FlashPlanNet;
+    use flashplan_network::{LearnedPlanner, ModelSource, NetworkConfig};
+    use flashplan_planning::{PlanRequest, QueryPlanner};
+    use flashplan_scene::generator::{generate_queries, RandomBoxesV1};
+
+    if args.queries == 0 {
+        return Err("--queries must be at least 1".into());
+    }
+    let source = ModelSource::from_option(args.model.as_deref());
+    let (card, _) = source.read().map_err(|e| e.to_string())?;
+    let ee: flashplan_robot::EndEffector = card.end_effector.parse()?;
+    let limits: flashplan_robot::LimitProfile = card.limits.parse()?;
+    let robot = RobotModel::panda(ee, limits).map_err(|e| e.to_string())?;
+    let file =
+        generate_queries(&RandomBoxesV1::default(), &robot, robot.default_floor_z, args.queries, args.seed, &|| {})
+            .map_err(|e| e.to_string())?;
+    let checkers: Vec<CollisionChecker> = file
+        .queries
+        .iter()
+        .map(|q| CollisionChecker::new(&robot, &q.scene(file.floor_z)))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    // Everything below on this thread only.
+    let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value), String> {
+        let (mut whole, mut forward) = (Vec::new(), Vec::new());
+        let req = PlanRequest::default();
+        for (q, c) in file.queries.iter().zip(&checkers) {
+            planner.plan(c, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+            // warm-up
+        }
+        for (q, c) in file.queries.iter().zip(&checkers) {
+            let t = Instant::now();
+            planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
+            whole.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        // Forward alone, on the encoded inputs of each query.
+        let net = planner.network().clone();
+        let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
+        for (q, c) in file.queries.iter().zip(&checkers) {
+            let ctx = flashplan_dataset::encoding::encode_context(&robot, &q.q_init, &q.q_goal, c.boxes())
+                .map_err(|e| e.to_string())?;
+            let grid = flashplan_dataset::encoding::encode_grid(c.boxes());
+            let t = Instant::now();
+            net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
+            forward.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        Ok((summarize_us(whole), summarize_us(forward)))
+    };
+    let burn_forward = |model: &FlashPlanNet| -> Value {
+        let device = flashplan_network::device();
+        let mut times = Vec::new();
+        for (k, (q, c)) in file.queries.iter().zip(&checkers).take(args.burn_queries.max(1) + 10).enumerate() {
+            let ctx = flashplan_dataset::encoding::encode_context(&robot, &q.q_init, &q.q_goal, c.boxes())
+                .expect("encoded above");
+            let grid = flashplan_dataset::encoding::encode_grid(c.boxes());
+            let t = Instant::now();
+            black_box(model.forward_one(ctx.as_flattened(), &grid, &device));
+            if k >= 10 {
+                times.push(t.elapsed().as_secs_f64() * 1e6); // the first 10 warm up
+            }
+        }
+        summarize_us(times)
+    };
+    if let Some(path) = &args.dump {
+        dump_inputs(path, &source, &robot, &file, &checkers)?;
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?;
+    let report = pool.install(|| -> Result<Value, String> {
+        let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
+        let (whole, forward) = one_thread(&mut shipped)?;
+        let (burn_model, _) = source.load_burn(&flashplan_network::device()).map_err(|e| e.to_string())?;
+        let burn_shipped = burn_forward(&burn_model);
+        // Paper-sized: freshly initialized weights (latency does not depend on their values).
+        let paper_cfg = NetworkConfig::paper();
+        let paper_model = FlashPlanNet::new(&paper_cfg, &flashplan_network::device());
+        let dir = std::env::temp_dir().join(format!("flashplan-bench-paper-{}", std::process::id()));
+        flashplan_network::store::save(
+            &dir,
+            &paper_model,
+            &flashplan_network::ModelCard::new(paper_cfg.clone(), &card.end_effector, &card.limits),
+        )
+        .map_err(|e| e.to_string())?;
+        let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot).map_err(|e| e.to_string())?;
+        let (paper_whole, paper_forward) = one_thread(&mut paper)?;
+        let burn_paper = burn_forward(&paper_model);
+        let _ = std::fs::remove_dir_all(&dir);
+        Ok(json!({
+            "queries": file.queries.len(), "seed": args.seed, "threads": 1,
+            "shipped": {"model": source.describe(), "multiply_adds": card.network.multiply_adds(),
+                        "planner_latency": whole, "forward_only": forward, "burn_forward_batch1": burn_shipped},
+            "paper_sized": {"multiply_adds": paper_cfg.multiply_adds(), "planner_latency": paper_whole,
+                            "forward_only": paper_forward, "burn_forward_batch1": burn_paper},
+        }))
+    })?;
+    write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))?;
+    let m = |v: &Value| v["median_us"].as_f64().unwrap_or(f64::NAN);
+    eprintln!(
+        "shipped: planner median {:.1} us (p99 {:.1}, max {:.1}), forward {:.1} us, burn forward {:.1} us; paper-sized: planner median {:.1} us, burn {:.1} us",
+        m(&report["shipped"]["planner_latency"]),
+        report["shipped"]["planner_latency"]["p99_us"].as_f64().unwrap_or(f64::NAN),
+        report["shipped"]["planner_latency"]["max_us"].as_f64().unwrap_or(f64::NAN),
+        m(&report["shipped"]["forward_only"]),
+        m(&report["shipped"]["burn_forward_batch1"]),
+        m(&report["paper_sized"]["planner_latency"]),
+        m(&report["paper_sized"]["burn_forward_batch1"]),
+    );
+    Ok(())
+}
+
+/// Encoded inputs and hot-path outputs of every query, as safetensors.
+fn dump_inputs(
+    path: &std::path::Path,
+    source: &flashplan_network::ModelSource,
+    robot: &RobotModel,
+    file: &QueryFile,
+    checkers: &[CollisionChecker],
+) -> Result<(), String> {
+    use flashplan_dataset::encoding::{encode_context, encode_grid};
+    use safetensors::tensor::{serialize_to_file, Dtype, TensorView};
+    let (net, _) = source.load_hot().map_err(|e| e.to_string())?;
+    let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
+    let (mut ctx_all, mut grid_all, mut logit, mut s_all, mut q_all) = (vec![], vec![], vec![], vec![], vec![]);
+    for (q, c) in file.queries.iter().zip(checkers) {
+        let ctx = encode_context(robot, &q.q_init, &q.q_goal, c.boxes()).map_err(|e| e.to_string())?;
+        let grid = encode_grid(c.boxes());
+        net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
+        ctx_all.extend_from_slice(ctx.as_flattened());
+        grid_all.extend_from_slice(&grid);
+        logit.push(raw.feasibility_logit);
+        s_all.extend_from_slice(&raw.s);
+        q_all.extend_from_slice(&raw.q);
+    }
+    let n = file.queries.len();
+    let cfg = net.config();
+    let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let tensors = [
+        ("context", vec![n, 1, cfg.context_rows, cfg.context_cols], bytes(&ctx_all)),
+        ("grid", vec![n, 1, cfg.grid, cfg.grid], bytes(&grid_all)),
+        ("logit", vec![n, 1], bytes(&logit)),
+        ("s", vec![n, cfg.n_points], bytes(&s_all)),
+        ("q", vec![n, cfg.n_points, cfg.context_cols], bytes(&q_all)),
+    ];
+    let views: Vec<(String, TensorView)> = tensors
+        .iter()
+        .map(|(name, shape, data)| (name.to_string(), TensorView::new(Dtype::F32, shape.clone(), data).expect("shape")))
+        .collect();
+    serialize_to_file(views, None, path).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

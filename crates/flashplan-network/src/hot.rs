@@ -1,7 +1,7 @@
 //! The planning hot path: the network's eval-mode forward over the SAME safetensors weights as
 //! the burn model, without the framework. BatchNorm is folded into the convolutions at load
-//! time, a convolution is im2col + one GEMM (`matrixmultiply`) with the folded bias and ReLU
-//! fused, a dense layer is a row-streaming GEMV that skips the zeros ReLU leaves behind, and all
+//! time, a convolution is im2col (a gather through an index table built at load time) + one
+//! GEMM (the `gemm` crate, the one burn's CPU backend uses) with the folded bias and ReLU fused, a dense layer is a row-streaming GEMV that skips the zeros ReLU leaves behind, and all
 //! buffers live in a reusable [`Workspace`]: a forward allocates nothing.
 use std::collections::HashMap;
 
@@ -64,12 +64,14 @@ impl WeightFile {
 struct Conv {
     cin: usize,
     cout: usize,
-    stride: usize,
     in_hw: (usize, usize),
     out_hw: (usize, usize),
     /// [cout, cin * 9], row-major.
     weight: Vec<f32>,
     bias: Vec<f32>,
+    /// im2col as a gather: cols[r] = input[gather[r]], where index cin x H x W is the zero
+    /// padding slot every input buffer carries at its end (built once at load time).
+    gather: Vec<u32>,
 }
 
 impl Conv {
@@ -96,7 +98,32 @@ impl Conv {
             bias[o] = (conv_bias[o] - mean[o]) * scale + beta[o];
         }
         let out = |n: usize| (n + 2 - 3) / stride + 1;
-        Ok(Conv { cin, cout, stride, in_hw, out_hw: (out(in_hw.0), out(in_hw.1)), weight, bias })
+        let out_hw = (out(in_hw.0), out(in_hw.1));
+        let (ih, iw) = in_hw;
+        let pad = (cin * ih * iw) as u32;
+        let mut gather = Vec::with_capacity(k * out_hw.0 * out_hw.1);
+        for ci in 0..cin {
+            for ky in 0..3 {
+                for kx in 0..3 {
+                    for oy in 0..out_hw.0 {
+                        for ox in 0..out_hw.1 {
+                            let (y, x) = ((oy * stride + ky) as isize - 1, (ox * stride + kx) as isize - 1);
+                            let inside = y >= 0 && y < ih as isize && x >= 0 && x < iw as isize;
+                            gather.push(if inside {
+                                (ci * ih * iw) as u32 + (y as usize * iw + x as usize) as u32
+                            } else {
+                                pad
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        Ok(Conv { cin, cout, in_hw, out_hw, weight, bias, gather })
+    }
+
+    fn in_len(&self) -> usize {
+        self.cin * self.in_hw.0 * self.in_hw.1
     }
 
     fn out_len(&self) -> usize {
@@ -107,59 +134,54 @@ impl Conv {
         self.cin * 9 * self.out_hw.0 * self.out_hw.1
     }
 
-    /// out = ReLU(W * im2col(input) + b); `cols` is scratch.
+    /// out = ReLU(W * im2col(input) + b); `cols` is scratch. `input` holds the input planes
+    /// followed by one zero (the padding slot).
     fn forward(&self, input: &[f32], cols: &mut [f32], out: &mut [f32]) {
-        let (ih, iw) = self.in_hw;
         let (oh, ow) = self.out_hw;
         let n = oh * ow;
         let k = self.cin * 9;
+        let input = &input[..self.in_len() + 1];
+        debug_assert_eq!(input[self.in_len()], 0.0, "the padding slot must be zero");
         let cols = &mut cols[..k * n];
-        for ci in 0..self.cin {
-            let plane = &input[ci * ih * iw..(ci + 1) * ih * iw];
-            for ky in 0..3 {
-                for kx in 0..3 {
-                    let row = &mut cols[((ci * 9) + ky * 3 + kx) * n..][..n];
-                    for oy in 0..oh {
-                        let y = (oy * self.stride + ky) as isize - 1;
-                        let dst = &mut row[oy * ow..(oy + 1) * ow];
-                        if y < 0 || y >= ih as isize {
-                            dst.fill(0.0);
-                            continue;
-                        }
-                        let src = &plane[y as usize * iw..(y as usize + 1) * iw];
-                        for (ox, d) in dst.iter_mut().enumerate() {
-                            let x = (ox * self.stride + kx) as isize - 1;
-                            *d = if x < 0 || x >= iw as isize { 0.0 } else { src[x as usize] };
-                        }
-                    }
-                }
-            }
+        for (c, &i) in cols.iter_mut().zip(&self.gather) {
+            *c = input[i as usize];
         }
         let out = &mut out[..self.cout * n];
         for (o, row) in out.chunks_exact_mut(n).enumerate() {
             row.fill(self.bias[o]);
         }
         // SAFETY: the slices hold exactly cout x k, k x n and cout x n row-major elements.
+        // dst = 1 * dst + 1 * W cols (dst already holds the bias); column stride 1, row stride n.
         unsafe {
-            matrixmultiply::sgemm(
+            gemm::gemm(
                 self.cout,
-                k,
                 n,
-                1.0,
-                self.weight.as_ptr(),
-                k as isize,
-                1,
-                cols.as_ptr(),
-                n as isize,
-                1,
-                1.0,
+                k,
                 out.as_mut_ptr(),
-                n as isize,
                 1,
+                n as isize,
+                true,
+                self.weight.as_ptr(),
+                1,
+                k as isize,
+                cols.as_ptr(),
+                1,
+                n as isize,
+                1.0f32,
+                1.0f32,
+                false,
+                false,
+                false,
+                gemm::Parallelism::None,
             );
         }
         out.iter_mut().for_each(|v| *v = v.max(0.0));
     }
+}
+
+/// Writes the zero padding slot after `len` values (the next convolution reads it).
+fn pad_after(buffer: &mut [f32], len: usize) {
+    buffer[len] = 0.0;
 }
 
 /// y = x W + b (burn's layout: W is [d_in, d_out]), optionally ReLU.
@@ -197,19 +219,72 @@ impl Dense {
     fn forward(&self, x: &[f32], y: &mut [f32], relu: bool) {
         let y = &mut y[..self.d_out];
         y.copy_from_slice(&self.bias);
-        for (i, &xi) in x[..self.d_in].iter().enumerate() {
-            if xi == 0.0 {
-                continue; // ReLU zeros: skip their rows of W
-            }
-            let row = &self.weight[i * self.d_out..(i + 1) * self.d_out];
-            for (yj, wj) in y.iter_mut().zip(row) {
-                *yj += xi * wj;
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                unsafe { accumulate_rows_avx512(&x[..self.d_in], &self.weight, y) };
+            } else if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: as above.
+                unsafe { accumulate_rows_avx2(&x[..self.d_in], &self.weight, y) };
+            } else {
+                accumulate_rows(&x[..self.d_in], &self.weight, y);
             }
         }
+        #[cfg(not(target_arch = "x86_64"))]
+        accumulate_rows(&x[..self.d_in], &self.weight, y);
         if relu {
             y.iter_mut().for_each(|v| *v = v.max(0.0));
         }
     }
+}
+
+/// y += sum_i x_i W[i, :], skipping the rows of the zeros ReLU leaves behind, four rows per
+/// pass over y (a GEMV is bound by memory traffic: this reads and writes y a quarter as often).
+#[inline(always)]
+fn accumulate_rows(x: &[f32], weight: &[f32], y: &mut [f32]) {
+    let d = y.len();
+    const BLOCK: usize = 64;
+    for (b, block) in x.chunks(BLOCK).enumerate() {
+        let mut nonzero = [0usize; BLOCK];
+        let mut m = 0;
+        for (j, &v) in block.iter().enumerate() {
+            if v != 0.0 {
+                nonzero[m] = b * BLOCK + j;
+                m += 1;
+            }
+        }
+        let mut quads = nonzero[..m].chunks_exact(4);
+        for q in &mut quads {
+            let (a0, a1, a2, a3) = (x[q[0]], x[q[1]], x[q[2]], x[q[3]]);
+            let r0 = &weight[q[0] * d..][..d];
+            let r1 = &weight[q[1] * d..][..d];
+            let r2 = &weight[q[2] * d..][..d];
+            let r3 = &weight[q[3] * d..][..d];
+            for j in 0..d {
+                y[j] += a0 * r0[j] + a1 * r1[j] + a2 * r2[j] + a3 * r3[j];
+            }
+        }
+        for &i in quads.remainder() {
+            let (a, row) = (x[i], &weight[i * d..][..d]);
+            for (yj, wj) in y.iter_mut().zip(row) {
+                *yj += a * wj;
+            }
+        }
+    }
+}
+
+/// [`accumulate_rows`] compiled for AVX2 + FMA (chosen at run time).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn accumulate_rows_avx512(x: &[f32], weight: &[f32], y: &mut [f32]) {
+    accumulate_rows(x, weight, y)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn accumulate_rows_avx2(x: &[f32], weight: &[f32], y: &mut [f32]) {
+    accumulate_rows(x, weight, y)
 }
 
 /// The eval-mode network, ready for the hot path.
@@ -226,6 +301,9 @@ pub struct HotNetwork {
 /// Reusable buffers for [`HotNetwork::forward`].
 #[derive(Debug, Clone)]
 pub struct Workspace {
+    /// The inputs, copied with their padding slot.
+    input_ctx: Vec<f32>,
+    input_grid: Vec<f32>,
     ctx: [Vec<f32>; 3],
     map: [Vec<f32>; 2],
     cols: Vec<f32>,
@@ -287,7 +365,11 @@ impl HotNetwork {
             .max()
             .unwrap_or(0);
         let hidden = self.mlp.iter().map(|d| d.d_out).max().unwrap_or(0);
+        // Every activation buffer has one slot more than its largest content: the zero padding.
+        let (ctx, map_max) = (ctx + 1, map_max + 1);
         Workspace {
+            input_ctx: vec![0.0; self.context_stem.in_len() + 1],
+            input_grid: vec![0.0; self.config.grid * self.config.grid + 1],
             ctx: [vec![0.0; ctx], vec![0.0; ctx], vec![0.0; ctx]],
             map: [vec![0.0; map_max], vec![0.0; map_max]],
             cols: vec![0.0; cols],
@@ -305,22 +387,37 @@ impl HotNetwork {
         assert_eq!(context.len(), cells, "context must be {} x {}", cfg.context_rows, cfg.context_cols);
         assert_eq!(grid.len(), cfg.grid * cfg.grid, "grid must be {0} x {0}", cfg.grid);
         // Context network: stem, then residual blocks (x + F(x)).
+        ws.input_ctx[..cells].copy_from_slice(context);
+        ws.input_grid[..grid.len()].copy_from_slice(grid);
         let [x, y, z] = &mut ws.ctx;
-        self.context_stem.forward(context, &mut ws.cols, x);
+        let len = self.context_stem.out_len();
+        self.context_stem.forward(&ws.input_ctx, &mut ws.cols, x);
+        pad_after(x, len);
         for (first, second) in &self.residual {
             first.forward(x, &mut ws.cols, y);
+            pad_after(y, len);
             second.forward(y, &mut ws.cols, z);
-            x.iter_mut().zip(z.iter()).for_each(|(a, b)| *a += b);
+            x[..len].iter_mut().zip(z.iter()).for_each(|(a, b)| *a += b);
         }
         let ctx_len = cfg.context_features();
         ws.features[..ctx_len].copy_from_slice(&x[..ctx_len]);
         // Map network: stride-2 conv blocks, then adaptive average pooling.
         let [a, b] = &mut ws.map;
         for (i, conv) in self.map.iter().enumerate() {
+            let len = conv.out_len();
             match i {
-                0 => conv.forward(grid, &mut ws.cols, a),
-                _ if i % 2 == 1 => conv.forward(a, &mut ws.cols, b),
-                _ => conv.forward(b, &mut ws.cols, a),
+                0 => {
+                    conv.forward(&ws.input_grid, &mut ws.cols, a);
+                    pad_after(a, len)
+                }
+                _ if i % 2 == 1 => {
+                    conv.forward(a, &mut ws.cols, b);
+                    pad_after(b, len)
+                }
+                _ => {
+                    conv.forward(b, &mut ws.cols, a);
+                    pad_after(a, len)
+                }
             }
         }
         let input: &[f32] = if self.map.len() % 2 == 1 { a } else { b };

@@ -161,3 +161,23 @@ impl FlashPlanNet {
         }
     }
 }
+
+impl FlashPlanNet {
+    /// burn's forward for one query (`context` rows x 7 and `grid` G x G, row-major) on
+    /// `device`, as a [`RawOutput`]: the framework reference the hot path is held to.
+    pub fn forward_one(&self, context: &[f32], grid: &[f32], device: &Device) -> crate::hot::RawOutput {
+        use burn::tensor::TensorData;
+        let cols = self.dof;
+        let rows = context.len() / cols;
+        let side = (grid.len() as f64).sqrt() as usize;
+        let c = Tensor::<4>::from_data(TensorData::new(context.to_vec(), [1, 1, rows, cols]), device);
+        let g = Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [1, 1, side, side]), device);
+        let p = self.forward(c, g);
+        let read = |d: burn::tensor::TensorData| d.as_slice::<f32>().expect("f32 outputs").to_vec();
+        crate::hot::RawOutput {
+            feasibility_logit: read(p.feasibility_logit.into_data())[0],
+            s: read(p.s.into_data()),
+            q: read(p.q.into_data()),
+        }
+    }
+}

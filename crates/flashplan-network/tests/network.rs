@@ -279,7 +279,8 @@ fn the_embedded_default_model_plans_behind_the_planning_interface() {
     assert!((0.0..=1.0).contains(&f));
     assert_eq!(res.success, f >= 0.5);
     let curve = res.executed().unwrap();
-    assert_eq!(curve.position(0.0), q_init);
+    assert!(curve.position(0.0).iter().zip(&q_init).all(|(a, b)| (a - b).abs() < 1e-9));
+    assert!(curve.position(1.0).iter().zip(&q_goal).all(|(a, b)| (a - b).abs() < 1e-9));
     // Same query twice: same answer (the model is loaded once, buffers reused).
     let again = planner.plan(&checker, &q_init, &q_goal, &PlanRequest::default()).unwrap();
     assert_eq!(again.path, res.path);
