@@ -28,6 +28,25 @@ pub enum BenchCommand {
     /// The learned planner's single-query latency (encode + forward + post-process), one
     /// thread, for the shipped model and the paper-sized configuration, beside burn's forward.
     Network(NetworkBenchArgs),
+    /// flashplan-verified beside RRT-Connect at the same deadline, same queries, same run:
+    /// stage shares, whole-answer latency, dense validation of every returned plan.
+    Verified(VerifiedBenchArgs),
+}
+
+#[derive(Args)]
+pub struct VerifiedBenchArgs {
+    /// Query file.
+    #[arg(long)]
+    queries: PathBuf,
+    /// Output directory: summary.json, answers.csv, latency.png.
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    learned: crate::plan_cmd::LearnedArgs,
+    #[command(flatten)]
+    robot: RobotArgs,
 }
 
 #[derive(Args)]
@@ -82,6 +101,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), String> {
         BenchCommand::Collision(a) => collision(a),
         BenchCommand::Planners(a) => crate::plan_cmd::run_bench(a),
         BenchCommand::Network(a) => network(a),
+        BenchCommand::Verified(a) => verified(a),
     }
 }
 
@@ -427,4 +447,102 @@ fn dump_inputs(
         .map(|(name, shape, data)| (name.to_string(), TensorView::new(Dtype::F32, shape.clone(), data).expect("shape")))
         .collect();
     serialize_to_file(views, None, path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
+    use flashplan_planning::{PlanRequest, Termination};
+    use std::fmt::Write as _;
+
+    let robot = args.robot.load()?;
+    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    let mut planners = [
+        crate::plan_cmd::make_planner("flashplan-verified", &args.learned, &robot)?,
+        crate::plan_cmd::make_planner("rrtconnect", &args.learned, &robot)?,
+    ];
+    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let bar = crate::scene_cmd::progress_bar(file.queries.len() as u64, "verified vs rrtconnect");
+    let mut csv = String::from("id,planner,success,status,stage,answer_us,plan_valid\n");
+    let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    let (mut solved, mut invalid, mut answerable) = ([0usize; 2], [0usize; 2], 0usize);
+    let mut stages: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
+    for (k, q) in file.queries.iter().enumerate() {
+        checker.set_scene(&q.scene(file.floor_z));
+        let valid_ends = checker.is_valid(&q.q_init) && checker.is_valid(&q.q_goal);
+        answerable += valid_ends as usize;
+        for (p, planner) in planners.iter_mut().enumerate() {
+            // RRT-Connect gets the same deadline as its time limit.
+            let req = PlanRequest {
+                termination: Termination::time_limit_s(args.learned.deadline),
+                seed: args.seed + k as u64,
+                simplify: false,
+            };
+            let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
+            let valid = r.success && r.executed().map(|c| c.is_valid(&checker)).unwrap_or(false);
+            solved[p] += r.success as usize;
+            invalid[p] += (r.success && !valid) as usize;
+            if valid_ends {
+                times[p].push(r.planning_time_us);
+            }
+            if p == 0 {
+                *stages.entry(r.stage.clone().unwrap_or_else(|| "none".into())).or_insert(0) += 1;
+            }
+            let _ = writeln!(
+                csv,
+                "{},{},{},{:?},{},{:.2},{}",
+                q.id,
+                planner.name(),
+                r.success,
+                r.status,
+                r.stage.as_deref().unwrap_or(""),
+                r.planning_time_us,
+                valid
+            );
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let n = file.queries.len();
+    let names = ["flashplan-verified", "rrtconnect"];
+    let dist = |v: &[f64]| {
+        let mut v = v.to_vec();
+        let [m, p90, p99, max] = crate::plan_cmd::percentiles(&mut v);
+        json!({"median_us": m, "p90_us": p90, "p99_us": p99, "max_us": max})
+    };
+    let per_planner: Vec<Value> = (0..2)
+        .map(|p| {
+            json!({"planner": names[p], "solved": solved[p], "success_rate": solved[p] as f64 / answerable.max(1) as f64,
+                   "invalid_plans_returned": invalid[p], "answer_latency": dist(&times[p])})
+        })
+        .collect();
+    let stage_share: serde_json::Map<String, Value> =
+        stages.iter().map(|(s, c)| (s.clone(), json!(*c as f64 / n as f64))).collect();
+    let summary = json!({
+        "queries": n, "answerable": answerable, "deadline_s": args.learned.deadline, "model": args.learned.options().model.describe(),
+        "end_effector": robot.end_effector.name(), "planners": per_planner, "verified_stage_share": stage_share,
+        "note": "latency over the queries with valid start and goal; RRT-Connect's excludes its curve certification",
+    });
+    std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
+        .map_err(|e| e.to_string())?;
+    std::fs::write(args.out.join("answers.csv"), csv).map_err(|e| e.to_string())?;
+    let groups: Vec<(String, Vec<f64>)> = names.iter().map(|s| s.to_string()).zip(times).collect();
+    crate::plot::latency_boxplot(
+        &args.out.join("latency.png"),
+        &format!("Whole-answer latency, {} queries, deadline {} ms", n, args.learned.deadline * 1e3),
+        &groups,
+    )?;
+    for p in &summary["planners"].as_array().expect("list").clone() {
+        eprintln!(
+            "{:>18}: solved {}/{answerable}, invalid returned {}, latency median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}",
+            p["planner"].as_str().unwrap_or(""),
+            p["solved"],
+            p["invalid_plans_returned"],
+            p["answer_latency"]["median_us"].as_f64().unwrap_or(f64::NAN),
+            p["answer_latency"]["p90_us"].as_f64().unwrap_or(f64::NAN),
+            p["answer_latency"]["p99_us"].as_f64().unwrap_or(f64::NAN),
+            p["answer_latency"]["max_us"].as_f64().unwrap_or(f64::NAN),
+        );
+    }
+    eprintln!("stages: {}", serde_json::to_string(&summary["verified_stage_share"]).unwrap_or_default());
+    Ok(())
 }

@@ -35,9 +35,8 @@ pub struct CatchArgs {
     /// Output directory: table1.md, table1.csv, episodes.csv, sweep.csv.
     #[arg(long)]
     out: PathBuf,
-    /// FlashPlan model directory (default: the embedded default model).
-    #[arg(long)]
-    model: Option<PathBuf>,
+    #[command(flatten)]
+    learned: crate::plan_cmd::LearnedArgs,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -90,8 +89,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
     let q_ready = task.q_ready;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let latency_at = |k: usize| replay.as_ref().map(|v| v[k % v.len()]);
-    let mut objects =
-        planners.iter().map(|n| make_planner(n, args.model.as_deref(), &robot)).collect::<Result<Vec<_>, _>>()?;
+    let mut objects = planners.iter().map(|n| make_planner(n, &args.learned, &robot)).collect::<Result<Vec<_>, _>>()?;
 
     let mut episodes_csv = String::from(
         "set,index,planner,speed_x,outcome,t_arr_s,t_plan_s,t_control_s,t_star_s,distance_m,angle_deg,boxes\n",

@@ -28,6 +28,19 @@ pub enum FiguresCommand {
     Paths(FigureArgs),
     /// Fig. 5: planning time over a grid of intercept points on the disk, q_init fixed.
     Spatial(SpatialArgs),
+    /// Fig. 8: train/validation accuracy of the feasibility head per epoch, from a model's
+    /// metrics.csv (default: the embedded default model's).
+    Training(TrainingFigureArgs),
+}
+
+#[derive(Args, Clone)]
+pub struct TrainingFigureArgs {
+    /// Model directory (default: the embedded default model).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Args, Clone)]
@@ -40,9 +53,8 @@ pub struct FigureArgs {
     /// Output directory.
     #[arg(long)]
     out: PathBuf,
-    /// FlashPlan model directory (default: the embedded default model).
-    #[arg(long)]
-    model: Option<PathBuf>,
+    #[command(flatten)]
+    learned: crate::plan_cmd::LearnedArgs,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -64,6 +76,7 @@ pub fn run(cmd: FiguresCommand) -> Result<(), String> {
         FiguresCommand::Trajectory(a) => trajectory(&a),
         FiguresCommand::Paths(a) => paths(&a),
         FiguresCommand::Spatial(a) => spatial(&a),
+        FiguresCommand::Training(a) => training(&a),
     }
 }
 
@@ -98,11 +111,12 @@ fn trajectory(args: &FigureArgs) -> Result<(), String> {
     let intercept = [task.setup.plane_x, 0.15, 0.45];
     let goal = catch_goal(&task, &checker, intercept, 8.0).ok_or("no IK solution for the figure's catch pose")?;
     for name in planners(&args.planners)? {
-        let mut planner = make_planner(&name, args.model.as_deref(), &robot)?;
+        let mut planner = make_planner(&name, &args.learned, &robot)?;
         let req = PlanRequest { termination: Termination::time_limit_s(1.0), seed: args.seed, simplify: true };
         let r = planner.plan(&checker, &task.q_ready, &goal, &req).map_err(|e| e.to_string())?;
         if !r.success {
-            return Err(format!("{name} found no path for the figure"));
+            eprintln!("warning: {name} found no path for the figure's query (no trajectory figure)");
+            continue;
         }
         // A classical path is certified (spline or polyline); the learned one runs as predicted.
         let curve = match r.times {
@@ -158,8 +172,7 @@ fn paths(args: &FigureArgs) -> Result<(), String> {
     let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).map_err(|e| e.to_string())?;
     mkdir(&args.out)?;
     let names = planners(&args.planners)?;
-    let mut objects =
-        names.iter().map(|n| make_planner(n, args.model.as_deref(), &robot)).collect::<Result<Vec<_>, _>>()?;
+    let mut objects = names.iter().map(|n| make_planner(n, &args.learned, &robot)).collect::<Result<Vec<_>, _>>()?;
     let mut poses = FramePoses::default();
     let mut drawn = 0;
     for q in &dev.queries {
@@ -211,7 +224,7 @@ fn spatial(args: &SpatialArgs) -> Result<(), String> {
     let n = args.grid.max(2);
     let (c, r) = (task.setup.disk_center, task.setup.disk_radius);
     for name in planners(&a.planners)? {
-        let mut planner = make_planner(&name, a.model.as_deref(), &robot)?;
+        let mut planner = make_planner(&name, &a.learned, &robot)?;
         let bar = progress_bar((n * n) as u64, &name);
         let mut grid = vec![vec![None; n]; n];
         let mut csv = String::from("y,z,median_planning_time_us\n");
@@ -258,5 +271,17 @@ fn spatial(args: &SpatialArgs) -> Result<(), String> {
         std::fs::write(a.out.join(format!("spatial_{name}.csv")), csv).map_err(|e| e.to_string())?;
         eprintln!("wrote {}", file.display());
     }
+    Ok(())
+}
+
+fn training(args: &TrainingFigureArgs) -> Result<(), String> {
+    let source = flashplan_network::ModelSource::from_option(args.model.as_deref());
+    let csv = source.metrics_csv().map_err(|e| e.to_string())?;
+    let rows =
+        crate::network_cmd::parse_metrics(&csv).map_err(|e| format!("{}: metrics.csv: {e}", source.describe()))?;
+    mkdir(&args.out)?;
+    let file = args.out.join("fig8_feasibility_accuracy.png");
+    crate::network_cmd::plot_feasibility_accuracy(&file, &rows)?;
+    eprintln!("wrote {}", file.display());
     Ok(())
 }

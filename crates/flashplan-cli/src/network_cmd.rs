@@ -94,7 +94,9 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         );
     })
     .map_err(|e| e.to_string())?;
-    plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &report.epochs)?;
+    let rows: Vec<(f64, f64, f64)> =
+        report.epochs.iter().map(|r| (r.epoch as f64, r.train.accuracy, r.val.accuracy)).collect();
+    plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &rows)?;
     let summary = json!({
         "dataset": args.data.display().to_string(), "dataset_seed": meta.seed, "preset": args.preset,
         "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "seed": args.seed,
@@ -116,19 +118,35 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// (epoch, train accuracy, validation accuracy) rows of a metrics.csv.
+pub fn parse_metrics(csv: &str) -> Result<Vec<(f64, f64, f64)>, String> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().ok_or("empty file")?.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("no `{name}` column"));
+    let (e, tr, va) = (col("epoch")?, col("train_accuracy")?, col("val_accuracy")?);
+    lines
+        .filter(|l| !l.trim().is_empty())
+        .enumerate()
+        .map(|(i, l)| {
+            let f: Vec<&str> = l.split(',').collect();
+            let num = |k: usize| -> Result<f64, String> {
+                f.get(k).and_then(|v| v.trim().parse().ok()).ok_or(format!("line {}: bad number", i + 2))
+            };
+            Ok((num(e)?, num(tr)?, num(va)?))
+        })
+        .collect()
+}
+
 /// Fig. 8: training and validation accuracy of the feasibility head per epoch.
-pub fn plot_feasibility_accuracy(path: &Path, rows: &[EpochRow]) -> Result<(), String> {
-    let series = |f: fn(&EpochRow) -> f64| rows.iter().map(|r| (r.epoch as f64, 100.0 * f(r))).collect::<Vec<_>>();
+pub fn plot_feasibility_accuracy(path: &Path, rows: &[(f64, f64, f64)]) -> Result<(), String> {
+    let series = |f: fn(&(f64, f64, f64)) -> f64| rows.iter().map(|r| (r.0, 100.0 * f(r))).collect::<Vec<_>>();
     line_panels(
         path,
         &[Panel {
             title: "Fig. 8: feasibility head accuracy",
             x_label: "epoch",
             y_label: "accuracy (%)",
-            series: vec![
-                ("train".into(), series(|r| r.train.accuracy)),
-                ("validation".into(), series(|r| r.val.accuracy)),
-            ],
+            series: vec![("train".into(), series(|r| r.1)), ("validation".into(), series(|r| r.2))],
             markers: Vec::new(),
         }],
     )
@@ -154,9 +172,9 @@ pub struct EvalArgs {
     /// JSON summary file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Executed curve the predictions are checked on: spline (what `--planner flashplan`
-    /// executes) or polyline (rest-to-rest through the same points).
-    #[arg(long, default_value = "spline", value_parser = ["spline", "polyline"])]
+    /// Executed curve the predictions are checked on: polyline (rest-to-rest through the
+    /// points, what `--planner flashplan` executes) or spline (clamped cubic through (s_i, q_i)).
+    #[arg(long, default_value = "polyline", value_parser = ["spline", "polyline"])]
     curve: String,
     #[command(flatten)]
     robot: crate::RobotArgs,
@@ -237,6 +255,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     let (mut mse_sum, mut mse_n, mut goal_err) = (0.0, 0usize, Vec::new());
     let (mut labelled_feasible, mut free, mut valid, mut free_when_predicted) = (0usize, 0usize, 0usize, 0usize);
     let (mut predicted_and_feasible, mut line_free, mut expert_valid) = (0usize, 0usize, 0usize);
+    let (mut blocked, mut valid_when_blocked) = (0usize, 0usize);
     let bar = progress_bar(cases.len() as u64, "evaluating");
     for c in &cases {
         checker.set_scene(&c.scene);
@@ -265,7 +284,12 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
             // References on the same queries: the straight line, and the expert's own labels
             // executed the same way (the best an imitation of them can do).
             let line = ExecutedCurve::new(CurveKind::Spline, &[0.0, 1.0], &[c.q_init, c.q_goal]);
-            line_free += line.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false) as usize;
+            let line_ok = line.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false);
+            line_free += line_ok as usize;
+            if !line_ok {
+                blocked += 1;
+                valid_when_blocked += (is_free && within) as usize;
+            }
             if let Some((s, q)) = &c.expert {
                 let curve = ExecutedCurve::from_predicted(kind, s, q);
                 expert_valid += curve.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false) as usize;
@@ -295,13 +319,14 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         "valid_rate": ratio(valid, labelled_feasible),
         "valid_rate_when_predicted_feasible": ratio(free_when_predicted, predicted_and_feasible),
         "reference_straight_line_valid_rate": ratio(line_free, labelled_feasible),
+        "valid_rate_when_straight_line_blocked": ratio(valid_when_blocked, blocked),
         "reference_expert_labels_valid_rate": if args.data.is_some() { ratio(expert_valid, labelled_feasible) } else { serde_json::Value::Null },
         "executed_curve": format!("{} through the post-processed (s_i, q_i), dense check at the checker's resolution", args.curve),
     });
     crate::write_output(&args.out, &serde_json::to_string_pretty(&summary).expect("json"))?;
     let pct = |v: &serde_json::Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
     eprintln!(
-        "{n} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {labelled_feasible} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}); raw goal error mean {:.4} rad",
+        "{n} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {labelled_feasible} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}; {} where the straight line is blocked); raw goal error mean {:.4} rad",
         pct(&summary["feasibility_accuracy"]),
         pct(&summary["precision"]),
         pct(&summary["recall"]),
@@ -310,6 +335,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         pct(&summary["valid_rate"]),
         pct(&summary["reference_straight_line_valid_rate"]),
         pct(&summary["reference_expert_labels_valid_rate"]),
+        pct(&summary["valid_rate_when_straight_line_blocked"]),
         summary["raw_goal_error_rad"].as_f64().unwrap_or(f64::NAN)
     );
     Ok(())

@@ -3,7 +3,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use flashplan_network::{planner_names, ModelSource};
+use flashplan_network::{planner_names, LearnedOptions, ModelSource};
 use flashplan_planning::planners::PAPER_PLANNERS;
 use flashplan_planning::{PlanRequest, PlanResult, QueryPlanner, Termination};
 use flashplan_robot::RobotModel;
@@ -15,14 +15,17 @@ use crate::{write_output, RobotArgs};
 
 #[derive(Args)]
 pub struct PlanArgs {
-    /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect, trrt, bitrrt, pdst, est, or
+    /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect, trrt, bitrrt, pdst, est,
     /// flashplan (the learned planner: success = predicted feasible, path and times = the
-    /// network's trajectory as predicted).
+    /// network's trajectory as predicted) or flashplan-verified (validated and repaired within
+    /// --deadline; never an invalid plan).
     #[arg(long)]
     planner: String,
-    /// FlashPlan model directory (default: the embedded default model).
+    /// With --planner flashplan: verify and repair (the same as flashplan-verified).
     #[arg(long)]
-    model: Option<PathBuf>,
+    verify: bool,
+    #[command(flatten)]
+    learned: LearnedArgs,
     /// Query file.
     #[arg(long)]
     queries: PathBuf,
@@ -52,10 +55,27 @@ pub fn check_planner(name: &str) -> Result<(), String> {
     Ok(())
 }
 
-/// A planner object by name; `flashplan` loads the model once (`model` or the embedded default).
-pub fn make_planner(name: &str, model: Option<&Path>, robot: &RobotModel) -> Result<Box<dyn QueryPlanner>, String> {
+/// Options of the learned planners shared by the commands that plan.
+#[derive(Args, Clone, Debug)]
+pub struct LearnedArgs {
+    /// FlashPlan model directory (default: the embedded default model).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Deadline of flashplan-verified for the whole answer (s).
+    #[arg(long, default_value_t = flashplan_network::verified::DEFAULT_DEADLINE_S)]
+    pub deadline: f64,
+}
+
+impl LearnedArgs {
+    pub fn options(&self) -> LearnedOptions {
+        LearnedOptions { model: ModelSource::from_option(self.model.as_deref()), deadline_s: self.deadline }
+    }
+}
+
+/// A planner object by name; the learned planners load their model once.
+pub fn make_planner(name: &str, learned: &LearnedArgs, robot: &RobotModel) -> Result<Box<dyn QueryPlanner>, String> {
     check_planner(name)?;
-    flashplan_network::planner_by_name(name, &ModelSource::from_option(model), robot).map_err(|e| e.to_string())
+    flashplan_network::planner_by_name(name, &learned.options(), robot).map_err(|e| e.to_string())
 }
 
 fn termination(time_limit: f64, max_iterations: Option<u64>) -> Result<Termination, String> {
@@ -90,7 +110,14 @@ pub fn percentiles(v: &mut [f64]) -> [f64; 4] {
 pub fn run_plan(args: PlanArgs) -> Result<(), String> {
     let term = termination(args.time_limit, args.max_iterations)?;
     let robot = args.robot.load()?;
-    let mut planner = make_planner(&args.planner, args.model.as_deref(), &robot)?;
+    let name = match (args.planner.as_str(), args.verify) {
+        ("flashplan", true) => "flashplan-verified".to_string(),
+        (other, true) if other != "flashplan-verified" => {
+            return Err(format!("--verify applies to the learned planner, not `{other}`"))
+        }
+        (other, _) => other.to_string(),
+    };
+    let mut planner = make_planner(&name, &args.learned, &robot)?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
     let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
     let bar = progress_bar(file.queries.len() as u64, &args.planner);
@@ -141,9 +168,8 @@ pub struct BenchPlannersArgs {
     /// Output directory: latency.csv, summary.csv, latency.png.
     #[arg(long)]
     out: PathBuf,
-    /// FlashPlan model directory (default: the embedded default model).
-    #[arg(long)]
-    model: Option<PathBuf>,
+    #[command(flatten)]
+    learned: LearnedArgs,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -171,7 +197,7 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     let mut groups = Vec::new();
     let mut summary = String::from("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us\n");
     for name in &names {
-        let mut planner = make_planner(name, args.model.as_deref(), &robot)?;
+        let mut planner = make_planner(name, &args.learned, &robot)?;
         let bar = progress_bar(file.queries.len() as u64, name);
         let mut times = Vec::new();
         for (k, (q, checker)) in file.queries.iter().zip(&checkers).enumerate() {

@@ -1,5 +1,5 @@
-//! `flashplan report --out DIR [--quick]`: regenerates the figures and tables the project can
-//! produce now (Fig. 4-7, Table I; Fig. 8 needs the learned planner) into DIR with an index.md.
+//! `flashplan report --out DIR [--quick]`: regenerates Fig. 4-8, the FlashPlan evaluation and
+//! Table I on the shipped model and default settings into DIR with an index.md.
 //! Each part runs as this same binary with the documented command, so the report is exactly
 //! what a user gets by running them one by one.
 use std::path::PathBuf;
@@ -39,36 +39,29 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
         p.display().to_string()
     };
     let (episodes, sweep, grid) = if args.quick { ("50", "5", "7") } else { ("1000", "100", "15") };
+    let (fresh_count, fresh) = (if args.quick { "50" } else { "1000" }, dir("queries-fresh.json"));
+    let fresh_seed = (1000 + args.seed).to_string();
+    let eval = dir("flashplan_eval.json");
     let fig4 = dir("fig4");
     let table1 = dir("table1");
     let figs = dir("figures");
     let steps: Vec<(&str, Vec<&str>)> = vec![
         (
             "Fig. 4",
-            vec![
-                "bench",
-                "planners",
-                "--queries",
-                &queries,
-                "--planners",
-                "all",
-                "--time-limit",
-                "2",
-                "--end-effector",
-                "hand",
-                "--out",
-                &fig4,
-            ],
+            vec!["bench", "planners", "--queries", &queries, "--planners", "all", "--time-limit", "2", "--out", &fig4],
         ),
-        ("Fig. 5", vec!["figures", "spatial", "--planners", "rrtconnect", "--grid", grid, "--out", &figs]),
-        ("Fig. 6", vec!["figures", "paths", "--planners", "rrtconnect,prm", "--out", &figs]),
-        ("Fig. 7", vec!["figures", "trajectory", "--planners", "rrtconnect", "--out", &figs]),
+        ("Fig. 5", vec!["figures", "spatial", "--planners", "rrtconnect,flashplan", "--grid", grid, "--out", &figs]),
+        ("Fig. 6", vec!["figures", "paths", "--planners", "rrtconnect,flashplan", "--out", &figs]),
+        ("Fig. 7", vec!["figures", "trajectory", "--planners", "rrtconnect,flashplan", "--out", &figs]),
+        ("Fig. 8", vec!["figures", "training", "--out", &figs]),
+        ("fresh queries", vec!["scenes", "--count", fresh_count, "--seed", &fresh_seed, "--out", &fresh]),
+        ("FlashPlan eval", vec!["eval", "--queries", &fresh, "--out", &eval]),
         (
             "Table I",
             vec![
                 "catch",
                 "--planners",
-                "rrtconnect,est",
+                "flashplan,rrtconnect,est",
                 "--episodes",
                 episodes,
                 "--sweep-throws",
@@ -111,7 +104,7 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
         args.seed
     );
     md.push_str(
-        "## Fig. 4: planning latency (classical planners, dev set, hand)\n\n![Fig. 4](fig4/latency.png)\n\n```\n",
+        "## Fig. 4: planning latency (dev set, catcher; FlashPlan's \"solved\" = predicted feasible)\n\n![Fig. 4](fig4/latency.png)\n\n```\n",
     );
     md.push_str(&summary);
     md.push_str("```\n\n## Fig. 5: planning time over intercept points (RRT-Connect)\n\n");
@@ -126,9 +119,18 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
     for p in pngs("trajectory_") {
         md.push_str(&format!("![{p}](figures/{p})\n\n"));
     }
+    md.push_str("## Fig. 8: feasibility head accuracy during training (shipped model)\n\n");
+    for p in pngs("fig8_") {
+        md.push_str(&format!("![{p}](figures/{p})\n\n"));
+    }
+    let eval_text = std::fs::read_to_string(args.out.join("flashplan_eval.json")).unwrap_or_default();
+    md.push_str(&format!(
+        "## FlashPlan on fresh random-boxes-v1 queries (seed {fresh_seed})\n\n```json\n{}\n```\n\n",
+        eval_text.trim()
+    ));
     md.push_str("## Table I: ball catching\n\n");
     md.push_str(table.trim_start_matches("# Table I: ball catching\n\n"));
-    md.push_str("\n## Not in this report yet\n\nFig. 8 (feasibility-head accuracy) and the FlashPlan rows need the learned planner, which is not built yet.\n\n## Commands and times\n\n| part | command | seconds |\n|---|---|---|\n");
+    md.push_str("\n## Commands and times\n\n| part | command | seconds |\n|---|---|---|\n");
     for (what, cmd, s) in &timings {
         md.push_str(&format!("| {what} | `flashplan {cmd}` | {s:.1} |\n"));
     }

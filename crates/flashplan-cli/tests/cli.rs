@@ -405,10 +405,26 @@ fn quick_report_regenerates_figures_and_table() {
     let out = flashplan(&["report", "--quick", "--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let index = std::fs::read_to_string(dir.join("index.md")).unwrap();
-    for needle in ["Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Table I", "| rrtconnect |"] {
+    for needle in [
+        "Fig. 4",
+        "Fig. 5",
+        "Fig. 6",
+        "Fig. 7",
+        "Fig. 8",
+        "Table I",
+        "| rrtconnect |",
+        "| flashplan |",
+        "feasibility_accuracy",
+    ] {
         assert!(index.contains(needle), "{needle} missing from index.md");
     }
-    for png in ["fig4/latency.png", "figures/trajectory_rrtconnect.png", "figures/spatial_rrtconnect.png"] {
+    for png in [
+        "fig4/latency.png",
+        "figures/trajectory_rrtconnect.png",
+        "figures/spatial_rrtconnect.png",
+        "figures/spatial_flashplan.png",
+        "figures/fig8_feasibility_accuracy.png",
+    ] {
         assert_eq!(&std::fs::read(dir.join(png)).unwrap()[1..4], b"PNG", "{png}");
     }
     assert!(std::fs::read_dir(dir.join("figures"))
@@ -451,4 +467,89 @@ fn dataset_generation_is_byte_identical_across_threads_and_shards() {
     let out =
         flashplan(&["dataset", "merge", "--out", m.to_str().unwrap(), s0.to_str().unwrap(), s0.to_str().unwrap()]);
     assert_clear_error(&out, &["overlap"]);
+}
+
+#[test]
+fn train_eval_and_plan_with_the_learned_planner() {
+    let data = tmp("net_ds");
+    let out = flashplan(&["dataset", "generate", "--samples", "40", "--seed", "3", "--out", data.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let model = tmp("net_model");
+    let out = flashplan(&[
+        "train",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--epochs",
+        "2",
+        "--batch",
+        "8",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["config.json", "model.safetensors", "metrics.csv", "training.json"] {
+        assert!(model.join(f).is_file(), "{f} missing");
+    }
+    assert_eq!(&std::fs::read(model.join("fig8_feasibility_accuracy.png")).unwrap()[1..4], b"PNG");
+    assert_eq!(std::fs::read_to_string(model.join("metrics.csv")).unwrap().lines().count(), 3);
+
+    // eval on a dataset split: the documented keys, rates in [0, 1].
+    let out =
+        flashplan(&["eval", "--model", model.to_str().unwrap(), "--data", data.to_str().unwrap(), "--split", "train"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let e: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(e["n"], 32);
+    for key in ["feasibility_accuracy", "collision_free_rate", "valid_rate", "raw_goal_error_rad"] {
+        let v = e[key].as_f64().unwrap_or_else(|| panic!("{key}: {}", e[key]));
+        assert!(v >= 0.0 && (key == "raw_goal_error_rad" || v <= 1.0), "{key} = {v}");
+    }
+    assert!(e.get("precision").is_some() && e.get("recall").is_some());
+    assert!(e["valid_rate"].as_f64().unwrap() <= e["collision_free_rate"].as_f64().unwrap());
+
+    // plan with the embedded default model, then validate its results independently.
+    let queries = dev_subset(5, "net_q.json");
+    let results = tmp("net_results.json");
+    let out = flashplan(&["plan", "--planner", "flashplan", "--queries", &queries, "--out", results.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+    for row in r["results"].as_array().unwrap() {
+        if row["status"] == "invalid_start" || row["status"] == "invalid_goal" {
+            continue;
+        }
+        let f = row["feasibility"].as_f64().unwrap();
+        assert_eq!(row["success"].as_bool().unwrap(), f >= 0.5);
+        assert_eq!(row["path"].as_array().unwrap().len(), 8);
+        assert_eq!(row["times"].as_array().unwrap().len(), 8);
+    }
+    let out = flashplan(&["validate", "--queries", &queries, "--results", results.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The same queries with the freshly trained model (and its own card) also plan.
+    let out = flashplan(&["plan", "--planner", "flashplan", "--model", model.to_str().unwrap(), "--queries", &queries]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    // Bad input: clear errors.
+    assert_clear_error(&flashplan(&["eval", "--split", "test"]), &["--data", "--queries"]);
+    assert_clear_error(&flashplan(&["eval", "--data", data.to_str().unwrap(), "--split", "nope"]), &["--split `nope`"]);
+    assert_clear_error(
+        &flashplan(&["train", "--data", data.to_str().unwrap(), "--out", model.to_str().unwrap(), "--preset", "huge"]),
+        &["unknown preset"],
+    );
+    assert_clear_error(
+        &flashplan(&["plan", "--planner", "flashplan", "--model", "/nonexistent/model", "--queries", &queries]),
+        &["/nonexistent/model", "not a directory"],
+    );
+    assert_clear_error(
+        &flashplan(&[
+            "plan",
+            "--planner",
+            "flashplan",
+            "--model",
+            model.to_str().unwrap(),
+            "--queries",
+            &queries,
+            "--end-effector",
+            "hand",
+        ]),
+        &["trained for end effector `catcher`"],
+    );
 }

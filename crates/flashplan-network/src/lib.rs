@@ -6,7 +6,8 @@
 //! - [`hot`]: the allocation-free eval forward of the planning hot path, over the same weights;
 //! - [`store`]: model directories (`config.json` + `model.safetensors`) and the embedded
 //!   default model;
-//! - [`planner`]: post-processing and the learned planner behind the planning interface.
+//! - [`planner`]: post-processing and the learned planner behind the planning interface;
+//! - [`verified`]: the verified planner (validate, repair, deadline; never an invalid plan).
 //!
 //! Burn lives in this crate only, so the rest of the workspace builds without it.
 
@@ -17,13 +18,15 @@ pub mod model;
 pub mod planner;
 pub mod store;
 pub mod train;
+pub mod verified;
 
 use thiserror::Error;
 
 pub use config::NetworkConfig;
 pub use hot::{HotNetwork, RawOutput, Workspace};
-pub use planner::{planner_by_name, planner_names, post_process, LearnedPlanner, Trajectory};
+pub use planner::{planner_by_name, planner_names, post_process, LearnedOptions, LearnedPlanner, Trajectory};
 pub use store::{ModelCard, ModelSource};
+pub use verified::VerifiedPlanner;
 
 #[derive(Debug, Error)]
 pub enum NetworkError {

@@ -29,6 +29,12 @@ pub struct Trajectory {
 /// Score threshold of "predicted feasible".
 pub const FEASIBLE_THRESHOLD: f64 = 0.5;
 
+/// The curve a prediction is executed on: the rest-to-rest polyline through the predicted
+/// points. Measured on the default model's test split (docs/NETWORK.md), the clamped spline
+/// through the same (s_i, q_i) is collision-free and within limits far less often (18.6 % vs
+/// 59.1 %): it bulges between unevenly timed knots, where the polyline stays on its segments.
+pub const EXECUTED_CURVE: CurveKind = CurveKind::Polyline;
+
 /// Sorts and clamps the times (s_1 = 0, s_N = 1; the path order is the index order, so q is
 /// not permuted), denormalizes the points and pins the endpoints.
 pub fn post_process(robot: &RobotModel, raw: &RawOutput, q_init: &JointVector, q_goal: &JointVector) -> Trajectory {
@@ -132,7 +138,7 @@ impl QueryPlanner for LearnedPlanner {
     }
 
     /// `success` is "predicted feasible"; `path` and `times` are the network's trajectory as
-    /// predicted (post-processed, never repaired), to be executed on the spline through them.
+    /// predicted (post-processed, never repaired), executed on [`EXECUTED_CURVE`] through them.
     /// Start and goal are checked first like every planner does.
     fn plan(
         &mut self,
@@ -154,21 +160,9 @@ impl QueryPlanner for LearnedPlanner {
         } else {
             None
         };
-        let mut result = PlanResult {
-            planner: "flashplan".into(),
-            success: false,
-            status: PlanStatus::PredictedInfeasible,
-            planning_time_us: 0.0,
-            path: Vec::new(),
-            path_length: 0.0,
-            validity_checks: 2,
-            motion_checks: 0,
-            iterations: 1,
-            executed_curve: None,
-            curve_check_us: 0.0,
-            times: None,
-            feasibility: None,
-        };
+        let mut result = PlanResult::empty("flashplan", PlanStatus::PredictedInfeasible);
+        result.validity_checks = 2;
+        result.iterations = 1;
         if let Some(status) = invalid {
             result.status = status;
             result.planning_time_us = start.elapsed().as_secs_f64() * 1e6;
@@ -184,28 +178,47 @@ impl QueryPlanner for LearnedPlanner {
         result.path.clone_from(&t.q);
         result.times = Some(t.s.clone());
         result.feasibility = Some(t.feasibility);
-        result.executed_curve = Some(CurveKind::Spline);
+        result.executed_curve = Some(EXECUTED_CURVE);
         self.last = Some(t);
         Ok(result)
     }
 }
 
-/// Names accepted by [`planner_by_name`]: the classical planners and `flashplan`.
+/// Names accepted by [`planner_by_name`]: the classical planners, `flashplan` and
+/// `flashplan-verified`.
 pub fn planner_names() -> Vec<&'static str> {
     let mut names = flashplan_planning::PLANNER_NAMES.to_vec();
-    names.push("flashplan");
+    names.extend(["flashplan", "flashplan-verified"]);
     names
 }
 
-/// Any planner by name, classical or learned (`flashplan`, loaded from `model`), as one
+/// What the learned planners are built from.
+#[derive(Debug, Clone)]
+pub struct LearnedOptions {
+    pub model: ModelSource,
+    /// Deadline of `flashplan-verified` (s).
+    pub deadline_s: f64,
+}
+
+impl Default for LearnedOptions {
+    fn default() -> Self {
+        LearnedOptions { model: ModelSource::Embedded, deadline_s: crate::verified::DEFAULT_DEADLINE_S }
+    }
+}
+
+/// Any planner by name, classical or learned (`flashplan`, `flashplan-verified`), as one
 /// [`QueryPlanner`].
 pub fn planner_by_name(
     name: &str,
-    model: &ModelSource,
+    options: &LearnedOptions,
     robot: &RobotModel,
 ) -> Result<Box<dyn QueryPlanner>, NetworkError> {
-    if name == "flashplan" {
-        return Ok(Box::new(LearnedPlanner::new(model, robot)?));
+    match name {
+        "flashplan" => return Ok(Box::new(LearnedPlanner::new(&options.model, robot)?)),
+        "flashplan-verified" => {
+            return Ok(Box::new(crate::verified::VerifiedPlanner::new(&options.model, robot, options.deadline_s)?))
+        }
+        _ => {}
     }
     flashplan_planning::Classical::by_name(name)
         .map(|p| Box::new(p) as Box<dyn QueryPlanner>)

@@ -46,6 +46,7 @@ impl ModelCard {
 
 const EMBEDDED_CONFIG: &str = include_str!("../../../models/default/config.json");
 const EMBEDDED_WEIGHTS: &[u8] = include_bytes!("../../../models/default/model.safetensors");
+const EMBEDDED_METRICS: &str = include_str!("../../../models/default/metrics.csv");
 
 /// Where a model comes from.
 #[derive(Debug, Clone, PartialEq)]
@@ -85,6 +86,19 @@ impl ModelSource {
                 let weights = std::fs::read(dir.join(WEIGHTS_FILE))
                     .map_err(|e| err(format!("cannot read {WEIGHTS_FILE}: {e}")))?;
                 Ok((card, weights))
+            }
+        }
+    }
+
+    /// The model's training metrics (metrics.csv), when it has them.
+    pub fn metrics_csv(&self) -> Result<String, NetworkError> {
+        match self {
+            ModelSource::Embedded => Ok(EMBEDDED_METRICS.to_string()),
+            ModelSource::Dir(dir) => {
+                std::fs::read_to_string(dir.join("metrics.csv")).map_err(|e| NetworkError::ModelDir {
+                    path: dir.display().to_string(),
+                    problem: format!("cannot read metrics.csv: {e}"),
+                })
             }
         }
     }

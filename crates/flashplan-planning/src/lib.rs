@@ -92,9 +92,37 @@ pub struct PlanResult {
     /// A learned planner's feasibility score in [0, 1].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub feasibility: Option<f64>,
+    /// The stage of a verified planner that produced the plan (network, polyline,
+    /// local_repair, fallback).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stage: Option<String>,
+    /// Microseconds per stage, in the order the stages ran.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub stage_us: Vec<(String, f64)>,
 }
 
 impl PlanResult {
+    /// A result without a path (failures, or the base a planner fills in).
+    pub fn empty(planner: &str, status: PlanStatus) -> PlanResult {
+        PlanResult {
+            planner: planner.to_string(),
+            success: false,
+            status,
+            planning_time_us: 0.0,
+            path: Vec::new(),
+            path_length: 0.0,
+            validity_checks: 0,
+            motion_checks: 0,
+            iterations: 0,
+            executed_curve: None,
+            curve_check_us: 0.0,
+            times: None,
+            feasibility: None,
+            stage: None,
+            stage_us: Vec::new(),
+        }
+    }
+
     /// The executed curve of this result: through the planner's own times when it gave them
     /// (knots closer than [`path::MIN_KNOT_GAP`] merged), else re-timed by arc length.
     pub fn executed(&self) -> Result<path::ExecutedCurve, String> {
@@ -164,8 +192,28 @@ pub fn plan(
     plan_with(planner.as_mut(), checker, q_init, q_goal, request)
 }
 
-/// Plans with a planner object (reusable between queries).
+/// Plans with a planner object (reusable between queries); a solution comes with its
+/// certified executed curve (spline when densely valid, else the polyline).
 pub fn plan_with(
+    planner: &mut dyn Planner,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    request: &PlanRequest,
+) -> Result<PlanResult, PlanError> {
+    let mut result = plan_uncertified(planner, checker, q_init, q_goal, request)?;
+    if result.success {
+        let t = Instant::now();
+        result.executed_curve = Some(path::certify_executed_curve(checker, &result.path));
+        result.curve_check_us = t.elapsed().as_secs_f64() * 1e6;
+    }
+    Ok(result)
+}
+
+/// [`plan_with`] without certifying the executed curve: the path's straight segments are valid
+/// (every planner checks its motions), `executed_curve` is None (the rest-to-rest polyline is
+/// always safe). For callers that splice sub-paths and certify the whole (repairs).
+pub fn plan_uncertified(
     planner: &mut dyn Planner,
     checker: &CollisionChecker,
     q_init: &JointVector,
@@ -195,6 +243,8 @@ pub fn plan_with(
         curve_check_us: 0.0,
         times: None,
         feasibility: None,
+        stage: None,
+        stage_us: Vec::new(),
     };
     if !ctx.is_valid(q_init) {
         return Ok(finish(&ctx, PlanStatus::InvalidStart, Vec::new(), 0));
@@ -211,11 +261,7 @@ pub fn plan_with(
             if request.simplify {
                 p = path::shortcut(&mut ctx, &p, 100, &mut rng);
             }
-            let mut result = finish(&ctx, PlanStatus::Solved, p, iterations);
-            let t = Instant::now();
-            result.executed_curve = Some(path::certify_executed_curve(checker, &result.path));
-            result.curve_check_us = t.elapsed().as_secs_f64() * 1e6;
-            Ok(result)
+            Ok(finish(&ctx, PlanStatus::Solved, p, iterations))
         }
         None => Ok(finish(&ctx, PlanStatus::Timeout, Vec::new(), iterations)),
     }

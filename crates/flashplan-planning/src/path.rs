@@ -3,6 +3,7 @@
 //! EXECUTED curve of SPEC 5 with its dense validation. Anything that executes or validates a
 //! trajectory uses these.
 use flashplan_robot::{JointVector, DOF};
+use flashplan_scene::collision::LANES;
 use flashplan_scene::CollisionChecker;
 use rand_chacha::ChaCha8Rng;
 
@@ -146,8 +147,40 @@ pub enum CurveKind {
     Polyline,
 }
 
+/// 0..n in coarse-to-fine order: the ends, then the middle, then the quarter points, ...
+pub fn bisection_order(n: usize) -> Vec<usize> {
+    if n == 0 {
+        return Vec::new();
+    }
+    let mut order = vec![0];
+    if n > 1 {
+        order.push(n - 1);
+    }
+    let mut seen = vec![false; n];
+    seen[0] = true;
+    seen[n - 1] = true;
+    let mut step = (n - 1).next_power_of_two();
+    while step > 1 {
+        let half = step / 2;
+        let mut k = half;
+        while k < n - 1 {
+            if !seen[k] {
+                seen[k] = true;
+                order.push(k);
+            }
+            k += step;
+        }
+        step = half;
+    }
+    order
+}
+
 /// Smallest gap in s between two knots of a predicted trajectory's executed curve.
 pub const MIN_KNOT_GAP: f64 = 1e-3;
+
+/// Interior points of a predicted trajectory this close (max-norm, rad) to its last point are
+/// taken as the network's padding (see [`ExecutedCurve::from_predicted`]).
+pub const PADDING_TOLERANCE: f64 = 0.05;
 
 /// The executed curve q(s), s in [0, 1] (SPEC 5: t = s T, qdot = q'/T, qddot = q''/T^2).
 #[derive(Debug, Clone)]
@@ -193,29 +226,28 @@ impl ExecutedCurve {
         Ok(ExecutedCurve { kind, s: ks, q: kq, m })
     }
 
-    /// Curve through a learned planner's (s_i, q_i): knots closer than [`MIN_KNOT_GAP`] in s
-    /// to the previous kept knot are merged (the later point wins at s = 1, where the network
-    /// pads; elsewhere the earlier point is kept), so near-equal predicted times never make
-    /// a spike or an error.
+    /// Curve through a learned planner's (s_i, q_i). The network pads short paths by repeating
+    /// q_goal at s = 1 (SPEC 4), and predicts that padding only approximately: interior points
+    /// within [`PADDING_TOLERANCE`] (max-norm, rad) of the last point are padding and dropped,
+    /// and knots closer than [`MIN_KNOT_GAP`] in s to the previous kept knot are merged (the
+    /// earlier kept), so near-equal predictions never make a spike or an error.
     pub fn from_predicted(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, String> {
         if s.len() != q.len() || s.is_empty() {
             return Err(format!("need as many times as points (got {} and {})", s.len(), q.len()));
         }
+        let n = s.len();
+        let last = q[n - 1];
+        let near_last = |p: &JointVector| p.iter().zip(&last).all(|(a, b)| (a - b).abs() < PADDING_TOLERANCE);
         let (mut ks, mut kq) = (vec![s[0]], vec![q[0]]);
-        for i in 1..s.len() {
-            let last = ks.len() - 1;
-            if s[i] - ks[last] >= MIN_KNOT_GAP {
-                ks.push(s[i]);
-                kq.push(q[i]);
-            } else if i == s.len() - 1 && last > 0 {
-                ks[last] = s[i];
-                kq[last] = q[i];
+        for i in 1..n - 1 {
+            if near_last(&q[i]) || s[i] - ks[ks.len() - 1] < MIN_KNOT_GAP || s[n - 1] - s[i] < MIN_KNOT_GAP {
+                continue;
             }
+            ks.push(s[i]);
+            kq.push(q[i]);
         }
-        if ks.len() == 1 {
-            ks.push(s[s.len() - 1].max(ks[0] + MIN_KNOT_GAP));
-            kq.push(q[q.len() - 1]);
-        }
+        ks.push(s[n - 1].max(ks[ks.len() - 1] + MIN_KNOT_GAP));
+        kq.push(last);
         Self::new(kind, &ks, &kq)
     }
 
@@ -320,12 +352,23 @@ impl ExecutedCurve {
         }
     }
 
-    /// Dense validation: every sample valid (limits, collisions) at the checker's resolution,
-    /// checked in batches (the first invalid sample is found by [`Self::first_invalid`]).
+    /// Dense validation: every sample valid (limits, collisions) at the checker's resolution.
+    /// Limits are checked first (cheap), then collisions coarse-to-fine (bisection order over
+    /// all samples, [`LANES`] configurations per batch): an obstacle the curve passes through
+    /// covers several consecutive samples, so a colliding curve is usually rejected after a
+    /// few batches, while a valid one costs the same as in order.
     pub fn is_valid(&self, checker: &CollisionChecker) -> bool {
-        let samples: Vec<JointVector> =
+        let qs: Vec<JointVector> =
             self.dense_samples(checker.resolution()).into_iter().map(|s| self.position(s)).collect();
-        checker.all_valid(&samples)
+        let robot = checker.robot();
+        if !qs.iter().all(|q| q.iter().all(|v| v.is_finite()) && robot.within_limits(q)) {
+            return false;
+        }
+        let order = bisection_order(qs.len());
+        order.chunks(LANES).all(|chunk| {
+            let batch: [JointVector; LANES] = std::array::from_fn(|l| qs[chunk[l.min(chunk.len() - 1)]]);
+            !checker.any_collision(&batch)
+        })
     }
 
     /// Dense validation split by cause: (collision-free, within joint limits). A sample outside

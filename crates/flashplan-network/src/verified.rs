@@ -1,0 +1,235 @@
+//! Verified FlashPlan: the network's plan, densely validated, repaired when needed, within a
+//! deadline, and never returned invalid.
+//!
+//! Stages, in order of cost (each runs only if the previous did not give a valid plan):
+//! 1. `network`: the spline through the predicted (s_i, q_i) (when the feasibility head says
+//!    yes), densely validated with the joint limits;
+//! 2. `polyline`: the rest-to-rest polyline through the same points (it stays on the straight
+//!    segments, so it is valid whenever they are);
+//! 3. `local_repair`: keep the valid segments, re-plan only between the nearest valid path points
+//!    around the bad ones with RRT-Connect;
+//! 4. `fallback`: RRT-Connect from scratch for the time that is left.
+//!
+//! The deadline covers the whole answer; when it passes, the result is "no plan within the
+//! deadline" (status `timeout`), never an unchecked plan.
+use std::time::{Duration, Instant};
+
+use flashplan_planning::path::{CurveKind, ExecutedCurve};
+use flashplan_planning::planners::rrt_connect::RrtConnect;
+use flashplan_planning::{plan_uncertified, PlanError, PlanRequest, PlanResult, PlanStatus, QueryPlanner, Termination};
+use flashplan_robot::{JointVector, RobotModel};
+use flashplan_scene::CollisionChecker;
+
+use crate::planner::{LearnedPlanner, FEASIBLE_THRESHOLD};
+use crate::store::ModelSource;
+use crate::NetworkError;
+
+/// Default deadline of the whole answer (s).
+pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
+
+/// Stage names, in the order they run.
+pub const STAGES: [&str; 4] = ["network", "polyline", "local_repair", "fallback"];
+
+pub struct VerifiedPlanner {
+    learned: LearnedPlanner,
+    /// Wall-clock deadline of the whole answer.
+    pub deadline: Duration,
+}
+
+impl VerifiedPlanner {
+    pub fn new(source: &ModelSource, robot: &RobotModel, deadline_s: f64) -> Result<VerifiedPlanner, NetworkError> {
+        if !(deadline_s.is_finite() && deadline_s > 0.0) {
+            return Err(NetworkError::Query(format!("the deadline must be finite and > 0 s, got {deadline_s}")));
+        }
+        Ok(VerifiedPlanner {
+            learned: LearnedPlanner::new(source, robot)?,
+            deadline: Duration::from_secs_f64(deadline_s),
+        })
+    }
+
+    /// Wraps an already loaded learned planner.
+    pub fn from_learned(learned: LearnedPlanner, deadline_s: f64) -> VerifiedPlanner {
+        VerifiedPlanner { learned, deadline: Duration::from_secs_f64(deadline_s) }
+    }
+}
+
+/// Clock and per-stage bookkeeping of one answer.
+struct Stages {
+    start: Instant,
+    deadline: Duration,
+    last: Instant,
+    times: Vec<(String, f64)>,
+}
+
+impl Stages {
+    fn lap(&mut self, name: &str) {
+        let now = Instant::now();
+        self.times.push((name.to_string(), (now - self.last).as_secs_f64() * 1e6));
+        self.last = now;
+    }
+
+    fn remaining(&self) -> Option<Duration> {
+        self.deadline.checked_sub(self.start.elapsed()).filter(|d| !d.is_zero())
+    }
+}
+
+/// RRT-Connect between two valid configurations for at most `time` (and the request's
+/// iteration budget, if any), segments checked, no certification.
+fn rrt_connect(
+    checker: &CollisionChecker,
+    a: &JointVector,
+    b: &JointVector,
+    time: Duration,
+    request: &PlanRequest,
+) -> Option<Vec<JointVector>> {
+    let termination = match request.termination.max_iterations {
+        Some(n) => Termination::either(time.as_secs_f64(), n),
+        None => Termination::time_limit_s(time.as_secs_f64()),
+    };
+    let req = PlanRequest { termination, seed: request.seed, simplify: false };
+    let r = plan_uncertified(&mut RrtConnect::default(), checker, a, b, &req).ok()?;
+    r.success.then_some(r.path)
+}
+
+/// Stage 3: keeps the valid segments of `points` (start and goal valid), re-plans the rest
+/// between the nearest valid points. None when a re-plan fails or time runs out.
+fn local_repair(
+    checker: &CollisionChecker,
+    points: &[JointVector],
+    stages: &Stages,
+    request: &PlanRequest,
+) -> Option<Vec<JointVector>> {
+    let last = points.len() - 1;
+    let valid: Vec<bool> = points.iter().map(|q| checker.is_valid(q)).collect();
+    let mut path = vec![points[0]];
+    let mut a = 0;
+    while a < last {
+        if valid[a + 1] && checker.is_interior_valid(&points[a], &points[a + 1]) {
+            path.push(points[a + 1]);
+            a += 1;
+            continue;
+        }
+        let b = (a + 1..=last).find(|&k| valid[k]).expect("the goal is valid");
+        let sub = rrt_connect(checker, &points[a], &points[b], stages.remaining()?, request)?;
+        path.extend_from_slice(&sub[1..]);
+        a = b;
+    }
+    Some(path)
+}
+
+impl QueryPlanner for VerifiedPlanner {
+    fn name(&self) -> &str {
+        "flashplan-verified"
+    }
+
+    /// `request.termination`'s iteration limit (if any) bounds each RRT-Connect stage, its time
+    /// limit the whole answer when shorter than the deadline; `request.seed` seeds them.
+    fn plan(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        q_goal: &JointVector,
+        request: &PlanRequest,
+    ) -> Result<PlanResult, PlanError> {
+        for (field, q) in [("q_init", q_init), ("q_goal", q_goal)] {
+            if q.iter().any(|v| !v.is_finite()) {
+                return Err(PlanError::InvalidInput(format!("{field} has a non-finite value")));
+            }
+        }
+        let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
+        let now = Instant::now();
+        let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
+        // Start/goal checks and the network's prediction (the learned planner does both). A
+        // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
+        self.learned.last = None;
+        let mut result = self
+            .learned
+            .plan(checker, q_init, q_goal, request)
+            .unwrap_or_else(|_| PlanResult::empty("flashplan-verified", PlanStatus::Timeout));
+        result.planner = "flashplan-verified".into();
+        stages.lap("network");
+        if matches!(result.status, PlanStatus::InvalidStart | PlanStatus::InvalidGoal) {
+            result.stage_us = stages.times;
+            return Ok(result);
+        }
+        let predicted = match self.learned.last.clone() {
+            Some(p) => p,
+            None => {
+                // No prediction: only the fallback can answer.
+                let path = stages.remaining().and_then(|t| rrt_connect(checker, q_init, q_goal, t, request));
+                stages.lap("fallback");
+                return Ok(match path {
+                    Some(path) => finish_solved(result, stages, "fallback", path, None, CurveKind::Polyline),
+                    None => no_plan(result, stages),
+                });
+            }
+        };
+        // 1. The network's own smooth curve, when the head says feasible.
+        if predicted.feasibility >= FEASIBLE_THRESHOLD {
+            let ok = ExecutedCurve::from_predicted(CurveKind::Spline, &predicted.s, &predicted.q)
+                .is_ok_and(|c| c.is_valid(checker));
+            stages.lap("network_check");
+            if ok {
+                return Ok(finish_solved(result, stages, "network", predicted.q, Some(predicted.s), CurveKind::Spline));
+            }
+        }
+        // 2. The rest-to-rest polyline through the same points.
+        let polyline = ExecutedCurve::from_predicted(CurveKind::Polyline, &predicted.s, &predicted.q);
+        let knots = polyline.as_ref().map(|c| c.q.clone()).unwrap_or_else(|_| vec![*q_init, *q_goal]);
+        let ok = polyline.is_ok_and(|c| c.is_valid(checker));
+        stages.lap("polyline");
+        if ok {
+            return Ok(finish_solved(result, stages, "polyline", predicted.q, Some(predicted.s), CurveKind::Polyline));
+        }
+        // 3. Local repair, 4. fallback, while time is left.
+        if stages.remaining().is_some() {
+            let repaired = local_repair(checker, &knots, &stages, request);
+            stages.lap("local_repair");
+            if let Some(path) = repaired {
+                return Ok(finish_solved(result, stages, "local_repair", path, None, CurveKind::Polyline));
+            }
+        }
+        if let Some(time) = stages.remaining() {
+            let path = rrt_connect(checker, q_init, q_goal, time, request);
+            stages.lap("fallback");
+            if let Some(path) = path {
+                return Ok(finish_solved(result, stages, "fallback", path, None, CurveKind::Polyline));
+            }
+        }
+        Ok(no_plan(result, stages))
+    }
+}
+
+fn finish_solved(
+    mut result: PlanResult,
+    stages: Stages,
+    stage: &str,
+    path: Vec<JointVector>,
+    times: Option<Vec<f64>>,
+    kind: CurveKind,
+) -> PlanResult {
+    result.success = true;
+    result.status = PlanStatus::Solved;
+    result.path_length = flashplan_planning::path::length(&path);
+    result.path = path;
+    result.times = times;
+    result.executed_curve = Some(kind);
+    result.stage = Some(stage.to_string());
+    result.planning_time_us = stages.start.elapsed().as_secs_f64() * 1e6;
+    result.stage_us = stages.times;
+    result
+}
+
+/// No plan within the deadline: reported as such, never the unchecked prediction.
+fn no_plan(mut result: PlanResult, stages: Stages) -> PlanResult {
+    result.success = false;
+    result.status = PlanStatus::Timeout;
+    result.path = Vec::new();
+    result.path_length = 0.0;
+    result.times = None;
+    result.executed_curve = None;
+    result.stage = None;
+    result.planning_time_us = stages.start.elapsed().as_secs_f64() * 1e6;
+    result.stage_us = stages.times;
+    result
+}

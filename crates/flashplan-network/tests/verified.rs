@@ -1,0 +1,215 @@
+//! The verified planner: every stage exercised with hand-made models whose output is known, no
+//! invalid plan ever returned, the deadline honoured, deterministic per seed.
+use std::path::PathBuf;
+
+use flashplan_network::model::FlashPlanNet;
+use flashplan_network::store::{to_bytes, ModelCard, CONFIG_FILE, WEIGHTS_FILE};
+use flashplan_network::{LearnedPlanner, ModelSource, NetworkConfig, VerifiedPlanner};
+use flashplan_planning::{PlanRequest, PlanResult, PlanStatus, QueryPlanner, Termination};
+use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
+use flashplan_scene::{AlignedBox, CollisionChecker, QueryFile, Scene};
+use safetensors::tensor::{Dtype, TensorView};
+use safetensors::SafeTensors;
+
+fn robot() -> RobotModel {
+    RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap()
+}
+
+fn small_config() -> NetworkConfig {
+    NetworkConfig {
+        context_channels: 4,
+        residual_blocks: 1,
+        map_channels: vec![4, 4, 4, 4],
+        map_pool: 1,
+        mlp_hidden: vec![8],
+        ..NetworkConfig::default_model()
+    }
+}
+
+/// A model whose every weight is zero, so its outputs are its head biases: feasibility logit
+/// `logit`, times sigmoid(`s_logits`), path points = the straight line + `offsets`.
+fn hand_made_model(tag: &str, logit: f32, s_logits: [f32; 8], offsets: [f32; 56]) -> ModelSource {
+    let cfg = small_config();
+    let model = FlashPlanNet::new(&cfg, &flashplan_network::device());
+    let bytes = to_bytes(&model).unwrap();
+    let st = SafeTensors::deserialize(&bytes).unwrap();
+    let mut tensors: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
+    for (name, view) in st.tensors() {
+        let n: usize = view.shape().iter().product();
+        let mut data = vec![0.0f32; n];
+        if name.ends_with("bn.gamma") || name.ends_with("running_var") {
+            data.fill(1.0);
+        }
+        match name.as_str() {
+            "head_feasibility.bias" => data[0] = logit,
+            "head_s.bias" => data.copy_from_slice(&s_logits),
+            "head_q.bias" => data.copy_from_slice(&offsets),
+            _ => {}
+        }
+        tensors.push((name, view.shape().to_vec(), data));
+    }
+    let raw: Vec<Vec<u8>> = tensors.iter().map(|(_, _, d)| d.iter().flat_map(|x| x.to_le_bytes()).collect()).collect();
+    let views: Vec<(String, TensorView)> = tensors
+        .iter()
+        .zip(&raw)
+        .map(|((name, shape, _), b)| (name.clone(), TensorView::new(Dtype::F32, shape.clone(), b).unwrap()))
+        .collect();
+    let dir = std::env::temp_dir().join(format!("flashplan-verified-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    safetensors::tensor::serialize_to_file(views, None, &dir.join(WEIGHTS_FILE)).unwrap();
+    let card = ModelCard::new(cfg, "catcher", "paper");
+    std::fs::write(dir.join(CONFIG_FILE), serde_json::to_string(&card).unwrap()).unwrap();
+    ModelSource::Dir(PathBuf::from(dir))
+}
+
+fn logit(p: f32) -> f32 {
+    (p / (1.0 - p)).ln()
+}
+
+/// Times i / 7: the points sit where a straight-line motion passes at those times.
+fn uniform_times() -> [f32; 8] {
+    std::array::from_fn(|i| logit((i as f32 / 7.0).clamp(0.01, 0.99)))
+}
+
+fn request(iterations: u64, seed: u64) -> PlanRequest {
+    PlanRequest { termination: Termination::either(30.0, iterations), seed, simplify: false }
+}
+
+fn verified(source: &ModelSource) -> VerifiedPlanner {
+    VerifiedPlanner::new(source, &robot(), 30.0).unwrap()
+}
+
+/// A returned plan is valid: densely checked on the executed curve it names, from q_init to q_goal.
+fn assert_valid(r: &PlanResult, checker: &CollisionChecker, q_init: &JointVector, q_goal: &JointVector) {
+    assert!(r.success, "{:?}", r.status);
+    assert_eq!(r.path[0], *q_init);
+    assert_eq!(r.path[r.path.len() - 1], *q_goal);
+    assert!(r.executed().unwrap().is_valid(checker), "stage {:?} returned an invalid plan", r.stage);
+}
+
+fn empty_checker() -> CollisionChecker {
+    let r = robot();
+    CollisionChecker::new(&r, &Scene::empty(r.default_floor_z)).unwrap()
+}
+
+#[test]
+fn a_valid_prediction_is_returned_from_the_network_stage() {
+    let source = hand_made_model("network", 5.0, uniform_times(), [0.0; 56]);
+    let checker = empty_checker();
+    let q_init = robot().ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 0.6;
+    let r = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&r, &checker, &q_init, &q_goal);
+    assert_eq!(r.stage.as_deref(), Some("network"));
+    assert_eq!(r.times.as_ref().map(Vec::len), Some(8));
+    assert!(r.stage_us.iter().any(|(s, _)| s == "network"));
+}
+
+#[test]
+fn a_spline_that_leaves_the_limits_falls_back_to_the_polyline() {
+    // Times bunched at the end: the spline through the (collinear) points overshoots the goal,
+    // which sits next to joint 1's upper limit; the polyline stays on the segment.
+    let bunched: [f32; 8] = std::array::from_fn(|i| if i == 0 { logit(0.01) } else { logit(0.90 + 0.012 * i as f32) });
+    let source = hand_made_model("polyline", 5.0, bunched, [0.0; 56]);
+    let r = robot();
+    let checker = empty_checker();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] = r.joints[0].upper - 0.01;
+    let learned = LearnedPlanner::new(&source, &r).unwrap();
+    let mut planner = VerifiedPlanner::from_learned(learned, 30.0);
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("polyline"));
+    // The raw learned planner returns that spline as predicted: it is invalid, so the network
+    // stage was right to reject it.
+    let spline = flashplan_planning::path::ExecutedCurve::from_predicted(
+        flashplan_planning::path::CurveKind::Spline,
+        res.times.as_ref().unwrap(),
+        &res.path,
+    )
+    .unwrap();
+    assert!(!spline.is_valid(&checker));
+}
+
+/// The first dev query whose straight line is blocked (start and goal valid, for the catcher).
+fn blocked_dev_query() -> (CollisionChecker, JointVector, JointVector) {
+    let r = robot();
+    let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).unwrap();
+    for q in &dev.queries {
+        let c = CollisionChecker::new(&r, &q.scene(dev.floor_z)).unwrap();
+        if c.is_valid(&q.q_init) && c.is_valid(&q.q_goal) && !c.is_motion_valid(&q.q_init, &q.q_goal) {
+            return (c, q.q_init, q.q_goal);
+        }
+    }
+    panic!("no blocked dev query");
+}
+
+#[test]
+fn a_colliding_prediction_is_repaired_locally_and_deterministically() {
+    // Points on the blocked straight line: the polyline collides; only the bad stretch is
+    // re-planned.
+    let source = hand_made_model("repair", 5.0, uniform_times(), [0.0; 56]);
+    let (checker, q_init, q_goal) = blocked_dev_query();
+    let mut planner = verified(&source);
+    let a = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
+    assert_valid(&a, &checker, &q_init, &q_goal);
+    assert_eq!(a.stage.as_deref(), Some("local_repair"));
+    assert!(a.times.is_none(), "a repaired path is re-timed by arc length");
+    let b = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
+    assert_eq!(a.path, b.path, "same seed and budget, same plan");
+}
+
+#[test]
+fn scenes_the_network_cannot_encode_go_to_the_fallback() {
+    let source = hand_made_model("fallback", 5.0, uniform_times(), [0.0; 56]);
+    let r = robot();
+    let boxes: Vec<AlignedBox> =
+        (0..7).map(|i| AlignedBox { center: [-0.6, -0.6 + 0.2 * i as f64, 0.8], size: [0.05; 3] }).collect();
+    let checker = CollisionChecker::new(&r, &Scene::new(boxes, r.default_floor_z).unwrap()).unwrap();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 0.5;
+    let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("fallback"));
+}
+
+#[test]
+fn without_budget_the_answer_is_no_plan_never_an_invalid_one() {
+    let source = hand_made_model("budget", 5.0, uniform_times(), [0.0; 56]);
+    let (checker, q_init, q_goal) = blocked_dev_query();
+    // One RRT-Connect iteration per repair: not enough, so no plan...
+    let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1, 0)).unwrap();
+    assert!(!res.success);
+    assert_eq!(res.status, PlanStatus::Timeout);
+    assert!(res.path.is_empty());
+    // ...and a deadline already spent after the prediction gives the same honest answer.
+    let mut tight = VerifiedPlanner::new(&source, &robot(), 1e-9).unwrap();
+    let res = tight.plan(&checker, &q_init, &q_goal, &request(20_000, 0)).unwrap();
+    assert!(!res.success && res.path.is_empty());
+    assert!(res.stage_us.iter().all(|(s, _)| s != "local_repair" && s != "fallback"), "{:?}", res.stage_us);
+    // A prediction the head calls infeasible is not trusted either: it is verified and repaired.
+    let doubtful = hand_made_model("doubtful", -5.0, uniform_times(), [0.0; 56]);
+    let res = verified(&doubtful).plan(&checker, &q_init, &q_goal, &request(20_000, 1)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_ne!(res.stage.as_deref(), Some("network"));
+}
+
+#[test]
+fn the_shipped_model_never_returns_an_invalid_plan_on_the_dev_set() {
+    let r = robot();
+    let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).unwrap();
+    let mut planner = VerifiedPlanner::new(&ModelSource::Embedded, &r, 30.0).unwrap();
+    let mut stages = std::collections::BTreeMap::new();
+    for (k, q) in dev.queries.iter().take(60).enumerate() {
+        let c = CollisionChecker::new(&r, &q.scene(dev.floor_z)).unwrap();
+        let res = planner.plan(&c, &q.q_init, &q.q_goal, &request(50_000, k as u64)).unwrap();
+        if res.success {
+            assert_valid(&res, &c, &q.q_init, &q.q_goal);
+        }
+        *stages.entry(res.stage.clone().unwrap_or_else(|| format!("{:?}", res.status))).or_insert(0) += 1;
+    }
+    assert!(stages.get("network").copied().unwrap_or(0) > 0, "{stages:?}");
+}
