@@ -323,7 +323,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
     // Everything below on this thread only.
-    let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value), String> {
+    let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value, Value), String> {
         let (mut whole, mut forward) = (Vec::new(), Vec::new());
         let req = PlanRequest::default();
         for (q, c) in file.queries.iter().zip(&checkers) {
@@ -346,7 +346,22 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
             forward.push(t.elapsed().as_secs_f64() * 1e6);
         }
-        Ok((summarize_us(whole), summarize_us(forward)))
+        // The first query's inputs, repeated: what is left of the spread is the machine's.
+        let ctx = flashplan_dataset::encoding::encode_context(
+            &robot,
+            &file.queries[0].q_init,
+            &file.queries[0].q_goal,
+            checkers[0].boxes(),
+        )
+        .map_err(|e| e.to_string())?;
+        let grid = flashplan_dataset::encoding::encode_grid(checkers[0].boxes());
+        let mut same = Vec::new();
+        for _ in 0..file.queries.len() {
+            let t = Instant::now();
+            net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
+            same.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        Ok((summarize_us(whole), summarize_us(forward), summarize_us(same)))
     };
     let burn_forward = |model: &FlashPlanNet| -> Value {
         let device = flashplan_network::device();
@@ -369,7 +384,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?;
     let report = pool.install(|| -> Result<Value, String> {
         let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
-        let (whole, forward) = one_thread(&mut shipped)?;
+        let (whole, forward, same) = one_thread(&mut shipped)?;
         let (burn_model, _) = source.load_burn(&flashplan_network::device()).map_err(|e| e.to_string())?;
         let burn_shipped = burn_forward(&burn_model);
         // Paper-sized: freshly initialized weights (latency does not depend on their values).
@@ -383,13 +398,14 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         )
         .map_err(|e| e.to_string())?;
         let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot).map_err(|e| e.to_string())?;
-        let (paper_whole, paper_forward) = one_thread(&mut paper)?;
+        let (paper_whole, paper_forward, _) = one_thread(&mut paper)?;
         let burn_paper = burn_forward(&paper_model);
         let _ = std::fs::remove_dir_all(&dir);
         Ok(json!({
             "queries": file.queries.len(), "seed": args.seed, "threads": 1,
             "shipped": {"model": source.describe(), "multiply_adds": card.network.multiply_adds(),
-                        "planner_latency": whole, "forward_only": forward, "burn_forward_batch1": burn_shipped},
+                        "planner_latency": whole, "forward_only": forward, "forward_same_input_repeated": same,
+                        "burn_forward_batch1": burn_shipped},
             "paper_sized": {"multiply_adds": paper_cfg.multiply_adds(), "planner_latency": paper_whole,
                             "forward_only": paper_forward, "burn_forward_batch1": burn_paper},
         }))

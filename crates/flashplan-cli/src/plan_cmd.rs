@@ -94,6 +94,7 @@ pub fn result_json(id: u64, r: &PlanResult) -> Value {
         "path": r.path, "path_length": r.path_length, "validity_checks": r.validity_checks,
         "motion_checks": r.motion_checks, "iterations": r.iterations,
         "executed_curve": r.executed_curve, "times": r.times, "feasibility": r.feasibility,
+        "stage": r.stage, "stage_us": r.stage_us,
     })
 }
 

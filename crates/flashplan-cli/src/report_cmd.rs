@@ -61,7 +61,7 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
             vec![
                 "catch",
                 "--planners",
-                "flashplan,rrtconnect,est",
+                "flashplan,flashplan-verified,rrtconnect,est",
                 "--episodes",
                 episodes,
                 "--sweep-throws",

@@ -156,7 +156,10 @@ impl QueryPlanner for VerifiedPlanner {
             Some(p) => p,
             None => {
                 // No prediction: only the fallback can answer.
-                let path = stages.remaining().and_then(|t| rrt_connect(checker, q_init, q_goal, t, request));
+                let path = stages
+                    .remaining()
+                    .and_then(|t| rrt_connect(checker, q_init, q_goal, t, request))
+                    .filter(|p| ExecutedCurve::through(CurveKind::Polyline, p).is_ok_and(|c| c.is_valid(checker)));
                 stages.lap("fallback");
                 return Ok(match path {
                     Some(path) => finish_solved(result, stages, "fallback", path, None, CurveKind::Polyline),
@@ -182,15 +185,20 @@ impl QueryPlanner for VerifiedPlanner {
             return Ok(finish_solved(result, stages, "polyline", predicted.q, Some(predicted.s), CurveKind::Polyline));
         }
         // 3. Local repair, 4. fallback, while time is left.
+        // A spliced or planned path is checked once more as a whole, with the validator's own
+        // check: RRT-Connect's edges were walked at the resolution of the motion it extended
+        // along, which samples an edge at other points than a check of the edge itself.
+        let certified =
+            |path: &[JointVector]| ExecutedCurve::through(CurveKind::Polyline, path).is_ok_and(|c| c.is_valid(checker));
         if stages.remaining().is_some() {
-            let repaired = local_repair(checker, &knots, &stages, request);
+            let repaired = local_repair(checker, &knots, &stages, request).filter(|p| certified(p));
             stages.lap("local_repair");
             if let Some(path) = repaired {
                 return Ok(finish_solved(result, stages, "local_repair", path, None, CurveKind::Polyline));
             }
         }
         if let Some(time) = stages.remaining() {
-            let path = rrt_connect(checker, q_init, q_goal, time, request);
+            let path = rrt_connect(checker, q_init, q_goal, time, request).filter(|p| certified(p));
             stages.lap("fallback");
             if let Some(path) = path {
                 return Ok(finish_solved(result, stages, "fallback", path, None, CurveKind::Polyline));

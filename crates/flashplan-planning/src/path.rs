@@ -357,7 +357,15 @@ impl ExecutedCurve {
     /// all samples, [`LANES`] configurations per batch): an obstacle the curve passes through
     /// covers several consecutive samples, so a colliding curve is usually rejected after a
     /// few batches, while a valid one costs the same as in order.
+    ///
+    /// A polyline runs exactly on its straight segments (any time law), so it is valid when
+    /// its knots are and every segment passes the motion check at the resolution: the same
+    /// check the planners make, on fewer samples than the time law's dense sampling.
     pub fn is_valid(&self, checker: &CollisionChecker) -> bool {
+        if self.kind == CurveKind::Polyline {
+            return self.q.iter().all(|q| checker.is_valid(q))
+                && self.q.windows(2).all(|w| checker.is_interior_valid(&w[0], &w[1]));
+        }
         let qs: Vec<JointVector> =
             self.dense_samples(checker.resolution()).into_iter().map(|s| self.position(s)).collect();
         let robot = checker.robot();
@@ -375,6 +383,10 @@ impl ExecutedCurve {
     /// the limits is still checked for collisions at the configuration it reaches.
     pub fn verdict(&self, checker: &CollisionChecker) -> (bool, bool) {
         let robot = checker.robot();
+        if self.kind == CurveKind::Polyline && self.q.iter().all(|q| robot.within_limits(q)) {
+            // On the segments, inside the (convex) limit box: as in `is_valid`.
+            return (self.is_valid(checker), true);
+        }
         let mut poses = flashplan_robot::kinematics::FramePoses::default();
         let (mut free, mut within) = (true, true);
         for s in self.dense_samples(checker.resolution()) {
