@@ -162,7 +162,9 @@ impl QueryPlanner for VerifiedPlanner {
                     .filter(|p| ExecutedCurve::through(CurveKind::Polyline, p).is_ok_and(|c| c.is_valid(checker)));
                 stages.lap("fallback");
                 return Ok(match path {
-                    Some(path) => finish_solved(result, stages, "fallback", path, None, CurveKind::Polyline),
+                    Some(path) => {
+                        finish_solved(result, stages, "fallback", path, None, CurveKind::Polyline, checker, request)
+                    }
                     None => no_plan(result, stages),
                 });
             }
@@ -173,7 +175,16 @@ impl QueryPlanner for VerifiedPlanner {
                 .is_ok_and(|c| c.is_valid(checker));
             stages.lap("network_check");
             if ok {
-                return Ok(finish_solved(result, stages, "network", predicted.q, Some(predicted.s), CurveKind::Spline));
+                return Ok(finish_solved(
+                    result,
+                    stages,
+                    "network",
+                    predicted.q,
+                    Some(predicted.s),
+                    CurveKind::Spline,
+                    checker,
+                    request,
+                ));
             }
         }
         // 2. The rest-to-rest polyline through the same points.
@@ -182,7 +193,16 @@ impl QueryPlanner for VerifiedPlanner {
         let ok = polyline.is_ok_and(|c| c.is_valid(checker));
         stages.lap("polyline");
         if ok {
-            return Ok(finish_solved(result, stages, "polyline", predicted.q, Some(predicted.s), CurveKind::Polyline));
+            return Ok(finish_solved(
+                result,
+                stages,
+                "polyline",
+                predicted.q,
+                Some(predicted.s),
+                CurveKind::Polyline,
+                checker,
+                request,
+            ));
         }
         // 3. Local repair, 4. fallback, while time is left.
         // A spliced or planned path is checked once more as a whole, with the validator's own
@@ -194,28 +214,80 @@ impl QueryPlanner for VerifiedPlanner {
             let repaired = local_repair(checker, &knots, &stages, request).filter(|p| certified(p));
             stages.lap("local_repair");
             if let Some(path) = repaired {
-                return Ok(finish_solved(result, stages, "local_repair", path, None, CurveKind::Polyline));
+                return Ok(finish_solved(
+                    result,
+                    stages,
+                    "local_repair",
+                    path,
+                    None,
+                    CurveKind::Polyline,
+                    checker,
+                    request,
+                ));
             }
         }
         if let Some(time) = stages.remaining() {
             let path = rrt_connect(checker, q_init, q_goal, time, request).filter(|p| certified(p));
             stages.lap("fallback");
             if let Some(path) = path {
-                return Ok(finish_solved(result, stages, "fallback", path, None, CurveKind::Polyline));
+                return Ok(finish_solved(
+                    result,
+                    stages,
+                    "fallback",
+                    path,
+                    None,
+                    CurveKind::Polyline,
+                    checker,
+                    request,
+                ));
             }
         }
         Ok(no_plan(result, stages))
     }
 }
 
+/// For execution quality (`request.simplify`, as ball catching asks): the valid path is
+/// shortcut (every shortcut motion checked) and executed on the spline re-timed by arc length
+/// when that is densely valid, else on the polyline, as for the classical planners.
+fn simplified(
+    checker: &CollisionChecker,
+    path: &[JointVector],
+    request: &PlanRequest,
+) -> (Vec<JointVector>, CurveKind) {
+    use rand_chacha::rand_core::SeedableRng;
+    let mut ctx = flashplan_planning::PlanningContext::new(checker);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(request.seed);
+    let p = flashplan_planning::path::shortcut(&mut ctx, path, 100, &mut rng);
+    let kind = flashplan_planning::path::certify_executed_curve(checker, &p);
+    (p, kind)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn finish_solved(
     mut result: PlanResult,
-    stages: Stages,
+    mut stages: Stages,
     stage: &str,
     path: Vec<JointVector>,
     times: Option<Vec<f64>>,
     kind: CurveKind,
+    checker: &CollisionChecker,
+    request: &PlanRequest,
 ) -> PlanResult {
+    let (path, times, kind) = if request.simplify {
+        // Shortcutting keeps the path's own segments where it does not shortcut them, and the
+        // network stage validated a spline, not those segments: the result is checked whole
+        // and kept only if valid.
+        let (p, k) = simplified(checker, &path, request);
+        let ok = ExecutedCurve::through(k, &p).is_ok_and(|c| c.is_valid(checker));
+        stages.lap("simplify");
+        if ok {
+            (p, None, k)
+        } else {
+            (path, times, kind)
+        }
+    } else {
+        (path, times, kind)
+    };
     result.success = true;
     result.status = PlanStatus::Solved;
     result.path_length = flashplan_planning::path::length(&path);
