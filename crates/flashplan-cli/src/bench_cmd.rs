@@ -480,6 +480,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     let bar = crate::scene_cmd::progress_bar(file.queries.len() as u64, "verified vs rrtconnect");
     let mut csv = String::from("id,planner,success,status,stage,answer_us,plan_valid\n");
     let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    let mut solved_times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     let (mut solved, mut invalid, mut answerable) = ([0usize; 2], [0usize; 2], 0usize);
     let mut stages: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
     for (k, q) in file.queries.iter().enumerate() {
@@ -499,6 +500,9 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
             invalid[p] += (r.success && !valid) as usize;
             if valid_ends {
                 times[p].push(r.planning_time_us);
+            }
+            if r.success {
+                solved_times[p].push(r.planning_time_us);
             }
             if p == 0 {
                 *stages.entry(r.stage.clone().unwrap_or_else(|| "none".into())).or_insert(0) += 1;
@@ -528,7 +532,8 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     let per_planner: Vec<Value> = (0..2)
         .map(|p| {
             json!({"planner": names[p], "solved": solved[p], "success_rate": solved[p] as f64 / answerable.max(1) as f64,
-                   "invalid_plans_returned": invalid[p], "answer_latency": dist(&times[p])})
+                   "invalid_plans_returned": invalid[p], "answer_latency": dist(&times[p]),
+                   "answer_latency_solved": dist(&solved_times[p])})
         })
         .collect();
     let stage_share: serde_json::Map<String, Value> =
@@ -536,7 +541,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     let summary = json!({
         "queries": n, "answerable": answerable, "deadline_s": args.learned.deadline, "model": args.learned.options().model.describe(),
         "end_effector": robot.end_effector.name(), "planners": per_planner, "verified_stage_share": stage_share,
-        "note": "latency over the queries with valid start and goal; RRT-Connect's excludes its curve certification",
+        "note": "answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_solved: over solved queries; RRT-Connect's excludes its curve certification",
     });
     std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
         .map_err(|e| e.to_string())?;
@@ -549,7 +554,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     )?;
     for p in &summary["planners"].as_array().expect("list").clone() {
         eprintln!(
-            "{:>18}: solved {}/{answerable}, invalid returned {}, latency median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}",
+            "{:>18}: solved {}/{answerable}, invalid returned {}, latency median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}; solved only: median {:.0}, p99 {:.0}",
             p["planner"].as_str().unwrap_or(""),
             p["solved"],
             p["invalid_plans_returned"],
@@ -557,6 +562,8 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
             p["answer_latency"]["p90_us"].as_f64().unwrap_or(f64::NAN),
             p["answer_latency"]["p99_us"].as_f64().unwrap_or(f64::NAN),
             p["answer_latency"]["max_us"].as_f64().unwrap_or(f64::NAN),
+            p["answer_latency_solved"]["median_us"].as_f64().unwrap_or(f64::NAN),
+            p["answer_latency_solved"]["p99_us"].as_f64().unwrap_or(f64::NAN),
         );
     }
     eprintln!("stages: {}", serde_json::to_string(&summary["verified_stage_share"]).unwrap_or_default());

@@ -81,9 +81,14 @@ impl LearnedPlanner {
                 ),
             });
         }
-        let ws = net.workspace();
+        let mut ws = net.workspace();
         let grid = vec![0.0; card.network.grid * card.network.grid];
-        Ok(LearnedPlanner { robot: robot.clone(), net, card, ws, raw: RawOutput::new(), grid, last: None })
+        // One forward at load time: the first query should not pay for first-touch page faults
+        // and the GEMM's one-time set-up (27 ms measured on the first dev query without it).
+        let mut raw = RawOutput::new();
+        let context = vec![0.0; card.network.context_rows * card.network.context_cols];
+        net.forward(&context, &grid, &mut ws, &mut raw);
+        Ok(LearnedPlanner { robot: robot.clone(), net, card, ws, raw, grid, last: None })
     }
 
     pub fn card(&self) -> &ModelCard {

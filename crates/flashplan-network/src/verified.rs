@@ -2,13 +2,15 @@
 //! deadline, and never returned invalid.
 //!
 //! Stages, in order of cost (each runs only if the previous did not give a valid plan):
-//! 1. `network`: the spline through the predicted (s_i, q_i) (when the feasibility head says
-//!    yes), densely validated with the joint limits;
-//! 2. `polyline`: the rest-to-rest polyline through the same points (it stays on the straight
-//!    segments, so it is valid whenever they are);
-//! 3. `local_repair`: keep the valid segments, re-plan only between the nearest valid path points
-//!    around the bad ones with RRT-Connect;
-//! 4. `fallback`: RRT-Connect from scratch for the time that is left.
+//! 1. `network`: the prediction on the learned planner's executed curve, the rest-to-rest
+//!    polyline through the predicted points (which stays on its straight segments), densely
+//!    validated with the joint limits, whatever the feasibility head says;
+//! 2. `local_repair`: keep the valid segments, re-plan only between the nearest valid path
+//!    points around the bad ones with RRT-Connect;
+//! 3. `fallback`: RRT-Connect from scratch for the time that is left.
+//!
+//! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
+//! certified spline when that is valid, as the classical planners' plans are.
 //!
 //! The deadline covers the whole answer; when it passes, the result is "no plan within the
 //! deadline" (status `timeout`), never an unchecked plan.
@@ -20,7 +22,7 @@ use flashplan_planning::{plan_uncertified, PlanError, PlanRequest, PlanResult, P
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::CollisionChecker;
 
-use crate::planner::{LearnedPlanner, FEASIBLE_THRESHOLD};
+use crate::planner::{LearnedPlanner, EXECUTED_CURVE};
 use crate::store::ModelSource;
 use crate::NetworkError;
 
@@ -28,7 +30,7 @@ use crate::NetworkError;
 pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
 
 /// Stage names, in the order they run.
-pub const STAGES: [&str; 4] = ["network", "polyline", "local_repair", "fallback"];
+pub const STAGES: [&str; 3] = ["network", "local_repair", "fallback"];
 
 pub struct VerifiedPlanner {
     learned: LearnedPlanner,
@@ -169,42 +171,29 @@ impl QueryPlanner for VerifiedPlanner {
                 });
             }
         };
-        // 1. The network's own smooth curve, when the head says feasible.
-        if predicted.feasibility >= FEASIBLE_THRESHOLD {
-            let ok = ExecutedCurve::from_predicted(CurveKind::Spline, &predicted.s, &predicted.q)
-                .is_ok_and(|c| c.is_valid(checker));
-            stages.lap("network_check");
-            if ok {
-                return Ok(finish_solved(
-                    result,
-                    stages,
-                    "network",
-                    predicted.q,
-                    Some(predicted.s),
-                    CurveKind::Spline,
-                    checker,
-                    request,
-                ));
-            }
-        }
-        // 2. The rest-to-rest polyline through the same points.
-        let polyline = ExecutedCurve::from_predicted(CurveKind::Polyline, &predicted.s, &predicted.q);
-        let knots = polyline.as_ref().map(|c| c.q.clone()).unwrap_or_else(|_| vec![*q_init, *q_goal]);
-        let ok = polyline.is_ok_and(|c| c.is_valid(checker));
-        stages.lap("polyline");
+        // 1. The prediction on the curve the learned planner executes (the rest-to-rest
+        //    polyline through its points, EXECUTED_CURVE), densely validated with the limits.
+        //    This is also the issue's stage (a): the spline through the predicted times is
+        //    valid far less often (docs/NETWORK.md) and costs a full dense check to reject, so
+        //    it is not tried on the hot path; `request.simplify` upgrades a valid plan to the
+        //    certified spline afterwards.
+        let curve = ExecutedCurve::from_predicted(EXECUTED_CURVE, &predicted.s, &predicted.q);
+        let knots = curve.as_ref().map(|c| c.q.clone()).unwrap_or_else(|_| vec![*q_init, *q_goal]);
+        let ok = curve.is_ok_and(|c| c.is_valid(checker));
+        stages.lap("network_check");
         if ok {
             return Ok(finish_solved(
                 result,
                 stages,
-                "polyline",
+                "network",
                 predicted.q,
                 Some(predicted.s),
-                CurveKind::Polyline,
+                EXECUTED_CURVE,
                 checker,
                 request,
             ));
         }
-        // 3. Local repair, 4. fallback, while time is left.
+        // 2. Local repair, 3. fallback, while time is left.
         // A spliced or planned path is checked once more as a whole, with the validator's own
         // check: RRT-Connect's edges were walked at the resolution of the motion it extended
         // along, which samples an edge at other points than a check of the edge itself.

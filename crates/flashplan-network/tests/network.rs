@@ -309,3 +309,25 @@ fn model_size_helpers_are_consistent() {
     assert_eq!(cfg.map_resolution(), 4);
     assert!(cfg.multiply_adds() < NetworkConfig::paper().multiply_adds());
 }
+
+#[test]
+fn hot_path_matches_burn_on_the_shipped_model() {
+    let device = flashplan_network::device();
+    let (model, card) = ModelSource::Embedded.load_burn(&device).unwrap();
+    let (hot, _) = ModelSource::Embedded.load_hot().unwrap();
+    let cfg = card.network;
+    let (mut ws, mut out) = (hot.workspace(), RawOutput::new());
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (ctx, grid) = random_inputs(&mut rng, 6, &cfg);
+    let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid * cfg.grid);
+    let mut worst = 0.0f32;
+    for b in 0..6 {
+        let reference = model.forward_one(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &device);
+        hot.forward(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &mut ws, &mut out);
+        worst = worst.max((out.feasibility_logit - reference.feasibility_logit).abs());
+        for (x, y) in out.s.iter().chain(&out.q).zip(reference.s.iter().chain(&reference.q)) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    assert!(worst < 1e-4, "hot path differs from burn by {worst} on the shipped model");
+}

@@ -1,6 +1,5 @@
 //! The verified planner: every stage exercised with hand-made models whose output is known, no
 //! invalid plan ever returned, the deadline honoured, deterministic per seed.
-use std::path::PathBuf;
 
 use flashplan_network::model::FlashPlanNet;
 use flashplan_network::store::{to_bytes, ModelCard, CONFIG_FILE, WEIGHTS_FILE};
@@ -59,7 +58,7 @@ fn hand_made_model(tag: &str, logit: f32, s_logits: [f32; 8], offsets: [f32; 56]
     safetensors::tensor::serialize_to_file(views, None, &dir.join(WEIGHTS_FILE)).unwrap();
     let card = ModelCard::new(cfg, "catcher", "paper");
     std::fs::write(dir.join(CONFIG_FILE), serde_json::to_string(&card).unwrap()).unwrap();
-    ModelSource::Dir(PathBuf::from(dir))
+    ModelSource::Dir(dir)
 }
 
 fn logit(p: f32) -> f32 {
@@ -107,7 +106,7 @@ fn a_valid_prediction_is_returned_from_the_network_stage() {
 }
 
 #[test]
-fn a_spline_that_leaves_the_limits_falls_back_to_the_polyline() {
+fn the_network_stage_executes_the_polyline_where_the_spline_would_leave_the_limits() {
     // Times bunched at the end: the spline through the (collinear) points overshoots the goal,
     // which sits next to joint 1's upper limit; the polyline stays on the segment.
     let bunched: [f32; 8] = std::array::from_fn(|i| if i == 0 { logit(0.01) } else { logit(0.90 + 0.012 * i as f32) });
@@ -121,9 +120,10 @@ fn a_spline_that_leaves_the_limits_falls_back_to_the_polyline() {
     let mut planner = VerifiedPlanner::from_learned(learned, 30.0);
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("polyline"));
-    // The raw learned planner returns that spline as predicted: it is invalid, so the network
-    // stage was right to reject it.
+    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert_eq!(res.executed_curve, Some(flashplan_planning::path::CurveKind::Polyline));
+    // The spline through the same predicted (s_i, q_i) is invalid: why it is not the
+    // executed curve.
     let spline = flashplan_planning::path::ExecutedCurve::from_predicted(
         flashplan_planning::path::CurveKind::Spline,
         res.times.as_ref().unwrap(),
@@ -190,7 +190,8 @@ fn without_budget_the_answer_is_no_plan_never_an_invalid_one() {
     let res = tight.plan(&checker, &q_init, &q_goal, &request(20_000, 0)).unwrap();
     assert!(!res.success && res.path.is_empty());
     assert!(res.stage_us.iter().all(|(s, _)| s != "local_repair" && s != "fallback"), "{:?}", res.stage_us);
-    // A prediction the head calls infeasible is not trusted either: it is verified and repaired.
+    // A prediction the head calls infeasible is checked like any other: here it collides and
+    // is repaired.
     let doubtful = hand_made_model("doubtful", -5.0, uniform_times(), [0.0; 56]);
     let res = verified(&doubtful).plan(&checker, &q_init, &q_goal, &request(20_000, 1)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
@@ -212,4 +213,17 @@ fn the_shipped_model_never_returns_an_invalid_plan_on_the_dev_set() {
         *stages.entry(res.stage.clone().unwrap_or_else(|| format!("{:?}", res.status))).or_insert(0) += 1;
     }
     assert!(stages.get("network").copied().unwrap_or(0) > 0, "{stages:?}");
+}
+
+#[test]
+fn simplified_answers_stay_valid_and_get_the_certified_curve() {
+    let source = hand_made_model("simplify", 5.0, uniform_times(), [0.0; 56]);
+    let (checker, q_init, q_goal) = blocked_dev_query();
+    let req = PlanRequest { simplify: true, ..request(20_000, 5) };
+    let r = verified(&source).plan(&checker, &q_init, &q_goal, &req).unwrap();
+    assert_valid(&r, &checker, &q_init, &q_goal);
+    assert!(r.times.is_none(), "simplified paths are re-timed by arc length");
+    assert!(r.stage_us.iter().any(|(s, _)| s == "simplify"));
+    let plain = verified(&source).plan(&checker, &q_init, &q_goal, &request(20_000, 5)).unwrap();
+    assert!(r.path.len() <= plain.path.len(), "shortcutting never adds points");
 }

@@ -42,8 +42,9 @@ impl Termination {
         self.started = Some(Instant::now());
     }
 
-    /// True when the planner must stop after `iterations` iterations. The clock is read
-    /// only every 16 iterations: it costs as much as a collision check.
+    /// True when the planner must stop after `iterations` iterations. The clock is read on
+    /// every call (~25 ns, a fraction of the collision check every iteration makes): reading it
+    /// every 16 iterations let a 2 ms deadline overrun by up to ~0.6 ms.
     #[inline]
     pub fn should_stop(&self, iterations: u64) -> bool {
         if let Some(n) = self.max_iterations {
@@ -52,7 +53,7 @@ impl Termination {
             }
         }
         match (self.time_limit, self.started) {
-            (Some(limit), Some(t0)) if iterations.is_multiple_of(16) => t0.elapsed() >= limit,
+            (Some(limit), Some(t0)) => t0.elapsed() >= limit,
             _ => false,
         }
     }
