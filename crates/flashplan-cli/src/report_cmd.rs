@@ -107,7 +107,7 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
         "## Fig. 4: planning latency (dev set, catcher; FlashPlan's \"solved\" = predicted feasible)\n\n![Fig. 4](fig4/latency.png)\n\n```\n",
     );
     md.push_str(&summary);
-    md.push_str("```\n\n## Fig. 5: planning time over intercept points (RRT-Connect)\n\n");
+    md.push_str("```\n\n## Fig. 5: planning time over intercept points (RRT-Connect, FlashPlan)\n\n");
     for p in pngs("spatial_") {
         md.push_str(&format!("![{p}](figures/{p})\n\n"));
     }

@@ -31,8 +31,8 @@ pub const FEASIBLE_THRESHOLD: f64 = 0.5;
 
 /// The curve a prediction is executed on: the rest-to-rest polyline through the predicted
 /// points. Measured on the default model's test split (docs/NETWORK.md), the clamped spline
-/// through the same (s_i, q_i) is collision-free and within limits far less often (18.6 % vs
-/// 59.1 %): it bulges between unevenly timed knots, where the polyline stays on its segments.
+/// through the same (s_i, q_i) is collision-free and within limits less often (56.9 % vs
+/// 61.3 %): it bulges between unevenly timed knots, where the polyline stays on its segments.
 pub const EXECUTED_CURVE: CurveKind = CurveKind::Polyline;
 
 /// Sorts and clamps the times (s_1 = 0, s_N = 1; the path order is the index order, so q is

@@ -174,7 +174,7 @@ impl QueryPlanner for VerifiedPlanner {
         // 1. The prediction on the curve the learned planner executes (the rest-to-rest
         //    polyline through its points, EXECUTED_CURVE), densely validated with the limits.
         //    This is also the stage (a): the spline through the predicted times is
-        //    valid far less often (docs/NETWORK.md) and costs a full dense check to reject, so
+        //    valid less often (docs/NETWORK.md) and costs a full dense check to reject, so
         //    it is not tried on the hot path; `request.simplify` upgrades a valid plan to the
         //    certified spline afterwards.
         let curve = ExecutedCurve::from_predicted(EXECUTED_CURVE, &predicted.s, &predicted.q);

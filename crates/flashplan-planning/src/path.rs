@@ -182,6 +182,12 @@ pub const MIN_KNOT_GAP: f64 = 1e-3;
 /// taken as the network's padding (see [`ExecutedCurve::from_predicted`]).
 pub const PADDING_TOLERANCE: f64 = 0.05;
 
+/// Interior points predicted this close to s = 1 are padding too: in the labels only padding
+/// sits there (a real last via point is at least this far from the end unless the last
+/// segment is under 5 % of the path), and kept, such a knot makes a final segment of
+/// almost no time and a huge speed (a T* of 37 s measured on a catch with the shipped model).
+pub const PADDING_TIME: f64 = 0.05;
+
 /// The executed curve q(s), s in [0, 1] (SPEC 5: t = s T, qdot = q'/T, qddot = q''/T^2).
 #[derive(Debug, Clone)]
 pub struct ExecutedCurve {
@@ -228,9 +234,10 @@ impl ExecutedCurve {
 
     /// Curve through a learned planner's (s_i, q_i). The network pads short paths by repeating
     /// q_goal at s = 1 (SPEC 4), and predicts that padding only approximately: interior points
-    /// within [`PADDING_TOLERANCE`] (max-norm, rad) of the last point are padding and dropped,
-    /// and knots closer than [`MIN_KNOT_GAP`] in s to the previous kept knot are merged (the
-    /// earlier kept), so near-equal predictions never make a spike or an error.
+    /// within [`PADDING_TOLERANCE`] (max-norm, rad) of the last point, or within
+    /// [`PADDING_TIME`] of its time, are padding and dropped; knots closer than
+    /// [`MIN_KNOT_GAP`] in s to the previous kept knot are merged (the earlier kept), so
+    /// near-equal predictions never make a spike or an error.
     pub fn from_predicted(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, String> {
         if s.len() != q.len() || s.is_empty() {
             return Err(format!("need as many times as points (got {} and {})", s.len(), q.len()));
@@ -240,7 +247,8 @@ impl ExecutedCurve {
         let near_last = |p: &JointVector| p.iter().zip(&last).all(|(a, b)| (a - b).abs() < PADDING_TOLERANCE);
         let (mut ks, mut kq) = (vec![s[0]], vec![q[0]]);
         for i in 1..n - 1 {
-            if near_last(&q[i]) || s[i] - ks[ks.len() - 1] < MIN_KNOT_GAP || s[n - 1] - s[i] < MIN_KNOT_GAP {
+            let padding = near_last(&q[i]) || s[n - 1] - s[i] < PADDING_TIME;
+            if padding || s[i] - ks[ks.len() - 1] < MIN_KNOT_GAP {
                 continue;
             }
             ks.push(s[i]);
