@@ -51,7 +51,7 @@ impl NetworkConfig {
     }
 
     /// A "paper-sized" configuration. The paper gives no layer sizes; this is our reading of
-    /// a typical ResNet-style planner of its latency class (about 1.4 M parameters).
+    /// a typical ResNet-style planner of its latency class (1.46 M parameters, 7.6 M multiply-adds).
     pub fn paper() -> NetworkConfig {
         NetworkConfig {
             context_channels: 32,

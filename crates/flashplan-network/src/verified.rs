@@ -93,7 +93,7 @@ fn rrt_connect(
     r.success.then_some(r.path)
 }
 
-/// Stage 3: keeps the valid segments of `points` (start and goal valid), re-plans the rest
+/// Stage 2: keeps the valid segments of `points` (start and goal valid), re-plans the rest
 /// between the nearest valid points. None when a re-plan fails or time runs out.
 fn local_repair(
     checker: &CollisionChecker,
