@@ -310,18 +310,11 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     }
     let source = ModelSource::from_option(args.model.as_deref());
     let (card, _) = source.read().map_err(|e| e.to_string())?;
-    let ee: flashplan_robot::EndEffector = card.end_effector.parse()?;
-    let limits: flashplan_robot::LimitProfile = card.limits.parse()?;
-    let robot = RobotModel::panda(ee, limits).map_err(|e| e.to_string())?;
+    let robot = crate::network_cmd::dataset_robot(&card.end_effector, &card.limits)?;
     let file =
         generate_queries(&RandomBoxesV1::default(), &robot, robot.default_floor_z, args.queries, args.seed, &|| {})
             .map_err(|e| e.to_string())?;
-    let checkers: Vec<CollisionChecker> = file
-        .queries
-        .iter()
-        .map(|q| CollisionChecker::new(&robot, &q.scene(file.floor_z)))
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
+    let checkers = crate::plan_cmd::checkers_per_query(&robot, &file)?;
     // Everything below on this thread only.
     let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value, Value), String> {
         let (mut whole, mut forward) = (Vec::new(), Vec::new());

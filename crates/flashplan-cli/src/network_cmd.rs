@@ -44,8 +44,8 @@ pub struct TrainArgs {
     infeasible_weight: Option<f64>,
 }
 
-/// The robot a dataset was generated for.
-fn dataset_robot(end_effector: &str, limits: &str) -> Result<RobotModel, String> {
+/// The robot a dataset or model was made for, from its end-effector and limit names.
+pub fn dataset_robot(end_effector: &str, limits: &str) -> Result<RobotModel, String> {
     let ee: EndEffector = end_effector.parse()?;
     let lp: LimitProfile = limits.parse()?;
     RobotModel::panda(ee, lp).map_err(|e| e.to_string())

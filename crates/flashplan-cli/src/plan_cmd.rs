@@ -98,6 +98,14 @@ pub fn result_json(id: u64, r: &PlanResult) -> Value {
     })
 }
 
+/// One collision checker per query of `file` (its scene), built once before any timing.
+pub fn checkers_per_query(robot: &RobotModel, file: &QueryFile) -> Result<Vec<CollisionChecker>, String> {
+    file.queries
+        .iter()
+        .map(|q| CollisionChecker::new(robot, &q.scene(file.floor_z)).map_err(|e| e.to_string()))
+        .collect()
+}
+
 /// Median, p90, p99, max of `v` (sorted in place); zeros when empty.
 pub fn percentiles(v: &mut [f64]) -> [f64; 4] {
     if v.is_empty() {
@@ -188,12 +196,7 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     let robot = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
-    let checkers: Vec<CollisionChecker> = file
-        .queries
-        .iter()
-        .map(|q| CollisionChecker::new(&robot, &q.scene(file.floor_z)))
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
+    let checkers = checkers_per_query(&robot, &file)?;
     let mut latency = String::from("planner,id,success,planning_time_us,path_length,validity_checks\n");
     let mut groups = Vec::new();
     let mut summary = String::from("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us\n");

@@ -106,11 +106,7 @@ impl LearnedPlanner {
         q_init: &JointVector,
         q_goal: &JointVector,
     ) -> Result<Trajectory, NetworkError> {
-        let context = encode_context(&self.robot, q_init, q_goal, checker.boxes())
-            .map_err(|e| NetworkError::Query(e.to_string()))?;
-        encode_grid_into(checker.boxes(), &mut self.grid);
-        self.net.forward(context.as_flattened(), &self.grid, &mut self.ws, &mut self.raw);
-        Ok(post_process(&self.robot, &self.raw, q_init, q_goal))
+        predict_with(&self.robot, &self.net, checker, q_init, q_goal, (&mut self.ws, &mut self.raw, &mut self.grid))
     }
 
     /// Many queries at once (all cores, one workspace per worker); `scenes[k]` holds the
@@ -126,15 +122,27 @@ impl LearnedPlanner {
             .map_init(
                 || (self.net.workspace(), RawOutput::new(), vec![0.0f32; self.grid.len()]),
                 |(ws, raw, grid), ((q_init, q_goal), checker)| {
-                    let context = encode_context(&self.robot, q_init, q_goal, checker.boxes())
-                        .map_err(|e| NetworkError::Query(e.to_string()))?;
-                    encode_grid_into(checker.boxes(), grid);
-                    self.net.forward(context.as_flattened(), grid, ws, raw);
-                    Ok(post_process(&self.robot, raw, q_init, q_goal))
+                    predict_with(&self.robot, &self.net, checker, q_init, q_goal, (ws, raw, grid))
                 },
             )
             .collect()
     }
+}
+
+/// Encode + forward + post-process with the caller's buffers (workspace, raw output, grid).
+fn predict_with(
+    robot: &RobotModel,
+    net: &HotNetwork,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    (ws, raw, grid): (&mut Workspace, &mut RawOutput, &mut Vec<f32>),
+) -> Result<Trajectory, NetworkError> {
+    let context =
+        encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
+    encode_grid_into(checker.boxes(), grid);
+    net.forward(context.as_flattened(), grid, ws, raw);
+    Ok(post_process(robot, raw, q_init, q_goal))
 }
 
 impl QueryPlanner for LearnedPlanner {
@@ -152,11 +160,7 @@ impl QueryPlanner for LearnedPlanner {
         q_goal: &JointVector,
         _request: &PlanRequest,
     ) -> Result<PlanResult, PlanError> {
-        for (field, q) in [("q_init", q_init), ("q_goal", q_goal)] {
-            if q.iter().any(|v| !v.is_finite()) {
-                return Err(PlanError::InvalidInput(format!("{field} has a non-finite value")));
-            }
-        }
+        flashplan_planning::check_finite(q_init, q_goal)?;
         let start = Instant::now();
         let invalid = if !checker.is_valid(q_init) {
             Some(PlanStatus::InvalidStart)

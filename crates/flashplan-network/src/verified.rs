@@ -93,6 +93,13 @@ fn rrt_connect(
     r.success.then_some(r.path)
 }
 
+/// A spliced or planned path, checked once more as a whole with the validator's own check:
+/// RRT-Connect's edges were walked at the resolution of the motion it extended along, which
+/// samples an edge at other points than a check of the edge itself.
+fn certified(checker: &CollisionChecker, path: &[JointVector]) -> bool {
+    ExecutedCurve::through(CurveKind::Polyline, path).is_ok_and(|c| c.is_valid(checker))
+}
+
 /// Stage 2: keeps the valid segments of `points` (start and goal valid), re-plans the rest
 /// between the nearest valid points. None when a re-plan fails or time runs out.
 fn local_repair(
@@ -133,11 +140,7 @@ impl QueryPlanner for VerifiedPlanner {
         q_goal: &JointVector,
         request: &PlanRequest,
     ) -> Result<PlanResult, PlanError> {
-        for (field, q) in [("q_init", q_init), ("q_goal", q_goal)] {
-            if q.iter().any(|v| !v.is_finite()) {
-                return Err(PlanError::InvalidInput(format!("{field} has a non-finite value")));
-            }
-        }
+        flashplan_planning::check_finite(q_init, q_goal)?;
         let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
         let now = Instant::now();
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
@@ -161,7 +164,7 @@ impl QueryPlanner for VerifiedPlanner {
                 let path = stages
                     .remaining()
                     .and_then(|t| rrt_connect(checker, q_init, q_goal, t, request))
-                    .filter(|p| ExecutedCurve::through(CurveKind::Polyline, p).is_ok_and(|c| c.is_valid(checker)));
+                    .filter(|p| certified(checker, p));
                 stages.lap("fallback");
                 return Ok(match path {
                     Some(path) => {
@@ -194,13 +197,9 @@ impl QueryPlanner for VerifiedPlanner {
             ));
         }
         // 2. Local repair, 3. fallback, while time is left.
-        // A spliced or planned path is checked once more as a whole, with the validator's own
-        // check: RRT-Connect's edges were walked at the resolution of the motion it extended
-        // along, which samples an edge at other points than a check of the edge itself.
-        let certified =
-            |path: &[JointVector]| ExecutedCurve::through(CurveKind::Polyline, path).is_ok_and(|c| c.is_valid(checker));
+        // A spliced or planned path is returned only if `certified` as a whole.
         if stages.remaining().is_some() {
-            let repaired = local_repair(checker, &knots, &stages, request).filter(|p| certified(p));
+            let repaired = local_repair(checker, &knots, &stages, request).filter(|p| certified(checker, p));
             stages.lap("local_repair");
             if let Some(path) = repaired {
                 return Ok(finish_solved(
@@ -216,7 +215,7 @@ impl QueryPlanner for VerifiedPlanner {
             }
         }
         if let Some(time) = stages.remaining() {
-            let path = rrt_connect(checker, q_init, q_goal, time, request).filter(|p| certified(p));
+            let path = rrt_connect(checker, q_init, q_goal, time, request).filter(|p| certified(checker, p));
             stages.lap("fallback");
             if let Some(path) = path {
                 return Ok(finish_solved(

@@ -180,6 +180,17 @@ pub enum PlanError {
     InvalidInput(String),
 }
 
+/// The first check of every planner: start and goal are finite (anything else about them is
+/// a planning outcome, e.g. `InvalidStart`, not an error).
+pub fn check_finite(q_init: &JointVector, q_goal: &JointVector) -> Result<(), PlanError> {
+    for (field, q) in [("q_init", q_init), ("q_goal", q_goal)] {
+        if q.iter().any(|v| !v.is_finite()) {
+            return Err(PlanError::InvalidInput(format!("{field} has a non-finite value")));
+        }
+    }
+    Ok(())
+}
+
 /// Plans from `q_init` to `q_goal` with the planner called `name`.
 pub fn plan(
     name: &str,
@@ -220,11 +231,7 @@ pub fn plan_uncertified(
     q_goal: &JointVector,
     request: &PlanRequest,
 ) -> Result<PlanResult, PlanError> {
-    for (field, q) in [("q_init", q_init), ("q_goal", q_goal)] {
-        if q.iter().any(|v| !v.is_finite()) {
-            return Err(PlanError::InvalidInput(format!("{field} has a non-finite value")));
-        }
-    }
+    check_finite(q_init, q_goal)?;
     let start = Instant::now();
     let mut ctx = PlanningContext::new(checker);
     let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
