@@ -471,7 +471,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     ];
     let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
     let bar = crate::scene_cmd::progress_bar(file.queries.len() as u64, "verified vs rrtconnect");
-    let mut csv = String::from("id,planner,success,status,stage,answer_us,plan_valid\n");
+    let mut csv = String::from("id,planner,success,status,stage,answer_us,plan_valid,feasibility\n");
     let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     let mut solved_times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     let (mut solved, mut invalid, mut answerable) = ([0usize; 2], [0usize; 2], 0usize);
@@ -502,14 +502,15 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
             }
             let _ = writeln!(
                 csv,
-                "{},{},{},{:?},{},{:.2},{}",
+                "{},{},{},{:?},{},{:.2},{},{}",
                 q.id,
                 planner.name(),
                 r.success,
                 r.status,
                 r.stage.as_deref().unwrap_or(""),
                 r.planning_time_us,
-                valid
+                valid,
+                r.feasibility.map(|f| format!("{f:.4}")).unwrap_or_default()
             );
         }
         bar.inc(1);

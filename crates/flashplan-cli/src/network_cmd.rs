@@ -4,10 +4,11 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use flashplan_dataset::generate::Sample;
 use flashplan_dataset::store::read;
+use flashplan_network::collision_loss::CollisionLoss;
 use flashplan_network::loss::LossWeights;
 use flashplan_network::planner::FEASIBLE_THRESHOLD;
 use flashplan_network::train::{train, EpochRow, Tensors, TrainOptions};
-use flashplan_network::{LearnedPlanner, ModelSource, NetworkConfig};
+use flashplan_network::{LearnedPlanner, ModelSource, NetworkConfig, PathTargets};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::{plan, PlanRequest, Termination};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
@@ -42,6 +43,17 @@ pub struct TrainArgs {
     /// feasible/infeasible ratio of the training split; 1 = the paper's plain BCE).
     #[arg(long)]
     infeasible_weight: Option<f64>,
+    /// How labels are laid on the N points: `padded` (as stored) or `subdivided` (points
+    /// inserted along the segments); default: the preset's.
+    #[arg(long)]
+    targets: Option<String>,
+    /// Weight of the collision term (mean penetration cost of the predicted polyline, m^2);
+    /// 0 = the paper's five terms only.
+    #[arg(long, default_value_t = 0.0)]
+    collision_weight: f64,
+    /// Clearance (m) below which the collision term penalizes a robot sphere.
+    #[arg(long, default_value_t = 0.02)]
+    collision_margin: f64,
 }
 
 /// The robot a dataset or model was made for, from its end-effector and limit names.
@@ -58,7 +70,10 @@ fn split(samples: &[Sample], which: u8) -> Vec<&Sample> {
 pub fn run_train(args: TrainArgs) -> Result<(), String> {
     let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
     let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
-    let network = NetworkConfig::preset(&args.preset).map_err(|e| e.to_string())?;
+    let mut network = NetworkConfig::preset(&args.preset).map_err(|e| e.to_string())?;
+    if let Some(targets) = &args.targets {
+        network.path_targets = PathTargets::parse(targets).map_err(|e| e.to_string())?;
+    }
     let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
     let feasible = train_set.iter().filter(|s| s.feasible).count();
     let infeasible = train_set.len() - feasible;
@@ -83,10 +98,15 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         learning_rate: args.lr,
         seed: args.seed,
         weights,
+        collision: CollisionLoss {
+            weight: args.collision_weight,
+            margin: args.collision_margin,
+            ..CollisionLoss::default()
+        },
         progress: true,
     };
-    let train_t = Tensors::from_samples(&robot, &train_set);
-    let val_t = Tensors::from_samples(&robot, &val_set);
+    let train_t = Tensors::from_samples(&robot, &train_set, opts.network.path_targets, meta.floor_z);
+    let val_t = Tensors::from_samples(&robot, &val_set, opts.network.path_targets, meta.floor_z);
     let report = train(&robot, &train_t, &val_t, &opts, &args.out, |row: &EpochRow| {
         eprintln!(
             "epoch {:>3}: train loss {:.4} acc {:.3} | val loss {:.4} acc {:.3} | {:.1} s",
@@ -101,7 +121,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "dataset": args.data.display().to_string(), "dataset_seed": meta.seed, "preset": args.preset,
         "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "seed": args.seed,
         "parameters": report.parameters, "multiply_adds": opts.network.multiply_adds(),
-        "loss_weights": report.weights, "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
+        "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets, "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
         "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
         "threads": rayon::current_num_threads(),
     });

@@ -30,6 +30,35 @@ pub struct NetworkConfig {
     /// Dropout probability (after the second activation of each residual block, and after
     /// every hidden MLP layer).
     pub dropout: f64,
+    /// How a label's path is laid on the N output points in training (model directories
+    /// written before this field existed were trained on `padded`).
+    #[serde(default)]
+    pub path_targets: PathTargets,
+}
+
+/// The N training targets of a feasible label. Both describe the same polyline; they differ in
+/// which point carries which configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PathTargets {
+    /// The dataset's labels as stored: the waypoints, then the last one repeated at s = 1.
+    /// Point k is a detour waypoint in one sample and the goal in another, so MSE blends them.
+    #[default]
+    Padded,
+    /// The waypoints with points inserted evenly along the segments
+    /// ([`flashplan_planning::path::subdivide_to_count`]), s by arc length: point k is always
+    /// "about k / (N - 1) of the way", and a straight-line label is the q head's baseline.
+    Subdivided,
+}
+
+impl PathTargets {
+    pub fn parse(name: &str) -> Result<PathTargets, NetworkError> {
+        match name {
+            "padded" => Ok(PathTargets::Padded),
+            "subdivided" => Ok(PathTargets::Subdivided),
+            other => Err(NetworkError::Config(format!("unknown path targets `{other}` (padded, subdivided)"))),
+        }
+    }
 }
 
 impl NetworkConfig {
@@ -47,6 +76,7 @@ impl NetworkConfig {
             map_pool: 2,
             mlp_hidden: vec![256, 256],
             dropout: 0.1,
+            path_targets: PathTargets::Padded,
         }
     }
 

@@ -11,6 +11,7 @@
 //!
 //! Burn lives in this crate only, so the rest of the workspace builds without it.
 
+pub mod collision_loss;
 pub mod config;
 pub mod hot;
 pub mod loss;
@@ -22,7 +23,7 @@ pub mod verified;
 
 use thiserror::Error;
 
-pub use config::NetworkConfig;
+pub use config::{NetworkConfig, PathTargets};
 pub use hot::{HotNetwork, RawOutput, Workspace};
 pub use planner::{planner_by_name, planner_names, post_process, LearnedOptions, LearnedPlanner, Trajectory};
 pub use store::{ModelCard, ModelSource};

@@ -11,13 +11,16 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
 use flashplan_dataset::encoding::normalize;
 use flashplan_dataset::generate::Sample;
-use flashplan_robot::{RobotModel, DOF};
+use flashplan_dataset::N_POINTS;
+use flashplan_planning::path;
+use flashplan_robot::{JointVector, RobotModel, DOF};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::config::NetworkConfig;
+use crate::collision_loss::{collision_cost, CollisionLoss, SampleScene};
+use crate::config::{NetworkConfig, PathTargets};
 use crate::loss::{loss, LossTerms, LossWeights, Targets};
 use crate::model::FlashPlanNet;
 use crate::store::{save, ModelCard};
@@ -31,6 +34,8 @@ pub struct TrainOptions {
     pub learning_rate: f64,
     pub seed: u64,
     pub weights: LossWeights,
+    /// The collision term (off with weight 0).
+    pub collision: CollisionLoss,
     pub progress: bool,
 }
 
@@ -45,21 +50,32 @@ pub struct Tensors {
     /// Normalized path points.
     pub q: Vec<f32>,
     pub q_goal: Vec<f32>,
+    /// Scenes and endpoints, for the collision term.
+    pub scenes: Vec<SampleScene>,
+    pub floor_z: f64,
 }
 
 impl Tensors {
-    /// Flattens `samples`; path points are normalized by the joint limits of `robot`.
-    pub fn from_samples(robot: &RobotModel, samples: &[&Sample]) -> Tensors {
-        let mut t = Tensors { n: samples.len(), ..Default::default() };
+    /// Flattens `samples`, with their paths laid out as `targets`; path points are normalized
+    /// by the joint limits of `robot`.
+    pub fn from_samples(robot: &RobotModel, samples: &[&Sample], targets: PathTargets, floor_z: f64) -> Tensors {
+        let mut t = Tensors { n: samples.len(), floor_z, ..Default::default() };
         for s in samples {
             t.context.extend(s.context.iter().flatten());
             t.grid.extend_from_slice(&s.grid);
             t.feasible.push(s.feasible as u8 as f32);
-            t.s.extend_from_slice(&s.s);
-            for q in &s.q {
+            let (times, points) = path_targets(s, targets);
+            t.s.extend_from_slice(&times);
+            for q in &points {
                 t.q.extend(normalize(robot, q));
             }
             t.q_goal.extend(normalize(robot, &s.q_goal));
+            t.scenes.push(SampleScene {
+                boxes: s.boxes.clone(),
+                q_init: s.q_init,
+                q_goal: s.q_goal,
+                feasible: s.feasible,
+            });
         }
         t
     }
@@ -87,6 +103,44 @@ impl Tensors {
         };
         (context, grid, targets)
     }
+
+    /// The collision term of the samples at `idx` for predicted points `q`: its mean cost, and
+    /// the weighted surrogate whose gradient is the cost's (None when the term is off).
+    fn collision_term(
+        &self,
+        robot: &RobotModel,
+        idx: &[usize],
+        q: &Tensor<3>,
+        config: &CollisionLoss,
+        device: &Device,
+    ) -> (f64, Option<Tensor<1>>) {
+        if config.weight == 0.0 {
+            return (0.0, None);
+        }
+        let data = q.clone().into_data();
+        let values = data.as_slice::<f32>().expect("f32 path points");
+        let scenes: Vec<&SampleScene> = idx.iter().map(|&i| &self.scenes[i]).collect();
+        let (cost, grad) = collision_cost(robot, self.floor_z, &scenes, values, config);
+        let g = Tensor::<3>::from_data(TensorData::new(grad, q.dims()), device);
+        (cost, Some((q.clone() * g).sum() * config.weight))
+    }
+}
+
+/// The (s, q) targets of one sample. Infeasible samples and the padded layout are the stored
+/// label; a feasible path is otherwise its waypoints (the label up to where the repetition of
+/// the last point starts) subdivided to N points, timed by arc length.
+pub fn path_targets(sample: &Sample, targets: PathTargets) -> ([f32; N_POINTS], [JointVector; N_POINTS]) {
+    if targets == PathTargets::Padded || !sample.feasible {
+        return (sample.s, sample.q);
+    }
+    let last = sample.q[N_POINTS - 1];
+    let Some(before_last) = sample.q.iter().rposition(|q| *q != last) else {
+        return (sample.s, sample.q); // q_init = q_goal: nothing to lay out
+    };
+    let waypoints = before_last + 2;
+    let points = path::subdivide_to_count(&sample.q[..waypoints], N_POINTS);
+    let times = path::arc_length_times(&points);
+    (std::array::from_fn(|k| times[k] as f32), std::array::from_fn(|k| points[k]))
 }
 
 /// Running sums of the loss terms and the feasibility confusion counts.
@@ -98,6 +152,8 @@ pub struct Metrics {
     pub points: f64,
     pub goal: f64,
     pub differences: f64,
+    /// Mean penetration cost of the collision term (unweighted; 0 when it is off).
+    pub collision: f64,
     pub accuracy: f64,
     #[serde(skip)]
     samples: usize,
@@ -110,10 +166,12 @@ fn scalar(t: &Tensor<1>) -> f64 {
 }
 
 impl Metrics {
-    fn add(&mut self, terms: &LossTerms, logits: &Tensor<2>, feasible: &[f32]) {
+    fn add(&mut self, terms: &LossTerms, collision: (f64, f64), logits: &Tensor<2>, feasible: &[f32]) {
         let b = feasible.len();
         let w = b as f64;
-        self.loss += scalar(&terms.total) * w;
+        let (collision, collision_weight) = collision;
+        self.loss += (scalar(&terms.total) + collision_weight * collision) * w;
+        self.collision += collision * w;
         self.feasibility += scalar(&terms.feasibility) * w;
         self.times += scalar(&terms.times) * w;
         self.points += scalar(&terms.points) * w;
@@ -134,6 +192,7 @@ impl Metrics {
             &mut self.points,
             &mut self.goal,
             &mut self.differences,
+            &mut self.collision,
         ] {
             *v /= n;
         }
@@ -151,14 +210,14 @@ pub struct EpochRow {
     pub seconds: f64,
 }
 
-pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_accuracy,seconds";
+pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_collision_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_collision_loss,val_accuracy,seconds";
 
 impl EpochRow {
     pub fn csv(&self) -> String {
         let m = |m: &Metrics| {
             format!(
-                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
-                m.loss, m.feasibility, m.times, m.points, m.goal, m.differences, m.accuracy
+                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
+                m.loss, m.feasibility, m.times, m.points, m.goal, m.differences, m.collision, m.accuracy
             )
         };
         format!("{},{},{},{:.2}", self.epoch, m(&self.train), m(&self.val), self.seconds)
@@ -175,18 +234,28 @@ pub struct TrainReport {
     pub train_samples: usize,
     pub val_samples: usize,
     pub weights: LossWeights,
+    pub collision: CollisionLoss,
 }
 
 /// Mean loss and accuracy of `model` (eval mode) over `data`.
-pub fn evaluate(model: &FlashPlanNet, data: &Tensors, batch: usize, w: &LossWeights, device: &Device) -> Metrics {
+pub fn evaluate(
+    robot: &RobotModel,
+    model: &FlashPlanNet,
+    data: &Tensors,
+    batch: usize,
+    w: &LossWeights,
+    collision: &CollisionLoss,
+    device: &Device,
+) -> Metrics {
     let mut m = Metrics::default();
     let idx: Vec<usize> = (0..data.n).collect();
     for chunk in idx.chunks(batch) {
         let (context, grid, targets) = data.batch(chunk, device);
         let pred = model.forward(context, grid);
         let terms = loss(&pred, &targets, w);
+        let (cost, _) = data.collision_term(robot, chunk, &pred.q, collision, device);
         let feasible: Vec<f32> = chunk.iter().map(|&i| data.feasible[i]).collect();
-        m.add(&terms, &pred.feasibility_logit, &feasible);
+        m.add(&terms, (cost, collision.weight), &pred.feasibility_logit, &feasible);
     }
     m.finish()
 }
@@ -210,6 +279,13 @@ pub fn train(
     }
     if opts.batch == 0 || opts.epochs == 0 || !(opts.learning_rate.is_finite() && opts.learning_rate > 0.0) {
         return Err(NetworkError::Config("epochs and batch must be > 0 and the learning rate finite and > 0".into()));
+    }
+    let c = &opts.collision;
+    if !(c.weight.is_finite() && c.weight >= 0.0 && c.margin.is_finite() && c.margin >= 0.0) {
+        return Err(NetworkError::Config(format!(
+            "the collision term's weight ({}) and margin ({} m) must be finite and >= 0",
+            c.weight, c.margin
+        )));
     }
     let started = Instant::now();
     let plain = crate::device();
@@ -245,15 +321,20 @@ pub fn train(
             let (context, grid, targets) = train.batch(chunk, &device);
             let pred = model.forward(context, grid);
             let terms = loss(&pred, &targets, &opts.weights);
+            let (cost, surrogate) = train.collision_term(robot, chunk, &pred.q, &opts.collision, &device);
             let feasible: Vec<f32> = chunk.iter().map(|&i| train.feasible[i]).collect();
-            m.add(&terms, &pred.feasibility_logit, &feasible);
-            let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+            m.add(&terms, (cost, opts.collision.weight), &pred.feasibility_logit, &feasible);
+            let total = match surrogate {
+                Some(s) => terms.total.clone() + s,
+                None => terms.total.clone(),
+            };
+            let grads = GradientsParams::from_grads(total.backward(), &model);
             model = optim.step(opts.learning_rate, model, grads);
             bar.set_message(format!("epoch {epoch}/{}", opts.epochs));
             bar.inc(1);
         }
         let eval_model = model.valid();
-        let val_m = evaluate(&eval_model, val, 256, &opts.weights, &plain);
+        let val_m = evaluate(robot, &eval_model, val, 256, &opts.weights, &opts.collision, &plain);
         let row = EpochRow { epoch, train: m.finish(), val: val_m, seconds: t0.elapsed().as_secs_f64() };
         if row.val.loss < best_val {
             best_val = row.val.loss;
@@ -279,5 +360,6 @@ pub fn train(
         train_samples: train.n,
         val_samples: val.n,
         weights: opts.weights,
+        collision: opts.collision,
     })
 }

@@ -2,11 +2,18 @@
 //! deadline, and never returned invalid.
 //!
 //! Stages, in order of cost (each runs only if the previous did not give a valid plan):
+//! 0. `straight_line`: the segment q_init -> q_goal, densely checked. It is the shortest plan
+//!    there is, rejecting it costs a few microseconds (the first colliding sample exits), and
+//!    it is valid for most random queries: the network's inference is spent where it is not;
 //! 1. `network`: the prediction on the learned planner's executed curve, the rest-to-rest
 //!    polyline through the predicted points (which stays on its straight segments), densely
 //!    validated with the joint limits, whatever the feasibility head says;
-//! 2. `local_repair`: keep the valid segments, re-plan only between the nearest valid path
-//!    points around the bad ones with RRT-Connect;
+//! 2. `local_repair`: keep the prediction's valid prefix and suffix (the path points up to
+//!    the first bad segment, and back from the goal to the last one) and re-plan between them
+//!    with RRT-Connect whose two trees start as those chains: the gap between the nearest
+//!    valid points is searched first, and the rest of the space stays reachable. It gets
+//!    [`LOCAL_REPAIR_BUDGET_S`] at most: where the prediction's points are poor seeds a
+//!    search from scratch does better (measured in docs/PERFORMANCE.md);
 //! 3. `fallback`: RRT-Connect from scratch for the time that is left.
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
@@ -29,29 +36,37 @@ use crate::NetworkError;
 /// Default deadline of the whole answer (s).
 pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
 
+/// Longest the local repair may search before the fallback takes over (s). On 10,000 fresh
+/// queries, uncapped repairs solved fewer queries and were slower than 150 us then a fresh
+/// search (docs/PERFORMANCE.md).
+pub const LOCAL_REPAIR_BUDGET_S: f64 = 150e-6;
+
 /// Stage names, in the order they run.
-pub const STAGES: [&str; 3] = ["network", "local_repair", "fallback"];
+pub const STAGES: [&str; 4] = ["straight_line", "network", "local_repair", "fallback"];
 
 pub struct VerifiedPlanner {
     learned: LearnedPlanner,
     /// Wall-clock deadline of the whole answer.
     pub deadline: Duration,
+    /// Time the local repair may take before the fallback starts.
+    pub repair_budget: Duration,
 }
 
 impl VerifiedPlanner {
     pub fn new(source: &ModelSource, robot: &RobotModel, deadline_s: f64) -> Result<VerifiedPlanner, NetworkError> {
+        VerifiedPlanner::from_learned(LearnedPlanner::new(source, robot)?, deadline_s)
+    }
+
+    /// Wraps an already loaded learned planner.
+    pub fn from_learned(learned: LearnedPlanner, deadline_s: f64) -> Result<VerifiedPlanner, NetworkError> {
         if !(deadline_s.is_finite() && deadline_s > 0.0) {
             return Err(NetworkError::Query(format!("the deadline must be finite and > 0 s, got {deadline_s}")));
         }
         Ok(VerifiedPlanner {
-            learned: LearnedPlanner::new(source, robot)?,
+            learned,
             deadline: Duration::from_secs_f64(deadline_s),
+            repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
         })
-    }
-
-    /// Wraps an already loaded learned planner.
-    pub fn from_learned(learned: LearnedPlanner, deadline_s: f64) -> VerifiedPlanner {
-        VerifiedPlanner { learned, deadline: Duration::from_secs_f64(deadline_s) }
     }
 }
 
@@ -75,12 +90,14 @@ impl Stages {
     }
 }
 
-/// RRT-Connect between two valid configurations for at most `time` (and the request's
-/// iteration budget, if any), segments checked, no certification.
+/// RRT-Connect between two valid configurations, its trees started from `chains` (see
+/// [`RrtConnect::start_chain`]), for at most `time` (and the request's iteration budget, if
+/// any), segments checked, no certification.
 fn rrt_connect(
     checker: &CollisionChecker,
     a: &JointVector,
     b: &JointVector,
+    chains: (Vec<JointVector>, Vec<JointVector>),
     time: Duration,
     request: &PlanRequest,
 ) -> Option<Vec<JointVector>> {
@@ -89,7 +106,10 @@ fn rrt_connect(
         None => Termination::time_limit_s(time.as_secs_f64()),
     };
     let req = PlanRequest { termination, seed: request.seed, simplify: false };
-    let r = plan_uncertified(&mut RrtConnect::default(), checker, a, b, &req).ok()?;
+    // The straight line was the first stage.
+    let mut planner =
+        RrtConnect { check_direct: false, start_chain: chains.0, goal_chain: chains.1, ..Default::default() };
+    let r = plan_uncertified(&mut planner, checker, a, b, &req).ok()?;
     r.success.then_some(r.path)
 }
 
@@ -100,30 +120,24 @@ fn certified(checker: &CollisionChecker, path: &[JointVector]) -> bool {
     ExecutedCurve::through(CurveKind::Polyline, path).is_ok_and(|c| c.is_valid(checker))
 }
 
-/// Stage 2: keeps the valid segments of `points` (start and goal valid), re-plans the rest
-/// between the nearest valid points. None when a re-plan fails or time runs out.
-fn local_repair(
-    checker: &CollisionChecker,
-    points: &[JointVector],
-    stages: &Stages,
-    request: &PlanRequest,
-) -> Option<Vec<JointVector>> {
+/// The valid prefix and suffix of `points` (start and goal valid): the interior points
+/// reached from the start through valid segments before the first bad one, and those reached
+/// back from the goal, in path order.
+fn valid_chains(checker: &CollisionChecker, points: &[JointVector]) -> (Vec<JointVector>, Vec<JointVector>) {
     let last = points.len() - 1;
-    let valid: Vec<bool> = points.iter().map(|q| checker.is_valid(q)).collect();
-    let mut path = vec![points[0]];
-    let mut a = 0;
-    while a < last {
-        if valid[a + 1] && checker.is_interior_valid(&points[a], &points[a + 1]) {
-            path.push(points[a + 1]);
-            a += 1;
-            continue;
-        }
-        let b = (a + 1..=last).find(|&k| valid[k]).expect("the goal is valid");
-        let sub = rrt_connect(checker, &points[a], &points[b], stages.remaining()?, request)?;
-        path.extend_from_slice(&sub[1..]);
-        a = b;
+    let step_ok =
+        |a: usize, b: usize| checker.is_valid(&points[b]) && checker.is_interior_valid(&points[a], &points[b]);
+    let mut head = 0;
+    while head < last && step_ok(head, head + 1) {
+        head += 1;
     }
-    Some(path)
+    let mut tail = last;
+    while tail > head + 1 && step_ok(tail, tail - 1) {
+        tail -= 1;
+    }
+    // An all-valid path never gets here (the network stage returned it).
+    let head = head.min(last - 1);
+    (points[1..=head].to_vec(), points[tail.max(head + 1)..last].to_vec())
 }
 
 impl QueryPlanner for VerifiedPlanner {
@@ -144,6 +158,24 @@ impl QueryPlanner for VerifiedPlanner {
         let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
         let now = Instant::now();
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
+        // 0. The straight line (start and goal checked first; the learned planner reports
+        //    which one is invalid below).
+        let line_ok = checker.is_valid(q_init) && checker.is_valid(q_goal) && checker.is_motion_valid(q_init, q_goal);
+        stages.lap("straight_line");
+        if line_ok {
+            let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
+            let path = vec![*q_init, *q_goal];
+            return Ok(finish_solved(
+                result,
+                stages,
+                "straight_line",
+                path,
+                None,
+                CurveKind::Polyline,
+                checker,
+                request,
+            ));
+        }
         // Start/goal checks and the network's prediction (the learned planner does both). A
         // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
         self.learned.last = None;
@@ -163,7 +195,7 @@ impl QueryPlanner for VerifiedPlanner {
                 // No prediction: only the fallback can answer.
                 let path = stages
                     .remaining()
-                    .and_then(|t| rrt_connect(checker, q_init, q_goal, t, request))
+                    .and_then(|t| rrt_connect(checker, q_init, q_goal, Default::default(), t, request))
                     .filter(|p| certified(checker, p));
                 stages.lap("fallback");
                 return Ok(match path {
@@ -199,7 +231,11 @@ impl QueryPlanner for VerifiedPlanner {
         // 2. Local repair, 3. fallback, while time is left.
         // A spliced or planned path is returned only if `certified` as a whole.
         if stages.remaining().is_some() {
-            let repaired = local_repair(checker, &knots, &stages, request).filter(|p| certified(checker, p));
+            let chains = valid_chains(checker, &knots);
+            let repaired = stages
+                .remaining()
+                .and_then(|t| rrt_connect(checker, q_init, q_goal, chains, t.min(self.repair_budget), request))
+                .filter(|p| certified(checker, p));
             stages.lap("local_repair");
             if let Some(path) = repaired {
                 return Ok(finish_solved(
@@ -215,7 +251,8 @@ impl QueryPlanner for VerifiedPlanner {
             }
         }
         if let Some(time) = stages.remaining() {
-            let path = rrt_connect(checker, q_init, q_goal, time, request).filter(|p| certified(checker, p));
+            let path = rrt_connect(checker, q_init, q_goal, Default::default(), time, request)
+                .filter(|p| certified(checker, p));
             stages.lap("fallback");
             if let Some(path) = path {
                 return Ok(finish_solved(

@@ -3,12 +3,13 @@
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};
 use flashplan_dataset::generate::{generate, ExpertConfig, Sample};
+use flashplan_network::collision_loss::CollisionLoss;
 use flashplan_network::hot::{HotNetwork, RawOutput, WeightFile};
 use flashplan_network::loss::{bce_with_logits, loss, LossWeights, Targets};
 use flashplan_network::model::{FlashPlanNet, Prediction};
 use flashplan_network::store::{save, to_bytes, ModelCard};
 use flashplan_network::train::{train, Tensors, TrainOptions};
-use flashplan_network::{post_process, LearnedPlanner, ModelSource, NetworkConfig, NetworkError};
+use flashplan_network::{post_process, LearnedPlanner, ModelSource, NetworkConfig, NetworkError, PathTargets};
 use flashplan_planning::{PlanRequest, QueryPlanner};
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 use flashplan_scene::{AlignedBox, CollisionChecker, Scene};
@@ -55,7 +56,7 @@ fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
     let r = robot();
     let samples = tiny_dataset(16, seed);
     let refs: Vec<&Sample> = samples.iter().collect();
-    let t = Tensors::from_samples(&r, &refs);
+    let t = Tensors::from_samples(&r, &refs, PathTargets::Padded, r.default_floor_z);
     let dir = tempdir("trained");
     let opts = TrainOptions {
         network: cfg.clone(),
@@ -64,6 +65,7 @@ fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
         learning_rate: 1e-2,
         seed,
         weights: LossWeights::default(),
+        collision: CollisionLoss::default(),
         progress: false,
     };
     train(&r, &t, &t, &opts, &dir, |_| {}).unwrap();
@@ -181,7 +183,7 @@ fn a_tiny_training_run_overfits_16_samples() {
     let r = robot();
     let samples = tiny_dataset(16, 11);
     let refs: Vec<&Sample> = samples.iter().collect();
-    let t = Tensors::from_samples(&r, &refs);
+    let t = Tensors::from_samples(&r, &refs, PathTargets::Padded, r.default_floor_z);
     let dir = tempdir("overfit");
     let opts = TrainOptions {
         network: NetworkConfig { dropout: 0.0, ..small_config() },
@@ -190,6 +192,7 @@ fn a_tiny_training_run_overfits_16_samples() {
         learning_rate: 3e-3,
         seed: 2,
         weights: LossWeights::default(),
+        collision: CollisionLoss::default(),
         progress: false,
     };
     let report = train(&r, &t, &t, &opts, &dir, |_| {}).unwrap();
@@ -330,4 +333,67 @@ fn hot_path_matches_burn_on_the_shipped_model() {
         }
     }
     assert!(worst < 1e-4, "hot path differs from burn by {worst} on the shipped model");
+}
+
+#[test]
+fn the_collision_term_sees_obstacles_and_its_gradient_pushes_out_of_them() {
+    use flashplan_dataset::encoding::normalize;
+    use flashplan_network::collision_loss::{collision_cost, SampleScene};
+    use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+    let r = robot();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 1.2;
+    let n = NetworkConfig::default_model().n_points;
+    let line: Vec<f32> = (0..n)
+        .flat_map(|k| {
+            let t = k as f64 / (n - 1) as f64;
+            normalize(&r, &std::array::from_fn(|j| q_init[j] + (q_goal[j] - q_init[j]) * t))
+        })
+        .collect();
+    // A box where the catcher passes half way.
+    let mut poses = FramePoses::default();
+    forward_kinematics(&r, &std::array::from_fn(|j| 0.5 * (q_init[j] + q_goal[j])), &mut poses);
+    let p = end_effector_pose(&r, &poses).position;
+    let blocked = SampleScene {
+        boxes: vec![AlignedBox { center: [p.x + 0.011, p.y - 0.007, p.z + 0.005], size: [0.1; 3] }],
+        q_init,
+        q_goal,
+        feasible: true,
+    };
+    let free = SampleScene { boxes: Vec::new(), ..blocked.clone() };
+    // No margin: the ready pose is closer than 2 cm to itself (hand and forearm spheres).
+    let config = CollisionLoss { weight: 1.0, margin: 0.0, ..CollisionLoss::default() };
+    let floor = r.default_floor_z;
+
+    let (cost, grad) = collision_cost(&r, floor, &[&free], &line, &config);
+    assert_eq!(cost, 0.0);
+    assert!(grad.iter().all(|g| *g == 0.0));
+    let (cost, grad) = collision_cost(&r, floor, &[&blocked], &line, &config);
+    assert!(cost > 0.0);
+    let dof = 7;
+    assert!(grad[..dof].iter().chain(&grad[(n - 1) * dof..]).all(|g| *g == 0.0), "pinned endpoints");
+    // The gradient matches finite differences, and a step against it lowers the cost.
+    let h = 1e-3f32;
+    for idx in [dof + 1, 3 * dof + 3, 4 * dof] {
+        let (mut up, mut down) = (line.clone(), line.clone());
+        up[idx] += h;
+        down[idx] -= h;
+        let numeric = (collision_cost(&r, floor, &[&blocked], &up, &config).0
+            - collision_cost(&r, floor, &[&blocked], &down, &config).0)
+            / (2.0 * h as f64);
+        assert!((numeric - grad[idx] as f64).abs() <= 0.02 * numeric.abs().max(1e-3), "{numeric} vs {}", grad[idx]);
+    }
+    let norm = grad.iter().map(|g| g * g).sum::<f32>().sqrt();
+    let stepped: Vec<f32> = line.iter().zip(&grad).map(|(q, g)| q - 0.01 * g / norm).collect();
+    assert!(collision_cost(&r, floor, &[&blocked], &stepped, &config).0 < cost);
+    // A point beyond a joint limit costs its squared excess (normalized units) and is pulled back.
+    let mut outside = line.clone();
+    outside[3 * dof] = 1.2;
+    let (cost, grad) = collision_cost(&r, floor, &[&free], &outside, &config);
+    assert!((cost - 0.04).abs() < 1e-3, "{cost}");
+    assert!(grad[3 * dof] > 0.0);
+    // Infeasible samples carry no path: no cost.
+    let infeasible = SampleScene { feasible: false, ..blocked.clone() };
+    assert_eq!(collision_cost(&r, floor, &[&infeasible], &line, &config).0, 0.0);
 }

@@ -74,8 +74,11 @@ fn request(iterations: u64, seed: u64) -> PlanRequest {
     PlanRequest { termination: Termination::either(30.0, iterations), seed, simplify: false }
 }
 
+/// Budgets in iterations only (the request's), so stages do not depend on the machine's speed.
 fn verified(source: &ModelSource) -> VerifiedPlanner {
-    VerifiedPlanner::new(source, &robot(), 30.0).unwrap()
+    let mut planner = VerifiedPlanner::new(source, &robot(), 30.0).unwrap();
+    planner.repair_budget = std::time::Duration::from_secs(30);
+    planner
 }
 
 /// A returned plan is valid: densely checked on the executed curve it names, from q_init to q_goal.
@@ -91,13 +94,47 @@ fn empty_checker() -> CollisionChecker {
     CollisionChecker::new(&r, &Scene::empty(r.default_floor_z)).unwrap()
 }
 
+/// A box where the catcher passes half way along the straight line q_init -> q_goal, and
+/// path-point offsets that raise the shoulder (joint 2) at the interior points, around it.
+fn box_on_the_line(
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    extra: Vec<AlignedBox>,
+) -> (CollisionChecker, [f32; 56]) {
+    use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+    let r = robot();
+    let mut poses = FramePoses::default();
+    forward_kinematics(&r, &std::array::from_fn(|j| 0.5 * (q_init[j] + q_goal[j])), &mut poses);
+    let p = end_effector_pose(&r, &poses).position;
+    let mut boxes = vec![AlignedBox { center: [p.x, p.y, p.z], size: [0.08; 3] }];
+    boxes.extend(extra);
+    let checker = CollisionChecker::new(&r, &Scene::new(boxes, r.default_floor_z).unwrap()).unwrap();
+    assert!(!checker.is_motion_valid(q_init, q_goal), "the box blocks the straight line");
+    let offsets = std::array::from_fn(|k| if (1..7).contains(&(k / 7)) && k % 7 == 1 { -0.25 } else { 0.0 });
+    (checker, offsets)
+}
+
 #[test]
-fn a_valid_prediction_is_returned_from_the_network_stage() {
-    let source = hand_made_model("network", 5.0, uniform_times(), [0.0; 56]);
+fn a_valid_straight_line_is_returned_before_any_inference() {
+    let source = hand_made_model("line", 5.0, uniform_times(), [0.0; 56]);
     let checker = empty_checker();
     let q_init = robot().ready_configuration;
     let mut q_goal = q_init;
     q_goal[0] += 0.6;
+    let r = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&r, &checker, &q_init, &q_goal);
+    assert_eq!(r.stage.as_deref(), Some("straight_line"));
+    assert_eq!(r.path, vec![q_init, q_goal]);
+    assert!(r.stage_us.iter().all(|(s, _)| s != "network"), "{:?}", r.stage_us);
+}
+
+#[test]
+fn a_valid_prediction_is_returned_from_the_network_stage() {
+    let q_init = robot().ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 1.5;
+    let (checker, detour) = box_on_the_line(&q_init, &q_goal, Vec::new());
+    let source = hand_made_model("network", 5.0, uniform_times(), detour);
     let r = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&r, &checker, &q_init, &q_goal);
     assert_eq!(r.stage.as_deref(), Some("network"));
@@ -107,17 +144,17 @@ fn a_valid_prediction_is_returned_from_the_network_stage() {
 
 #[test]
 fn the_network_stage_executes_the_polyline_where_the_spline_would_leave_the_limits() {
-    // Times bunched at the end: the spline through the (collinear) points overshoots the goal,
-    // which sits next to joint 1's upper limit; the polyline stays on the segment.
+    // Times bunched at the end: the spline through the points overshoots the goal, which sits
+    // next to joint 1's upper limit; the polyline stays on its segments.
     let bunched: [f32; 8] = std::array::from_fn(|i| if i == 0 { logit(0.01) } else { logit(0.90 + 0.012 * i as f32) });
-    let source = hand_made_model("polyline", 5.0, bunched, [0.0; 56]);
     let r = robot();
-    let checker = empty_checker();
     let q_init = r.ready_configuration;
     let mut q_goal = q_init;
     q_goal[0] = r.joints[0].upper - 0.01;
+    let (checker, detour) = box_on_the_line(&q_init, &q_goal, Vec::new());
+    let source = hand_made_model("polyline", 5.0, bunched, detour);
     let learned = LearnedPlanner::new(&source, &r).unwrap();
-    let mut planner = VerifiedPlanner::from_learned(learned, 30.0);
+    let mut planner = VerifiedPlanner::from_learned(learned, 30.0).unwrap();
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
     assert_eq!(res.stage.as_deref(), Some("network"));
@@ -159,18 +196,24 @@ fn a_colliding_prediction_is_repaired_locally_and_deterministically() {
     assert!(a.times.is_none(), "a repaired path is re-timed by arc length");
     let b = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
     assert_eq!(a.path, b.path, "same seed and budget, same plan");
+    // A repair out of time hands over to the fallback, which searches from scratch.
+    planner.repair_budget = std::time::Duration::ZERO;
+    let c = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
+    assert_valid(&c, &checker, &q_init, &q_goal);
+    assert_eq!(c.stage.as_deref(), Some("fallback"));
+    assert!(c.stage_us.iter().any(|(s, _)| s == "local_repair"), "{:?}", c.stage_us);
 }
 
 #[test]
 fn scenes_the_network_cannot_encode_go_to_the_fallback() {
     let source = hand_made_model("fallback", 5.0, uniform_times(), [0.0; 56]);
     let r = robot();
-    let boxes: Vec<AlignedBox> =
-        (0..7).map(|i| AlignedBox { center: [-0.6, -0.6 + 0.2 * i as f64, 0.8], size: [0.05; 3] }).collect();
-    let checker = CollisionChecker::new(&r, &Scene::new(boxes, r.default_floor_z).unwrap()).unwrap();
+    let far: Vec<AlignedBox> =
+        (0..6).map(|i| AlignedBox { center: [-0.6, -0.6 + 0.2 * i as f64, 0.8], size: [0.05; 3] }).collect();
     let q_init = r.ready_configuration;
     let mut q_goal = q_init;
-    q_goal[0] += 0.5;
+    q_goal[0] += 1.5;
+    let (checker, _) = box_on_the_line(&q_init, &q_goal, far);
     let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
     assert_eq!(res.stage.as_deref(), Some("fallback"));
@@ -187,6 +230,7 @@ fn without_budget_the_answer_is_no_plan_never_an_invalid_one() {
     assert!(res.path.is_empty());
     // ...and a deadline already spent after the prediction gives the same honest answer.
     let mut tight = VerifiedPlanner::new(&source, &robot(), 1e-9).unwrap();
+    assert!(VerifiedPlanner::new(&source, &robot(), f64::NAN).is_err());
     let res = tight.plan(&checker, &q_init, &q_goal, &request(20_000, 0)).unwrap();
     assert!(!res.success && res.path.is_empty());
     assert!(res.stage_us.iter().all(|(s, _)| s != "local_repair" && s != "fallback"), "{:?}", res.stage_us);

@@ -108,6 +108,34 @@ pub fn rdp_to_count(path: &[JointVector], count: usize) -> Vec<JointVector> {
     kept.iter().map(|&i| path[i]).collect()
 }
 
+/// The same polyline through exactly `count` points: every waypoint kept, and points inserted
+/// evenly along the segments, each next one on the segment whose pieces are longest. The
+/// geometry is unchanged, and the points sit at nearly even arc length, so a two-point path
+/// becomes `count` points evenly spaced on the straight line. Paths with `count` or more
+/// points, or with fewer than two, are returned as they are.
+pub fn subdivide_to_count(path: &[JointVector], count: usize) -> Vec<JointVector> {
+    if path.len() < 2 || path.len() >= count {
+        return path.to_vec();
+    }
+    let lengths: Vec<f64> = path.windows(2).map(|w| StateSpace::distance(&w[0], &w[1])).collect();
+    let mut pieces = vec![1usize; lengths.len()];
+    for _ in path.len()..count {
+        let longest = (0..lengths.len())
+            .max_by(|&a, &b| (lengths[a] / pieces[a] as f64).total_cmp(&(lengths[b] / pieces[b] as f64)))
+            .expect("at least one segment");
+        pieces[longest] += 1;
+    }
+    let mut out = Vec::with_capacity(count);
+    for (k, w) in path.windows(2).enumerate() {
+        for j in 0..pieces[k] {
+            let t = j as f64 / pieces[k] as f64;
+            out.push(StateSpace::interpolate(&w[0], &w[1], t));
+        }
+    }
+    out.push(path[path.len() - 1]);
+    out
+}
+
 fn farthest(path: &[JointVector], a: usize, b: usize) -> Option<(usize, f64)> {
     (a + 1..b).map(|k| (k, point_segment_distance(&path[k], &path[a], &path[b]))).max_by(|x, y| x.1.total_cmp(&y.1))
 }

@@ -238,6 +238,37 @@ fn rdp_and_shortcut_reduce_paths() {
 }
 
 #[test]
+fn subdivision_keeps_the_polyline_and_spreads_points_by_length() {
+    // Two points: evenly spaced on the straight line.
+    let line = path::subdivide_to_count(&[A, B], 8);
+    assert_eq!(line.len(), 8);
+    for (k, q) in line.iter().enumerate() {
+        let expected = flashplan_planning::space::StateSpace::interpolate(&A, &B, k as f64 / 7.0);
+        assert!(flashplan_planning::space::StateSpace::distance(q, &expected) < 1e-12, "point {k}");
+    }
+    // A corner: kept exactly, and the longer leg gets more of the inserted points.
+    let mut corner = A;
+    corner[0] += 0.3;
+    let bent = [A, corner, B];
+    let out = path::subdivide_to_count(&bent, 8);
+    assert_eq!(out.len(), 8);
+    assert_eq!(out[0], A);
+    assert_eq!(out[7], B);
+    let at = out.iter().position(|q| *q == corner).expect("corner kept");
+    let dist = flashplan_planning::space::StateSpace::distance;
+    let (first, second) = (dist(&A, &corner), dist(&corner, &B));
+    assert!((at < 4) == (first < second), "corner at {at}: legs {first:.2} and {second:.2}");
+    assert!((path::length(&out) - path::length(&bent)).abs() < 1e-9, "same geometry");
+    for w in out.windows(3) {
+        let on_segment = path::point_segment_distance(&w[1], &w[0], &w[2]) < 1e-9;
+        assert!(on_segment || w[1] == corner, "inserted points lie on the legs");
+    }
+    // Already long enough, or degenerate: unchanged.
+    assert_eq!(path::subdivide_to_count(&bent, 3), bent.to_vec());
+    assert_eq!(path::subdivide_to_count(&[A], 8), vec![A]);
+}
+
+#[test]
 fn dense_validation_catches_a_curve_through_a_box() {
     let m = robot();
     let scene = Scene::new(vec![AlignedBox { center: ee(&m, &MID), size: [0.1; 3] }], m.default_floor_z).unwrap();
@@ -260,4 +291,28 @@ fn first_solution_termination_is_a_switch() {
         plan("rrtstar", &checker, &start, &goal, &PlanRequest { termination: term, seed: 5, simplify: false }).unwrap();
     assert!(r.success);
     assert_eq!(r.iterations, 2000, "anytime termination keeps RRT* running");
+}
+
+#[test]
+fn rrt_connect_grows_from_given_chains() {
+    use flashplan_planning::plan_uncertified;
+    use flashplan_planning::planners::rrt_connect::RrtConnect;
+    let (_, blocked, a, b) = scenes().swap_remove(1);
+    // A valid detour up and over the box, as two chains that stop short of each other.
+    let mut over = MID;
+    over[1] -= 0.6;
+    let lift =
+        |from: &JointVector, to: &JointVector, t: f64| flashplan_planning::space::StateSpace::interpolate(from, to, t);
+    let (head, tail) = (lift(&a, &over, 0.9), lift(&over, &b, 0.1));
+    assert!(blocked.is_motion_valid(&a, &head) && blocked.is_motion_valid(&tail, &b));
+    let req = PlanRequest { termination: Termination::iterations(5_000), seed: 3, simplify: false };
+    let mut seeded =
+        RrtConnect { check_direct: false, start_chain: vec![head], goal_chain: vec![tail], ..Default::default() };
+    let r = plan_uncertified(&mut seeded, &blocked, &a, &b, &req).unwrap();
+    assert!(r.success);
+    assert!(path::is_polyline_valid(&blocked, &r.path));
+    assert_eq!((r.path[0], r.path[r.path.len() - 1]), (a, b));
+    assert!(r.path.contains(&head) && r.path.contains(&tail), "the gap between the chains was bridged");
+    let plain = plan_uncertified(&mut RrtConnect::default(), &blocked, &a, &b, &req).unwrap();
+    assert!(r.iterations <= plain.iterations, "{} vs {}", r.iterations, plain.iterations);
 }

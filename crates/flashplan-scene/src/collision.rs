@@ -714,13 +714,113 @@ impl CollisionChecker {
         self.world_spheres(q).into_iter().zip(&self.sr).map(|((x, y, z), r)| ([x, y, z], *r)).collect()
     }
 
+    /// Penetration cost of `q` and its gradient with respect to q: the sum, over every robot
+    /// sphere and obstacle (box, floor) or self-collision partner closer than `margin` (m), of
+    /// (margin - signed distance)^2. Zero iff the clearance is at least `margin`; smooth where
+    /// it is not, so a learner or an optimizer can push a path out of collision (CHOMP's
+    /// obstacle cost). Joint limits are not part of it.
+    pub fn penetration(&self, q: &JointVector, margin: f64) -> (f64, JointVector) {
+        let mut poses = FramePoses::default();
+        forward_kinematics(&self.robot, q, &mut poses);
+        let world = self.world_spheres_at(&poses);
+        let mut cost = 0.0;
+        // d cost / d (sphere centre), per sphere.
+        let mut force = [[0.0f64; 3]; MAX_SPHERES];
+        for group in &self.groups {
+            for k in group.start..group.end {
+                let c = [world[k].0, world[k].1, world[k].2];
+                let r = self.sr[k];
+                if group.check_floor {
+                    let excess = margin - (c[2] - r - self.floor_z);
+                    if excess > 0.0 {
+                        cost += excess * excess;
+                        force[k][2] -= 2.0 * excess;
+                    }
+                }
+                for b in 0..self.box_min[0].len() {
+                    let (distance, normal) = self.box_signed_distance(b, c);
+                    let excess = margin - (distance - r);
+                    if excess > 0.0 {
+                        cost += excess * excess;
+                        for a in 0..3 {
+                            force[k][a] -= 2.0 * excess * normal[a];
+                        }
+                    }
+                }
+            }
+        }
+        for &(ga, gb) in &self.self_pairs {
+            for i in self.groups[ga].start..self.groups[ga].end {
+                for j in self.groups[gb].start..self.groups[gb].end {
+                    let d = [world[i].0 - world[j].0, world[i].1 - world[j].1, world[i].2 - world[j].2];
+                    let norm = dist2(d, [0.0; 3]).sqrt();
+                    let excess = margin - (norm - self.sr[i] - self.sr[j]);
+                    if excess > 0.0 && norm > 0.0 {
+                        cost += excess * excess;
+                        for a in 0..3 {
+                            force[i][a] -= 2.0 * excess * d[a] / norm;
+                            force[j][a] += 2.0 * excess * d[a] / norm;
+                        }
+                    }
+                }
+            }
+        }
+        // Chain rule through the revolute joints: d c / d q_i = z_i x (c - o_i) for every joint
+        // i before the sphere's frame, so d cost / d q_i = z_i . ((c - o_i) x F).
+        let mut gradient = [0.0; flashplan_robot::DOF];
+        for group in &self.groups {
+            for k in group.start..group.end {
+                let f = force[k];
+                if f == [0.0; 3] {
+                    continue;
+                }
+                let c = [world[k].0, world[k].1, world[k].2];
+                for (i, g) in gradient.iter_mut().enumerate().take(group.frame) {
+                    let z = poses.rotations[i + 1].column(2);
+                    let o = &poses.positions[i + 1];
+                    let r = [c[0] - o.x, c[1] - o.y, c[2] - o.z];
+                    let torque = [r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]];
+                    *g += z[0] * torque[0] + z[1] * torque[1] + z[2] * torque[2];
+                }
+            }
+        }
+        (cost, gradient)
+    }
+
+    /// Signed distance from `p` to box `b` (negative inside) and its gradient (unit normal).
+    fn box_signed_distance(&self, b: usize, p: [f64; 3]) -> (f64, [f64; 3]) {
+        let mut outside = [0.0; 3];
+        let (mut deepest, mut deepest_axis, mut deepest_sign) = (f64::NEG_INFINITY, 0, 1.0);
+        for a in 0..3 {
+            let below = self.box_min[a][b] - p[a];
+            let above = p[a] - self.box_max[a][b];
+            let (gap, sign) = if above > below { (above, 1.0) } else { (below, -1.0) };
+            outside[a] = gap.max(0.0) * sign;
+            if gap > deepest {
+                (deepest, deepest_axis, deepest_sign) = (gap, a, sign);
+            }
+        }
+        let distance = dist2(outside, [0.0; 3]).sqrt();
+        if distance > 0.0 {
+            (distance, outside.map(|v| v / distance))
+        } else {
+            let mut normal = [0.0; 3];
+            normal[deepest_axis] = deepest_sign;
+            (deepest, normal)
+        }
+    }
+
     fn world_spheres(&self, q: &JointVector) -> Vec<(f64, f64, f64)> {
         let mut poses = FramePoses::default();
         forward_kinematics(&self.robot, q, &mut poses);
+        self.world_spheres_at(&poses)
+    }
+
+    fn world_spheres_at(&self, poses: &FramePoses) -> Vec<(f64, f64, f64)> {
         let mut cache = SphereCache::new();
         for (g, group) in self.groups.iter().enumerate() {
             for c in group.clusters.0..group.clusters.1 {
-                self.fill_spheres(&poses, g, c, &mut cache);
+                self.fill_spheres(poses, g, c, &mut cache);
             }
         }
         (0..self.sr.len()).map(|k| (cache.x[k], cache.y[k], cache.z[k])).collect()

@@ -205,3 +205,46 @@ fn ik_solves_poses_of_random_valid_configurations_collision_free() {
     eprintln!("IK: {ok}/{n} = {:.3} %", 100.0 * rate);
     assert!(rate >= 0.995, "IK success {rate}");
 }
+
+#[test]
+fn penetration_cost_is_zero_with_clearance_and_its_gradient_is_exact() {
+    let m = robot(EndEffector::Catcher);
+    let q = m.ready_configuration;
+    // A box around the catcher (off its centre, where the nearest face is unique), and one
+    // the elbow grazes.
+    let ee = ee_position(&m, &q);
+    let near_ee = [ee[0] + 0.013, ee[1] - 0.021, ee[2] + 0.008];
+    let elbow = AlignedBox { center: [0.3, 0.0, 0.5], size: [0.1, 0.4, 0.2] };
+    let scene = Scene::new(vec![cube(near_ee, 0.12), elbow], m.default_floor_z).unwrap();
+    let checker = CollisionChecker::new(&m, &scene).unwrap();
+    let (cost, gradient) = checker.penetration(&q, 0.02);
+    assert!(cost > 0.0 && checker.clearance(&q) < 0.02);
+    let h = 1e-6;
+    for i in 0..7 {
+        let (mut up, mut down) = (q, q);
+        up[i] += h;
+        down[i] -= h;
+        let numeric = (checker.penetration(&up, 0.02).0 - checker.penetration(&down, 0.02).0) / (2.0 * h);
+        assert!(
+            (numeric - gradient[i]).abs() <= 1e-5 * (1.0 + numeric.abs()),
+            "joint {i}: {numeric} vs {}",
+            gradient[i]
+        );
+    }
+    // A small step down the gradient lowers the cost.
+    let norm = gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
+    let step: JointVector = std::array::from_fn(|i| q[i] - 1e-3 * gradient[i] / norm);
+    assert!(checker.penetration(&step, 0.02).0 < cost);
+
+    // Zero exactly when every distance is at least the margin.
+    let queries = generate_queries(&RandomBoxesV1::default(), &m, m.default_floor_z, 20, 5, &|| {}).unwrap().queries;
+    for query in &queries {
+        let c = CollisionChecker::new(&m, &query.scene(m.default_floor_z)).unwrap();
+        for q in [query.q_init, query.q_goal] {
+            for margin in [0.0, 0.05] {
+                let (cost, _) = c.penetration(&q, margin);
+                assert_eq!(cost == 0.0, c.clearance(&q) >= margin, "margin {margin}");
+            }
+        }
+    }
+}

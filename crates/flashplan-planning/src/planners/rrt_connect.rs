@@ -1,6 +1,10 @@
 //! RRT-Connect (Kuffner & LaValle 2000): two trees, one extends towards a sample, the other
 //! greedily connects to the new state; the trees swap roles every iteration. As VAMP does, the
 //! straight segment start-goal is tried first (`check_direct`).
+//!
+//! The trees can start from chains of known-valid states instead of their roots alone
+//! (`start_chain`, `goal_chain`): repairing a learned path grows them from its valid prefix
+//! and suffix, so only the gap between is searched while the whole space stays reachable.
 use flashplan_robot::JointVector;
 use rand_chacha::ChaCha8Rng;
 
@@ -16,12 +20,25 @@ pub struct RrtConnect {
     pub range: f64,
     /// Try the straight line first (one motion check) before growing trees.
     pub check_direct: bool,
+    /// States after q_init, each reachable from the previous one by a valid motion (the
+    /// caller's promise; they are not re-checked), added to the start tree as a chain.
+    pub start_chain: Vec<JointVector>,
+    /// The same before q_goal, in path order (the last one connects to q_goal).
+    pub goal_chain: Vec<JointVector>,
 }
 
 impl Default for RrtConnect {
     fn default() -> Self {
-        RrtConnect { range: 0.0, check_direct: true }
+        RrtConnect { range: 0.0, check_direct: true, start_chain: Vec::new(), goal_chain: Vec::new() }
     }
+}
+
+fn chain_tree(root: JointVector, chain: impl Iterator<Item = JointVector>) -> Tree {
+    let mut tree = Tree::with_root(root);
+    for q in chain {
+        tree.add(q, tree.len() - 1);
+    }
+    tree
 }
 
 #[derive(PartialEq)]
@@ -62,8 +79,8 @@ impl Planner for RrtConnect {
             return Outcome { path: Some(vec![*q_init, *q_goal]), iterations: 0 };
         }
         let range = resolve_range(self.range, ctx);
-        let mut start_tree = Tree::with_root(*q_init);
-        let mut goal_tree = Tree::with_root(*q_goal);
+        let mut start_tree = chain_tree(*q_init, self.start_chain.iter().copied());
+        let mut goal_tree = chain_tree(*q_goal, self.goal_chain.iter().rev().copied());
         let mut from_start = true;
         let mut it = 0;
         while !term.should_stop(it) {
