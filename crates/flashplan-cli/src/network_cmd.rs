@@ -47,9 +47,9 @@ pub struct TrainArgs {
     /// inserted along the segments); default: the preset's.
     #[arg(long)]
     targets: Option<String>,
-    /// Weight of the collision term (mean penetration cost of the predicted polyline, m^2);
-    /// 0 = the paper's five terms only.
-    #[arg(long, default_value_t = 0.0)]
+    /// Weight of the collision term (mean penetration cost of the predicted polyline, m^2, and
+    /// joint-limit excess); 0 = the paper's five terms only. 300: the shipped model's.
+    #[arg(long, default_value_t = 300.0)]
     collision_weight: f64,
     /// Clearance (m) below which the collision term penalizes a robot sphere.
     #[arg(long, default_value_t = 0.02)]

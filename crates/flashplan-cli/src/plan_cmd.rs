@@ -64,11 +64,18 @@ pub struct LearnedArgs {
     /// Deadline of flashplan-verified for the whole answer (s).
     #[arg(long, default_value_t = flashplan_network::verified::DEFAULT_DEADLINE_S)]
     pub deadline: f64,
+    /// Longest local repair of flashplan-verified before its fallback search (s).
+    #[arg(long, default_value_t = flashplan_network::verified::LOCAL_REPAIR_BUDGET_S)]
+    pub repair_budget: f64,
 }
 
 impl LearnedArgs {
     pub fn options(&self) -> LearnedOptions {
-        LearnedOptions { model: ModelSource::from_option(self.model.as_deref()), deadline_s: self.deadline }
+        LearnedOptions {
+            model: ModelSource::from_option(self.model.as_deref()),
+            deadline_s: self.deadline,
+            repair_budget_s: self.repair_budget,
+        }
     }
 }
 

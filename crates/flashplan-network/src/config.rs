@@ -76,7 +76,7 @@ impl NetworkConfig {
             map_pool: 2,
             mlp_hidden: vec![256, 256],
             dropout: 0.1,
-            path_targets: PathTargets::Padded,
+            path_targets: PathTargets::Subdivided,
         }
     }
 

@@ -207,11 +207,17 @@ pub struct LearnedOptions {
     pub model: ModelSource,
     /// Deadline of `flashplan-verified` (s).
     pub deadline_s: f64,
+    /// Longest local repair of `flashplan-verified` before its fallback (s).
+    pub repair_budget_s: f64,
 }
 
 impl Default for LearnedOptions {
     fn default() -> Self {
-        LearnedOptions { model: ModelSource::Embedded, deadline_s: crate::verified::DEFAULT_DEADLINE_S }
+        LearnedOptions {
+            model: ModelSource::Embedded,
+            deadline_s: crate::verified::DEFAULT_DEADLINE_S,
+            repair_budget_s: crate::verified::LOCAL_REPAIR_BUDGET_S,
+        }
     }
 }
 
@@ -225,7 +231,9 @@ pub fn planner_by_name(
     match name {
         "flashplan" => return Ok(Box::new(LearnedPlanner::new(&options.model, robot)?)),
         "flashplan-verified" => {
-            return Ok(Box::new(crate::verified::VerifiedPlanner::new(&options.model, robot, options.deadline_s)?))
+            let mut planner = crate::verified::VerifiedPlanner::new(&options.model, robot, options.deadline_s)?;
+            planner.set_repair_budget(options.repair_budget_s)?;
+            return Ok(Box::new(planner));
         }
         _ => {}
     }

@@ -12,8 +12,10 @@
 //!    the first bad segment, and back from the goal to the last one) and re-plan between them
 //!    with RRT-Connect whose two trees start as those chains: the gap between the nearest
 //!    valid points is searched first, and the rest of the space stays reachable. It gets
-//!    [`LOCAL_REPAIR_BUDGET_S`] at most: where the prediction's points are poor seeds a
-//!    search from scratch does better (measured in docs/PERFORMANCE.md);
+//!    `repair_budget` at most, by default [`LOCAL_REPAIR_BUDGET_S`] = 0, i.e. skipped: on
+//!    10,000 fresh queries every budget tried made the answer slower and solved fewer queries
+//!    than going straight to the fallback, the prediction's points being poor seeds (numbers
+//!    in docs/PERFORMANCE.md);
 //! 3. `fallback`: RRT-Connect from scratch for the time that is left.
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
@@ -36,10 +38,10 @@ use crate::NetworkError;
 /// Default deadline of the whole answer (s).
 pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
 
-/// Longest the local repair may search before the fallback takes over (s). On 10,000 fresh
-/// queries, uncapped repairs solved fewer queries and were slower than 150 us then a fresh
-/// search (docs/PERFORMANCE.md).
-pub const LOCAL_REPAIR_BUDGET_S: f64 = 150e-6;
+/// Default longest local repair before the fallback takes over (s): none. Measured on 10,000
+/// fresh queries (docs/PERFORMANCE.md): budgets of 0.15 and 0.5 ms and no cap all solved fewer
+/// queries and had a longer tail than a fresh search right after the network.
+pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 
 /// Stage names, in the order they run.
 pub const STAGES: [&str; 4] = ["straight_line", "network", "local_repair", "fallback"];
@@ -67,6 +69,15 @@ impl VerifiedPlanner {
             deadline: Duration::from_secs_f64(deadline_s),
             repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
         })
+    }
+
+    /// Sets the longest local repair (s; 0 goes straight from the network to the fallback).
+    pub fn set_repair_budget(&mut self, seconds: f64) -> Result<(), NetworkError> {
+        if !(seconds.is_finite() && seconds >= 0.0) {
+            return Err(NetworkError::Query(format!("the repair budget must be finite and >= 0 s, got {seconds}")));
+        }
+        self.repair_budget = Duration::from_secs_f64(seconds);
+        Ok(())
     }
 }
 
@@ -113,11 +124,17 @@ fn rrt_connect(
     r.success.then_some(r.path)
 }
 
-/// A spliced or planned path, checked once more as a whole with the validator's own check:
-/// RRT-Connect's edges were walked at the resolution of the motion it extended along, which
-/// samples an edge at other points than a check of the edge itself.
-fn certified(checker: &CollisionChecker, path: &[JointVector]) -> bool {
-    ExecutedCurve::through(CurveKind::Polyline, path).is_ok_and(|c| c.is_valid(checker))
+/// A planned path is valid as a polyline by construction: every node passed `is_valid` and
+/// every edge `is_interior_valid`, which is what the polyline check runs, and a motion samples
+/// the same configurations in either direction (so goal-tree edges walked backwards keep their
+/// verdicts). Re-checking it whole cost ~100 us per answer; debug builds (the tests) still do,
+/// and `flashplan bench verified` checks every returned plan densely.
+fn planned(checker: &CollisionChecker, path: Vec<JointVector>) -> Vec<JointVector> {
+    debug_assert!(
+        ExecutedCurve::through(CurveKind::Polyline, &path).is_ok_and(|c| c.is_valid(checker)),
+        "a planned path failed the polyline check"
+    );
+    path
 }
 
 /// The valid prefix and suffix of `points` (start and goal valid): the interior points
@@ -196,7 +213,7 @@ impl QueryPlanner for VerifiedPlanner {
                 let path = stages
                     .remaining()
                     .and_then(|t| rrt_connect(checker, q_init, q_goal, Default::default(), t, request))
-                    .filter(|p| certified(checker, p));
+                    .map(|p| planned(checker, p));
                 stages.lap("fallback");
                 return Ok(match path {
                     Some(path) => {
@@ -229,13 +246,13 @@ impl QueryPlanner for VerifiedPlanner {
             ));
         }
         // 2. Local repair, 3. fallback, while time is left.
-        // A spliced or planned path is returned only if `certified` as a whole.
-        if stages.remaining().is_some() {
+        // Planned paths are valid by construction (`planned`).
+        if stages.remaining().is_some() && !self.repair_budget.is_zero() {
             let chains = valid_chains(checker, &knots);
             let repaired = stages
                 .remaining()
                 .and_then(|t| rrt_connect(checker, q_init, q_goal, chains, t.min(self.repair_budget), request))
-                .filter(|p| certified(checker, p));
+                .map(|p| planned(checker, p));
             stages.lap("local_repair");
             if let Some(path) = repaired {
                 return Ok(finish_solved(
@@ -251,8 +268,8 @@ impl QueryPlanner for VerifiedPlanner {
             }
         }
         if let Some(time) = stages.remaining() {
-            let path = rrt_connect(checker, q_init, q_goal, Default::default(), time, request)
-                .filter(|p| certified(checker, p));
+            let path =
+                rrt_connect(checker, q_init, q_goal, Default::default(), time, request).map(|p| planned(checker, p));
             stages.lap("fallback");
             if let Some(path) = path {
                 return Ok(finish_solved(

@@ -196,12 +196,19 @@ fn a_colliding_prediction_is_repaired_locally_and_deterministically() {
     assert!(a.times.is_none(), "a repaired path is re-timed by arc length");
     let b = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
     assert_eq!(a.path, b.path, "same seed and budget, same plan");
-    // A repair out of time hands over to the fallback, which searches from scratch.
-    planner.repair_budget = std::time::Duration::ZERO;
+    // A repair out of time hands over to the fallback, which searches from scratch...
+    planner.repair_budget = std::time::Duration::from_nanos(1);
     let c = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
     assert_valid(&c, &checker, &q_init, &q_goal);
     assert_eq!(c.stage.as_deref(), Some("fallback"));
     assert!(c.stage_us.iter().any(|(s, _)| s == "local_repair"), "{:?}", c.stage_us);
+    // ...and without a budget (the default) the repair is skipped.
+    let mut default = VerifiedPlanner::new(&source, &robot(), 30.0).unwrap();
+    assert!(default.set_repair_budget(-1.0).is_err() && default.set_repair_budget(f64::NAN).is_err());
+    let d = default.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
+    assert_valid(&d, &checker, &q_init, &q_goal);
+    assert_eq!(d.stage.as_deref(), Some("fallback"));
+    assert!(d.stage_us.iter().all(|(s, _)| s != "local_repair"), "{:?}", d.stage_us);
 }
 
 #[test]

@@ -457,7 +457,10 @@ impl CollisionChecker {
 
     /// Like [`Self::is_motion_valid`] for a segment whose endpoints are known to be valid.
     /// Interior samples are visited in bisection order and checked [`LANES`] at a time.
+    /// A motion and its reverse sample bit-identical configurations (from the lexicographically
+    /// smaller end), so a path of tree edges keeps their verdicts whichever way it walks them.
     pub fn is_interior_valid(&self, qa: &JointVector, qb: &JointVector) -> bool {
+        let (qa, qb) = if qb < qa { (qb, qa) } else { (qa, qb) };
         let n = self.motion_segments(qa, qb);
         let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
         let mut batch = [*qa; LANES];
