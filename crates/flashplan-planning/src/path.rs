@@ -17,9 +17,7 @@ pub fn length(path: &[JointVector]) -> f64 {
 
 /// Every waypoint valid and every straight segment valid at the checker's resolution.
 pub fn is_polyline_valid(checker: &CollisionChecker, path: &[JointVector]) -> bool {
-    !path.is_empty()
-        && path.iter().all(|q| checker.is_valid(q))
-        && path.windows(2).all(|w| checker.is_interior_valid(&w[0], &w[1]))
+    checker.is_polyline_valid(path)
 }
 
 /// Random shortcutting (OMPL's `reduceVertices` in spirit): pick two waypoints, connect them
@@ -399,8 +397,7 @@ impl ExecutedCurve {
     /// check the planners make, on fewer samples than the time law's dense sampling.
     pub fn is_valid(&self, checker: &CollisionChecker) -> bool {
         if self.kind == CurveKind::Polyline {
-            return self.q.iter().all(|q| checker.is_valid(q))
-                && self.q.windows(2).all(|w| checker.is_interior_valid(&w[0], &w[1]));
+            return checker.is_polyline_valid(&self.q);
         }
         let qs: Vec<JointVector> =
             self.dense_samples(checker.resolution()).into_iter().map(|s| self.position(s)).collect();

@@ -490,6 +490,64 @@ impl CollisionChecker {
         filled == 0 || !self.any_collision(&batch)
     }
 
+    /// True iff the polyline through `points` is valid: every point and every segment sample
+    /// of [`Self::is_interior_valid`] (the same configurations, so the same verdict), visited
+    /// in an order that finds a collision early and fills every batch: the points first, then
+    /// the segments' bisection levels round by round across all segments (every midpoint, then
+    /// every quarter point, ...), [`LANES`] configurations per check. Allocates nothing.
+    pub fn is_polyline_valid(&self, points: &[JointVector]) -> bool {
+        if points.is_empty() || !points.iter().all(|q| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q)) {
+            return false;
+        }
+        let mut batch = [points[0]; LANES];
+        let mut filled = 0;
+        let mut push = |q: JointVector, batch: &mut [JointVector; LANES]| -> bool {
+            batch[filled] = q;
+            filled += 1;
+            if filled == LANES {
+                filled = 0;
+                return self.any_collision(batch);
+            }
+            false
+        };
+        for q in points {
+            if push(*q, &mut batch) {
+                return false;
+            }
+        }
+        let rounds = points
+            .windows(2)
+            .map(|w| self.motion_segments(&w[0], &w[1]).next_power_of_two().trailing_zeros())
+            .max()
+            .unwrap_or(0);
+        for round in 0..rounds {
+            for w in points.windows(2) {
+                // As in `is_interior_valid`: samples from the lexicographically smaller end.
+                let (qa, qb) = if w[1] < w[0] { (&w[1], &w[0]) } else { (&w[0], &w[1]) };
+                let n = self.motion_segments(qa, qb);
+                let step = n.next_power_of_two() >> round;
+                if step <= 1 {
+                    continue;
+                }
+                let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
+                let mut k = step / 2;
+                while k < n {
+                    let t = k as f64 / n as f64;
+                    if push(std::array::from_fn(|i| qa[i] + delta[i] * t), &mut batch) {
+                        return false;
+                    }
+                    k += step;
+                }
+            }
+        }
+        // Pad a partial batch with its first member (already checked or about to be).
+        let first = batch[0];
+        for slot in batch.iter_mut().skip(filled) {
+            *slot = first;
+        }
+        filled == 0 || !self.any_collision(&batch)
+    }
+
     /// True iff every configuration is valid (limits and collisions), checked [`LANES`] at a time.
     pub fn all_valid(&self, qs: &[JointVector]) -> bool {
         if !qs.iter().all(|q| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q)) {
@@ -505,26 +563,28 @@ impl CollisionChecker {
     /// arithmetic as [`Self::is_collision_free`] per lane (so the same verdicts), with the sphere
     /// stage vectorized across the lanes; compiled for AVX2 when the CPU has it.
     pub fn any_collision(&self, qs: &[JointVector; LANES]) -> bool {
-        let poses = forward_kinematics_lanes::<LANES>(&self.robot, qs);
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2 (checked just above).
-                return unsafe { self.any_collision_avx2(&poses) };
+                return unsafe { self.any_collision_avx2(qs) };
             }
         }
-        self.any_collision_lanes(&poses)
+        self.any_collision_lanes(&forward_kinematics_lanes::<LANES>(&self.robot, qs))
     }
 
+    /// The kinematics too are compiled for AVX2 here (one register per lane quadruple). No FMA
+    /// is enabled, so every operation rounds as in the scalar code: the verdicts stay identical.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn any_collision_avx2(&self, poses: &LanePoses<LANES>) -> bool {
-        self.any_collision_lanes(poses)
+    unsafe fn any_collision_avx2(&self, qs: &[JointVector; LANES]) -> bool {
+        self.any_collision_lanes(&forward_kinematics_lanes::<LANES>(&self.robot, qs))
     }
 
     #[inline(always)]
     fn any_collision_lanes(&self, poses: &LanePoses<LANES>) -> bool {
         let mut cache = LaneCache::new();
+        let cache = &mut cache;
         let mut bounds = [[[0.0f64; LANES]; 3]; MAX_GROUPS];
         for (g, group) in self.groups.iter().enumerate() {
             bounds[g] = transform_lanes(poses, group.frame, group.bound_center);
@@ -535,11 +595,11 @@ impl CollisionChecker {
             let [cx, cy, cz] = &bounds[g];
             let br = group.bound_radius;
             if group.check_floor && any!(|l| cz[l] - br < self.floor_z) {
-                self.fill_clusters_lanes(poses, g, &mut cache);
+                self.fill_clusters_lanes(poses, g, cache);
                 for c in group.clusters.0..group.clusters.1 {
                     let cl = &self.clusters[c];
                     if any!(|l| cache.cluster[c][2][l] - cl.radius < self.floor_z) {
-                        self.fill_spheres_lanes(poses, g, c, &mut cache);
+                        self.fill_spheres_lanes(poses, g, c, cache);
                         for k in cl.start..cl.end {
                             if any!(|l| cache.z[k][l] - self.sr[k] < self.floor_z) {
                                 return true;
@@ -552,14 +612,14 @@ impl CollisionChecker {
                 if !any!(|l| self.box_distance_squared(b, cx[l], cy[l], cz[l]) < br * br) {
                     continue;
                 }
-                self.fill_clusters_lanes(poses, g, &mut cache);
+                self.fill_clusters_lanes(poses, g, cache);
                 for c in group.clusters.0..group.clusters.1 {
                     let cl = &self.clusters[c];
                     let [x, y, z] = &cache.cluster[c];
                     if !any!(|l| self.box_distance_squared(b, x[l], y[l], z[l]) < cl.radius * cl.radius) {
                         continue;
                     }
-                    self.fill_spheres_lanes(poses, g, c, &mut cache);
+                    self.fill_spheres_lanes(poses, g, c, cache);
                     for k in cl.start..cl.end {
                         let r = self.sr[k];
                         if any!(|l| self.box_distance_squared(b, cache.x[k][l], cache.y[k][l], cache.z[k][l]) < r * r) {
@@ -574,8 +634,8 @@ impl CollisionChecker {
             if !any!(|l| dist2_lane(&bounds[a], &bounds[b], l) < rr * rr) {
                 continue;
             }
-            self.fill_clusters_lanes(poses, a, &mut cache);
-            self.fill_clusters_lanes(poses, b, &mut cache);
+            self.fill_clusters_lanes(poses, a, cache);
+            self.fill_clusters_lanes(poses, b, cache);
             let (ga, gb) = (self.groups[a], self.groups[b]);
             for ca in ga.clusters.0..ga.clusters.1 {
                 for cb in gb.clusters.0..gb.clusters.1 {
@@ -584,8 +644,8 @@ impl CollisionChecker {
                     if !any!(|l| dist2_lane(&cache.cluster[ca], &cache.cluster[cb], l) < rr * rr) {
                         continue;
                     }
-                    self.fill_spheres_lanes(poses, a, ca, &mut cache);
-                    self.fill_spheres_lanes(poses, b, cb, &mut cache);
+                    self.fill_spheres_lanes(poses, a, ca, cache);
+                    self.fill_spheres_lanes(poses, b, cb, cache);
                     for i in ka.start..ka.end {
                         for j in kb.start..kb.end {
                             let r = self.sr[i] + self.sr[j];

@@ -248,3 +248,45 @@ fn penetration_cost_is_zero_with_clearance_and_its_gradient_is_exact() {
         }
     }
 }
+
+#[test]
+fn polyline_checks_agree_with_point_and_segment_checks() {
+    // Random 8-point polylines in random-boxes-v1 scenes: the batched polyline check gives the
+    // verdict of checking every point and every segment one by one, valid or not.
+    let m = robot(EndEffector::Catcher);
+    let queries = generate_queries(&RandomBoxesV1::default(), &m, m.default_floor_z, 60, 17, &|| {}).unwrap().queries;
+    let mut rng = <rand_chacha::ChaCha8Rng as rand_chacha::rand_core::SeedableRng>::seed_from_u64(5);
+    let (mut valid, mut invalid) = (0, 0);
+    for query in &queries {
+        let c = CollisionChecker::new(&m, &query.scene(m.default_floor_z)).unwrap();
+        for spread in [0.0, 0.1, 0.4] {
+            let points: Vec<JointVector> = (0..8)
+                .map(|k| {
+                    let t = k as f64 / 7.0;
+                    std::array::from_fn(|j| {
+                        let wiggle = if k == 0 || k == 7 { 0.0 } else { spread * (2.0 * rand_unit(&mut rng) - 1.0) };
+                        query.q_init[j] + (query.q_goal[j] - query.q_init[j]) * t + wiggle
+                    })
+                })
+                .collect();
+            let one_by_one =
+                points.iter().all(|q| c.is_valid(q)) && points.windows(2).all(|w| c.is_interior_valid(&w[0], &w[1]));
+            assert_eq!(c.is_polyline_valid(&points), one_by_one);
+            // A motion and its reverse: the same samples, the same verdict.
+            let reversed: Vec<JointVector> = points.iter().rev().copied().collect();
+            assert_eq!(c.is_polyline_valid(&reversed), one_by_one);
+            if one_by_one {
+                valid += 1;
+            } else {
+                invalid += 1;
+            }
+        }
+    }
+    assert!(valid > 10 && invalid > 10, "{valid} valid, {invalid} invalid");
+    assert!(!CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap().is_polyline_valid(&[]));
+}
+
+fn rand_unit(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+    use rand_chacha::rand_core::Rng;
+    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+}
