@@ -28,6 +28,9 @@ pub struct RandomBoxesV1 {
     pub base_height: f64,
     /// Rejection-sampling budget for one valid configuration.
     pub max_attempts: usize,
+    /// Scenes that leave no valid q_init or q_goal within `max_attempts` are redrawn from the
+    /// same stream (so deterministically) up to this many times, then reported as an error.
+    pub max_redraws: usize,
 }
 
 impl Default for RandomBoxesV1 {
@@ -44,6 +47,7 @@ impl Default for RandomBoxesV1 {
             base_radius: 0.12,
             base_height: 0.35,
             max_attempts: 100_000,
+            max_redraws: 8,
         }
     }
 }
@@ -87,27 +91,55 @@ impl RandomBoxesV1 {
         }
     }
 
-    /// The boxes of scene `id`, and the stream positioned for drawing its configurations.
+    /// The first boxes drawn for scene `id`, and the stream positioned for drawing its
+    /// configurations (a query whose scene had to be redrawn has other boxes: see [`Self::query`]).
     pub fn scene(&self, seed: u64, id: u64) -> (Vec<AlignedBox>, ChaCha8Rng) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(id);
-        let span = (self.max_boxes - self.min_boxes + 1) as f64;
-        let k = self.min_boxes + ((uniform(&mut rng, (0.0, span)) as usize).min(self.max_boxes - self.min_boxes));
-        let obstructor = uniform(&mut rng, (0.0, 1.0)) < self.obstructor_probability;
-        let boxes = (0..k).map(|i| self.draw_box(&mut rng, obstructor && i == 0)).collect();
+        let boxes = self.draw_boxes(&mut rng);
         (boxes, rng)
     }
 
+    fn draw_boxes(&self, rng: &mut ChaCha8Rng) -> Vec<AlignedBox> {
+        let span = (self.max_boxes - self.min_boxes + 1) as f64;
+        let k = self.min_boxes + ((uniform(rng, (0.0, span)) as usize).min(self.max_boxes - self.min_boxes));
+        let obstructor = uniform(rng, (0.0, 1.0)) < self.obstructor_probability;
+        (0..k).map(|i| self.draw_box(rng, obstructor && i == 0)).collect()
+    }
+
     /// Query `id`: a scene plus valid q_init and q_goal drawn uniformly within the joint limits.
+    /// A scene that leaves no valid configuration to draw (rare: 1 of the first 52,000 ids of
+    /// seed 1, boxes around the arm) is redrawn from the same stream, up to `max_redraws` times.
     pub fn query(&self, robot: &RobotModel, floor_z: f64, seed: u64, id: u64) -> Result<Query, GeneratorError> {
-        let (boxes, mut rng) = self.scene(seed, id);
-        let scene = Scene { boxes, floor_z };
+        let (mut boxes, mut rng) = self.scene(seed, id);
+        let mut redraws = 0;
+        loop {
+            match self.configurations(robot, floor_z, &boxes, &mut rng, id) {
+                Ok((q_init, q_goal)) => return Ok(Query { id, boxes, q_init, q_goal }),
+                Err(GeneratorError::NoValidConfiguration { .. }) if redraws < self.max_redraws => {
+                    redraws += 1;
+                    boxes = self.draw_boxes(&mut rng);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    fn configurations(
+        &self,
+        robot: &RobotModel,
+        floor_z: f64,
+        boxes: &[AlignedBox],
+        rng: &mut ChaCha8Rng,
+        id: u64,
+    ) -> Result<(JointVector, JointVector), GeneratorError> {
+        let scene = Scene { boxes: boxes.to_vec(), floor_z };
         let checker = CollisionChecker::new(robot, &scene).map_err(|e| GeneratorError::Collision(e.to_string()))?;
         let lower = robot.lower_limits();
         let upper = robot.upper_limits();
         let mut draw = |what: &'static str| -> Result<JointVector, GeneratorError> {
             for _ in 0..self.max_attempts {
-                let q: JointVector = std::array::from_fn(|i| uniform(&mut rng, (lower[i], upper[i])));
+                let q: JointVector = std::array::from_fn(|i| uniform(rng, (lower[i], upper[i])));
                 if checker.is_valid(&q) {
                     return Ok(q);
                 }
@@ -116,7 +148,7 @@ impl RandomBoxesV1 {
         };
         let q_init = draw("q_init")?;
         let q_goal = draw("q_goal")?;
-        Ok(Query { id, boxes: scene.boxes, q_init, q_goal })
+        Ok((q_init, q_goal))
     }
 }
 

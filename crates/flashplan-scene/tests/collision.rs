@@ -290,3 +290,24 @@ fn rand_unit(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
     use rand_chacha::rand_core::Rng;
     (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
 }
+
+#[test]
+fn scenes_without_valid_configurations_are_redrawn_or_reported() {
+    let m = robot(EndEffector::Catcher);
+    let g = RandomBoxesV1::default();
+    // Seed 1, id 51828: its first scene leaves no valid q_init in 100,000 samples.
+    let (first, _) = g.scene(1, 51828);
+    let q = g.query(&m, m.default_floor_z, 1, 51828).unwrap();
+    assert_ne!(q.boxes, first, "redrawn");
+    let c = CollisionChecker::new(&m, &q.scene(m.default_floor_z)).unwrap();
+    assert!(c.is_valid(&q.q_init) && c.is_valid(&q.q_goal));
+    assert_eq!(g.query(&m, m.default_floor_z, 1, 51828).unwrap(), q, "deterministic");
+    // Queries that need no redraw keep their first scene.
+    assert_eq!(g.query(&m, m.default_floor_z, 1, 7).unwrap().boxes, g.scene(1, 7).0);
+    // Out of redraws: a clear error, not a panic.
+    let stingy = RandomBoxesV1 { max_attempts: 1, max_redraws: 0, ..g };
+    let errors = (0..50).filter_map(|id| stingy.query(&m, m.default_floor_z, 1, id).err()).collect::<Vec<_>>();
+    assert!(!errors.is_empty());
+    assert!(errors.iter().all(|e| matches!(e, flashplan_scene::GeneratorError::NoValidConfiguration { .. })));
+    assert!(errors[0].to_string().contains("no valid"), "{}", errors[0]);
+}
