@@ -397,3 +397,40 @@ fn the_collision_term_sees_obstacles_and_its_gradient_pushes_out_of_them() {
     let infeasible = SampleScene { feasible: false, ..blocked.clone() };
     assert_eq!(collision_cost(&r, floor, &[&infeasible], &line, &config).0, 0.0);
 }
+
+#[test]
+fn path_targets_and_the_collision_term_are_checked_and_backward_compatible() {
+    assert_eq!(PathTargets::parse("subdivided").unwrap(), PathTargets::Subdivided);
+    assert!(PathTargets::parse("zigzag").unwrap_err().to_string().contains("padded, subdivided"));
+    // A config.json written before `path_targets` existed reads as the padded layout.
+    let mut json = serde_json::to_value(NetworkConfig::default_model()).unwrap();
+    json.as_object_mut().unwrap().remove("path_targets");
+    let old: NetworkConfig = serde_json::from_value(json).unwrap();
+    assert_eq!(old.path_targets, PathTargets::Padded);
+    // Subdivided targets keep the label's polyline; padded ones are the label itself.
+    let r = robot();
+    let samples = tiny_dataset(16, 4);
+    let bent = samples.iter().find(|s| s.feasible && s.q[2] != s.q_goal).expect("a detour label");
+    let (s_pad, q_pad) = flashplan_network::train::path_targets(bent, PathTargets::Padded);
+    assert_eq!((s_pad, q_pad), (bent.s, bent.q));
+    let (s_sub, q_sub) = flashplan_network::train::path_targets(bent, PathTargets::Subdivided);
+    let length = |q: &[flashplan_robot::JointVector]| flashplan_planning::path::length(q);
+    assert!((length(&q_sub) - length(&bent.q)).abs() < 1e-9);
+    assert_eq!((q_sub[0], q_sub[7], s_sub[0], s_sub[7]), (bent.q_init, bent.q_goal, 0.0, 1.0));
+    assert!(s_sub.windows(2).all(|w| w[0] < w[1]), "no padding left: {s_sub:?}");
+    // Bad collision settings are refused before training starts.
+    let refs: Vec<&Sample> = samples.iter().collect();
+    let t = Tensors::from_samples(&r, &refs, PathTargets::Subdivided, r.default_floor_z);
+    let opts = TrainOptions {
+        network: small_config(),
+        epochs: 1,
+        batch: 8,
+        learning_rate: 1e-3,
+        seed: 0,
+        weights: LossWeights::default(),
+        collision: CollisionLoss { weight: f64::NAN, ..CollisionLoss::default() },
+        progress: false,
+    };
+    let err = train(&r, &t, &t, &opts, &tempdir("badcollision"), |_| {}).unwrap_err();
+    assert!(matches!(err, NetworkError::Config(_)), "{err}");
+}
