@@ -275,7 +275,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     let (mut mse_sum, mut mse_n, mut goal_err) = (0.0, 0usize, Vec::new());
     let (mut labelled_feasible, mut free, mut valid, mut free_when_predicted) = (0usize, 0usize, 0usize, 0usize);
     let (mut predicted_and_feasible, mut line_free, mut expert_valid) = (0usize, 0usize, 0usize);
-    let (mut blocked, mut valid_when_blocked) = (0usize, 0usize);
+    let (mut blocked, mut valid_when_blocked, mut valid_when_clear) = (0usize, 0usize, 0usize);
     let bar = progress_bar(cases.len() as u64, "evaluating");
     for c in &cases {
         checker.set_scene(&c.scene);
@@ -306,7 +306,9 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
             let line = ExecutedCurve::new(CurveKind::Spline, &[0.0, 1.0], &[c.q_init, c.q_goal]);
             let line_ok = line.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false);
             line_free += line_ok as usize;
-            if !line_ok {
+            if line_ok {
+                valid_when_clear += (is_free && within) as usize;
+            } else {
                 blocked += 1;
                 valid_when_blocked += (is_free && within) as usize;
             }
@@ -340,13 +342,14 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         "valid_rate_when_predicted_feasible": ratio(free_when_predicted, predicted_and_feasible),
         "reference_straight_line_valid_rate": ratio(line_free, labelled_feasible),
         "valid_rate_when_straight_line_blocked": ratio(valid_when_blocked, blocked),
+        "valid_rate_when_straight_line_clear": ratio(valid_when_clear, line_free),
         "reference_expert_labels_valid_rate": if args.data.is_some() { ratio(expert_valid, labelled_feasible) } else { serde_json::Value::Null },
         "executed_curve": format!("{} through the post-processed (s_i, q_i), dense check at the checker's resolution", args.curve),
     });
     crate::write_output(&args.out, &serde_json::to_string_pretty(&summary).expect("json"))?;
     let pct = |v: &serde_json::Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
     eprintln!(
-        "{n} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {labelled_feasible} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}; {} where the straight line is blocked); raw goal error mean {:.4} rad",
+        "{n} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {labelled_feasible} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}; {} where the straight line is blocked, {} where it is clear); raw goal error mean {:.4} rad",
         pct(&summary["feasibility_accuracy"]),
         pct(&summary["precision"]),
         pct(&summary["recall"]),
@@ -356,6 +359,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         pct(&summary["reference_straight_line_valid_rate"]),
         pct(&summary["reference_expert_labels_valid_rate"]),
         pct(&summary["valid_rate_when_straight_line_blocked"]),
+        pct(&summary["valid_rate_when_straight_line_clear"]),
         summary["raw_goal_error_rad"].as_f64().unwrap_or(f64::NAN)
     );
     Ok(())

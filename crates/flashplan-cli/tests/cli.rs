@@ -505,6 +505,12 @@ fn train_eval_and_plan_with_the_learned_planner() {
     }
     assert!(e.get("precision").is_some() && e.get("recall").is_some());
     assert!(e["valid_rate"].as_f64().unwrap() <= e["collision_free_rate"].as_f64().unwrap());
+    // The valid rate splits into the queries whose straight line is clear and those where it is blocked.
+    let line = e["reference_straight_line_valid_rate"].as_f64().unwrap();
+    let part = |key: &str, weight: f64| e[key].as_f64().map_or(0.0, |v| v * weight);
+    let recombined =
+        part("valid_rate_when_straight_line_clear", line) + part("valid_rate_when_straight_line_blocked", 1.0 - line);
+    assert!((recombined - e["valid_rate"].as_f64().unwrap()).abs() < 1e-9, "{e}");
 
     // plan with the embedded default model, then validate its results independently.
     let queries = dev_subset(5, "net_q.json");
