@@ -175,23 +175,14 @@ impl QueryPlanner for VerifiedPlanner {
         let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
         let now = Instant::now();
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
-        // 0. The straight line (start and goal checked first; the learned planner reports
-        //    which one is invalid below).
-        let line_ok = checker.is_valid(q_init) && checker.is_valid(q_goal) && checker.is_motion_valid(q_init, q_goal);
+        // 0. The straight line (`is_motion_valid` checks start and goal first; the learned
+        //    planner reports which one is invalid below).
+        let line_ok = checker.is_motion_valid(q_init, q_goal);
         stages.lap("straight_line");
         if line_ok {
             let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
             let path = vec![*q_init, *q_goal];
-            return Ok(finish_solved(
-                result,
-                stages,
-                "straight_line",
-                path,
-                None,
-                CurveKind::Polyline,
-                checker,
-                request,
-            ));
+            return Ok(finish_planned(result, stages, "straight_line", path, checker, request));
         }
         // Start/goal checks and the network's prediction (the learned planner does both). A
         // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
@@ -216,9 +207,7 @@ impl QueryPlanner for VerifiedPlanner {
                     .map(|p| planned(checker, p));
                 stages.lap("fallback");
                 return Ok(match path {
-                    Some(path) => {
-                        finish_solved(result, stages, "fallback", path, None, CurveKind::Polyline, checker, request)
-                    }
+                    Some(path) => finish_planned(result, stages, "fallback", path, checker, request),
                     None => no_plan(result, stages),
                 });
             }
@@ -255,16 +244,7 @@ impl QueryPlanner for VerifiedPlanner {
                 .map(|p| planned(checker, p));
             stages.lap("local_repair");
             if let Some(path) = repaired {
-                return Ok(finish_solved(
-                    result,
-                    stages,
-                    "local_repair",
-                    path,
-                    None,
-                    CurveKind::Polyline,
-                    checker,
-                    request,
-                ));
+                return Ok(finish_planned(result, stages, "local_repair", path, checker, request));
             }
         }
         if let Some(time) = stages.remaining() {
@@ -272,16 +252,7 @@ impl QueryPlanner for VerifiedPlanner {
                 rrt_connect(checker, q_init, q_goal, Default::default(), time, request).map(|p| planned(checker, p));
             stages.lap("fallback");
             if let Some(path) = path {
-                return Ok(finish_solved(
-                    result,
-                    stages,
-                    "fallback",
-                    path,
-                    None,
-                    CurveKind::Polyline,
-                    checker,
-                    request,
-                ));
+                return Ok(finish_planned(result, stages, "fallback", path, checker, request));
             }
         }
         Ok(no_plan(result, stages))
@@ -302,6 +273,18 @@ fn simplified(
     let p = flashplan_planning::path::shortcut(&mut ctx, path, 100, &mut rng);
     let kind = flashplan_planning::path::certify_executed_curve(checker, &p);
     (p, kind)
+}
+
+/// [`finish_solved`] for a searched path: a polyline with no predicted times.
+fn finish_planned(
+    result: PlanResult,
+    stages: Stages,
+    stage: &str,
+    path: Vec<JointVector>,
+    checker: &CollisionChecker,
+    request: &PlanRequest,
+) -> PlanResult {
+    finish_solved(result, stages, stage, path, None, CurveKind::Polyline, checker, request)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -237,21 +237,14 @@ pub fn plan_uncertified(
     let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
     let name = planner.name().to_string();
     let finish = |ctx: &PlanningContext, status, path: Vec<JointVector>, iterations| PlanResult {
-        planner: name.clone(),
         success: status == PlanStatus::Solved,
-        status,
         planning_time_us: start.elapsed().as_secs_f64() * 1e6,
         path_length: path::length(&path),
         path,
         validity_checks: ctx.validity_checks,
         motion_checks: ctx.motion_checks,
         iterations,
-        executed_curve: None,
-        curve_check_us: 0.0,
-        times: None,
-        feasibility: None,
-        stage: None,
-        stage_us: Vec::new(),
+        ..PlanResult::empty(&name, status)
     };
     if !ctx.is_valid(q_init) {
         return Ok(finish(&ctx, PlanStatus::InvalidStart, Vec::new(), 0));
