@@ -80,7 +80,9 @@ def build_graph(cfg, w):
         nodes.append(helper.make_node("Relu", [f"mlp{l}.z"], [f"h{l + 1}"]))
         h = f"h{l + 1}"
     n, dof = cfg["n_points"], cfg["context_cols"]
-    for head in ["head_feasibility", "head_s", "head_q"]:
+    k_hyp = cfg.get("hypotheses", 1)
+    heads = ["head_feasibility", "head_s", "head_q"] + (["head_choice"] if "head_choice.weight" in w else [])
+    for head in heads:
         nodes.append(helper.make_node("Gemm", [h, const(f"{head}.w", w[f"{head}.weight"]),
                                                const(f"{head}.b", w[f"{head}.bias"])], [f"{head}.z"]))
     nodes.append(helper.make_node("Identity", ["head_feasibility.z"], ["logit"]))
@@ -94,16 +96,21 @@ def build_graph(cfg, w):
         for j in range(dof):
             a[j, i * dof + j] = 1.0 - frac[i]
             a[dof + j, i * dof + j] = frac[i]
-    nodes.append(helper.make_node("MatMul", ["ctx_in", const("line_map", a)], ["line"]))
+    # Every hypothesis is an offset from the same line.
+    nodes.append(helper.make_node("MatMul", ["ctx_in", const("line_map", np.tile(a, (1, k_hyp)))], ["line"]))
     nodes.append(helper.make_node("Add", ["line", "head_q.z"], ["q_flat"]))
-    nodes.append(helper.make_node("Reshape", ["q_flat", const_i64(inits, "q_shape", [-1, n, dof])], ["q"]))
+    nodes.append(helper.make_node("Reshape", ["q_flat", const_i64(inits, "q_shape", [-1, k_hyp, n, dof])], ["q"]))
+    outputs = [helper.make_tensor_value_info("logit", TensorProto.FLOAT, [1, 1]),
+               helper.make_tensor_value_info("s", TensorProto.FLOAT, [1, n]),
+               helper.make_tensor_value_info("q", TensorProto.FLOAT, [1, k_hyp, n, dof])]
+    if "head_choice" in heads:
+        nodes.append(helper.make_node("Identity", ["head_choice.z"], ["choice"]))
+        outputs.append(helper.make_tensor_value_info("choice", TensorProto.FLOAT, [1, w["head_choice.bias"].shape[0]]))
     graph = helper.make_graph(
         nodes, "flashplan",
         [helper.make_tensor_value_info("context", TensorProto.FLOAT, [1, 1, cfg["context_rows"], dof]),
          helper.make_tensor_value_info("grid", TensorProto.FLOAT, [1, 1, cfg["grid"], cfg["grid"]])],
-        [helper.make_tensor_value_info("logit", TensorProto.FLOAT, [1, 1]),
-         helper.make_tensor_value_info("s", TensorProto.FLOAT, [1, n]),
-         helper.make_tensor_value_info("q", TensorProto.FLOAT, [1, n, dof])],
+        outputs,
         initializer=inits)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     onnx.checker.check_model(model)
@@ -152,9 +159,10 @@ def main():
     # Same outputs on the same inputs.
     worst = 0.0
     for k in range(min(200, len(data["context"]))):
-        logit, s, q = sess.run(None, {"context": data["context"][k:k + 1], "grid": data["grid"][k:k + 1]})
-        worst = max(worst, float(np.abs(logit - data["logit"][k]).max()), float(np.abs(s - data["s"][k]).max()),
-                    float(np.abs(q - data["q"][k]).max()))
+        outputs = sess.run(None, {"context": data["context"][k:k + 1], "grid": data["grid"][k:k + 1]})
+        names = ["logit", "s", "q", "choice"][:len(outputs)]
+        for name, value in zip(names, outputs):
+            worst = max(worst, float(np.abs(value - data[name][k]).max()))
     # Batch-1 latency, one thread: a warm-up pass, then one timed call per query.
     feeds = [{"context": data["context"][k:k + 1], "grid": data["grid"][k:k + 1]} for k in range(len(data["context"]))]
     for f in feeds[:100]:

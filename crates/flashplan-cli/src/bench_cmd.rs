@@ -431,6 +431,7 @@ fn dump_inputs(
     let (net, _) = source.load_hot().map_err(|e| e.to_string())?;
     let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
     let (mut ctx_all, mut grid_all, mut logit, mut s_all, mut q_all) = (vec![], vec![], vec![], vec![], vec![]);
+    let mut choice_all = vec![];
     for (q, c) in file.queries.iter().zip(checkers) {
         let ctx = encode_context(robot, &q.q_init, &q.q_goal, c.boxes()).map_err(|e| e.to_string())?;
         let grid = encode_grid(c.boxes());
@@ -440,17 +441,21 @@ fn dump_inputs(
         logit.push(raw.feasibility_logit);
         s_all.extend_from_slice(&raw.s);
         q_all.extend_from_slice(&raw.q);
+        choice_all.extend_from_slice(&raw.choice);
     }
     let n = file.queries.len();
     let cfg = net.config();
     let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
-    let tensors = [
+    let mut tensors = vec![
         ("context", vec![n, 1, cfg.context_rows, cfg.context_cols], bytes(&ctx_all)),
         ("grid", vec![n, 1, cfg.grid, cfg.grid], bytes(&grid_all)),
         ("logit", vec![n, 1], bytes(&logit)),
         ("s", vec![n, cfg.n_points], bytes(&s_all)),
-        ("q", vec![n, cfg.n_points, cfg.context_cols], bytes(&q_all)),
+        ("q", vec![n, cfg.hypotheses, cfg.n_points, cfg.context_cols], bytes(&q_all)),
     ];
+    if !choice_all.is_empty() {
+        tensors.push(("choice", vec![n, choice_all.len() / n], bytes(&choice_all)));
+    }
     let views: Vec<(String, TensorView)> = tensors
         .iter()
         .map(|(name, shape, data)| (name.to_string(), TensorView::new(Dtype::F32, shape.clone(), data).expect("shape")))

@@ -8,7 +8,7 @@ use flashplan_network::collision_loss::CollisionLoss;
 use flashplan_network::loss::LossWeights;
 use flashplan_network::planner::FEASIBLE_THRESHOLD;
 use flashplan_network::train::{train, EpochRow, Tensors, TrainOptions};
-use flashplan_network::{LearnedPlanner, ModelSource, NetworkConfig, PathTargets};
+use flashplan_network::{Candidate, LearnedPlanner, ModelSource, NetworkConfig, PathTargets};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::{plan, PlanRequest, Termination};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
@@ -47,6 +47,14 @@ pub struct TrainArgs {
     /// inserted along the segments); default: the preset's.
     #[arg(long)]
     targets: Option<String>,
+    /// Path hypotheses of the q head (winner-takes-all training; 1 = the paper's single path);
+    /// default: the preset's.
+    #[arg(long)]
+    hypotheses: Option<usize>,
+    /// Whether the exact straight line is a candidate of the choice head (`true`/`false`);
+    /// default: the preset's.
+    #[arg(long)]
+    straight_line_candidate: Option<bool>,
     /// Weight of the collision term (mean penetration cost of the predicted polyline, m^2, and
     /// joint-limit excess); 0 = the paper's five terms only. 300: the shipped model's.
     #[arg(long, default_value_t = 300.0)]
@@ -74,6 +82,9 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     if let Some(targets) = &args.targets {
         network.path_targets = PathTargets::parse(targets).map_err(|e| e.to_string())?;
     }
+    network.hypotheses = args.hypotheses.unwrap_or(network.hypotheses);
+    network.straight_line_candidate = args.straight_line_candidate.unwrap_or(network.straight_line_candidate);
+    network.validate().map_err(|e| e.to_string())?;
     let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
     let feasible = train_set.iter().filter(|s| s.feasible).count();
     let infeasible = train_set.len() - feasible;
@@ -121,7 +132,9 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "dataset": args.data.display().to_string(), "dataset_seed": meta.seed, "preset": args.preset,
         "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "seed": args.seed,
         "parameters": report.parameters, "multiply_adds": opts.network.multiply_adds(),
-        "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets, "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
+        "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
+        "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
+        "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
         "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
         "threads": rayon::current_num_threads(),
     });
@@ -196,6 +209,10 @@ pub struct EvalArgs {
     /// points, what `--planner flashplan` executes) or spline (clamped cubic through (s_i, q_i)).
     #[arg(long, default_value = "polyline", value_parser = ["spline", "polyline"])]
     curve: String,
+    /// Probability of the choice head from which the straight line is executed (default: the
+    /// model's `straight_line_threshold`); for tuning it on the validation split.
+    #[arg(long)]
+    straight_line_threshold: Option<f64>,
     #[command(flatten)]
     robot: crate::RobotArgs,
 }
@@ -270,12 +287,16 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     }
     let kind = if args.curve == "polyline" { CurveKind::Polyline } else { CurveKind::Spline };
     let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
+    if let Some(t) = args.straight_line_threshold {
+        planner.set_straight_line_threshold(t).map_err(|e| e.to_string())?;
+    }
     let mut checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z)).map_err(|e| e.to_string())?;
     let (mut tp, mut fp, mut tn, mut fneg) = (0usize, 0usize, 0usize, 0usize);
     let (mut mse_sum, mut mse_n, mut goal_err) = (0.0, 0usize, Vec::new());
     let (mut labelled_feasible, mut free, mut valid, mut free_when_predicted) = (0usize, 0usize, 0usize, 0usize);
     let (mut predicted_and_feasible, mut line_free, mut expert_valid) = (0usize, 0usize, 0usize);
     let (mut blocked, mut valid_when_blocked, mut valid_when_clear) = (0usize, 0usize, 0usize);
+    let (mut line_chosen, mut line_chosen_when_blocked, mut any_valid) = (0usize, 0usize, 0usize);
     let bar = progress_bar(cases.len() as u64, "evaluating");
     for c in &cases {
         checker.set_scene(&c.scene);
@@ -301,6 +322,14 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
                 .unwrap_or((false, false));
             free += is_free as usize;
             valid += (is_free && within) as usize;
+            // What a verifying planner can reach by checking every candidate.
+            any_valid += (is_free && within
+                || t.alternatives.iter().any(|a| {
+                    ExecutedCurve::from_predicted(kind, &a.s, &a.q)
+                        .is_ok_and(|curve| curve.verdict(&checker) == (true, true))
+                })) as usize;
+            let chose_line = t.candidate == Candidate::StraightLine;
+            line_chosen += chose_line as usize;
             // References on the same queries: the straight line, and the expert's own labels
             // executed the same way (the best an imitation of them can do).
             let line = ExecutedCurve::new(CurveKind::Spline, &[0.0, 1.0], &[c.q_init, c.q_goal]);
@@ -311,6 +340,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
             } else {
                 blocked += 1;
                 valid_when_blocked += (is_free && within) as usize;
+                line_chosen_when_blocked += chose_line as usize;
             }
             if let Some((s, q)) = &c.expert {
                 let curve = ExecutedCurve::from_predicted(kind, s, q);
@@ -343,13 +373,17 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         "reference_straight_line_valid_rate": ratio(line_free, labelled_feasible),
         "valid_rate_when_straight_line_blocked": ratio(valid_when_blocked, blocked),
         "valid_rate_when_straight_line_clear": ratio(valid_when_clear, line_free),
+        "straight_line_chosen_rate": ratio(line_chosen, labelled_feasible),
+        "straight_line_chosen_when_blocked_rate": ratio(line_chosen_when_blocked, blocked),
+        "any_candidate_valid_rate": ratio(any_valid, labelled_feasible),
         "reference_expert_labels_valid_rate": if args.data.is_some() { ratio(expert_valid, labelled_feasible) } else { serde_json::Value::Null },
+        "straight_line_threshold": args.straight_line_threshold.unwrap_or(planner.card().network.straight_line_threshold),
         "executed_curve": format!("{} through the post-processed (s_i, q_i), dense check at the checker's resolution", args.curve),
     });
     crate::write_output(&args.out, &serde_json::to_string_pretty(&summary).expect("json"))?;
     let pct = |v: &serde_json::Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
     eprintln!(
-        "{n} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {labelled_feasible} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}; {} where the straight line is blocked, {} where it is clear); raw goal error mean {:.4} rad",
+        "{n} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {labelled_feasible} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}; {} where the straight line is blocked, {} where it is clear; some candidate valid {}); raw goal error mean {:.4} rad",
         pct(&summary["feasibility_accuracy"]),
         pct(&summary["precision"]),
         pct(&summary["recall"]),
@@ -360,6 +394,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         pct(&summary["reference_expert_labels_valid_rate"]),
         pct(&summary["valid_rate_when_straight_line_blocked"]),
         pct(&summary["valid_rate_when_straight_line_clear"]),
+        pct(&summary["any_candidate_valid_rate"]),
         summary["raw_goal_error_rad"].as_f64().unwrap_or(f64::NAN)
     );
     Ok(())

@@ -6,6 +6,9 @@ use flashplan_robot::DOF;
 
 use crate::NetworkError;
 
+/// Most path hypotheses a configuration may ask for.
+pub const MAX_HYPOTHESES: usize = 8;
+
 /// Sizes of the three sub-networks (SPEC 4). The input shapes (context rows, grid size, N)
 /// are stored too, so a model directory says what it was trained on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -34,6 +37,28 @@ pub struct NetworkConfig {
     /// written before this field existed were trained on `padded`).
     #[serde(default)]
     pub path_targets: PathTargets,
+    /// Path hypotheses of the q head (1 = the paper's single path). With several, training
+    /// fits only the hypothesis nearest each label (winner-takes-all), so a query whose expert
+    /// detours go left in one sample and right in another gets one hypothesis per side instead
+    /// of their average through the obstacle.
+    #[serde(default = "one")]
+    pub hypotheses: usize,
+    /// Whether the exact straight line q_init -> q_goal is a candidate beside the hypotheses
+    /// (it has no parameters; the choice head picks it).
+    #[serde(default)]
+    pub straight_line_candidate: bool,
+    /// Post-processing: the straight line is executed when the choice head gives it at least
+    /// this probability (the rest is split among the hypotheses). Tuned on the validation split.
+    #[serde(default = "half")]
+    pub straight_line_threshold: f64,
+}
+
+fn half() -> f64 {
+    0.5
+}
+
+fn one() -> usize {
+    1
 }
 
 /// The N training targets of a feasible label. Both describe the same polyline; they differ in
@@ -77,6 +102,9 @@ impl NetworkConfig {
             mlp_hidden: vec![256, 256],
             dropout: 0.1,
             path_targets: PathTargets::Subdivided,
+            hypotheses: 3,
+            straight_line_candidate: true,
+            straight_line_threshold: 0.5,
         }
     }
 
@@ -120,6 +148,12 @@ impl NetworkConfig {
         if self.map_pool == 0 || self.map_pool > self.map_resolution() {
             return bad(format!("map_pool {} must be in 1..={}", self.map_pool, self.map_resolution()));
         }
+        if self.hypotheses == 0 || self.hypotheses > MAX_HYPOTHESES {
+            return bad(format!("hypotheses {} must be in 1..={MAX_HYPOTHESES}", self.hypotheses));
+        }
+        if !(self.straight_line_threshold > 0.0 && self.straight_line_threshold <= 1.0) {
+            return bad(format!("straight_line_threshold {} must be in (0, 1]", self.straight_line_threshold));
+        }
         if !(0.0..1.0).contains(&self.dropout) {
             return bad(format!("dropout {} must be in [0, 1)", self.dropout));
         }
@@ -139,9 +173,17 @@ impl NetworkConfig {
         self.map_channels[self.map_channels.len() - 1] * self.map_pool * self.map_pool
     }
 
-    /// Outputs of the three heads: 1 feasibility logit, N times, N x 7 configurations.
-    pub fn head_outputs(&self) -> (usize, usize, usize) {
-        (1, self.n_points, self.n_points * self.context_cols)
+    /// Outputs of the heads: 1 feasibility logit, N times, hypotheses x N x 7 configurations,
+    /// and [`Self::candidates`] choice logits when there is more than one candidate (else 0).
+    pub fn head_outputs(&self) -> (usize, usize, usize, usize) {
+        let choice = if self.candidates() > 1 { self.candidates() } else { 0 };
+        (1, self.n_points, self.hypotheses * self.n_points * self.context_cols, choice)
+    }
+
+    /// Candidate paths the choice head picks from: the straight line (index 0, when
+    /// [`Self::straight_line_candidate`]) and then the hypotheses.
+    pub fn candidates(&self) -> usize {
+        self.hypotheses + self.straight_line_candidate as usize
     }
 
     /// Multiply-adds of one forward pass (convolutions and linear layers).
@@ -160,7 +202,7 @@ impl NetworkConfig {
             total += width * h;
             width = h;
         }
-        let (f, s, q) = self.head_outputs();
-        total + width * (f + s + q)
+        let (f, s, q, c) = self.head_outputs();
+        total + width * (f + s + q + c)
     }
 }

@@ -19,8 +19,11 @@ pub struct RawOutput {
     pub feasibility_logit: f32,
     /// Sigmoid of the time head, N values.
     pub s: Vec<f32>,
-    /// Normalized path points, N x 7 row-major.
+    /// Normalized path points of the K hypotheses, K x N x 7 row-major.
     pub q: Vec<f32>,
+    /// Choice logits over the candidates (see [`crate::model::Prediction::choice_logits`]);
+    /// empty with a single candidate.
+    pub choice: Vec<f32>,
 }
 
 /// Named f32 tensors read from a safetensors file.
@@ -340,12 +343,16 @@ impl HotNetwork {
             mlp.push(Dense::load(w, &format!("mlp.{l}"), width, h)?);
             width = h;
         }
-        let (f, s, q) = config.head_outputs();
-        let heads = Dense::concat(&[
+        let (f, s, q, choice) = config.head_outputs();
+        let mut heads = vec![
             Dense::load(w, "head_feasibility", width, f)?,
             Dense::load(w, "head_s", width, s)?,
             Dense::load(w, "head_q", width, q)?,
-        ]);
+        ];
+        if choice > 0 {
+            heads.push(Dense::load(w, "head_choice", width, choice)?);
+        }
+        let heads = Dense::concat(&heads);
         Ok(HotNetwork { config: config.clone(), context_stem, residual, map, mlp, heads })
     }
 
@@ -435,18 +442,25 @@ impl HotNetwork {
         let src: &[f32] = if self.mlp.len() % 2 == 1 { h0 } else { h1 };
         self.heads.forward(src, &mut ws.heads, false);
         // The q head is an offset from the straight line q_init -> q_goal (see the burn model).
-        let (n, dof) = (cfg.n_points, cfg.context_cols);
+        let (n, dof, k) = (cfg.n_points, cfg.context_cols, cfg.hypotheses);
         out.feasibility_logit = ws.heads[0];
         out.s.resize(n, 0.0);
-        out.q.resize(n * dof, 0.0);
+        out.q.resize(k * n * dof, 0.0);
         for i in 0..n {
             out.s[i] = sigmoid(ws.heads[1 + i]);
-            let f = i as f32 / (n - 1) as f32;
-            for j in 0..dof {
-                let line = context[j] + (context[dof + j] - context[j]) * f;
-                out.q[i * dof + j] = line + ws.heads[1 + n + i * dof + j];
+        }
+        let deltas = &ws.heads[1 + n..1 + n + k * n * dof];
+        for (q, delta) in out.q.chunks_exact_mut(n * dof).zip(deltas.chunks_exact(n * dof)) {
+            for i in 0..n {
+                let f = i as f32 / (n - 1) as f32;
+                for j in 0..dof {
+                    let line = context[j] + (context[dof + j] - context[j]) * f;
+                    q[i * dof + j] = line + delta[i * dof + j];
+                }
             }
         }
+        out.choice.clear();
+        out.choice.extend_from_slice(&ws.heads[1 + n + k * n * dof..]);
     }
 }
 
@@ -475,7 +489,7 @@ fn adaptive_average_pool(input: &[f32], channels: usize, (h, w): (usize, usize),
 
 impl RawOutput {
     pub fn new() -> RawOutput {
-        RawOutput { feasibility_logit: 0.0, s: Vec::new(), q: Vec::new() }
+        RawOutput { feasibility_logit: 0.0, s: Vec::new(), q: Vec::new(), choice: Vec::new() }
     }
 }
 

@@ -2,8 +2,18 @@
 //! L = w_f L_f + w_s L_s + w_q L_q + w_g L_g + w_qd L_qd, with w_f = w_s = w_g = 1 and
 //! w_q = w_qd = 5. Configurations are compared normalized by the joint limits ([-1, 1]), so
 //! every joint weighs the same.
-use burn::tensor::activation::log_sigmoid;
-use burn::tensor::Tensor;
+//!
+//! With several path hypotheses the path terms (L_q, L_g, L_qd) are relaxed winner-takes-all:
+//! each sample's hypothesis with the smallest weighted path loss is its winner and gets
+//! 1 - epsilon of the sample's path loss, the others share epsilon (so none stops learning).
+//! With several candidates a sixth term L_c, the cross-entropy of the choice head on feasible
+//! samples, teaches which one to execute: the straight line where the label is one (the
+//! expert went straight), else the winning hypothesis. The straight line never takes a
+//! label's path loss away from the hypotheses: competing by distance, it would win the blocked
+//! queries while the hypotheses are still untrained, and they would never learn detours. With
+//! one hypothesis and no straight-line candidate this is exactly the paper's loss.
+use burn::tensor::activation::{log_sigmoid, log_softmax};
+use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use crate::model::Prediction;
@@ -19,11 +29,29 @@ pub struct LossWeights {
     /// ~98 % of random-boxes-v1 queries feasible; without a class weight the head learns to
     /// say "feasible" always. 1 gives the plain BCE of the paper.
     pub infeasible_class: f64,
+    /// Weight of the choice head's cross-entropy (only with several candidates).
+    #[serde(default = "unit")]
+    pub choice: f64,
 }
+
+fn unit() -> f64 {
+    1.0
+}
+
+/// Share of a sample's path loss that the hypotheses other than its winner get.
+pub const RELAXED_WTA_EPSILON: f64 = 0.05;
 
 impl Default for LossWeights {
     fn default() -> Self {
-        LossWeights { feasibility: 1.0, times: 1.0, points: 5.0, goal: 1.0, differences: 5.0, infeasible_class: 1.0 }
+        LossWeights {
+            feasibility: 1.0,
+            times: 1.0,
+            points: 5.0,
+            goal: 1.0,
+            differences: 5.0,
+            infeasible_class: 1.0,
+            choice: 1.0,
+        }
     }
 }
 
@@ -39,7 +67,8 @@ pub struct Targets {
     pub q_goal: Tensor<2>,
 }
 
-/// The five terms and their weighted sum (scalar tensors, shape [1]).
+/// The terms and their weighted sum (scalar tensors, shape [1]); the path terms are the
+/// winner-weighted ones, `choice` is 0 with a single candidate.
 #[derive(Debug, Clone)]
 pub struct LossTerms {
     pub feasibility: Tensor<1>,
@@ -47,7 +76,10 @@ pub struct LossTerms {
     pub points: Tensor<1>,
     pub goal: Tensor<1>,
     pub differences: Tensor<1>,
+    pub choice: Tensor<1>,
     pub total: Tensor<1>,
+    /// Each sample's winning candidate (index into the choice logits' candidates).
+    pub winners: Vec<usize>,
 }
 
 /// Binary cross-entropy on logits (numerically stable through log-sigmoid), mean over the
@@ -58,19 +90,97 @@ pub fn bce_with_logits(logit: Tensor<2>, target: Tensor<2>, w_neg: f64) -> Tenso
     (positive + negative).neg().mean()
 }
 
+/// Per-sample, per-hypothesis path errors of `q` [B, K, N, 7] against the targets: mean
+/// squared point error, goal error of the last point, and difference error, each [B, K].
+fn path_errors(q: Tensor<4>, target: &Targets) -> [Tensor<2>; 3] {
+    let [batch, k, n, dof] = q.dims();
+    let per_sample = |x: Tensor<4>| -> Tensor<2> { x.mean_dim(3).mean_dim(2).reshape([batch, k]) };
+    let tq: Tensor<4> = target.q.clone().unsqueeze_dim(1);
+    let points = per_sample((q.clone() - tq.clone()).square());
+    let goal: Tensor<4> = target.q_goal.clone().reshape([batch, 1, 1, dof]);
+    let goal = per_sample((q.clone().narrow(2, n - 1, 1) - goal).square());
+    let diff = |q: Tensor<4>| q.clone().narrow(2, 1, n - 1) - q.narrow(2, 0, n - 1);
+    let differences = per_sample((diff(q) - diff(tq)).square());
+    [points, goal, differences]
+}
+
+fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().as_slice::<f32>().expect("f32 tensor").to_vec()
+}
+
+/// Whether each label [B, N, 7] is a straight line: every point on the segment from its first
+/// to its last point (within 1e-5 in normalized units; padded and subdivided layouts alike).
+fn straight_labels(q: &Tensor<3>) -> Vec<bool> {
+    let [batch, n, dof] = q.dims();
+    let v = values(q.clone());
+    (0..batch)
+        .map(|b| {
+            let point = |i: usize| &v[(b * n + i) * dof..(b * n + i + 1) * dof];
+            let (a, z) = (point(0), point(n - 1));
+            let axis: Vec<f32> = z.iter().zip(a).map(|(z, a)| z - a).collect();
+            let len2: f32 = axis.iter().map(|x| x * x).sum();
+            (1..n - 1).all(|i| {
+                let p = point(i);
+                let t = if len2 > 0.0 {
+                    (p.iter().zip(a).zip(&axis).map(|((p, a), d)| (p - a) * d).sum::<f32>() / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                p.iter().zip(a).zip(&axis).map(|((p, a), d)| (p - a - t * d).powi(2)).sum::<f32>() <= 1e-10
+            })
+        })
+        .collect()
+}
+
 pub fn loss(pred: &Prediction, target: &Targets, w: &LossWeights) -> LossTerms {
-    let [batch, n, dof] = pred.q.dims();
+    let [batch, k, _, _] = pred.q.dims();
+    let device = pred.q.device();
     let feasibility = bce_with_logits(pred.feasibility_logit.clone(), target.feasible.clone(), w.infeasible_class);
     let times = (pred.s.clone() - target.s.clone()).square().mean();
-    let points = (pred.q.clone() - target.q.clone()).square().mean();
-    let last: Tensor<2> = pred.q.clone().narrow(1, n - 1, 1).reshape([batch, dof]);
-    let goal = (last - target.q_goal.clone()).square().mean();
-    let diff = |q: &Tensor<3>| q.clone().narrow(1, 1, n - 1) - q.clone().narrow(1, 0, n - 1);
-    let differences = (diff(&pred.q) - diff(&target.q)).square().mean();
+    let weighted = |[p, g, d]: &[Tensor<2>; 3]| p.clone() * w.points + g.clone() * w.goal + d.clone() * w.differences;
+    let errors = path_errors(pred.q.clone(), target);
+    let learned = values(weighted(&errors));
+    let straight = pred.choice_logits.as_ref().is_some_and(|c| c.dims()[1] == k + 1);
+    let labels_straight = if straight { straight_labels(&target.q) } else { vec![false; batch] };
+    // Winners and the per-hypothesis share of each sample's path loss.
+    let mut winners = Vec::with_capacity(batch);
+    let mut share = vec![0.0f32; batch * k];
+    let eps = RELAXED_WTA_EPSILON;
+    for b in 0..batch {
+        let row = &learned[b * k..(b + 1) * k];
+        let best = (0..k).min_by(|&i, &j| row[i].total_cmp(&row[j])).expect("k >= 1");
+        let row_share = &mut share[b * k..(b + 1) * k];
+        if k == 1 {
+            row_share[0] = 1.0;
+        } else {
+            row_share.fill((eps / (k - 1) as f64) as f32);
+            row_share[best] = (1.0 - eps) as f32;
+        }
+        winners.push(if labels_straight[b] { 0 } else { best + straight as usize });
+    }
+    let share = Tensor::<2>::from_data(TensorData::new(share, [batch, k]), &device);
+    let [points, goal, differences] = errors.map(|e| (e * share.clone()).sum() / batch as f64);
+    let choice = match &pred.choice_logits {
+        Some(logits) => {
+            let c = logits.dims()[1];
+            let feasible = values(target.feasible.clone());
+            let mut one_hot = vec![0.0f32; batch * c];
+            for (b, &winner) in winners.iter().enumerate() {
+                if feasible[b] > 0.5 {
+                    one_hot[b * c + winner] = 1.0;
+                }
+            }
+            let count = feasible.iter().filter(|&&f| f > 0.5).count().max(1);
+            let one_hot = Tensor::<2>::from_data(TensorData::new(one_hot, [batch, c]), &device);
+            (log_softmax(logits.clone(), 1) * one_hot).sum().neg() / count as f64
+        }
+        None => Tensor::<1>::zeros([1], &device),
+    };
     let total = feasibility.clone() * w.feasibility
         + times.clone() * w.times
         + points.clone() * w.points
         + goal.clone() * w.goal
-        + differences.clone() * w.differences;
-    LossTerms { feasibility, times, points, goal, differences, total }
+        + differences.clone() * w.differences
+        + choice.clone() * w.choice;
+    LossTerms { feasibility, times, points, goal, differences, choice, total, winners }
 }

@@ -57,8 +57,14 @@ pub struct Prediction {
     pub feasibility_logit: Tensor<2>,
     /// Path-point times in (0, 1), [B, N] (before sorting/pinning).
     pub s: Tensor<2>,
-    /// Path points normalized by the joint limits, [B, N, 7].
-    pub q: Tensor<3>,
+    /// Path hypotheses normalized by the joint limits, [B, K, N, 7].
+    pub q: Tensor<4>,
+    /// The straight line q_init -> q_goal at the N points, [B, N, 7] (the hypotheses are
+    /// offsets from it, and it is itself a candidate when the configuration says so).
+    pub line: Tensor<3>,
+    /// Choice logits over the candidates (straight line first when it is one, then the K
+    /// hypotheses), [B, C]; None with a single candidate.
+    pub choice_logits: Option<Tensor<2>>,
 }
 
 #[derive(Module, Debug)]
@@ -72,7 +78,9 @@ pub struct FlashPlanNet {
     pub head_feasibility: Linear,
     pub head_s: Linear,
     pub head_q: Linear,
+    pub head_choice: Option<Linear>,
     pub n_points: usize,
+    pub hypotheses: usize,
     pub dof: usize,
 }
 
@@ -108,7 +116,7 @@ impl FlashPlanNet {
                 layer
             })
             .collect();
-        let (f, s, q) = config.head_outputs();
+        let (f, s, q, choice) = config.head_outputs();
         FlashPlanNet {
             context_stem: ConvBlock::new(1, c, 1, device),
             residual,
@@ -119,7 +127,9 @@ impl FlashPlanNet {
             head_feasibility: LinearConfig::new(width, f).init(device),
             head_s: LinearConfig::new(width, s).init(device),
             head_q: LinearConfig::new(width, q).init(device),
+            head_choice: (choice > 0).then(|| LinearConfig::new(width, choice).init(device)),
             n_points: config.n_points,
+            hypotheses: config.hypotheses,
             dof: config.context_cols,
         }
     }
@@ -127,7 +137,8 @@ impl FlashPlanNet {
     /// context: [B, 1, rows, 7]; grid: [B, 1, G, G].
     ///
     /// The q head predicts offsets from the straight line between q_init and q_goal (rows 0
-    /// and 1 of the context): path point i = q_init + (q_goal - q_init) i / (N - 1) + delta_i.
+    /// and 1 of the context): path point i of hypothesis k is
+    /// q_init + (q_goal - q_init) i / (N - 1) + delta_ki.
     /// A skip connection from input to output, so the network learns the detour, not the
     /// endpoints; its last point is still its own prediction (the goal error is reported).
     pub fn forward(&self, context: Tensor<4>, grid: Tensor<4>) -> Prediction {
@@ -152,12 +163,15 @@ impl FlashPlanNet {
         let q_goal: Tensor<3> = endpoints.narrow(1, dof, dof).reshape([batch, 1, dof]);
         let fractions: Vec<f32> = (0..n).map(|i| i as f32 / (n - 1) as f32).collect();
         let fractions: Tensor<3> = Tensor::<1>::from_floats(fractions.as_slice(), &h.device()).reshape([1, n, 1]);
-        let line = q_init.clone() + (q_goal - q_init) * fractions;
-        let delta: Tensor<3> = self.head_q.forward(h.clone()).reshape([batch, n, dof]);
+        let line: Tensor<3> = q_init.clone() + (q_goal - q_init) * fractions;
+        let delta: Tensor<4> = self.head_q.forward(h.clone()).reshape([batch, self.hypotheses, n, dof]);
+        let q = delta + line.clone().unsqueeze_dim::<4>(1);
         Prediction {
             feasibility_logit: self.head_feasibility.forward(h.clone()),
+            choice_logits: self.head_choice.as_ref().map(|head| head.forward(h.clone())),
             s: sigmoid(self.head_s.forward(h)),
-            q: line + delta,
+            q,
+            line,
         }
     }
 }
@@ -178,6 +192,7 @@ impl FlashPlanNet {
             feasibility_logit: read(p.feasibility_logit.into_data())[0],
             s: read(p.s.into_data()),
             q: read(p.q.into_data()),
+            choice: p.choice_logits.map(|c| read(c.into_data())).unwrap_or_default(),
         }
     }
 }

@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use flashplan_dataset::encoding::{denormalize, encode_context, encode_grid_into};
 use flashplan_planning::path::{length, CurveKind};
+use flashplan_planning::space::StateSpace;
 use flashplan_planning::{PlanError, PlanRequest, PlanResult, PlanStatus, QueryPlanner};
 use flashplan_robot::{JointVector, RobotModel, DOF};
 use flashplan_scene::CollisionChecker;
@@ -18,12 +19,35 @@ use crate::NetworkError;
 pub struct Trajectory {
     /// The feasibility head's score in [0, 1].
     pub feasibility: f64,
-    /// Sorted, clamped to [0, 1], s_1 = 0, s_N = 1.
+    /// Sorted, clamped to [0, 1], s_1 = 0, s_N = 1 (evenly spread on the straight line).
     pub s: Vec<f64>,
-    /// Path points in rad, q_1 = q_init and q_N = q_goal pinned.
+    /// Path points in rad of the chosen candidate, q_1 = q_init and q_N = q_goal pinned.
     pub q: Vec<JointVector>,
-    /// |q_N - q_goal| (Euclidean, rad) of the network's own last point, before pinning.
+    /// |q_N - q_goal| (Euclidean, rad) of the best-scored hypothesis's own last point, before
+    /// pinning (the straight line has no error of its own, so it is never the one measured).
     pub raw_goal_error: f64,
+    /// What was chosen.
+    pub candidate: Candidate,
+    /// The other candidates, best-scored first, pinned like `q` (empty for a single-candidate
+    /// model): what a verifying planner tries next when `q` collides.
+    pub alternatives: Vec<CandidatePath>,
+}
+
+/// One candidate of a prediction, post-processed like [`Trajectory::q`] and [`Trajectory::s`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct CandidatePath {
+    pub candidate: Candidate,
+    pub s: Vec<f64>,
+    pub q: Vec<JointVector>,
+}
+
+/// Which candidate path a prediction executes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Candidate {
+    /// The exact straight line q_init -> q_goal.
+    StraightLine,
+    /// Hypothesis k of the q head.
+    Hypothesis(usize),
 }
 
 /// Score threshold of "predicted feasible".
@@ -36,20 +60,88 @@ pub const FEASIBLE_THRESHOLD: f64 = 0.5;
 pub const EXECUTED_CURVE: CurveKind = CurveKind::Polyline;
 
 /// Sorts and clamps the times (s_1 = 0, s_N = 1; the path order is the index order, so q is
-/// not permuted), denormalizes the points and pins the endpoints.
-pub fn post_process(robot: &RobotModel, raw: &RawOutput, q_init: &JointVector, q_goal: &JointVector) -> Trajectory {
+/// not permuted), picks the candidate (the straight line when the choice head gives it at least
+/// `line_threshold`, else the likeliest hypothesis; the only one of a single-candidate model),
+/// denormalizes the points and pins the endpoints.
+pub fn post_process(
+    robot: &RobotModel,
+    raw: &RawOutput,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    line_threshold: f64,
+) -> Trajectory {
+    let n = raw.s.len();
+    let hypotheses = raw.q.len() / (n * DOF);
+    let straight = raw.choice.len() == hypotheses + 1;
+    // Candidates in choice order: index 0 is the straight line when there is one. It goes
+    // first when its probability reaches the threshold (the choice head was taught "the expert
+    // went straight" against "it detoured along hypothesis k", so the detour's probability is
+    // split among the hypotheses and a plain arg-max would favour the line), else last.
+    let mut order: Vec<usize> = (straight as usize..raw.choice.len().max(1)).collect();
+    order.sort_by(|&a, &b| raw.choice[b].total_cmp(&raw.choice[a]));
+    if straight {
+        let max = raw.choice.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let total: f32 = raw.choice.iter().map(|&c| (c - max).exp()).sum();
+        let line_first = ((raw.choice[0] - max).exp() / total) as f64 >= line_threshold;
+        order.insert(if line_first { 0 } else { order.len() }, 0);
+    }
+    let candidate = |c: usize| match (straight, c) {
+        (true, 0) => Candidate::StraightLine,
+        (true, c) => Candidate::Hypothesis(c - 1),
+        (false, c) => Candidate::Hypothesis(c),
+    };
+    let points = |c: Candidate| -> Vec<JointVector> {
+        match c {
+            Candidate::StraightLine => {
+                (0..n).map(|i| StateSpace::interpolate(q_init, q_goal, i as f64 / (n - 1) as f64)).collect()
+            }
+            Candidate::Hypothesis(k) => raw.q[k * n * DOF..(k + 1) * n * DOF]
+                .chunks_exact(DOF)
+                .map(|c| denormalize(robot, &std::array::from_fn(|j| c[j])))
+                .collect(),
+        }
+    };
+    let best_hypothesis = order.iter().map(|&c| candidate(c)).find(|c| *c != Candidate::StraightLine);
+    let raw_goal_error = best_hypothesis.map_or(0.0, |c| {
+        let q = points(c);
+        q[n - 1].iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt()
+    });
+    let mut pinned: Vec<CandidatePath> = order
+        .iter()
+        .map(|&c| {
+            let candidate = candidate(c);
+            let mut q = points(candidate);
+            q[0] = *q_init;
+            q[n - 1] = *q_goal;
+            let s = if candidate == Candidate::StraightLine { even_times(n) } else { predicted_times(raw) };
+            CandidatePath { candidate, s, q }
+        })
+        .collect();
+    let CandidatePath { candidate: chosen, s, q } = pinned.remove(0);
+    let logit = raw.feasibility_logit as f64;
+    Trajectory {
+        feasibility: 1.0 / (1.0 + (-logit).exp()),
+        s,
+        q,
+        raw_goal_error,
+        candidate: chosen,
+        alternatives: pinned,
+    }
+}
+
+/// The time head's output sorted and clamped, s_1 = 0, s_N = 1.
+pub fn predicted_times(raw: &RawOutput) -> Vec<f64> {
     let n = raw.s.len();
     let mut s: Vec<f64> = raw.s.iter().map(|&v| (v as f64).clamp(0.0, 1.0)).collect();
     s.sort_by(f64::total_cmp);
     s[0] = 0.0;
     s[n - 1] = 1.0;
-    let mut q: Vec<JointVector> =
-        raw.q.chunks_exact(DOF).map(|c| denormalize(robot, &std::array::from_fn(|j| c[j]))).collect();
-    let raw_goal_error = q[n - 1].iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
-    q[0] = *q_init;
-    q[n - 1] = *q_goal;
-    let logit = raw.feasibility_logit as f64;
-    Trajectory { feasibility: 1.0 / (1.0 + (-logit).exp()), s, q, raw_goal_error }
+    s
+}
+
+/// N evenly spread times (those of a straight line by arc length).
+pub fn even_times(n: usize) -> Vec<f64> {
+    (0..n).map(|i| i as f64 / (n - 1) as f64).collect()
 }
 
 /// The learned planner: the model is loaded once; a query costs encode + forward +
@@ -61,6 +153,8 @@ pub struct LearnedPlanner {
     ws: Workspace,
     raw: RawOutput,
     grid: Vec<f32>,
+    /// Probability from which the straight-line candidate is executed (the model's own).
+    line_threshold: f64,
     /// The last prediction (for callers that want the raw goal error).
     pub last: Option<Trajectory>,
 }
@@ -88,11 +182,21 @@ impl LearnedPlanner {
         let mut raw = RawOutput::new();
         let context = vec![0.0; card.network.context_rows * card.network.context_cols];
         net.forward(&context, &grid, &mut ws, &mut raw);
-        Ok(LearnedPlanner { robot: robot.clone(), net, card, ws, raw, grid, last: None })
+        let line_threshold = card.network.straight_line_threshold;
+        Ok(LearnedPlanner { robot: robot.clone(), net, card, ws, raw, grid, line_threshold, last: None })
     }
 
     pub fn card(&self) -> &ModelCard {
         &self.card
+    }
+
+    /// Overrides the model's straight-line threshold (for tuning it on a validation split).
+    pub fn set_straight_line_threshold(&mut self, threshold: f64) -> Result<(), NetworkError> {
+        if !(threshold > 0.0 && threshold <= 1.0) {
+            return Err(NetworkError::Config(format!("straight-line threshold {threshold} must be in (0, 1]")));
+        }
+        self.line_threshold = threshold;
+        Ok(())
     }
 
     pub fn network(&self) -> &HotNetwork {
@@ -106,7 +210,8 @@ impl LearnedPlanner {
         q_init: &JointVector,
         q_goal: &JointVector,
     ) -> Result<Trajectory, NetworkError> {
-        predict_with(&self.robot, &self.net, checker, q_init, q_goal, (&mut self.ws, &mut self.raw, &mut self.grid))
+        let buffers = (&mut self.ws, &mut self.raw, &mut self.grid);
+        predict_with(&self.robot, &self.net, self.line_threshold, checker, q_init, q_goal, buffers)
     }
 
     /// Many queries at once (all cores, one workspace per worker); `scenes[k]` holds the
@@ -122,7 +227,7 @@ impl LearnedPlanner {
             .map_init(
                 || (self.net.workspace(), RawOutput::new(), vec![0.0f32; self.grid.len()]),
                 |(ws, raw, grid), ((q_init, q_goal), checker)| {
-                    predict_with(&self.robot, &self.net, checker, q_init, q_goal, (ws, raw, grid))
+                    predict_with(&self.robot, &self.net, self.line_threshold, checker, q_init, q_goal, (ws, raw, grid))
                 },
             )
             .collect()
@@ -133,6 +238,7 @@ impl LearnedPlanner {
 fn predict_with(
     robot: &RobotModel,
     net: &HotNetwork,
+    line_threshold: f64,
     checker: &CollisionChecker,
     q_init: &JointVector,
     q_goal: &JointVector,
@@ -142,7 +248,7 @@ fn predict_with(
         encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
     encode_grid_into(checker.boxes(), grid);
     net.forward(context.as_flattened(), grid, ws, raw);
-    Ok(post_process(robot, raw, q_init, q_goal))
+    Ok(post_process(robot, raw, q_init, q_goal, line_threshold))
 }
 
 impl QueryPlanner for LearnedPlanner {

@@ -104,24 +104,29 @@ impl Tensors {
         (context, grid, targets)
     }
 
-    /// The collision term of the samples at `idx` for predicted points `q`: its mean cost, and
-    /// the weighted surrogate whose gradient is the cost's (None when the term is off).
+    /// The collision term of the samples at `idx` for predicted hypotheses `q` [B, K, N, 7]: the
+    /// mean cost per hypothesis, and the weighted surrogate whose gradient is the cost's (None
+    /// when the term is off). The mean over hypotheses keeps the term's pull on the shared
+    /// layers that of one path: weighted in full per hypothesis, 3 hypotheses at weight 300
+    /// left the feasibility head at "always feasible" after 7 epochs, as weight 1000 did with one.
     fn collision_term(
         &self,
         robot: &RobotModel,
         idx: &[usize],
-        q: &Tensor<3>,
+        q: &Tensor<4>,
         config: &CollisionLoss,
         device: &Device,
     ) -> (f64, Option<Tensor<1>>) {
         if config.weight == 0.0 {
             return (0.0, None);
         }
+        let hypotheses = q.dims()[1];
         let data = q.clone().into_data();
         let values = data.as_slice::<f32>().expect("f32 path points");
-        let scenes: Vec<&SampleScene> = idx.iter().map(|&i| &self.scenes[i]).collect();
+        let scenes: Vec<&SampleScene> =
+            idx.iter().flat_map(|&i| std::iter::repeat_n(&self.scenes[i], hypotheses)).collect();
         let (cost, grad) = collision_cost(robot, self.floor_z, &scenes, values, config);
-        let g = Tensor::<3>::from_data(TensorData::new(grad, q.dims()), device);
+        let g = Tensor::<4>::from_data(TensorData::new(grad, q.dims()), device);
         (cost, Some((q.clone() * g).sum() * config.weight))
     }
 }
@@ -154,6 +159,8 @@ pub struct Metrics {
     pub differences: f64,
     /// Mean penetration cost of the collision term (unweighted; 0 when it is off).
     pub collision: f64,
+    /// Cross-entropy of the choice head (0 with a single candidate).
+    pub choice: f64,
     pub accuracy: f64,
     #[serde(skip)]
     samples: usize,
@@ -177,6 +184,7 @@ impl Metrics {
         self.points += scalar(&terms.points) * w;
         self.goal += scalar(&terms.goal) * w;
         self.differences += scalar(&terms.differences) * w;
+        self.choice += scalar(&terms.choice) * w;
         let data = logits.to_data();
         let logits = data.as_slice::<f32>().expect("f32 logits");
         self.correct += logits.iter().zip(feasible).filter(|(l, y)| (**l >= 0.0) == (**y > 0.5)).count();
@@ -193,6 +201,7 @@ impl Metrics {
             &mut self.goal,
             &mut self.differences,
             &mut self.collision,
+            &mut self.choice,
         ] {
             *v /= n;
         }
@@ -210,14 +219,14 @@ pub struct EpochRow {
     pub seconds: f64,
 }
 
-pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_collision_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_collision_loss,val_accuracy,seconds";
+pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_collision_loss,train_choice_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_collision_loss,val_choice_loss,val_accuracy,seconds";
 
 impl EpochRow {
     pub fn csv(&self) -> String {
         let m = |m: &Metrics| {
             format!(
-                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
-                m.loss, m.feasibility, m.times, m.points, m.goal, m.differences, m.collision, m.accuracy
+                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
+                m.loss, m.feasibility, m.times, m.points, m.goal, m.differences, m.collision, m.choice, m.accuracy
             )
         };
         format!("{},{},{},{:.2}", self.epoch, m(&self.train), m(&self.val), self.seconds)

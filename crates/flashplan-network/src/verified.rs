@@ -7,7 +7,9 @@
 //!    it is valid for most random queries: the network's inference is spent where it is not;
 //! 1. `network`: the prediction on the learned planner's executed curve, the rest-to-rest
 //!    polyline through the predicted points (which stays on its straight segments), densely
-//!    validated with the joint limits, whatever the feasibility head says;
+//!    validated with the joint limits, whatever the feasibility head says; with a
+//!    multi-hypothesis model the other hypotheses follow in the choice head's order
+//!    (`network_alternative`);
 //! 2. `local_repair`: keep the prediction's valid prefix and suffix (the path points up to
 //!    the first bad segment, and back from the goal to the last one) and re-plan between them
 //!    with RRT-Connect whose two trees start as those chains: the gap between the nearest
@@ -31,7 +33,7 @@ use flashplan_planning::{plan_uncertified, PlanError, PlanRequest, PlanResult, P
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::CollisionChecker;
 
-use crate::planner::{LearnedPlanner, EXECUTED_CURVE};
+use crate::planner::{Candidate, CandidatePath, LearnedPlanner, EXECUTED_CURVE};
 use crate::store::ModelSource;
 use crate::NetworkError;
 
@@ -218,21 +220,22 @@ impl QueryPlanner for VerifiedPlanner {
         //    valid less often (docs/NETWORK.md) and costs a full dense check to reject, so
         //    it is not tried on the hot path; `request.simplify` upgrades a valid plan to the
         //    certified spline afterwards.
-        let curve = ExecutedCurve::from_predicted(EXECUTED_CURVE, &predicted.s, &predicted.q);
-        let knots = curve.as_ref().map(|c| c.q.clone()).unwrap_or_else(|_| vec![*q_init, *q_goal]);
-        let ok = curve.is_ok_and(|c| c.is_valid(checker));
+        //    With several candidates, the others follow in the choice head's order (the
+        //    straight line was stage 0); a colliding one is rejected in a few microseconds.
+        let chosen = CandidatePath { candidate: predicted.candidate, s: predicted.s, q: predicted.q };
+        let mut candidates = std::iter::once(chosen)
+            .chain(predicted.alternatives)
+            .filter(|c| c.candidate != Candidate::StraightLine)
+            .enumerate()
+            .peekable();
+        let knots = candidates.peek().map_or_else(|| vec![*q_init, *q_goal], |(_, c)| c.q.clone());
+        let valid = candidates.find(|(_, c)| {
+            ExecutedCurve::from_predicted(EXECUTED_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
+        });
         stages.lap("network_check");
-        if ok {
-            return Ok(finish_solved(
-                result,
-                stages,
-                "network",
-                predicted.q,
-                Some(predicted.s),
-                EXECUTED_CURVE,
-                checker,
-                request,
-            ));
+        if let Some((rank, c)) = valid {
+            let stage = if rank == 0 { "network" } else { "network_alternative" };
+            return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), EXECUTED_CURVE, checker, request));
         }
         // 2. Local repair, 3. fallback, while time is left.
         // Planned paths are valid by construction (`planned`).

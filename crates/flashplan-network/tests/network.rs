@@ -101,7 +101,10 @@ fn hot_path_matches_burn_within_1e4() {
     let (ctx, grid) = random_inputs(&mut rng, 8, &cfg);
     let pred = burn_forward(&model, &cfg, &ctx, &grid, &device);
     let (logits, s, q) = (values(&pred.feasibility_logit), values(&pred.s), values(&pred.q));
+    let choice = values(pred.choice_logits.as_ref().expect("the default layout has a choice head"));
     let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid * cfg.grid);
+    let (qn, cn) = (cfg.hypotheses * 56, cfg.candidates());
+    assert!(cfg.hypotheses > 1 && cn == cfg.hypotheses + 1, "exercise several hypotheses and the straight line");
     let mut worst = 0.0f32;
     for b in 0..8 {
         hot.forward(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &mut ws, &mut out);
@@ -109,7 +112,10 @@ fn hot_path_matches_burn_within_1e4() {
         for (x, y) in out.s.iter().zip(&s[b * 8..(b + 1) * 8]) {
             worst = worst.max((x - y).abs());
         }
-        for (x, y) in out.q.iter().zip(&q[b * 56..(b + 1) * 56]) {
+        assert_eq!((out.q.len(), out.choice.len()), (qn, cn));
+        for (x, y) in
+            out.q.iter().zip(&q[b * qn..(b + 1) * qn]).chain(out.choice.iter().zip(&choice[b * cn..(b + 1) * cn]))
+        {
             worst = worst.max((x - y).abs());
         }
     }
@@ -147,11 +153,14 @@ fn loss_terms_match_hand_computed_values() {
     let device = flashplan_network::device();
     let t2 = |v: Vec<f32>, s: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, s), &device);
     let t3 = |v: Vec<f32>, s: [usize; 3]| Tensor::<3>::from_data(TensorData::new(v, s), &device);
-    // Batch 1, N = 2, 7 joints.
+    let t4 = |v: Vec<f32>, s: [usize; 4]| Tensor::<4>::from_data(TensorData::new(v, s), &device);
+    // Batch 1, one hypothesis, N = 2, 7 joints.
     let pred = Prediction {
         feasibility_logit: t2(vec![0.0], [1, 1]),
         s: t2(vec![0.1, 0.9], [1, 2]),
-        q: t3((0..14).map(|i| i as f32 * 0.1).collect(), [1, 2, 7]),
+        q: t4((0..14).map(|i| i as f32 * 0.1).collect(), [1, 1, 2, 7]),
+        line: t3(vec![0.0; 14], [1, 2, 7]),
+        choice_logits: None,
     };
     let targets = Targets {
         feasible: t2(vec![1.0], [1, 1]),
@@ -172,10 +181,69 @@ fn loss_terms_match_hand_computed_values() {
     let total =
         v(&terms.feasibility) + v(&terms.times) + 5.0 * v(&terms.points) + v(&terms.goal) + 5.0 * v(&terms.differences);
     close(v(&terms.total), total);
+    assert_eq!(v(&terms.choice), 0.0, "no choice term with a single candidate");
     // The infeasible-class weight scales only the negative samples' BCE.
     let bce = bce_with_logits(t2(vec![2.0, 2.0], [2, 1]), t2(vec![1.0, 0.0], [2, 1]), 3.0);
     let expected = ((1.0 + (-2.0f64).exp()).ln() + 3.0 * (1.0 + 2.0f64.exp()).ln()) / 2.0;
     close(v(&bce), expected);
+}
+
+#[test]
+fn winner_takes_all_fits_the_nearest_hypothesis_and_teaches_the_choice() {
+    use flashplan_network::loss::RELAXED_WTA_EPSILON;
+    let device = flashplan_network::device();
+    let t2 = |v: Vec<f32>, s: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, s), &device);
+    let t3 = |v: Vec<f32>, s: [usize; 3]| Tensor::<3>::from_data(TensorData::new(v, s), &device);
+    let t4 = |v: Vec<f32>, s: [usize; 4]| Tensor::<4>::from_data(TensorData::new(v, s), &device);
+    // N = 3, every joint alike: a path is (0, m, 0) by its middle value m. Hypotheses m = 0.2
+    // and m = -0.5, the straight line m = 0 is candidate 0. Labels: sample 0 detours to -0.4
+    // (hypothesis 1 wins), sample 1 is straight (the line is the choice; hypothesis 0 is
+    // nearer and takes the path loss), sample 2 detours to 0.3 but is infeasible (no choice term).
+    let path = |m: f32| [vec![0.0f32; 7], vec![m; 7], vec![0.0; 7]].concat();
+    let q: Vec<f32> = (0..3).flat_map(|_| [path(0.2), path(-0.5)].concat()).collect();
+    let targets = Targets {
+        feasible: t2(vec![1.0, 1.0, 0.0], [3, 1]),
+        s: t2([0.0, 0.5, 1.0].repeat(3), [3, 3]),
+        q: t3([path(-0.4), path(0.0), path(0.3)].concat(), [3, 3, 7]),
+        q_goal: t2(vec![0.0; 21], [3, 7]),
+    };
+    // Choice logits (line, h0, h1): sample 0 (0, 0, ln 2), sample 1 all equal.
+    let pred = Prediction {
+        feasibility_logit: t2(vec![0.0; 3], [3, 1]),
+        s: t2([0.0, 0.5, 1.0].repeat(3), [3, 3]),
+        q: t4(q, [3, 2, 3, 7]),
+        line: t3(vec![0.0; 63], [3, 3, 7]),
+        choice_logits: Some(t2(vec![0.0, 0.0, 2f32.ln(), 0.0, 0.0, 0.0, 5.0, -5.0, 0.0], [3, 3])),
+    };
+    let terms = loss(&pred, &targets, &LossWeights::default());
+    assert_eq!(terms.winners, vec![2, 0, 1]);
+    let v = |t: &Tensor<1>| values(t)[0] as f64;
+    let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+    // Errors of hypothesis middle h against label middle m: points (h - m)^2 / 3, first
+    // differences (h - m)^2 (both steps), goal 0.
+    let eps = RELAXED_WTA_EPSILON;
+    let labels = [-0.4f64, 0.0, 0.3];
+    let shares = [[eps, 1.0 - eps], [1.0 - eps, eps], [1.0 - eps, eps]];
+    let weighted = |f: &dyn Fn(f64) -> f64| {
+        (0..3).map(|b| (0..2).map(|k| shares[b][k] * f([0.2, -0.5][k] - labels[b])).sum::<f64>()).sum::<f64>() / 3.0
+    };
+    let points = weighted(&|d| d * d / 3.0);
+    let differences = weighted(&|d| d * d);
+    close(v(&terms.points), points);
+    close(v(&terms.differences), differences);
+    close(v(&terms.goal), 0.0);
+    // Cross-entropy against the choices of the two feasible samples.
+    let ce0 = -(2.0f64 / 4.0).ln(); // softmax(0, 0, ln 2)[2] = 2 / 4
+    let ce1 = -(1.0f64 / 3.0).ln();
+    close(v(&terms.choice), (ce0 + ce1) / 2.0);
+    let total = v(&terms.feasibility) + v(&terms.times) + 5.0 * points + 5.0 * differences + v(&terms.choice);
+    close(v(&terms.total), total);
+    // Padded straight labels (the goal repeated) count as straight too.
+    let padded = Targets {
+        q: t3([path(-0.4), [vec![0.0; 7], vec![0.1; 7], vec![0.1; 7]].concat(), path(0.3)].concat(), [3, 3, 7]),
+        ..targets
+    };
+    assert_eq!(loss(&pred, &padded, &LossWeights::default()).winners[1], 0);
 }
 
 #[test]
@@ -210,8 +278,13 @@ fn post_processing_sorts_clamps_and_pins() {
     let q_init = r.ready_configuration;
     let mut q_goal = q_init;
     q_goal[0] += 0.5;
-    let raw = RawOutput { feasibility_logit: 2.0, s: vec![0.3, 0.2, 0.5, 0.4, 0.6, 0.8, 0.7, 0.95], q: vec![0.1; 56] };
-    let t = post_process(&r, &raw, &q_init, &q_goal);
+    let raw = RawOutput {
+        feasibility_logit: 2.0,
+        s: vec![0.3, 0.2, 0.5, 0.4, 0.6, 0.8, 0.7, 0.95],
+        q: vec![0.1; 56],
+        choice: vec![],
+    };
+    let t = post_process(&r, &raw, &q_init, &q_goal, 0.5);
     assert_eq!(t.s[0], 0.0);
     assert_eq!(t.s[7], 1.0);
     assert!(t.s.windows(2).all(|w| w[0] <= w[1]));
@@ -222,6 +295,48 @@ fn post_processing_sorts_clamps_and_pins() {
     let own = flashplan_dataset::encoding::denormalize(&r, &[0.1; 7]);
     let err = own.iter().zip(&q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
     assert!((t.raw_goal_error - err).abs() < 1e-6);
+}
+
+#[test]
+fn post_processing_executes_the_best_scored_candidate_and_keeps_the_others_in_order() {
+    use flashplan_network::Candidate;
+    let r = robot();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 0.5;
+    let mut q = vec![0.1f32; 56];
+    q.extend([-0.2f32; 56]);
+    let s = vec![0.3, 0.2, 0.5, 0.4, 0.6, 0.8, 0.7, 0.95];
+    // Candidates: straight line, hypothesis 0, hypothesis 1.
+    let raw = |choice: Vec<f32>| RawOutput { feasibility_logit: 0.0, s: s.clone(), q: q.clone(), choice };
+    let t = post_process(&r, &raw(vec![3.0, -1.0, 1.0]), &q_init, &q_goal, 0.5);
+    assert_eq!(t.candidate, Candidate::StraightLine);
+    for (i, p) in t.q.iter().enumerate() {
+        let expected = flashplan_planning::space::StateSpace::interpolate(&q_init, &q_goal, i as f64 / 7.0);
+        assert!(p.iter().zip(&expected).all(|(a, b)| (a - b).abs() < 1e-12), "point {i} is off the line");
+    }
+    assert!(t.s.iter().enumerate().all(|(i, &v)| (v - i as f64 / 7.0).abs() < 1e-12), "even times on the line");
+    let order: Vec<Candidate> = t.alternatives.iter().map(|c| c.candidate).collect();
+    assert_eq!(order, vec![Candidate::Hypothesis(1), Candidate::Hypothesis(0)]);
+    let minus = flashplan_dataset::encoding::denormalize(&r, &[-0.2; 7]);
+    assert_eq!(t.alternatives[0].q[3], minus);
+    assert_eq!((t.alternatives[0].q[0], t.alternatives[0].q[7]), (q_init, q_goal));
+    // The raw goal error is the best-scored hypothesis's (1), not the line's zero.
+    let err = minus.iter().zip(&q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+    assert!((t.raw_goal_error - err).abs() < 1e-6);
+    // A hypothesis chosen: its points, the predicted times sorted.
+    let t = post_process(&r, &raw(vec![-3.0, 2.0, 1.0]), &q_init, &q_goal, 0.5);
+    assert_eq!(t.candidate, Candidate::Hypothesis(0));
+    assert_eq!(t.q[4], flashplan_dataset::encoding::denormalize(&r, &[0.1; 7]));
+    assert!(t.s.windows(2).all(|w| w[0] <= w[1]) && t.s[0] == 0.0 && t.s[7] == 1.0);
+    assert_eq!(
+        t.alternatives.iter().map(|c| c.candidate).collect::<Vec<_>>(),
+        vec![Candidate::Hypothesis(1), Candidate::StraightLine]
+    );
+    // The line's logit is the highest but its probability under one half: a detour is likelier.
+    let t = post_process(&r, &raw(vec![1.0, 0.8, 0.8]), &q_init, &q_goal, 0.5);
+    assert_eq!(t.candidate, Candidate::Hypothesis(0));
+    assert_eq!(t.alternatives.last().map(|c| c.candidate), Some(Candidate::StraightLine));
 }
 
 #[test]

@@ -21,6 +21,8 @@ fn small_config() -> NetworkConfig {
         map_channels: vec![4, 4, 4, 4],
         map_pool: 1,
         mlp_hidden: vec![8],
+        hypotheses: 1,
+        straight_line_candidate: false,
         ..NetworkConfig::default_model()
     }
 }
@@ -28,7 +30,19 @@ fn small_config() -> NetworkConfig {
 /// A model whose every weight is zero, so its outputs are its head biases: feasibility logit
 /// `logit`, times sigmoid(`s_logits`), path points = the straight line + `offsets`.
 fn hand_made_model(tag: &str, logit: f32, s_logits: [f32; 8], offsets: [f32; 56]) -> ModelSource {
-    let cfg = small_config();
+    hand_made_model_with(tag, small_config(), logit, s_logits, &offsets, &[])
+}
+
+/// [`hand_made_model`] for any configuration: `offsets` holds every hypothesis's, `choice`
+/// the choice head's logits.
+fn hand_made_model_with(
+    tag: &str,
+    cfg: NetworkConfig,
+    logit: f32,
+    s_logits: [f32; 8],
+    offsets: &[f32],
+    choice: &[f32],
+) -> ModelSource {
     let model = FlashPlanNet::new(&cfg, &flashplan_network::device());
     let bytes = to_bytes(&model).unwrap();
     let st = SafeTensors::deserialize(&bytes).unwrap();
@@ -42,7 +56,8 @@ fn hand_made_model(tag: &str, logit: f32, s_logits: [f32; 8], offsets: [f32; 56]
         match name.as_str() {
             "head_feasibility.bias" => data[0] = logit,
             "head_s.bias" => data.copy_from_slice(&s_logits),
-            "head_q.bias" => data.copy_from_slice(&offsets),
+            "head_q.bias" => data.copy_from_slice(offsets),
+            "head_choice.bias" => data.copy_from_slice(choice),
             _ => {}
         }
         tensors.push((name, view.shape().to_vec(), data));
@@ -209,6 +224,32 @@ fn a_colliding_prediction_is_repaired_locally_and_deterministically() {
     assert_valid(&d, &checker, &q_init, &q_goal);
     assert_eq!(d.stage.as_deref(), Some("fallback"));
     assert!(d.stage_us.iter().all(|(s, _)| s != "local_repair"), "{:?}", d.stage_us);
+}
+
+#[test]
+fn the_other_hypotheses_are_tried_in_the_choice_heads_order() {
+    // Three candidates: the straight line (rejected by stage 0), hypothesis 0 on the blocked
+    // line (ranked first by the choice head), hypothesis 1 around the box (ranked second).
+    let r = robot();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 1.5;
+    let (checker, around) = box_on_the_line(&q_init, &q_goal, vec![]);
+    let cfg = NetworkConfig { hypotheses: 2, straight_line_candidate: true, ..small_config() };
+    let offsets = [vec![0.0; 56], around.to_vec()].concat();
+    let source = hand_made_model_with("alternative", cfg.clone(), 5.0, uniform_times(), &offsets, &[3.0, 2.0, 1.0]);
+    let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("network_alternative"));
+    // The learned planner itself returns the choice head's first hypothesis, as predicted.
+    let mut learned = LearnedPlanner::new(&source, &r).unwrap();
+    let plain = learned.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert!(!plain.executed().unwrap().is_valid(&checker), "hypothesis 0 lies on the blocked line");
+    // Ranked first, the valid hypothesis is the network stage's own answer.
+    let source = hand_made_model_with("alternative-first", cfg, 5.0, uniform_times(), &offsets, &[3.0, 1.0, 2.0]);
+    let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("network"));
 }
 
 #[test]
