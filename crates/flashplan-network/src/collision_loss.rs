@@ -53,12 +53,37 @@ pub fn collision_cost(
     q: &[f32],
     config: &CollisionLoss,
 ) -> (f64, Vec<f32>) {
+    let rows = collision_costs(robot, floor_z, scenes, q, config);
+    (rows.costs.iter().sum::<f64>() / scenes.len().max(1) as f64, rows.grad)
+}
+
+/// [`collision_costs`]' answer, one entry per row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowCosts {
+    /// Each row's cost (infeasible samples: 0).
+    pub costs: Vec<f64>,
+    /// Whether the row's polyline is valid: densely collision-free at the checker's resolution
+    /// (the check the planner runs) and within the joint limits (infeasible samples: false).
+    pub valid: Vec<bool>,
+    /// The gradient, as [`collision_cost`]'s.
+    pub grad: Vec<f32>,
+}
+
+/// [`collision_cost`] with each row's own cost and validity verdict (a cost of 0 does not mean
+/// valid: the margin is a clearance, and the robot's own links come within it at rest).
+pub fn collision_costs(
+    robot: &RobotModel,
+    floor_z: f64,
+    scenes: &[&SampleScene],
+    q: &[f32],
+    config: &CollisionLoss,
+) -> RowCosts {
     let rows = scenes.len();
     let n = q.len() / (rows.max(1) * DOF);
     let half_range: [f64; DOF] = std::array::from_fn(|i| 0.5 * (robot.joints[i].upper - robot.joints[i].lower));
     let empty = Scene { boxes: Vec::new(), floor_z };
     let base = CollisionChecker::new(robot, &empty).expect("the robot model builds a checker");
-    let per_sample: Vec<(f64, Vec<f32>)> = scenes
+    let per_sample: Vec<(f64, bool, Vec<f32>)> = scenes
         .par_iter()
         .enumerate()
         .map_init(
@@ -66,7 +91,7 @@ pub fn collision_cost(
             |checker, (b, scene)| {
                 let mut grad = vec![0.0f32; n * DOF];
                 if !scene.feasible || n < 2 {
-                    return (0.0, grad);
+                    return (0.0, false, grad);
                 }
                 checker.set_scene(&Scene { boxes: scene.boxes.clone(), floor_z });
                 let points: Vec<JointVector> = (0..n)
@@ -115,10 +140,14 @@ pub fn collision_cost(
                         }
                     }
                 }
-                (cost / count + excess_cost, grad)
+                let valid = checker.is_polyline_valid(&points) && points.iter().all(|p| robot.within_limits(p));
+                (cost / count + excess_cost, valid, grad)
             },
         )
         .collect();
-    let mean = per_sample.iter().map(|(c, _)| c).sum::<f64>() / rows.max(1) as f64;
-    (mean, per_sample.into_iter().flat_map(|(_, g)| g).collect())
+    RowCosts {
+        costs: per_sample.iter().map(|r| r.0).collect(),
+        valid: per_sample.iter().map(|r| r.1).collect(),
+        grad: per_sample.into_iter().flat_map(|r| r.2).collect(),
+    }
 }

@@ -8,7 +8,9 @@
 //! 1 - epsilon of the sample's path loss, the others share epsilon (so none stops learning).
 //! With several candidates a sixth term L_c, the cross-entropy of the choice head on feasible
 //! samples, teaches which one to execute: the straight line where the label is one (the
-//! expert went straight), else the winning hypothesis. The straight line never takes a
+//! expert went straight), else the winning hypothesis, or with the collision term on, the
+//! valid (densely collision-free, within limits) hypothesis nearest the label when there is
+//! one ([`loss_with`]). The straight line never takes a
 //! label's path loss away from the hypotheses: competing by distance, it would win the blocked
 //! queries while the hypotheses are still untrained, and they would never learn detours. With
 //! one hypothesis and no straight-line candidate this is exactly the paper's loss.
@@ -78,7 +80,7 @@ pub struct LossTerms {
     pub differences: Tensor<1>,
     pub choice: Tensor<1>,
     pub total: Tensor<1>,
-    /// Each sample's winning candidate (index into the choice logits' candidates).
+    /// Each sample's choice target (index into the choice logits' candidates).
     pub winners: Vec<usize>,
 }
 
@@ -133,6 +135,14 @@ fn straight_labels(q: &Tensor<3>) -> Vec<bool> {
 }
 
 pub fn loss(pred: &Prediction, target: &Targets, w: &LossWeights) -> LossTerms {
+    loss_with(pred, target, w, None)
+}
+
+/// [`loss`] where `free` ([B, K] row-major, from the collision term) says which hypotheses are
+/// valid plans: the choice head is then taught, where the label detours, the valid hypothesis
+/// nearest the label (the nearest of all when none is valid), since the point of choosing is
+/// to execute a valid path, not the one nearest an arbitrary expert detour.
+pub fn loss_with(pred: &Prediction, target: &Targets, w: &LossWeights, free: Option<&[bool]>) -> LossTerms {
     let [batch, k, _, _] = pred.q.dims();
     let device = pred.q.device();
     let feasibility = bce_with_logits(pred.feasibility_logit.clone(), target.feasible.clone(), w.infeasible_class);
@@ -156,7 +166,9 @@ pub fn loss(pred: &Prediction, target: &Targets, w: &LossWeights) -> LossTerms {
             row_share.fill((eps / (k - 1) as f64) as f32);
             row_share[best] = (1.0 - eps) as f32;
         }
-        winners.push(if labels_straight[b] { 0 } else { best + straight as usize });
+        let is_free = |i: usize| free.is_some_and(|f| f[b * k + i]);
+        let choice = (0..k).filter(|&i| is_free(i)).min_by(|&i, &j| row[i].total_cmp(&row[j])).unwrap_or(best);
+        winners.push(if labels_straight[b] { 0 } else { choice + straight as usize });
     }
     let share = Tensor::<2>::from_data(TensorData::new(share, [batch, k]), &device);
     let [points, goal, differences] = errors.map(|e| (e * share.clone()).sum() / batch as f64);

@@ -19,9 +19,9 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::collision_loss::{collision_cost, CollisionLoss, SampleScene};
+use crate::collision_loss::{collision_costs, CollisionLoss, SampleScene};
 use crate::config::{NetworkConfig, PathTargets};
-use crate::loss::{loss, LossTerms, LossWeights, Targets};
+use crate::loss::{loss_with, LossTerms, LossWeights, Targets};
 use crate::model::FlashPlanNet;
 use crate::store::{save, ModelCard};
 use crate::NetworkError;
@@ -105,10 +105,12 @@ impl Tensors {
     }
 
     /// The collision term of the samples at `idx` for predicted hypotheses `q` [B, K, N, 7]: the
-    /// mean cost per hypothesis, and the weighted surrogate whose gradient is the cost's (None
-    /// when the term is off). The mean over hypotheses keeps the term's pull on the shared
-    /// layers that of one path: weighted in full per hypothesis, 3 hypotheses at weight 300
-    /// left the feasibility head at "always feasible" after 7 epochs, as weight 1000 did with one.
+    /// mean cost per hypothesis, the weighted surrogate whose gradient is the cost's, and
+    /// whether each hypothesis (row-major [B, K]) is a valid plan (all but the cost None when
+    /// the term is off). The mean over hypotheses keeps the term's pull
+    /// on the shared layers that of one path: weighted in full per hypothesis, 3 hypotheses at
+    /// weight 300 left the feasibility head at "always feasible" after 7 epochs, as weight 1000
+    /// did with one.
     fn collision_term(
         &self,
         robot: &RobotModel,
@@ -116,18 +118,19 @@ impl Tensors {
         q: &Tensor<4>,
         config: &CollisionLoss,
         device: &Device,
-    ) -> (f64, Option<Tensor<1>>) {
+    ) -> (f64, Option<Tensor<1>>, Option<Vec<bool>>) {
         if config.weight == 0.0 {
-            return (0.0, None);
+            return (0.0, None, None);
         }
         let hypotheses = q.dims()[1];
         let data = q.clone().into_data();
         let values = data.as_slice::<f32>().expect("f32 path points");
         let scenes: Vec<&SampleScene> =
             idx.iter().flat_map(|&i| std::iter::repeat_n(&self.scenes[i], hypotheses)).collect();
-        let (cost, grad) = collision_cost(robot, self.floor_z, &scenes, values, config);
-        let g = Tensor::<4>::from_data(TensorData::new(grad, q.dims()), device);
-        (cost, Some((q.clone() * g).sum() * config.weight))
+        let rows = collision_costs(robot, self.floor_z, &scenes, values, config);
+        let g = Tensor::<4>::from_data(TensorData::new(rows.grad, q.dims()), device);
+        let mean = rows.costs.iter().sum::<f64>() / rows.costs.len().max(1) as f64;
+        (mean, Some((q.clone() * g).sum() * config.weight), Some(rows.valid))
     }
 }
 
@@ -261,8 +264,8 @@ pub fn evaluate(
     for chunk in idx.chunks(batch) {
         let (context, grid, targets) = data.batch(chunk, device);
         let pred = model.forward(context, grid);
-        let terms = loss(&pred, &targets, w);
-        let (cost, _) = data.collision_term(robot, chunk, &pred.q, collision, device);
+        let (cost, _, free) = data.collision_term(robot, chunk, &pred.q, collision, device);
+        let terms = loss_with(&pred, &targets, w, free.as_deref());
         let feasible: Vec<f32> = chunk.iter().map(|&i| data.feasible[i]).collect();
         m.add(&terms, (cost, collision.weight), &pred.feasibility_logit, &feasible);
     }
@@ -329,8 +332,8 @@ pub fn train(
             }
             let (context, grid, targets) = train.batch(chunk, &device);
             let pred = model.forward(context, grid);
-            let terms = loss(&pred, &targets, &opts.weights);
-            let (cost, surrogate) = train.collision_term(robot, chunk, &pred.q, &opts.collision, &device);
+            let (cost, surrogate, free) = train.collision_term(robot, chunk, &pred.q, &opts.collision, &device);
+            let terms = loss_with(&pred, &targets, &opts.weights, free.as_deref());
             let feasible: Vec<f32> = chunk.iter().map(|&i| train.feasible[i]).collect();
             m.add(&terms, (cost, opts.collision.weight), &pred.feasibility_logit, &feasible);
             let total = match surrogate {

@@ -238,6 +238,14 @@ fn winner_takes_all_fits_the_nearest_hypothesis_and_teaches_the_choice() {
     close(v(&terms.choice), (ce0 + ce1) / 2.0);
     let total = v(&terms.feasibility) + v(&terms.times) + 5.0 * points + 5.0 * differences + v(&terms.choice);
     close(v(&terms.total), total);
+    // With the collision term's verdicts, the choice goes to the free hypothesis nearest the
+    // label (sample 0: hypothesis 0 is free, 1 is not), while the path loss still goes to the nearest.
+    let free = [true, false, true, true, false, false];
+    let with_free = flashplan_network::loss::loss_with(&pred, &targets, &LossWeights::default(), Some(&free));
+    assert_eq!(with_free.winners, vec![1, 0, 1]);
+    close(v(&with_free.points), points);
+    let none_free = flashplan_network::loss::loss_with(&pred, &targets, &LossWeights::default(), Some(&[false; 6]));
+    assert_eq!(none_free.winners, vec![2, 0, 1]);
     // Padded straight labels (the goal repeated) count as straight too.
     let padded = Targets {
         q: t3([path(-0.4), [vec![0.0; 7], vec![0.1; 7], vec![0.1; 7]].concat(), path(0.3)].concat(), [3, 3, 7]),
@@ -511,6 +519,14 @@ fn the_collision_term_sees_obstacles_and_its_gradient_pushes_out_of_them() {
     // Infeasible samples carry no path: no cost.
     let infeasible = SampleScene { feasible: false, ..blocked.clone() };
     assert_eq!(collision_cost(&r, floor, &[&infeasible], &line, &config).0, 0.0);
+    // Per row: the cost and the planner's own verdict (dense check and limits), which at the
+    // training margin of 2 cm a zero cost would never give.
+    let rows = [&free, &blocked, &free, &infeasible];
+    let q = [line.clone(), line.clone(), outside, line.clone()].concat();
+    let at_margin = CollisionLoss { margin: 0.02, ..config };
+    let per_row = flashplan_network::collision_loss::collision_costs(&r, floor, &rows, &q, &at_margin);
+    assert_eq!(per_row.valid, vec![true, false, false, false]);
+    assert!(per_row.costs[0] > 0.0, "the ready pose is within 2 cm of itself, yet valid");
 }
 
 #[test]
