@@ -64,6 +64,48 @@ pub struct TrainArgs {
     collision_margin: f64,
 }
 
+/// Thresholds tried for the straight-line candidate.
+const LINE_THRESHOLDS: [f64; 5] = [0.5, 0.6, 0.7, 0.8, 0.9];
+
+/// Picks the straight-line threshold with the most valid executed predictions on the feasible
+/// validation samples (the lowest on ties) and writes it into the model's config.json. Returns
+/// (threshold, valid rate) per threshold tried, the chosen first; nothing with a model that has
+/// no straight-line candidate.
+fn tune_straight_line_threshold(
+    dir: &Path,
+    robot: &RobotModel,
+    val: &[&Sample],
+    floor_z: f64,
+) -> Result<serde_json::Value, String> {
+    let source = ModelSource::Dir(dir.to_path_buf());
+    let mut planner = LearnedPlanner::new(&source, robot).map_err(|e| e.to_string())?;
+    let mut card = planner.card().clone();
+    if !card.network.straight_line_candidate {
+        return Ok(serde_json::Value::Null);
+    }
+    let feasible: Vec<&&Sample> = val.iter().filter(|s| s.feasible).collect();
+    let mut checker = CollisionChecker::new(robot, &Scene::empty(floor_z)).map_err(|e| e.to_string())?;
+    let mut rates = Vec::new();
+    for &t in &LINE_THRESHOLDS {
+        planner.set_straight_line_threshold(t).map_err(|e| e.to_string())?;
+        let mut valid = 0usize;
+        for s in &feasible {
+            checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| e.to_string())?);
+            let p = planner.predict(&checker, &s.q_init, &s.q_goal).map_err(|e| e.to_string())?;
+            valid += ExecutedCurve::from_predicted(CurveKind::Polyline, &p.s, &p.q)
+                .is_ok_and(|c| c.verdict(&checker) == (true, true)) as usize;
+        }
+        rates.push((t, valid as f64 / feasible.len().max(1) as f64));
+    }
+    let best = rates.iter().copied().fold((0.5, -1.0), |b, r| if r.1 > b.1 { r } else { b });
+    card.network.straight_line_threshold = best.0;
+    let text = serde_json::to_string_pretty(&card).expect("card serializes");
+    std::fs::write(dir.join(flashplan_network::store::CONFIG_FILE), text + "\n")
+        .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
+    eprintln!("straight-line threshold {} (valid rate on the validation split {:.3}; tried {rates:?})", best.0, best.1);
+    Ok(json!({"chosen": best.0, "valid_rate_by_threshold": rates}))
+}
+
 /// The robot a dataset or model was made for, from its end-effector and limit names.
 pub fn dataset_robot(end_effector: &str, limits: &str) -> Result<RobotModel, String> {
     let ee: EndEffector = end_effector.parse()?;
@@ -125,6 +167,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         );
     })
     .map_err(|e| e.to_string())?;
+    let tuned = tune_straight_line_threshold(&args.out, &robot, &val_set, meta.floor_z)?;
     let rows: Vec<(f64, f64, f64)> =
         report.epochs.iter().map(|r| (r.epoch as f64, r.train.accuracy, r.val.accuracy)).collect();
     plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &rows)?;
@@ -135,6 +178,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
         "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
         "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
+        "straight_line_threshold": tuned,
         "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
         "threads": rayon::current_num_threads(),
     });

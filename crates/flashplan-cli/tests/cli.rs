@@ -492,6 +492,12 @@ fn train_eval_and_plan_with_the_learned_planner() {
     }
     assert_eq!(&std::fs::read(model.join("fig8_feasibility_accuracy.png")).unwrap()[1..4], b"PNG");
     assert_eq!(std::fs::read_to_string(model.join("metrics.csv")).unwrap().lines().count(), 3);
+    // The straight-line threshold was tuned on the validation split and written into config.json.
+    let training: Value = serde_json::from_slice(&std::fs::read(model.join("training.json")).unwrap()).unwrap();
+    let config: Value = serde_json::from_slice(&std::fs::read(model.join("config.json")).unwrap()).unwrap();
+    let tuned = &training["straight_line_threshold"];
+    assert_eq!(tuned["valid_rate_by_threshold"].as_array().map(Vec::len), Some(5), "{tuned}");
+    assert_eq!(config["network"]["straight_line_threshold"], tuned["chosen"]);
 
     // eval on a dataset split: the documented keys, rates in [0, 1].
     let out =
