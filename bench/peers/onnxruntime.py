@@ -140,13 +140,6 @@ def main():
 
     cfg = json.loads(Path(args.model, "config.json").read_text())["network"]
     w = load_file(str(Path(args.model, "model.safetensors")))
-    session_options = ort.SessionOptions()
-    session_options.intra_op_num_threads = 1
-    session_options.inter_op_num_threads = 1
-    session_options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    sess = ort.InferenceSession(build_graph(cfg, w).SerializeToString(), session_options,
-                                providers=["CPUExecutionProvider"])
-
     with tempfile.TemporaryDirectory() as tmp:
         dump = Path(tmp, "inputs.safetensors")
         ours_json = Path(tmp, "flashplan.json")
@@ -155,6 +148,14 @@ def main():
                         "--dump", str(dump), "--out", str(ours_json)] + model_arg, check=True)
         ours = json.loads(ours_json.read_text())
         data = load_file(str(dump))
+
+    # The session is made after FlashPlan's run, so nothing of onnxruntime's is alive during it.
+    session_options = ort.SessionOptions()
+    session_options.intra_op_num_threads = 1
+    session_options.inter_op_num_threads = 1
+    session_options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    sess = ort.InferenceSession(build_graph(cfg, w).SerializeToString(), session_options,
+                                providers=["CPUExecutionProvider"])
 
     # Same outputs on the same inputs.
     worst = 0.0
