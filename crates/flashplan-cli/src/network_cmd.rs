@@ -92,8 +92,7 @@ fn tune_straight_line_threshold(
         for s in &feasible {
             checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| e.to_string())?);
             let p = planner.predict(&checker, &s.q_init, &s.q_goal).map_err(|e| e.to_string())?;
-            valid += ExecutedCurve::from_predicted(CurveKind::Polyline, &p.s, &p.q)
-                .is_ok_and(|c| c.verdict(&checker) == (true, true)) as usize;
+            valid += executes_validly(CurveKind::Polyline, &p.s, &p.q, &checker) as usize;
         }
         rates.push((t, valid as f64 / feasible.len().max(1) as f64));
     }
@@ -104,6 +103,11 @@ fn tune_straight_line_threshold(
         .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
     eprintln!("straight-line threshold {} (valid rate on the validation split {:.3}; tried {rates:?})", best.0, best.1);
     Ok(json!({"chosen": best.0, "valid_rate_by_threshold": rates}))
+}
+
+/// Whether (s, q) executed on `kind` is densely collision-free and within the joint limits.
+fn executes_validly(kind: CurveKind, s: &[f64], q: &[JointVector], checker: &CollisionChecker) -> bool {
+    ExecutedCurve::from_predicted(kind, s, q).is_ok_and(|curve| curve.verdict(checker) == (true, true))
 }
 
 /// The robot a dataset or model was made for, from its end-effector and limit names.
@@ -368,10 +372,8 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
             valid += (is_free && within) as usize;
             // What a verifying planner can reach by checking every candidate.
             any_valid += (is_free && within
-                || t.alternatives.iter().any(|a| {
-                    ExecutedCurve::from_predicted(kind, &a.s, &a.q)
-                        .is_ok_and(|curve| curve.verdict(&checker) == (true, true))
-                })) as usize;
+                || t.alternatives.iter().any(|a| executes_validly(kind, &a.s, &a.q, &checker)))
+                as usize;
             let chose_line = t.candidate == Candidate::StraightLine;
             line_chosen += chose_line as usize;
             // References on the same queries: the straight line, and the expert's own labels
@@ -387,8 +389,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
                 line_chosen_when_blocked += chose_line as usize;
             }
             if let Some((s, q)) = &c.expert {
-                let curve = ExecutedCurve::from_predicted(kind, s, q);
-                expert_valid += curve.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false) as usize;
+                expert_valid += executes_validly(kind, s, q, &checker) as usize;
             }
             if predicted {
                 predicted_and_feasible += 1;

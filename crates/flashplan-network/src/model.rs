@@ -59,9 +59,6 @@ pub struct Prediction {
     pub s: Tensor<2>,
     /// Path hypotheses normalized by the joint limits, [B, K, N, 7].
     pub q: Tensor<4>,
-    /// The straight line q_init -> q_goal at the N points, [B, N, 7] (the hypotheses are
-    /// offsets from it, and it is itself a candidate when the configuration says so).
-    pub line: Tensor<3>,
     /// Choice logits over the candidates (straight line first when it is one, then the K
     /// hypotheses), [B, C]; None with a single candidate.
     pub choice_logits: Option<Tensor<2>>,
@@ -165,13 +162,12 @@ impl FlashPlanNet {
         let fractions: Tensor<3> = Tensor::<1>::from_floats(fractions.as_slice(), &h.device()).reshape([1, n, 1]);
         let line: Tensor<3> = q_init.clone() + (q_goal - q_init) * fractions;
         let delta: Tensor<4> = self.head_q.forward(h.clone()).reshape([batch, self.hypotheses, n, dof]);
-        let q = delta + line.clone().unsqueeze_dim::<4>(1);
+        let q = delta + line.unsqueeze_dim::<4>(1);
         Prediction {
             feasibility_logit: self.head_feasibility.forward(h.clone()),
             choice_logits: self.head_choice.as_ref().map(|head| head.forward(h.clone())),
             s: sigmoid(self.head_s.forward(h)),
             q,
-            line,
         }
     }
 }

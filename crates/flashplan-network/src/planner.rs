@@ -101,16 +101,16 @@ pub fn post_process(
                 .collect(),
         }
     };
-    let best_hypothesis = order.iter().map(|&c| candidate(c)).find(|c| *c != Candidate::StraightLine);
-    let raw_goal_error = best_hypothesis.map_or(0.0, |c| {
-        let q = points(c);
-        q[n - 1].iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt()
-    });
+    // The raw goal error is the best-scored hypothesis's own last point, before pinning.
+    let mut raw_goal_error = None;
     let mut pinned: Vec<CandidatePath> = order
         .iter()
         .map(|&c| {
             let candidate = candidate(c);
             let mut q = points(candidate);
+            if candidate != Candidate::StraightLine && raw_goal_error.is_none() {
+                raw_goal_error = Some(q[n - 1].iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt());
+            }
             q[0] = *q_init;
             q[n - 1] = *q_goal;
             let s = if candidate == Candidate::StraightLine { even_times(n) } else { predicted_times(raw) };
@@ -123,7 +123,7 @@ pub fn post_process(
         feasibility: 1.0 / (1.0 + (-logit).exp()),
         s,
         q,
-        raw_goal_error,
+        raw_goal_error: raw_goal_error.unwrap_or(0.0),
         candidate: chosen,
         alternatives: pinned,
     }

@@ -159,7 +159,6 @@ fn loss_terms_match_hand_computed_values() {
         feasibility_logit: t2(vec![0.0], [1, 1]),
         s: t2(vec![0.1, 0.9], [1, 2]),
         q: t4((0..14).map(|i| i as f32 * 0.1).collect(), [1, 1, 2, 7]),
-        line: t3(vec![0.0; 14], [1, 2, 7]),
         choice_logits: None,
     };
     let targets = Targets {
@@ -212,7 +211,6 @@ fn winner_takes_all_fits_the_nearest_hypothesis_and_teaches_the_choice() {
         feasibility_logit: t2(vec![0.0; 3], [3, 1]),
         s: t2([0.0, 0.5, 1.0].repeat(3), [3, 3]),
         q: t4(q, [3, 2, 3, 7]),
-        line: t3(vec![0.0; 63], [3, 3, 7]),
         choice_logits: Some(t2(vec![0.0, 0.0, 2f32.ln(), 0.0, 0.0, 0.0, 5.0, -5.0, 0.0], [3, 3])),
     };
     let terms = loss(&pred, &targets, &LossWeights::default());
