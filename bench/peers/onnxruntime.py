@@ -109,7 +109,9 @@ def build_graph(cfg, w):
     graph = helper.make_graph(
         nodes, "flashplan",
         [helper.make_tensor_value_info("context", TensorProto.FLOAT, [1, 1, cfg["context_rows"], dof]),
-         helper.make_tensor_value_info("grid", TensorProto.FLOAT, [1, 1, cfg["grid"], cfg["grid"]])],
+         # The occupancy grid, then the two straight-line channels when the model has them.
+         helper.make_tensor_value_info("grid", TensorProto.FLOAT,
+                                       [1, 3 if cfg.get("line_channels") else 1, cfg["grid"], cfg["grid"]])],
         outputs,
         initializer=inits)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])

@@ -301,7 +301,7 @@ fn summarize_us(mut v: Vec<f64>) -> Value {
 
 fn network(args: NetworkBenchArgs) -> Result<(), String> {
     use flashplan_network::model::FlashPlanNet;
-    use flashplan_network::{LearnedPlanner, ModelSource, NetworkConfig};
+    use flashplan_network::{encode_query, LearnedPlanner, ModelSource, NetworkConfig};
     use flashplan_planning::{PlanRequest, QueryPlanner};
     use flashplan_scene::generator::{generate_queries, RandomBoxesV1};
 
@@ -331,23 +331,18 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         // Forward alone, on the encoded inputs of each query.
         let net = planner.network().clone();
         let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
+        let mut grid = vec![0.0f32; net.config().grid_len()];
         for (q, c) in file.queries.iter().zip(&checkers) {
-            let ctx = flashplan_dataset::encoding::encode_context(&robot, &q.q_init, &q.q_goal, c.boxes())
-                .map_err(|e| e.to_string())?;
-            let grid = flashplan_dataset::encoding::encode_grid(c.boxes());
+            let ctx =
+                encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, &mut grid).map_err(|e| e.to_string())?;
             let t = Instant::now();
             net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
             forward.push(t.elapsed().as_secs_f64() * 1e6);
         }
         // The first query's inputs, repeated: what is left of the spread is the machine's.
-        let ctx = flashplan_dataset::encoding::encode_context(
-            &robot,
-            &file.queries[0].q_init,
-            &file.queries[0].q_goal,
-            checkers[0].boxes(),
-        )
-        .map_err(|e| e.to_string())?;
-        let grid = flashplan_dataset::encoding::encode_grid(checkers[0].boxes());
+        let (q0, c0) = (&file.queries[0], &checkers[0]);
+        let ctx =
+            encode_query(&robot, net.config(), c0, &q0.q_init, &q0.q_goal, &mut grid).map_err(|e| e.to_string())?;
         let mut same = Vec::new();
         for _ in 0..file.queries.len() {
             let t = Instant::now();
@@ -356,13 +351,12 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         }
         Ok((summarize_us(whole), summarize_us(forward), summarize_us(same)))
     };
-    let burn_forward = |model: &FlashPlanNet| -> Value {
+    let burn_forward = |model: &FlashPlanNet, model_config: &NetworkConfig| -> Value {
         let device = flashplan_network::device();
         let mut times = Vec::new();
+        let mut grid = vec![0.0f32; model_config.grid_len()];
         for (k, (q, c)) in file.queries.iter().zip(&checkers).take(args.burn_queries.max(1) + 10).enumerate() {
-            let ctx = flashplan_dataset::encoding::encode_context(&robot, &q.q_init, &q.q_goal, c.boxes())
-                .expect("encoded above");
-            let grid = flashplan_dataset::encoding::encode_grid(c.boxes());
+            let ctx = encode_query(&robot, model_config, c, &q.q_init, &q.q_goal, &mut grid).expect("encoded above");
             let t = Instant::now();
             black_box(model.forward_one(ctx.as_flattened(), &grid, &device));
             if k >= 10 {
@@ -379,7 +373,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
         let (whole, forward, same) = one_thread(&mut shipped)?;
         let (burn_model, _) = source.load_burn(&flashplan_network::device()).map_err(|e| e.to_string())?;
-        let burn_shipped = burn_forward(&burn_model);
+        let burn_shipped = burn_forward(&burn_model, &card.network);
         // Paper-sized: freshly initialized weights (latency does not depend on their values).
         let paper_cfg = NetworkConfig::paper();
         let paper_model = FlashPlanNet::new(&paper_cfg, &flashplan_network::device());
@@ -392,7 +386,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
         let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot).map_err(|e| e.to_string())?;
         let (paper_whole, paper_forward, _) = one_thread(&mut paper)?;
-        let burn_paper = burn_forward(&paper_model);
+        let burn_paper = burn_forward(&paper_model, &paper_cfg);
         let _ = std::fs::remove_dir_all(&dir);
         Ok(json!({
             "queries": file.queries.len(), "seed": args.seed, "threads": 1,
@@ -426,15 +420,15 @@ fn dump_inputs(
     file: &QueryFile,
     checkers: &[CollisionChecker],
 ) -> Result<(), String> {
-    use flashplan_dataset::encoding::{encode_context, encode_grid};
+    use flashplan_network::encode_query;
     use safetensors::tensor::{serialize_to_file, Dtype, TensorView};
     let (net, _) = source.load_hot().map_err(|e| e.to_string())?;
+    let mut grid = vec![0.0f32; net.config().grid_len()];
     let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
     let (mut ctx_all, mut grid_all, mut logit, mut s_all, mut q_all) = (vec![], vec![], vec![], vec![], vec![]);
     let mut choice_all = vec![];
     for (q, c) in file.queries.iter().zip(checkers) {
-        let ctx = encode_context(robot, &q.q_init, &q.q_goal, c.boxes()).map_err(|e| e.to_string())?;
-        let grid = encode_grid(c.boxes());
+        let ctx = encode_query(robot, net.config(), c, &q.q_init, &q.q_goal, &mut grid).map_err(|e| e.to_string())?;
         net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
         ctx_all.extend_from_slice(ctx.as_flattened());
         grid_all.extend_from_slice(&grid);
@@ -448,7 +442,7 @@ fn dump_inputs(
     let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
     let mut tensors = vec![
         ("context", vec![n, 1, cfg.context_rows, cfg.context_cols], bytes(&ctx_all)),
-        ("grid", vec![n, 1, cfg.grid, cfg.grid], bytes(&grid_all)),
+        ("grid", vec![n, cfg.grid_channels(), cfg.grid, cfg.grid], bytes(&grid_all)),
         ("logit", vec![n, 1], bytes(&logit)),
         ("s", vec![n, cfg.n_points], bytes(&s_all)),
         ("q", vec![n, cfg.hypotheses, cfg.n_points, cfg.context_cols], bytes(&q_all)),

@@ -3,9 +3,14 @@
 //!   by the joint limits, rows 2.. one box each as centre xyz, size xyz (m) and a presence flag
 //!   (zeros for absent boxes);
 //! - the top-down occupancy grid, GRID x GRID over [-1, 1] m in x (columns) and y (rows): a cell
-//!   is 1 when its centre lies inside a box's x-y footprint (any height), else 0.
+//!   is 1 when its centre lies inside a box's x-y footprint (any height), else 0;
+//! - optionally two more channels of that grid about the straight line q_init -> q_goal
+//!   ([`encode_line_channels_into`]): where the robot's spheres pass along it (top-down), and
+//!   where they hit a box or the floor in 3D. The occupancy grid alone has no heights and the
+//!   network would have to learn the kinematics to tell whether the line is clear; these say it.
 //!
 //! Scenes with more than MAX_BOXES boxes are rejected, never truncated.
+use flashplan_robot::kinematics::{forward_kinematics, FramePoses};
 use flashplan_robot::{JointVector, RobotModel, DOF};
 use flashplan_scene::AlignedBox;
 use thiserror::Error;
@@ -93,5 +98,81 @@ pub fn encode_grid_into(boxes: &[AlignedBox], g: &mut [f32]) {
                 }
             }
         }
+    }
+}
+
+/// Configurations sampled along the straight line for the line channels, ends included.
+pub const LINE_SAMPLES: usize = 16;
+/// Grid channels with the line channels: occupancy, line sweep, line contacts.
+pub const LINE_GRID_CHANNELS: usize = 3;
+
+/// Grid cell (row-major index) of the point (x, y), None outside [-1, 1] m.
+fn cell_of(x: f64, y: f64) -> Option<usize> {
+    let to_index = |v: f64| {
+        let i = ((v + 1.0) * 0.5 * GRID as f64).floor();
+        (0.0..GRID as f64).contains(&i).then_some(i as usize)
+    };
+    Some(to_index(y)? * GRID + to_index(x)?)
+}
+
+/// The two line channels, each GRID x GRID (row-major as [`encode_grid`]), into `out`
+/// (2 x GRID x GRID): at [`LINE_SAMPLES`] configurations evenly along q_init -> q_goal in joint
+/// space, channel 0 is 1 in the cell under every robot sphere's centre, channel 1 is 1 in the
+/// cell under every sphere that intersects a box or the floor (the base, which stands on the
+/// floor, is not tested against it; self-collision is not included). Only the cells of sphere
+/// centres are marked: ~750 writes, a few microseconds, and the convolutions spread them.
+pub fn encode_line_channels_into(
+    robot: &RobotModel,
+    boxes: &[AlignedBox],
+    floor_z: f64,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    out: &mut [f32],
+) {
+    assert_eq!(out.len(), 2 * GRID * GRID, "line channels buffer must hold 2 x {GRID} x {GRID} cells");
+    out.fill(0.0);
+    let (sweep, contact) = out.split_at_mut(GRID * GRID);
+    let bounds: Vec<([f64; 3], [f64; 3])> = boxes.iter().map(|b| (b.min(), b.max())).collect();
+    let mut poses = FramePoses::default();
+    for k in 0..LINE_SAMPLES {
+        let t = k as f64 / (LINE_SAMPLES - 1) as f64;
+        let q: JointVector = std::array::from_fn(|i| q_init[i] + (q_goal[i] - q_init[i]) * t);
+        forward_kinematics(robot, &q, &mut poses);
+        for sphere in &robot.spheres {
+            let c = poses.rotations[sphere.frame] * sphere.center + poses.positions[sphere.frame];
+            let Some(cell) = cell_of(c.x, c.y) else { continue };
+            sweep[cell] = 1.0;
+            let r2 = sphere.radius * sphere.radius;
+            let floor = sphere.frame != 0 && c.z - sphere.radius < floor_z;
+            let hit = floor
+                || bounds.iter().any(|(lo, hi)| {
+                    let d = |a: usize, v: f64| (lo[a] - v).max(v - hi[a]).max(0.0);
+                    let (dx, dy, dz) = (d(0, c.x), d(1, c.y), d(2, c.z));
+                    dx * dx + dy * dy + dz * dz < r2
+                });
+            if hit {
+                contact[cell] = 1.0;
+            }
+        }
+    }
+}
+
+/// The network's map input into `out`: the occupancy grid, followed by the line channels when
+/// `line_channels` (then `out` holds [`LINE_GRID_CHANNELS`] x GRID x GRID, else GRID x GRID).
+pub fn encode_map_into(
+    robot: &RobotModel,
+    boxes: &[AlignedBox],
+    floor_z: f64,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    line_channels: bool,
+    out: &mut [f32],
+) {
+    let (occupancy, line) = out.split_at_mut(GRID * GRID);
+    encode_grid_into(boxes, occupancy);
+    if line_channels {
+        encode_line_channels_into(robot, boxes, floor_z, q_init, q_goal, line);
+    } else {
+        assert!(line.is_empty(), "map buffer must hold {GRID} x {GRID} cells without the line channels");
     }
 }

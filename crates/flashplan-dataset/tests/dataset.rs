@@ -1,6 +1,9 @@
 //! Encodings on hand-built scenes; labels; determinism across thread counts; shards merge into
 //! the same dataset; storage round trip.
-use flashplan_dataset::encoding::{denormalize, encode_context, encode_grid, normalize, EncodeError};
+use flashplan_dataset::encoding::{
+    denormalize, encode_context, encode_grid, encode_line_channels_into, encode_map_into, normalize, EncodeError,
+    LINE_GRID_CHANNELS,
+};
 use flashplan_dataset::generate::{generate, split_of, ExpertConfig};
 use flashplan_dataset::store::{read, write, Meta, GENERATOR_VERSION};
 use flashplan_dataset::{GRID, N_POINTS};
@@ -43,6 +46,95 @@ fn context_and_grid_encode_hand_built_scenes() {
     let mut nan = mid;
     nan[2] = f64::NAN;
     assert!(encode_context(&m, &nan, &mid, &[]).is_err());
+}
+
+/// Cell of a world point, computed here independently of the encoder.
+fn cell(x: f64, y: f64) -> Option<usize> {
+    let (col, row) = (((x + 1.0) * 32.0).floor(), ((y + 1.0) * 32.0).floor());
+    ((0.0..64.0).contains(&col) && (0.0..64.0).contains(&row)).then(|| row as usize * GRID + col as usize)
+}
+
+fn marked(channel: &[f32]) -> std::collections::BTreeSet<usize> {
+    (0..GRID * GRID).filter(|&k| channel[k] == 1.0).collect()
+}
+
+#[test]
+fn line_channels_mark_the_robots_sweep_and_its_contacts() {
+    let m = robot();
+    let floor = m.default_floor_z;
+    let ready = m.ready_configuration;
+    let empty = Scene { boxes: vec![], floor_z: floor };
+    let checker = CollisionChecker::new(&m, &empty).unwrap();
+    let mut out = vec![0.0f32; 2 * GRID * GRID];
+    // A line of zero length: the sweep is the cells under the checker's own world spheres.
+    encode_line_channels_into(&m, &[], floor, &ready, &ready, &mut out);
+    let spheres = checker.spheres_at(&ready);
+    let expected: std::collections::BTreeSet<usize> = spheres.iter().filter_map(|(c, _)| cell(c[0], c[1])).collect();
+    assert_eq!(marked(&out[..GRID * GRID]), expected);
+    assert!(marked(&out[GRID * GRID..]).is_empty(), "a valid configuration touches nothing");
+
+    // A box around the last sphere: exactly the cells of the spheres it intersects are contacts.
+    let (tip, _) = spheres[spheres.len() - 1];
+    let b = AlignedBox { center: tip, size: [0.06, 0.06, 0.06] };
+    encode_line_channels_into(&m, &[b], floor, &ready, &ready, &mut out);
+    let (lo, hi) = (b.min(), b.max());
+    let hits: std::collections::BTreeSet<usize> = spheres
+        .iter()
+        .filter(|(c, r)| {
+            let d2: f64 = (0..3).map(|a| (lo[a] - c[a]).max(c[a] - hi[a]).max(0.0).powi(2)).sum();
+            d2 < r * r
+        })
+        .filter_map(|(c, _)| cell(c[0], c[1]))
+        .collect();
+    assert!(!hits.is_empty());
+    assert_eq!(marked(&out[GRID * GRID..]), hits);
+
+    // A line whose ends are clear and whose middle passes through a box: contacts appear, and
+    // the sweep covers more cells than either end alone.
+    let mut a = ready;
+    let mut z = ready;
+    a[0] -= 0.8;
+    z[0] += 0.8;
+    let blocker = AlignedBox { center: tip, size: [0.1, 0.1, 0.1] };
+    let blocked = CollisionChecker::new(&m, &Scene { boxes: vec![blocker], floor_z: floor }).unwrap();
+    assert!(blocked.is_valid(&a) && blocked.is_valid(&z) && !blocked.is_motion_valid(&a, &z));
+    encode_line_channels_into(&m, &[blocker], floor, &a, &z, &mut out);
+    assert!(!marked(&out[GRID * GRID..]).is_empty(), "the blocked middle is marked");
+    let mut end_only = vec![0.0f32; 2 * GRID * GRID];
+    encode_line_channels_into(&m, &[blocker], floor, &a, &a, &mut end_only);
+    assert!(marked(&end_only[GRID * GRID..]).is_empty());
+    assert!(marked(&out[..GRID * GRID]).len() > marked(&end_only[..GRID * GRID]).len());
+
+    // The floor: raised above the robot's lower links, they touch it (the base never does).
+    // World spheres in the model's order, to know each one's frame.
+    encode_line_channels_into(&m, &[], 0.3, &ready, &ready, &mut out);
+    let mut poses = flashplan_robot::kinematics::FramePoses::default();
+    m.forward_kinematics(&ready, &mut poses);
+    let below: std::collections::BTreeSet<usize> = m
+        .spheres
+        .iter()
+        .filter(|s| s.frame != 0)
+        .map(|s| (poses.rotations[s.frame] * s.center + poses.positions[s.frame], s.radius))
+        .filter(|(c, r)| c.z - r < 0.3)
+        .filter_map(|(c, _)| cell(c.x, c.y))
+        .collect();
+    assert!(!below.is_empty());
+    assert_eq!(marked(&out[GRID * GRID..]), below);
+
+    // The map input: occupancy first, then the line channels when asked for.
+    let mut map = vec![0.0f32; LINE_GRID_CHANNELS * GRID * GRID];
+    encode_map_into(&m, &[blocker], floor, &a, &z, true, &mut map);
+    assert_eq!(map[..GRID * GRID], encode_grid(&[blocker])[..]);
+    assert_eq!(map[GRID * GRID..], out_for(&m, blocker, floor, &a, &z)[..]);
+    let mut single = vec![0.0f32; GRID * GRID];
+    encode_map_into(&m, &[blocker], floor, &a, &z, false, &mut single);
+    assert_eq!(single, encode_grid(&[blocker]));
+}
+
+fn out_for(m: &RobotModel, b: AlignedBox, floor: f64, a: &[f64; 7], z: &[f64; 7]) -> Vec<f32> {
+    let mut out = vec![0.0f32; 2 * GRID * GRID];
+    encode_line_channels_into(m, &[b], floor, a, z, &mut out);
+    out
 }
 
 #[test]

@@ -51,6 +51,11 @@ pub struct NetworkConfig {
     /// this probability (the rest is split among the hypotheses). Tuned on the validation split.
     #[serde(default = "half")]
     pub straight_line_threshold: f64,
+    /// Whether the map input carries the two straight-line channels after the occupancy grid
+    /// ([`flashplan_dataset::encoding::encode_line_channels_into`]: where the robot passes along
+    /// q_init -> q_goal and where it hits something). Older model directories have one channel.
+    #[serde(default)]
+    pub line_channels: bool,
 }
 
 fn half() -> f64 {
@@ -105,6 +110,7 @@ impl NetworkConfig {
             hypotheses: 3,
             straight_line_candidate: true,
             straight_line_threshold: 0.5,
+            line_channels: true,
         }
     }
 
@@ -117,6 +123,8 @@ impl NetworkConfig {
             map_channels: vec![16, 32, 64, 64],
             map_pool: 2,
             mlp_hidden: vec![512, 512],
+            // The paper's map input is the occupancy grid alone.
+            line_channels: false,
             ..Self::default_model()
         }
     }
@@ -160,6 +168,20 @@ impl NetworkConfig {
         Ok(())
     }
 
+    /// Channels of the map input: the occupancy grid, and the line channels if any.
+    pub fn grid_channels(&self) -> usize {
+        if self.line_channels {
+            flashplan_dataset::encoding::LINE_GRID_CHANNELS
+        } else {
+            1
+        }
+    }
+
+    /// Values of the map input (channels x grid x grid).
+    pub fn grid_len(&self) -> usize {
+        self.grid_channels() * self.grid * self.grid
+    }
+
     /// Spatial side after the map network's stride-2 blocks.
     pub fn map_resolution(&self) -> usize {
         self.map_channels.iter().fold(self.grid, |side, _| side.div_ceil(2))
@@ -191,7 +213,7 @@ impl NetworkConfig {
         let cells = self.context_rows * self.context_cols;
         let c = self.context_channels;
         let mut total = cells * c * 9 + self.residual_blocks * 2 * cells * c * c * 9;
-        let (mut side, mut cin) = (self.grid, 1);
+        let (mut side, mut cin) = (self.grid, self.grid_channels());
         for &cout in &self.map_channels {
             side = side.div_ceil(2);
             total += side * side * cout * cin * 9;

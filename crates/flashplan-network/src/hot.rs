@@ -330,7 +330,7 @@ impl HotNetwork {
             })
             .collect::<Result<_, NetworkError>>()?;
         let mut map = Vec::new();
-        let (mut cin, mut hw) = (1, (config.grid, config.grid));
+        let (mut cin, mut hw) = (config.grid_channels(), (config.grid, config.grid));
         for (b, &cout) in config.map_channels.iter().enumerate() {
             let conv = Conv::load(w, &format!("map.{b}"), cin, cout, 2, hw)?;
             hw = conv.out_hw;
@@ -376,7 +376,7 @@ impl HotNetwork {
         let (ctx, map_max) = (ctx + 1, map_max + 1);
         Workspace {
             input_ctx: vec![0.0; self.context_stem.in_len() + 1],
-            input_grid: vec![0.0; self.config.grid * self.config.grid + 1],
+            input_grid: vec![0.0; self.config.grid_len() + 1],
             ctx: [vec![0.0; ctx], vec![0.0; ctx], vec![0.0; ctx]],
             map: [vec![0.0; map_max], vec![0.0; map_max]],
             cols: vec![0.0; cols],
@@ -386,13 +386,13 @@ impl HotNetwork {
         }
     }
 
-    /// One eval-mode forward pass. `context` is rows x 7 and `grid` G x G, row-major, as the
+    /// One eval-mode forward pass. `context` is rows x 7 and `grid` C x G x G, row-major, as the
     /// encoders produce them. Writes the raw outputs into `out` (reused between calls).
     pub fn forward(&self, context: &[f32], grid: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
         let cfg = &self.config;
         let cells = cfg.context_rows * cfg.context_cols;
         assert_eq!(context.len(), cells, "context must be {} x {}", cfg.context_rows, cfg.context_cols);
-        assert_eq!(grid.len(), cfg.grid * cfg.grid, "grid must be {0} x {0}", cfg.grid);
+        assert_eq!(grid.len(), cfg.grid_len(), "grid must be {} x {1} x {1}", cfg.grid_channels(), cfg.grid);
         // Context network: stem, then residual blocks (x + F(x)).
         ws.input_ctx[..cells].copy_from_slice(context);
         ws.input_grid[..grid.len()].copy_from_slice(grid);

@@ -26,7 +26,8 @@ use thiserror::Error;
 pub use config::{NetworkConfig, PathTargets};
 pub use hot::{HotNetwork, RawOutput, Workspace};
 pub use planner::{
-    planner_by_name, planner_names, post_process, Candidate, CandidatePath, LearnedOptions, LearnedPlanner, Trajectory,
+    encode_query, planner_by_name, planner_names, post_process, Candidate, CandidatePath, LearnedOptions,
+    LearnedPlanner, Trajectory,
 };
 pub use store::{ModelCard, ModelSource};
 pub use verified::VerifiedPlanner;

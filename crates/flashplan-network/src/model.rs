@@ -79,6 +79,8 @@ pub struct FlashPlanNet {
     pub n_points: usize,
     pub hypotheses: usize,
     pub dof: usize,
+    /// Channels of the map input.
+    pub grid_channels: usize,
 }
 
 impl FlashPlanNet {
@@ -93,7 +95,7 @@ impl FlashPlanNet {
                 dropout: DropoutConfig::new(config.dropout).init(),
             })
             .collect();
-        let mut cin = 1;
+        let mut cin = config.grid_channels();
         let map = config
             .map_channels
             .iter()
@@ -128,10 +130,11 @@ impl FlashPlanNet {
             n_points: config.n_points,
             hypotheses: config.hypotheses,
             dof: config.context_cols,
+            grid_channels: config.grid_channels(),
         }
     }
 
-    /// context: [B, 1, rows, 7]; grid: [B, 1, G, G].
+    /// context: [B, 1, rows, 7]; grid: [B, C, G, G] (C = [`NetworkConfig::grid_channels`]).
     ///
     /// The q head predicts offsets from the straight line between q_init and q_goal (rows 0
     /// and 1 of the context): path point i of hypothesis k is
@@ -173,15 +176,16 @@ impl FlashPlanNet {
 }
 
 impl FlashPlanNet {
-    /// burn's forward for one query (`context` rows x 7 and `grid` G x G, row-major) on
+    /// burn's forward for one query (`context` rows x 7 and `grid` C x G x G, row-major) on
     /// `device`, as a [`RawOutput`]: the framework reference the hot path is held to.
     pub fn forward_one(&self, context: &[f32], grid: &[f32], device: &Device) -> crate::hot::RawOutput {
         use burn::tensor::TensorData;
         let cols = self.dof;
         let rows = context.len() / cols;
-        let side = (grid.len() as f64).sqrt() as usize;
+        let channels = self.grid_channels;
+        let side = ((grid.len() / channels) as f64).sqrt() as usize;
         let c = Tensor::<4>::from_data(TensorData::new(context.to_vec(), [1, 1, rows, cols]), device);
-        let g = Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [1, 1, side, side]), device);
+        let g = Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [1, channels, side, side]), device);
         let p = self.forward(c, g);
         let read = |d: burn::tensor::TensorData| d.as_slice::<f32>().expect("f32 outputs").to_vec();
         crate::hot::RawOutput {

@@ -2,7 +2,7 @@
 //! interface: a query in, one forward pass, a time-normalized trajectory out.
 use std::time::Instant;
 
-use flashplan_dataset::encoding::{denormalize, encode_context, encode_grid_into};
+use flashplan_dataset::encoding::{denormalize, encode_context, encode_map_into, Context};
 use flashplan_planning::path::{length, CurveKind};
 use flashplan_planning::space::StateSpace;
 use flashplan_planning::{PlanError, PlanRequest, PlanResult, PlanStatus, QueryPlanner};
@@ -10,6 +10,7 @@ use flashplan_robot::{JointVector, RobotModel, DOF};
 use flashplan_scene::CollisionChecker;
 use rayon::prelude::*;
 
+use crate::config::NetworkConfig;
 use crate::hot::{HotNetwork, RawOutput, Workspace};
 use crate::store::{ModelCard, ModelSource};
 use crate::NetworkError;
@@ -176,7 +177,7 @@ impl LearnedPlanner {
             });
         }
         let mut ws = net.workspace();
-        let grid = vec![0.0; card.network.grid * card.network.grid];
+        let grid = vec![0.0; card.network.grid_len()];
         // One forward at load time: the first query should not pay for first-touch page faults
         // and the GEMM's one-time set-up (27 ms measured on the first dev query without it).
         let mut raw = RawOutput::new();
@@ -244,11 +245,26 @@ fn predict_with(
     q_goal: &JointVector,
     (ws, raw, grid): (&mut Workspace, &mut RawOutput, &mut Vec<f32>),
 ) -> Result<Trajectory, NetworkError> {
-    let context =
-        encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
-    encode_grid_into(checker.boxes(), grid);
+    let context = encode_query(robot, net.config(), checker, q_init, q_goal, grid)?;
     net.forward(context.as_flattened(), grid, ws, raw);
     Ok(post_process(robot, raw, q_init, q_goal, line_threshold))
+}
+
+/// The network's inputs for one query in the scene of `checker`: the context tensor, and the
+/// map input (occupancy grid, then the line channels if `config` has them) written into `grid`
+/// ([`NetworkConfig::grid_len`] values). Training encodes its samples with the same functions.
+pub fn encode_query(
+    robot: &RobotModel,
+    config: &NetworkConfig,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    grid: &mut [f32],
+) -> Result<Context, NetworkError> {
+    let context =
+        encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
+    encode_map_into(robot, checker.boxes(), checker.floor_z(), q_init, q_goal, config.line_channels, grid);
+    Ok(context)
 }
 
 impl QueryPlanner for LearnedPlanner {

@@ -11,7 +11,7 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
 use flashplan_dataset::encoding::normalize;
 use flashplan_dataset::generate::Sample;
-use flashplan_dataset::N_POINTS;
+use flashplan_dataset::{GRID, N_POINTS};
 use flashplan_planning::path;
 use flashplan_robot::{JointVector, RobotModel, DOF};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -44,7 +44,9 @@ pub struct TrainOptions {
 pub struct Tensors {
     pub n: usize,
     pub context: Vec<f32>,
+    /// Map inputs, `grid_channels` x GRID x GRID per sample.
     pub grid: Vec<f32>,
+    pub grid_channels: usize,
     pub feasible: Vec<f32>,
     pub s: Vec<f32>,
     /// Normalized path points.
@@ -56,13 +58,22 @@ pub struct Tensors {
 }
 
 impl Tensors {
-    /// Flattens `samples`, with their paths laid out as `targets`; path points are normalized
-    /// by the joint limits of `robot`.
-    pub fn from_samples(robot: &RobotModel, samples: &[&Sample], targets: PathTargets, floor_z: f64) -> Tensors {
-        let mut t = Tensors { n: samples.len(), floor_z, ..Default::default() };
+    /// Flattens `samples` as inputs of a network with `config`'s inputs (the line channels are
+    /// computed from each sample's scene and endpoints, as the planner does), with their paths
+    /// laid out as `config.path_targets`; path points are normalized by the joint limits of `robot`.
+    pub fn from_samples(robot: &RobotModel, samples: &[&Sample], config: &NetworkConfig, floor_z: f64) -> Tensors {
+        let targets = config.path_targets;
+        let grid_channels = config.grid_channels();
+        let mut t = Tensors { n: samples.len(), floor_z, grid_channels, ..Default::default() };
+        let mut line = vec![0.0f32; 2 * GRID * GRID];
         for s in samples {
             t.context.extend(s.context.iter().flatten());
             t.grid.extend_from_slice(&s.grid);
+            if config.line_channels {
+                let (a, b) = (&s.q_init, &s.q_goal);
+                flashplan_dataset::encoding::encode_line_channels_into(robot, &s.boxes, floor_z, a, b, &mut line);
+                t.grid.extend_from_slice(&line);
+            }
             t.feasible.push(s.feasible as u8 as f32);
             let (times, points) = path_targets(s, targets);
             t.s.extend_from_slice(&times);
@@ -86,7 +97,7 @@ impl Tensors {
         let ctx_len = self.context.len() / self.n;
         let grid_len = self.grid.len() / self.n;
         let rows = ctx_len / DOF;
-        let side = (grid_len as f64).sqrt() as usize;
+        let side = ((grid_len / self.grid_channels) as f64).sqrt() as usize;
         let n_points = self.s.len() / self.n;
         let gather = |v: &[f32], w: usize| -> Vec<f32> {
             idx.iter().flat_map(|&i| v[i * w..(i + 1) * w].iter().copied()).collect()
@@ -94,7 +105,7 @@ impl Tensors {
         let t4 = |v: Vec<f32>, shape: [usize; 4]| Tensor::<4>::from_data(TensorData::new(v, shape), device);
         let t2 = |v: Vec<f32>, shape: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, shape), device);
         let context = t4(gather(&self.context, ctx_len), [b, 1, rows, DOF]);
-        let grid = t4(gather(&self.grid, grid_len), [b, 1, side, side]);
+        let grid = t4(gather(&self.grid, grid_len), [b, self.grid_channels, side, side]);
         let targets = Targets {
             feasible: t2(gather(&self.feasible, 1), [b, 1]),
             s: t2(gather(&self.s, n_points), [b, n_points]),

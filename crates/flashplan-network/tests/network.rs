@@ -35,14 +35,15 @@ fn small_config() -> NetworkConfig {
 fn random_inputs(rng: &mut ChaCha8Rng, batch: usize, cfg: &NetworkConfig) -> (Vec<f32>, Vec<f32>) {
     let mut uniform = || (rng.next_u32() as f64 / u32::MAX as f64) as f32 * 2.0 - 1.0;
     let ctx: Vec<f32> = (0..batch * cfg.context_rows * cfg.context_cols).map(|_| uniform()).collect();
-    let grid: Vec<f32> = (0..batch * cfg.grid * cfg.grid).map(|_| (uniform() > 0.3) as u8 as f32).collect();
+    let grid: Vec<f32> = (0..batch * cfg.grid_len()).map(|_| (uniform() > 0.3) as u8 as f32).collect();
     (ctx, grid)
 }
 
 fn burn_forward(model: &FlashPlanNet, cfg: &NetworkConfig, ctx: &[f32], grid: &[f32], device: &Device) -> Prediction {
     let b = ctx.len() / (cfg.context_rows * cfg.context_cols);
     let c = Tensor::<4>::from_data(TensorData::new(ctx.to_vec(), [b, 1, cfg.context_rows, cfg.context_cols]), device);
-    let g = Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [b, 1, cfg.grid, cfg.grid]), device);
+    let g =
+        Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [b, cfg.grid_channels(), cfg.grid, cfg.grid]), device);
     model.forward(c, g)
 }
 
@@ -56,7 +57,12 @@ fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
     let r = robot();
     let samples = tiny_dataset(16, seed);
     let refs: Vec<&Sample> = samples.iter().collect();
-    let t = Tensors::from_samples(&r, &refs, PathTargets::Padded, r.default_floor_z);
+    let t = Tensors::from_samples(
+        &r,
+        &refs,
+        &NetworkConfig { path_targets: PathTargets::Padded, ..cfg.clone() },
+        r.default_floor_z,
+    );
     let dir = tempdir("trained");
     let opts = TrainOptions {
         network: cfg.clone(),
@@ -102,7 +108,7 @@ fn hot_path_matches_burn_within_1e4() {
     let pred = burn_forward(&model, &cfg, &ctx, &grid, &device);
     let (logits, s, q) = (values(&pred.feasibility_logit), values(&pred.s), values(&pred.q));
     let choice = values(pred.choice_logits.as_ref().expect("the default layout has a choice head"));
-    let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid * cfg.grid);
+    let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len());
     let (qn, cn) = (cfg.hypotheses * 56, cfg.candidates());
     assert!(cfg.hypotheses > 1 && cn == cfg.hypotheses + 1, "exercise several hypotheses and the straight line");
     let mut worst = 0.0f32;
@@ -142,9 +148,10 @@ fn weights_round_trip_through_safetensors_to_identical_outputs() {
     // Inference is deterministic: the hot path gives bit-identical answers twice.
     let (hot, _) = ModelSource::Dir(dir).load_hot().unwrap();
     let (mut ws, mut o1, mut o2) = (hot.workspace(), RawOutput::new(), RawOutput::new());
-    hot.forward(&ctx[..56], &grid[..4096], &mut ws, &mut o1);
-    hot.forward(&ctx[56..112], &grid[4096..8192], &mut ws, &mut o2);
-    hot.forward(&ctx[..56], &grid[..4096], &mut ws, &mut o2);
+    let gl = cfg.grid_len();
+    hot.forward(&ctx[..56], &grid[..gl], &mut ws, &mut o1);
+    hot.forward(&ctx[56..112], &grid[gl..2 * gl], &mut ws, &mut o2);
+    hot.forward(&ctx[..56], &grid[..gl], &mut ws, &mut o2);
     assert_eq!(o1, o2);
 }
 
@@ -257,7 +264,8 @@ fn a_tiny_training_run_overfits_16_samples() {
     let r = robot();
     let samples = tiny_dataset(16, 11);
     let refs: Vec<&Sample> = samples.iter().collect();
-    let t = Tensors::from_samples(&r, &refs, PathTargets::Padded, r.default_floor_z);
+    let padded = NetworkConfig { path_targets: PathTargets::Padded, ..small_config() };
+    let t = Tensors::from_samples(&r, &refs, &padded, r.default_floor_z);
     let dir = tempdir("overfit");
     let opts = TrainOptions {
         network: NetworkConfig { dropout: 0.0, ..small_config() },
@@ -443,7 +451,7 @@ fn hot_path_matches_burn_on_the_shipped_model() {
     let (mut ws, mut out) = (hot.workspace(), RawOutput::new());
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     let (ctx, grid) = random_inputs(&mut rng, 6, &cfg);
-    let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid * cfg.grid);
+    let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len());
     let mut worst = 0.0f32;
     for b in 0..6 {
         let reference = model.forward_one(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &device);
@@ -549,7 +557,7 @@ fn path_targets_and_the_collision_term_are_checked_and_backward_compatible() {
     assert!(s_sub.windows(2).all(|w| w[0] < w[1]), "no padding left: {s_sub:?}");
     // Bad collision settings are refused before training starts.
     let refs: Vec<&Sample> = samples.iter().collect();
-    let t = Tensors::from_samples(&r, &refs, PathTargets::Subdivided, r.default_floor_z);
+    let t = Tensors::from_samples(&r, &refs, &small_config(), r.default_floor_z);
     let opts = TrainOptions {
         network: small_config(),
         epochs: 1,
