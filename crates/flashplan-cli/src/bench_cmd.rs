@@ -497,7 +497,12 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
                 solved_times[p].push(r.planning_time_us);
             }
             if p == 0 {
-                *stages.entry(r.stage.clone().unwrap_or_else(|| "none".into())).or_insert(0) += 1;
+                let none = if r.status == flashplan_planning::PlanStatus::PredictedInfeasible {
+                    "predicted_infeasible"
+                } else {
+                    "none"
+                };
+                *stages.entry(r.stage.clone().unwrap_or_else(|| none.into())).or_insert(0) += 1;
             }
             let _ = writeln!(
                 csv,
@@ -533,6 +538,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         stages.iter().map(|(s, c)| (s.clone(), json!(*c as f64 / n as f64))).collect();
     let summary = json!({
         "queries": n, "answerable": answerable, "deadline_s": args.learned.deadline, "model": args.learned.options().model.describe(),
+        "infeasible_below": args.learned.infeasible_below, "infeasible_budget_s": args.learned.infeasible_budget,
         "end_effector": robot.end_effector.name(), "planners": per_planner, "verified_stage_share": stage_share,
         "note": "answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_solved: over solved queries; RRT-Connect's excludes its curve certification",
     });

@@ -67,6 +67,14 @@ pub struct LearnedArgs {
     /// Longest local repair of flashplan-verified before its fallback search (s).
     #[arg(long, default_value_t = flashplan_network::verified::LOCAL_REPAIR_BUDGET_S)]
     pub repair_budget: f64,
+    /// flashplan-verified: feasibility score below which a query whose network candidates all
+    /// fail gets only --infeasible-budget of fallback search, then "predicted infeasible"
+    /// (0 = off: every query gets the whole deadline).
+    #[arg(long, default_value_t = flashplan_network::verified::INFEASIBLE_SCORE)]
+    pub infeasible_below: f64,
+    /// flashplan-verified: longest fallback search for such a query (s).
+    #[arg(long, default_value_t = flashplan_network::verified::INFEASIBLE_BUDGET_S)]
+    pub infeasible_budget: f64,
 }
 
 impl LearnedArgs {
@@ -75,6 +83,8 @@ impl LearnedArgs {
             model: ModelSource::from_option(self.model.as_deref()),
             deadline_s: self.deadline,
             repair_budget_s: self.repair_budget,
+            infeasible_score: self.infeasible_below,
+            infeasible_budget_s: self.infeasible_budget,
         }
     }
 }

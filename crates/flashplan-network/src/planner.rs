@@ -331,6 +331,10 @@ pub struct LearnedOptions {
     pub deadline_s: f64,
     /// Longest local repair of `flashplan-verified` before its fallback (s).
     pub repair_budget_s: f64,
+    /// `flashplan-verified`'s early "predicted infeasible": feasibility score below which the
+    /// fallback gets at most `infeasible_budget_s` (0 = off).
+    pub infeasible_score: f64,
+    pub infeasible_budget_s: f64,
 }
 
 impl Default for LearnedOptions {
@@ -339,6 +343,8 @@ impl Default for LearnedOptions {
             model: ModelSource::Embedded,
             deadline_s: crate::verified::DEFAULT_DEADLINE_S,
             repair_budget_s: crate::verified::LOCAL_REPAIR_BUDGET_S,
+            infeasible_score: crate::verified::INFEASIBLE_SCORE,
+            infeasible_budget_s: crate::verified::INFEASIBLE_BUDGET_S,
         }
     }
 }
@@ -355,6 +361,7 @@ pub fn planner_by_name(
         "flashplan-verified" => {
             let mut planner = crate::verified::VerifiedPlanner::new(&options.model, robot, options.deadline_s)?;
             planner.set_repair_budget(options.repair_budget_s)?;
+            planner.set_infeasible_cutoff(options.infeasible_score, options.infeasible_budget_s)?;
             return Ok(Box::new(planner));
         }
         _ => {}

@@ -18,7 +18,11 @@
 //!    10,000 fresh queries every budget tried made the answer slower and solved fewer queries
 //!    than going straight to the fallback, the prediction's points being poor seeds (numbers
 //!    in docs/PERFORMANCE.md);
-//! 3. `fallback`: RRT-Connect from scratch for the time that is left.
+//! 3. `fallback`: RRT-Connect from scratch for the time that is left — or, when the
+//!    feasibility head's score is below `infeasible_cutoff.score` (off by default), for at most
+//!    `infeasible_cutoff.budget`, after which the answer is "predicted infeasible"
+//!    (status `PredictedInfeasible`, no plan): a query the network is sure has no solution
+//!    does not spend the whole deadline proving it.
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
 //! certified spline when that is valid, as the classical planners' plans are.
@@ -45,8 +49,23 @@ pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
 /// queries and had a longer tail than a fresh search right after the network.
 pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 
+/// Default feasibility score below which the fallback is cut short: 0, off (measured in
+/// docs/PERFORMANCE.md).
+pub const INFEASIBLE_SCORE: f64 = 0.0;
+/// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s).
+pub const INFEASIBLE_BUDGET_S: f64 = 2e-4;
+
 /// Stage names, in the order they run.
 pub const STAGES: [&str; 4] = ["straight_line", "network", "local_repair", "fallback"];
+
+/// When to give up early on a query the feasibility head calls infeasible.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InfeasibleCutoff {
+    /// Feasibility score below which the query is treated as infeasible.
+    pub score: f64,
+    /// Longest fallback search for such a query.
+    pub budget: Duration,
+}
 
 pub struct VerifiedPlanner {
     learned: LearnedPlanner,
@@ -54,6 +73,8 @@ pub struct VerifiedPlanner {
     pub deadline: Duration,
     /// Time the local repair may take before the fallback starts.
     pub repair_budget: Duration,
+    /// Early "predicted infeasible" answers (None: every query gets the whole deadline).
+    pub infeasible_cutoff: Option<InfeasibleCutoff>,
 }
 
 impl VerifiedPlanner {
@@ -70,7 +91,24 @@ impl VerifiedPlanner {
             learned,
             deadline: Duration::from_secs_f64(deadline_s),
             repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
+            infeasible_cutoff: None,
         })
+    }
+
+    /// Gives the fallback at most `budget_s` on queries whose feasibility score is below
+    /// `score`, then answers "predicted infeasible"; `score` 0 turns it off.
+    pub fn set_infeasible_cutoff(&mut self, score: f64, budget_s: f64) -> Result<(), NetworkError> {
+        if !(0.0..=1.0).contains(&score) {
+            return Err(NetworkError::Query(format!("the infeasible cut-off score must be in [0, 1], got {score}")));
+        }
+        if !(budget_s.is_finite() && budget_s >= 0.0) {
+            return Err(NetworkError::Query(format!(
+                "the infeasible search budget must be finite and >= 0 s, got {budget_s}"
+            )));
+        }
+        self.infeasible_cutoff =
+            (score > 0.0).then(|| InfeasibleCutoff { score, budget: Duration::from_secs_f64(budget_s) });
+        Ok(())
     }
 
     /// Sets the longest local repair (s; 0 goes straight from the network to the fallback).
@@ -237,9 +275,11 @@ impl QueryPlanner for VerifiedPlanner {
             let stage = if rank == 0 { "network" } else { "network_alternative" };
             return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), EXECUTED_CURVE, checker, request));
         }
-        // 2. Local repair, 3. fallback, while time is left.
+        // 2. Local repair, 3. fallback, while time is left; a query below the infeasible
+        // cut-off gets only the cut-off's budget of fallback search.
         // Planned paths are valid by construction (`planned`).
-        if stages.remaining().is_some() && !self.repair_budget.is_zero() {
+        let cut_off = self.infeasible_cutoff.filter(|c| predicted.feasibility < c.score);
+        if stages.remaining().is_some() && !self.repair_budget.is_zero() && cut_off.is_none() {
             let chains = valid_chains(checker, &knots);
             let repaired = stages
                 .remaining()
@@ -251,14 +291,21 @@ impl QueryPlanner for VerifiedPlanner {
             }
         }
         if let Some(time) = stages.remaining() {
-            let path =
-                rrt_connect(checker, q_init, q_goal, Default::default(), time, request).map(|p| planned(checker, p));
+            let time = cut_off.map_or(time, |c| time.min(c.budget));
+            let path = (!time.is_zero())
+                .then(|| rrt_connect(checker, q_init, q_goal, Default::default(), time, request))
+                .flatten()
+                .map(|p| planned(checker, p));
             stages.lap("fallback");
             if let Some(path) = path {
                 return Ok(finish_planned(result, stages, "fallback", path, checker, request));
             }
         }
-        Ok(no_plan(result, stages))
+        let mut result = no_plan(result, stages);
+        if cut_off.is_some() {
+            result.status = PlanStatus::PredictedInfeasible;
+        }
+        Ok(result)
     }
 }
 

@@ -291,6 +291,36 @@ fn without_budget_the_answer_is_no_plan_never_an_invalid_one() {
 }
 
 #[test]
+fn a_query_the_head_calls_infeasible_can_be_cut_short() {
+    let (checker, q_init, q_goal) = blocked_dev_query();
+    // Feasibility score sigmoid(-5) = 0.0067; the prediction collides (points on the line).
+    let doubtful = hand_made_model("cutoff-doubtful", -5.0, uniform_times(), [0.0; 56]);
+    let mut planner = verified(&doubtful);
+    assert!(planner.set_infeasible_cutoff(1.5, 0.0).is_err() && planner.set_infeasible_cutoff(0.5, -1.0).is_err());
+    // Below the cut-off with no search budget: "predicted infeasible", no plan, no search.
+    planner.set_infeasible_cutoff(0.5, 0.0).unwrap();
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 1)).unwrap();
+    assert_eq!(res.status, PlanStatus::PredictedInfeasible);
+    assert!(!res.success && res.path.is_empty());
+    // With a search budget the fallback still runs (here it finds a plan within the iterations).
+    planner.set_infeasible_cutoff(0.5, 30.0).unwrap();
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 1)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("fallback"));
+    // Above the cut-off score, or with the cut-off off (score 0), the whole deadline is used.
+    for score in [0.005, 0.0] {
+        planner.set_infeasible_cutoff(score, 0.0).unwrap();
+        let res = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 1)).unwrap();
+        assert_valid(&res, &checker, &q_init, &q_goal);
+    }
+    let confident = hand_made_model("cutoff-confident", 5.0, uniform_times(), [0.0; 56]);
+    let mut planner = verified(&confident);
+    planner.set_infeasible_cutoff(0.5, 0.0).unwrap();
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 1)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+}
+
+#[test]
 fn the_shipped_model_never_returns_an_invalid_plan_on_the_dev_set() {
     let r = robot();
     let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).unwrap();
