@@ -59,6 +59,10 @@ pub struct TrainArgs {
     /// q_init -> q_goal and where it hits something; `true`/`false`); default: the preset's.
     #[arg(long)]
     line_channels: Option<bool>,
+    /// Configurations along the straight line the line channels sample (ends included);
+    /// default: the preset's (16).
+    #[arg(long)]
+    line_samples: Option<usize>,
     /// Weight of the collision term (mean penetration cost of the predicted polyline, m^2, and
     /// joint-limit excess); 0 = the paper's five terms only. 300: the shipped model's.
     #[arg(long, default_value_t = 300.0)]
@@ -135,6 +139,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     network.hypotheses = args.hypotheses.unwrap_or(network.hypotheses);
     network.straight_line_candidate = args.straight_line_candidate.unwrap_or(network.straight_line_candidate);
     network.line_channels = args.line_channels.unwrap_or(network.line_channels);
+    network.line_samples = args.line_samples.unwrap_or(network.line_samples);
     network.validate().map_err(|e| e.to_string())?;
     let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
     let feasible = train_set.iter().filter(|s| s.feasible).count();
@@ -186,7 +191,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "parameters": report.parameters, "multiply_adds": opts.network.multiply_adds(),
         "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
         "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
-        "line_channels": opts.network.line_channels,
+        "line_channels": opts.network.line_channels, "line_samples": opts.network.line_samples,
         "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
         "straight_line_threshold": tuned,
         "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,

@@ -101,7 +101,7 @@ pub fn encode_grid_into(boxes: &[AlignedBox], g: &mut [f32]) {
     }
 }
 
-/// Configurations sampled along the straight line for the line channels, ends included.
+/// Default configurations sampled along the straight line for the line channels, ends included.
 pub const LINE_SAMPLES: usize = 16;
 /// Grid channels with the line channels: occupancy, line sweep, line contacts.
 pub const LINE_GRID_CHANNELS: usize = 3;
@@ -116,8 +116,8 @@ fn cell_of(x: f64, y: f64) -> Option<usize> {
 }
 
 /// The two line channels, each GRID x GRID (row-major as [`encode_grid`]), into `out`
-/// (2 x GRID x GRID): at [`LINE_SAMPLES`] configurations evenly along q_init -> q_goal in joint
-/// space, channel 0 is 1 in the cell under every robot sphere's centre, channel 1 is 1 in the
+/// (2 x GRID x GRID): at `samples` (>= 2) configurations evenly along q_init -> q_goal in joint
+/// space (the network's config says how many; [`LINE_SAMPLES`] by default), channel 0 is 1 in the cell under every robot sphere's centre, channel 1 is 1 in the
 /// cell under every sphere that intersects a box or the floor (the base, which stands on the
 /// floor, is not tested against it; self-collision is not included). Only the cells of sphere
 /// centres are marked: ~750 writes, a few microseconds, and the convolutions spread them.
@@ -127,15 +127,17 @@ pub fn encode_line_channels_into(
     floor_z: f64,
     q_init: &JointVector,
     q_goal: &JointVector,
+    samples: usize,
     out: &mut [f32],
 ) {
+    assert!(samples >= 2, "the line channels need at least the two ends");
     assert_eq!(out.len(), 2 * GRID * GRID, "line channels buffer must hold 2 x {GRID} x {GRID} cells");
     out.fill(0.0);
     let (sweep, contact) = out.split_at_mut(GRID * GRID);
     let bounds: Vec<([f64; 3], [f64; 3])> = boxes.iter().map(|b| (b.min(), b.max())).collect();
     let mut poses = FramePoses::default();
-    for k in 0..LINE_SAMPLES {
-        let t = k as f64 / (LINE_SAMPLES - 1) as f64;
+    for k in 0..samples {
+        let t = k as f64 / (samples - 1) as f64;
         let q: JointVector = std::array::from_fn(|i| q_init[i] + (q_goal[i] - q_init[i]) * t);
         forward_kinematics(robot, &q, &mut poses);
         for sphere in &robot.spheres {
@@ -157,21 +159,22 @@ pub fn encode_line_channels_into(
     }
 }
 
-/// The network's map input into `out`: the occupancy grid, followed by the line channels when
-/// `line_channels` (then `out` holds [`LINE_GRID_CHANNELS`] x GRID x GRID, else GRID x GRID).
+/// The network's map input into `out`: the occupancy grid, followed by the line channels at
+/// `line_samples` configurations when that is Some (then `out` holds [`LINE_GRID_CHANNELS`] x
+/// GRID x GRID, else GRID x GRID).
 pub fn encode_map_into(
     robot: &RobotModel,
     boxes: &[AlignedBox],
     floor_z: f64,
     q_init: &JointVector,
     q_goal: &JointVector,
-    line_channels: bool,
+    line_samples: Option<usize>,
     out: &mut [f32],
 ) {
     let (occupancy, line) = out.split_at_mut(GRID * GRID);
     encode_grid_into(boxes, occupancy);
-    if line_channels {
-        encode_line_channels_into(robot, boxes, floor_z, q_init, q_goal, line);
+    if let Some(samples) = line_samples {
+        encode_line_channels_into(robot, boxes, floor_z, q_init, q_goal, samples, line);
     } else {
         assert!(line.is_empty(), "map buffer must hold {GRID} x {GRID} cells without the line channels");
     }

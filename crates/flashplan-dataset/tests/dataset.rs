@@ -2,7 +2,7 @@
 //! the same dataset; storage round trip.
 use flashplan_dataset::encoding::{
     denormalize, encode_context, encode_grid, encode_line_channels_into, encode_map_into, normalize, EncodeError,
-    LINE_GRID_CHANNELS,
+    LINE_GRID_CHANNELS, LINE_SAMPLES,
 };
 use flashplan_dataset::generate::{generate, split_of, ExpertConfig};
 use flashplan_dataset::store::{read, write, Meta, GENERATOR_VERSION};
@@ -67,7 +67,7 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
     let checker = CollisionChecker::new(&m, &empty).unwrap();
     let mut out = vec![0.0f32; 2 * GRID * GRID];
     // A line of zero length: the sweep is the cells under the checker's own world spheres.
-    encode_line_channels_into(&m, &[], floor, &ready, &ready, &mut out);
+    encode_line_channels_into(&m, &[], floor, &ready, &ready, LINE_SAMPLES, &mut out);
     let spheres = checker.spheres_at(&ready);
     let expected: std::collections::BTreeSet<usize> = spheres.iter().filter_map(|(c, _)| cell(c[0], c[1])).collect();
     assert_eq!(marked(&out[..GRID * GRID]), expected);
@@ -76,7 +76,7 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
     // A box around the last sphere: exactly the cells of the spheres it intersects are contacts.
     let (tip, _) = spheres[spheres.len() - 1];
     let b = AlignedBox { center: tip, size: [0.06, 0.06, 0.06] };
-    encode_line_channels_into(&m, &[b], floor, &ready, &ready, &mut out);
+    encode_line_channels_into(&m, &[b], floor, &ready, &ready, LINE_SAMPLES, &mut out);
     let (lo, hi) = (b.min(), b.max());
     let hits: std::collections::BTreeSet<usize> = spheres
         .iter()
@@ -98,16 +98,21 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
     let blocker = AlignedBox { center: tip, size: [0.1, 0.1, 0.1] };
     let blocked = CollisionChecker::new(&m, &Scene { boxes: vec![blocker], floor_z: floor }).unwrap();
     assert!(blocked.is_valid(&a) && blocked.is_valid(&z) && !blocked.is_motion_valid(&a, &z));
-    encode_line_channels_into(&m, &[blocker], floor, &a, &z, &mut out);
+    encode_line_channels_into(&m, &[blocker], floor, &a, &z, LINE_SAMPLES, &mut out);
     assert!(!marked(&out[GRID * GRID..]).is_empty(), "the blocked middle is marked");
     let mut end_only = vec![0.0f32; 2 * GRID * GRID];
-    encode_line_channels_into(&m, &[blocker], floor, &a, &a, &mut end_only);
+    encode_line_channels_into(&m, &[blocker], floor, &a, &a, LINE_SAMPLES, &mut end_only);
     assert!(marked(&end_only[GRID * GRID..]).is_empty());
     assert!(marked(&out[..GRID * GRID]).len() > marked(&end_only[..GRID * GRID]).len());
+    // 31 samples include the 16 (t = k / 15 = 2k / 30): both channels can only grow.
+    let mut finer = vec![0.0f32; 2 * GRID * GRID];
+    encode_line_channels_into(&m, &[blocker], floor, &a, &z, 2 * LINE_SAMPLES - 1, &mut finer);
+    assert!(marked(&finer[..GRID * GRID]).is_superset(&marked(&out[..GRID * GRID])));
+    assert!(marked(&finer[GRID * GRID..]).is_superset(&marked(&out[GRID * GRID..])));
 
     // The floor: raised above the robot's lower links, they touch it (the base never does).
     // World spheres in the model's order, to know each one's frame.
-    encode_line_channels_into(&m, &[], 0.3, &ready, &ready, &mut out);
+    encode_line_channels_into(&m, &[], 0.3, &ready, &ready, LINE_SAMPLES, &mut out);
     let mut poses = flashplan_robot::kinematics::FramePoses::default();
     m.forward_kinematics(&ready, &mut poses);
     let below: std::collections::BTreeSet<usize> = m
@@ -123,17 +128,17 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
 
     // The map input: occupancy first, then the line channels when asked for.
     let mut map = vec![0.0f32; LINE_GRID_CHANNELS * GRID * GRID];
-    encode_map_into(&m, &[blocker], floor, &a, &z, true, &mut map);
+    encode_map_into(&m, &[blocker], floor, &a, &z, Some(LINE_SAMPLES), &mut map);
     assert_eq!(map[..GRID * GRID], encode_grid(&[blocker])[..]);
     assert_eq!(map[GRID * GRID..], out_for(&m, blocker, floor, &a, &z)[..]);
     let mut single = vec![0.0f32; GRID * GRID];
-    encode_map_into(&m, &[blocker], floor, &a, &z, false, &mut single);
+    encode_map_into(&m, &[blocker], floor, &a, &z, None, &mut single);
     assert_eq!(single, encode_grid(&[blocker]));
 }
 
 fn out_for(m: &RobotModel, b: AlignedBox, floor: f64, a: &[f64; 7], z: &[f64; 7]) -> Vec<f32> {
     let mut out = vec![0.0f32; 2 * GRID * GRID];
-    encode_line_channels_into(m, &[b], floor, a, z, &mut out);
+    encode_line_channels_into(m, &[b], floor, a, z, LINE_SAMPLES, &mut out);
     out
 }
 

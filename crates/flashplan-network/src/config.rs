@@ -56,6 +56,13 @@ pub struct NetworkConfig {
     /// q_init -> q_goal and where it hits something). Older model directories have one channel.
     #[serde(default)]
     pub line_channels: bool,
+    /// Configurations along the straight line the line channels sample, ends included.
+    #[serde(default = "line_samples")]
+    pub line_samples: usize,
+}
+
+fn line_samples() -> usize {
+    flashplan_dataset::encoding::LINE_SAMPLES
 }
 
 fn half() -> f64 {
@@ -111,6 +118,7 @@ impl NetworkConfig {
             straight_line_candidate: true,
             straight_line_threshold: 0.5,
             line_channels: true,
+            line_samples: flashplan_dataset::encoding::LINE_SAMPLES,
         }
     }
 
@@ -162,6 +170,9 @@ impl NetworkConfig {
         if !(self.straight_line_threshold > 0.0 && self.straight_line_threshold <= 1.0) {
             return bad(format!("straight_line_threshold {} must be in (0, 1]", self.straight_line_threshold));
         }
+        if self.line_channels && !(2..=256).contains(&self.line_samples) {
+            return bad(format!("line_samples {} must be in 2..=256", self.line_samples));
+        }
         if !(0.0..1.0).contains(&self.dropout) {
             return bad(format!("dropout {} must be in [0, 1)", self.dropout));
         }
@@ -175,6 +186,11 @@ impl NetworkConfig {
         } else {
             1
         }
+    }
+
+    /// Samples of the line channels, None without them.
+    pub fn line_channel_samples(&self) -> Option<usize> {
+        self.line_channels.then_some(self.line_samples)
     }
 
     /// Values of the map input (channels x grid x grid).

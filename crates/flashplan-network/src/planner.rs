@@ -263,7 +263,7 @@ pub fn encode_query(
 ) -> Result<Context, NetworkError> {
     let context =
         encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
-    encode_map_into(robot, checker.boxes(), checker.floor_z(), q_init, q_goal, config.line_channels, grid);
+    encode_map_into(robot, checker.boxes(), checker.floor_z(), q_init, q_goal, config.line_channel_samples(), grid);
     Ok(context)
 }
 

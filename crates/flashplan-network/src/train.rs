@@ -69,9 +69,11 @@ impl Tensors {
         for s in samples {
             t.context.extend(s.context.iter().flatten());
             t.grid.extend_from_slice(&s.grid);
-            if config.line_channels {
+            if let Some(samples) = config.line_channel_samples() {
                 let (a, b) = (&s.q_init, &s.q_goal);
-                flashplan_dataset::encoding::encode_line_channels_into(robot, &s.boxes, floor_z, a, b, &mut line);
+                flashplan_dataset::encoding::encode_line_channels_into(
+                    robot, &s.boxes, floor_z, a, b, samples, &mut line,
+                );
                 t.grid.extend_from_slice(&line);
             }
             t.feasible.push(s.feasible as u8 as f32);

@@ -378,6 +378,29 @@ fn bad_model_directories_give_clear_errors() {
         .unwrap();
     let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
     assert!(e.contains("mlp_hidden"), "{e}");
+    let one_sample = NetworkConfig { line_samples: 1, ..cfg.clone() };
+    std::fs::write(
+        dir.join("config.json"),
+        serde_json::to_string(&ModelCard::new(one_sample, "catcher", "paper")).unwrap(),
+    )
+    .unwrap();
+    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    assert!(e.contains("line_samples"), "{e}");
+    // Weights trained with the line channels, read as a one-channel model.
+    let no_lines = NetworkConfig { line_channels: false, ..cfg.clone() };
+    std::fs::write(
+        dir.join("config.json"),
+        serde_json::to_string(&ModelCard::new(no_lines, "catcher", "paper")).unwrap(),
+    )
+    .unwrap();
+    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    assert!(e.contains("shape"), "{e}");
+    // A config.json written before the line channels existed reads as one channel.
+    let mut old: serde_json::Value = serde_json::to_value(NetworkConfig::default_model()).unwrap();
+    old.as_object_mut().unwrap().retain(|k, _| k != "line_channels" && k != "line_samples");
+    let old: NetworkConfig = serde_json::from_value(old).unwrap();
+    assert_eq!((old.line_channels, old.grid_channels(), old.line_samples), (false, 1, 16));
+    assert_eq!(NetworkConfig::default_model().grid_channels(), 3);
     // Weights that are not safetensors.
     std::fs::write(
         dir.join("config.json"),
