@@ -316,7 +316,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
     let checkers = crate::plan_cmd::checkers_per_query(&robot, &file)?;
     // Everything below on this thread only.
-    let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value, Value), String> {
+    let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value, Value, Value), String> {
         let (mut whole, mut forward) = (Vec::new(), Vec::new());
         let req = PlanRequest::default();
         for (q, c) in file.queries.iter().zip(&checkers) {
@@ -332,9 +332,12 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let net = planner.network().clone();
         let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
         let mut grid = vec![0.0f32; net.config().grid_len()];
+        let mut encode = Vec::new();
         for (q, c) in file.queries.iter().zip(&checkers) {
+            let t = Instant::now();
             let ctx =
                 encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, &mut grid).map_err(|e| e.to_string())?;
+            encode.push(t.elapsed().as_secs_f64() * 1e6);
             let t = Instant::now();
             net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
             forward.push(t.elapsed().as_secs_f64() * 1e6);
@@ -349,7 +352,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
             same.push(t.elapsed().as_secs_f64() * 1e6);
         }
-        Ok((summarize_us(whole), summarize_us(forward), summarize_us(same)))
+        Ok((summarize_us(whole), summarize_us(forward), summarize_us(same), summarize_us(encode)))
     };
     let burn_forward = |model: &FlashPlanNet, model_config: &NetworkConfig| -> Value {
         let device = flashplan_network::device();
@@ -371,7 +374,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?;
     let report = pool.install(|| -> Result<Value, String> {
         let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
-        let (whole, forward, same) = one_thread(&mut shipped)?;
+        let (whole, forward, same, encode) = one_thread(&mut shipped)?;
         let (burn_model, _) = source.load_burn(&flashplan_network::device()).map_err(|e| e.to_string())?;
         let burn_shipped = burn_forward(&burn_model, &card.network);
         // Paper-sized: freshly initialized weights (latency does not depend on their values).
@@ -385,13 +388,14 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         )
         .map_err(|e| e.to_string())?;
         let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot).map_err(|e| e.to_string())?;
-        let (paper_whole, paper_forward, _) = one_thread(&mut paper)?;
+        let (paper_whole, paper_forward, _, _) = one_thread(&mut paper)?;
         let burn_paper = burn_forward(&paper_model, &paper_cfg);
         let _ = std::fs::remove_dir_all(&dir);
         Ok(json!({
             "queries": file.queries.len(), "seed": args.seed, "threads": 1,
             "shipped": {"model": source.describe(), "multiply_adds": card.network.multiply_adds(),
                         "planner_latency": whole, "forward_only": forward, "forward_same_input_repeated": same,
+                        "encode_only": encode,
                         "burn_forward_batch1": burn_shipped},
             "paper_sized": {"multiply_adds": paper_cfg.multiply_adds(), "planner_latency": paper_whole,
                             "forward_only": paper_forward, "burn_forward_batch1": burn_paper},

@@ -10,7 +10,7 @@
 //!   network would have to learn the kinematics to tell whether the line is clear; these say it.
 //!
 //! Scenes with more than MAX_BOXES boxes are rejected, never truncated.
-use flashplan_robot::kinematics::{forward_kinematics, FramePoses};
+use flashplan_robot::kinematics::forward_kinematics_lanes;
 use flashplan_robot::{JointVector, RobotModel, DOF};
 use flashplan_scene::AlignedBox;
 use thiserror::Error;
@@ -103,15 +103,17 @@ pub fn encode_grid_into(boxes: &[AlignedBox], g: &mut [f32]) {
 
 /// Default configurations sampled along the straight line for the line channels, ends included.
 pub const LINE_SAMPLES: usize = 16;
+/// Configurations the line channels push through the kinematics at once.
+const LANES: usize = 4;
 /// Grid channels with the line channels: occupancy, line sweep, line contacts.
 pub const LINE_GRID_CHANNELS: usize = 3;
 
-/// Grid cell (row-major index) of the point (x, y), None outside [-1, 1] m.
+/// Grid cell (row-major index) of the point (x, y), None outside [-1, 1) m.
+#[inline(always)]
 fn cell_of(x: f64, y: f64) -> Option<usize> {
-    let to_index = |v: f64| {
-        let i = ((v + 1.0) * 0.5 * GRID as f64).floor();
-        (0.0..GRID as f64).contains(&i).then_some(i as usize)
-    };
+    // Truncation is the floor for the non-negative values left after the range test (and,
+    // unlike `f64::floor` on baseline x86-64, not a library call).
+    let to_index = |v: f64| (-1.0..1.0).contains(&v).then(|| (((v + 1.0) * 0.5 * GRID as f64) as usize).min(GRID - 1));
     Some(to_index(y)? * GRID + to_index(x)?)
 }
 
@@ -120,7 +122,8 @@ fn cell_of(x: f64, y: f64) -> Option<usize> {
 /// space (the network's config says how many; [`LINE_SAMPLES`] by default), channel 0 is 1 in the cell under every robot sphere's centre, channel 1 is 1 in the
 /// cell under every sphere that intersects a box or the floor (the base, which stands on the
 /// floor, is not tested against it; self-collision is not included). Only the cells of sphere
-/// centres are marked: ~750 writes, a few microseconds, and the convolutions spread them.
+/// centres are marked (the convolutions spread them). At most 64 boxes (callers encode the
+/// context first, which refuses more than [`MAX_BOXES`]).
 pub fn encode_line_channels_into(
     robot: &RobotModel,
     boxes: &[AlignedBox],
@@ -131,29 +134,85 @@ pub fn encode_line_channels_into(
     out: &mut [f32],
 ) {
     assert!(samples >= 2, "the line channels need at least the two ends");
+    // The broad phase keeps a bit per box; the network encodes at most MAX_BOXES anyway.
+    assert!(boxes.len() <= 64, "the line channels take at most 64 boxes, got {}", boxes.len());
     assert_eq!(out.len(), 2 * GRID * GRID, "line channels buffer must hold 2 x {GRID} x {GRID} cells");
     out.fill(0.0);
     let (sweep, contact) = out.split_at_mut(GRID * GRID);
-    let bounds: Vec<([f64; 3], [f64; 3])> = boxes.iter().map(|b| (b.min(), b.max())).collect();
-    let mut poses = FramePoses::default();
-    for k in 0..samples {
-        let t = k as f64 / (samples - 1) as f64;
-        let q: JointVector = std::array::from_fn(|i| q_init[i] + (q_goal[i] - q_init[i]) * t);
-        forward_kinematics(robot, &q, &mut poses);
+    // One bounding sphere per frame (in the frame) for a broad phase: a frame's spheres are
+    // tested against a box only when its bound reaches the box (5x fewer tests than all pairs).
+    let mut bound_center = [[0.0f64; 3]; DOF + 1];
+    let mut bound_radius = [0.0f64; DOF + 1];
+    let mut count = [0usize; DOF + 1];
+    for s in &robot.spheres {
+        count[s.frame] += 1;
+        for a in 0..3 {
+            bound_center[s.frame][a] += s.center[a];
+        }
+    }
+    for f in 0..=DOF {
+        bound_center[f] = bound_center[f].map(|v| v / count[f].max(1) as f64);
+    }
+    for s in &robot.spheres {
+        let c = &bound_center[s.frame];
+        let d = ((s.center.x - c[0]).powi(2) + (s.center.y - c[1]).powi(2) + (s.center.z - c[2]).powi(2)).sqrt();
+        bound_radius[s.frame] = bound_radius[s.frame].max(d + s.radius);
+    }
+    let box_distance2 = |b: &AlignedBox, x: f64, y: f64, z: f64| {
+        let (lo, hi) = (b.min(), b.max());
+        let d = |a: usize, v: f64| (lo[a] - v).max(v - hi[a]).max(0.0);
+        let (dx, dy, dz) = (d(0, x), d(1, y), d(2, z));
+        dx * dx + dy * dy + dz * dz
+    };
+    // LANES configurations at a time (the kinematics and sphere tests as loops over lanes);
+    // the last chunk repeats the final sample, which marks the same cells again.
+    for first in (0..samples).step_by(LANES) {
+        let qs: [JointVector; LANES] = std::array::from_fn(|l| {
+            let t = (first + l).min(samples - 1) as f64 / (samples - 1) as f64;
+            std::array::from_fn(|i| q_init[i] + (q_goal[i] - q_init[i]) * t)
+        });
+        let poses = forward_kinematics_lanes::<LANES>(robot, &qs);
+        let to_world = |frame: usize, c: [f64; 3]| -> [[f64; LANES]; 3] {
+            let (r, p) = (&poses.r[frame], &poses.p[frame]);
+            std::array::from_fn(|row| {
+                std::array::from_fn(|l| {
+                    r[3 * row][l] * c[0] + r[3 * row + 1][l] * c[1] + r[3 * row + 2][l] * c[2] + p[row][l]
+                })
+            })
+        };
+        // Boxes (bit b) and floor each frame's bound reaches in some lane.
+        let mut near_boxes = [0u64; DOF + 1];
+        let mut near_floor = [false; DOF + 1];
+        for f in (0..=DOF).filter(|&f| count[f] > 0) {
+            let [x, y, z] = to_world(f, bound_center[f]);
+            let rr = bound_radius[f] * bound_radius[f];
+            near_floor[f] = f != 0 && (0..LANES).any(|l| z[l] - bound_radius[f] < floor_z);
+            for (b, aligned) in boxes.iter().enumerate() {
+                if (0..LANES).any(|l| box_distance2(aligned, x[l], y[l], z[l]) < rr) {
+                    near_boxes[f] |= 1 << b;
+                }
+            }
+        }
         for sphere in &robot.spheres {
-            let c = poses.rotations[sphere.frame] * sphere.center + poses.positions[sphere.frame];
-            let Some(cell) = cell_of(c.x, c.y) else { continue };
-            sweep[cell] = 1.0;
+            let f = sphere.frame;
+            let [x, y, z] = to_world(f, [sphere.center.x, sphere.center.y, sphere.center.z]);
             let r2 = sphere.radius * sphere.radius;
-            let floor = sphere.frame != 0 && c.z - sphere.radius < floor_z;
-            let hit = floor
-                || bounds.iter().any(|(lo, hi)| {
-                    let d = |a: usize, v: f64| (lo[a] - v).max(v - hi[a]).max(0.0);
-                    let (dx, dy, dz) = (d(0, c.x), d(1, c.y), d(2, c.z));
-                    dx * dx + dy * dy + dz * dz < r2
-                });
-            if hit {
-                contact[cell] = 1.0;
+            let mut hit: [bool; LANES] = std::array::from_fn(|l| near_floor[f] && z[l] - sphere.radius < floor_z);
+            let mut bits = near_boxes[f];
+            while bits != 0 {
+                let b = &boxes[bits.trailing_zeros() as usize];
+                bits &= bits - 1;
+                for l in 0..LANES {
+                    hit[l] |= box_distance2(b, x[l], y[l], z[l]) < r2;
+                }
+            }
+            for l in 0..LANES {
+                if let Some(cell) = cell_of(x[l], y[l]) {
+                    sweep[cell] = 1.0;
+                    if hit[l] {
+                        contact[cell] = 1.0;
+                    }
+                }
             }
         }
     }
