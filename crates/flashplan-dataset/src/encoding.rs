@@ -146,8 +146,8 @@ pub fn encode_line_channels_into(
     let mut count = [0usize; DOF + 1];
     for s in &robot.spheres {
         count[s.frame] += 1;
-        for a in 0..3 {
-            bound_center[s.frame][a] += s.center[a];
+        for (sum, v) in bound_center[s.frame].iter_mut().zip(s.center.iter()) {
+            *sum += v;
         }
     }
     for f in 0..=DOF {
