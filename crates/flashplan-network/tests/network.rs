@@ -366,34 +366,20 @@ fn bad_model_directories_give_clear_errors() {
     std::fs::write(dir.join("config.json"), "{ not json").unwrap();
     let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
     assert!(e.contains("config.json"), "{e}");
-    // A config that does not match the weights.
-    let other = NetworkConfig { context_channels: 6, ..cfg.clone() };
-    std::fs::write(dir.join("config.json"), serde_json::to_string(&ModelCard::new(other, "catcher", "paper")).unwrap())
-        .unwrap();
-    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    // Configs that do not match the weights, or are invalid: refused with the reason.
+    let refusal = |config: NetworkConfig| -> String {
+        let card = serde_json::to_string(&ModelCard::new(config, "catcher", "paper")).unwrap();
+        std::fs::write(dir.join("config.json"), card).unwrap();
+        ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string()
+    };
+    let e = refusal(NetworkConfig { context_channels: 6, ..cfg.clone() });
     assert!(e.contains("shape"), "{e}");
-    // Invalid sizes.
-    let zero = NetworkConfig { mlp_hidden: vec![], ..cfg.clone() };
-    std::fs::write(dir.join("config.json"), serde_json::to_string(&ModelCard::new(zero, "catcher", "paper")).unwrap())
-        .unwrap();
-    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    let e = refusal(NetworkConfig { mlp_hidden: vec![], ..cfg.clone() });
     assert!(e.contains("mlp_hidden"), "{e}");
-    let one_sample = NetworkConfig { line_samples: 1, ..cfg.clone() };
-    std::fs::write(
-        dir.join("config.json"),
-        serde_json::to_string(&ModelCard::new(one_sample, "catcher", "paper")).unwrap(),
-    )
-    .unwrap();
-    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    let e = refusal(NetworkConfig { line_samples: 1, ..cfg.clone() });
     assert!(e.contains("line_samples"), "{e}");
     // Weights trained with the line channels, read as a one-channel model.
-    let no_lines = NetworkConfig { line_channels: false, ..cfg.clone() };
-    std::fs::write(
-        dir.join("config.json"),
-        serde_json::to_string(&ModelCard::new(no_lines, "catcher", "paper")).unwrap(),
-    )
-    .unwrap();
-    let e = ModelSource::Dir(dir.clone()).load_hot().unwrap_err().to_string();
+    let e = refusal(NetworkConfig { line_channels: false, ..cfg.clone() });
     assert!(e.contains("shape"), "{e}");
     // A config.json written before the line channels existed reads as one channel.
     let mut old: serde_json::Value = serde_json::to_value(NetworkConfig::default_model()).unwrap();
