@@ -119,9 +119,10 @@ fn cell_of(x: f64, y: f64) -> Option<usize> {
 
 /// The two line channels, each GRID x GRID (row-major as [`encode_grid`]), into `out`
 /// (2 x GRID x GRID): at `samples` (>= 2) configurations evenly along q_init -> q_goal in joint
-/// space (the network's config says how many; [`LINE_SAMPLES`] by default), channel 0 is 1 in the cell under every robot sphere's centre, channel 1 is 1 in the
-/// cell under every sphere that intersects a box or the floor (the base, which stands on the
-/// floor, is not tested against it; self-collision is not included). Only the cells of sphere
+/// space (the network's config says how many; [`LINE_SAMPLES`] by default), channel 0 is 1 in
+/// the cell under every robot sphere's centre, channel 1 is 1 in the cell under every sphere
+/// that intersects a box or the floor (the base, which stands on the floor, is not tested
+/// against it; self-collision is not included). Only the cells of sphere
 /// centres are marked (the convolutions spread them). At most 64 boxes (callers encode the
 /// context first, which refuses more than [`MAX_BOXES`]).
 pub fn encode_line_channels_into(
