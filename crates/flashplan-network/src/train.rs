@@ -9,9 +9,9 @@ use std::time::Instant;
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
-use flashplan_dataset::encoding::normalize;
+use flashplan_dataset::encoding::{encode_map_into, normalize};
 use flashplan_dataset::generate::Sample;
-use flashplan_dataset::{GRID, N_POINTS};
+use flashplan_dataset::N_POINTS;
 use flashplan_planning::path;
 use flashplan_robot::{JointVector, RobotModel, DOF};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -65,17 +65,12 @@ impl Tensors {
         let targets = config.path_targets;
         let grid_channels = config.grid_channels();
         let mut t = Tensors { n: samples.len(), floor_z, grid_channels, ..Default::default() };
-        let mut line = vec![0.0f32; 2 * GRID * GRID];
+        let mut map = vec![0.0f32; config.grid_len()];
         for s in samples {
             t.context.extend(s.context.iter().flatten());
-            t.grid.extend_from_slice(&s.grid);
-            if let Some(samples) = config.line_channel_samples() {
-                let (a, b) = (&s.q_init, &s.q_goal);
-                flashplan_dataset::encoding::encode_line_channels_into(
-                    robot, &s.boxes, floor_z, a, b, samples, &mut line,
-                );
-                t.grid.extend_from_slice(&line);
-            }
+            let line = config.line_channel_samples();
+            encode_map_into(robot, &s.boxes, floor_z, &s.q_init, &s.q_goal, line, &mut map);
+            t.grid.extend_from_slice(&map);
             t.feasible.push(s.feasible as u8 as f32);
             let (times, points) = path_targets(s, targets);
             t.s.extend_from_slice(&times);
