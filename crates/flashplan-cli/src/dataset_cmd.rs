@@ -32,6 +32,10 @@ pub struct GenerateArgs {
     /// Expert budget (RRT-Connect iterations).
     #[arg(long, default_value_t = ExpertConfig::default().max_iterations)]
     expert_iterations: u64,
+    /// Expert runs on a query whose first solution detours (other seeds, same budget); the
+    /// shortest shortcut path is the label (1 = a single run).
+    #[arg(long, default_value_t = ExpertConfig::default().restarts)]
+    expert_restarts: usize,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -71,7 +75,11 @@ fn run_generate(args: GenerateArgs) -> Result<(), String> {
     }
     let shard = args.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
     let robot = args.robot.load()?;
-    let expert = ExpertConfig { max_iterations: args.expert_iterations, ..ExpertConfig::default() };
+    let expert = ExpertConfig {
+        max_iterations: args.expert_iterations,
+        restarts: args.expert_restarts,
+        ..ExpertConfig::default()
+    };
     let t0 = Instant::now();
     let expected = (0..args.samples).filter(|id| id % shard.1 == shard.0).count();
     let bar = progress_bar(expected as u64, "labelling");

@@ -7,7 +7,7 @@ use flashplan_dataset::store::read;
 use flashplan_network::collision_loss::CollisionLoss;
 use flashplan_network::loss::LossWeights;
 use flashplan_network::planner::FEASIBLE_THRESHOLD;
-use flashplan_network::train::{train, EpochRow, Tensors, TrainOptions};
+use flashplan_network::train::{train, EpochRow, LrSchedule, Tensors, TrainOptions};
 use flashplan_network::{Candidate, LearnedPlanner, ModelSource, NetworkConfig, PathTargets};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::{plan, PlanRequest, Termination};
@@ -34,8 +34,15 @@ pub struct TrainArgs {
     /// Adam learning rate.
     #[arg(long, default_value_t = 1e-3)]
     lr: f64,
+    /// Learning-rate schedule over the steps: `constant` or `cosine` (down to 2 % of --lr).
+    #[arg(long, default_value = "constant")]
+    lr_schedule: String,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Widths of the shared MLP's hidden layers, comma-separated (e.g. `512,512`); default:
+    /// the preset's.
+    #[arg(long, value_delimiter = ',')]
+    mlp_hidden: Option<Vec<usize>>,
     /// Network sizes: `default` (the shipped model) or `paper`.
     #[arg(long, default_value = "default")]
     preset: String,
@@ -140,6 +147,10 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     network.straight_line_candidate = args.straight_line_candidate.unwrap_or(network.straight_line_candidate);
     network.line_channels = args.line_channels.unwrap_or(network.line_channels);
     network.line_samples = args.line_samples.unwrap_or(network.line_samples);
+    if let Some(widths) = &args.mlp_hidden {
+        network.mlp_hidden.clone_from(widths);
+    }
+    let lr_schedule = LrSchedule::parse(&args.lr_schedule).map_err(|e| e.to_string())?;
     network.validate().map_err(|e| e.to_string())?;
     let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
     let feasible = train_set.iter().filter(|s| s.feasible).count();
@@ -163,6 +174,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         epochs: args.epochs,
         batch: args.batch,
         learning_rate: args.lr,
+        lr_schedule,
         seed: args.seed,
         weights,
         collision: CollisionLoss {
@@ -187,7 +199,8 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &rows)?;
     let summary = json!({
         "dataset": args.data.display().to_string(), "dataset_seed": meta.seed, "preset": args.preset,
-        "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "seed": args.seed,
+        "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "lr_schedule": lr_schedule, "seed": args.seed,
+        "mlp_hidden": opts.network.mlp_hidden,
         "parameters": report.parameters, "multiply_adds": opts.network.multiply_adds(),
         "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
         "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,

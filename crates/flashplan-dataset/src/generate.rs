@@ -26,11 +26,22 @@ pub struct ExpertConfig {
     pub max_iterations: u64,
     pub shortcut_attempts: usize,
     pub rdp_tolerance: f64,
+    /// Expert runs (other seeds, same budget) on a query the first run solved with a detour;
+    /// the shortest shortcut path is the label. 1 = the single run of SPEC 4. RRT-Connect's
+    /// detours are random; the network imitates their mean, and the mean of detours around
+    /// both sides of a box goes through it. The shortest of several is nearly a function of
+    /// the scene, so the labels of similar scenes agree.
+    #[serde(default = "one")]
+    pub restarts: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl Default for ExpertConfig {
     fn default() -> Self {
-        ExpertConfig { max_iterations: 20_000, shortcut_attempts: 100, rdp_tolerance: 0.05 }
+        ExpertConfig { max_iterations: 20_000, shortcut_attempts: 100, rdp_tolerance: 0.05, restarts: 1 }
     }
 }
 
@@ -87,7 +98,7 @@ pub fn label(
         seed: seed ^ id.rotate_left(17),
         simplify: false,
     };
-    let result = plan("rrtconnect", &checker, &query.q_init, &query.q_goal, &req).expect("rrtconnect exists");
+    let mut result = plan("rrtconnect", &checker, &query.q_init, &query.q_goal, &req).expect("rrtconnect exists");
     let context =
         encode_context(robot, &query.q_init, &query.q_goal, &query.boxes).expect("random-boxes-v1 has at most 6 boxes");
     let mut sample = Sample {
@@ -108,7 +119,22 @@ pub fn label(
     }
     let mut ctx = flashplan_planning::PlanningContext::new(&checker);
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ id);
-    let short = path::shortcut(&mut ctx, &result.path, expert.shortcut_attempts, &mut rng);
+    let mut short = path::shortcut(&mut ctx, &result.path, expert.shortcut_attempts, &mut rng);
+    // A straight label needs no second opinion; a detour takes the shortest of the runs.
+    for run in 1..expert.restarts.max(1) {
+        if short.len() <= 2 {
+            break;
+        }
+        let req = PlanRequest { seed: req.seed ^ (run as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15), ..req.clone() };
+        result = plan("rrtconnect", &checker, &query.q_init, &query.q_goal, &req).expect("rrtconnect exists");
+        sample.expert_us += result.planning_time_us;
+        if result.success {
+            let other = path::shortcut(&mut ctx, &result.path, expert.shortcut_attempts, &mut rng);
+            if path::length(&other) < path::length(&short) {
+                short = other;
+            }
+        }
+    }
     let mut reduced = path::rdp(&short, expert.rdp_tolerance);
     if reduced.len() > N_POINTS {
         reduced = path::rdp_to_count(&short, N_POINTS);

@@ -233,3 +233,39 @@ fn unreadable_datasets_are_clear_errors() {
     assert!(read(&dir).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn expert_restarts_label_detours_with_the_shortest_run() {
+    let m = robot();
+    let config = |restarts| ExpertConfig { restarts, ..ExpertConfig::default() };
+    let run = |threads: usize, restarts: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| generate(&m, m.default_floor_z, 40, 3, (0, 1), &config(restarts), &|| {}).unwrap().0)
+    };
+    let (single, best, best_two_threads) = (run(2, 1), run(1, 4), run(2, 4));
+    let labels =
+        |v: &[flashplan_dataset::generate::Sample]| v.iter().map(|s| (s.id, s.feasible, s.q)).collect::<Vec<_>>();
+    assert_eq!(labels(&best), labels(&best_two_threads), "restarts stay deterministic for any thread count");
+    assert_eq!(single.len(), best.len());
+    let (mut detours, mut changed, mut single_length, mut best_length) = (0, 0, 0.0, 0.0);
+    for (a, b) in single.iter().zip(&best) {
+        assert_eq!((a.id, a.feasible), (b.id, b.feasible), "restarts never change the feasibility label");
+        let checker = CollisionChecker::new(&m, &Scene { boxes: b.boxes.clone(), floor_z: m.default_floor_z }).unwrap();
+        assert!(is_polyline_valid(&checker, &b.q), "label {} invalid", b.id);
+        let straight = a.q[1..].iter().all(|q| *q == a.q_goal);
+        if straight {
+            assert_eq!(a.q, b.q, "a straight label is kept as it is");
+            continue;
+        }
+        detours += 1;
+        changed += (a.q != b.q) as usize;
+        single_length += flashplan_planning::path::length(&a.q);
+        best_length += flashplan_planning::path::length(&b.q);
+    }
+    assert!(detours >= 5, "too few detours to compare ({detours})");
+    assert!(changed >= 1, "no restart found a shorter detour in {detours}");
+    assert!(best_length < single_length, "detours with restarts {best_length} vs one run {single_length}");
+}

@@ -17,7 +17,7 @@ use flashplan_robot::{JointVector, RobotModel, DOF};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::collision_loss::{collision_costs, CollisionLoss, SampleScene};
 use crate::config::{NetworkConfig, PathTargets};
@@ -32,11 +32,50 @@ pub struct TrainOptions {
     pub epochs: usize,
     pub batch: usize,
     pub learning_rate: f64,
+    pub lr_schedule: LrSchedule,
     pub seed: u64,
     pub weights: LossWeights,
     /// The collision term (off with weight 0).
     pub collision: CollisionLoss,
     pub progress: bool,
+}
+
+/// How the learning rate moves over the training steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LrSchedule {
+    /// The given rate throughout (the paper's).
+    #[default]
+    Constant,
+    /// Half a cosine from the given rate down to [`COSINE_FLOOR`] of it at the last step: the
+    /// late small steps settle what a constant rate keeps shaking.
+    Cosine,
+}
+
+/// Share of the initial rate the cosine schedule ends at.
+pub const COSINE_FLOOR: f64 = 0.02;
+
+impl LrSchedule {
+    pub fn parse(name: &str) -> Result<LrSchedule, NetworkError> {
+        match name {
+            "constant" => Ok(LrSchedule::Constant),
+            "cosine" => Ok(LrSchedule::Cosine),
+            other => {
+                Err(NetworkError::Config(format!("learning-rate schedule `{other}`: expected constant or cosine")))
+            }
+        }
+    }
+
+    /// The rate at `step` of `steps` (0-based) for an initial rate `lr`.
+    pub fn rate(&self, lr: f64, step: usize, steps: usize) -> f64 {
+        match self {
+            LrSchedule::Constant => lr,
+            LrSchedule::Cosine => {
+                let progress = step as f64 / (steps.max(2) - 1) as f64;
+                lr * (COSINE_FLOOR + (1.0 - COSINE_FLOOR) * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos()))
+            }
+        }
+    }
 }
 
 /// Network inputs and targets of a set of samples, flattened (one row per sample).
@@ -327,6 +366,7 @@ pub fn train(
     );
     std::fs::create_dir_all(out)
         .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
+    let mut step = 0;
     for epoch in 1..=opts.epochs {
         let t0 = Instant::now();
         let mut order: Vec<usize> = (0..train.n).collect();
@@ -349,7 +389,8 @@ pub fn train(
                 None => terms.total.clone(),
             };
             let grads = GradientsParams::from_grads(total.backward(), &model);
-            model = optim.step(opts.learning_rate, model, grads);
+            model = optim.step(opts.lr_schedule.rate(opts.learning_rate, step, opts.epochs * steps), model, grads);
+            step += 1;
             bar.set_message(format!("epoch {epoch}/{}", opts.epochs));
             bar.inc(1);
         }

@@ -8,7 +8,7 @@ use flashplan_network::hot::{HotNetwork, RawOutput, WeightFile};
 use flashplan_network::loss::{bce_with_logits, loss, LossWeights, Targets};
 use flashplan_network::model::{FlashPlanNet, Prediction};
 use flashplan_network::store::{save, to_bytes, ModelCard};
-use flashplan_network::train::{train, Tensors, TrainOptions};
+use flashplan_network::train::{train, LrSchedule, Tensors, TrainOptions};
 use flashplan_network::{post_process, LearnedPlanner, ModelSource, NetworkConfig, NetworkError, PathTargets};
 use flashplan_planning::{PlanRequest, QueryPlanner};
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
@@ -69,6 +69,7 @@ fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
         epochs: 3,
         batch: 8,
         learning_rate: 1e-2,
+        lr_schedule: LrSchedule::Constant,
         seed,
         weights: LossWeights::default(),
         collision: CollisionLoss::default(),
@@ -272,6 +273,7 @@ fn a_tiny_training_run_overfits_16_samples() {
         epochs: 400,
         batch: 16,
         learning_rate: 3e-3,
+        lr_schedule: LrSchedule::Constant,
         seed: 2,
         weights: LossWeights::default(),
         collision: CollisionLoss::default(),
@@ -572,6 +574,7 @@ fn path_targets_and_the_collision_term_are_checked_and_backward_compatible() {
         epochs: 1,
         batch: 8,
         learning_rate: 1e-3,
+        lr_schedule: LrSchedule::Constant,
         seed: 0,
         weights: LossWeights::default(),
         collision: CollisionLoss { weight: f64::NAN, ..CollisionLoss::default() },
@@ -579,4 +582,18 @@ fn path_targets_and_the_collision_term_are_checked_and_backward_compatible() {
     };
     let err = train(&r, &t, &t, &opts, &tempdir("badcollision"), |_| {}).unwrap_err();
     assert!(matches!(err, NetworkError::Config(_)), "{err}");
+}
+
+#[test]
+fn the_cosine_schedule_falls_from_the_rate_to_its_floor() {
+    let steps = 50;
+    let rates: Vec<f64> = (0..steps).map(|k| LrSchedule::Cosine.rate(1e-3, k, steps)).collect();
+    assert!((rates[0] - 1e-3).abs() < 1e-15);
+    assert!((rates[steps - 1] - 1e-3 * flashplan_network::train::COSINE_FLOOR).abs() < 1e-15);
+    assert!(rates.windows(2).all(|w| w[1] < w[0]), "strictly falling: {rates:?}");
+    assert!((rates[(steps - 1) / 2] - 1e-3 * (1.0 + flashplan_network::train::COSINE_FLOOR) / 2.0).abs() < 2e-5);
+    assert!((0..steps).all(|k| LrSchedule::Constant.rate(1e-3, k, steps) == 1e-3));
+    assert_eq!(LrSchedule::parse("cosine").unwrap(), LrSchedule::Cosine);
+    let err = LrSchedule::parse("step").unwrap_err().to_string();
+    assert!(err.contains("`step`") && err.contains("cosine"), "{err}");
 }
