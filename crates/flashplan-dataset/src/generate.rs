@@ -30,7 +30,8 @@ pub struct ExpertConfig {
     /// the shortest shortcut path is the label. 1 = the single run of SPEC 4. RRT-Connect's
     /// detours are random; the network imitates their mean, and the mean of detours around
     /// both sides of a box goes through it. The shortest of several is nearly a function of
-    /// the scene, so the labels of similar scenes agree.
+    /// the scene, so the labels of similar scenes agree (measured with K = 4: easier targets,
+    /// but no more collision-free predictions, docs/NETWORK.md).
     #[serde(default = "one")]
     pub restarts: usize,
 }
