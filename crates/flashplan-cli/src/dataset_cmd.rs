@@ -73,6 +73,9 @@ fn run_generate(args: GenerateArgs) -> Result<(), String> {
     if args.samples == 0 {
         return Err("--samples must be at least 1".into());
     }
+    if args.expert_restarts == 0 {
+        return Err("--expert-restarts must be at least 1 (1 = a single expert run)".into());
+    }
     let shard = args.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
     let robot = args.robot.load()?;
     let expert = ExpertConfig {

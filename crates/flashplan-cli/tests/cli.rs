@@ -464,6 +464,10 @@ fn dataset_generation_is_byte_identical_across_threads_and_shards() {
         &flashplan(&["dataset", "generate", "--samples", "5", "--shard", "3/2", "--out", a.to_str().unwrap()]),
         &["--shard"],
     );
+    assert_clear_error(
+        &flashplan(&["dataset", "generate", "--samples", "5", "--expert-restarts", "0", "--out", a.to_str().unwrap()]),
+        &["--expert-restarts"],
+    );
     let out =
         flashplan(&["dataset", "merge", "--out", m.to_str().unwrap(), s0.to_str().unwrap(), s0.to_str().unwrap()]);
     assert_clear_error(&out, &["overlap"]);
