@@ -91,6 +91,9 @@ enum Command {
     Train(network_cmd::TrainArgs),
     /// Evaluate a FlashPlan model on a dataset split or a query file.
     Eval(network_cmd::EvalArgs),
+    /// Re-tune a model's straight-line and detour thresholds on a dataset's validation split
+    /// (what `train` does after its last epoch), rewriting its config.json.
+    Tune(network_cmd::TuneArgs),
     /// Regenerate Fig. 4-7 and Table I into one directory with an index.md.
     Report(report_cmd::ReportArgs),
     /// The paper's figures 5-7 as PNG files.
@@ -118,6 +121,7 @@ fn main() -> ExitCode {
         Command::Dataset { command } => dataset_cmd::run(command),
         Command::Train(a) => network_cmd::run_train(a),
         Command::Eval(a) => network_cmd::run_eval(a),
+        Command::Tune(a) => network_cmd::run_tune(a),
         Command::Report(a) => report_cmd::run(a),
         Command::Figures { command } => figures_cmd::run(command),
         Command::Bench { command } => bench_cmd::run(command),

@@ -5,10 +5,11 @@ use clap::Args;
 use flashplan_dataset::generate::Sample;
 use flashplan_dataset::store::read;
 use flashplan_network::collision_loss::CollisionLoss;
+use flashplan_network::detours;
 use flashplan_network::loss::LossWeights;
 use flashplan_network::planner::FEASIBLE_THRESHOLD;
 use flashplan_network::train::{train, EpochRow, LrSchedule, Tensors, TrainOptions};
-use flashplan_network::{Candidate, LearnedPlanner, ModelSource, NetworkConfig, PathTargets};
+use flashplan_network::{Candidate, CandidatePath, LearnedPlanner, ModelSource, NetworkConfig, PathTargets};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::{plan, PlanRequest, Termination};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
@@ -77,47 +78,78 @@ pub struct TrainArgs {
     /// Clearance (m) below which the collision term penalizes a robot sphere.
     #[arg(long, default_value_t = 0.02)]
     collision_margin: f64,
+    /// Rows of the detour library (k-means centres of the training split's detours) that the
+    /// detour head scores; 0 = no detour head.
+    #[arg(long, default_value_t = 0)]
+    detours: usize,
+}
+
+#[derive(Args)]
+pub struct TuneArgs {
+    /// Model directory whose config.json gets the tuned thresholds.
+    #[arg(long)]
+    model: PathBuf,
+    /// Dataset directory: its validation split is used.
+    #[arg(long)]
+    data: PathBuf,
+}
+
+/// `flashplan tune`: the threshold search of `train`, for a model directory (e.g. a training
+/// stopped early, whose best checkpoint is kept).
+pub fn run_tune(args: TuneArgs) -> Result<(), String> {
+    let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
+    let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
+    let tuned = tune_thresholds(&args.model, &robot, &split(&samples, 1), meta.floor_z)?;
+    println!("{}", serde_json::to_string_pretty(&tuned).expect("json"));
+    Ok(())
 }
 
 /// Thresholds tried for the straight-line candidate.
 const LINE_THRESHOLDS: [f64; 5] = [0.5, 0.6, 0.7, 0.8, 0.9];
 
-/// Picks the straight-line threshold with the most valid executed predictions on the feasible
-/// validation samples (the lowest on ties) and writes it into the model's config.json. Returns
-/// (threshold, valid rate) per threshold tried, the chosen first; nothing with a model that has
-/// no straight-line candidate.
-fn tune_straight_line_threshold(
-    dir: &Path,
-    robot: &RobotModel,
-    val: &[&Sample],
-    floor_z: f64,
-) -> Result<serde_json::Value, String> {
+/// Thresholds tried for the best detour (with a detour library).
+const DETOUR_THRESHOLDS: [f64; 7] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.7, 0.9];
+
+/// Picks the straight-line threshold (and with a detour library the detour threshold) with the
+/// most valid executed predictions on the feasible validation samples (the first tried on
+/// ties) and writes them into the model's config.json. Returns the pairs tried with their
+/// valid rates, the chosen first; nothing with a model that has no straight-line candidate.
+fn tune_thresholds(dir: &Path, robot: &RobotModel, val: &[&Sample], floor_z: f64) -> Result<serde_json::Value, String> {
     let source = ModelSource::Dir(dir.to_path_buf());
     let mut planner = LearnedPlanner::new(&source, robot).map_err(|e| e.to_string())?;
     let mut card = planner.card().clone();
     if !card.network.straight_line_candidate {
         return Ok(serde_json::Value::Null);
     }
+    let detour_thresholds: &[f64] =
+        if card.network.detours.is_empty() { &[card.network.detour_threshold] } else { &DETOUR_THRESHOLDS };
     let feasible: Vec<&&Sample> = val.iter().filter(|s| s.feasible).collect();
     let mut checker = CollisionChecker::new(robot, &Scene::empty(floor_z)).map_err(|e| e.to_string())?;
     let mut rates = Vec::new();
-    for &t in &LINE_THRESHOLDS {
-        planner.set_straight_line_threshold(t).map_err(|e| e.to_string())?;
-        let mut valid = 0usize;
-        for s in &feasible {
-            checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| e.to_string())?);
-            let p = planner.predict(&checker, &s.q_init, &s.q_goal).map_err(|e| e.to_string())?;
-            valid += executes_validly(CurveKind::Polyline, &p.s, &p.q, &checker) as usize;
+    for &line in &LINE_THRESHOLDS {
+        for &detour in detour_thresholds {
+            planner.set_straight_line_threshold(line).map_err(|e| e.to_string())?;
+            planner.set_detour_threshold(detour).map_err(|e| e.to_string())?;
+            let mut valid = 0usize;
+            for s in &feasible {
+                checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| e.to_string())?);
+                let p = planner.predict(&checker, &s.q_init, &s.q_goal).map_err(|e| e.to_string())?;
+                valid += executes_validly(CurveKind::Polyline, &p.s, &p.q, &checker) as usize;
+            }
+            rates.push((line, detour, valid as f64 / feasible.len().max(1) as f64));
         }
-        rates.push((t, valid as f64 / feasible.len().max(1) as f64));
     }
-    let best = rates.iter().copied().fold((0.5, -1.0), |b, r| if r.1 > b.1 { r } else { b });
+    let best = rates.iter().copied().fold(rates[0], |b, r| if r.2 > b.2 { r } else { b });
     card.network.straight_line_threshold = best.0;
+    card.network.detour_threshold = best.1;
     let text = serde_json::to_string_pretty(&card).expect("card serializes");
     std::fs::write(dir.join(flashplan_network::store::CONFIG_FILE), text + "\n")
         .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
-    eprintln!("straight-line threshold {} (valid rate on the validation split {:.3}; tried {rates:?})", best.0, best.1);
-    Ok(json!({"chosen": best.0, "valid_rate_by_threshold": rates}))
+    eprintln!(
+        "straight-line threshold {}, detour threshold {} (valid rate on the validation split {:.3}; tried {rates:?})",
+        best.0, best.1, best.2
+    );
+    Ok(json!({"chosen": best.0, "detour_threshold": best.1, "valid_rate_by_thresholds": rates}))
 }
 
 /// Whether (s, q) executed on `kind` is densely collision-free and within the joint limits.
@@ -153,6 +185,9 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     let lr_schedule = LrSchedule::parse(&args.lr_schedule).map_err(|e| e.to_string())?;
     network.validate().map_err(|e| e.to_string())?;
     let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
+    if args.detours > 0 {
+        network.detours = detours::library(&robot, &train_set, args.detours).map_err(|e| e.to_string())?;
+    }
     let feasible = train_set.iter().filter(|s| s.feasible).count();
     let infeasible = train_set.len() - feasible;
     let infeasible_class = match args.infeasible_weight {
@@ -184,8 +219,8 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         },
         progress: true,
     };
-    let train_t = Tensors::from_samples(&robot, &train_set, &opts.network, meta.floor_z);
-    let val_t = Tensors::from_samples(&robot, &val_set, &opts.network, meta.floor_z);
+    let train_t = Tensors::from_samples(&robot, &train_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
+    let val_t = Tensors::from_samples(&robot, &val_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
     let report = train(&robot, &train_t, &val_t, &opts, &args.out, |row: &EpochRow| {
         eprintln!(
             "epoch {:>3}: train loss {:.4} acc {:.3} | val loss {:.4} acc {:.3} | {:.1} s",
@@ -193,7 +228,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         );
     })
     .map_err(|e| e.to_string())?;
-    let tuned = tune_straight_line_threshold(&args.out, &robot, &val_set, meta.floor_z)?;
+    let tuned = tune_thresholds(&args.out, &robot, &val_set, meta.floor_z)?;
     let rows: Vec<(f64, f64, f64)> =
         report.epochs.iter().map(|r| (r.epoch as f64, r.train.accuracy, r.val.accuracy)).collect();
     plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &rows)?;
@@ -205,6 +240,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
         "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
         "line_channels": opts.network.line_channels, "line_samples": opts.network.line_samples,
+        "detours": opts.network.detours.len(),
         "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
         "straight_line_threshold": tuned,
         "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
@@ -285,6 +321,10 @@ pub struct EvalArgs {
     /// model's `straight_line_threshold`); for tuning it on the validation split.
     #[arg(long)]
     straight_line_threshold: Option<f64>,
+    /// Score from which the best detour is executed instead of a hypothesis (default: the
+    /// model's `detour_threshold`; only with a detour library).
+    #[arg(long)]
+    detour_threshold: Option<f64>,
     #[command(flatten)]
     robot: crate::RobotArgs,
 }
@@ -359,6 +399,9 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     }
     let kind = if args.curve == "polyline" { CurveKind::Polyline } else { CurveKind::Spline };
     let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
+    if let Some(t) = args.detour_threshold {
+        planner.set_detour_threshold(t).map_err(|e| e.to_string())?;
+    }
     if let Some(t) = args.straight_line_threshold {
         planner.set_straight_line_threshold(t).map_err(|e| e.to_string())?;
     }
@@ -369,6 +412,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     let (mut predicted_and_feasible, mut line_free, mut expert_valid) = (0usize, 0usize, 0usize);
     let (mut blocked, mut valid_when_blocked, mut valid_when_clear) = (0usize, 0usize, 0usize);
     let (mut line_chosen, mut line_chosen_when_blocked, mut any_valid) = (0usize, 0usize, 0usize);
+    let (mut detour_chosen, mut detour_valid, mut best_detour_valid_when_blocked) = (0usize, 0usize, 0usize);
     let bar = progress_bar(cases.len() as u64, "evaluating");
     for c in &cases {
         checker.set_scene(&c.scene);
@@ -400,6 +444,10 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
                 as usize;
             let chose_line = t.candidate == Candidate::StraightLine;
             line_chosen += chose_line as usize;
+            if matches!(t.candidate, Candidate::Detour(_)) {
+                detour_chosen += 1;
+                detour_valid += (is_free && within) as usize;
+            }
             // References on the same queries: the straight line, and the expert's own labels
             // executed the same way (the best an imitation of them can do).
             let line = ExecutedCurve::new(CurveKind::Spline, &[0.0, 1.0], &[c.q_init, c.q_goal]);
@@ -410,6 +458,13 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
             } else {
                 blocked += 1;
                 valid_when_blocked += (is_free && within) as usize;
+                // The detour head alone: is its best-scored row a valid plan here?
+                let chosen = CandidatePath { candidate: t.candidate, s: t.s.clone(), q: t.q.clone() };
+                let best_detour = std::iter::once(&chosen)
+                    .chain(&t.alternatives)
+                    .find(|c| matches!(c.candidate, Candidate::Detour(_)));
+                best_detour_valid_when_blocked +=
+                    best_detour.is_some_and(|c| executes_validly(kind, &c.s, &c.q, &checker)) as usize;
                 line_chosen_when_blocked += chose_line as usize;
             }
             if let Some((s, q)) = &c.expert {
@@ -445,8 +500,12 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         "straight_line_chosen_rate": ratio(line_chosen, labelled_feasible),
         "straight_line_chosen_when_blocked_rate": ratio(line_chosen_when_blocked, blocked),
         "any_candidate_valid_rate": ratio(any_valid, labelled_feasible),
+        "detour_chosen_rate": ratio(detour_chosen, labelled_feasible),
+        "valid_rate_when_detour_chosen": ratio(detour_valid, detour_chosen),
+        "best_detour_valid_rate_when_straight_line_blocked": ratio(best_detour_valid_when_blocked, blocked),
         "reference_expert_labels_valid_rate": if args.data.is_some() { ratio(expert_valid, labelled_feasible) } else { serde_json::Value::Null },
         "straight_line_threshold": args.straight_line_threshold.unwrap_or(planner.card().network.straight_line_threshold),
+        "detour_threshold": args.detour_threshold.unwrap_or(planner.card().network.detour_threshold),
         "executed_curve": format!("{} through the post-processed (s_i, q_i), dense check at the checker's resolution", args.curve),
     });
     crate::write_output(&args.out, &serde_json::to_string_pretty(&summary).expect("json"))?;

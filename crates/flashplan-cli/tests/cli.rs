@@ -474,6 +474,44 @@ fn dataset_generation_is_byte_identical_across_threads_and_shards() {
 }
 
 #[test]
+fn train_with_a_detour_library_tunes_both_thresholds_and_tune_redoes_it() {
+    let data = tmp("detour_ds");
+    let out = flashplan(&["dataset", "generate", "--samples", "40", "--seed", "3", "--out", data.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let model = tmp("detour_model");
+    let (d, m) = (data.to_str().unwrap(), model.to_str().unwrap());
+    let train =
+        |rows: &str| flashplan(&["train", "--data", d, "--out", m, "--epochs", "1", "--batch", "8", "--detours", rows]);
+    let out = train("4");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let config: Value = serde_json::from_slice(&std::fs::read(model.join("config.json")).unwrap()).unwrap();
+    let rows = config["network"]["detours"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    assert!(rows.iter().all(|r| r.as_array().map(Vec::len) == Some(42)), "rows of (N - 2) x 7 offsets");
+    let training: Value = serde_json::from_slice(&std::fs::read(model.join("training.json")).unwrap()).unwrap();
+    assert_eq!(training["detours"], 4);
+    let tuned = &training["straight_line_threshold"];
+    assert_eq!(tuned["valid_rate_by_thresholds"].as_array().map(Vec::len), Some(35), "5 x 7 pairs tried: {tuned}");
+    assert_eq!(config["network"]["detour_threshold"], tuned["detour_threshold"]);
+    assert!(std::fs::read_to_string(model.join("metrics.csv")).unwrap().contains("val_detour_loss"));
+    // `tune` redoes the search and rewrites config.json with the same choice.
+    let out = flashplan(&["tune", "--model", m, "--data", d]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let again: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((&again["chosen"], &again["detour_threshold"]), (&tuned["chosen"], &tuned["detour_threshold"]));
+    // eval reports what the detour head did.
+    let out = flashplan(&["eval", "--model", m, "--data", d, "--split", "train", "--detour-threshold", "0.1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let e: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(e["detour_threshold"], 0.1);
+    assert!(e["detour_chosen_rate"].as_f64().is_some_and(|v| (0.0..=1.0).contains(&v)), "{}", e["detour_chosen_rate"]);
+    // More rows than the training split has detours: a clear error.
+    assert_clear_error(&train("1000"), &["1000 detours", "detouring labels"]);
+    let out = flashplan(&["tune", "--model", "/nonexistent/model", "--data", d]);
+    assert_clear_error(&out, &["/nonexistent/model"]);
+}
+
+#[test]
 fn train_eval_and_plan_with_the_learned_planner() {
     let data = tmp("net_ds");
     let out = flashplan(&["dataset", "generate", "--samples", "40", "--seed", "3", "--out", data.to_str().unwrap()]);
@@ -500,7 +538,7 @@ fn train_eval_and_plan_with_the_learned_planner() {
     let training: Value = serde_json::from_slice(&std::fs::read(model.join("training.json")).unwrap()).unwrap();
     let config: Value = serde_json::from_slice(&std::fs::read(model.join("config.json")).unwrap()).unwrap();
     let tuned = &training["straight_line_threshold"];
-    assert_eq!(tuned["valid_rate_by_threshold"].as_array().map(Vec::len), Some(5), "{tuned}");
+    assert_eq!(tuned["valid_rate_by_thresholds"].as_array().map(Vec::len), Some(5), "{tuned}");
     assert_eq!(config["network"]["straight_line_threshold"], tuned["chosen"]);
 
     // eval on a dataset split: the documented keys, rates in [0, 1].

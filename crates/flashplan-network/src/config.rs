@@ -9,6 +9,9 @@ use crate::NetworkError;
 /// Most path hypotheses a configuration may ask for.
 pub const MAX_HYPOTHESES: usize = 8;
 
+/// Most rows of a detour library.
+pub const MAX_DETOURS: usize = 1024;
+
 /// Sizes of the three sub-networks (SPEC 4). The input shapes (context rows, grid size, N)
 /// are stored too, so a model directory says what it was trained on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -59,6 +62,19 @@ pub struct NetworkConfig {
     /// Configurations along the straight line the line channels sample, ends included.
     #[serde(default = "line_samples")]
     pub line_samples: usize,
+    /// The detour library: each row a fixed detour, the offsets (normalized by the joint
+    /// limits) from the straight line q_init -> q_goal at the N - 2 interior points, row-major
+    /// (N - 2) x 7; the k-means centres of the training labels' detours
+    /// ([`crate::detours::library`]). With rows, the detour head scores each row "this detour
+    /// is a valid plan here" (multi-label), a classification where the q head regresses.
+    /// Empty (older model directories, the `paper` preset): no detour head.
+    #[serde(default)]
+    pub detours: Vec<Vec<f32>>,
+    /// Post-processing: the best-scored detour is executed (the straight line not chosen)
+    /// when its score reaches this probability, else the likeliest hypothesis. Tuned on the
+    /// validation split.
+    #[serde(default = "half")]
+    pub detour_threshold: f64,
 }
 
 fn line_samples() -> usize {
@@ -98,6 +114,22 @@ impl PathTargets {
     }
 }
 
+/// Output widths of the heads (see [`NetworkConfig::head_outputs`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeadOutputs {
+    pub feasibility: usize,
+    pub s: usize,
+    pub q: usize,
+    pub choice: usize,
+    pub detour: usize,
+}
+
+impl HeadOutputs {
+    pub fn total(&self) -> usize {
+        self.feasibility + self.s + self.q + self.choice + self.detour
+    }
+}
+
 impl NetworkConfig {
     /// The shipped model: sized for a <= 0.25 ms single-query forward on one core (about
     /// 2 M multiply-adds).
@@ -119,6 +151,8 @@ impl NetworkConfig {
             straight_line_threshold: 0.5,
             line_channels: true,
             line_samples: flashplan_dataset::encoding::LINE_SAMPLES,
+            detours: Vec::new(),
+            detour_threshold: 0.5,
         }
     }
 
@@ -173,6 +207,16 @@ impl NetworkConfig {
         if self.line_channels && !(2..=256).contains(&self.line_samples) {
             return bad(format!("line_samples {} must be in 2..=256", self.line_samples));
         }
+        let detour_len = (self.n_points - 2) * self.context_cols;
+        if let Some(row) = self.detours.iter().position(|d| d.len() != detour_len || !d.iter().all(|v| v.is_finite())) {
+            return bad(format!("detour {row} must hold {detour_len} finite offsets ((N - 2) x 7)"));
+        }
+        if self.detours.len() > MAX_DETOURS {
+            return bad(format!("{} detours, at most {MAX_DETOURS}", self.detours.len()));
+        }
+        if !(self.detour_threshold > 0.0 && self.detour_threshold <= 1.0) {
+            return bad(format!("detour_threshold {} must be in (0, 1]", self.detour_threshold));
+        }
         if !(0.0..1.0).contains(&self.dropout) {
             return bad(format!("dropout {} must be in [0, 1)", self.dropout));
         }
@@ -212,10 +256,16 @@ impl NetworkConfig {
     }
 
     /// Outputs of the heads: 1 feasibility logit, N times, hypotheses x N x 7 configurations,
-    /// and [`Self::candidates`] choice logits when there is more than one candidate (else 0).
-    pub fn head_outputs(&self) -> (usize, usize, usize, usize) {
-        let choice = if self.candidates() > 1 { self.candidates() } else { 0 };
-        (1, self.n_points, self.hypotheses * self.n_points * self.context_cols, choice)
+    /// [`Self::candidates`] choice logits when there is more than one candidate (else 0), and
+    /// one detour logit per library row.
+    pub fn head_outputs(&self) -> HeadOutputs {
+        HeadOutputs {
+            feasibility: 1,
+            s: self.n_points,
+            q: self.hypotheses * self.n_points * self.context_cols,
+            choice: if self.candidates() > 1 { self.candidates() } else { 0 },
+            detour: self.detours.len(),
+        }
     }
 
     /// Candidate paths the choice head picks from: the straight line (index 0, when
@@ -240,7 +290,6 @@ impl NetworkConfig {
             total += width * h;
             width = h;
         }
-        let (f, s, q, c) = self.head_outputs();
-        total + width * (f + s + q + c)
+        total + width * self.head_outputs().total()
     }
 }

@@ -24,6 +24,9 @@ pub struct RawOutput {
     /// Choice logits over the candidates (see [`crate::model::Prediction::choice_logits`]);
     /// empty with a single candidate.
     pub choice: Vec<f32>,
+    /// Detour logits, one per library row (see [`crate::model::Prediction::detour_logits`]);
+    /// empty without a library.
+    pub detour: Vec<f32>,
 }
 
 /// Named f32 tensors read from a safetensors file.
@@ -298,7 +301,10 @@ pub struct HotNetwork {
     residual: Vec<(Conv, Conv)>,
     map: Vec<Conv>,
     mlp: Vec<Dense>,
+    /// All heads stacked: feasibility, times, points, choice, detours.
     heads: Dense,
+    /// Outputs of the choice head (where the detour logits start after it).
+    heads_choice: usize,
 }
 
 /// Reusable buffers for [`HotNetwork::forward`].
@@ -343,17 +349,20 @@ impl HotNetwork {
             mlp.push(Dense::load(w, &format!("mlp.{l}"), width, h)?);
             width = h;
         }
-        let (f, s, q, choice) = config.head_outputs();
+        let outputs = config.head_outputs();
         let mut heads = vec![
-            Dense::load(w, "head_feasibility", width, f)?,
-            Dense::load(w, "head_s", width, s)?,
-            Dense::load(w, "head_q", width, q)?,
+            Dense::load(w, "head_feasibility", width, outputs.feasibility)?,
+            Dense::load(w, "head_s", width, outputs.s)?,
+            Dense::load(w, "head_q", width, outputs.q)?,
         ];
-        if choice > 0 {
-            heads.push(Dense::load(w, "head_choice", width, choice)?);
+        if outputs.choice > 0 {
+            heads.push(Dense::load(w, "head_choice", width, outputs.choice)?);
+        }
+        if outputs.detour > 0 {
+            heads.push(Dense::load(w, "head_detour", width, outputs.detour)?);
         }
         let heads = Dense::concat(&heads);
-        Ok(HotNetwork { config: config.clone(), context_stem, residual, map, mlp, heads })
+        Ok(HotNetwork { config: config.clone(), context_stem, residual, map, mlp, heads, heads_choice: outputs.choice })
     }
 
     pub fn config(&self) -> &NetworkConfig {
@@ -459,8 +468,12 @@ impl HotNetwork {
                 }
             }
         }
+        let choice_start = 1 + n + k * n * dof;
+        let detour_start = choice_start + self.heads_choice;
         out.choice.clear();
-        out.choice.extend_from_slice(&ws.heads[1 + n + k * n * dof..]);
+        out.choice.extend_from_slice(&ws.heads[choice_start..detour_start]);
+        out.detour.clear();
+        out.detour.extend_from_slice(&ws.heads[detour_start..]);
     }
 }
 
@@ -489,7 +502,7 @@ fn adaptive_average_pool(input: &[f32], channels: usize, (h, w): (usize, usize),
 
 impl RawOutput {
     pub fn new() -> RawOutput {
-        RawOutput { feasibility_logit: 0.0, s: Vec::new(), q: Vec::new(), choice: Vec::new() }
+        RawOutput { feasibility_logit: 0.0, s: Vec::new(), q: Vec::new(), choice: Vec::new(), detour: Vec::new() }
     }
 }
 

@@ -1,5 +1,6 @@
 //! The FlashPlan network (SPEC 4; the paper's sections III.C-E):
 //! - [`config`]: the sizes, saved as `config.json` beside the weights;
+//! - [`detours`]: the detour library the detour head scores;
 //! - [`model`]: the burn model (training and the reference forward);
 //! - [`loss`]: the weighted multi-task loss;
 //! - [`train`]: the training loop (Adam, metrics, best checkpoint by validation loss);
@@ -13,6 +14,7 @@
 
 pub mod collision_loss;
 pub mod config;
+pub mod detours;
 pub mod hot;
 pub mod loss;
 pub mod model;

@@ -13,7 +13,10 @@
 //! one ([`loss_with`]). The straight line never takes a
 //! label's path loss away from the hypotheses: competing by distance, it would win the blocked
 //! queries while the hypotheses are still untrained, and they would never learn detours. With
-//! one hypothesis and no straight-line candidate this is exactly the paper's loss.
+//! one hypothesis and no straight-line candidate this is exactly the paper's loss. With a
+//! detour library a seventh term L_d, the binary cross-entropy of the detour head against
+//! each library row's dense validity on the sample's query, teaches it which fixed detours
+//! clear the scene.
 use burn::tensor::activation::{log_sigmoid, log_softmax};
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
@@ -34,6 +37,9 @@ pub struct LossWeights {
     /// Weight of the choice head's cross-entropy (only with several candidates).
     #[serde(default = "unit")]
     pub choice: f64,
+    /// Weight of the detour head's binary cross-entropy (only with a detour library).
+    #[serde(default = "unit")]
+    pub detour: f64,
 }
 
 fn unit() -> f64 {
@@ -53,6 +59,7 @@ impl Default for LossWeights {
             differences: 5.0,
             infeasible_class: 1.0,
             choice: 1.0,
+            detour: 1.0,
         }
     }
 }
@@ -67,6 +74,9 @@ pub struct Targets {
     pub q: Tensor<3>,
     /// Normalized q_goal, [B, 7].
     pub q_goal: Tensor<2>,
+    /// 1 where library detour k is a valid plan for the sample's query (densely checked with
+    /// the joint limits), else 0, [B, M]; None without a library.
+    pub detour_valid: Option<Tensor<2>>,
 }
 
 /// The terms and their weighted sum (scalar tensors, shape [1]); the path terms are the
@@ -79,6 +89,8 @@ pub struct LossTerms {
     pub goal: Tensor<1>,
     pub differences: Tensor<1>,
     pub choice: Tensor<1>,
+    /// Mean BCE of the detour head over the batch and the library (0 without one).
+    pub detour: Tensor<1>,
     pub total: Tensor<1>,
     /// Each sample's choice target (index into the choice logits' candidates).
     pub winners: Vec<usize>,
@@ -188,11 +200,18 @@ pub fn loss_with(pred: &Prediction, target: &Targets, w: &LossWeights, free: Opt
         }
         None => Tensor::<1>::zeros([1], &device),
     };
+    // Every sample, every row: whether a detour clears a scene is a fact of the geometry,
+    // whatever the expert did there.
+    let detour = match (&pred.detour_logits, &target.detour_valid) {
+        (Some(logits), Some(valid)) => bce_with_logits(logits.clone(), valid.clone(), 1.0),
+        _ => Tensor::<1>::zeros([1], &device),
+    };
     let total = feasibility.clone() * w.feasibility
         + times.clone() * w.times
         + points.clone() * w.points
         + goal.clone() * w.goal
         + differences.clone() * w.differences
-        + choice.clone() * w.choice;
-    LossTerms { feasibility, times, points, goal, differences, choice, total, winners }
+        + choice.clone() * w.choice
+        + detour.clone() * w.detour;
+    LossTerms { feasibility, times, points, goal, differences, choice, detour, total, winners }
 }

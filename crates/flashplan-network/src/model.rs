@@ -62,6 +62,8 @@ pub struct Prediction {
     /// Choice logits over the candidates (straight line first when it is one, then the K
     /// hypotheses), [B, C]; None with a single candidate.
     pub choice_logits: Option<Tensor<2>>,
+    /// Detour logits ("library row k is a valid plan here"), [B, M]; None without a library.
+    pub detour_logits: Option<Tensor<2>>,
 }
 
 #[derive(Module, Debug)]
@@ -76,6 +78,7 @@ pub struct FlashPlanNet {
     pub head_s: Linear,
     pub head_q: Linear,
     pub head_choice: Option<Linear>,
+    pub head_detour: Option<Linear>,
     pub n_points: usize,
     pub hypotheses: usize,
     pub dof: usize,
@@ -115,7 +118,8 @@ impl FlashPlanNet {
                 layer
             })
             .collect();
-        let (f, s, q, choice) = config.head_outputs();
+        let heads = config.head_outputs();
+        let head = |outputs: usize| LinearConfig::new(width, outputs).init(device);
         FlashPlanNet {
             context_stem: ConvBlock::new(1, c, 1, device),
             residual,
@@ -123,10 +127,11 @@ impl FlashPlanNet {
             pool: AdaptiveAvgPool2dConfig::new([config.map_pool, config.map_pool]).init(),
             mlp,
             mlp_dropout: DropoutConfig::new(config.dropout).init(),
-            head_feasibility: LinearConfig::new(width, f).init(device),
-            head_s: LinearConfig::new(width, s).init(device),
-            head_q: LinearConfig::new(width, q).init(device),
-            head_choice: (choice > 0).then(|| LinearConfig::new(width, choice).init(device)),
+            head_feasibility: head(heads.feasibility),
+            head_s: head(heads.s),
+            head_q: head(heads.q),
+            head_choice: (heads.choice > 0).then(|| head(heads.choice)),
+            head_detour: (heads.detour > 0).then(|| head(heads.detour)),
             n_points: config.n_points,
             hypotheses: config.hypotheses,
             dof: config.context_cols,
@@ -169,6 +174,7 @@ impl FlashPlanNet {
         Prediction {
             feasibility_logit: self.head_feasibility.forward(h.clone()),
             choice_logits: self.head_choice.as_ref().map(|head| head.forward(h.clone())),
+            detour_logits: self.head_detour.as_ref().map(|head| head.forward(h.clone())),
             s: sigmoid(self.head_s.forward(h)),
             q,
         }
@@ -193,6 +199,7 @@ impl FlashPlanNet {
             s: read(p.s.into_data()),
             q: read(p.q.into_data()),
             choice: p.choice_logits.map(|c| read(c.into_data())).unwrap_or_default(),
+            detour: p.detour_logits.map(|c| read(c.into_data())).unwrap_or_default(),
         }
     }
 }

@@ -49,6 +49,8 @@ pub enum Candidate {
     StraightLine,
     /// Hypothesis k of the q head.
     Hypothesis(usize),
+    /// Row k of the detour library (`config.json`'s `detours`).
+    Detour(usize),
 }
 
 /// Score threshold of "predicted feasible".
@@ -60,10 +62,34 @@ pub const FEASIBLE_THRESHOLD: f64 = 0.5;
 /// 61.3 %): it bulges between unevenly timed knots, where the polyline stays on its segments.
 pub const EXECUTED_CURVE: CurveKind = CurveKind::Polyline;
 
+/// Detours a prediction keeps as candidates at most (best-scored first): a colliding one is
+/// rejected in a few microseconds, but the verified planner checks them in turn.
+pub const MAX_DETOUR_CANDIDATES: usize = 16;
+
+/// What post-processing needs of a model beside its raw output: the straight-line threshold,
+/// and the detour library with its threshold (empty without a detour head).
+#[derive(Debug, Clone, Copy)]
+pub struct Choice<'a> {
+    pub line_threshold: f64,
+    pub detours: &'a [Vec<f32>],
+    pub detour_threshold: f64,
+}
+
+impl<'a> Choice<'a> {
+    /// The choice rule a model directory's config.json describes.
+    pub fn of(config: &'a NetworkConfig) -> Choice<'a> {
+        Choice {
+            line_threshold: config.straight_line_threshold,
+            detours: &config.detours,
+            detour_threshold: config.detour_threshold,
+        }
+    }
+}
+
 /// Sorts and clamps the times (s_1 = 0, s_N = 1; the path order is the index order, so q is
 /// not permuted), picks the candidate (the straight line when the choice head gives it at least
 /// `line_threshold`, else the likeliest hypothesis; the only one of a single-candidate model),
-/// denormalizes the points and pins the endpoints.
+/// denormalizes the points and pins the endpoints. For a model without a detour library.
 pub fn post_process(
     robot: &RobotModel,
     raw: &RawOutput,
@@ -71,26 +97,52 @@ pub fn post_process(
     q_goal: &JointVector,
     line_threshold: f64,
 ) -> Trajectory {
+    let choice = Choice { line_threshold, detours: &[], detour_threshold: 1.0 };
+    post_process_with(robot, raw, q_init, q_goal, &choice)
+}
+
+/// [`post_process`] with a detour library: where the straight line is not chosen, the
+/// best-scored detour is when its score (sigmoid of its logit) reaches
+/// `choice.detour_threshold`, else the likeliest hypothesis. Candidates follow in this order:
+/// the line if chosen, the detours at or above the threshold, the hypotheses, the other
+/// detours (at most [`MAX_DETOUR_CANDIDATES`] detours in all), the line if not chosen.
+pub fn post_process_with(
+    robot: &RobotModel,
+    raw: &RawOutput,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    choice: &Choice,
+) -> Trajectory {
     let n = raw.s.len();
     let hypotheses = raw.q.len() / (n * DOF);
     let straight = raw.choice.len() == hypotheses + 1;
-    // Candidates in choice order: index 0 is the straight line when there is one. It goes
+    // Hypotheses in choice order. The straight line (choice index 0 when there is one) goes
     // first when its probability reaches the threshold (the choice head was taught "the expert
     // went straight" against "it detoured along hypothesis k", so the detour's probability is
     // split among the hypotheses and a plain arg-max would favour the line), else last.
     let mut order: Vec<usize> = (straight as usize..raw.choice.len().max(1)).collect();
     order.sort_by(|&a, &b| raw.choice[b].total_cmp(&raw.choice[a]));
-    if straight {
+    let hypothesis = |c: usize| Candidate::Hypothesis(c - straight as usize);
+    let line_first = straight && {
         let max = raw.choice.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         let total: f32 = raw.choice.iter().map(|&c| (c - max).exp()).sum();
-        let line_first = ((raw.choice[0] - max).exp() / total) as f64 >= line_threshold;
-        order.insert(if line_first { 0 } else { order.len() }, 0);
-    }
-    let candidate = |c: usize| match (straight, c) {
-        (true, 0) => Candidate::StraightLine,
-        (true, c) => Candidate::Hypothesis(c - 1),
-        (false, c) => Candidate::Hypothesis(c),
+        ((raw.choice[0] - max).exp() / total) as f64 >= choice.line_threshold
     };
+    let rows = choice.detours.len().min(raw.detour.len());
+    let mut detours: Vec<usize> = (0..rows).collect();
+    detours.sort_by(|&a, &b| raw.detour[b].total_cmp(&raw.detour[a]));
+    detours.truncate(MAX_DETOUR_CANDIDATES);
+    let confident = detours.iter().take_while(|&&k| sigmoid(raw.detour[k]) as f64 >= choice.detour_threshold).count();
+    let mut candidates: Vec<Candidate> = Vec::with_capacity(order.len() + detours.len() + 1);
+    if line_first {
+        candidates.push(Candidate::StraightLine);
+    }
+    candidates.extend(detours[..confident].iter().map(|&k| Candidate::Detour(k)));
+    candidates.extend(order.iter().map(|&c| hypothesis(c)));
+    candidates.extend(detours[confident..].iter().map(|&k| Candidate::Detour(k)));
+    if straight && !line_first {
+        candidates.push(Candidate::StraightLine);
+    }
     let points = |c: Candidate| -> Vec<JointVector> {
         match c {
             Candidate::StraightLine => {
@@ -100,21 +152,25 @@ pub fn post_process(
                 .chunks_exact(DOF)
                 .map(|c| denormalize(robot, &std::array::from_fn(|j| c[j])))
                 .collect(),
+            Candidate::Detour(k) => crate::detours::path(robot, q_init, q_goal, &choice.detours[k]),
         }
     };
     // The raw goal error is the best-scored hypothesis's own last point, before pinning.
     let mut raw_goal_error = None;
-    let mut pinned: Vec<CandidatePath> = order
-        .iter()
-        .map(|&c| {
-            let candidate = candidate(c);
+    let mut pinned: Vec<CandidatePath> = candidates
+        .into_iter()
+        .map(|candidate| {
             let mut q = points(candidate);
-            if candidate != Candidate::StraightLine && raw_goal_error.is_none() {
+            if matches!(candidate, Candidate::Hypothesis(_)) && raw_goal_error.is_none() {
                 raw_goal_error = Some(q[n - 1].iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt());
             }
             q[0] = *q_init;
             q[n - 1] = *q_goal;
-            let s = if candidate == Candidate::StraightLine { even_times(n) } else { predicted_times(raw) };
+            let s = match candidate {
+                Candidate::Hypothesis(_) => predicted_times(raw),
+                // Fixed paths: evenly timed, as the straight line.
+                Candidate::StraightLine | Candidate::Detour(_) => even_times(n),
+            };
             CandidatePath { candidate, s, q }
         })
         .collect();
@@ -128,6 +184,10 @@ pub fn post_process(
         candidate: chosen,
         alternatives: pinned,
     }
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
 }
 
 /// The time head's output sorted and clamped, s_1 = 0, s_N = 1.
@@ -156,6 +216,8 @@ pub struct LearnedPlanner {
     grid: Vec<f32>,
     /// Probability from which the straight-line candidate is executed (the model's own).
     line_threshold: f64,
+    /// Score from which the best detour is executed (the model's own).
+    detour_threshold: f64,
     /// The last prediction (for callers that want the raw goal error).
     pub last: Option<Trajectory>,
 }
@@ -184,7 +246,18 @@ impl LearnedPlanner {
         let context = vec![0.0; card.network.context_rows * card.network.context_cols];
         net.forward(&context, &grid, &mut ws, &mut raw);
         let line_threshold = card.network.straight_line_threshold;
-        Ok(LearnedPlanner { robot: robot.clone(), net, card, ws, raw, grid, line_threshold, last: None })
+        let detour_threshold = card.network.detour_threshold;
+        Ok(LearnedPlanner {
+            robot: robot.clone(),
+            net,
+            card,
+            ws,
+            raw,
+            grid,
+            line_threshold,
+            detour_threshold,
+            last: None,
+        })
     }
 
     pub fn card(&self) -> &ModelCard {
@@ -200,6 +273,24 @@ impl LearnedPlanner {
         Ok(())
     }
 
+    /// Overrides the model's detour threshold (for tuning it on a validation split).
+    pub fn set_detour_threshold(&mut self, threshold: f64) -> Result<(), NetworkError> {
+        if !(threshold > 0.0 && threshold <= 1.0) {
+            return Err(NetworkError::Config(format!("detour threshold {threshold} must be in (0, 1]")));
+        }
+        self.detour_threshold = threshold;
+        Ok(())
+    }
+
+    /// The choice rule in use (the model's, with any threshold overridden).
+    fn choice(&self) -> Choice<'_> {
+        Choice {
+            line_threshold: self.line_threshold,
+            detour_threshold: self.detour_threshold,
+            ..Choice::of(self.net.config())
+        }
+    }
+
     pub fn network(&self) -> &HotNetwork {
         &self.net
     }
@@ -211,8 +302,13 @@ impl LearnedPlanner {
         q_init: &JointVector,
         q_goal: &JointVector,
     ) -> Result<Trajectory, NetworkError> {
+        let choice = Choice {
+            line_threshold: self.line_threshold,
+            detour_threshold: self.detour_threshold,
+            ..Choice::of(self.net.config())
+        };
         let buffers = (&mut self.ws, &mut self.raw, &mut self.grid);
-        predict_with(&self.robot, &self.net, self.line_threshold, checker, q_init, q_goal, buffers)
+        predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers)
     }
 
     /// Many queries at once (all cores, one workspace per worker); `scenes[k]` holds the
@@ -222,13 +318,14 @@ impl LearnedPlanner {
         checkers: &[&CollisionChecker],
         queries: &[(JointVector, JointVector)],
     ) -> Vec<Result<Trajectory, NetworkError>> {
+        let choice = self.choice();
         queries
             .par_iter()
             .zip(checkers.par_iter())
             .map_init(
                 || (self.net.workspace(), RawOutput::new(), vec![0.0f32; self.grid.len()]),
                 |(ws, raw, grid), ((q_init, q_goal), checker)| {
-                    predict_with(&self.robot, &self.net, self.line_threshold, checker, q_init, q_goal, (ws, raw, grid))
+                    predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, (ws, raw, grid))
                 },
             )
             .collect()
@@ -239,7 +336,7 @@ impl LearnedPlanner {
 fn predict_with(
     robot: &RobotModel,
     net: &HotNetwork,
-    line_threshold: f64,
+    choice: &Choice,
     checker: &CollisionChecker,
     q_init: &JointVector,
     q_goal: &JointVector,
@@ -247,7 +344,7 @@ fn predict_with(
 ) -> Result<Trajectory, NetworkError> {
     let context = encode_query(robot, net.config(), checker, q_init, q_goal, grid)?;
     net.forward(context.as_flattened(), grid, ws, raw);
-    Ok(post_process(robot, raw, q_init, q_goal, line_threshold))
+    Ok(post_process_with(robot, raw, q_init, q_goal, choice))
 }
 
 /// The network's inputs for one query in the scene of `checker`: the context tensor, and the

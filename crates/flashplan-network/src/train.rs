@@ -94,13 +94,23 @@ pub struct Tensors {
     /// Scenes and endpoints, for the collision term.
     pub scenes: Vec<SampleScene>,
     pub floor_z: f64,
+    /// Each detour library row's verdict per sample (samples x rows; empty without a library).
+    pub detour_valid: Vec<f32>,
+    pub detour_rows: usize,
 }
 
 impl Tensors {
     /// Flattens `samples` as inputs of a network with `config`'s inputs (the line channels are
     /// computed from each sample's scene and endpoints, as the planner does), with their paths
     /// laid out as `config.path_targets`; path points are normalized by the joint limits of `robot`.
-    pub fn from_samples(robot: &RobotModel, samples: &[&Sample], config: &NetworkConfig, floor_z: f64) -> Tensors {
+    /// With a detour library in `config`, every row is checked on every sample
+    /// ([`crate::detours::validity`]: the detour head's targets).
+    pub fn from_samples(
+        robot: &RobotModel,
+        samples: &[&Sample],
+        config: &NetworkConfig,
+        floor_z: f64,
+    ) -> Result<Tensors, NetworkError> {
         let targets = config.path_targets;
         let grid_channels = config.grid_channels();
         let mut t = Tensors { n: samples.len(), floor_z, grid_channels, ..Default::default() };
@@ -124,7 +134,11 @@ impl Tensors {
                 feasible: s.feasible,
             });
         }
-        t
+        if !config.detours.is_empty() {
+            t.detour_valid = crate::detours::validity(robot, floor_z, samples, &config.detours)?;
+            t.detour_rows = config.detours.len();
+        }
+        Ok(t)
     }
 
     /// Inputs and targets of the samples at `idx` as tensors on `device`.
@@ -147,6 +161,8 @@ impl Tensors {
             s: t2(gather(&self.s, n_points), [b, n_points]),
             q: Tensor::<3>::from_data(TensorData::new(gather(&self.q, n_points * DOF), [b, n_points, DOF]), device),
             q_goal: t2(gather(&self.q_goal, DOF), [b, DOF]),
+            detour_valid: (self.detour_rows > 0)
+                .then(|| t2(gather(&self.detour_valid, self.detour_rows), [b, self.detour_rows])),
         };
         (context, grid, targets)
     }
@@ -211,6 +227,8 @@ pub struct Metrics {
     pub collision: f64,
     /// Cross-entropy of the choice head (0 with a single candidate).
     pub choice: f64,
+    /// Binary cross-entropy of the detour head (0 without a library).
+    pub detour: f64,
     pub accuracy: f64,
     #[serde(skip)]
     samples: usize,
@@ -235,6 +253,7 @@ impl Metrics {
         self.goal += scalar(&terms.goal) * w;
         self.differences += scalar(&terms.differences) * w;
         self.choice += scalar(&terms.choice) * w;
+        self.detour += scalar(&terms.detour) * w;
         let data = logits.to_data();
         let logits = data.as_slice::<f32>().expect("f32 logits");
         self.correct += logits.iter().zip(feasible).filter(|(l, y)| (**l >= 0.0) == (**y > 0.5)).count();
@@ -252,6 +271,7 @@ impl Metrics {
             &mut self.differences,
             &mut self.collision,
             &mut self.choice,
+            &mut self.detour,
         ] {
             *v /= n;
         }
@@ -269,14 +289,23 @@ pub struct EpochRow {
     pub seconds: f64,
 }
 
-pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_collision_loss,train_choice_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_collision_loss,val_choice_loss,val_accuracy,seconds";
+pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_collision_loss,train_choice_loss,train_detour_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_collision_loss,val_choice_loss,val_detour_loss,val_accuracy,seconds";
 
 impl EpochRow {
     pub fn csv(&self) -> String {
         let m = |m: &Metrics| {
             format!(
-                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
-                m.loss, m.feasibility, m.times, m.points, m.goal, m.differences, m.collision, m.choice, m.accuracy
+                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
+                m.loss,
+                m.feasibility,
+                m.times,
+                m.points,
+                m.goal,
+                m.differences,
+                m.collision,
+                m.choice,
+                m.detour,
+                m.accuracy
             )
         };
         format!("{},{},{},{:.2}", self.epoch, m(&self.train), m(&self.val), self.seconds)

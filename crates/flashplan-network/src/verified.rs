@@ -9,7 +9,9 @@
 //!    polyline through the predicted points (which stays on its straight segments), densely
 //!    validated with the joint limits, whatever the feasibility head says; with a
 //!    multi-hypothesis model the other hypotheses follow in the choice head's order
-//!    (`network_alternative`);
+//!    (`network_alternative`), and with a detour library its best-scored detours
+//!    (`network_detour` when one of them is the plan, in the order of
+//!    [`crate::planner::post_process_with`]);
 //! 2. `local_repair`: keep the prediction's valid prefix and suffix (the path points up to
 //!    the first bad segment, and back from the goal to the last one) and re-plan between them
 //!    with RRT-Connect whose two trees start as those chains: the gap between the nearest
@@ -272,7 +274,11 @@ impl QueryPlanner for VerifiedPlanner {
         });
         stages.lap("network_check");
         if let Some((rank, c)) = valid {
-            let stage = if rank == 0 { "network" } else { "network_alternative" };
+            let stage = match (rank, c.candidate) {
+                (0, _) => "network",
+                (_, Candidate::Detour(_)) => "network_detour",
+                _ => "network_alternative",
+            };
             return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), EXECUTED_CURVE, checker, request));
         }
         // 2. Local repair, 3. fallback, while time is left; a query below the infeasible

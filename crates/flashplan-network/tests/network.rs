@@ -62,7 +62,8 @@ fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
         &refs,
         &NetworkConfig { path_targets: PathTargets::Padded, ..cfg.clone() },
         r.default_floor_z,
-    );
+    )
+    .unwrap();
     let dir = tempdir("trained");
     let opts = TrainOptions {
         network: cfg.clone(),
@@ -97,7 +98,9 @@ fn tempdir(tag: &str) -> std::path::PathBuf {
 
 #[test]
 fn hot_path_matches_burn_within_1e4() {
-    let cfg = small_config();
+    // With a detour head (three rows), so the stacked heads' split is exercised too.
+    let rows = (0..3).map(|k| (0..42).map(|i| 0.01 * ((i * 7 + k) % 11) as f32 - 0.05).collect()).collect();
+    let cfg = NetworkConfig { detours: rows, ..small_config() };
     let device = flashplan_network::device();
     let model = trained_model(&cfg, 3);
     let bytes = to_bytes(&model).unwrap();
@@ -109,6 +112,7 @@ fn hot_path_matches_burn_within_1e4() {
     let pred = burn_forward(&model, &cfg, &ctx, &grid, &device);
     let (logits, s, q) = (values(&pred.feasibility_logit), values(&pred.s), values(&pred.q));
     let choice = values(pred.choice_logits.as_ref().expect("the default layout has a choice head"));
+    let detour = values(pred.detour_logits.as_ref().expect("a library gives a detour head"));
     let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len());
     let (qn, cn) = (cfg.hypotheses * 56, cfg.candidates());
     assert!(cfg.hypotheses > 1 && cn == cfg.hypotheses + 1, "exercise several hypotheses and the straight line");
@@ -119,9 +123,13 @@ fn hot_path_matches_burn_within_1e4() {
         for (x, y) in out.s.iter().zip(&s[b * 8..(b + 1) * 8]) {
             worst = worst.max((x - y).abs());
         }
-        assert_eq!((out.q.len(), out.choice.len()), (qn, cn));
-        for (x, y) in
-            out.q.iter().zip(&q[b * qn..(b + 1) * qn]).chain(out.choice.iter().zip(&choice[b * cn..(b + 1) * cn]))
+        assert_eq!((out.q.len(), out.choice.len(), out.detour.len()), (qn, cn, 3));
+        for (x, y) in out
+            .q
+            .iter()
+            .zip(&q[b * qn..(b + 1) * qn])
+            .chain(out.choice.iter().zip(&choice[b * cn..(b + 1) * cn]))
+            .chain(out.detour.iter().zip(&detour[b * 3..(b + 1) * 3]))
         {
             worst = worst.max((x - y).abs());
         }
@@ -168,12 +176,14 @@ fn loss_terms_match_hand_computed_values() {
         s: t2(vec![0.1, 0.9], [1, 2]),
         q: t4((0..14).map(|i| i as f32 * 0.1).collect(), [1, 1, 2, 7]),
         choice_logits: None,
+        detour_logits: None,
     };
     let targets = Targets {
         feasible: t2(vec![1.0], [1, 1]),
         s: t2(vec![0.0, 1.0], [1, 2]),
         q: t3(vec![0.0; 14], [1, 2, 7]),
         q_goal: t2(vec![1.0; 7], [1, 7]),
+        detour_valid: None,
     };
     let terms = loss(&pred, &targets, &LossWeights::default());
     let v = |t: &Tensor<1>| values(t)[0] as f64;
@@ -213,6 +223,7 @@ fn winner_takes_all_fits_the_nearest_hypothesis_and_teaches_the_choice() {
         s: t2([0.0, 0.5, 1.0].repeat(3), [3, 3]),
         q: t3([path(-0.4), path(0.0), path(0.3)].concat(), [3, 3, 7]),
         q_goal: t2(vec![0.0; 21], [3, 7]),
+        detour_valid: None,
     };
     // Choice logits (line, h0, h1): sample 0 (0, 0, ln 2), sample 1 all equal.
     let pred = Prediction {
@@ -220,6 +231,7 @@ fn winner_takes_all_fits_the_nearest_hypothesis_and_teaches_the_choice() {
         s: t2([0.0, 0.5, 1.0].repeat(3), [3, 3]),
         q: t4(q, [3, 2, 3, 7]),
         choice_logits: Some(t2(vec![0.0, 0.0, 2f32.ln(), 0.0, 0.0, 0.0, 5.0, -5.0, 0.0], [3, 3])),
+        detour_logits: None,
     };
     let terms = loss(&pred, &targets, &LossWeights::default());
     assert_eq!(terms.winners, vec![2, 0, 1]);
@@ -266,7 +278,7 @@ fn a_tiny_training_run_overfits_16_samples() {
     let samples = tiny_dataset(16, 11);
     let refs: Vec<&Sample> = samples.iter().collect();
     let padded = NetworkConfig { path_targets: PathTargets::Padded, ..small_config() };
-    let t = Tensors::from_samples(&r, &refs, &padded, r.default_floor_z);
+    let t = Tensors::from_samples(&r, &refs, &padded, r.default_floor_z).unwrap();
     let dir = tempdir("overfit");
     let opts = TrainOptions {
         network: NetworkConfig { dropout: 0.0, ..small_config() },
@@ -299,6 +311,7 @@ fn post_processing_sorts_clamps_and_pins() {
         s: vec![0.3, 0.2, 0.5, 0.4, 0.6, 0.8, 0.7, 0.95],
         q: vec![0.1; 56],
         choice: vec![],
+        detour: vec![],
     };
     let t = post_process(&r, &raw, &q_init, &q_goal, 0.5);
     assert_eq!(t.s[0], 0.0);
@@ -324,7 +337,8 @@ fn post_processing_executes_the_best_scored_candidate_and_keeps_the_others_in_or
     q.extend([-0.2f32; 56]);
     let s = vec![0.3, 0.2, 0.5, 0.4, 0.6, 0.8, 0.7, 0.95];
     // Candidates: straight line, hypothesis 0, hypothesis 1.
-    let raw = |choice: Vec<f32>| RawOutput { feasibility_logit: 0.0, s: s.clone(), q: q.clone(), choice };
+    let raw =
+        |choice: Vec<f32>| RawOutput { feasibility_logit: 0.0, s: s.clone(), q: q.clone(), choice, detour: vec![] };
     let t = post_process(&r, &raw(vec![3.0, -1.0, 1.0]), &q_init, &q_goal, 0.5);
     assert_eq!(t.candidate, Candidate::StraightLine);
     for (i, p) in t.q.iter().enumerate() {
@@ -568,7 +582,7 @@ fn path_targets_and_the_collision_term_are_checked_and_backward_compatible() {
     assert!(s_sub.windows(2).all(|w| w[0] < w[1]), "no padding left: {s_sub:?}");
     // Bad collision settings are refused before training starts.
     let refs: Vec<&Sample> = samples.iter().collect();
-    let t = Tensors::from_samples(&r, &refs, &small_config(), r.default_floor_z);
+    let t = Tensors::from_samples(&r, &refs, &small_config(), r.default_floor_z).unwrap();
     let opts = TrainOptions {
         network: small_config(),
         epochs: 1,

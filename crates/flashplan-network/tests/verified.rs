@@ -33,6 +33,39 @@ fn hand_made_model(tag: &str, logit: f32, s_logits: [f32; 8], offsets: [f32; 56]
     hand_made_model_with(tag, small_config(), logit, s_logits, &offsets, &[])
 }
 
+/// [`hand_made_model_with`] whose detour head's logits are `detour` (one per library row of `cfg`).
+fn hand_made_model_with_detours(
+    tag: &str,
+    cfg: NetworkConfig,
+    offsets: &[f32],
+    choice: &[f32],
+    detour: &[f32],
+) -> ModelSource {
+    let source = hand_made_model_with(tag, cfg, 5.0, uniform_times(), offsets, choice);
+    let ModelSource::Dir(dir) = &source else { unreachable!() };
+    let path = dir.join(WEIGHTS_FILE);
+    let bytes = std::fs::read(&path).unwrap();
+    let st = SafeTensors::deserialize(&bytes).unwrap();
+    let tensors: Vec<(String, Vec<usize>, Vec<u8>)> = st
+        .tensors()
+        .into_iter()
+        .map(|(name, view)| {
+            let data = if name == "head_detour.bias" {
+                detour.iter().flat_map(|x| x.to_le_bytes()).collect()
+            } else {
+                view.data().to_vec()
+            };
+            (name, view.shape().to_vec(), data)
+        })
+        .collect();
+    let views: Vec<(String, TensorView)> = tensors
+        .iter()
+        .map(|(name, shape, b)| (name.clone(), TensorView::new(Dtype::F32, shape.clone(), b).unwrap()))
+        .collect();
+    safetensors::tensor::serialize_to_file(views, None, &path).unwrap();
+    source
+}
+
 /// [`hand_made_model`] for any configuration: `offsets` holds every hypothesis's, `choice`
 /// the choice head's logits.
 fn hand_made_model_with(
@@ -247,6 +280,33 @@ fn the_other_hypotheses_are_tried_in_the_choice_heads_order() {
     assert!(!plain.executed().unwrap().is_valid(&checker), "hypothesis 0 lies on the blocked line");
     // Ranked first, the valid hypothesis is the network stage's own answer.
     let source = hand_made_model_with("alternative-first", cfg, 5.0, uniform_times(), &offsets, &[3.0, 1.0, 2.0]);
+    let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("network"));
+}
+
+#[test]
+fn detours_are_tried_in_the_detour_heads_order_after_the_prediction() {
+    // The straight line blocked; hypothesis 0 and detour row 0 on it, detour row 1 around the box.
+    let r = robot();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 1.5;
+    let (checker, around) = box_on_the_line(&q_init, &q_goal, vec![]);
+    let rows = vec![vec![0.0; 42], around[7..49].to_vec()];
+    let cfg = NetworkConfig { hypotheses: 1, straight_line_candidate: true, detours: rows.clone(), ..small_config() };
+    let source = hand_made_model_with_detours("detour", cfg.clone(), &[0.0; 56], &[-3.0, 3.0], &[3.0, 1.0]);
+    let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("network_detour"));
+    assert_eq!(res.path, flashplan_network::detours::path(&r, &q_init, &q_goal, &rows[1]));
+    // The learned planner executes the best-scored detour (row 0, on the line), as predicted.
+    let mut learned = LearnedPlanner::new(&source, &r).unwrap();
+    let plain = learned.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_eq!(plain.path, flashplan_network::detours::path(&r, &q_init, &q_goal, &rows[0]));
+    assert!(!plain.executed().unwrap().is_valid(&checker));
+    // Row 1 scored first: the network stage's own answer.
+    let source = hand_made_model_with_detours("detour-first", cfg, &[0.0; 56], &[-3.0, 3.0], &[1.0, 3.0]);
     let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
     assert_eq!(res.stage.as_deref(), Some("network"));

@@ -1,0 +1,169 @@
+//! The detour library: a fixed set of detours around the straight line q_init -> q_goal that
+//! the detour head scores, query by query, as "a valid plan here" (multi-label).
+//!
+//! Why: where the straight line is blocked, the q head regresses a detour from random expert
+//! examples (left of a box in one sample, right in a similar one) and executes a valid one for
+//! under a third of those queries. A library of the expert's typical detours (k-means centres
+//! of the training labels' offsets from the straight line) holds a valid plan for most of them
+//! (64 rows: 82 % of the blocked test queries, ~9 rows valid each, docs/NETWORK.md), and
+//! telling which rows clear a scene is a classification the network can learn from dense
+//! labels: every row's verdict on every training query.
+//!
+//! A row holds the offsets, normalized by the joint limits, at the N - 2 interior points of the
+//! line at fractions i / (N - 1) — the q head's own baseline — so a row is a path for any query.
+use flashplan_dataset::encoding::{denormalize, normalize};
+use flashplan_dataset::generate::Sample;
+use flashplan_dataset::N_POINTS;
+use flashplan_planning::path::ExecutedCurve;
+use flashplan_robot::{JointVector, RobotModel, DOF};
+use flashplan_scene::{CollisionChecker, Scene};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use crate::config::PathTargets;
+use crate::planner::{even_times, EXECUTED_CURVE};
+use crate::train::path_targets;
+use crate::NetworkError;
+
+/// Values in one library row: (N - 2) interior points x 7 joints.
+pub const ROW_LEN: usize = (N_POINTS - 2) * DOF;
+
+/// Lloyd iterations of the k-means that builds a library.
+pub const KMEANS_ITERATIONS: usize = 25;
+
+/// Offsets below this (normalized units, every value) mean the label is the straight line.
+const STRAIGHT: f32 = 1e-5;
+
+/// The normalized line point at fraction `f`.
+fn line_point(init: &[f32; DOF], goal: &[f32; DOF], f: f32) -> [f32; DOF] {
+    std::array::from_fn(|j| init[j] + (goal[j] - init[j]) * f)
+}
+
+fn fraction(i: usize) -> f32 {
+    i as f32 / (N_POINTS - 1) as f32
+}
+
+/// The offsets of a feasible sample's label (laid out as subdivided targets: point i about
+/// i / (N - 1) of the way) from the straight line, or None when the label is the straight
+/// line or the sample is infeasible.
+pub fn label_offsets(robot: &RobotModel, sample: &Sample) -> Option<Vec<f32>> {
+    if !sample.feasible {
+        return None;
+    }
+    let (_, points) = path_targets(sample, PathTargets::Subdivided);
+    let (init, goal) = (normalize(robot, &sample.q_init), normalize(robot, &sample.q_goal));
+    let offsets: Vec<f32> = (1..N_POINTS - 1)
+        .flat_map(|i| {
+            let line = line_point(&init, &goal, fraction(i));
+            let p = normalize(robot, &points[i]);
+            (0..DOF).map(move |j| p[j] - line[j])
+        })
+        .collect();
+    offsets.iter().any(|v| v.abs() > STRAIGHT).then_some(offsets)
+}
+
+/// The N path points of library row `row` for a query (q_init and q_goal exact).
+pub fn path(robot: &RobotModel, q_init: &JointVector, q_goal: &JointVector, row: &[f32]) -> Vec<JointVector> {
+    let (init, goal) = (normalize(robot, q_init), normalize(robot, q_goal));
+    let mut points = Vec::with_capacity(N_POINTS);
+    points.push(*q_init);
+    for i in 1..N_POINTS - 1 {
+        let line = line_point(&init, &goal, fraction(i));
+        let x: [f32; DOF] = std::array::from_fn(|j| line[j] + row[(i - 1) * DOF + j]);
+        points.push(denormalize(robot, &x));
+    }
+    points.push(*q_goal);
+    points
+}
+
+/// Whether row `row` is a valid plan for the query: its executed curve (the one the learned
+/// planner executes for it) densely collision-free and within the joint limits.
+pub fn is_valid(
+    robot: &RobotModel,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    row: &[f32],
+) -> bool {
+    let q = path(robot, q_init, q_goal, row);
+    ExecutedCurve::from_predicted(EXECUTED_CURVE, &even_times(q.len()), &q).is_ok_and(|c| c.is_valid(checker))
+}
+
+fn squared_distance(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+/// A library of `rows` detours: the k-means centres of the detouring labels among `samples`
+/// (Lloyd's algorithm, [`KMEANS_ITERATIONS`] rounds from evenly spaced labels, so the same
+/// samples give the same library on any thread count), largest cluster first.
+pub fn library(robot: &RobotModel, samples: &[&Sample], rows: usize) -> Result<Vec<Vec<f32>>, NetworkError> {
+    let data: Vec<Vec<f32>> = samples.par_iter().filter_map(|s| label_offsets(robot, s)).collect();
+    if rows == 0 || data.len() < rows {
+        return Err(NetworkError::Dataset(format!(
+            "a library of {rows} detours needs at least as many detouring labels (the training split has {})",
+            data.len()
+        )));
+    }
+    let mut centres: Vec<Vec<f32>> = (0..rows).map(|k| data[k * data.len() / rows].clone()).collect();
+    let mut sizes = vec![0usize; rows];
+    for _ in 0..KMEANS_ITERATIONS {
+        let nearest: Vec<usize> = data
+            .par_iter()
+            .map(|x| {
+                (0..rows)
+                    .min_by(|&a, &b| squared_distance(x, &centres[a]).total_cmp(&squared_distance(x, &centres[b])))
+                    .expect("rows > 0")
+            })
+            .collect();
+        let mut sums = vec![vec![0f64; ROW_LEN]; rows];
+        sizes.fill(0);
+        for (x, &k) in data.iter().zip(&nearest) {
+            sizes[k] += 1;
+            for (s, v) in sums[k].iter_mut().zip(x) {
+                *s += *v as f64;
+            }
+        }
+        for k in 0..rows {
+            // An emptied cluster keeps its centre.
+            if sizes[k] > 0 {
+                centres[k] = sums[k].iter().map(|s| (s / sizes[k] as f64) as f32).collect();
+            }
+        }
+    }
+    let mut order: Vec<usize> = (0..rows).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(sizes[k]));
+    Ok(order.into_iter().map(|k| centres[k].clone()).collect())
+}
+
+/// Every row's verdict ([`is_valid`]) on every sample's query, 1 or 0, row-major
+/// (samples x rows), on all cores, with a progress bar.
+pub fn validity(
+    robot: &RobotModel,
+    floor_z: f64,
+    samples: &[&Sample],
+    library: &[Vec<f32>],
+) -> Result<Vec<f32>, NetworkError> {
+    let bar = ProgressBar::new(samples.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("detour labels [{bar:30}] {pos}/{len} queries {per_sec} ETA {eta}")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    let empty = CollisionChecker::new(robot, &Scene::empty(floor_z))
+        .map_err(|e| NetworkError::Dataset(format!("collision model: {e}")))?;
+    let rows: Result<Vec<Vec<f32>>, NetworkError> = samples
+        .par_iter()
+        .map_init(
+            || empty.clone(),
+            |checker, s| {
+                let scene = Scene::new(s.boxes.clone(), floor_z)
+                    .map_err(|e| NetworkError::Dataset(format!("sample {}: {e}", s.id)))?;
+                checker.set_scene(&scene);
+                bar.inc(1);
+                Ok(library.iter().map(|row| is_valid(robot, checker, &s.q_init, &s.q_goal, row) as u8 as f32).collect())
+            },
+        )
+        .collect();
+    bar.finish_and_clear();
+    Ok(rows?.concat())
+}
