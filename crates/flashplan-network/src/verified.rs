@@ -269,7 +269,8 @@ impl QueryPlanner for VerifiedPlanner {
             .enumerate()
             .peekable();
         let knots = candidates.peek().map_or_else(|| vec![*q_init, *q_goal], |(_, c)| c.q.clone());
-        let valid = candidates.find(|(_, c)| {
+        // Up to ~20 candidates with a detour library: the deadline is checked before each.
+        let valid = candidates.take_while(|_| stages.remaining().is_some()).find(|(_, c)| {
             ExecutedCurve::from_predicted(EXECUTED_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
         });
         stages.lap("network_check");
