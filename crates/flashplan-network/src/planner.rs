@@ -282,15 +282,6 @@ impl LearnedPlanner {
         Ok(())
     }
 
-    /// The choice rule in use (the model's, with any threshold overridden).
-    fn choice(&self) -> Choice<'_> {
-        Choice {
-            line_threshold: self.line_threshold,
-            detour_threshold: self.detour_threshold,
-            ..Choice::of(self.net.config())
-        }
-    }
-
     pub fn network(&self) -> &HotNetwork {
         &self.net
     }
@@ -302,11 +293,7 @@ impl LearnedPlanner {
         q_init: &JointVector,
         q_goal: &JointVector,
     ) -> Result<Trajectory, NetworkError> {
-        let choice = Choice {
-            line_threshold: self.line_threshold,
-            detour_threshold: self.detour_threshold,
-            ..Choice::of(self.net.config())
-        };
+        let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
         let buffers = (&mut self.ws, &mut self.raw, &mut self.grid);
         predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers)
     }
@@ -318,7 +305,7 @@ impl LearnedPlanner {
         checkers: &[&CollisionChecker],
         queries: &[(JointVector, JointVector)],
     ) -> Vec<Result<Trajectory, NetworkError>> {
-        let choice = self.choice();
+        let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
         queries
             .par_iter()
             .zip(checkers.par_iter())
@@ -330,6 +317,11 @@ impl LearnedPlanner {
             )
             .collect()
     }
+}
+
+/// The model's choice rule with the planner's thresholds (which may override the model's).
+fn overridden(net: &HotNetwork, line_threshold: f64, detour_threshold: f64) -> Choice<'_> {
+    Choice { line_threshold, detour_threshold, ..Choice::of(net.config()) }
 }
 
 /// Encode + forward + post-process with the caller's buffers (workspace, raw output, grid).
