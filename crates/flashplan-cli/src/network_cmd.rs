@@ -82,6 +82,15 @@ pub struct TrainArgs {
     /// detour head scores; 0 = no detour head.
     #[arg(long, default_value_t = 0)]
     detours: usize,
+    /// Weight of the detour head's ranking term (softmax mass on the valid rows where the
+    /// label detours; 0 = per-row BCE only).
+    #[arg(long, default_value_t = 1.0)]
+    detour_rank_weight: f64,
+    /// Start from this model directory's weights and network config (detour library included)
+    /// instead of a fresh network: fine-tuning, or going on with a stopped training. The size
+    /// flags (--preset, --hypotheses, --detours, ...) must then be left out.
+    #[arg(long)]
+    init: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -171,23 +180,12 @@ fn split(samples: &[Sample], which: u8) -> Vec<&Sample> {
 pub fn run_train(args: TrainArgs) -> Result<(), String> {
     let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
     let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
-    let mut network = NetworkConfig::preset(&args.preset).map_err(|e| e.to_string())?;
-    if let Some(targets) = &args.targets {
-        network.path_targets = PathTargets::parse(targets).map_err(|e| e.to_string())?;
-    }
-    network.hypotheses = args.hypotheses.unwrap_or(network.hypotheses);
-    network.straight_line_candidate = args.straight_line_candidate.unwrap_or(network.straight_line_candidate);
-    network.line_channels = args.line_channels.unwrap_or(network.line_channels);
-    network.line_samples = args.line_samples.unwrap_or(network.line_samples);
-    if let Some(widths) = &args.mlp_hidden {
-        network.mlp_hidden.clone_from(widths);
-    }
     let lr_schedule = LrSchedule::parse(&args.lr_schedule).map_err(|e| e.to_string())?;
-    network.validate().map_err(|e| e.to_string())?;
     let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
-    if args.detours > 0 {
-        network.detours = detours::library(&robot, &train_set, args.detours).map_err(|e| e.to_string())?;
-    }
+    let network = match &args.init {
+        Some(dir) => initial_network(dir, &args, &meta.end_effector, &meta.limits)?,
+        None => fresh_network(&args, &robot, &train_set)?,
+    };
     let feasible = train_set.iter().filter(|s| s.feasible).count();
     let infeasible = train_set.len() - feasible;
     let infeasible_class = match args.infeasible_weight {
@@ -196,7 +194,10 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         None if infeasible > 0 => (feasible as f64 / infeasible as f64).sqrt(),
         None => 1.0,
     };
-    let weights = LossWeights { infeasible_class, ..LossWeights::default() };
+    if !(args.detour_rank_weight.is_finite() && args.detour_rank_weight >= 0.0) {
+        return Err(format!("--detour-rank-weight must be finite and >= 0, got {}", args.detour_rank_weight));
+    }
+    let weights = LossWeights { infeasible_class, detour_rank: args.detour_rank_weight, ..LossWeights::default() };
     eprintln!(
         "training `{}` ({} multiply-adds per query) on {} samples ({feasible} feasible), validating on {}; infeasible weight {infeasible_class:.2}",
         args.preset,
@@ -217,6 +218,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
             margin: args.collision_margin,
             ..CollisionLoss::default()
         },
+        init: args.init.clone(),
         progress: true,
     };
     let train_t = Tensors::from_samples(&robot, &train_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
@@ -241,6 +243,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
         "line_channels": opts.network.line_channels, "line_samples": opts.network.line_samples,
         "detours": opts.network.detours.len(),
+        "init": args.init.as_ref().map(|p| p.display().to_string()),
         "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
         "straight_line_threshold": tuned,
         "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
@@ -257,6 +260,52 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The network config of the model `dir` that training starts from (`--init`), checked against
+/// the dataset's robot and the flags.
+fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &str) -> Result<NetworkConfig, String> {
+    let sized = args.mlp_hidden.is_some()
+        || args.preset != "default"
+        || args.targets.is_some()
+        || args.hypotheses.is_some()
+        || args.straight_line_candidate.is_some()
+        || args.line_channels.is_some()
+        || args.line_samples.is_some()
+        || args.detours > 0;
+    if sized {
+        return Err("--init takes the network sizes from the model it starts from: leave out --preset, --mlp-hidden, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples and --detours".into());
+    }
+    let (card, _) = ModelSource::Dir(dir.to_path_buf()).read().map_err(|e| e.to_string())?;
+    if card.end_effector != end_effector || card.limits != limits {
+        return Err(format!(
+            "--init {}: trained for end effector `{}` / limits `{}`, the dataset is for `{end_effector}` / `{limits}`",
+            dir.display(),
+            card.end_effector,
+            card.limits
+        ));
+    }
+    Ok(card.network)
+}
+
+/// The network config the flags describe, with its detour library computed on `train_set`.
+fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) -> Result<NetworkConfig, String> {
+    let mut network = NetworkConfig::preset(&args.preset).map_err(|e| e.to_string())?;
+    if let Some(targets) = &args.targets {
+        network.path_targets = PathTargets::parse(targets).map_err(|e| e.to_string())?;
+    }
+    network.hypotheses = args.hypotheses.unwrap_or(network.hypotheses);
+    network.straight_line_candidate = args.straight_line_candidate.unwrap_or(network.straight_line_candidate);
+    network.line_channels = args.line_channels.unwrap_or(network.line_channels);
+    network.line_samples = args.line_samples.unwrap_or(network.line_samples);
+    if let Some(widths) = &args.mlp_hidden {
+        network.mlp_hidden.clone_from(widths);
+    }
+    network.validate().map_err(|e| e.to_string())?;
+    if args.detours > 0 {
+        network.detours = detours::library(robot, train_set, args.detours).map_err(|e| e.to_string())?;
+    }
+    Ok(network)
 }
 
 /// (epoch, train accuracy, validation accuracy) rows of a metrics.csv.

@@ -505,6 +505,26 @@ fn train_with_a_detour_library_tunes_both_thresholds_and_tune_redoes_it() {
     let e: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(e["detour_threshold"], 0.1);
     assert!(e["detour_chosen_rate"].as_f64().is_some_and(|v| (0.0..=1.0).contains(&v)), "{}", e["detour_chosen_rate"]);
+    assert!(std::fs::read_to_string(model.join("metrics.csv")).unwrap().contains("val_detour_rank_loss"));
+    // --init goes on from the model: same network config (library included), recorded.
+    let tuned_model = tmp("detour_model_tuned");
+    let t = tuned_model.to_str().unwrap();
+    let init = |extra: &[&str]| {
+        let mut a = vec!["train", "--data", d, "--out", t, "--epochs", "1", "--batch", "8", "--init", m];
+        a.extend_from_slice(extra);
+        flashplan(&a)
+    };
+    let out = init(&["--detour-rank-weight", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let again: Value = serde_json::from_slice(&std::fs::read(tuned_model.join("config.json")).unwrap()).unwrap();
+    assert_eq!(again["network"]["detours"], config["network"]["detours"], "the library is the initial model's");
+    let training: Value = serde_json::from_slice(&std::fs::read(tuned_model.join("training.json")).unwrap()).unwrap();
+    assert_eq!(training["init"], m);
+    assert_eq!(training["loss_weights"]["detour_rank"], 2.0);
+    assert_clear_error(&init(&["--detours", "8"]), &["--init", "--detours"]);
+    assert_clear_error(&init(&["--detour-rank-weight=-1"]), &["--detour-rank-weight", "-1"]);
+    let out = flashplan(&["train", "--data", d, "--out", t, "--epochs", "1", "--init", "/nonexistent/model"]);
+    assert_clear_error(&out, &["/nonexistent/model"]);
     // More rows than the training split has detours: a clear error.
     assert_clear_error(&train("1000"), &["1000 detours", "detouring labels"]);
     let out = flashplan(&["tune", "--model", "/nonexistent/model", "--data", d]);

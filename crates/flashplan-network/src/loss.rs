@@ -16,7 +16,10 @@
 //! one hypothesis and no straight-line candidate this is exactly the paper's loss. With a
 //! detour library a seventh term L_d, the binary cross-entropy of the detour head against
 //! each library row's dense validity on the sample's query, teaches it which fixed detours
-//! clear the scene.
+//! clear the scene, and an eighth, L_r, teaches it which ONE to execute where the label
+//! detours: -log of the softmax mass the head puts on the valid rows (so its argmax is a valid
+//! row; the per-row BCE alone ranks the rare valid rows poorly: models/detours64 put a valid
+//! row in its top 16 for ~70 % of the blocked queries but first for 29 %).
 use burn::tensor::activation::{log_sigmoid, log_softmax};
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
@@ -40,6 +43,9 @@ pub struct LossWeights {
     /// Weight of the detour head's binary cross-entropy (only with a detour library).
     #[serde(default = "unit")]
     pub detour: f64,
+    /// Weight of the detour ranking term L_r (only with a detour library; 0 = off).
+    #[serde(default)]
+    pub detour_rank: f64,
 }
 
 fn unit() -> f64 {
@@ -60,6 +66,7 @@ impl Default for LossWeights {
             infeasible_class: 1.0,
             choice: 1.0,
             detour: 1.0,
+            detour_rank: 1.0,
         }
     }
 }
@@ -91,6 +98,9 @@ pub struct LossTerms {
     pub choice: Tensor<1>,
     /// Mean BCE of the detour head over the batch and the library (0 without one).
     pub detour: Tensor<1>,
+    /// Mean -log of the detour softmax's mass on the valid rows, over the feasible samples
+    /// whose label detours and which some row clears (0 without a library or such samples).
+    pub detour_rank: Tensor<1>,
     pub total: Tensor<1>,
     /// Each sample's choice target (index into the choice logits' candidates).
     pub winners: Vec<usize>,
@@ -116,6 +126,23 @@ fn path_errors(q: Tensor<4>, target: &Targets) -> [Tensor<2>; 3] {
     let diff = |q: Tensor<4>| q.clone().narrow(2, 1, n - 1) - q.narrow(2, 0, n - 1);
     let differences = per_sample((diff(q) - diff(tq)).square());
     [points, goal, differences]
+}
+
+/// Mean over the samples with `weight` 1 of -log sum_{k valid} softmax(logits)_k, for logits and
+/// 0/1 `valid` [B, M]; rows with no valid entry must have weight 0.
+pub fn valid_mass_nll(logits: Tensor<2>, valid: Tensor<2>, weight: &[f32]) -> Tensor<1> {
+    let [batch, _] = logits.dims();
+    let device = logits.device();
+    let count = weight.iter().filter(|&&w| w > 0.0).count();
+    if count == 0 {
+        return Tensor::<1>::zeros([1], &device);
+    }
+    // log-sum-exp over the valid rows of the log-softmax; invalid rows pushed to exp(-1e4) = 0.
+    let masked = log_softmax(logits, 1) + (valid - 1.0) * 1e4;
+    let top = masked.clone().max_dim(1).detach();
+    let mass = (masked - top.clone()).exp().sum_dim(1).log() + top;
+    let weight = Tensor::<2>::from_data(TensorData::new(weight.to_vec(), [batch, 1]), &device);
+    (mass * weight).sum().neg() / count as f64
 }
 
 fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
@@ -163,7 +190,8 @@ pub fn loss_with(pred: &Prediction, target: &Targets, w: &LossWeights, free: Opt
     let errors = path_errors(pred.q.clone(), target);
     let learned = values(weighted(&errors));
     let straight = pred.choice_logits.as_ref().is_some_and(|c| c.dims()[1] == k + 1);
-    let labels_straight = if straight { straight_labels(&target.q) } else { vec![false; batch] };
+    let ranking = pred.detour_logits.is_some() && target.detour_valid.is_some() && w.detour_rank != 0.0;
+    let labels_straight = if straight || ranking { straight_labels(&target.q) } else { vec![false; batch] };
     // Winners and the per-hypothesis share of each sample's path loss.
     let mut winners = Vec::with_capacity(batch);
     let mut share = vec![0.0f32; batch * k];
@@ -180,7 +208,7 @@ pub fn loss_with(pred: &Prediction, target: &Targets, w: &LossWeights, free: Opt
         }
         let is_free = |i: usize| free.is_some_and(|f| f[b * k + i]);
         let choice = (0..k).filter(|&i| is_free(i)).min_by(|&i, &j| row[i].total_cmp(&row[j])).unwrap_or(best);
-        winners.push(if labels_straight[b] { 0 } else { choice + straight as usize });
+        winners.push(if straight && labels_straight[b] { 0 } else { choice + straight as usize });
     }
     let share = Tensor::<2>::from_data(TensorData::new(share, [batch, k]), &device);
     let [points, goal, differences] = errors.map(|e| (e * share.clone()).sum() / batch as f64);
@@ -206,12 +234,29 @@ pub fn loss_with(pred: &Prediction, target: &Targets, w: &LossWeights, free: Opt
         (Some(logits), Some(valid)) => bce_with_logits(logits.clone(), valid.clone(), 1.0),
         _ => Tensor::<1>::zeros([1], &device),
     };
+    // Where the expert detoured (where the planner will not take the line) and some row clears
+    // the scene: put the head's first choice on a valid row.
+    let detour_rank = match (&pred.detour_logits, &target.detour_valid) {
+        (Some(logits), Some(valid)) if ranking => {
+            let rows = valid.dims()[1];
+            let (feasible, flags) = (values(target.feasible.clone()), values(valid.clone()));
+            let weight: Vec<f32> = (0..batch)
+                .map(|b| {
+                    let cleared = flags[b * rows..(b + 1) * rows].iter().any(|&v| v > 0.5);
+                    (feasible[b] > 0.5 && !labels_straight[b] && cleared) as u8 as f32
+                })
+                .collect();
+            valid_mass_nll(logits.clone(), valid.clone(), &weight)
+        }
+        _ => Tensor::<1>::zeros([1], &device),
+    };
     let total = feasibility.clone() * w.feasibility
         + times.clone() * w.times
         + points.clone() * w.points
         + goal.clone() * w.goal
         + differences.clone() * w.differences
         + choice.clone() * w.choice
-        + detour.clone() * w.detour;
-    LossTerms { feasibility, times, points, goal, differences, choice, detour, total, winners }
+        + detour.clone() * w.detour
+        + detour_rank.clone() * w.detour_rank;
+    LossTerms { feasibility, times, points, goal, differences, choice, detour, detour_rank, total, winners }
 }

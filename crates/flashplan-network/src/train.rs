@@ -37,6 +37,9 @@ pub struct TrainOptions {
     pub weights: LossWeights,
     /// The collision term (off with weight 0).
     pub collision: CollisionLoss,
+    /// A model directory whose weights training starts from (fine-tuning; its network config
+    /// must be `network`), instead of a fresh initialization.
+    pub init: Option<std::path::PathBuf>,
     pub progress: bool,
 }
 
@@ -229,6 +232,8 @@ pub struct Metrics {
     pub choice: f64,
     /// Binary cross-entropy of the detour head (0 without a library).
     pub detour: f64,
+    /// Ranking term of the detour head (0 without a library).
+    pub detour_rank: f64,
     pub accuracy: f64,
     #[serde(skip)]
     samples: usize,
@@ -254,6 +259,7 @@ impl Metrics {
         self.differences += scalar(&terms.differences) * w;
         self.choice += scalar(&terms.choice) * w;
         self.detour += scalar(&terms.detour) * w;
+        self.detour_rank += scalar(&terms.detour_rank) * w;
         let data = logits.to_data();
         let logits = data.as_slice::<f32>().expect("f32 logits");
         self.correct += logits.iter().zip(feasible).filter(|(l, y)| (**l >= 0.0) == (**y > 0.5)).count();
@@ -272,6 +278,7 @@ impl Metrics {
             &mut self.collision,
             &mut self.choice,
             &mut self.detour,
+            &mut self.detour_rank,
         ] {
             *v /= n;
         }
@@ -289,13 +296,13 @@ pub struct EpochRow {
     pub seconds: f64,
 }
 
-pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_collision_loss,train_choice_loss,train_detour_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_collision_loss,val_choice_loss,val_detour_loss,val_accuracy,seconds";
+pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_collision_loss,train_choice_loss,train_detour_loss,train_detour_rank_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_collision_loss,val_choice_loss,val_detour_loss,val_detour_rank_loss,val_accuracy,seconds";
 
 impl EpochRow {
     pub fn csv(&self) -> String {
         let m = |m: &Metrics| {
             format!(
-                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
+                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
                 m.loss,
                 m.feasibility,
                 m.times,
@@ -305,6 +312,7 @@ impl EpochRow {
                 m.collision,
                 m.choice,
                 m.detour,
+                m.detour_rank,
                 m.accuracy
             )
         };
@@ -379,7 +387,19 @@ pub fn train(
     let plain = crate::device();
     plain.seed(opts.seed);
     let device = plain.clone().autodiff();
-    let mut model = FlashPlanNet::new(&opts.network, &device);
+    let mut model = match &opts.init {
+        None => FlashPlanNet::new(&opts.network, &device),
+        Some(dir) => {
+            let (model, card) = crate::store::ModelSource::Dir(dir.clone()).load_burn(&device)?;
+            if card.network != opts.network {
+                return Err(NetworkError::Config(format!(
+                    "the model to start from ({}) has another network config than the one to train",
+                    dir.display()
+                )));
+            }
+            model
+        }
+    };
     let parameters = model.num_params();
     let mut optim = AdamConfig::new().init();
     let card = ModelCard::new(opts.network.clone(), robot.end_effector.name(), robot.limit_profile.name());

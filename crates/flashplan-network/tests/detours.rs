@@ -5,7 +5,7 @@ use flashplan_dataset::encoding::normalize;
 use flashplan_dataset::generate::{generate, ExpertConfig, Sample};
 use flashplan_network::detours::{self, ROW_LEN};
 use flashplan_network::hot::RawOutput;
-use flashplan_network::loss::{bce_with_logits, loss, LossWeights, Targets};
+use flashplan_network::loss::{bce_with_logits, loss, valid_mass_nll, LossWeights, Targets};
 use flashplan_network::model::Prediction;
 use flashplan_network::planner::{post_process_with, Choice, MAX_DETOUR_CANDIDATES};
 use flashplan_network::train::Tensors;
@@ -140,6 +140,53 @@ fn the_detour_term_is_the_bce_of_the_detour_head_on_every_row() {
     assert_eq!(v(&without.detour), 0.0, "no term without a detour head");
     let bce = bce_with_logits(t2(logits, [2, 2]), t2(valid, [2, 2]), 1.0);
     assert!((v(&bce) - expected).abs() < 1e-5);
+}
+
+#[test]
+fn the_ranking_term_is_the_softmax_mass_on_the_valid_rows_where_the_label_detours() {
+    let device = flashplan_network::device();
+    let t2 = |v: Vec<f32>, s: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, s), &device);
+    // Four samples, 3 points, 3 rows. Labels: sample 2 goes straight (middle point on the
+    // segment), the others bend; sample 3 is infeasible; sample 1 has no valid row.
+    let mut q = vec![0.0f32; 4 * 3 * 7];
+    for b in 0..4 {
+        q[(b * 3 + 2) * 7] = 1.0;
+        q[(b * 3 + 1) * 7] = 0.5;
+        if b != 2 {
+            q[(b * 3 + 1) * 7 + 1] = 0.3;
+        }
+    }
+    let logits = vec![1.0, 2.0, 0.0, 0.5, 0.5, 0.5, 3.0, -1.0, 0.0, 0.0, 4.0, 0.0];
+    let valid = vec![1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0];
+    let pred = Prediction {
+        feasibility_logit: t2(vec![0.0; 4], [4, 1]),
+        s: t2(vec![0.0, 0.5, 1.0].repeat(4), [4, 3]),
+        q: Tensor::<4>::from_data(TensorData::new(q.clone(), [4, 1, 3, 7]), &device),
+        choice_logits: None,
+        detour_logits: Some(t2(logits.clone(), [4, 3])),
+    };
+    let targets = Targets {
+        feasible: t2(vec![1.0, 1.0, 1.0, 0.0], [4, 1]),
+        s: t2(vec![0.0, 0.5, 1.0].repeat(4), [4, 3]),
+        q: Tensor::<3>::from_data(TensorData::new(q, [4, 3, 7]), &device),
+        q_goal: t2([vec![1.0], vec![0.0; 6]].concat().repeat(4), [4, 7]),
+        detour_valid: Some(t2(valid.clone(), [4, 3])),
+    };
+    let v = |t: &Tensor<1>| t.to_data().as_slice::<f32>().unwrap()[0] as f64;
+    let on = loss(&pred, &targets, &LossWeights::default());
+    let off = loss(&pred, &targets, &LossWeights { detour_rank: 0.0, ..LossWeights::default() });
+    // Only sample 0 counts: -log((e^1 + e^0) / (e^1 + e^2 + e^0)).
+    let e = f64::exp;
+    let expected = -((e(1.0) + e(0.0)) / (e(1.0) + e(2.0) + e(0.0))).ln();
+    assert!((v(&on.detour_rank) - expected).abs() < 1e-5, "{} vs {expected}", v(&on.detour_rank));
+    assert!((v(&on.total) - v(&off.total) - expected).abs() < 1e-4, "the term enters the total at weight 1");
+    assert_eq!(v(&off.detour_rank), 0.0, "weight 0 turns it off");
+    // The function alone: a row with all weight on valid rows costs ~0, none counted costs 0.
+    let sure = valid_mass_nll(t2(vec![20.0, -20.0], [1, 2]), t2(vec![1.0, 0.0], [1, 2]), &[1.0]);
+    assert!(v(&sure) < 1e-6);
+    let wrong = valid_mass_nll(t2(vec![-20.0, 20.0], [1, 2]), t2(vec![1.0, 0.0], [1, 2]), &[1.0]);
+    assert!((v(&wrong) - 40.0).abs() < 1e-3, "{}", v(&wrong));
+    assert_eq!(v(&valid_mass_nll(t2(logits, [4, 3]), t2(valid, [4, 3]), &[0.0; 4])), 0.0);
 }
 
 #[test]

@@ -74,6 +74,7 @@ fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
         seed,
         weights: LossWeights::default(),
         collision: CollisionLoss::default(),
+        init: None,
         progress: false,
     };
     train(&r, &t, &t, &opts, &dir, |_| {}).unwrap();
@@ -289,6 +290,7 @@ fn a_tiny_training_run_overfits_16_samples() {
         seed: 2,
         weights: LossWeights::default(),
         collision: CollisionLoss::default(),
+        init: None,
         progress: false,
     };
     let report = train(&r, &t, &t, &opts, &dir, |_| {}).unwrap();
@@ -592,6 +594,7 @@ fn path_targets_and_the_collision_term_are_checked_and_backward_compatible() {
         seed: 0,
         weights: LossWeights::default(),
         collision: CollisionLoss { weight: f64::NAN, ..CollisionLoss::default() },
+        init: None,
         progress: false,
     };
     let err = train(&r, &t, &t, &opts, &tempdir("badcollision"), |_| {}).unwrap_err();
