@@ -160,14 +160,14 @@ fn the_ranking_term_is_the_softmax_mass_on_the_valid_rows_where_the_label_detour
     let valid = vec![1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0];
     let pred = Prediction {
         feasibility_logit: t2(vec![0.0; 4], [4, 1]),
-        s: t2(vec![0.0, 0.5, 1.0].repeat(4), [4, 3]),
+        s: t2([0.0, 0.5, 1.0].repeat(4), [4, 3]),
         q: Tensor::<4>::from_data(TensorData::new(q.clone(), [4, 1, 3, 7]), &device),
         choice_logits: None,
         detour_logits: Some(t2(logits.clone(), [4, 3])),
     };
     let targets = Targets {
         feasible: t2(vec![1.0, 1.0, 1.0, 0.0], [4, 1]),
-        s: t2(vec![0.0, 0.5, 1.0].repeat(4), [4, 3]),
+        s: t2([0.0, 0.5, 1.0].repeat(4), [4, 3]),
         q: Tensor::<3>::from_data(TensorData::new(q, [4, 3, 7]), &device),
         q_goal: t2([vec![1.0], vec![0.0; 6]].concat().repeat(4), [4, 7]),
         detour_valid: Some(t2(valid.clone(), [4, 3])),
