@@ -134,20 +134,32 @@ fn tune_thresholds(dir: &Path, robot: &RobotModel, val: &[&Sample], floor_z: f64
         if card.network.detours.is_empty() { &[card.network.detour_threshold] } else { &DETOUR_THRESHOLDS };
     let feasible: Vec<&&Sample> = val.iter().filter(|s| s.feasible).collect();
     let mut checker = CollisionChecker::new(robot, &Scene::empty(floor_z)).map_err(|e| e.to_string())?;
-    let mut rates = Vec::new();
-    for &line in &LINE_THRESHOLDS {
-        for &detour in detour_thresholds {
-            planner.set_straight_line_threshold(line).map_err(|e| e.to_string())?;
-            planner.set_detour_threshold(detour).map_err(|e| e.to_string())?;
-            let mut valid = 0usize;
-            for s in &feasible {
-                checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| e.to_string())?);
-                let p = planner.predict(&checker, &s.q_init, &s.q_goal).map_err(|e| e.to_string())?;
-                valid += executes_validly(CurveKind::Polyline, &p.s, &p.q, &checker) as usize;
-            }
-            rates.push((line, detour, valid as f64 / feasible.len().max(1) as f64));
+    let pairs: Vec<(f64, f64)> =
+        LINE_THRESHOLDS.iter().flat_map(|&line| detour_thresholds.iter().map(move |&detour| (line, detour))).collect();
+    let mut valid = vec![0usize; pairs.len()];
+    for s in &feasible {
+        checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| e.to_string())?);
+        let predictions =
+            planner.predict_with_thresholds(&checker, &s.q_init, &s.q_goal, &pairs).map_err(|e| e.to_string())?;
+        // Most pairs pick the same candidate: check each distinct one once.
+        let mut verdicts: Vec<(Candidate, bool)> = Vec::new();
+        for (count, p) in valid.iter_mut().zip(&predictions) {
+            let verdict = match verdicts.iter().find(|(c, _)| *c == p.candidate) {
+                Some(&(_, v)) => v,
+                None => {
+                    let v = executes_validly(CurveKind::Polyline, &p.s, &p.q, &checker);
+                    verdicts.push((p.candidate, v));
+                    v
+                }
+            };
+            *count += verdict as usize;
         }
     }
+    let rates: Vec<(f64, f64, f64)> = pairs
+        .iter()
+        .zip(&valid)
+        .map(|(&(line, detour), &v)| (line, detour, v as f64 / feasible.len().max(1) as f64))
+        .collect();
     let best = rates.iter().copied().fold(rates[0], |b, r| if r.2 > b.2 { r } else { b });
     card.network.straight_line_threshold = best.0;
     card.network.detour_threshold = best.1;

@@ -298,6 +298,27 @@ impl LearnedPlanner {
         predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers)
     }
 
+    /// One forward for one query, post-processed with each (straight-line threshold, detour
+    /// threshold) pair of `thresholds` in turn: tuning the thresholds without re-running the
+    /// network for every pair.
+    pub fn predict_with_thresholds(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        q_goal: &JointVector,
+        thresholds: &[(f64, f64)],
+    ) -> Result<Vec<Trajectory>, NetworkError> {
+        let context = encode_query(&self.robot, self.net.config(), checker, q_init, q_goal, &mut self.grid)?;
+        self.net.forward(context.as_flattened(), &self.grid, &mut self.ws, &mut self.raw);
+        Ok(thresholds
+            .iter()
+            .map(|&(line, detour)| {
+                let choice = overridden(&self.net, line, detour);
+                post_process_with(&self.robot, &self.raw, q_init, q_goal, &choice)
+            })
+            .collect())
+    }
+
     /// Many queries at once (all cores, one workspace per worker); `scenes[k]` holds the
     /// obstacles of query k.
     pub fn predict_batch(

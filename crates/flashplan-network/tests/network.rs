@@ -447,6 +447,14 @@ fn the_embedded_default_model_plans_behind_the_planning_interface() {
     // Batch inference gives the same trajectories as one at a time.
     let batch = planner.predict_batch(&[&checker, &checker], &[(q_init, q_goal), (q_init, q_goal)]);
     assert_eq!(batch[0].as_ref().unwrap().q, res.path);
+    // One forward post-processed with several thresholds: each as if the planner had them.
+    let pairs = [(1e-30, 0.5), (1.0, 0.5)];
+    let each = planner.predict_with_thresholds(&checker, &q_init, &q_goal, &pairs).unwrap();
+    for (&(line, _), p) in pairs.iter().zip(&each) {
+        planner.set_straight_line_threshold(line).unwrap();
+        assert_eq!(p.q, planner.predict(&checker, &q_init, &q_goal).unwrap().q);
+    }
+    assert_eq!(each[0].candidate, flashplan_network::Candidate::StraightLine, "a threshold of ~0 takes the line");
     // Bad input is an error, not a panic.
     let mut nan = q_goal;
     nan[3] = f64::NAN;
