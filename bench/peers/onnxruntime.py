@@ -81,7 +81,7 @@ def build_graph(cfg, w):
         h = f"h{l + 1}"
     n, dof = cfg["n_points"], cfg["context_cols"]
     k_hyp = cfg.get("hypotheses", 1)
-    heads = ["head_feasibility", "head_s", "head_q"] + (["head_choice"] if "head_choice.weight" in w else [])
+    heads = ["head_feasibility", "head_s", "head_q"] + [h for h in ["head_choice", "head_detour"] if f"{h}.weight" in w]
     for head in heads:
         nodes.append(helper.make_node("Gemm", [h, const(f"{head}.w", w[f"{head}.weight"]),
                                                const(f"{head}.b", w[f"{head}.bias"])], [f"{head}.z"]))
@@ -106,6 +106,9 @@ def build_graph(cfg, w):
     if "head_choice" in heads:
         nodes.append(helper.make_node("Identity", ["head_choice.z"], ["choice"]))
         outputs.append(helper.make_tensor_value_info("choice", TensorProto.FLOAT, [1, w["head_choice.bias"].shape[0]]))
+    if "head_detour" in heads:
+        nodes.append(helper.make_node("Identity", ["head_detour.z"], ["detour"]))
+        outputs.append(helper.make_tensor_value_info("detour", TensorProto.FLOAT, [1, w["head_detour.bias"].shape[0]]))
     graph = helper.make_graph(
         nodes, "flashplan",
         [helper.make_tensor_value_info("context", TensorProto.FLOAT, [1, 1, cfg["context_rows"], dof]),
@@ -163,7 +166,7 @@ def main():
     worst = 0.0
     for k in range(min(200, len(data["context"]))):
         outputs = sess.run(None, {"context": data["context"][k:k + 1], "grid": data["grid"][k:k + 1]})
-        names = ["logit", "s", "q", "choice"][:len(outputs)]
+        names = [o.name for o in sess.get_outputs()]
         for name, value in zip(names, outputs):
             worst = max(worst, float(np.abs(value - data[name][k]).max()))
     # Batch-1 latency, one thread: a warm-up pass, then one timed call per query.

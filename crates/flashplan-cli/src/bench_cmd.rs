@@ -430,7 +430,7 @@ fn dump_inputs(
     let mut grid = vec![0.0f32; net.config().grid_len()];
     let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
     let (mut ctx_all, mut grid_all, mut logit, mut s_all, mut q_all) = (vec![], vec![], vec![], vec![], vec![]);
-    let mut choice_all = vec![];
+    let (mut choice_all, mut detour_all) = (vec![], vec![]);
     for (q, c) in file.queries.iter().zip(checkers) {
         let ctx = encode_query(robot, net.config(), c, &q.q_init, &q.q_goal, &mut grid).map_err(|e| e.to_string())?;
         net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
@@ -440,6 +440,7 @@ fn dump_inputs(
         s_all.extend_from_slice(&raw.s);
         q_all.extend_from_slice(&raw.q);
         choice_all.extend_from_slice(&raw.choice);
+        detour_all.extend_from_slice(&raw.detour);
     }
     let n = file.queries.len();
     let cfg = net.config();
@@ -453,6 +454,9 @@ fn dump_inputs(
     ];
     if !choice_all.is_empty() {
         tensors.push(("choice", vec![n, choice_all.len() / n], bytes(&choice_all)));
+    }
+    if !detour_all.is_empty() {
+        tensors.push(("detour", vec![n, detour_all.len() / n], bytes(&detour_all)));
     }
     let views: Vec<(String, TensorView)> = tensors
         .iter()
