@@ -30,7 +30,10 @@
 //! certified spline when that is valid, as the classical planners' plans are.
 //!
 //! The deadline covers the whole answer; when it passes, the result is "no plan within the
-//! deadline" (status `timeout`), never an unchecked plan.
+//! deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped (straight to the
+//! fallback) when less time is left than the planner's running estimate of its own duration:
+//! an inference that cannot end before the deadline would only delay the fallback (on a machine
+//! where one forward takes longer than a tight deadline, the answer is then RRT-Connect's).
 use std::time::{Duration, Instant};
 
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
@@ -77,6 +80,9 @@ pub struct VerifiedPlanner {
     pub repair_budget: Duration,
     /// Early "predicted infeasible" answers (None: every query gets the whole deadline).
     pub infeasible_cutoff: Option<InfeasibleCutoff>,
+    /// Running mean of the network stage's duration (start/goal checks, encoding, forward,
+    /// post-processing; 1/8 weight per new answer), zero until the first prediction.
+    inference_estimate: Duration,
 }
 
 impl VerifiedPlanner {
@@ -94,7 +100,19 @@ impl VerifiedPlanner {
             deadline: Duration::from_secs_f64(deadline_s),
             repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
             infeasible_cutoff: None,
+            inference_estimate: Duration::ZERO,
         })
+    }
+
+    /// The planner's estimate of its network stage's duration (learned from its answers).
+    pub fn inference_estimate(&self) -> Duration {
+        self.inference_estimate
+    }
+
+    /// Overrides that estimate (e.g. with a benchmark's figure before the first query); the
+    /// planner goes on updating it.
+    pub fn set_inference_estimate(&mut self, estimate: Duration) {
+        self.inference_estimate = estimate;
     }
 
     /// Gives the fallback at most `budget_s` on queries whose feasibility score is below
@@ -226,33 +244,46 @@ impl QueryPlanner for VerifiedPlanner {
             let path = vec![*q_init, *q_goal];
             return Ok(finish_planned(result, stages, "straight_line", path, checker, request));
         }
+        if stages.remaining().is_none_or(|t| t < self.inference_estimate) {
+            // Too late for an inference to end before the deadline: the fallback gets the time.
+            let invalid = if !checker.is_valid(q_init) {
+                Some(PlanStatus::InvalidStart)
+            } else if !checker.is_valid(q_goal) {
+                Some(PlanStatus::InvalidGoal)
+            } else {
+                None
+            };
+            let mut result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
+            stages.lap("network_skipped");
+            if invalid.is_some() {
+                result.stage_us = stages.times;
+                return Ok(result);
+            }
+            return Ok(fallback_only(result, stages, checker, q_init, q_goal, request));
+        }
         // Start/goal checks and the network's prediction (the learned planner does both). A
         // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
         self.learned.last = None;
+        let inference_start = Instant::now();
         let mut result = self
             .learned
             .plan(checker, q_init, q_goal, request)
             .unwrap_or_else(|_| PlanResult::empty("flashplan-verified", PlanStatus::Timeout));
         result.planner = "flashplan-verified".into();
         stages.lap("network");
+        if self.learned.last.is_some() {
+            let took = inference_start.elapsed();
+            self.inference_estimate =
+                if self.inference_estimate.is_zero() { took } else { (self.inference_estimate * 7 + took) / 8 };
+        }
         if matches!(result.status, PlanStatus::InvalidStart | PlanStatus::InvalidGoal) {
             result.stage_us = stages.times;
             return Ok(result);
         }
         let predicted = match self.learned.last.clone() {
             Some(p) => p,
-            None => {
-                // No prediction: only the fallback can answer.
-                let path = stages
-                    .remaining()
-                    .and_then(|t| rrt_connect(checker, q_init, q_goal, Default::default(), t, request))
-                    .map(|p| planned(checker, p));
-                stages.lap("fallback");
-                return Ok(match path {
-                    Some(path) => finish_planned(result, stages, "fallback", path, checker, request),
-                    None => no_plan(result, stages),
-                });
-            }
+            // No prediction: only the fallback can answer.
+            None => return Ok(fallback_only(result, stages, checker, q_init, q_goal, request)),
         };
         // 1. The prediction on the curve the learned planner executes (the rest-to-rest
         //    polyline through its points, EXECUTED_CURVE), densely validated with the limits.
@@ -313,6 +344,26 @@ impl QueryPlanner for VerifiedPlanner {
             result.status = PlanStatus::PredictedInfeasible;
         }
         Ok(result)
+    }
+}
+
+/// RRT-Connect from scratch for the time that is left, the only stage after the straight line.
+fn fallback_only(
+    result: PlanResult,
+    mut stages: Stages,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    request: &PlanRequest,
+) -> PlanResult {
+    let Some(time) = stages.remaining() else {
+        return no_plan(result, stages);
+    };
+    let path = rrt_connect(checker, q_init, q_goal, Default::default(), time, request).map(|p| planned(checker, p));
+    stages.lap("fallback");
+    match path {
+        Some(path) => finish_planned(result, stages, "fallback", path, checker, request),
+        None => no_plan(result, stages),
     }
 }
 

@@ -328,6 +328,35 @@ fn scenes_the_network_cannot_encode_go_to_the_fallback() {
 }
 
 #[test]
+fn the_network_is_skipped_when_its_inference_cannot_end_before_the_deadline() {
+    // A valid prediction around the box: the network stage answers while time allows.
+    let r = robot();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 1.5;
+    let (checker, around) = box_on_the_line(&q_init, &q_goal, vec![]);
+    let source = hand_made_model("late", 5.0, uniform_times(), around);
+    let mut planner = verified(&source);
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert!(!planner.inference_estimate().is_zero(), "the stage's duration is learned");
+    // An estimate longer than the deadline: straight to the fallback, still a valid plan.
+    planner.set_inference_estimate(std::time::Duration::from_secs(3600));
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("fallback"));
+    assert!(res.stage_us.iter().any(|(name, _)| name == "network_skipped"), "{:?}", res.stage_us);
+    assert_eq!(planner.inference_estimate(), std::time::Duration::from_secs(3600), "no inference, no update");
+    // Invalid start and goal are still reported as such.
+    let mut bad = q_init;
+    bad[3] = r.joints[3].upper + 1.0;
+    let res = planner.plan(&checker, &bad, &q_goal, &request(1000, 0)).unwrap();
+    assert_eq!(res.status, flashplan_planning::PlanStatus::InvalidStart);
+    let res = planner.plan(&checker, &q_init, &bad, &request(1000, 0)).unwrap();
+    assert_eq!(res.status, flashplan_planning::PlanStatus::InvalidGoal);
+}
+
+#[test]
 fn without_budget_the_answer_is_no_plan_never_an_invalid_one() {
     let source = hand_made_model("budget", 5.0, uniform_times(), [0.0; 56]);
     let (checker, q_init, q_goal) = blocked_dev_query();
