@@ -360,6 +360,21 @@ fn predict_with(
     Ok(post_process_with(robot, raw, q_init, q_goal, choice))
 }
 
+/// `InvalidStart` or `InvalidGoal` when that end of the query is out of limits or in collision.
+pub(crate) fn invalid_endpoint(
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+) -> Option<PlanStatus> {
+    if !checker.is_valid(q_init) {
+        Some(PlanStatus::InvalidStart)
+    } else if !checker.is_valid(q_goal) {
+        Some(PlanStatus::InvalidGoal)
+    } else {
+        None
+    }
+}
+
 /// The network's inputs for one query in the scene of `checker`: the context tensor, and the
 /// map input (occupancy grid, then the line channels if `config` has them) written into `grid`
 /// ([`NetworkConfig::grid_len`] values). Training encodes its samples with the same functions.
@@ -394,13 +409,7 @@ impl QueryPlanner for LearnedPlanner {
     ) -> Result<PlanResult, PlanError> {
         flashplan_planning::check_finite(q_init, q_goal)?;
         let start = Instant::now();
-        let invalid = if !checker.is_valid(q_init) {
-            Some(PlanStatus::InvalidStart)
-        } else if !checker.is_valid(q_goal) {
-            Some(PlanStatus::InvalidGoal)
-        } else {
-            None
-        };
+        let invalid = invalid_endpoint(checker, q_init, q_goal);
         let mut result = PlanResult::empty("flashplan", PlanStatus::PredictedInfeasible);
         result.validity_checks = 2;
         result.iterations = 1;

@@ -42,7 +42,7 @@ use flashplan_planning::{plan_uncertified, PlanError, PlanRequest, PlanResult, P
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::CollisionChecker;
 
-use crate::planner::{Candidate, CandidatePath, LearnedPlanner, EXECUTED_CURVE};
+use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner, EXECUTED_CURVE};
 use crate::store::ModelSource;
 use crate::NetworkError;
 
@@ -246,13 +246,7 @@ impl QueryPlanner for VerifiedPlanner {
         }
         if stages.remaining().is_none_or(|t| t < self.inference_estimate) {
             // Too late for an inference to end before the deadline: the fallback gets the time.
-            let invalid = if !checker.is_valid(q_init) {
-                Some(PlanStatus::InvalidStart)
-            } else if !checker.is_valid(q_goal) {
-                Some(PlanStatus::InvalidGoal)
-            } else {
-                None
-            };
+            let invalid = invalid_endpoint(checker, q_init, q_goal);
             let mut result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
             stages.lap("network_skipped");
             if invalid.is_some() {
