@@ -52,9 +52,43 @@ impl Termination {
                 return true;
             }
         }
+        self.out_of_time()
+    }
+
+    /// True when the time limit (if any) has passed, whatever the iteration count: for loops
+    /// inside one iteration (RRT-Connect's connect step can take dozens of motion checks, and
+    /// checked only between iterations it let a 0.5 ms deadline overrun by ~30 us median,
+    /// ~80 us p90, and sometimes return a plan found after the deadline).
+    #[inline]
+    pub fn out_of_time(&self) -> bool {
         match (self.time_limit, self.started) {
             (Some(limit), Some(t0)) => t0.elapsed() >= limit,
             _ => false,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_time_check_ignores_the_iteration_count_and_the_full_check_honours_both() {
+        // Iterations spent, time left: the planner stops between iterations, but a connect step
+        // already under way may go on.
+        let mut spent = Termination::either(1e3, 5);
+        spent.start();
+        assert!(spent.should_stop(5));
+        assert!(!spent.out_of_time());
+        // Time spent (a zero limit), iterations left: both checks stop.
+        let mut late = Termination::either(0.0, 1_000);
+        late.start();
+        assert!(late.out_of_time());
+        assert!(late.should_stop(0));
+        // No time limit never runs out of time; an unstarted clock has not started counting.
+        let mut unlimited = Termination::iterations(1);
+        unlimited.start();
+        assert!(!unlimited.out_of_time());
+        assert!(!Termination::time_limit_s(0.0).out_of_time());
     }
 }

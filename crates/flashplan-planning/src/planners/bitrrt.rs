@@ -87,8 +87,8 @@ impl Planner for BiTrrt {
                 let target = a.tree.states[id];
                 loop {
                     match extend(ctx, b, &target, range, rng) {
-                        Step::Advanced(_) => continue,
-                        Step::Trapped => break,
+                        Step::Advanced(_) if !term.out_of_time() => continue,
+                        Step::Advanced(_) | Step::Trapped => break,
                         Step::Reached(bid) => {
                             return Outcome {
                                 path: Some(join_trees(&a.tree, id, &b.tree, bid, from_start)),

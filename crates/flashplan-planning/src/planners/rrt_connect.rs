@@ -95,8 +95,8 @@ impl Planner for RrtConnect {
                 let target = a.states[new_a];
                 loop {
                     match extend(ctx, b, &target, range) {
-                        Extend::Advanced(_) => continue,
-                        Extend::Trapped => break,
+                        Extend::Advanced(_) if !term.out_of_time() => continue,
+                        Extend::Advanced(_) | Extend::Trapped => break,
                         Extend::Reached(new_b) => {
                             return Outcome { path: Some(join_trees(a, new_a, b, new_b, from_start)), iterations: it };
                         }
