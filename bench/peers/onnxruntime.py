@@ -83,7 +83,15 @@ def build_graph(cfg, w):
     k_hyp = cfg.get("hypotheses", 1)
     heads = ["head_feasibility", "head_s", "head_q"] + [h for h in ["head_choice", "head_detour"] if f"{h}.weight" in w]
     for head in heads:
-        nodes.append(helper.make_node("Gemm", [h, const(f"{head}.w", w[f"{head}.weight"]),
+        src = h
+        if head == "head_detour" and "head_detour_hidden.weight" in w:
+            # The detour head's own hidden layer (config `detour_hidden`).
+            nodes.append(helper.make_node("Gemm", [h, const("detour_hidden.w", w["head_detour_hidden.weight"]),
+                                                   const("detour_hidden.b", w["head_detour_hidden.bias"])],
+                                          ["detour_hidden.z"]))
+            nodes.append(helper.make_node("Relu", ["detour_hidden.z"], ["detour_hidden"]))
+            src = "detour_hidden"
+        nodes.append(helper.make_node("Gemm", [src, const(f"{head}.w", w[f"{head}.weight"]),
                                                const(f"{head}.b", w[f"{head}.bias"])], [f"{head}.z"]))
     nodes.append(helper.make_node("Identity", ["head_feasibility.z"], ["logit"]))
     nodes.append(helper.make_node("Sigmoid", ["head_s.z"], ["s"]))

@@ -86,6 +86,11 @@ pub struct TrainArgs {
     /// label detours; 0 = per-row BCE only).
     #[arg(long, default_value_t = 1.0)]
     detour_rank_weight: f64,
+    /// Width of the detour head's own hidden layer (0 = logits straight from the shared MLP);
+    /// default: the preset's (0), or with --init the model's. With --init a different width
+    /// starts a new detour head on the model's other weights.
+    #[arg(long)]
+    detour_hidden: Option<usize>,
     /// Start from this model directory's weights and network config (detour library included)
     /// instead of a fresh network: fine-tuning, or going on with a stopped training. The size
     /// flags (--preset, --hypotheses, --detours, ...) must then be left out.
@@ -286,7 +291,7 @@ fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &st
         || args.line_samples.is_some()
         || args.detours > 0;
     if sized {
-        return Err("--init takes the network sizes from the model it starts from: leave out --preset, --mlp-hidden, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples and --detours".into());
+        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden): leave out --preset, --mlp-hidden, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples and --detours".into());
     }
     let (card, _) = ModelSource::Dir(dir.to_path_buf()).read().map_err(|e| e.to_string())?;
     if card.end_effector != end_effector || card.limits != limits {
@@ -297,7 +302,10 @@ fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &st
             card.limits
         ));
     }
-    Ok(card.network)
+    let mut network = card.network;
+    network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
+    network.validate().map_err(|e| e.to_string())?;
+    Ok(network)
 }
 
 /// The network config the flags describe, with its detour library computed on `train_set`.
@@ -317,6 +325,8 @@ fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) ->
     if args.detours > 0 {
         network.detours = detours::library(robot, train_set, args.detours).map_err(|e| e.to_string())?;
     }
+    network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
+    network.validate().map_err(|e| e.to_string())?;
     Ok(network)
 }
 

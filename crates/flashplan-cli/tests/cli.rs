@@ -521,6 +521,14 @@ fn train_with_a_detour_library_tunes_both_thresholds_and_tune_redoes_it() {
     let training: Value = serde_json::from_slice(&std::fs::read(tuned_model.join("training.json")).unwrap()).unwrap();
     assert_eq!(training["init"], m);
     assert_eq!(training["loss_weights"]["detour_rank"], 2.0);
+    // A detour hidden layer on the model's other weights: a new detour head, the rest kept.
+    let out = init(&["--detour-hidden", "8"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let widened: Value = serde_json::from_slice(&std::fs::read(tuned_model.join("config.json")).unwrap()).unwrap();
+    assert_eq!(widened["network"]["detour_hidden"], 8);
+    assert_eq!(widened["network"]["detours"], config["network"]["detours"]);
+    let out = flashplan(&["eval", "--model", t, "--data", d, "--split", "train"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_clear_error(&init(&["--detours", "8"]), &["--init", "--detours"]);
     assert_clear_error(&init(&["--detour-rank-weight=-1"]), &["--detour-rank-weight", "-1"]);
     let out = flashplan(&["train", "--data", d, "--out", t, "--epochs", "1", "--init", "/nonexistent/model"]);

@@ -75,6 +75,11 @@ pub struct NetworkConfig {
     /// validation split.
     #[serde(default = "half")]
     pub detour_threshold: f64,
+    /// Width of the detour head's own hidden layer (ReLU) between the shared MLP and the
+    /// detour logits; 0 (older model directories): the logits come straight from the shared
+    /// MLP, which also has to carry the path points.
+    #[serde(default)]
+    pub detour_hidden: usize,
 }
 
 fn line_samples() -> usize {
@@ -153,6 +158,7 @@ impl NetworkConfig {
             line_samples: flashplan_dataset::encoding::LINE_SAMPLES,
             detours: Vec::new(),
             detour_threshold: 0.5,
+            detour_hidden: 0,
         }
     }
 
@@ -216,6 +222,9 @@ impl NetworkConfig {
         }
         if !(self.detour_threshold > 0.0 && self.detour_threshold <= 1.0) {
             return bad(format!("detour_threshold {} must be in (0, 1]", self.detour_threshold));
+        }
+        if self.detour_hidden > 0 && self.detours.is_empty() {
+            return bad(format!("detour_hidden {} needs a detour library (detours is empty)", self.detour_hidden));
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return bad(format!("dropout {} must be in [0, 1)", self.dropout));
@@ -290,6 +299,12 @@ impl NetworkConfig {
             total += width * h;
             width = h;
         }
-        total + width * self.head_outputs().total()
+        let heads = self.head_outputs();
+        if self.detour_hidden > 0 {
+            let shared = heads.total() - heads.detour;
+            total + width * (shared + self.detour_hidden) + self.detour_hidden * heads.detour
+        } else {
+            total + width * heads.total()
+        }
     }
 }

@@ -301,8 +301,11 @@ pub struct HotNetwork {
     residual: Vec<(Conv, Conv)>,
     map: Vec<Conv>,
     mlp: Vec<Dense>,
-    /// All heads stacked: feasibility, times, points, choice, detours.
+    /// All heads stacked: feasibility, times, points, choice, and the detour logits or (with
+    /// `detour_hidden`) the detour head's hidden layer.
     heads: Dense,
+    /// The detour head's output layer after its hidden layer (`detour_hidden` > 0).
+    detour_out: Option<Dense>,
     /// Outputs of the choice head (where the detour logits start after it).
     heads_choice: usize,
 }
@@ -358,11 +361,26 @@ impl HotNetwork {
         if outputs.choice > 0 {
             heads.push(Dense::load(w, "head_choice", width, outputs.choice)?);
         }
-        if outputs.detour > 0 {
-            heads.push(Dense::load(w, "head_detour", width, outputs.detour)?);
+        let mut detour_out = None;
+        match (outputs.detour, config.detour_hidden) {
+            (0, _) => {}
+            (rows, 0) => heads.push(Dense::load(w, "head_detour", width, rows)?),
+            (rows, hidden) => {
+                heads.push(Dense::load(w, "head_detour_hidden", width, hidden)?);
+                detour_out = Some(Dense::load(w, "head_detour", hidden, rows)?);
+            }
         }
         let heads = Dense::concat(&heads);
-        Ok(HotNetwork { config: config.clone(), context_stem, residual, map, mlp, heads, heads_choice: outputs.choice })
+        Ok(HotNetwork {
+            config: config.clone(),
+            context_stem,
+            residual,
+            map,
+            mlp,
+            heads,
+            detour_out,
+            heads_choice: outputs.choice,
+        })
     }
 
     pub fn config(&self) -> &NetworkConfig {
@@ -473,7 +491,15 @@ impl HotNetwork {
         out.choice.clear();
         out.choice.extend_from_slice(&ws.heads[choice_start..detour_start]);
         out.detour.clear();
-        out.detour.extend_from_slice(&ws.heads[detour_start..]);
+        match &self.detour_out {
+            None => out.detour.extend_from_slice(&ws.heads[detour_start..]),
+            Some(layer) => {
+                let hidden = &mut ws.heads[detour_start..];
+                hidden.iter_mut().for_each(|v| *v = v.max(0.0));
+                out.detour.resize(layer.d_out, 0.0);
+                layer.forward(hidden, &mut out.detour, false);
+            }
+        }
     }
 }
 

@@ -79,6 +79,8 @@ pub struct FlashPlanNet {
     pub head_q: Linear,
     pub head_choice: Option<Linear>,
     pub head_detour: Option<Linear>,
+    /// The detour head's own hidden layer (`detour_hidden` > 0), before `head_detour`.
+    pub head_detour_hidden: Option<Linear>,
     pub n_points: usize,
     pub hypotheses: usize,
     pub dof: usize,
@@ -131,7 +133,11 @@ impl FlashPlanNet {
             head_s: head(heads.s),
             head_q: head(heads.q),
             head_choice: (heads.choice > 0).then(|| head(heads.choice)),
-            head_detour: (heads.detour > 0).then(|| head(heads.detour)),
+            head_detour: (heads.detour > 0).then(|| match config.detour_hidden {
+                0 => head(heads.detour),
+                hidden => LinearConfig::new(hidden, heads.detour).init(device),
+            }),
+            head_detour_hidden: (heads.detour > 0 && config.detour_hidden > 0).then(|| head(config.detour_hidden)),
             n_points: config.n_points,
             hypotheses: config.hypotheses,
             dof: config.context_cols,
@@ -174,7 +180,10 @@ impl FlashPlanNet {
         Prediction {
             feasibility_logit: self.head_feasibility.forward(h.clone()),
             choice_logits: self.head_choice.as_ref().map(|head| head.forward(h.clone())),
-            detour_logits: self.head_detour.as_ref().map(|head| head.forward(h.clone())),
+            detour_logits: self.head_detour.as_ref().map(|head| match &self.head_detour_hidden {
+                Some(hidden) => head.forward(relu(hidden.forward(h.clone()))),
+                None => head.forward(h.clone()),
+            }),
             s: sigmoid(self.head_s.forward(h)),
             q,
         }
@@ -182,6 +191,12 @@ impl FlashPlanNet {
 }
 
 impl FlashPlanNet {
+    /// This network's detour head (hidden layer and logits) on every other layer of `other`
+    /// (same config but for `detour_hidden`): fine-tuning a trained model with a new detour head.
+    pub fn with_trunk_of(self, other: FlashPlanNet) -> FlashPlanNet {
+        FlashPlanNet { head_detour: self.head_detour, head_detour_hidden: self.head_detour_hidden, ..other }
+    }
+
     /// burn's forward for one query (`context` rows x 7 and `grid` C x G x G, row-major) on
     /// `device`, as a [`RawOutput`]: the framework reference the hot path is held to.
     pub fn forward_one(&self, context: &[f32], grid: &[f32], device: &Device) -> crate::hot::RawOutput {

@@ -391,13 +391,19 @@ pub fn train(
         None => FlashPlanNet::new(&opts.network, &device),
         Some(dir) => {
             let (model, card) = crate::store::ModelSource::Dir(dir.clone()).load_burn(&device)?;
-            if card.network != opts.network {
+            let same_but_detour_head =
+                NetworkConfig { detour_hidden: opts.network.detour_hidden, ..card.network.clone() } == opts.network;
+            if card.network == opts.network {
+                model
+            } else if same_but_detour_head {
+                // Another detour hidden layer: a fresh detour head on the model's other weights.
+                FlashPlanNet::new(&opts.network, &device).with_trunk_of(model)
+            } else {
                 return Err(NetworkError::Config(format!(
-                    "the model to start from ({}) has another network config than the one to train",
+                    "the model to start from ({}) has another network config than the one to train (only detour_hidden may differ)",
                     dir.display()
                 )));
             }
-            model
         }
     };
     let parameters = model.num_params();

@@ -99,11 +99,20 @@ fn tempdir(tag: &str) -> std::path::PathBuf {
 
 #[test]
 fn hot_path_matches_burn_within_1e4() {
-    // With a detour head (three rows), so the stacked heads' split is exercised too.
+    // With a detour head (three rows), so the stacked heads' split is exercised too, with and
+    // without its own hidden layer.
+    for detour_hidden in [0, 16] {
+        hot_path_matches_burn_with_detour_hidden(detour_hidden);
+    }
+}
+
+fn hot_path_matches_burn_with_detour_hidden(detour_hidden: usize) {
     let rows = (0..3).map(|k| (0..42).map(|i| 0.01 * ((i * 7 + k) % 11) as f32 - 0.05).collect()).collect();
-    let cfg = NetworkConfig { detours: rows, ..small_config() };
+    let cfg = NetworkConfig { detours: rows, detour_hidden, ..small_config() };
     let device = flashplan_network::device();
-    let model = trained_model(&cfg, 3);
+    // Seeds whose short training leaves the outputs input-dependent (a dead ReLU layer would
+    // make the comparison trivial; the checks at the end catch it).
+    let model = trained_model(&cfg, if detour_hidden == 0 { 3 } else { 5 });
     let bytes = to_bytes(&model).unwrap();
     let hot = HotNetwork::from_weights(&cfg, &WeightFile::from_bytes(&bytes, "test").unwrap()).unwrap();
     let mut ws = hot.workspace();
@@ -135,9 +144,13 @@ fn hot_path_matches_burn_within_1e4() {
             worst = worst.max((x - y).abs());
         }
     }
-    assert!(worst < 1e-4, "hot path differs from burn by {worst}");
+    assert!(worst < 1e-4, "hot path differs from burn by {worst} (detour_hidden {detour_hidden})");
     // The outputs are not trivially equal (a model that ignores its inputs would pass above).
-    assert!(logits.iter().any(|&l| (l - logits[0]).abs() > 1e-4), "logits do not depend on the input");
+    assert!(
+        logits.iter().any(|&l| (l - logits[0]).abs() > 1e-4),
+        "logits do not depend on the input (detour_hidden {detour_hidden})"
+    );
+    assert!(detour.iter().any(|&l| (l - detour[0]).abs() > 1e-4), "detour logits do not depend on the input");
 }
 
 #[test]
@@ -464,6 +477,29 @@ fn the_embedded_default_model_plans_behind_the_planning_interface() {
     let crowded = CollisionChecker::new(&r, &Scene::new(many, r.default_floor_z).unwrap()).unwrap();
     let e = planner.plan(&crowded, &q_init, &q_goal, &PlanRequest::default()).unwrap_err().to_string();
     assert!(e.contains("7 boxes"), "{e}");
+}
+
+#[test]
+fn a_new_detour_hidden_layer_keeps_every_other_weight_of_the_model() {
+    let rows: Vec<Vec<f32>> = (0..3).map(|k| vec![0.02 * k as f32; 42]).collect();
+    let cfg = NetworkConfig { detours: rows, ..small_config() };
+    let wide = NetworkConfig { detour_hidden: 16, ..cfg.clone() };
+    let device = flashplan_network::device();
+    let trained = trained_model(&cfg, 4);
+    let widened = FlashPlanNet::new(&wide, &device).with_trunk_of(trained.clone());
+    let (ctx, grid) = random_inputs(&mut ChaCha8Rng::seed_from_u64(2), 4, &cfg);
+    let (a, b) =
+        (burn_forward(&trained, &cfg, &ctx, &grid, &device), burn_forward(&widened, &wide, &ctx, &grid, &device));
+    assert_eq!(values(&a.feasibility_logit), values(&b.feasibility_logit));
+    assert_eq!((values(&a.s), values(&a.q)), (values(&b.s), values(&b.q)));
+    assert_eq!(values(a.choice_logits.as_ref().unwrap()), values(b.choice_logits.as_ref().unwrap()));
+    let (da, db) = (values(a.detour_logits.as_ref().unwrap()), values(b.detour_logits.as_ref().unwrap()));
+    assert_eq!(da.len(), db.len());
+    assert_ne!(da, db, "the detour head is the new one");
+    // Its cost is counted: width x hidden + hidden x rows instead of width x rows.
+    assert_eq!(wide.multiply_adds(), cfg.multiply_adds() - 16 * 3 + 16 * 16 + 16 * 3);
+    let err = NetworkConfig { detour_hidden: 8, ..small_config() }.validate().unwrap_err().to_string();
+    assert!(err.contains("detour_hidden") && err.contains("detour library"), "{err}");
 }
 
 #[test]
