@@ -162,6 +162,16 @@ fn box_on_the_line(
     (checker, offsets)
 }
 
+/// The ready configuration to a goal 1.5 rad away in joint 0, the straight line between them
+/// blocked by [`box_on_the_line`] (plus `extra` boxes): (q_init, q_goal, checker, detour).
+fn blocked_query(extra: Vec<AlignedBox>) -> (JointVector, JointVector, CollisionChecker, [f32; 56]) {
+    let q_init = robot().ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 1.5;
+    let (checker, detour) = box_on_the_line(&q_init, &q_goal, extra);
+    (q_init, q_goal, checker, detour)
+}
+
 #[test]
 fn a_valid_straight_line_is_returned_before_any_inference() {
     let source = hand_made_model("line", 5.0, uniform_times(), [0.0; 56]);
@@ -178,10 +188,7 @@ fn a_valid_straight_line_is_returned_before_any_inference() {
 
 #[test]
 fn a_valid_prediction_is_returned_from_the_network_stage() {
-    let q_init = robot().ready_configuration;
-    let mut q_goal = q_init;
-    q_goal[0] += 1.5;
-    let (checker, detour) = box_on_the_line(&q_init, &q_goal, Vec::new());
+    let (q_init, q_goal, checker, detour) = blocked_query(Vec::new());
     let source = hand_made_model("network", 5.0, uniform_times(), detour);
     let r = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&r, &checker, &q_init, &q_goal);
@@ -264,10 +271,7 @@ fn the_other_hypotheses_are_tried_in_the_choice_heads_order() {
     // Three candidates: the straight line (rejected by stage 0), hypothesis 0 on the blocked
     // line (ranked first by the choice head), hypothesis 1 around the box (ranked second).
     let r = robot();
-    let q_init = r.ready_configuration;
-    let mut q_goal = q_init;
-    q_goal[0] += 1.5;
-    let (checker, around) = box_on_the_line(&q_init, &q_goal, vec![]);
+    let (q_init, q_goal, checker, around) = blocked_query(Vec::new());
     let cfg = NetworkConfig { hypotheses: 2, straight_line_candidate: true, ..small_config() };
     let offsets = [vec![0.0; 56], around.to_vec()].concat();
     let source = hand_made_model_with("alternative", cfg.clone(), 5.0, uniform_times(), &offsets, &[3.0, 2.0, 1.0]);
@@ -289,10 +293,7 @@ fn the_other_hypotheses_are_tried_in_the_choice_heads_order() {
 fn detours_are_tried_in_the_detour_heads_order_after_the_prediction() {
     // The straight line blocked; hypothesis 0 and detour row 0 on it, detour row 1 around the box.
     let r = robot();
-    let q_init = r.ready_configuration;
-    let mut q_goal = q_init;
-    q_goal[0] += 1.5;
-    let (checker, around) = box_on_the_line(&q_init, &q_goal, vec![]);
+    let (q_init, q_goal, checker, around) = blocked_query(Vec::new());
     let rows = vec![vec![0.0; 42], around[7..49].to_vec()];
     let cfg = NetworkConfig { hypotheses: 1, straight_line_candidate: true, detours: rows.clone(), ..small_config() };
     let source = hand_made_model_with_detours("detour", cfg.clone(), &[0.0; 56], &[-3.0, 3.0], &[3.0, 1.0]);
@@ -315,13 +316,9 @@ fn detours_are_tried_in_the_detour_heads_order_after_the_prediction() {
 #[test]
 fn scenes_the_network_cannot_encode_go_to_the_fallback() {
     let source = hand_made_model("fallback", 5.0, uniform_times(), [0.0; 56]);
-    let r = robot();
     let far: Vec<AlignedBox> =
         (0..6).map(|i| AlignedBox { center: [-0.6, -0.6 + 0.2 * i as f64, 0.8], size: [0.05; 3] }).collect();
-    let q_init = r.ready_configuration;
-    let mut q_goal = q_init;
-    q_goal[0] += 1.5;
-    let (checker, _) = box_on_the_line(&q_init, &q_goal, far);
+    let (q_init, q_goal, checker, _) = blocked_query(far);
     let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
     assert_eq!(res.stage.as_deref(), Some("fallback"));
@@ -331,10 +328,7 @@ fn scenes_the_network_cannot_encode_go_to_the_fallback() {
 fn the_network_is_skipped_when_its_inference_cannot_end_before_the_deadline() {
     // A valid prediction around the box: the network stage answers while time allows.
     let r = robot();
-    let q_init = r.ready_configuration;
-    let mut q_goal = q_init;
-    q_goal[0] += 1.5;
-    let (checker, around) = box_on_the_line(&q_init, &q_goal, vec![]);
+    let (q_init, q_goal, checker, around) = blocked_query(Vec::new());
     let source = hand_made_model("late", 5.0, uniform_times(), around);
     let mut planner = verified(&source);
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
