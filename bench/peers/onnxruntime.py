@@ -89,7 +89,14 @@ def build_graph(cfg, w):
             nodes.append(helper.make_node("Gemm", [h, const("detour_hidden.w", w["head_detour_hidden.weight"]),
                                                    const("detour_hidden.b", w["head_detour_hidden.bias"])],
                                           ["detour_hidden.z"]))
-            nodes.append(helper.make_node("Relu", ["detour_hidden.z"], ["detour_hidden"]))
+            pre = "detour_hidden.z"
+            if "head_detour_probe.weight" in w:
+                # The detour probe (config `detour_probe`) enters the hidden layer through its own weights.
+                nodes.append(helper.make_node("MatMul", ["probe", const("detour_probe.w", w["head_detour_probe.weight"])],
+                                              ["detour_probe.z"]))
+                nodes.append(helper.make_node("Add", [pre, "detour_probe.z"], ["detour_hidden.zp"]))
+                pre = "detour_hidden.zp"
+            nodes.append(helper.make_node("Relu", [pre], ["detour_hidden"]))
             src = "detour_hidden"
         nodes.append(helper.make_node("Gemm", [src, const(f"{head}.w", w[f"{head}.weight"]),
                                                const(f"{head}.b", w[f"{head}.bias"])], [f"{head}.z"]))
@@ -117,12 +124,16 @@ def build_graph(cfg, w):
     if "head_detour" in heads:
         nodes.append(helper.make_node("Identity", ["head_detour.z"], ["detour"]))
         outputs.append(helper.make_tensor_value_info("detour", TensorProto.FLOAT, [1, w["head_detour.bias"].shape[0]]))
+    inputs = [helper.make_tensor_value_info("context", TensorProto.FLOAT, [1, 1, cfg["context_rows"], dof]),
+              # The occupancy grid, then the two straight-line channels when the model has them.
+              helper.make_tensor_value_info("grid", TensorProto.FLOAT,
+                                            [1, 3 if cfg.get("line_channels") else 1, cfg["grid"], cfg["grid"]])]
+    if "head_detour_probe.weight" in w:
+        inputs.append(helper.make_tensor_value_info("probe", TensorProto.FLOAT,
+                                                    [1, w["head_detour_probe.weight"].shape[0]]))
     graph = helper.make_graph(
         nodes, "flashplan",
-        [helper.make_tensor_value_info("context", TensorProto.FLOAT, [1, 1, cfg["context_rows"], dof]),
-         # The occupancy grid, then the two straight-line channels when the model has them.
-         helper.make_tensor_value_info("grid", TensorProto.FLOAT,
-                                       [1, 3 if cfg.get("line_channels") else 1, cfg["grid"], cfg["grid"]])],
+        inputs,
         outputs,
         initializer=inits)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
@@ -170,15 +181,17 @@ def main():
     sess = ort.InferenceSession(build_graph(cfg, w).SerializeToString(), session_options,
                                 providers=["CPUExecutionProvider"])
 
+    input_names = [i.name for i in sess.get_inputs()]  # context, grid and, with the detour probe, probe
+    feed = lambda k: {name: data[name][k:k + 1] for name in input_names}
     # Same outputs on the same inputs.
     worst = 0.0
     for k in range(min(200, len(data["context"]))):
-        outputs = sess.run(None, {"context": data["context"][k:k + 1], "grid": data["grid"][k:k + 1]})
+        outputs = sess.run(None, feed(k))
         names = [o.name for o in sess.get_outputs()]
         for name, value in zip(names, outputs):
             worst = max(worst, float(np.abs(value - data[name][k]).max()))
     # Batch-1 latency, one thread: a warm-up pass, then one timed call per query.
-    feeds = [{"context": data["context"][k:k + 1], "grid": data["grid"][k:k + 1]} for k in range(len(data["context"]))]
+    feeds = [feed(k) for k in range(len(data["context"]))]
     for f in feeds[:100]:
         sess.run(None, f)
     times = []

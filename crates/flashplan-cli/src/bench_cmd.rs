@@ -332,24 +332,25 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let net = planner.network().clone();
         let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
         let mut grid = vec![0.0f32; net.config().grid_len()];
+        let mut probe = vec![0.0f32; net.probe_len()];
         let mut encode = Vec::new();
         for (q, c) in file.queries.iter().zip(&checkers) {
             let t = Instant::now();
-            let ctx =
-                encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, &mut grid).map_err(|e| e.to_string())?;
+            let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
+                .map_err(|e| e.to_string())?;
             encode.push(t.elapsed().as_secs_f64() * 1e6);
             let t = Instant::now();
-            net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
+            net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
             forward.push(t.elapsed().as_secs_f64() * 1e6);
         }
         // The first query's inputs, repeated: what is left of the spread is the machine's.
         let (q0, c0) = (&file.queries[0], &checkers[0]);
-        let ctx =
-            encode_query(&robot, net.config(), c0, &q0.q_init, &q0.q_goal, &mut grid).map_err(|e| e.to_string())?;
+        let ctx = encode_query(&robot, net.config(), c0, &q0.q_init, &q0.q_goal, (&mut grid, &mut probe))
+            .map_err(|e| e.to_string())?;
         let mut same = Vec::new();
         for _ in 0..file.queries.len() {
             let t = Instant::now();
-            net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
+            net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
             same.push(t.elapsed().as_secs_f64() * 1e6);
         }
         Ok((summarize_us(whole), summarize_us(forward), summarize_us(same), summarize_us(encode)))
@@ -358,10 +359,12 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let device = flashplan_network::device();
         let mut times = Vec::new();
         let mut grid = vec![0.0f32; model_config.grid_len()];
+        let mut probe = vec![0.0f32; if model_config.detour_probe { model_config.detours.len() } else { 0 }];
         for (k, (q, c)) in file.queries.iter().zip(&checkers).take(args.burn_queries.max(1) + 10).enumerate() {
-            let ctx = encode_query(&robot, model_config, c, &q.q_init, &q.q_goal, &mut grid).expect("encoded above");
+            let ctx = encode_query(&robot, model_config, c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
+                .expect("encoded above");
             let t = Instant::now();
-            black_box(model.forward_one(ctx.as_flattened(), &grid, &device));
+            black_box(model.forward_one(ctx.as_flattened(), &grid, &probe, &device));
             if k >= 10 {
                 times.push(t.elapsed().as_secs_f64() * 1e6); // the first 10 warm up
             }
@@ -428,14 +431,17 @@ fn dump_inputs(
     use safetensors::tensor::{serialize_to_file, Dtype, TensorView};
     let (net, _) = source.load_hot().map_err(|e| e.to_string())?;
     let mut grid = vec![0.0f32; net.config().grid_len()];
+    let mut probe = vec![0.0f32; net.probe_len()];
     let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
     let (mut ctx_all, mut grid_all, mut logit, mut s_all, mut q_all) = (vec![], vec![], vec![], vec![], vec![]);
-    let (mut choice_all, mut detour_all) = (vec![], vec![]);
+    let (mut choice_all, mut detour_all, mut probe_all) = (vec![], vec![], vec![]);
     for (q, c) in file.queries.iter().zip(checkers) {
-        let ctx = encode_query(robot, net.config(), c, &q.q_init, &q.q_goal, &mut grid).map_err(|e| e.to_string())?;
-        net.forward(ctx.as_flattened(), &grid, &mut ws, &mut raw);
+        let ctx = encode_query(robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
+            .map_err(|e| e.to_string())?;
+        net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
         ctx_all.extend_from_slice(ctx.as_flattened());
         grid_all.extend_from_slice(&grid);
+        probe_all.extend_from_slice(&probe);
         logit.push(raw.feasibility_logit);
         s_all.extend_from_slice(&raw.s);
         q_all.extend_from_slice(&raw.q);
@@ -457,6 +463,9 @@ fn dump_inputs(
     }
     if !detour_all.is_empty() {
         tensors.push(("detour", vec![n, detour_all.len() / n], bytes(&detour_all)));
+    }
+    if !probe_all.is_empty() {
+        tensors.push(("probe", vec![n, probe_all.len() / n], bytes(&probe_all)));
     }
     let views: Vec<(String, TensorView)> = tensors
         .iter()

@@ -91,6 +91,12 @@ pub struct TrainArgs {
     /// starts a new detour head on the model's other weights.
     #[arg(long)]
     detour_hidden: Option<usize>,
+    /// Whether the detour head sees each row's probe in the query's scene (1 where one of its
+    /// middle path points collides or leaves the limits; needs --detour-hidden > 0); default:
+    /// false, or with --init the model's. With --init `true` adds it to a model without it
+    /// (zero weights: the model starts as it was).
+    #[arg(long)]
+    detour_probe: Option<bool>,
     /// Start from this model directory's weights and network config (detour library included)
     /// instead of a fresh network: fine-tuning, or going on with a stopped training. The size
     /// flags (--preset, --hypotheses, --detours, ...) must then be left out.
@@ -259,7 +265,8 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
         "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
         "line_channels": opts.network.line_channels, "line_samples": opts.network.line_samples,
-        "detours": opts.network.detours.len(),
+        "detours": opts.network.detours.len(), "detour_hidden": opts.network.detour_hidden,
+        "detour_probe": opts.network.detour_probe,
         "init": args.init.as_ref().map(|p| p.display().to_string()),
         "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
         "straight_line_threshold": tuned,
@@ -291,7 +298,7 @@ fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &st
         || args.line_samples.is_some()
         || args.detours > 0;
     if sized {
-        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden): leave out --preset, --mlp-hidden, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples and --detours".into());
+        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples and --detours".into());
     }
     let (card, _) = ModelSource::Dir(dir.to_path_buf()).read().map_err(|e| e.to_string())?;
     if card.end_effector != end_effector || card.limits != limits {
@@ -304,6 +311,7 @@ fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &st
     }
     let mut network = card.network;
     network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
+    network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
     network.validate().map_err(|e| e.to_string())?;
     Ok(network)
 }
@@ -326,6 +334,7 @@ fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) ->
         network.detours = detours::library(robot, train_set, args.detours).map_err(|e| e.to_string())?;
     }
     network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
+    network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
     network.validate().map_err(|e| e.to_string())?;
     Ok(network)
 }

@@ -529,6 +529,23 @@ fn train_with_a_detour_library_tunes_both_thresholds_and_tune_redoes_it() {
     assert_eq!(widened["network"]["detours"], config["network"]["detours"]);
     let out = flashplan(&["eval", "--model", t, "--data", d, "--split", "train"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The detour probe added to the widened model (zero weights: it starts as it was), then
+    // planned with: the probe is encoded for every query.
+    let probed = tmp("detour_model_probed");
+    let p = probed.to_str().unwrap();
+    let args =
+        ["train", "--data", d, "--out", p, "--epochs", "1", "--batch", "8", "--init", t, "--detour-probe", "true"];
+    let out = flashplan(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let config_p: Value = serde_json::from_slice(&std::fs::read(probed.join("config.json")).unwrap()).unwrap();
+    assert_eq!(
+        (&config_p["network"]["detour_probe"], &config_p["network"]["detour_hidden"]),
+        (&serde_json::json!(true), &serde_json::json!(8))
+    );
+    let out = flashplan(&["eval", "--model", p, "--data", d, "--split", "train"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Not without a detour hidden layer (the first model has none).
+    assert_clear_error(&init(&["--detour-probe", "true"]), &["detour_probe", "detour_hidden"]);
     assert_clear_error(&init(&["--detours", "8"]), &["--init", "--detours"]);
     assert_clear_error(&init(&["--detour-rank-weight=-1"]), &["--detour-rank-weight", "-1"]);
     let out = flashplan(&["train", "--data", d, "--out", t, "--epochs", "1", "--init", "/nonexistent/model"]);

@@ -80,6 +80,14 @@ pub struct NetworkConfig {
     /// MLP, which also has to carry the path points.
     #[serde(default)]
     pub detour_hidden: usize,
+    /// Whether the detour head sees a probe of every row in the query's scene
+    /// ([`crate::detours::probe_into`]: 1 where one of the row's middle path points collides or
+    /// leaves the joint limits, else 0), through its own weights into the detour hidden layer.
+    /// The shared features do not say whether a given bend of the arm clears given boxes (the
+    /// ranking loss stayed high on the training split); the probe does, as the line channels
+    /// do for the straight line. Needs `detour_hidden` > 0. Older model directories: false.
+    #[serde(default)]
+    pub detour_probe: bool,
 }
 
 fn line_samples() -> usize {
@@ -159,6 +167,7 @@ impl NetworkConfig {
             detours: Vec::new(),
             detour_threshold: 0.5,
             detour_hidden: 0,
+            detour_probe: false,
         }
     }
 
@@ -225,6 +234,9 @@ impl NetworkConfig {
         }
         if self.detour_hidden > 0 && self.detours.is_empty() {
             return bad(format!("detour_hidden {} needs a detour library (detours is empty)", self.detour_hidden));
+        }
+        if self.detour_probe && self.detour_hidden == 0 {
+            return bad("detour_probe needs a detour hidden layer (detour_hidden > 0)".into());
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return bad(format!("dropout {} must be in [0, 1)", self.dropout));
@@ -302,7 +314,8 @@ impl NetworkConfig {
         let heads = self.head_outputs();
         if self.detour_hidden > 0 {
             let shared = heads.total() - heads.detour;
-            total + width * (shared + self.detour_hidden) + self.detour_hidden * heads.detour
+            let probe = if self.detour_probe { heads.detour * self.detour_hidden } else { 0 };
+            total + width * (shared + self.detour_hidden) + self.detour_hidden * heads.detour + probe
         } else {
             total + width * heads.total()
         }

@@ -16,7 +16,7 @@ use flashplan_dataset::generate::Sample;
 use flashplan_dataset::N_POINTS;
 use flashplan_planning::path::ExecutedCurve;
 use flashplan_robot::{JointVector, RobotModel, DOF};
-use flashplan_scene::{CollisionChecker, Scene};
+use flashplan_scene::{CollisionChecker, Scene, LANES};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
@@ -89,6 +89,38 @@ pub fn is_valid(
     ExecutedCurve::from_predicted(EXECUTED_CURVE, &even_times(q.len()), &q).is_ok_and(|c| c.is_valid(checker))
 }
 
+/// The path points a probe checks: the middle four of the N (where a detour's offsets are
+/// largest; the points next to q_init and q_goal stay close to the valid ends).
+pub const PROBE_POINTS: [usize; LANES] = [2, 3, 4, 5];
+const _: () = assert!(PROBE_POINTS[LANES - 1] < N_POINTS - 1, "probe points must be interior");
+
+/// The detour probe (the detour head's input with `detour_probe`) into `out`, one value per
+/// library row: 1 when one of the row's [`PROBE_POINTS`] for this query collides in the scene
+/// of `checker` or leaves the joint limits, else 0. A row that the probe marks is invalid
+/// (those points lie on its executed curve); an unmarked one may still collide between them,
+/// which the head has to judge. One batched collision test per row (~1 us), no allocation.
+pub fn probe_into(
+    robot: &RobotModel,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    library: &[Vec<f32>],
+    out: &mut [f32],
+) {
+    assert_eq!(out.len(), library.len(), "the probe holds one value per library row");
+    let (init, goal) = (normalize(robot, q_init), normalize(robot, q_goal));
+    for (row, value) in library.iter().zip(out.iter_mut()) {
+        let knots: [JointVector; LANES] = std::array::from_fn(|l| {
+            let i = PROBE_POINTS[l];
+            let line = line_point(&init, &goal, fraction(i));
+            denormalize(robot, &std::array::from_fn(|j| line[j] + row[(i - 1) * DOF + j]))
+        });
+        let blocked = knots.iter().any(|q| !q.iter().all(|v| v.is_finite()) || !robot.within_limits(q))
+            || checker.any_collision(&knots);
+        *value = blocked as u8 as f32;
+    }
+}
+
 fn squared_distance(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
@@ -135,14 +167,16 @@ pub fn library(robot: &RobotModel, samples: &[&Sample], rows: usize) -> Result<V
     Ok(order.into_iter().map(|k| centres[k].clone()).collect())
 }
 
-/// Every row's verdict ([`is_valid`]) on every sample's query, 1 or 0, row-major
-/// (samples x rows), on all cores, with a progress bar.
-pub fn validity(
+/// Per sample and library row, row-major (samples x rows): the row's verdict ([`is_valid`], 1
+/// or 0: the detour head's targets) and, when `with_probe`, its probe ([`probe_into`]: an input;
+/// else empty). On all cores, with a progress bar.
+pub fn row_labels(
     robot: &RobotModel,
     floor_z: f64,
     samples: &[&Sample],
     library: &[Vec<f32>],
-) -> Result<Vec<f32>, NetworkError> {
+    with_probe: bool,
+) -> Result<(Vec<f32>, Vec<f32>), NetworkError> {
     let bar = ProgressBar::new(samples.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("detour labels [{bar:30}] {pos}/{len} queries {per_sec} ETA {eta}")
@@ -151,7 +185,7 @@ pub fn validity(
     );
     let empty = CollisionChecker::new(robot, &Scene::empty(floor_z))
         .map_err(|e| NetworkError::Dataset(format!("collision model: {e}")))?;
-    let rows: Result<Vec<Vec<f32>>, NetworkError> = samples
+    let rows: Result<Vec<(Vec<f32>, Vec<f32>)>, NetworkError> = samples
         .par_iter()
         .map_init(
             || empty.clone(),
@@ -160,10 +194,19 @@ pub fn validity(
                     .map_err(|e| NetworkError::Dataset(format!("sample {}: {e}", s.id)))?;
                 checker.set_scene(&scene);
                 bar.inc(1);
-                Ok(library.iter().map(|row| is_valid(robot, checker, &s.q_init, &s.q_goal, row) as u8 as f32).collect())
+                let valid = library
+                    .iter()
+                    .map(|row| is_valid(robot, checker, &s.q_init, &s.q_goal, row) as u8 as f32)
+                    .collect();
+                let mut probe = vec![0.0; if with_probe { library.len() } else { 0 }];
+                if with_probe {
+                    probe_into(robot, checker, &s.q_init, &s.q_goal, library, &mut probe);
+                }
+                Ok((valid, probe))
             },
         )
         .collect();
     bar.finish_and_clear();
-    Ok(rows?.concat())
+    let (valid, probe): (Vec<Vec<f32>>, Vec<Vec<f32>>) = rows?.into_iter().unzip();
+    Ok((valid.concat(), probe.concat()))
 }

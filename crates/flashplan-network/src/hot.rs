@@ -209,6 +209,16 @@ impl Dense {
         })
     }
 
+    /// A layer without bias (burn's `with_bias(false)`): the bias is zero.
+    fn load_without_bias(w: &WeightFile, prefix: &str, d_in: usize, d_out: usize) -> Result<Dense, NetworkError> {
+        Ok(Dense {
+            d_in,
+            d_out,
+            weight: w.get(&format!("{prefix}.weight"), &[d_in, d_out])?.to_vec(),
+            bias: vec![0.0; d_out],
+        })
+    }
+
     /// Stacks several layers with the same input into one (the three heads).
     fn concat(parts: &[Dense]) -> Dense {
         let d_in = parts[0].d_in;
@@ -225,6 +235,15 @@ impl Dense {
     fn forward(&self, x: &[f32], y: &mut [f32], relu: bool) {
         let y = &mut y[..self.d_out];
         y.copy_from_slice(&self.bias);
+        self.accumulate(x, y);
+        if relu {
+            y.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+    }
+
+    /// y += x W (the bias left out).
+    fn accumulate(&self, x: &[f32], y: &mut [f32]) {
+        let y = &mut y[..self.d_out];
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
@@ -239,9 +258,6 @@ impl Dense {
         }
         #[cfg(not(target_arch = "x86_64"))]
         accumulate_rows(&x[..self.d_in], &self.weight, y);
-        if relu {
-            y.iter_mut().for_each(|v| *v = v.max(0.0));
-        }
     }
 }
 
@@ -306,6 +322,8 @@ pub struct HotNetwork {
     heads: Dense,
     /// The detour head's output layer after its hidden layer (`detour_hidden` > 0).
     detour_out: Option<Dense>,
+    /// The detour probe's weights into that hidden layer (`detour_probe`).
+    detour_probe: Option<Dense>,
     /// Outputs of the choice head (where the detour logits start after it).
     heads_choice: usize,
 }
@@ -361,13 +379,16 @@ impl HotNetwork {
         if outputs.choice > 0 {
             heads.push(Dense::load(w, "head_choice", width, outputs.choice)?);
         }
-        let mut detour_out = None;
+        let (mut detour_out, mut detour_probe) = (None, None);
         match (outputs.detour, config.detour_hidden) {
             (0, _) => {}
             (rows, 0) => heads.push(Dense::load(w, "head_detour", width, rows)?),
             (rows, hidden) => {
                 heads.push(Dense::load(w, "head_detour_hidden", width, hidden)?);
                 detour_out = Some(Dense::load(w, "head_detour", hidden, rows)?);
+                if config.detour_probe {
+                    detour_probe = Some(Dense::load_without_bias(w, "head_detour_probe", rows, hidden)?);
+                }
             }
         }
         let heads = Dense::concat(&heads);
@@ -379,6 +400,7 @@ impl HotNetwork {
             mlp,
             heads,
             detour_out,
+            detour_probe,
             heads_choice: outputs.choice,
         })
     }
@@ -413,13 +435,21 @@ impl HotNetwork {
         }
     }
 
-    /// One eval-mode forward pass. `context` is rows x 7 and `grid` C x G x G, row-major, as the
-    /// encoders produce them. Writes the raw outputs into `out` (reused between calls).
-    pub fn forward(&self, context: &[f32], grid: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
+    /// Values of the detour probe input [`Self::forward`] takes (one per library row with
+    /// `detour_probe`, else 0).
+    pub fn probe_len(&self) -> usize {
+        self.detour_probe.as_ref().map_or(0, |d| d.d_in)
+    }
+
+    /// One eval-mode forward pass. `context` is rows x 7 and `grid` C x G x G, row-major, and
+    /// `probe` [`Self::probe_len`] values, as the encoders produce them. Writes the raw outputs
+    /// into `out` (reused between calls).
+    pub fn forward(&self, context: &[f32], grid: &[f32], probe: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
         let cfg = &self.config;
         let cells = cfg.context_rows * cfg.context_cols;
         assert_eq!(context.len(), cells, "context must be {} x {}", cfg.context_rows, cfg.context_cols);
         assert_eq!(grid.len(), cfg.grid_len(), "grid must be {} x {1} x {1}", cfg.grid_channels(), cfg.grid);
+        assert_eq!(probe.len(), self.probe_len(), "the detour probe must hold {} values", self.probe_len());
         // Context network: stem, then residual blocks (x + F(x)).
         ws.input_ctx[..cells].copy_from_slice(context);
         ws.input_grid[..grid.len()].copy_from_slice(grid);
@@ -495,6 +525,9 @@ impl HotNetwork {
             None => out.detour.extend_from_slice(&ws.heads[detour_start..]),
             Some(layer) => {
                 let hidden = &mut ws.heads[detour_start..];
+                if let Some(weights) = &self.detour_probe {
+                    weights.accumulate(probe, hidden);
+                }
                 hidden.iter_mut().for_each(|v| *v = v.max(0.0));
                 out.detour.resize(layer.d_out, 0.0);
                 layer.forward(hidden, &mut out.detour, false);

@@ -5,7 +5,9 @@
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{AdaptiveAvgPool2d, AdaptiveAvgPool2dConfig};
-use burn::nn::{BatchNorm, BatchNormConfig, Dropout, DropoutConfig, Linear, LinearConfig, PaddingConfig2d};
+use burn::nn::{
+    BatchNorm, BatchNormConfig, Dropout, DropoutConfig, Initializer, Linear, LinearConfig, PaddingConfig2d,
+};
 use burn::tensor::activation::{relu, sigmoid};
 use burn::tensor::{Device, Tensor};
 
@@ -81,6 +83,9 @@ pub struct FlashPlanNet {
     pub head_detour: Option<Linear>,
     /// The detour head's own hidden layer (`detour_hidden` > 0), before `head_detour`.
     pub head_detour_hidden: Option<Linear>,
+    /// The detour probe's weights into the detour hidden layer (`detour_probe`), [rows, hidden],
+    /// no bias; zeros when new, so a model that gains the probe starts as it was.
+    pub head_detour_probe: Option<Linear>,
     pub n_points: usize,
     pub hypotheses: usize,
     pub dof: usize,
@@ -138,6 +143,12 @@ impl FlashPlanNet {
                 hidden => LinearConfig::new(hidden, heads.detour).init(device),
             }),
             head_detour_hidden: (heads.detour > 0 && config.detour_hidden > 0).then(|| head(config.detour_hidden)),
+            head_detour_probe: (heads.detour > 0 && config.detour_hidden > 0 && config.detour_probe).then(|| {
+                LinearConfig::new(heads.detour, config.detour_hidden)
+                    .with_bias(false)
+                    .with_initializer(Initializer::Zeros)
+                    .init(device)
+            }),
             n_points: config.n_points,
             hypotheses: config.hypotheses,
             dof: config.context_cols,
@@ -145,14 +156,16 @@ impl FlashPlanNet {
         }
     }
 
-    /// context: [B, 1, rows, 7]; grid: [B, C, G, G] (C = [`NetworkConfig::grid_channels`]).
+    /// context: [B, 1, rows, 7]; grid: [B, C, G, G] (C = [`NetworkConfig::grid_channels`]);
+    /// probe: [B, rows of the library] ([`crate::detours::probe_into`]), given when the config
+    /// has `detour_probe` (ignored otherwise).
     ///
     /// The q head predicts offsets from the straight line between q_init and q_goal (rows 0
     /// and 1 of the context): path point i of hypothesis k is
     /// q_init + (q_goal - q_init) i / (N - 1) + delta_ki.
     /// A skip connection from input to output, so the network learns the detour, not the
     /// endpoints; its last point is still its own prediction (the goal error is reported).
-    pub fn forward(&self, context: Tensor<4>, grid: Tensor<4>) -> Prediction {
+    pub fn forward(&self, context: Tensor<4>, grid: Tensor<4>, probe: Option<Tensor<2>>) -> Prediction {
         let [batch, _, _, dof] = context.dims();
         let endpoints: Tensor<2> = context.clone().narrow(2, 0, 2).reshape([batch, 2 * dof]);
         let mut x = self.context_stem.forward(context);
@@ -181,7 +194,15 @@ impl FlashPlanNet {
             feasibility_logit: self.head_feasibility.forward(h.clone()),
             choice_logits: self.head_choice.as_ref().map(|head| head.forward(h.clone())),
             detour_logits: self.head_detour.as_ref().map(|head| match &self.head_detour_hidden {
-                Some(hidden) => head.forward(relu(hidden.forward(h.clone()))),
+                Some(hidden) => {
+                    let pre = hidden.forward(h.clone());
+                    let pre = match (&self.head_detour_probe, probe) {
+                        (Some(weights), Some(probe)) => pre + weights.forward(probe),
+                        (Some(_), None) => panic!("a model with the detour probe needs the probe input"),
+                        (None, _) => pre,
+                    };
+                    head.forward(relu(pre))
+                }
                 None => head.forward(h.clone()),
             }),
             s: sigmoid(self.head_s.forward(h)),
@@ -191,15 +212,28 @@ impl FlashPlanNet {
 }
 
 impl FlashPlanNet {
-    /// This network's detour head (hidden layer and logits) on every other layer of `other`
-    /// (same config but for `detour_hidden`): fine-tuning a trained model with a new detour head.
+    /// This network's detour head (hidden layer, logits and probe weights) on every other layer
+    /// of `other` (same config but for `detour_hidden`): fine-tuning a trained model with a new
+    /// detour head.
     pub fn with_trunk_of(self, other: FlashPlanNet) -> FlashPlanNet {
-        FlashPlanNet { head_detour: self.head_detour, head_detour_hidden: self.head_detour_hidden, ..other }
+        FlashPlanNet {
+            head_detour: self.head_detour,
+            head_detour_hidden: self.head_detour_hidden,
+            head_detour_probe: self.head_detour_probe,
+            ..other
+        }
     }
 
-    /// burn's forward for one query (`context` rows x 7 and `grid` C x G x G, row-major) on
-    /// `device`, as a [`RawOutput`]: the framework reference the hot path is held to.
-    pub fn forward_one(&self, context: &[f32], grid: &[f32], device: &Device) -> crate::hot::RawOutput {
+    /// This network's (new, zero) probe weights on every layer of `other` (same config but for
+    /// `detour_probe`): `other` gains the detour probe with its outputs unchanged.
+    pub fn with_probe_on(self, other: FlashPlanNet) -> FlashPlanNet {
+        FlashPlanNet { head_detour_probe: self.head_detour_probe, ..other }
+    }
+
+    /// burn's forward for one query (`context` rows x 7 and `grid` C x G x G, row-major; `probe`
+    /// one value per library row, empty without `detour_probe`) on `device`, as a
+    /// [`RawOutput`]: the framework reference the hot path is held to.
+    pub fn forward_one(&self, context: &[f32], grid: &[f32], probe: &[f32], device: &Device) -> crate::hot::RawOutput {
         use burn::tensor::TensorData;
         let cols = self.dof;
         let rows = context.len() / cols;
@@ -207,7 +241,9 @@ impl FlashPlanNet {
         let side = ((grid.len() / channels) as f64).sqrt() as usize;
         let c = Tensor::<4>::from_data(TensorData::new(context.to_vec(), [1, 1, rows, cols]), device);
         let g = Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [1, channels, side, side]), device);
-        let p = self.forward(c, g);
+        let probe = (!probe.is_empty())
+            .then(|| Tensor::<2>::from_data(TensorData::new(probe.to_vec(), [1, probe.len()]), device));
+        let p = self.forward(c, g, probe);
         let read = |d: burn::tensor::TensorData| d.as_slice::<f32>().expect("f32 outputs").to_vec();
         crate::hot::RawOutput {
             feasibility_logit: read(p.feasibility_logit.into_data())[0],

@@ -214,6 +214,8 @@ pub struct LearnedPlanner {
     ws: Workspace,
     raw: RawOutput,
     grid: Vec<f32>,
+    /// The detour probe input (empty without `detour_probe`).
+    probe: Vec<f32>,
     /// Probability from which the straight-line candidate is executed (the model's own).
     line_threshold: f64,
     /// Score from which the best detour is executed (the model's own).
@@ -240,11 +242,12 @@ impl LearnedPlanner {
         }
         let mut ws = net.workspace();
         let grid = vec![0.0; card.network.grid_len()];
+        let probe = vec![0.0; net.probe_len()];
         // One forward at load time: the first query should not pay for first-touch page faults
         // and the GEMM's one-time set-up (27 ms measured on the first dev query without it).
         let mut raw = RawOutput::new();
         let context = vec![0.0; card.network.context_rows * card.network.context_cols];
-        net.forward(&context, &grid, &mut ws, &mut raw);
+        net.forward(&context, &grid, &probe, &mut ws, &mut raw);
         let line_threshold = card.network.straight_line_threshold;
         let detour_threshold = card.network.detour_threshold;
         Ok(LearnedPlanner {
@@ -254,6 +257,7 @@ impl LearnedPlanner {
             ws,
             raw,
             grid,
+            probe,
             line_threshold,
             detour_threshold,
             last: None,
@@ -294,7 +298,7 @@ impl LearnedPlanner {
         q_goal: &JointVector,
     ) -> Result<Trajectory, NetworkError> {
         let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
-        let buffers = (&mut self.ws, &mut self.raw, &mut self.grid);
+        let buffers = (&mut self.ws, &mut self.raw, &mut self.grid, &mut self.probe);
         predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers)
     }
 
@@ -308,8 +312,9 @@ impl LearnedPlanner {
         q_goal: &JointVector,
         thresholds: &[(f64, f64)],
     ) -> Result<Vec<Trajectory>, NetworkError> {
-        let context = encode_query(&self.robot, self.net.config(), checker, q_init, q_goal, &mut self.grid)?;
-        self.net.forward(context.as_flattened(), &self.grid, &mut self.ws, &mut self.raw);
+        let inputs = (&mut self.grid[..], &mut self.probe[..]);
+        let context = encode_query(&self.robot, self.net.config(), checker, q_init, q_goal, inputs)?;
+        self.net.forward(context.as_flattened(), &self.grid, &self.probe, &mut self.ws, &mut self.raw);
         Ok(thresholds
             .iter()
             .map(|&(line, detour)| {
@@ -331,9 +336,16 @@ impl LearnedPlanner {
             .par_iter()
             .zip(checkers.par_iter())
             .map_init(
-                || (self.net.workspace(), RawOutput::new(), vec![0.0f32; self.grid.len()]),
-                |(ws, raw, grid), ((q_init, q_goal), checker)| {
-                    predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, (ws, raw, grid))
+                || {
+                    (
+                        self.net.workspace(),
+                        RawOutput::new(),
+                        vec![0.0f32; self.grid.len()],
+                        vec![0.0f32; self.probe.len()],
+                    )
+                },
+                |(ws, raw, grid, probe), ((q_init, q_goal), checker)| {
+                    predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, (ws, raw, grid, probe))
                 },
             )
             .collect()
@@ -345,7 +357,7 @@ fn overridden(net: &HotNetwork, line_threshold: f64, detour_threshold: f64) -> C
     Choice { line_threshold, detour_threshold, ..Choice::of(net.config()) }
 }
 
-/// Encode + forward + post-process with the caller's buffers (workspace, raw output, grid).
+/// Encode + forward + post-process with the caller's buffers (workspace, raw output, grid, probe).
 fn predict_with(
     robot: &RobotModel,
     net: &HotNetwork,
@@ -353,10 +365,10 @@ fn predict_with(
     checker: &CollisionChecker,
     q_init: &JointVector,
     q_goal: &JointVector,
-    (ws, raw, grid): (&mut Workspace, &mut RawOutput, &mut Vec<f32>),
+    (ws, raw, grid, probe): (&mut Workspace, &mut RawOutput, &mut Vec<f32>, &mut Vec<f32>),
 ) -> Result<Trajectory, NetworkError> {
-    let context = encode_query(robot, net.config(), checker, q_init, q_goal, grid)?;
-    net.forward(context.as_flattened(), grid, ws, raw);
+    let context = encode_query(robot, net.config(), checker, q_init, q_goal, (grid, probe))?;
+    net.forward(context.as_flattened(), grid, probe, ws, raw);
     Ok(post_process_with(robot, raw, q_init, q_goal, choice))
 }
 
@@ -375,20 +387,25 @@ pub(crate) fn invalid_endpoint(
     }
 }
 
-/// The network's inputs for one query in the scene of `checker`: the context tensor, and the
-/// map input (occupancy grid, then the line channels if `config` has them) written into `grid`
-/// ([`NetworkConfig::grid_len`] values). Training encodes its samples with the same functions.
+/// The network's inputs for one query in the scene of `checker`: the context tensor, the map
+/// input (occupancy grid, then the line channels if `config` has them) written into `grid`
+/// ([`NetworkConfig::grid_len`] values) and, with `detour_probe`, the detour probe written into
+/// `probe` (one value per library row; empty otherwise). Training encodes its samples with the
+/// same functions.
 pub fn encode_query(
     robot: &RobotModel,
     config: &NetworkConfig,
     checker: &CollisionChecker,
     q_init: &JointVector,
     q_goal: &JointVector,
-    grid: &mut [f32],
+    (grid, probe): (&mut [f32], &mut [f32]),
 ) -> Result<Context, NetworkError> {
     let context =
         encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
     encode_map_into(robot, checker.boxes(), checker.floor_z(), q_init, q_goal, config.line_channel_samples(), grid);
+    if config.detour_probe {
+        crate::detours::probe_into(robot, checker, q_init, q_goal, &config.detours, probe);
+    }
     Ok(context)
 }
 

@@ -100,6 +100,8 @@ pub struct Tensors {
     /// Each detour library row's verdict per sample (samples x rows; empty without a library).
     pub detour_valid: Vec<f32>,
     pub detour_rows: usize,
+    /// Each row's detour probe per sample (an input, samples x rows; empty without `detour_probe`).
+    pub detour_probe: Vec<f32>,
 }
 
 impl Tensors {
@@ -107,7 +109,8 @@ impl Tensors {
     /// computed from each sample's scene and endpoints, as the planner does), with their paths
     /// laid out as `config.path_targets`; path points are normalized by the joint limits of `robot`.
     /// With a detour library in `config`, every row is checked on every sample
-    /// ([`crate::detours::validity`]: the detour head's targets).
+    /// ([`crate::detours::row_labels`]: the detour head's targets, and its probe input with
+    /// `detour_probe`).
     pub fn from_samples(
         robot: &RobotModel,
         samples: &[&Sample],
@@ -138,14 +141,15 @@ impl Tensors {
             });
         }
         if !config.detours.is_empty() {
-            t.detour_valid = crate::detours::validity(robot, floor_z, samples, &config.detours)?;
+            (t.detour_valid, t.detour_probe) =
+                crate::detours::row_labels(robot, floor_z, samples, &config.detours, config.detour_probe)?;
             t.detour_rows = config.detours.len();
         }
         Ok(t)
     }
 
-    /// Inputs and targets of the samples at `idx` as tensors on `device`.
-    fn batch(&self, idx: &[usize], device: &Device) -> (Tensor<4>, Tensor<4>, Targets) {
+    /// Inputs (context, map, detour probe) and targets of the samples at `idx` as tensors on `device`.
+    fn batch(&self, idx: &[usize], device: &Device) -> (Tensor<4>, Tensor<4>, Option<Tensor<2>>, Targets) {
         let b = idx.len();
         let ctx_len = self.context.len() / self.n;
         let grid_len = self.grid.len() / self.n;
@@ -159,6 +163,8 @@ impl Tensors {
         let t2 = |v: Vec<f32>, shape: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, shape), device);
         let context = t4(gather(&self.context, ctx_len), [b, 1, rows, DOF]);
         let grid = t4(gather(&self.grid, grid_len), [b, self.grid_channels, side, side]);
+        let probe = (!self.detour_probe.is_empty())
+            .then(|| t2(gather(&self.detour_probe, self.detour_rows), [b, self.detour_rows]));
         let targets = Targets {
             feasible: t2(gather(&self.feasible, 1), [b, 1]),
             s: t2(gather(&self.s, n_points), [b, n_points]),
@@ -167,7 +173,7 @@ impl Tensors {
             detour_valid: (self.detour_rows > 0)
                 .then(|| t2(gather(&self.detour_valid, self.detour_rows), [b, self.detour_rows])),
         };
-        (context, grid, targets)
+        (context, grid, probe, targets)
     }
 
     /// The collision term of the samples at `idx` for predicted hypotheses `q` [B, K, N, 7]: the
@@ -346,8 +352,8 @@ pub fn evaluate(
     let mut m = Metrics::default();
     let idx: Vec<usize> = (0..data.n).collect();
     for chunk in idx.chunks(batch) {
-        let (context, grid, targets) = data.batch(chunk, device);
-        let pred = model.forward(context, grid);
+        let (context, grid, probe, targets) = data.batch(chunk, device);
+        let pred = model.forward(context, grid, probe);
         let (cost, _, free) = data.collision_term(robot, chunk, &pred.q, collision, device);
         let terms = loss_with(&pred, &targets, w, free.as_deref());
         let feasible: Vec<f32> = chunk.iter().map(|&i| data.feasible[i]).collect();
@@ -391,16 +397,22 @@ pub fn train(
         None => FlashPlanNet::new(&opts.network, &device),
         Some(dir) => {
             let (model, card) = crate::store::ModelSource::Dir(dir.clone()).load_burn(&device)?;
-            let same_but_detour_head =
-                NetworkConfig { detour_hidden: opts.network.detour_hidden, ..card.network.clone() } == opts.network;
-            if card.network == opts.network {
+            let (old, new) = (&card.network, &opts.network);
+            let gains_probe = NetworkConfig { detour_probe: true, ..old.clone() } == *new && !old.detour_probe;
+            let new_detour_head = old.detour_hidden != new.detour_hidden
+                && NetworkConfig { detour_hidden: new.detour_hidden, detour_probe: new.detour_probe, ..old.clone() }
+                    == *new;
+            if old == new {
                 model
-            } else if same_but_detour_head {
+            } else if gains_probe {
+                // Zero weights for the probe on the whole model, whose outputs stay as they were.
+                FlashPlanNet::new(new, &device).with_probe_on(model)
+            } else if new_detour_head {
                 // Another detour hidden layer: a fresh detour head on the model's other weights.
-                FlashPlanNet::new(&opts.network, &device).with_trunk_of(model)
+                FlashPlanNet::new(new, &device).with_trunk_of(model)
             } else {
                 return Err(NetworkError::Config(format!(
-                    "the model to start from ({}) has another network config than the one to train (only detour_hidden may differ)",
+                    "the model to start from ({}) has another network config than the one to train (only detour_hidden may differ, or detour_probe be added)",
                     dir.display()
                 )));
             }
@@ -433,8 +445,8 @@ pub fn train(
             if chunk.len() < 2 {
                 continue; // BatchNorm needs two samples for batch statistics
             }
-            let (context, grid, targets) = train.batch(chunk, &device);
-            let pred = model.forward(context, grid);
+            let (context, grid, probe, targets) = train.batch(chunk, &device);
+            let pred = model.forward(context, grid, probe);
             let (cost, surrogate, free) = train.collision_term(robot, chunk, &pred.q, &opts.collision, &device);
             let terms = loss_with(&pred, &targets, &opts.weights, free.as_deref());
             let feasible: Vec<f32> = chunk.iter().map(|&i| train.feasible[i]).collect();

@@ -11,7 +11,7 @@ use flashplan_network::planner::{post_process_with, Choice, MAX_DETOUR_CANDIDATE
 use flashplan_network::train::Tensors;
 use flashplan_network::{Candidate, NetworkConfig};
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
-use flashplan_scene::{CollisionChecker, Scene};
+use flashplan_scene::{AlignedBox, CollisionChecker, Scene};
 
 fn robot() -> RobotModel {
     RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap()
@@ -103,6 +103,58 @@ fn detour_labels_are_each_rows_dense_verdict_on_each_query() {
     // Without a library, no labels.
     let plain = Tensors::from_samples(&r, &refs, &NetworkConfig::default_model(), r.default_floor_z).unwrap();
     assert!(plain.detour_valid.is_empty() && plain.detour_rows == 0);
+}
+
+#[test]
+fn the_probe_marks_rows_whose_middle_points_collide_or_leave_the_limits() {
+    let r = robot();
+    let q_init = r.ready_configuration;
+    let mut q_goal = q_init;
+    q_goal[0] += 1.0;
+    let straight = vec![0.0f32; ROW_LEN];
+    // Joint 3 bent by 0.3 (normalized) at every interior point; joint 0 pushed past its upper
+    // limit at one probed point (2 normalized units beyond the line).
+    let bent: Vec<f32> = (0..ROW_LEN).map(|v| if v % 7 == 3 { 0.3 } else { 0.0 }).collect();
+    let mut beyond = straight.clone();
+    beyond[(detours::PROBE_POINTS[1] - 1) * 7] = 2.0;
+    let library = vec![straight.clone(), bent.clone(), beyond];
+    let mut probe = [9.0f32; 3];
+    let empty = CollisionChecker::new(&r, &Scene::empty(r.default_floor_z)).unwrap();
+    detours::probe_into(&r, &empty, &q_init, &q_goal, &library, &mut probe);
+    assert_eq!(probe, [0.0, 0.0, 1.0], "empty scene: only the row beyond the limits is marked");
+    // A small box on the straight row's middle point (the hand's position there) marks it.
+    let middle = &detours::path(&r, &q_init, &q_goal, &straight)[detours::PROBE_POINTS[1]];
+    let (hand, _) = *empty.spheres_at(middle).last().unwrap();
+    let boxed = Scene::new(vec![AlignedBox { center: hand, size: [0.05; 3] }], r.default_floor_z).unwrap();
+    let checker = CollisionChecker::new(&r, &boxed).unwrap();
+    detours::probe_into(&r, &checker, &q_init, &q_goal, &library, &mut probe);
+    assert_eq!(probe[0], 1.0, "the box on the straight row's middle point");
+    assert_eq!(probe[2], 1.0);
+    assert!(!detours::is_valid(&r, &checker, &q_init, &q_goal, &straight));
+    // The probe on random scenes, as training computes it: a marked row is never valid.
+    let data = samples(40, 12);
+    let refs: Vec<&Sample> = data.iter().collect();
+    let library = detours::library(&r, &refs, 3).unwrap();
+    let cfg = NetworkConfig {
+        detours: library.clone(),
+        detour_hidden: 8,
+        detour_probe: true,
+        ..NetworkConfig::default_model()
+    };
+    let t = Tensors::from_samples(&r, &refs, &cfg, r.default_floor_z).unwrap();
+    assert_eq!(t.detour_probe.len(), 3 * refs.len());
+    for (i, s) in refs.iter().enumerate() {
+        let checker = CollisionChecker::new(&r, &Scene::new(s.boxes.clone(), r.default_floor_z).unwrap()).unwrap();
+        detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, &mut probe);
+        assert_eq!(probe[..], t.detour_probe[i * 3..(i + 1) * 3], "sample {i}");
+        for k in 0..3 {
+            assert!(!(probe[k] == 1.0 && t.detour_valid[i * 3 + k] == 1.0), "sample {i}, row {k}: marked yet valid");
+        }
+    }
+    assert!(t.detour_probe.contains(&1.0) && t.detour_probe.contains(&0.0));
+    // Without the probe in the config, none.
+    let plain = Tensors::from_samples(&r, &refs, &NetworkConfig { detour_probe: false, ..cfg }, r.default_floor_z);
+    assert!(plain.unwrap().detour_probe.is_empty());
 }
 
 #[test]

@@ -32,19 +32,37 @@ fn small_config() -> NetworkConfig {
     }
 }
 
-fn random_inputs(rng: &mut ChaCha8Rng, batch: usize, cfg: &NetworkConfig) -> (Vec<f32>, Vec<f32>) {
+/// Values of the detour probe input per query (0 without `detour_probe`).
+fn probe_len(cfg: &NetworkConfig) -> usize {
+    if cfg.detour_probe {
+        cfg.detours.len()
+    } else {
+        0
+    }
+}
+
+/// Random context, map and detour probe inputs for `batch` queries.
+fn random_inputs(rng: &mut ChaCha8Rng, batch: usize, cfg: &NetworkConfig) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
     let mut uniform = || (rng.next_u32() as f64 / u32::MAX as f64) as f32 * 2.0 - 1.0;
     let ctx: Vec<f32> = (0..batch * cfg.context_rows * cfg.context_cols).map(|_| uniform()).collect();
     let grid: Vec<f32> = (0..batch * cfg.grid_len()).map(|_| (uniform() > 0.3) as u8 as f32).collect();
-    (ctx, grid)
+    let probe: Vec<f32> = (0..batch * probe_len(cfg)).map(|_| (uniform() > 0.0) as u8 as f32).collect();
+    (ctx, grid, probe)
 }
 
-fn burn_forward(model: &FlashPlanNet, cfg: &NetworkConfig, ctx: &[f32], grid: &[f32], device: &Device) -> Prediction {
+fn burn_forward(
+    model: &FlashPlanNet,
+    cfg: &NetworkConfig,
+    (ctx, grid, probe): (&[f32], &[f32], &[f32]),
+    device: &Device,
+) -> Prediction {
     let b = ctx.len() / (cfg.context_rows * cfg.context_cols);
     let c = Tensor::<4>::from_data(TensorData::new(ctx.to_vec(), [b, 1, cfg.context_rows, cfg.context_cols]), device);
     let g =
         Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [b, cfg.grid_channels(), cfg.grid, cfg.grid]), device);
-    model.forward(c, g)
+    let p =
+        cfg.detour_probe.then(|| Tensor::<2>::from_data(TensorData::new(probe.to_vec(), [b, probe_len(cfg)]), device));
+    model.forward(c, g, p)
 }
 
 fn values<const D: usize>(t: &Tensor<D>) -> Vec<f32> {
@@ -100,15 +118,15 @@ fn tempdir(tag: &str) -> std::path::PathBuf {
 #[test]
 fn hot_path_matches_burn_within_1e4() {
     // With a detour head (three rows), so the stacked heads' split is exercised too, with and
-    // without its own hidden layer.
-    for detour_hidden in [0, 16] {
-        hot_path_matches_burn_with_detour_hidden(detour_hidden);
+    // without its own hidden layer, and with the detour probe into that layer.
+    for (detour_hidden, detour_probe) in [(0, false), (16, false), (16, true)] {
+        hot_path_matches_burn_with_detour_head(detour_hidden, detour_probe);
     }
 }
 
-fn hot_path_matches_burn_with_detour_hidden(detour_hidden: usize) {
+fn hot_path_matches_burn_with_detour_head(detour_hidden: usize, detour_probe: bool) {
     let rows = (0..3).map(|k| (0..42).map(|i| 0.01 * ((i * 7 + k) % 11) as f32 - 0.05).collect()).collect();
-    let cfg = NetworkConfig { detours: rows, detour_hidden, ..small_config() };
+    let cfg = NetworkConfig { detours: rows, detour_hidden, detour_probe, ..small_config() };
     let device = flashplan_network::device();
     // Seeds whose short training leaves the outputs input-dependent (a dead ReLU layer would
     // make the comparison trivial; the checks at the end catch it).
@@ -118,17 +136,19 @@ fn hot_path_matches_burn_with_detour_hidden(detour_hidden: usize) {
     let mut ws = hot.workspace();
     let mut out = RawOutput::new();
     let mut rng = ChaCha8Rng::seed_from_u64(9);
-    let (ctx, grid) = random_inputs(&mut rng, 8, &cfg);
-    let pred = burn_forward(&model, &cfg, &ctx, &grid, &device);
+    let (ctx, grid, probe) = random_inputs(&mut rng, 8, &cfg);
+    let pred = burn_forward(&model, &cfg, (&ctx, &grid, &probe), &device);
     let (logits, s, q) = (values(&pred.feasibility_logit), values(&pred.s), values(&pred.q));
     let choice = values(pred.choice_logits.as_ref().expect("the default layout has a choice head"));
     let detour = values(pred.detour_logits.as_ref().expect("a library gives a detour head"));
-    let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len());
+    let (cl, gl, pl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len(), probe_len(&cfg));
+    assert_eq!(hot.probe_len(), pl);
     let (qn, cn) = (cfg.hypotheses * 56, cfg.candidates());
     assert!(cfg.hypotheses > 1 && cn == cfg.hypotheses + 1, "exercise several hypotheses and the straight line");
     let mut worst = 0.0f32;
     for b in 0..8 {
-        hot.forward(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &mut ws, &mut out);
+        let probe = &probe[b * pl..(b + 1) * pl];
+        hot.forward(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], probe, &mut ws, &mut out);
         worst = worst.max((out.feasibility_logit - logits[b]).abs());
         for (x, y) in out.s.iter().zip(&s[b * 8..(b + 1) * 8]) {
             worst = worst.max((x - y).abs());
@@ -144,13 +164,23 @@ fn hot_path_matches_burn_with_detour_hidden(detour_hidden: usize) {
             worst = worst.max((x - y).abs());
         }
     }
-    assert!(worst < 1e-4, "hot path differs from burn by {worst} (detour_hidden {detour_hidden})");
+    assert!(
+        worst < 1e-4,
+        "hot path differs from burn by {worst} (detour_hidden {detour_hidden}, probe {detour_probe})"
+    );
     // The outputs are not trivially equal (a model that ignores its inputs would pass above).
     assert!(
         logits.iter().any(|&l| (l - logits[0]).abs() > 1e-4),
         "logits do not depend on the input (detour_hidden {detour_hidden})"
     );
     assert!(detour.iter().any(|&l| (l - detour[0]).abs() > 1e-4), "detour logits do not depend on the input");
+    if detour_probe {
+        // Training moved the probe's weights off their zeros, and the probe moves the logits.
+        let flipped: Vec<f32> = probe.iter().map(|v| 1.0 - v).collect();
+        let other =
+            values(burn_forward(&model, &cfg, (&ctx, &grid, &flipped), &device).detour_logits.as_ref().unwrap());
+        assert!(other.iter().zip(&detour).any(|(a, b)| (a - b).abs() > 1e-4), "the probe does not reach the logits");
+    }
 }
 
 #[test]
@@ -163,18 +193,18 @@ fn weights_round_trip_through_safetensors_to_identical_outputs() {
     let (loaded, card) = ModelSource::Dir(dir.clone()).load_burn(&device).unwrap();
     assert_eq!(card.network, cfg);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let (ctx, grid) = random_inputs(&mut rng, 4, &cfg);
-    let a = burn_forward(&model, &cfg, &ctx, &grid, &device);
-    let b = burn_forward(&loaded, &cfg, &ctx, &grid, &device);
+    let (ctx, grid, probe) = random_inputs(&mut rng, 4, &cfg);
+    let a = burn_forward(&model, &cfg, (&ctx, &grid, &probe), &device);
+    let b = burn_forward(&loaded, &cfg, (&ctx, &grid, &probe), &device);
     assert_eq!(values(&a.q), values(&b.q));
     assert_eq!(values(&a.feasibility_logit), values(&b.feasibility_logit));
     // Inference is deterministic: the hot path gives bit-identical answers twice.
     let (hot, _) = ModelSource::Dir(dir).load_hot().unwrap();
     let (mut ws, mut o1, mut o2) = (hot.workspace(), RawOutput::new(), RawOutput::new());
     let gl = cfg.grid_len();
-    hot.forward(&ctx[..56], &grid[..gl], &mut ws, &mut o1);
-    hot.forward(&ctx[56..112], &grid[gl..2 * gl], &mut ws, &mut o2);
-    hot.forward(&ctx[..56], &grid[..gl], &mut ws, &mut o2);
+    hot.forward(&ctx[..56], &grid[..gl], &[], &mut ws, &mut o1);
+    hot.forward(&ctx[56..112], &grid[gl..2 * gl], &[], &mut ws, &mut o2);
+    hot.forward(&ctx[..56], &grid[..gl], &[], &mut ws, &mut o2);
     assert_eq!(o1, o2);
 }
 
@@ -487,9 +517,9 @@ fn a_new_detour_hidden_layer_keeps_every_other_weight_of_the_model() {
     let device = flashplan_network::device();
     let trained = trained_model(&cfg, 4);
     let widened = FlashPlanNet::new(&wide, &device).with_trunk_of(trained.clone());
-    let (ctx, grid) = random_inputs(&mut ChaCha8Rng::seed_from_u64(2), 4, &cfg);
-    let (a, b) =
-        (burn_forward(&trained, &cfg, &ctx, &grid, &device), burn_forward(&widened, &wide, &ctx, &grid, &device));
+    let (ctx, grid, probe) = random_inputs(&mut ChaCha8Rng::seed_from_u64(2), 4, &cfg);
+    let inputs = (&ctx[..], &grid[..], &probe[..]);
+    let (a, b) = (burn_forward(&trained, &cfg, inputs, &device), burn_forward(&widened, &wide, inputs, &device));
     assert_eq!(values(&a.feasibility_logit), values(&b.feasibility_logit));
     assert_eq!((values(&a.s), values(&a.q)), (values(&b.s), values(&b.q)));
     assert_eq!(values(a.choice_logits.as_ref().unwrap()), values(b.choice_logits.as_ref().unwrap()));
@@ -500,6 +530,40 @@ fn a_new_detour_hidden_layer_keeps_every_other_weight_of_the_model() {
     assert_eq!(wide.multiply_adds(), cfg.multiply_adds() - 16 * 3 + 16 * 16 + 16 * 3);
     let err = NetworkConfig { detour_hidden: 8, ..small_config() }.validate().unwrap_err().to_string();
     assert!(err.contains("detour_hidden") && err.contains("detour library"), "{err}");
+}
+
+#[test]
+fn gaining_the_detour_probe_keeps_the_models_outputs_until_it_is_trained() {
+    let rows: Vec<Vec<f32>> = (0..3).map(|k| vec![0.02 * k as f32; 42]).collect();
+    let cfg = NetworkConfig { detours: rows, detour_hidden: 16, ..small_config() };
+    let probed = NetworkConfig { detour_probe: true, ..cfg.clone() };
+    let device = flashplan_network::device();
+    let trained = trained_model(&cfg, 5);
+    let gained = FlashPlanNet::new(&probed, &device).with_probe_on(trained.clone());
+    let (ctx, grid, probe) = random_inputs(&mut ChaCha8Rng::seed_from_u64(3), 4, &probed);
+    assert!(probe.contains(&1.0) && probe.contains(&0.0));
+    let a = burn_forward(&trained, &cfg, (&ctx, &grid, &[]), &device);
+    let b = burn_forward(&gained, &probed, (&ctx, &grid, &probe), &device);
+    assert_eq!(values(a.detour_logits.as_ref().unwrap()), values(b.detour_logits.as_ref().unwrap()));
+    assert_eq!((values(&a.s), values(&a.q)), (values(&b.s), values(&b.q)));
+    // Its cost is counted: rows x hidden more.
+    assert_eq!(probed.multiply_adds(), cfg.multiply_adds() + 3 * 16);
+    let err = NetworkConfig { detour_hidden: 0, ..probed.clone() }.validate().unwrap_err().to_string();
+    assert!(err.contains("detour_probe") && err.contains("detour_hidden"), "{err}");
+    // The hot path refuses a probe of the wrong length instead of reading past it.
+    let bytes = to_bytes(&gained).unwrap();
+    let hot = HotNetwork::from_weights(&probed, &WeightFile::from_bytes(&bytes, "test").unwrap()).unwrap();
+    assert_eq!(hot.probe_len(), 3);
+    let result = std::panic::catch_unwind(|| {
+        let (mut ws, mut out) = (hot.workspace(), RawOutput::new());
+        hot.forward(&ctx[..56], &grid[..probed.grid_len()], &[0.0], &mut ws, &mut out);
+    });
+    assert!(result.is_err(), "a probe of 1 value for 3 rows must be refused");
+    // A weight file without the probe's weights is refused with their name.
+    let err = HotNetwork::from_weights(&probed, &WeightFile::from_bytes(&to_bytes(&trained).unwrap(), "t").unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("head_detour_probe"), "{err}");
 }
 
 #[test]
@@ -521,14 +585,21 @@ fn hot_path_matches_burn_on_the_shipped_model() {
     let cfg = card.network;
     let (mut ws, mut out) = (hot.workspace(), RawOutput::new());
     let mut rng = ChaCha8Rng::seed_from_u64(21);
-    let (ctx, grid) = random_inputs(&mut rng, 6, &cfg);
-    let (cl, gl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len());
+    let (ctx, grid, probe) = random_inputs(&mut rng, 6, &cfg);
+    let (cl, gl, pl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len(), probe_len(&cfg));
     let mut worst = 0.0f32;
     for b in 0..6 {
-        let reference = model.forward_one(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &device);
-        hot.forward(&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &mut ws, &mut out);
+        let (c, g, p) = (&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &probe[b * pl..(b + 1) * pl]);
+        let reference = model.forward_one(c, g, p, &device);
+        hot.forward(c, g, p, &mut ws, &mut out);
         worst = worst.max((out.feasibility_logit - reference.feasibility_logit).abs());
-        for (x, y) in out.s.iter().chain(&out.q).zip(reference.s.iter().chain(&reference.q)) {
+        for (x, y) in out
+            .s
+            .iter()
+            .chain(&out.q)
+            .chain(&out.detour)
+            .zip(reference.s.iter().chain(&reference.q).chain(&reference.detour))
+        {
             worst = worst.max((x - y).abs());
         }
     }
