@@ -167,6 +167,9 @@ pub fn library(robot: &RobotModel, samples: &[&Sample], rows: usize) -> Result<V
     Ok(order.into_iter().map(|k| centres[k].clone()).collect())
 }
 
+/// Row verdicts and probe values, of one sample or (row-major) of many (see [`row_labels`]).
+type RowValues = (Vec<f32>, Vec<f32>);
+
 /// Per sample and library row, row-major (samples x rows): the row's verdict ([`is_valid`], 1
 /// or 0: the detour head's targets) and, when `with_probe`, its probe ([`probe_into`]: an input;
 /// else empty). On all cores, with a progress bar.
@@ -176,7 +179,7 @@ pub fn row_labels(
     samples: &[&Sample],
     library: &[Vec<f32>],
     with_probe: bool,
-) -> Result<(Vec<f32>, Vec<f32>), NetworkError> {
+) -> Result<RowValues, NetworkError> {
     let bar = ProgressBar::new(samples.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("detour labels [{bar:30}] {pos}/{len} queries {per_sec} ETA {eta}")
@@ -185,7 +188,7 @@ pub fn row_labels(
     );
     let empty = CollisionChecker::new(robot, &Scene::empty(floor_z))
         .map_err(|e| NetworkError::Dataset(format!("collision model: {e}")))?;
-    let rows: Result<Vec<(Vec<f32>, Vec<f32>)>, NetworkError> = samples
+    let rows: Result<Vec<RowValues>, NetworkError> = samples
         .par_iter()
         .map_init(
             || empty.clone(),

@@ -147,8 +147,8 @@ fn the_probe_marks_rows_whose_middle_points_collide_or_leave_the_limits() {
         let checker = CollisionChecker::new(&r, &Scene::new(s.boxes.clone(), r.default_floor_z).unwrap()).unwrap();
         detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, &mut probe);
         assert_eq!(probe[..], t.detour_probe[i * 3..(i + 1) * 3], "sample {i}");
-        for k in 0..3 {
-            assert!(!(probe[k] == 1.0 && t.detour_valid[i * 3 + k] == 1.0), "sample {i}, row {k}: marked yet valid");
+        for (k, (marked, valid)) in probe.iter().zip(&t.detour_valid[i * 3..(i + 1) * 3]).enumerate() {
+            assert!(!(*marked == 1.0 && *valid == 1.0), "sample {i}, row {k}: marked yet valid");
         }
     }
     assert!(t.detour_probe.contains(&1.0) && t.detour_probe.contains(&0.0));
