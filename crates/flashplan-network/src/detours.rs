@@ -97,7 +97,8 @@ const _: () = assert!(PROBE_POINTS[LANES - 1] < N_POINTS - 1, "probe points must
 /// The detour probe (the detour head's input with `detour_probe`) into `out`, one value per
 /// library row: 1 when one of the row's [`PROBE_POINTS`] for this query collides in the scene
 /// of `checker` or leaves the joint limits, else 0. A row that the probe marks is invalid
-/// (those points lie on its executed curve); an unmarked one may still collide between them,
+/// (those points lie on its executed curve, unless the curve drops one as padding within
+/// 0.05 rad of q_goal); an unmarked one may still collide between them,
 /// which the head has to judge. One batched collision test per row (~1 us), no allocation.
 pub fn probe_into(
     robot: &RobotModel,
