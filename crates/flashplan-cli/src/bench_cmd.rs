@@ -359,7 +359,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let device = flashplan_network::device();
         let mut times = Vec::new();
         let mut grid = vec![0.0f32; model_config.grid_len()];
-        let mut probe = vec![0.0f32; if model_config.detour_probe { model_config.detours.len() } else { 0 }];
+        let mut probe = vec![0.0f32; model_config.probe_len()];
         for (k, (q, c)) in file.queries.iter().zip(&checkers).take(args.burn_queries.max(1) + 10).enumerate() {
             let ctx = encode_query(&robot, model_config, c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
                 .expect("encoded above");

@@ -244,6 +244,15 @@ impl NetworkConfig {
         Ok(())
     }
 
+    /// Values of the detour probe input per query: one per library row with `detour_probe`, else 0.
+    pub fn probe_len(&self) -> usize {
+        if self.detour_probe {
+            self.detours.len()
+        } else {
+            0
+        }
+    }
+
     /// Channels of the map input: the occupancy grid, and the line channels if any.
     pub fn grid_channels(&self) -> usize {
         if self.line_channels {

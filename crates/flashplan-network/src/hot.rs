@@ -438,7 +438,7 @@ impl HotNetwork {
     /// Values of the detour probe input [`Self::forward`] takes (one per library row with
     /// `detour_probe`, else 0).
     pub fn probe_len(&self) -> usize {
-        self.detour_probe.as_ref().map_or(0, |d| d.d_in)
+        self.config.probe_len()
     }
 
     /// One eval-mode forward pass. `context` is rows x 7 and `grid` C x G x G, row-major, and

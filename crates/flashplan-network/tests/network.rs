@@ -32,21 +32,12 @@ fn small_config() -> NetworkConfig {
     }
 }
 
-/// Values of the detour probe input per query (0 without `detour_probe`).
-fn probe_len(cfg: &NetworkConfig) -> usize {
-    if cfg.detour_probe {
-        cfg.detours.len()
-    } else {
-        0
-    }
-}
-
 /// Random context, map and detour probe inputs for `batch` queries.
 fn random_inputs(rng: &mut ChaCha8Rng, batch: usize, cfg: &NetworkConfig) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
     let mut uniform = || (rng.next_u32() as f64 / u32::MAX as f64) as f32 * 2.0 - 1.0;
     let ctx: Vec<f32> = (0..batch * cfg.context_rows * cfg.context_cols).map(|_| uniform()).collect();
     let grid: Vec<f32> = (0..batch * cfg.grid_len()).map(|_| (uniform() > 0.3) as u8 as f32).collect();
-    let probe: Vec<f32> = (0..batch * probe_len(cfg)).map(|_| (uniform() > 0.0) as u8 as f32).collect();
+    let probe: Vec<f32> = (0..batch * cfg.probe_len()).map(|_| (uniform() > 0.0) as u8 as f32).collect();
     (ctx, grid, probe)
 }
 
@@ -61,7 +52,7 @@ fn burn_forward(
     let g =
         Tensor::<4>::from_data(TensorData::new(grid.to_vec(), [b, cfg.grid_channels(), cfg.grid, cfg.grid]), device);
     let p =
-        cfg.detour_probe.then(|| Tensor::<2>::from_data(TensorData::new(probe.to_vec(), [b, probe_len(cfg)]), device));
+        cfg.detour_probe.then(|| Tensor::<2>::from_data(TensorData::new(probe.to_vec(), [b, cfg.probe_len()]), device));
     model.forward(c, g, p)
 }
 
@@ -141,7 +132,7 @@ fn hot_path_matches_burn_with_detour_head(detour_hidden: usize, detour_probe: bo
     let (logits, s, q) = (values(&pred.feasibility_logit), values(&pred.s), values(&pred.q));
     let choice = values(pred.choice_logits.as_ref().expect("the default layout has a choice head"));
     let detour = values(pred.detour_logits.as_ref().expect("a library gives a detour head"));
-    let (cl, gl, pl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len(), probe_len(&cfg));
+    let (cl, gl, pl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len(), cfg.probe_len());
     assert_eq!(hot.probe_len(), pl);
     let (qn, cn) = (cfg.hypotheses * 56, cfg.candidates());
     assert!(cfg.hypotheses > 1 && cn == cfg.hypotheses + 1, "exercise several hypotheses and the straight line");
@@ -586,7 +577,7 @@ fn hot_path_matches_burn_on_the_shipped_model() {
     let (mut ws, mut out) = (hot.workspace(), RawOutput::new());
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     let (ctx, grid, probe) = random_inputs(&mut rng, 6, &cfg);
-    let (cl, gl, pl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len(), probe_len(&cfg));
+    let (cl, gl, pl) = (cfg.context_rows * cfg.context_cols, cfg.grid_len(), cfg.probe_len());
     let mut worst = 0.0f32;
     for b in 0..6 {
         let (c, g, p) = (&ctx[b * cl..(b + 1) * cl], &grid[b * gl..(b + 1) * gl], &probe[b * pl..(b + 1) * pl]);
