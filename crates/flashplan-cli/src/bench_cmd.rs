@@ -323,18 +323,18 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             planner.plan(c, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
             // warm-up
         }
-        for (q, c) in file.queries.iter().zip(&checkers) {
-            let t = Instant::now();
-            planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
-            whole.push(t.elapsed().as_secs_f64() * 1e6);
-        }
-        // Forward alone, on the encoded inputs of each query.
+        // The whole planner, then its encoding and its forward alone, query by query in one
+        // loop: the machine's speed drifts over seconds, and separate loops would compare
+        // different phases of it.
         let net = planner.network().clone();
         let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
         let mut grid = vec![0.0f32; net.config().grid_len()];
         let mut probe = vec![0.0f32; net.probe_len()];
         let mut encode = Vec::new();
         for (q, c) in file.queries.iter().zip(&checkers) {
+            let t = Instant::now();
+            planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
+            whole.push(t.elapsed().as_secs_f64() * 1e6);
             let t = Instant::now();
             let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
                 .map_err(|e| e.to_string())?;

@@ -479,6 +479,8 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     }
     let kind = if args.curve == "polyline" { CurveKind::Polyline } else { CurveKind::Spline };
     let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
+    // The alternatives' verdicts are reported too ("some candidate valid").
+    planner.set_candidates(flashplan_network::Candidates::All);
     if let Some(t) = args.detour_threshold {
         planner.set_detour_threshold(t).map_err(|e| e.to_string())?;
     }

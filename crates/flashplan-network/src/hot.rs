@@ -1,7 +1,7 @@
 //! The planning hot path: the network's eval-mode forward over the SAME safetensors weights as
 //! the burn model, without the framework. BatchNorm is folded into the convolutions at load
-//! time, a convolution is im2col (a gather through an index table built at load time) + one
-//! GEMM (the `gemm` crate, the one burn's CPU backend uses) with the folded bias and ReLU fused, a dense layer is a row-streaming GEMV that skips the zeros ReLU leaves behind, and all
+//! time, a convolution is im2col (row copies: one per input channel, kernel tap and output
+//! row, zero where the padding is) + one GEMM (the `gemm` crate, the one burn's CPU backend uses) with the folded bias and ReLU fused, a dense layer is a row-streaming GEMV that skips the zeros ReLU leaves behind, and all
 //! buffers live in a reusable [`Workspace`]: a forward allocates nothing.
 use std::collections::HashMap;
 
@@ -72,12 +72,10 @@ struct Conv {
     cout: usize,
     in_hw: (usize, usize),
     out_hw: (usize, usize),
+    stride: usize,
     /// [cout, cin * 9], row-major.
     weight: Vec<f32>,
     bias: Vec<f32>,
-    /// im2col as a gather: cols[r] = input[gather[r]], where index cin x H x W is the zero
-    /// padding slot every input buffer carries at its end (built once at load time).
-    gather: Vec<u32>,
 }
 
 impl Conv {
@@ -105,27 +103,7 @@ impl Conv {
         }
         let out = |n: usize| (n + 2 - 3) / stride + 1;
         let out_hw = (out(in_hw.0), out(in_hw.1));
-        let (ih, iw) = in_hw;
-        let pad = (cin * ih * iw) as u32;
-        let mut gather = Vec::with_capacity(k * out_hw.0 * out_hw.1);
-        for ci in 0..cin {
-            for ky in 0..3 {
-                for kx in 0..3 {
-                    for oy in 0..out_hw.0 {
-                        for ox in 0..out_hw.1 {
-                            let (y, x) = ((oy * stride + ky) as isize - 1, (ox * stride + kx) as isize - 1);
-                            let inside = y >= 0 && y < ih as isize && x >= 0 && x < iw as isize;
-                            gather.push(if inside {
-                                (ci * ih * iw) as u32 + (y as usize * iw + x as usize) as u32
-                            } else {
-                                pad
-                            });
-                        }
-                    }
-                }
-            }
-        }
-        Ok(Conv { cin, cout, in_hw, out_hw, weight, bias, gather })
+        Ok(Conv { cin, cout, in_hw, out_hw, stride, weight, bias })
     }
 
     fn in_len(&self) -> usize {
@@ -140,18 +118,51 @@ impl Conv {
         self.cin * 9 * self.out_hw.0 * self.out_hw.1
     }
 
-    /// out = ReLU(W * im2col(input) + b); `cols` is scratch. `input` holds the input planes
-    /// followed by one zero (the padding slot).
-    fn forward(&self, input: &[f32], cols: &mut [f32], out: &mut [f32]) {
-        let (oh, ow) = self.out_hw;
-        let n = oh * ow;
-        let k = self.cin * 9;
-        let input = &input[..self.in_len() + 1];
-        debug_assert_eq!(input[self.in_len()], 0.0, "the padding slot must be zero");
-        let cols = &mut cols[..k * n];
-        for (c, &i) in cols.iter_mut().zip(&self.gather) {
-            *c = input[i as usize];
+    /// im2col of `input` (cin planes) into `cols`: row (ci, ky, kx) holds input[ci, y, x] at
+    /// y = oy * stride + ky - 1, x = ox * stride + kx - 1 for every output (oy, ox), 0 outside.
+    /// Copied row segment by row segment: the padding only cuts the ends of a segment.
+    fn im2col(&self, input: &[f32], cols: &mut [f32]) {
+        let ((ih, iw), (oh, ow), s) = (self.in_hw, self.out_hw, self.stride);
+        // Outputs ox whose tap kx lands inside the row: 0 <= ox * s + kx - 1 < iw.
+        let span = |kx: usize, len: usize, out: usize| {
+            let lo = usize::from(kx == 0);
+            let hi = if len + 1 > kx { ((len + 1 - kx).div_ceil(s)).min(out) } else { 0 };
+            (lo, hi.max(lo))
+        };
+        let mut rows = cols[..self.cols_len()].chunks_exact_mut(oh * ow);
+        for plane in input[..self.in_len()].chunks_exact(ih * iw) {
+            for ky in 0..3 {
+                for kx in 0..3 {
+                    let dst = rows.next().expect("cin x 9 rows");
+                    let (lo, hi) = span(kx, iw, ow);
+                    for (oy, row) in dst.chunks_exact_mut(ow).enumerate() {
+                        let y = (oy * s + ky) as isize - 1;
+                        if y < 0 || y >= ih as isize {
+                            row.fill(0.0);
+                            continue;
+                        }
+                        let src = &plane[y as usize * iw..][..iw];
+                        row[..lo].fill(0.0);
+                        row[hi..].fill(0.0);
+                        if s == 1 {
+                            row[lo..hi].copy_from_slice(&src[lo + kx - 1..hi + kx - 1]);
+                        } else {
+                            for (ox, v) in (lo..hi).zip(&mut row[lo..hi]) {
+                                *v = src[ox * s + kx - 1];
+                            }
+                        }
+                    }
+                }
+            }
         }
+    }
+
+    /// out = ReLU(W * im2col(input) + b); `cols` is scratch.
+    fn forward(&self, input: &[f32], cols: &mut [f32], out: &mut [f32]) {
+        let n = self.out_hw.0 * self.out_hw.1;
+        let k = self.cin * 9;
+        self.im2col(input, cols);
+        let cols = &cols[..k * n];
         let out = &mut out[..self.cout * n];
         for (o, row) in out.chunks_exact_mut(n).enumerate() {
             row.fill(self.bias[o]);
@@ -183,11 +194,6 @@ impl Conv {
         }
         out.iter_mut().for_each(|v| *v = v.max(0.0));
     }
-}
-
-/// Writes the zero padding slot after `len` values (the next convolution reads it).
-fn pad_after(buffer: &mut [f32], len: usize) {
-    buffer[len] = 0.0;
 }
 
 /// y = x W + b (burn's layout: W is [d_in, d_out]), optionally ReLU.
@@ -331,9 +337,6 @@ pub struct HotNetwork {
 /// Reusable buffers for [`HotNetwork::forward`].
 #[derive(Debug, Clone)]
 pub struct Workspace {
-    /// The inputs, copied with their padding slot.
-    input_ctx: Vec<f32>,
-    input_grid: Vec<f32>,
     ctx: [Vec<f32>; 3],
     map: [Vec<f32>; 2],
     cols: Vec<f32>,
@@ -421,11 +424,7 @@ impl HotNetwork {
             .max()
             .unwrap_or(0);
         let hidden = self.mlp.iter().map(|d| d.d_out).max().unwrap_or(0);
-        // Every activation buffer has one slot more than its largest content: the zero padding.
-        let (ctx, map_max) = (ctx + 1, map_max + 1);
         Workspace {
-            input_ctx: vec![0.0; self.context_stem.in_len() + 1],
-            input_grid: vec![0.0; self.config.grid_len() + 1],
             ctx: [vec![0.0; ctx], vec![0.0; ctx], vec![0.0; ctx]],
             map: [vec![0.0; map_max], vec![0.0; map_max]],
             cols: vec![0.0; cols],
@@ -445,21 +444,24 @@ impl HotNetwork {
     /// `probe` [`Self::probe_len`] values, as the encoders produce them. Writes the raw outputs
     /// into `out` (reused between calls).
     pub fn forward(&self, context: &[f32], grid: &[f32], probe: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
+        self.forward_before_detours(context, grid, ws, out);
+        self.detour_scores(probe, ws, out);
+    }
+
+    /// The forward pass up to the detour scores, which need the probe: every output but
+    /// `out.detour` (left empty). [`Self::detour_scores`] on the same workspace completes it;
+    /// a caller that does not need them (the straight line is chosen) saves the probe.
+    pub fn forward_before_detours(&self, context: &[f32], grid: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
         let cfg = &self.config;
         let cells = cfg.context_rows * cfg.context_cols;
         assert_eq!(context.len(), cells, "context must be {} x {}", cfg.context_rows, cfg.context_cols);
         assert_eq!(grid.len(), cfg.grid_len(), "grid must be {} x {1} x {1}", cfg.grid_channels(), cfg.grid);
-        assert_eq!(probe.len(), self.probe_len(), "the detour probe must hold {} values", self.probe_len());
         // Context network: stem, then residual blocks (x + F(x)).
-        ws.input_ctx[..cells].copy_from_slice(context);
-        ws.input_grid[..grid.len()].copy_from_slice(grid);
         let [x, y, z] = &mut ws.ctx;
         let len = self.context_stem.out_len();
-        self.context_stem.forward(&ws.input_ctx, &mut ws.cols, x);
-        pad_after(x, len);
+        self.context_stem.forward(context, &mut ws.cols, x);
         for (first, second) in &self.residual {
             first.forward(x, &mut ws.cols, y);
-            pad_after(y, len);
             second.forward(y, &mut ws.cols, z);
             x[..len].iter_mut().zip(z.iter()).for_each(|(a, b)| *a += b);
         }
@@ -468,20 +470,10 @@ impl HotNetwork {
         // Map network: stride-2 conv blocks, then adaptive average pooling.
         let [a, b] = &mut ws.map;
         for (i, conv) in self.map.iter().enumerate() {
-            let len = conv.out_len();
             match i {
-                0 => {
-                    conv.forward(&ws.input_grid, &mut ws.cols, a);
-                    pad_after(a, len)
-                }
-                _ if i % 2 == 1 => {
-                    conv.forward(a, &mut ws.cols, b);
-                    pad_after(b, len)
-                }
-                _ => {
-                    conv.forward(b, &mut ws.cols, a);
-                    pad_after(a, len)
-                }
+                0 => conv.forward(grid, &mut ws.cols, a),
+                _ if i % 2 == 1 => conv.forward(a, &mut ws.cols, b),
+                _ => conv.forward(b, &mut ws.cols, a),
             }
         }
         let input: &[f32] = if self.map.len() % 2 == 1 { a } else { b };
@@ -517,9 +509,17 @@ impl HotNetwork {
             }
         }
         let choice_start = 1 + n + k * n * dof;
-        let detour_start = choice_start + self.heads_choice;
         out.choice.clear();
-        out.choice.extend_from_slice(&ws.heads[choice_start..detour_start]);
+        out.choice.extend_from_slice(&ws.heads[choice_start..choice_start + self.heads_choice]);
+        out.detour.clear();
+    }
+
+    /// The detour scores into `out.detour`, once after [`Self::forward_before_detours`] on the
+    /// same workspace (the probe enters the detour head's hidden layer there, in place).
+    pub fn detour_scores(&self, probe: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
+        assert_eq!(probe.len(), self.probe_len(), "the detour probe must hold {} values", self.probe_len());
+        let cfg = &self.config;
+        let detour_start = 1 + cfg.n_points + cfg.hypotheses * cfg.n_points * cfg.context_cols + self.heads_choice;
         out.detour.clear();
         match &self.detour_out {
             None => out.detour.extend_from_slice(&ws.heads[detour_start..]),

@@ -28,7 +28,7 @@ use thiserror::Error;
 pub use config::{NetworkConfig, PathTargets};
 pub use hot::{HotNetwork, RawOutput, Workspace};
 pub use planner::{
-    encode_query, planner_by_name, planner_names, post_process, Candidate, CandidatePath, LearnedOptions,
+    encode_query, planner_by_name, planner_names, post_process, Candidate, CandidatePath, Candidates, LearnedOptions,
     LearnedPlanner, Trajectory,
 };
 pub use store::{ModelCard, ModelSource};

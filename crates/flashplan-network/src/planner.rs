@@ -84,6 +84,19 @@ impl<'a> Choice<'a> {
             detour_threshold: config.detour_threshold,
         }
     }
+
+    /// Whether the straight line is the chosen candidate: the model has one and the choice
+    /// head gives it at least `line_threshold` (the choice head was taught "the expert went
+    /// straight" against "it detoured along hypothesis k", so the detour's probability is
+    /// split among the hypotheses and a plain arg-max would favour the line).
+    pub fn line_first(&self, raw: &RawOutput) -> bool {
+        let hypotheses = raw.q.len() / (raw.s.len() * DOF);
+        raw.choice.len() == hypotheses + 1 && {
+            let max = raw.choice.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let total: f32 = raw.choice.iter().map(|&c| (c - max).exp()).sum();
+            ((raw.choice[0] - max).exp() / total) as f64 >= self.line_threshold
+        }
+    }
 }
 
 /// Sorts and clamps the times (s_1 = 0, s_N = 1; the path order is the index order, so q is
@@ -117,17 +130,11 @@ pub fn post_process_with(
     let hypotheses = raw.q.len() / (n * DOF);
     let straight = raw.choice.len() == hypotheses + 1;
     // Hypotheses in choice order. The straight line (choice index 0 when there is one) goes
-    // first when its probability reaches the threshold (the choice head was taught "the expert
-    // went straight" against "it detoured along hypothesis k", so the detour's probability is
-    // split among the hypotheses and a plain arg-max would favour the line), else last.
+    // first when chosen ([`Choice::line_first`]), else last.
     let mut order: Vec<usize> = (straight as usize..raw.choice.len().max(1)).collect();
     order.sort_by(|&a, &b| raw.choice[b].total_cmp(&raw.choice[a]));
     let hypothesis = |c: usize| Candidate::Hypothesis(c - straight as usize);
-    let line_first = straight && {
-        let max = raw.choice.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let total: f32 = raw.choice.iter().map(|&c| (c - max).exp()).sum();
-        ((raw.choice[0] - max).exp() / total) as f64 >= choice.line_threshold
-    };
+    let line_first = choice.line_first(raw);
     let rows = choice.detours.len().min(raw.detour.len());
     let mut detours: Vec<usize> = (0..rows).collect();
     detours.sort_by(|&a, &b| raw.detour[b].total_cmp(&raw.detour[a]));
@@ -205,6 +212,18 @@ pub fn even_times(n: usize) -> Vec<f64> {
     (0..n).map(|i| i as f64 / (n - 1) as f64).collect()
 }
 
+/// Which candidates a prediction scores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Candidates {
+    /// Every candidate, in the order of [`post_process_with`]: for callers that go on to the
+    /// alternatives (the verified planner, `flashplan eval`).
+    All,
+    /// What picking the chosen one needs: where the straight line is chosen, the detour probe
+    /// and head (which only order the detours) are skipped, and the alternatives hold no
+    /// detours. The chosen candidate is the same as with [`Candidates::All`].
+    Chosen,
+}
+
 /// The learned planner: the model is loaded once; a query costs encode + forward +
 /// post-process, with all buffers reused.
 pub struct LearnedPlanner {
@@ -220,6 +239,8 @@ pub struct LearnedPlanner {
     line_threshold: f64,
     /// Score from which the best detour is executed (the model's own).
     detour_threshold: f64,
+    /// What [`Self::predict`] scores: [`Candidates::Chosen`] unless set.
+    candidates: Candidates,
     /// The last prediction (for callers that want the raw goal error).
     pub last: Option<Trajectory>,
 }
@@ -260,6 +281,7 @@ impl LearnedPlanner {
             probe,
             line_threshold,
             detour_threshold,
+            candidates: Candidates::Chosen,
             last: None,
         })
     }
@@ -286,11 +308,17 @@ impl LearnedPlanner {
         Ok(())
     }
 
+    /// Sets which candidates [`Self::predict`], [`Self::predict_batch`] and planning score.
+    pub fn set_candidates(&mut self, candidates: Candidates) {
+        self.candidates = candidates;
+    }
+
     pub fn network(&self) -> &HotNetwork {
         &self.net
     }
 
-    /// Encode + forward + post-process for one query in the scene of `checker`.
+    /// Encode + forward + post-process for one query in the scene of `checker`, scoring the
+    /// candidates [`Self::set_candidates`] asks for.
     pub fn predict(
         &mut self,
         checker: &CollisionChecker,
@@ -299,7 +327,7 @@ impl LearnedPlanner {
     ) -> Result<Trajectory, NetworkError> {
         let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
         let buffers = (&mut self.ws, &mut self.raw, &mut self.grid, &mut self.probe);
-        predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers)
+        predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers, self.candidates)
     }
 
     /// One forward for one query, post-processed with each (straight-line threshold, detour
@@ -332,6 +360,7 @@ impl LearnedPlanner {
         queries: &[(JointVector, JointVector)],
     ) -> Vec<Result<Trajectory, NetworkError>> {
         let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
+        let candidates = self.candidates;
         queries
             .par_iter()
             .zip(checkers.par_iter())
@@ -345,7 +374,8 @@ impl LearnedPlanner {
                     )
                 },
                 |(ws, raw, grid, probe), ((q_init, q_goal), checker)| {
-                    predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, (ws, raw, grid, probe))
+                    let buffers = (ws, raw, grid, probe);
+                    predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers, candidates)
                 },
             )
             .collect()
@@ -357,7 +387,9 @@ fn overridden(net: &HotNetwork, line_threshold: f64, detour_threshold: f64) -> C
     Choice { line_threshold, detour_threshold, ..Choice::of(net.config()) }
 }
 
-/// Encode + forward + post-process with the caller's buffers (workspace, raw output, grid, probe).
+/// Encode + forward + post-process with the caller's buffers (workspace, raw output, grid,
+/// probe); the probe and the detour scores only where `candidates` needs them.
+#[allow(clippy::too_many_arguments)]
 fn predict_with(
     robot: &RobotModel,
     net: &HotNetwork,
@@ -366,9 +398,14 @@ fn predict_with(
     q_init: &JointVector,
     q_goal: &JointVector,
     (ws, raw, grid, probe): (&mut Workspace, &mut RawOutput, &mut Vec<f32>, &mut Vec<f32>),
+    candidates: Candidates,
 ) -> Result<Trajectory, NetworkError> {
-    let context = encode_query(robot, net.config(), checker, q_init, q_goal, (grid, probe))?;
-    net.forward(context.as_flattened(), grid, probe, ws, raw);
+    let context = encode_inputs(robot, net.config(), checker, q_init, q_goal, grid)?;
+    net.forward_before_detours(context.as_flattened(), grid, ws, raw);
+    if candidates == Candidates::All || !choice.line_first(raw) {
+        encode_probe(robot, net.config(), checker, q_init, q_goal, probe);
+        net.detour_scores(probe, ws, raw);
+    }
     Ok(post_process_with(robot, raw, q_init, q_goal, choice))
 }
 
@@ -400,13 +437,38 @@ pub fn encode_query(
     q_goal: &JointVector,
     (grid, probe): (&mut [f32], &mut [f32]),
 ) -> Result<Context, NetworkError> {
+    let context = encode_inputs(robot, config, checker, q_init, q_goal, grid)?;
+    encode_probe(robot, config, checker, q_init, q_goal, probe);
+    Ok(context)
+}
+
+/// The context tensor and the map input of [`encode_query`], without the probe.
+fn encode_inputs(
+    robot: &RobotModel,
+    config: &NetworkConfig,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    grid: &mut [f32],
+) -> Result<Context, NetworkError> {
     let context =
         encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
     encode_map_into(robot, checker.boxes(), checker.floor_z(), q_init, q_goal, config.line_channel_samples(), grid);
+    Ok(context)
+}
+
+/// The detour probe of [`encode_query`] (nothing without `detour_probe`).
+fn encode_probe(
+    robot: &RobotModel,
+    config: &NetworkConfig,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    probe: &mut [f32],
+) {
     if config.detour_probe {
         crate::detours::probe_into(robot, checker, q_init, q_goal, &config.detours, probe);
     }
-    Ok(context)
 }
 
 impl QueryPlanner for LearnedPlanner {

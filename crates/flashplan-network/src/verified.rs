@@ -90,11 +90,13 @@ impl VerifiedPlanner {
         VerifiedPlanner::from_learned(LearnedPlanner::new(source, robot)?, deadline_s)
     }
 
-    /// Wraps an already loaded learned planner.
-    pub fn from_learned(learned: LearnedPlanner, deadline_s: f64) -> Result<VerifiedPlanner, NetworkError> {
+    /// Wraps an already loaded learned planner (which then scores every candidate: the
+    /// alternatives are checked in turn when the chosen one is invalid).
+    pub fn from_learned(mut learned: LearnedPlanner, deadline_s: f64) -> Result<VerifiedPlanner, NetworkError> {
         if !(deadline_s.is_finite() && deadline_s > 0.0) {
             return Err(NetworkError::Query(format!("the deadline must be finite and > 0 s, got {deadline_s}")));
         }
+        learned.set_candidates(crate::planner::Candidates::All);
         Ok(VerifiedPlanner {
             learned,
             deadline: Duration::from_secs_f64(deadline_s),

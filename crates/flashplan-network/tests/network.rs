@@ -111,13 +111,21 @@ fn hot_path_matches_burn_within_1e4() {
     // With a detour head (three rows), so the stacked heads' split is exercised too, with and
     // without its own hidden layer, and with the detour probe into that layer.
     for (detour_hidden, detour_probe) in [(0, false), (16, false), (16, true)] {
-        hot_path_matches_burn_with_detour_head(detour_hidden, detour_probe);
+        hot_path_matches_burn_with_detour_head(detour_hidden, detour_probe, vec![4, 8, 8], 2);
     }
+    // Seven stride-2 blocks take the map down to 2 x 2 and then 1 x 1, where im2col's
+    // padding cuts whole rows and columns.
+    hot_path_matches_burn_with_detour_head(16, true, vec![4; 7], 1);
 }
 
-fn hot_path_matches_burn_with_detour_head(detour_hidden: usize, detour_probe: bool) {
+fn hot_path_matches_burn_with_detour_head(
+    detour_hidden: usize,
+    detour_probe: bool,
+    map_channels: Vec<usize>,
+    map_pool: usize,
+) {
     let rows = (0..3).map(|k| (0..42).map(|i| 0.01 * ((i * 7 + k) % 11) as f32 - 0.05).collect()).collect();
-    let cfg = NetworkConfig { detours: rows, detour_hidden, detour_probe, ..small_config() };
+    let cfg = NetworkConfig { detours: rows, detour_hidden, detour_probe, map_channels, map_pool, ..small_config() };
     let device = flashplan_network::device();
     // Seeds whose short training leaves the outputs input-dependent (a dead ReLU layer would
     // make the comparison trivial; the checks at the end catch it).
@@ -719,4 +727,39 @@ fn the_cosine_schedule_falls_from_the_rate_to_its_floor() {
     assert_eq!(LrSchedule::parse("cosine").unwrap(), LrSchedule::Cosine);
     let err = LrSchedule::parse("step").unwrap_err().to_string();
     assert!(err.contains("`step`") && err.contains("cosine"), "{err}");
+}
+
+#[test]
+fn scoring_only_the_chosen_candidate_picks_what_scoring_all_does() {
+    // The embedded model (detour library + probe) on random-boxes-v1 queries: the lazy mode
+    // skips the probe and the detour scores where the line is chosen, and nothing else.
+    use flashplan_network::{Candidate, Candidates};
+    let r = robot();
+    let mut planner = LearnedPlanner::new(&ModelSource::Embedded, &r).unwrap();
+    assert!(planner.card().network.detour_probe, "the shipped model has the probe");
+    let mut checker = CollisionChecker::new(&r, &Scene::empty(r.default_floor_z)).unwrap();
+    let (mut line, mut other) = (0, 0);
+    for s in tiny_dataset(40, 21) {
+        checker.set_scene(&Scene::new(s.boxes.clone(), r.default_floor_z).unwrap());
+        planner.set_candidates(Candidates::All);
+        let all = planner.predict(&checker, &s.q_init, &s.q_goal).unwrap();
+        planner.set_candidates(Candidates::Chosen);
+        let chosen = planner.predict(&checker, &s.q_init, &s.q_goal).unwrap();
+        assert_eq!((chosen.candidate, &chosen.q, &chosen.s), (all.candidate, &all.q, &all.s));
+        assert_eq!(chosen.feasibility, all.feasibility);
+        let detours = |t: &flashplan_network::Trajectory| {
+            t.alternatives.iter().filter(|c| matches!(c.candidate, Candidate::Detour(_))).count()
+        };
+        assert!(detours(&all) > 0, "every prediction of a library model lists detours");
+        if all.candidate == Candidate::StraightLine {
+            line += 1;
+            assert_eq!(detours(&chosen), 0, "the line chosen: no detour scored");
+        } else {
+            other += 1;
+            let kinds =
+                |t: &flashplan_network::Trajectory| t.alternatives.iter().map(|c| c.candidate).collect::<Vec<_>>();
+            assert_eq!(kinds(&chosen), kinds(&all), "the line not chosen: every candidate scored");
+        }
+    }
+    assert!(line > 0 && other > 0, "both cases exercised ({line} line, {other} other)");
 }
