@@ -1,8 +1,10 @@
 //! The planning hot path: the network's eval-mode forward over the SAME safetensors weights as
 //! the burn model, without the framework. BatchNorm is folded into the convolutions at load
-//! time, a convolution is im2col (row copies: one per input channel, kernel tap and output
-//! row, zero where the padding is) + one GEMM (the `gemm` crate, the one burn's CPU backend uses) with the folded bias and ReLU fused, a dense layer is a row-streaming GEMV that skips the zeros ReLU leaves behind, and all
-//! buffers live in a reusable [`Workspace`]: a forward allocates nothing.
+//! time; a convolution is computed directly on channels-last activations with a zero border
+//! (8 output channels x 8 positions in registers per block, AVX2 + FMA where the CPU has it),
+//! with the folded bias and ReLU fused; a dense layer is a row-streaming GEMV that skips the
+//! zeros ReLU leaves behind; and all buffers live in a reusable [`Workspace`]: a forward
+//! allocates nothing.
 use std::collections::HashMap;
 
 use safetensors::{Dtype, SafeTensors};
@@ -65,7 +67,10 @@ impl WeightFile {
     }
 }
 
-/// A 3x3 convolution (padding 1) with BatchNorm folded in, then ReLU.
+/// A 3x3 convolution (padding 1) with BatchNorm folded in, then ReLU, computed directly on
+/// activations stored channels-last with a one-cell zero border ("padded": (h + 2) x (w + 2) x
+/// c), the layout every convolution reads and writes: the padding costs no test, and the 8
+/// output channels of a position are one vector store.
 #[derive(Debug, Clone)]
 struct Conv {
     cin: usize,
@@ -73,10 +78,16 @@ struct Conv {
     in_hw: (usize, usize),
     out_hw: (usize, usize),
     stride: usize,
-    /// [cout, cin * 9], row-major.
+    /// [cout / 8][ky][kx][cin][8]: cout padded to a multiple of 8 with zeros.
     weight: Vec<f32>,
+    /// cout padded to a multiple of 8 with zeros.
     bias: Vec<f32>,
 }
+
+/// Output channels per block of the direct convolution (one AVX2 register).
+const COUT_BLOCK: usize = 8;
+/// Output positions per block: independent accumulators, enough to hide the FMA latency.
+const POS_BLOCK: usize = 8;
 
 impl Conv {
     fn load(
@@ -93,13 +104,18 @@ impl Conv {
         let beta = w.get(&format!("{prefix}.bn.beta"), &[cout])?;
         let mean = w.get(&format!("{prefix}.bn.running_mean"), &[cout])?;
         let var = w.get(&format!("{prefix}.bn.running_var"), &[cout])?;
-        let k = cin * 9;
-        let mut weight = kernel.to_vec();
-        let mut bias = vec![0.0; cout];
+        let blocks = cout.div_ceil(COUT_BLOCK);
+        let mut weight = vec![0.0; blocks * 9 * cin * COUT_BLOCK];
+        let mut bias = vec![0.0; blocks * COUT_BLOCK];
         for o in 0..cout {
             let scale = gamma[o] / (var[o] + BN_EPSILON).sqrt();
-            weight[o * k..(o + 1) * k].iter_mut().for_each(|x| *x *= scale);
             bias[o] = (conv_bias[o] - mean[o]) * scale + beta[o];
+            let (b, j) = (o / COUT_BLOCK, o % COUT_BLOCK);
+            for ci in 0..cin {
+                for tap in 0..9 {
+                    weight[((b * 9 + tap) * cin + ci) * COUT_BLOCK + j] = kernel[(o * cin + ci) * 9 + tap] * scale;
+                }
+            }
         }
         let out = |n: usize| (n + 2 - 3) / stride + 1;
         let out_hw = (out(in_hw.0), out(in_hw.1));
@@ -114,86 +130,199 @@ impl Conv {
         self.cout * self.out_hw.0 * self.out_hw.1
     }
 
-    fn cols_len(&self) -> usize {
-        self.cin * 9 * self.out_hw.0 * self.out_hw.1
+    fn padded_in_len(&self) -> usize {
+        padded_len(self.in_hw, self.cin)
     }
 
-    /// im2col of `input` (cin planes) into `cols`: row (ci, ky, kx) holds input[ci, y, x] at
-    /// y = oy * stride + ky - 1, x = ox * stride + kx - 1 for every output (oy, ox), 0 outside.
-    /// Copied row segment by row segment: the padding only cuts the ends of a segment.
-    fn im2col(&self, input: &[f32], cols: &mut [f32]) {
-        let ((ih, iw), (oh, ow), s) = (self.in_hw, self.out_hw, self.stride);
-        // Outputs ox whose tap kx lands inside the row: 0 <= ox * s + kx - 1 < iw.
-        let span = |kx: usize, len: usize, out: usize| {
-            let lo = usize::from(kx == 0);
-            let hi = if len + 1 > kx { ((len + 1 - kx).div_ceil(s)).min(out) } else { 0 };
-            (lo, hi.max(lo))
-        };
-        let mut rows = cols[..self.cols_len()].chunks_exact_mut(oh * ow);
-        for plane in input[..self.in_len()].chunks_exact(ih * iw) {
-            for ky in 0..3 {
-                for kx in 0..3 {
-                    let dst = rows.next().expect("cin x 9 rows");
-                    let (lo, hi) = span(kx, iw, ow);
-                    for (oy, row) in dst.chunks_exact_mut(ow).enumerate() {
-                        let y = (oy * s + ky) as isize - 1;
-                        if y < 0 || y >= ih as isize {
-                            row.fill(0.0);
-                            continue;
-                        }
-                        let src = &plane[y as usize * iw..][..iw];
-                        row[..lo].fill(0.0);
-                        row[hi..].fill(0.0);
-                        if s == 1 {
-                            row[lo..hi].copy_from_slice(&src[lo + kx - 1..hi + kx - 1]);
-                        } else {
-                            for (ox, v) in (lo..hi).zip(&mut row[lo..hi]) {
-                                *v = src[ox * s + kx - 1];
-                            }
-                        }
-                    }
+    fn padded_out_len(&self) -> usize {
+        padded_len(self.out_hw, self.cout)
+    }
+
+    /// Writes `planes` (cin x H x W, the encoders' layout) padded channels-last into `padded`.
+    fn pad_input(&self, planes: &[f32], padded: &mut [f32]) {
+        let ((ih, iw), cin) = (self.in_hw, self.cin);
+        let padded = &mut padded[..self.padded_in_len()];
+        zero_border(padded, self.in_hw, cin);
+        for (ci, plane) in planes[..self.in_len()].chunks_exact(ih * iw).enumerate() {
+            for (y, row) in plane.chunks_exact(iw).enumerate() {
+                let start = ((y + 1) * (iw + 2) + 1) * cin + ci;
+                for (d, &v) in padded[start..].iter_mut().step_by(cin).zip(row) {
+                    *d = v;
                 }
             }
         }
     }
 
-    /// out = ReLU(W * im2col(input) + b); `cols` is scratch.
-    fn forward(&self, input: &[f32], cols: &mut [f32], out: &mut [f32]) {
-        let n = self.out_hw.0 * self.out_hw.1;
-        let k = self.cin * 9;
-        self.im2col(input, cols);
-        let cols = &cols[..k * n];
-        let out = &mut out[..self.cout * n];
-        for (o, row) in out.chunks_exact_mut(n).enumerate() {
-            row.fill(self.bias[o]);
+    /// out = ReLU(conv(input) + b), padded channels-last in and out (the border of `out`
+    /// zeroed). For each block of 8 output channels and 8 output positions, 8 x 8 accumulators
+    /// over the 9 taps and the input channels, each a broadcast input value times one weight
+    /// vector: no im2col matrix, and the outputs stay in registers.
+    fn forward(&self, input: &[f32], out: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                return unsafe { self.forward_avx2(input, out) };
+            }
         }
-        // SAFETY: the slices hold exactly cout x k, k x n and cout x n row-major elements.
-        // dst = 1 * dst + 1 * W cols (dst already holds the bias); column stride 1, row stride n.
-        unsafe {
-            gemm::gemm(
-                self.cout,
-                n,
-                k,
-                out.as_mut_ptr(),
-                1,
-                n as isize,
-                true,
-                self.weight.as_ptr(),
-                1,
-                k as isize,
-                cols.as_ptr(),
-                1,
-                n as isize,
-                1.0f32,
-                1.0f32,
-                false,
-                false,
-                false,
-                gemm::Parallelism::None,
-            );
-        }
-        out.iter_mut().for_each(|v| *v = v.max(0.0));
+        self.forward_with::<false>(input, out)
     }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn forward_avx2(&self, input: &[f32], out: &mut [f32]) {
+        self.forward_with::<true>(input, out)
+    }
+
+    #[inline(always)]
+    fn forward_with<const FMA: bool>(&self, input: &[f32], out: &mut [f32]) {
+        let ((oh, ow), s, (cin, cout)) = (self.out_hw, self.stride, (self.cin, self.cout));
+        let input = &input[..self.padded_in_len()];
+        let out = &mut out[..self.padded_out_len()];
+        zero_border(out, self.out_hw, cout); // the interior is all written below
+        let in_row = (self.in_hw.1 + 2) * cin;
+        let taps: [usize; 9] = std::array::from_fn(|t| (t / 3) * in_row + (t % 3) * cin);
+        let n = oh * ow;
+        // Output position p (row-major): where its 3x3 window starts in `input`, and where its
+        // channels go in `out`.
+        let window = |p: usize| (p / ow) * s * in_row + (p % ow) * s * cin;
+        let dest = |p: usize| ((p / ow + 1) * (ow + 2) + p % ow + 1) * cout;
+        for block in 0..cout.div_ceil(COUT_BLOCK) {
+            let weights = &self.weight[block * 9 * cin * COUT_BLOCK..][..9 * cin * COUT_BLOCK];
+            let bias: &[f32; COUT_BLOCK] = self.bias[block * COUT_BLOCK..][..COUT_BLOCK].try_into().expect("8");
+            let lanes = (cout - block * COUT_BLOCK).min(COUT_BLOCK);
+            let mut store = |p: usize, acc: &[f32; COUT_BLOCK]| {
+                let d = dest(p) + block * COUT_BLOCK;
+                for (o, &v) in out[d..d + lanes].iter_mut().zip(acc) {
+                    *o = v.max(0.0);
+                }
+            };
+            let mut p = 0;
+            while p + POS_BLOCK <= n {
+                let windows: [usize; POS_BLOCK] = std::array::from_fn(|i| window(p + i));
+                let acc = if FMA {
+                    // SAFETY: FMA is only set on the path compiled for (and checked for) AVX2 + FMA.
+                    #[cfg(target_arch = "x86_64")]
+                    unsafe {
+                        conv_block_avx2(input, cin, &taps, &windows, weights, bias)
+                    }
+                    #[cfg(not(target_arch = "x86_64"))]
+                    unreachable!()
+                } else {
+                    conv_block::<POS_BLOCK, false>(input, cin, &taps, &windows, weights, bias)
+                };
+                acc.iter().enumerate().for_each(|(i, a)| store(p + i, a));
+                p += POS_BLOCK;
+            }
+            for p in p..n {
+                let acc = conv_block::<1, FMA>(input, cin, &taps, &[window(p)], weights, bias);
+                store(p, &acc[0]);
+            }
+        }
+    }
+}
+
+/// Values of a padded channels-last activation of `hw` positions and `c` channels.
+fn padded_len((h, w): (usize, usize), c: usize) -> usize {
+    (h + 2) * (w + 2) * c
+}
+
+/// Zeroes the border of a padded channels-last activation (buffers are reused across shapes).
+fn zero_border(padded: &mut [f32], (h, w): (usize, usize), c: usize) {
+    let row = (w + 2) * c;
+    padded[..row].fill(0.0);
+    padded[(h + 1) * row..(h + 2) * row].fill(0.0);
+    for y in 1..=h {
+        padded[y * row..y * row + c].fill(0.0);
+        padded[(y + 1) * row - c..(y + 1) * row].fill(0.0);
+    }
+}
+
+/// The interior of a padded channels-last activation as planes (c x H x W, burn's flatten
+/// order) into `planes`.
+fn unpad_planes(padded: &[f32], (h, w): (usize, usize), c: usize, planes: &mut [f32]) {
+    for y in 0..h {
+        for x in 0..w {
+            let cell = &padded[((y + 1) * (w + 2) + x + 1) * c..][..c];
+            for (ci, &v) in cell.iter().enumerate() {
+                planes[(ci * h + y) * w + x] = v;
+            }
+        }
+    }
+}
+
+/// [`conv_block`] for 8 positions in AVX2 + FMA registers: 8 accumulators, one weight vector
+/// and one broadcast live at a time (16 registers: the compiler's own schedule of the generic
+/// kernel spilled).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn conv_block_avx2(
+    input: &[f32],
+    cin: usize,
+    taps: &[usize; 9],
+    windows: &[usize; POS_BLOCK],
+    weights: &[f32],
+    bias: &[f32; COUT_BLOCK],
+) -> [[f32; COUT_BLOCK]; POS_BLOCK] {
+    use std::arch::x86_64::*;
+    const _: () = assert!(POS_BLOCK == 8 && COUT_BLOCK == 8);
+    let b = _mm256_loadu_ps(bias.as_ptr());
+    let (mut a0, mut a1, mut a2, mut a3, mut a4, mut a5, mut a6, mut a7) = (b, b, b, b, b, b, b, b);
+    assert!(weights.len() >= 9 * cin * COUT_BLOCK);
+    for (t, &tap) in taps.iter().enumerate() {
+        let cell = |i: usize| {
+            let c = &input[windows[i] + tap..][..cin];
+            c.as_ptr()
+        };
+        let (c0, c1, c2, c3, c4, c5, c6, c7) = (cell(0), cell(1), cell(2), cell(3), cell(4), cell(5), cell(6), cell(7));
+        let w_tap = weights.as_ptr().add(t * cin * COUT_BLOCK);
+        for ci in 0..cin {
+            // SAFETY: each cell holds cin values and the tap cin x 8 weights (checked above).
+            let w = _mm256_loadu_ps(w_tap.add(ci * COUT_BLOCK));
+            a0 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c0.add(ci)), w, a0);
+            a1 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c1.add(ci)), w, a1);
+            a2 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c2.add(ci)), w, a2);
+            a3 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c3.add(ci)), w, a3);
+            a4 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c4.add(ci)), w, a4);
+            a5 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c5.add(ci)), w, a5);
+            a6 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c6.add(ci)), w, a6);
+            a7 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c7.add(ci)), w, a7);
+        }
+    }
+    let mut out = [[0.0f32; COUT_BLOCK]; POS_BLOCK];
+    for (o, a) in out.iter_mut().zip([a0, a1, a2, a3, a4, a5, a6, a7]) {
+        _mm256_storeu_ps(o.as_mut_ptr(), a);
+    }
+    out
+}
+
+/// P output positions x 8 output channels of a direct convolution: bias + the sum over the 9
+/// taps and the input channels of input value x weight vector (`FMA`: fused, compiled where
+/// the CPU has it).
+#[inline(always)]
+fn conv_block<const P: usize, const FMA: bool>(
+    input: &[f32],
+    cin: usize,
+    taps: &[usize; 9],
+    windows: &[usize; P],
+    weights: &[f32],
+    bias: &[f32; COUT_BLOCK],
+) -> [[f32; COUT_BLOCK]; P] {
+    let mut acc = [*bias; P];
+    for (t, &tap) in taps.iter().enumerate() {
+        let cells: [&[f32]; P] = std::array::from_fn(|i| &input[windows[i] + tap..][..cin]);
+        let w_tap = &weights[t * cin * COUT_BLOCK..][..cin * COUT_BLOCK];
+        for (ci, w) in w_tap.chunks_exact(COUT_BLOCK).enumerate() {
+            let w: &[f32; COUT_BLOCK] = w.try_into().expect("8 lanes");
+            for i in 0..P {
+                let v = cells[i][ci];
+                for j in 0..COUT_BLOCK {
+                    acc[i][j] = if FMA { v.mul_add(w[j], acc[i][j]) } else { acc[i][j] + v * w[j] };
+                }
+            }
+        }
+    }
+    acc
 }
 
 /// y = x W + b (burn's layout: W is [d_in, d_out]), optionally ReLU.
@@ -337,9 +466,12 @@ pub struct HotNetwork {
 /// Reusable buffers for [`HotNetwork::forward`].
 #[derive(Debug, Clone)]
 pub struct Workspace {
+    /// The network input being convolved, padded channels-last.
+    input: Vec<f32>,
     ctx: [Vec<f32>; 3],
     map: [Vec<f32>; 2],
-    cols: Vec<f32>,
+    /// The last map activation as planes, for the pooling.
+    planes: Vec<f32>,
     features: Vec<f32>,
     hidden: [Vec<f32>; 2],
     heads: Vec<f32>,
@@ -413,21 +545,16 @@ impl HotNetwork {
     }
 
     pub fn workspace(&self) -> Workspace {
-        let ctx = self.context_stem.out_len();
-        let map_max = self.map.iter().map(Conv::out_len).max().unwrap_or(0);
-        let cols = self
-            .map
-            .iter()
-            .chain(std::iter::once(&self.context_stem))
-            .chain(self.residual.iter().map(|(a, _)| a))
-            .map(Conv::cols_len)
-            .max()
-            .unwrap_or(0);
+        let ctx = self.context_stem.padded_out_len();
+        let map_max = self.map.iter().map(Conv::padded_out_len).max().unwrap_or(0);
+        let input = self.context_stem.padded_in_len().max(self.map[0].padded_in_len());
+        let last = self.map.last().map_or(0, Conv::out_len);
         let hidden = self.mlp.iter().map(|d| d.d_out).max().unwrap_or(0);
         Workspace {
+            input: vec![0.0; input],
             ctx: [vec![0.0; ctx], vec![0.0; ctx], vec![0.0; ctx]],
             map: [vec![0.0; map_max], vec![0.0; map_max]],
-            cols: vec![0.0; cols],
+            planes: vec![0.0; last],
             features: vec![0.0; self.config.context_features() + self.config.map_features()],
             hidden: [vec![0.0; hidden], vec![0.0; hidden]],
             heads: vec![0.0; self.heads.d_out],
@@ -456,29 +583,34 @@ impl HotNetwork {
         let cells = cfg.context_rows * cfg.context_cols;
         assert_eq!(context.len(), cells, "context must be {} x {}", cfg.context_rows, cfg.context_cols);
         assert_eq!(grid.len(), cfg.grid_len(), "grid must be {} x {1} x {1}", cfg.grid_channels(), cfg.grid);
-        // Context network: stem, then residual blocks (x + F(x)).
+        // Context network: stem, then residual blocks (x + F(x)); activations padded
+        // channels-last (see `Conv`), the features in burn's flatten order.
         let [x, y, z] = &mut ws.ctx;
-        let len = self.context_stem.out_len();
-        self.context_stem.forward(context, &mut ws.cols, x);
+        let stem = &self.context_stem;
+        stem.pad_input(context, &mut ws.input);
+        stem.forward(&ws.input, x);
+        let len = stem.padded_out_len();
         for (first, second) in &self.residual {
-            first.forward(x, &mut ws.cols, y);
-            second.forward(y, &mut ws.cols, z);
+            first.forward(x, y);
+            second.forward(y, z);
             x[..len].iter_mut().zip(z.iter()).for_each(|(a, b)| *a += b);
         }
         let ctx_len = cfg.context_features();
-        ws.features[..ctx_len].copy_from_slice(&x[..ctx_len]);
+        unpad_planes(x, stem.out_hw, stem.cout, &mut ws.features[..ctx_len]);
         // Map network: stride-2 conv blocks, then adaptive average pooling.
         let [a, b] = &mut ws.map;
+        self.map[0].pad_input(grid, &mut ws.input);
         for (i, conv) in self.map.iter().enumerate() {
             match i {
-                0 => conv.forward(grid, &mut ws.cols, a),
-                _ if i % 2 == 1 => conv.forward(a, &mut ws.cols, b),
-                _ => conv.forward(b, &mut ws.cols, a),
+                0 => conv.forward(&ws.input, a),
+                _ if i % 2 == 1 => conv.forward(a, b),
+                _ => conv.forward(b, a),
             }
         }
         let input: &[f32] = if self.map.len() % 2 == 1 { a } else { b };
         let last = self.map.last().expect("validated: non-empty");
-        adaptive_average_pool(input, last.cout, last.out_hw, cfg.map_pool, &mut ws.features[ctx_len..]);
+        unpad_planes(input, last.out_hw, last.cout, &mut ws.planes);
+        adaptive_average_pool(&ws.planes, last.cout, last.out_hw, cfg.map_pool, &mut ws.features[ctx_len..]);
         // Shared MLP and the three heads (one stacked GEMV).
         let [h0, h1] = &mut ws.hidden;
         for (l, layer) in self.mlp.iter().enumerate() {
@@ -568,5 +700,96 @@ impl RawOutput {
 impl Default for RawOutput {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A convolution with arbitrary folded weights (no BatchNorm file needed).
+    fn conv(cin: usize, cout: usize, stride: usize, in_hw: (usize, usize), seed: u32) -> Conv {
+        let mut state = seed;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+        };
+        let blocks = cout.div_ceil(COUT_BLOCK);
+        let mut weight = vec![0.0; blocks * 9 * cin * COUT_BLOCK];
+        let mut bias = vec![0.0; blocks * COUT_BLOCK];
+        for o in 0..cout {
+            bias[o] = next();
+            for i in 0..9 * cin {
+                weight[((o / COUT_BLOCK) * 9 * cin + i) * COUT_BLOCK + o % COUT_BLOCK] = next();
+            }
+        }
+        let out = |n: usize| (n - 1) / stride + 1;
+        Conv { cin, cout, in_hw, out_hw: (out(in_hw.0), out(in_hw.1)), stride, weight, bias }
+    }
+
+    /// The textbook 3x3 convolution (padding 1) + bias + ReLU on planes.
+    fn reference(c: &Conv, planes: &[f32]) -> Vec<f32> {
+        let ((ih, iw), (oh, ow)) = (c.in_hw, c.out_hw);
+        let mut out = vec![0.0; c.out_len()];
+        for o in 0..c.cout {
+            for oy in 0..oh {
+                for ox in 0..ow {
+                    let mut sum = c.bias[o];
+                    for ci in 0..c.cin {
+                        for tap in 0..9 {
+                            let (y, x) =
+                                ((oy * c.stride + tap / 3) as isize - 1, (ox * c.stride + tap % 3) as isize - 1);
+                            if y >= 0 && x >= 0 && (y as usize) < ih && (x as usize) < iw {
+                                let w = c.weight
+                                    [((o / COUT_BLOCK) * 9 * c.cin + tap * c.cin + ci) * COUT_BLOCK + o % COUT_BLOCK];
+                                sum += w * planes[(ci * ih + y as usize) * iw + x as usize];
+                            }
+                        }
+                    }
+                    out[(o * oh + oy) * ow + ox] = sum.max(0.0);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn both_kernels_match_the_textbook_convolution() {
+        // Odd sizes, a stride of 2, channel counts off the 8-lane blocks, positions off the
+        // 8-position blocks: every edge of the blocking.
+        for (k, &(cin, cout, stride, hw)) in
+            [(1, 16, 1, (8, 7)), (3, 8, 2, (13, 9)), (5, 12, 2, (6, 6)), (16, 32, 1, (3, 1)), (4, 4, 2, (1, 1))]
+                .iter()
+                .enumerate()
+        {
+            let c = conv(cin, cout, stride, hw, k as u32 + 1);
+            let planes: Vec<f32> = (0..c.in_len()).map(|i| ((i * 37 % 23) as f32 - 11.0) / 7.0).collect();
+            let expected = reference(&c, &planes);
+            let mut input = vec![f32::NAN; c.padded_in_len()];
+            c.pad_input(&planes, &mut input);
+            let mut kernels = vec![("portable", false)];
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                kernels.push(("avx2", true));
+            }
+            for (name, fma) in kernels {
+                let mut out = vec![f32::NAN; c.padded_out_len()];
+                if fma {
+                    c.forward(&input, &mut out);
+                } else {
+                    c.forward_with::<false>(&input, &mut out);
+                }
+                let mut got = vec![0.0; c.out_len()];
+                unpad_planes(&out, c.out_hw, c.cout, &mut got);
+                let worst = got.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+                assert!(worst < 1e-5, "{name} kernel, case {k}: off by {worst}");
+                // The border is zero: the next layer's padding.
+                let interior = c.out_len();
+                let zeros = out.iter().filter(|&&v| v == 0.0).count();
+                assert!(zeros >= out.len() - interior, "{name} kernel, case {k}: border not zeroed");
+                assert!(out.iter().all(|v| v.is_finite()), "{name} kernel, case {k}: stale values");
+            }
+            assert!(expected.iter().any(|&v| v > 0.0), "case {k}: a dead layer proves nothing");
+        }
     }
 }
