@@ -317,6 +317,13 @@ impl LearnedPlanner {
         &self.net
     }
 
+    /// The detour probe (one value per library row, 1 = the row is blocked at one of its
+    /// probe points) of the last prediction that scored the detours, i.e. whose candidates list
+    /// detours: the buffer is not rewritten where they were skipped.
+    pub fn last_probe(&self) -> &[f32] {
+        &self.probe
+    }
+
     /// Encode + forward + post-process for one query in the scene of `checker`, scoring the
     /// candidates [`Self::set_candidates`] asks for.
     pub fn predict(

@@ -289,11 +289,17 @@ impl QueryPlanner for VerifiedPlanner {
         //    certified spline afterwards.
         //    With several candidates, the others follow in the choice head's order (the
         //    straight line was stage 0); a colliding one is rejected in a few microseconds.
+        //    Detours the probe marks (a middle point collides or leaves the limits) are invalid
+        //    and skipped unchecked (they could only be valid where the executed curve drops
+        //    that point as padding near q_goal: a rare plan given up for ~3 us per row).
         let chosen = CandidatePath { candidate: predicted.candidate, s: predicted.s, q: predicted.q };
+        let probe = self.learned.last_probe();
+        let blocked = |c: &CandidatePath| matches!(c.candidate, Candidate::Detour(k) if probe.get(k) == Some(&1.0));
         let mut candidates = std::iter::once(chosen)
             .chain(predicted.alternatives)
             .filter(|c| c.candidate != Candidate::StraightLine)
             .enumerate()
+            .filter(|(_, c)| !blocked(c))
             .peekable();
         let knots = candidates.peek().map_or_else(|| vec![*q_init, *q_goal], |(_, c)| c.q.clone());
         // Up to ~20 candidates with a detour library: the deadline is checked before each.

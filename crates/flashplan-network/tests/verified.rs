@@ -432,3 +432,31 @@ fn simplified_answers_stay_valid_and_get_the_certified_curve() {
     let plain = verified(&source).plan(&checker, &q_init, &q_goal, &request(20_000, 5)).unwrap();
     assert!(r.path.len() <= plain.path.len(), "shortcutting never adds points");
 }
+
+#[test]
+fn detours_the_probe_marks_are_skipped_and_the_next_valid_one_is_the_plan() {
+    // As above with the detour probe: row 0 (on the blocked line) is scored first and marked
+    // by the probe, so the verified planner goes on to row 1 (around the box) without checking it.
+    let r = robot();
+    let (q_init, q_goal, checker, around) = blocked_query(Vec::new());
+    let rows = vec![vec![0.0; 42], around[7..49].to_vec()];
+    let cfg = NetworkConfig {
+        hypotheses: 1,
+        straight_line_candidate: true,
+        detours: rows.clone(),
+        detour_hidden: 8,
+        detour_probe: true,
+        ..small_config()
+    };
+    let source = hand_made_model_with_detours("probe-skip", cfg, &[0.0; 56], &[-3.0, 3.0], &[3.0, 1.0]);
+    let mut learned = LearnedPlanner::new(&source, &r).unwrap();
+    learned.set_candidates(flashplan_network::Candidates::All);
+    let t = learned.predict(&checker, &q_init, &q_goal).unwrap();
+    assert_eq!(t.candidate, flashplan_network::Candidate::Detour(0), "row 0 scored first");
+    assert_eq!(learned.last_probe(), &[1.0, 0.0], "the probe marks the row on the box, not the one around it");
+    let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.path, flashplan_network::detours::path(&r, &q_init, &q_goal, &rows[1]));
+    // Ranked after the skipped row: still reported as a detour behind the first candidate.
+    assert_eq!(res.stage.as_deref(), Some("network_detour"));
+}
