@@ -491,6 +491,10 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     let mut solved_times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     let (mut solved, mut invalid, mut answerable) = ([0usize; 2], [0usize; 2], 0usize);
+    // A plan handed over after the deadline missed it: both planners check their clocks
+    // between steps, so both can overshoot by a step.
+    let mut in_time = [0usize; 2];
+    let deadline_us = args.learned.deadline * 1e6;
     let mut stages: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
     for (k, q) in file.queries.iter().enumerate() {
         checker.set_scene(&q.scene(file.floor_z));
@@ -506,6 +510,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
             let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
             let valid = r.success && r.executed().map(|c| c.is_valid(&checker)).unwrap_or(false);
             solved[p] += r.success as usize;
+            in_time[p] += (r.success && r.planning_time_us <= deadline_us) as usize;
             invalid[p] += (r.success && !valid) as usize;
             if valid_ends {
                 times[p].push(r.planning_time_us);
@@ -547,6 +552,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     let per_planner: Vec<Value> = (0..2)
         .map(|p| {
             json!({"planner": names[p], "solved": solved[p], "success_rate": solved[p] as f64 / answerable.max(1) as f64,
+                   "solved_within_deadline": in_time[p],
                    "invalid_plans_returned": invalid[p], "answer_latency": dist(&times[p]),
                    "answer_latency_solved": dist(&solved_times[p])})
         })
@@ -570,9 +576,10 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     )?;
     for p in &summary["planners"].as_array().expect("list").clone() {
         eprintln!(
-            "{:>18}: solved {}/{answerable}, invalid returned {}, latency median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}; solved only: median {:.0}, p99 {:.0}",
+            "{:>18}: solved {}/{answerable} ({} within the deadline), invalid returned {}, latency median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}; solved only: median {:.0}, p99 {:.0}",
             p["planner"].as_str().unwrap_or(""),
             p["solved"],
+            p["solved_within_deadline"],
             p["invalid_plans_returned"],
             p["answer_latency"]["median_us"].as_f64().unwrap_or(f64::NAN),
             p["answer_latency"]["p90_us"].as_f64().unwrap_or(f64::NAN),

@@ -327,6 +327,28 @@ fn bench_planners_writes_csvs_and_a_plot() {
 }
 
 #[test]
+fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadline() {
+    let queries = dev_subset(6, "bench_verified_q.json");
+    let dir = tmp("bench_verified_out");
+    let out =
+        flashplan(&["bench", "verified", "--queries", &queries, "--deadline", "0.002", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let planners = summary["planners"].as_array().unwrap();
+    assert_eq!(planners.len(), 2);
+    for p in planners {
+        let (solved, in_time) = (p["solved"].as_u64().unwrap(), p["solved_within_deadline"].as_u64().unwrap());
+        assert!(in_time <= solved && solved <= 6, "{p}");
+        assert_eq!(p["invalid_plans_returned"], 0, "{p}");
+    }
+    let shares: f64 = summary["verified_stage_share"].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
+    assert!((shares - 1.0).abs() < 1e-9, "every query has one stage: {shares}");
+    let answers = std::fs::read_to_string(dir.join("answers.csv")).unwrap();
+    assert_eq!(answers.lines().count(), 1 + 2 * 6);
+    assert_eq!(&std::fs::read(dir.join("latency.png")).unwrap()[1..4], b"PNG");
+}
+
+#[test]
 fn timing_and_catch_commands() {
     let queries = dev_subset(6, "timing_q.json");
     let results = tmp("timing_r.json");

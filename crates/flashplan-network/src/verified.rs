@@ -31,9 +31,12 @@
 //!
 //! The deadline covers the whole answer; when it passes, the result is "no plan within the
 //! deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped (straight to the
-//! fallback) when less time is left than the planner's running estimate of its own duration:
-//! an inference that cannot end before the deadline would only delay the fallback (on a machine
-//! where one forward takes longer than a tight deadline, the answer is then RRT-Connect's).
+//! fallback) when less time is left than [`NETWORK_HEADROOM`] times the planner's running
+//! estimate of that stage's duration (inference and candidate checks): a network stage that
+//! leaves the fallback less time than it took itself costs more fallback answers than it gives
+//! (measured: 9,301 vs RRT-Connect's 9,449 of 10,000 fresh queries at a 0.5 ms deadline when it
+//! ran whenever it could end in time; on a machine where the stage is long against the
+//! deadline, the answer is then RRT-Connect's).
 use std::time::{Duration, Instant};
 
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
@@ -45,6 +48,10 @@ use flashplan_scene::CollisionChecker;
 use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner, EXECUTED_CURVE};
 use crate::store::ModelSource;
 use crate::NetworkError;
+
+/// The network stage runs only while at least this many times its estimated duration is left
+/// (see the module docs).
+pub const NETWORK_HEADROOM: u32 = 2;
 
 /// Default deadline of the whole answer (s).
 pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
@@ -106,7 +113,8 @@ impl VerifiedPlanner {
         })
     }
 
-    /// The planner's estimate of its network stage's duration (learned from its answers).
+    /// The planner's estimate of its network stage's duration, inference and candidate checks
+    /// (learned from its answers).
     pub fn inference_estimate(&self) -> Duration {
         self.inference_estimate
     }
@@ -246,8 +254,9 @@ impl QueryPlanner for VerifiedPlanner {
             let path = vec![*q_init, *q_goal];
             return Ok(finish_planned(result, stages, "straight_line", path, checker, request));
         }
-        if stages.remaining().is_none_or(|t| t < self.inference_estimate) {
-            // Too late for an inference to end before the deadline: the fallback gets the time.
+        if stages.remaining().is_none_or(|t| t < self.inference_estimate * NETWORK_HEADROOM) {
+            // Too late for the network stage to leave the fallback its share: the fallback
+            // gets the time.
             let invalid = invalid_endpoint(checker, q_init, q_goal);
             let mut result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
             stages.lap("network_skipped");
@@ -267,11 +276,6 @@ impl QueryPlanner for VerifiedPlanner {
             .unwrap_or_else(|_| PlanResult::empty("flashplan-verified", PlanStatus::Timeout));
         result.planner = "flashplan-verified".into();
         stages.lap("network");
-        if self.learned.last.is_some() {
-            let took = inference_start.elapsed();
-            self.inference_estimate =
-                if self.inference_estimate.is_zero() { took } else { (self.inference_estimate * 7 + took) / 8 };
-        }
         if matches!(result.status, PlanStatus::InvalidStart | PlanStatus::InvalidGoal) {
             result.stage_us = stages.times;
             return Ok(result);
@@ -307,6 +311,9 @@ impl QueryPlanner for VerifiedPlanner {
             ExecutedCurve::from_predicted(EXECUTED_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
         });
         stages.lap("network_check");
+        let took = inference_start.elapsed();
+        self.inference_estimate =
+            if self.inference_estimate.is_zero() { took } else { (self.inference_estimate * 7 + took) / 8 };
         if let Some((rank, c)) = valid {
             let stage = match (rank, c.candidate) {
                 (0, _) => "network",
