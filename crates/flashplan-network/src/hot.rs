@@ -143,11 +143,13 @@ impl Conv {
         let ((ih, iw), cin) = (self.in_hw, self.cin);
         let padded = &mut padded[..self.padded_in_len()];
         zero_border(padded, self.in_hw, cin);
-        for (ci, plane) in planes[..self.in_len()].chunks_exact(ih * iw).enumerate() {
-            for (y, row) in plane.chunks_exact(iw).enumerate() {
-                let start = ((y + 1) * (iw + 2) + 1) * cin + ci;
-                for (d, &v) in padded[start..].iter_mut().step_by(cin).zip(row) {
-                    *d = v;
+        let planes = &planes[..self.in_len()];
+        // Row by row, each cell's channels gathered: the writes stay contiguous.
+        for y in 0..ih {
+            let row = &mut padded[((y + 1) * (iw + 2) + 1) * cin..][..iw * cin];
+            for (x, cell) in row.chunks_exact_mut(cin).enumerate() {
+                for (ci, v) in cell.iter_mut().enumerate() {
+                    *v = planes[(ci * ih + y) * iw + x];
                 }
             }
         }
@@ -181,7 +183,8 @@ impl Conv {
         let out = &mut out[..self.padded_out_len()];
         zero_border(out, self.out_hw, cout); // the interior is all written below
         let in_row = (self.in_hw.1 + 2) * cin;
-        let taps: [usize; 9] = std::array::from_fn(|t| (t / 3) * in_row + (t % 3) * cin);
+        // The kernel's rows: channels-last, a row's three taps are 3 x cin adjacent values.
+        let (rows, span): ([usize; 3], usize) = ([0, in_row, 2 * in_row], 3 * cin);
         let n = oh * ow;
         // Output position p (row-major): where its 3x3 window starts in `input`, and where its
         // channels go in `out`.
@@ -204,18 +207,18 @@ impl Conv {
                     // SAFETY: FMA is only set on the path compiled for (and checked for) AVX2 + FMA.
                     #[cfg(target_arch = "x86_64")]
                     unsafe {
-                        conv_block_avx2(input, cin, &taps, &windows, weights, bias)
+                        conv_block_avx2(input, span, &rows, &windows, weights, bias)
                     }
                     #[cfg(not(target_arch = "x86_64"))]
                     unreachable!()
                 } else {
-                    conv_block::<POS_BLOCK, false>(input, cin, &taps, &windows, weights, bias)
+                    conv_block::<POS_BLOCK, false>(input, span, &rows, &windows, weights, bias)
                 };
                 acc.iter().enumerate().for_each(|(i, a)| store(p + i, a));
                 p += POS_BLOCK;
             }
             for p in p..n {
-                let acc = conv_block::<1, FMA>(input, cin, &taps, &[window(p)], weights, bias);
+                let acc = conv_block::<1, FMA>(input, span, &rows, &[window(p)], weights, bias);
                 store(p, &acc[0]);
             }
         }
@@ -258,8 +261,8 @@ fn unpad_planes(padded: &[f32], (h, w): (usize, usize), c: usize, planes: &mut [
 #[target_feature(enable = "avx2,fma")]
 unsafe fn conv_block_avx2(
     input: &[f32],
-    cin: usize,
-    taps: &[usize; 9],
+    span: usize,
+    rows: &[usize; 3],
     windows: &[usize; POS_BLOCK],
     weights: &[f32],
     bias: &[f32; COUT_BLOCK],
@@ -268,16 +271,16 @@ unsafe fn conv_block_avx2(
     const _: () = assert!(POS_BLOCK == 8 && COUT_BLOCK == 8);
     let b = _mm256_loadu_ps(bias.as_ptr());
     let (mut a0, mut a1, mut a2, mut a3, mut a4, mut a5, mut a6, mut a7) = (b, b, b, b, b, b, b, b);
-    assert!(weights.len() >= 9 * cin * COUT_BLOCK);
-    for (t, &tap) in taps.iter().enumerate() {
+    assert!(weights.len() >= 3 * span * COUT_BLOCK);
+    for (t, &row) in rows.iter().enumerate() {
         let cell = |i: usize| {
-            let c = &input[windows[i] + tap..][..cin];
+            let c = &input[windows[i] + row..][..span];
             c.as_ptr()
         };
         let (c0, c1, c2, c3, c4, c5, c6, c7) = (cell(0), cell(1), cell(2), cell(3), cell(4), cell(5), cell(6), cell(7));
-        let w_tap = weights.as_ptr().add(t * cin * COUT_BLOCK);
-        for ci in 0..cin {
-            // SAFETY: each cell holds cin values and the tap cin x 8 weights (checked above).
+        let w_tap = weights.as_ptr().add(t * span * COUT_BLOCK);
+        for ci in 0..span {
+            // SAFETY: each cell holds span values and the row span x 8 weights (checked above).
             let w = _mm256_loadu_ps(w_tap.add(ci * COUT_BLOCK));
             a0 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c0.add(ci)), w, a0);
             a1 = _mm256_fmadd_ps(_mm256_broadcast_ss(&*c1.add(ci)), w, a1);
@@ -296,22 +299,23 @@ unsafe fn conv_block_avx2(
     out
 }
 
-/// P output positions x 8 output channels of a direct convolution: bias + the sum over the 9
-/// taps and the input channels of input value x weight vector (`FMA`: fused, compiled where
+/// P output positions x 8 output channels of a direct convolution: bias + the sum over the
+/// kernel's 3 rows, each `span` = 3 x cin contiguous input values (channels-last: the row's
+/// three taps side by side), of input value x weight vector (`FMA`: fused, compiled where
 /// the CPU has it).
 #[inline(always)]
 fn conv_block<const P: usize, const FMA: bool>(
     input: &[f32],
-    cin: usize,
-    taps: &[usize; 9],
+    span: usize,
+    rows: &[usize; 3],
     windows: &[usize; P],
     weights: &[f32],
     bias: &[f32; COUT_BLOCK],
 ) -> [[f32; COUT_BLOCK]; P] {
     let mut acc = [*bias; P];
-    for (t, &tap) in taps.iter().enumerate() {
-        let cells: [&[f32]; P] = std::array::from_fn(|i| &input[windows[i] + tap..][..cin]);
-        let w_tap = &weights[t * cin * COUT_BLOCK..][..cin * COUT_BLOCK];
+    for (t, &row) in rows.iter().enumerate() {
+        let cells: [&[f32]; P] = std::array::from_fn(|i| &input[windows[i] + row..][..span]);
+        let w_tap = &weights[t * span * COUT_BLOCK..][..span * COUT_BLOCK];
         for (ci, w) in w_tap.chunks_exact(COUT_BLOCK).enumerate() {
             let w: &[f32; COUT_BLOCK] = w.try_into().expect("8 lanes");
             for i in 0..P {
