@@ -33,10 +33,11 @@
 //! deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped (straight to the
 //! fallback) when less time is left than [`NETWORK_HEADROOM`] times the planner's running
 //! estimate of that stage's duration (inference and candidate checks): a network stage that
-//! leaves the fallback less time than it took itself costs more fallback answers than it gives
-//! (measured: 9,301 vs RRT-Connect's 9,449 of 10,000 fresh queries at a 0.5 ms deadline when it
-//! ran whenever it could end in time; on a machine where the stage is long against the
-//! deadline, the answer is then RRT-Connect's).
+//! leaves the fallback too little time costs more fallback answers than it gives. Measured on
+//! 10,000 fresh queries (docs/PERFORMANCE.md): run whenever it could end in time, 9,301 solved
+//! vs RRT-Connect's 9,449 at a 0.5 ms deadline; with a headroom of 2, 9,618 vs 9,640 within
+//! 1 ms; with 3, 9,669 vs 9,663 (the stage then skipped at 1 ms and run at 2 ms). On a
+//! machine where the stage is long against the deadline, the answer is RRT-Connect's.
 use std::time::{Duration, Instant};
 
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
@@ -49,9 +50,9 @@ use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner,
 use crate::store::ModelSource;
 use crate::NetworkError;
 
-/// The network stage runs only while at least this many times its estimated duration is left
-/// (see the module docs).
-pub const NETWORK_HEADROOM: u32 = 2;
+/// The network stage runs only while at least this many times its estimated duration is left,
+/// i.e. the fallback keeps twice what the stage takes (see the module docs).
+pub const NETWORK_HEADROOM: u32 = 3;
 
 /// Default deadline of the whole answer (s).
 pub const DEFAULT_DEADLINE_S: f64 = 2e-3;

@@ -341,16 +341,16 @@ fn the_network_is_skipped_when_its_inference_cannot_end_before_the_deadline() {
     assert_eq!(res.stage.as_deref(), Some("fallback"));
     assert!(res.stage_us.iter().any(|(name, _)| name == "network_skipped"), "{:?}", res.stage_us);
     assert_eq!(planner.inference_estimate(), std::time::Duration::from_secs(3600), "no inference, no update");
-    // The stage must leave the fallback as long as it takes itself (NETWORK_HEADROOM = 2):
-    // with the 30 s deadline, an estimate of 16 s skips it and one of 14 s does not.
-    assert_eq!(flashplan_network::verified::NETWORK_HEADROOM, 2);
-    planner.set_inference_estimate(std::time::Duration::from_secs(16));
+    // The stage must leave the fallback twice as long as it takes itself (NETWORK_HEADROOM =
+    // 3): with the 30 s deadline, an estimate of 11 s skips it and one of 9 s does not.
+    assert_eq!(flashplan_network::verified::NETWORK_HEADROOM, 3);
+    planner.set_inference_estimate(std::time::Duration::from_secs(11));
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_eq!(res.stage.as_deref(), Some("fallback"));
-    planner.set_inference_estimate(std::time::Duration::from_secs(14));
+    planner.set_inference_estimate(std::time::Duration::from_secs(9));
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_eq!(res.stage.as_deref(), Some("network"));
-    assert!(planner.inference_estimate() < std::time::Duration::from_secs(14), "updated by the stage's duration");
+    assert!(planner.inference_estimate() < std::time::Duration::from_secs(9), "updated by the stage's duration");
     // Invalid start and goal are still reported as such.
     let mut bad = q_init;
     bad[3] = r.joints[3].upper + 1.0;
