@@ -90,6 +90,9 @@ impl<'a> Choice<'a> {
     /// straight" against "it detoured along hypothesis k", so the detour's probability is
     /// split among the hypotheses and a plain arg-max would favour the line).
     pub fn line_first(&self, raw: &RawOutput) -> bool {
+        if raw.s.is_empty() {
+            return false; // no forward yet
+        }
         let hypotheses = raw.q.len() / (raw.s.len() * DOF);
         raw.choice.len() == hypotheses + 1 && {
             let max = raw.choice.iter().copied().fold(f32::NEG_INFINITY, f32::max);
