@@ -113,8 +113,8 @@ fn hot_path_matches_burn_within_1e4() {
     for (detour_hidden, detour_probe) in [(0, false), (16, false), (16, true)] {
         hot_path_matches_burn_with_detour_head(detour_hidden, detour_probe, vec![4, 8, 8], 2);
     }
-    // Seven stride-2 blocks take the map down to 2 x 2 and then 1 x 1, where im2col's
-    // padding cuts whole rows and columns.
+    // Seven stride-2 blocks take the map down to 2 x 2 and then 1 x 1, where most of a 3 x 3
+    // window lies in the zero border.
     hot_path_matches_burn_with_detour_head(16, true, vec![4; 7], 1);
 }
 
