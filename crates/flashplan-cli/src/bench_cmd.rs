@@ -330,11 +330,12 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
         let mut grid = vec![0.0f32; net.config().grid_len()];
         let mut probe = vec![0.0f32; net.probe_len()];
-        let mut encode = Vec::new();
+        let (mut encode, mut line_chosen) = (Vec::new(), 0usize);
         for (q, c) in file.queries.iter().zip(&checkers) {
             let t = Instant::now();
-            planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
+            let prediction = planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
             whole.push(t.elapsed().as_secs_f64() * 1e6);
+            line_chosen += (prediction.candidate == flashplan_network::Candidate::StraightLine) as usize;
             let t = Instant::now();
             let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
                 .map_err(|e| e.to_string())?;
@@ -353,7 +354,10 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
             same.push(t.elapsed().as_secs_f64() * 1e6);
         }
-        Ok((summarize_us(whole), summarize_us(forward), summarize_us(same), summarize_us(encode)))
+        // The planner's latency has two modes: where the line is chosen, the probe is skipped.
+        let mut planner_latency = summarize_us(whole);
+        planner_latency["line_chosen_share"] = json!(line_chosen as f64 / file.queries.len() as f64);
+        Ok((planner_latency, summarize_us(forward), summarize_us(same), summarize_us(encode)))
     };
     let burn_forward = |model: &FlashPlanNet, model_config: &NetworkConfig| -> Value {
         let device = flashplan_network::device();

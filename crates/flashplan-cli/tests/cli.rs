@@ -349,6 +349,26 @@ fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadlin
 }
 
 #[test]
+fn bench_network_reports_each_part_and_the_share_that_skips_the_probe() {
+    let out_file = tmp("bench_network.json");
+    let out =
+        flashplan(&["bench", "network", "--queries", "40", "--burn-queries", "2", "--out", out_file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
+    let shipped = &report["shipped"];
+    for part in ["planner_latency", "forward_only", "forward_same_input_repeated", "encode_only"] {
+        assert_eq!(shipped[part]["samples"], 40, "{part}");
+        let (median, max) = (shipped[part]["median_us"].as_f64().unwrap(), shipped[part]["max_us"].as_f64().unwrap());
+        assert!(median > 0.0 && median <= max, "{part}: {median} / {max}");
+    }
+    // The shipped model has the straight-line candidate: some of 40 random queries take it,
+    // some do not (their line is blocked).
+    let share = shipped["planner_latency"]["line_chosen_share"].as_f64().unwrap();
+    assert!(share > 0.0 && share < 1.0, "line chosen on {share} of the queries");
+    assert_eq!(report["paper_sized"]["forward_only"]["samples"], 40);
+}
+
+#[test]
 fn timing_and_catch_commands() {
     let queries = dev_subset(6, "timing_q.json");
     let results = tmp("timing_r.json");
