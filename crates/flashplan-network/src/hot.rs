@@ -157,8 +157,8 @@ impl Conv {
 
     /// out = ReLU(conv(input) + b), padded channels-last in and out (the border of `out`
     /// zeroed). For each block of 8 output channels and 8 output positions, 8 x 8 accumulators
-    /// over the 9 taps and the input channels, each a broadcast input value times one weight
-    /// vector: no im2col matrix, and the outputs stay in registers.
+    /// over the kernel's 3 rows (each 3 taps x cin adjacent values), each a broadcast input
+    /// value times one weight vector: no im2col matrix, and the outputs stay in registers.
     fn forward(&self, input: &[f32], out: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         {
@@ -644,18 +644,24 @@ impl HotNetwork {
                 }
             }
         }
-        let choice_start = 1 + n + k * n * dof;
+        let choice_start = self.choice_start();
         out.choice.clear();
         out.choice.extend_from_slice(&ws.heads[choice_start..choice_start + self.heads_choice]);
         out.detour.clear();
+    }
+
+    /// Where the choice logits start in the stacked heads' output: after the feasibility
+    /// logit, the N times and the K x N x 7 points (the detour head follows the choice).
+    fn choice_start(&self) -> usize {
+        let cfg = &self.config;
+        1 + cfg.n_points + cfg.hypotheses * cfg.n_points * cfg.context_cols
     }
 
     /// The detour scores into `out.detour`, once after [`Self::forward_before_detours`] on the
     /// same workspace (the probe enters the detour head's hidden layer there, in place).
     pub fn detour_scores(&self, probe: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
         assert_eq!(probe.len(), self.probe_len(), "the detour probe must hold {} values", self.probe_len());
-        let cfg = &self.config;
-        let detour_start = 1 + cfg.n_points + cfg.hypotheses * cfg.n_points * cfg.context_cols + self.heads_choice;
+        let detour_start = self.choice_start() + self.heads_choice;
         out.detour.clear();
         match &self.detour_out {
             None => out.detour.extend_from_slice(&ws.heads[detour_start..]),
