@@ -785,44 +785,86 @@ impl CollisionChecker {
     pub fn penetration(&self, q: &JointVector, margin: f64) -> (f64, JointVector) {
         let mut poses = FramePoses::default();
         forward_kinematics(&self.robot, q, &mut poses);
-        let world = self.world_spheres_at(&poses);
+        // Broad phase as in `is_collision_free`, widened by the margin: a link (then a cluster)
+        // whose bounding sphere keeps `margin` from an obstacle adds nothing, so its spheres
+        // are neither transformed nor tested (most of them, in a random scene). `SLACK` keeps
+        // the test conservative against rounding.
+        const SLACK: f64 = 1e-9;
+        let mut cache = SphereCache::new();
+        let bounds: [[f64; 3]; MAX_GROUPS] = std::array::from_fn(|g| {
+            self.groups.get(g).map_or([0.0; 3], |group| transform(&poses, group.frame, group.bound_center))
+        });
+        let n_boxes = self.box_min[0].len();
         let mut cost = 0.0;
         // d cost / d (sphere centre), per sphere.
         let mut force = [[0.0f64; 3]; MAX_SPHERES];
-        for group in &self.groups {
-            for k in group.start..group.end {
-                let c = [world[k].0, world[k].1, world[k].2];
-                let r = self.sr[k];
-                if group.check_floor {
-                    let excess = margin - (c[2] - r - self.floor_z);
-                    if excess > 0.0 {
-                        cost += excess * excess;
-                        force[k][2] -= 2.0 * excess;
+        for (g, group) in self.groups.iter().enumerate() {
+            let [bx, by, bz] = bounds[g];
+            let reach = group.bound_radius + margin + SLACK;
+            let floor_near = group.check_floor && bz - reach < self.floor_z;
+            if !floor_near && (0..n_boxes).all(|b| self.box_distance_squared(b, bx, by, bz) >= reach * reach) {
+                continue;
+            }
+            self.fill_clusters(&poses, g, &mut cache);
+            for c in group.clusters.0..group.clusters.1 {
+                let cl = &self.clusters[c];
+                let [cx, cy, cz] = cache.cluster[c];
+                let reach = cl.radius + margin + SLACK;
+                let near = |b: usize| self.box_distance_squared(b, cx, cy, cz) < reach * reach;
+                if floor_near && cz - reach < self.floor_z {
+                    self.fill_spheres(&poses, g, c, &mut cache);
+                    for k in cl.start..cl.end {
+                        let excess = margin - (cache.z[k] - self.sr[k] - self.floor_z);
+                        if excess > 0.0 {
+                            cost += excess * excess;
+                            force[k][2] -= 2.0 * excess;
+                        }
                     }
                 }
-                for b in 0..self.box_min[0].len() {
-                    let (distance, normal) = self.box_signed_distance(b, c);
-                    let excess = margin - (distance - r);
-                    if excess > 0.0 {
-                        cost += excess * excess;
-                        for a in 0..3 {
-                            force[k][a] -= 2.0 * excess * normal[a];
+                for b in (0..n_boxes).filter(|&b| near(b)) {
+                    self.fill_spheres(&poses, g, c, &mut cache);
+                    for k in cl.start..cl.end {
+                        let (distance, normal) = self.box_signed_distance(b, [cache.x[k], cache.y[k], cache.z[k]]);
+                        let excess = margin - (distance - self.sr[k]);
+                        if excess > 0.0 {
+                            cost += excess * excess;
+                            for a in 0..3 {
+                                force[k][a] -= 2.0 * excess * normal[a];
+                            }
                         }
                     }
                 }
             }
         }
         for &(ga, gb) in &self.self_pairs {
-            for i in self.groups[ga].start..self.groups[ga].end {
-                for j in self.groups[gb].start..self.groups[gb].end {
-                    let d = [world[i].0 - world[j].0, world[i].1 - world[j].1, world[i].2 - world[j].2];
-                    let norm = dist2(d, [0.0; 3]).sqrt();
-                    let excess = margin - (norm - self.sr[i] - self.sr[j]);
-                    if excess > 0.0 && norm > 0.0 {
-                        cost += excess * excess;
-                        for a in 0..3 {
-                            force[i][a] -= 2.0 * excess * d[a] / norm;
-                            force[j][a] += 2.0 * excess * d[a] / norm;
+            let (a, b) = (&self.groups[ga], &self.groups[gb]);
+            let reach = a.bound_radius + b.bound_radius + margin + SLACK;
+            if dist2(bounds[ga], bounds[gb]) >= reach * reach {
+                continue;
+            }
+            self.fill_clusters(&poses, ga, &mut cache);
+            self.fill_clusters(&poses, gb, &mut cache);
+            for ca in a.clusters.0..a.clusters.1 {
+                for cb in b.clusters.0..b.clusters.1 {
+                    let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
+                    let reach = ka.radius + kb.radius + margin + SLACK;
+                    if dist2(cache.cluster[ca], cache.cluster[cb]) >= reach * reach {
+                        continue;
+                    }
+                    self.fill_spheres(&poses, ga, ca, &mut cache);
+                    self.fill_spheres(&poses, gb, cb, &mut cache);
+                    for i in ka.start..ka.end {
+                        for j in kb.start..kb.end {
+                            let d = [cache.x[i] - cache.x[j], cache.y[i] - cache.y[j], cache.z[i] - cache.z[j]];
+                            let norm = dist2(d, [0.0; 3]).sqrt();
+                            let excess = margin - (norm - self.sr[i] - self.sr[j]);
+                            if excess > 0.0 && norm > 0.0 {
+                                cost += excess * excess;
+                                for axis in 0..3 {
+                                    force[i][axis] -= 2.0 * excess * d[axis] / norm;
+                                    force[j][axis] += 2.0 * excess * d[axis] / norm;
+                                }
+                            }
                         }
                     }
                 }
@@ -837,7 +879,8 @@ impl CollisionChecker {
                 if f == [0.0; 3] {
                     continue;
                 }
-                let c = [world[k].0, world[k].1, world[k].2];
+                // A sphere with a force was transformed above.
+                let c = [cache.x[k], cache.y[k], cache.z[k]];
                 for (i, g) in gradient.iter_mut().enumerate().take(group.frame) {
                     let z = poses.rotations[i + 1].column(2);
                     let o = &poses.positions[i + 1];
@@ -905,4 +948,72 @@ fn transform(poses: &FramePoses, frame: usize, p: [f64; 3]) -> [f64; 3] {
 fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
     let (dx, dy, dz) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
     dx * dx + dy * dy + dz * dz
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generator::{generate_queries, RandomBoxesV1};
+    use flashplan_robot::{EndEffector, LimitProfile};
+
+    /// The penetration cost summed over every sphere, obstacle and self-collision pair, no
+    /// broad phase: what [`CollisionChecker::penetration`] must equal.
+    fn exhaustive_cost(c: &CollisionChecker, q: &JointVector, margin: f64) -> f64 {
+        let world = c.world_spheres(q);
+        let mut cost = 0.0;
+        let mut add = |excess: f64| cost += if excess > 0.0 { excess * excess } else { 0.0 };
+        for group in &c.groups {
+            for k in group.start..group.end {
+                let p = [world[k].0, world[k].1, world[k].2];
+                if group.check_floor {
+                    add(margin - (p[2] - c.sr[k] - c.floor_z));
+                }
+                for b in 0..c.box_min[0].len() {
+                    add(margin - (c.box_signed_distance(b, p).0 - c.sr[k]));
+                }
+            }
+        }
+        for &(ga, gb) in &c.self_pairs {
+            for i in c.groups[ga].start..c.groups[ga].end {
+                for j in c.groups[gb].start..c.groups[gb].end {
+                    let (a, b) = (world[i], world[j]);
+                    let norm = dist2([a.0, a.1, a.2], [b.0, b.1, b.2]).sqrt();
+                    if norm > 0.0 {
+                        add(margin - (norm - c.sr[i] - c.sr[j]));
+                    }
+                }
+            }
+        }
+        cost
+    }
+
+    #[test]
+    fn the_broad_phase_keeps_every_penetration_term() {
+        let m = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+        let queries = generate_queries(&RandomBoxesV1::default(), &m, m.default_floor_z, 40, 3, &|| {}).unwrap();
+        let (mut touching, mut clear) = (0, 0);
+        for (n, query) in queries.queries.iter().enumerate() {
+            let c = CollisionChecker::new(&m, &query.scene(m.default_floor_z)).unwrap();
+            // Configurations along the straight line (through the boxes where it is blocked).
+            for step in 0..=10 {
+                let t = step as f64 / 10.0;
+                let q: JointVector = std::array::from_fn(|j| query.q_init[j] + t * (query.q_goal[j] - query.q_init[j]));
+                for margin in [0.0, 0.02, 0.1, 0.3] {
+                    let (cost, _) = c.penetration(&q, margin);
+                    let expected = exhaustive_cost(&c, &q, margin);
+                    assert!(
+                        (cost - expected).abs() <= 1e-12 * expected.max(1e-12),
+                        "query {n}, step {step}, margin {margin}: {cost} vs {expected}"
+                    );
+                    if expected > 0.0 {
+                        touching += 1;
+                    } else {
+                        clear += 1;
+                    }
+                }
+            }
+        }
+        // Both kinds occur, so a broad phase that skipped too much (or too little) would show.
+        assert!(touching > 200 && clear > 200, "{touching} touching, {clear} clear");
+    }
 }
