@@ -244,8 +244,10 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         init: args.init.clone(),
         progress: true,
     };
+    let setup = std::time::Instant::now();
     let train_t = Tensors::from_samples(&robot, &train_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
     let val_t = Tensors::from_samples(&robot, &val_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
+    let setup_seconds = setup.elapsed().as_secs_f64();
     let report = train(&robot, &train_t, &val_t, &opts, &args.out, |row: &EpochRow| {
         eprintln!(
             "epoch {:>3}: train loss {:.4} acc {:.3} | val loss {:.4} acc {:.3} | {:.1} s",
@@ -253,7 +255,9 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         );
     })
     .map_err(|e| e.to_string())?;
+    let tuning = std::time::Instant::now();
     let tuned = tune_thresholds(&args.out, &robot, &val_set, meta.floor_z)?;
+    let tuning_seconds = tuning.elapsed().as_secs_f64();
     let rows: Vec<(f64, f64, f64)> =
         report.epochs.iter().map(|r| (r.epoch as f64, r.train.accuracy, r.val.accuracy)).collect();
     plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &rows)?;
@@ -271,6 +275,8 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
         "straight_line_threshold": tuned,
         "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
+        "time_split_s": {"setup": setup_seconds, "steps": report.time_split,
+                         "threshold_tuning": tuning_seconds},
         "threads": rayon::current_num_threads(),
     });
     std::fs::write(args.out.join("training.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")

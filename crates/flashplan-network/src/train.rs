@@ -329,6 +329,8 @@ impl EpochRow {
 #[derive(Debug, Clone, Serialize)]
 pub struct TrainReport {
     pub epochs: Vec<EpochRow>,
+    /// Where the training steps' time went, over all epochs.
+    pub time_split: TimeSplit,
     pub best_epoch: usize,
     pub best_val_loss: f64,
     pub seconds: f64,
@@ -337,6 +339,33 @@ pub struct TrainReport {
     pub val_samples: usize,
     pub weights: LossWeights,
     pub collision: CollisionLoss,
+}
+
+/// Seconds spent in each phase of the training steps, summed over the run: where a faster
+/// training has to look (docs/PERFORMANCE.md).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct TimeSplit {
+    /// Gathering the batch's tensors.
+    pub batch: f64,
+    /// The network's forward pass (burn, autodiff).
+    pub forward: f64,
+    /// The collision term (penetration costs and gradients of the predicted paths, on all cores).
+    pub collision_term: f64,
+    /// The other loss terms.
+    pub loss: f64,
+    /// The backward pass.
+    pub backward: f64,
+    /// The Adam step.
+    pub optimizer: f64,
+    /// The validation pass after each epoch.
+    pub validation: f64,
+}
+
+/// Adds the time since the last lap to `slot` and starts the next lap.
+fn lap(last: &mut Instant, slot: &mut f64) {
+    let now = Instant::now();
+    *slot += (now - *last).as_secs_f64();
+    *last = now;
 }
 
 /// Mean loss and accuracy of `model` (eval mode) over `data`.
@@ -434,6 +463,7 @@ pub fn train(
     std::fs::create_dir_all(out)
         .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
     let mut step = 0;
+    let mut split = TimeSplit::default();
     for epoch in 1..=opts.epochs {
         let t0 = Instant::now();
         let mut order: Vec<usize> = (0..train.n).collect();
@@ -445,9 +475,13 @@ pub fn train(
             if chunk.len() < 2 {
                 continue; // BatchNorm needs two samples for batch statistics
             }
+            let mut last = Instant::now();
             let (context, grid, probe, targets) = train.batch(chunk, &device);
+            lap(&mut last, &mut split.batch);
             let pred = model.forward(context, grid, probe);
+            lap(&mut last, &mut split.forward);
             let (cost, surrogate, free) = train.collision_term(robot, chunk, &pred.q, &opts.collision, &device);
+            lap(&mut last, &mut split.collision_term);
             let terms = loss_with(&pred, &targets, &opts.weights, free.as_deref());
             let feasible: Vec<f32> = chunk.iter().map(|&i| train.feasible[i]).collect();
             m.add(&terms, (cost, opts.collision.weight), &pred.feasibility_logit, &feasible);
@@ -455,14 +489,19 @@ pub fn train(
                 Some(s) => terms.total.clone() + s,
                 None => terms.total.clone(),
             };
+            lap(&mut last, &mut split.loss);
             let grads = GradientsParams::from_grads(total.backward(), &model);
+            lap(&mut last, &mut split.backward);
             model = optim.step(opts.lr_schedule.rate(opts.learning_rate, step, opts.epochs * steps), model, grads);
+            lap(&mut last, &mut split.optimizer);
             step += 1;
             bar.set_message(format!("epoch {epoch}/{}", opts.epochs));
             bar.inc(1);
         }
+        let mut last = Instant::now();
         let eval_model = model.valid();
         let val_m = evaluate(robot, &eval_model, val, 256, &opts.weights, &opts.collision, &plain);
+        lap(&mut last, &mut split.validation);
         let row = EpochRow { epoch, train: m.finish(), val: val_m, seconds: t0.elapsed().as_secs_f64() };
         if row.val.loss < best_val {
             best_val = row.val.loss;
@@ -481,6 +520,7 @@ pub fn train(
     bar.finish_and_clear();
     Ok(TrainReport {
         epochs: rows,
+        time_split: split,
         best_epoch,
         best_val_loss: best_val,
         seconds: started.elapsed().as_secs_f64(),

@@ -342,6 +342,14 @@ fn a_tiny_training_run_overfits_16_samples() {
     let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert_eq!(csv.lines().count(), 401, "header + one row per epoch");
     assert!(dir.join("model.safetensors").is_file() && dir.join("config.json").is_file());
+    // The time split covers the steps' phases and fits in the run's time.
+    let t = report.time_split;
+    let phases = [t.batch, t.forward, t.collision_term, t.loss, t.backward, t.optimizer, t.validation];
+    assert!(
+        phases.iter().all(|&p| p >= 0.0) && [t.forward, t.backward, t.validation].iter().all(|&p| p > 0.0),
+        "{t:?}"
+    );
+    assert!(phases.iter().sum::<f64>() <= report.seconds, "{t:?} vs {} s", report.seconds);
 }
 
 #[test]
