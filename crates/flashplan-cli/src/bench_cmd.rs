@@ -316,26 +316,43 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
     let checkers = crate::plan_cmd::checkers_per_query(&robot, &file)?;
     // Everything below on this thread only.
-    let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value, Value, Value), String> {
+    let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value, Value, Value, Value), String> {
         let (mut whole, mut forward) = (Vec::new(), Vec::new());
         let req = PlanRequest::default();
         for (q, c) in file.queries.iter().zip(&checkers) {
             planner.plan(c, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
             // warm-up
         }
-        // The whole planner, then its encoding and its forward alone, query by query in one
-        // loop: the machine's speed drifts over seconds, and separate loops would compare
-        // different phases of it.
         let net = planner.network().clone();
         let (mut ws, mut raw) = (net.workspace(), flashplan_network::RawOutput::new());
         let mut grid = vec![0.0f32; net.config().grid_len()];
         let mut probe = vec![0.0f32; net.probe_len()];
-        let (mut encode, mut line_chosen) = (Vec::new(), 0usize);
+        // The machine's own jitter at the forward's duration: a dependent chain of arithmetic
+        // (no memory traffic, no branches that depend on data) sized to the forward's median.
+        let mut warm = Vec::new();
+        for (q, c) in file.queries.iter().zip(&checkers).take(200) {
+            let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
+                .map_err(|e| e.to_string())?;
+            let t = Instant::now();
+            net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
+            warm.push(t.elapsed().as_secs_f64());
+        }
+        let chain = floor_chain_length(median(&mut warm));
+        // The whole planner, then its encoding, its forward alone and the arithmetic chain,
+        // query by query in one loop: the machine's speed drifts over seconds, and separate
+        // loops would compare different phases of it.
+        let (mut encode, mut floor) = (Vec::new(), Vec::new());
+        let (mut line_mode, mut other_mode) = (Vec::new(), Vec::new());
         for (q, c) in file.queries.iter().zip(&checkers) {
             let t = Instant::now();
             let prediction = planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
-            whole.push(t.elapsed().as_secs_f64() * 1e6);
-            line_chosen += (prediction.candidate == flashplan_network::Candidate::StraightLine) as usize;
+            let us = t.elapsed().as_secs_f64() * 1e6;
+            whole.push(us);
+            if prediction.candidate == flashplan_network::Candidate::StraightLine {
+                line_mode.push(us);
+            } else {
+                other_mode.push(us);
+            }
             let t = Instant::now();
             let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
                 .map_err(|e| e.to_string())?;
@@ -343,6 +360,9 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             let t = Instant::now();
             net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
             forward.push(t.elapsed().as_secs_f64() * 1e6);
+            let t = Instant::now();
+            black_box(arithmetic_chain(chain));
+            floor.push(t.elapsed().as_secs_f64() * 1e6);
         }
         // The first query's inputs, repeated: what is left of the spread is the machine's.
         let (q0, c0) = (&file.queries[0], &checkers[0]);
@@ -356,8 +376,13 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         }
         // The planner's latency has two modes: where the line is chosen, the probe is skipped.
         let mut planner_latency = summarize_us(whole);
-        planner_latency["line_chosen_share"] = json!(line_chosen as f64 / file.queries.len() as f64);
-        Ok((planner_latency, summarize_us(forward), summarize_us(same), summarize_us(encode)))
+        planner_latency["line_chosen_share"] = json!(line_mode.len() as f64 / file.queries.len() as f64);
+        let mode = |v: Vec<f64>| if v.is_empty() { Value::Null } else { summarize_us(v) };
+        planner_latency["line_chosen"] = mode(line_mode);
+        planner_latency["line_not_chosen"] = mode(other_mode);
+        let mut floor = summarize_us(floor);
+        floor["chain_length"] = json!(chain);
+        Ok((planner_latency, summarize_us(forward), summarize_us(same), summarize_us(encode), floor))
     };
     let burn_forward = |model: &FlashPlanNet, model_config: &NetworkConfig| -> Value {
         let device = flashplan_network::device();
@@ -381,7 +406,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?;
     let report = pool.install(|| -> Result<Value, String> {
         let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
-        let (whole, forward, same, encode) = one_thread(&mut shipped)?;
+        let (whole, forward, same, encode, floor) = one_thread(&mut shipped)?;
         let (burn_model, _) = source.load_burn(&flashplan_network::device()).map_err(|e| e.to_string())?;
         let burn_shipped = burn_forward(&burn_model, &card.network);
         // Paper-sized: freshly initialized weights (latency does not depend on their values).
@@ -395,14 +420,14 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         )
         .map_err(|e| e.to_string())?;
         let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot).map_err(|e| e.to_string())?;
-        let (paper_whole, paper_forward, _, _) = one_thread(&mut paper)?;
+        let (paper_whole, paper_forward, _, _, _) = one_thread(&mut paper)?;
         let burn_paper = burn_forward(&paper_model, &paper_cfg);
         let _ = std::fs::remove_dir_all(&dir);
         Ok(json!({
             "queries": file.queries.len(), "seed": args.seed, "threads": 1,
             "shipped": {"model": source.describe(), "multiply_adds": card.network.multiply_adds(),
                         "planner_latency": whole, "forward_only": forward, "forward_same_input_repeated": same,
-                        "encode_only": encode,
+                        "encode_only": encode, "machine_floor": floor,
                         "burn_forward_batch1": burn_shipped},
             "paper_sized": {"multiply_adds": paper_cfg.multiply_adds(), "planner_latency": paper_whole,
                             "forward_only": paper_forward, "burn_forward_batch1": burn_paper},
@@ -421,6 +446,34 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         m(&report["paper_sized"]["burn_forward_batch1"]),
     );
     Ok(())
+}
+
+/// The median of `v` (sorts it).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// `n` dependent multiply-adds: work whose duration nothing but the machine can vary.
+fn arithmetic_chain(n: u64) -> f64 {
+    let (mut a, b) = (black_box(1.0f64), black_box(1.000_000_1f64));
+    for _ in 0..n {
+        a = a.mul_add(b, 1e-9);
+    }
+    a
+}
+
+/// The [`arithmetic_chain`] length that takes about `seconds` (median of a few timings).
+fn floor_chain_length(seconds: f64) -> u64 {
+    const PROBE: u64 = 100_000;
+    let mut times: Vec<f64> = (0..15)
+        .map(|_| {
+            let t = Instant::now();
+            black_box(arithmetic_chain(PROBE));
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    ((seconds / median(&mut times).max(1e-9)) * PROBE as f64).round().max(1.0) as u64
 }
 
 /// Encoded inputs and hot-path outputs of every query, as safetensors.

@@ -356,7 +356,7 @@ fn bench_network_reports_each_part_and_the_share_that_skips_the_probe() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: Value = serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
     let shipped = &report["shipped"];
-    for part in ["planner_latency", "forward_only", "forward_same_input_repeated", "encode_only"] {
+    for part in ["planner_latency", "forward_only", "forward_same_input_repeated", "encode_only", "machine_floor"] {
         assert_eq!(shipped[part]["samples"], 40, "{part}");
         let (median, max) = (shipped[part]["median_us"].as_f64().unwrap(), shipped[part]["max_us"].as_f64().unwrap());
         assert!(median > 0.0 && median <= max, "{part}: {median} / {max}");
@@ -365,6 +365,12 @@ fn bench_network_reports_each_part_and_the_share_that_skips_the_probe() {
     // some do not (their line is blocked).
     let share = shipped["planner_latency"]["line_chosen_share"].as_f64().unwrap();
     assert!(share > 0.0 && share < 1.0, "line chosen on {share} of the queries");
+    // Each mode holds its own queries, and the two hold them all.
+    let modes = &shipped["planner_latency"];
+    let (line, other) = (modes["line_chosen"]["samples"].as_u64().unwrap(), modes["line_not_chosen"]["samples"].as_u64().unwrap());
+    assert_eq!(line + other, 40);
+    assert!((line as f64 / 40.0 - share).abs() < 1e-12);
+    assert!(shipped["machine_floor"]["chain_length"].as_u64().unwrap() > 0);
     assert_eq!(report["paper_sized"]["forward_only"]["samples"], 40);
 }
 
