@@ -367,7 +367,8 @@ fn bench_network_reports_each_part_and_the_share_that_skips_the_probe() {
     assert!(share > 0.0 && share < 1.0, "line chosen on {share} of the queries");
     // Each mode holds its own queries, and the two hold them all.
     let modes = &shipped["planner_latency"];
-    let (line, other) = (modes["line_chosen"]["samples"].as_u64().unwrap(), modes["line_not_chosen"]["samples"].as_u64().unwrap());
+    let (line, other) =
+        (modes["line_chosen"]["samples"].as_u64().unwrap(), modes["line_not_chosen"]["samples"].as_u64().unwrap());
     assert_eq!(line + other, 40);
     assert!((line as f64 / 40.0 - share).abs() < 1e-12);
     assert!(shipped["machine_floor"]["chain_length"].as_u64().unwrap() > 0);

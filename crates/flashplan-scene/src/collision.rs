@@ -9,6 +9,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use flashplan_robot::kinematics::{forward_kinematics, forward_kinematics_lanes, FramePoses, LanePoses};
+use std::mem::MaybeUninit;
+
 use flashplan_robot::{JointVector, RobotModel};
 use thiserror::Error;
 
@@ -111,27 +113,7 @@ pub struct CollisionChecker {
 pub const LANES: usize = 4;
 
 /// [`SphereCache`] for [`LANES`] configurations at once, lane-minor.
-struct LaneCache {
-    x: [[f64; LANES]; MAX_SPHERES],
-    y: [[f64; LANES]; MAX_SPHERES],
-    z: [[f64; LANES]; MAX_SPHERES],
-    cluster: [[[f64; LANES]; 3]; MAX_CLUSTERS],
-    groups_done: u64,
-    clusters_done: u64,
-}
-
-impl LaneCache {
-    fn new() -> Self {
-        LaneCache {
-            x: [[0.0; LANES]; MAX_SPHERES],
-            y: [[0.0; LANES]; MAX_SPHERES],
-            z: [[0.0; LANES]; MAX_SPHERES],
-            cluster: [[[0.0; LANES]; 3]; MAX_CLUSTERS],
-            groups_done: 0,
-            clusters_done: 0,
-        }
-    }
-}
+type LaneCache = Cache<[f64; LANES]>;
 
 /// [`transform`] per lane, same arithmetic.
 #[inline(always)]
@@ -149,25 +131,75 @@ fn dist2_lane(a: &[[f64; LANES]; 3], b: &[[f64; LANES]; 3], l: usize) -> f64 {
 
 /// World positions of cluster centres (filled per group) and robot spheres (filled per
 /// cluster), computed on demand so a configuration far from everything transforms few spheres.
-struct SphereCache {
-    x: [f64; MAX_SPHERES],
-    y: [f64; MAX_SPHERES],
-    z: [f64; MAX_SPHERES],
-    cluster: [[f64; 3]; MAX_CLUSTERS],
+type SphereCache = Cache<f64>;
+
+/// World positions of cluster centres and robot spheres, one `T` per coordinate (`f64` for one
+/// configuration, `[f64; LANES]` for a batch). Left uninitialized: a check runs ~10^5 times per
+/// planning second, and zeroing the 2-9 KB cost several percent of it; an entry is only read
+/// after it was written (the `fill_*` functions test and set the `*_done` bits first), which
+/// the readers assert in debug builds.
+struct Cache<T: Copy> {
+    x: [MaybeUninit<T>; MAX_SPHERES],
+    y: [MaybeUninit<T>; MAX_SPHERES],
+    z: [MaybeUninit<T>; MAX_SPHERES],
+    cluster: [MaybeUninit<[T; 3]>; MAX_CLUSTERS],
     groups_done: u64,
     clusters_done: u64,
+    /// Which cluster centres and which spheres were written (checked in debug builds only).
+    #[cfg(debug_assertions)]
+    written: (u64, u64),
 }
 
-impl SphereCache {
+impl<T: Copy> Cache<T> {
     fn new() -> Self {
-        SphereCache {
-            x: [0.0; MAX_SPHERES],
-            y: [0.0; MAX_SPHERES],
-            z: [0.0; MAX_SPHERES],
-            cluster: [[0.0; 3]; MAX_CLUSTERS],
+        Cache {
+            x: [MaybeUninit::uninit(); MAX_SPHERES],
+            y: [MaybeUninit::uninit(); MAX_SPHERES],
+            z: [MaybeUninit::uninit(); MAX_SPHERES],
+            cluster: [MaybeUninit::uninit(); MAX_CLUSTERS],
             groups_done: 0,
             clusters_done: 0,
+            #[cfg(debug_assertions)]
+            written: (0, 0),
         }
+    }
+
+    #[inline(always)]
+    fn set_cluster(&mut self, c: usize, centre: [T; 3]) {
+        self.cluster[c].write(centre);
+        #[cfg(debug_assertions)]
+        {
+            self.written.0 |= 1 << c;
+        }
+    }
+
+    #[inline(always)]
+    fn set_sphere(&mut self, k: usize, [x, y, z]: [T; 3]) {
+        self.x[k].write(x);
+        self.y[k].write(y);
+        self.z[k].write(z);
+        #[cfg(debug_assertions)]
+        {
+            self.written.1 |= 1 << k;
+        }
+    }
+
+    /// Cluster `c`'s centre (its group filled).
+    #[inline(always)]
+    fn cluster(&self, c: usize) -> [T; 3] {
+        #[cfg(debug_assertions)]
+        assert!(self.written.0 & (1 << c) != 0, "cluster {c} read before it was filled");
+        // SAFETY: written by `set_cluster` before any read (asserted in debug builds).
+        unsafe { self.cluster[c].assume_init() }
+    }
+
+    /// Sphere `k`'s centre (its cluster filled).
+    #[inline(always)]
+    fn sphere(&self, k: usize) -> [T; 3] {
+        #[cfg(debug_assertions)]
+        assert!(self.written.1 & (1 << k) != 0, "sphere {k} read before it was filled");
+        // SAFETY: written by `set_sphere` before any read (asserted in debug builds).
+        unsafe { [self.x[k].assume_init(), self.y[k].assume_init(), self.z[k].assume_init()] }
     }
 }
 
@@ -335,10 +367,10 @@ impl CollisionChecker {
                 self.fill_clusters(poses, g, &mut cache);
                 for c in group.clusters.0..group.clusters.1 {
                     let cl = &self.clusters[c];
-                    if cache.cluster[c][2] - cl.radius < self.floor_z {
+                    if cache.cluster(c)[2] - cl.radius < self.floor_z {
                         self.fill_spheres(poses, g, c, &mut cache);
                         for k in cl.start..cl.end {
-                            if cache.z[k] - self.sr[k] < self.floor_z {
+                            if cache.sphere(k)[2] - self.sr[k] < self.floor_z {
                                 return false;
                             }
                         }
@@ -352,14 +384,15 @@ impl CollisionChecker {
                 self.fill_clusters(poses, g, &mut cache);
                 for c in group.clusters.0..group.clusters.1 {
                     let cl = &self.clusters[c];
-                    let [x, y, z] = cache.cluster[c];
+                    let [x, y, z] = cache.cluster(c);
                     if self.box_distance_squared(b, x, y, z) >= cl.radius * cl.radius {
                         continue;
                     }
                     self.fill_spheres(poses, g, c, &mut cache);
                     for k in cl.start..cl.end {
                         let r = self.sr[k];
-                        if self.box_distance_squared(b, cache.x[k], cache.y[k], cache.z[k]) < r * r {
+                        let [x, y, z] = cache.sphere(k);
+                        if self.box_distance_squared(b, x, y, z) < r * r {
                             return false;
                         }
                     }
@@ -378,7 +411,7 @@ impl CollisionChecker {
                 for cb in gb.clusters.0..gb.clusters.1 {
                     let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
                     let rr = ka.radius + kb.radius;
-                    if dist2(cache.cluster[ca], cache.cluster[cb]) >= rr * rr {
+                    if dist2(cache.cluster(ca), cache.cluster(cb)) >= rr * rr {
                         continue;
                     }
                     self.fill_spheres(poses, a, ca, &mut cache);
@@ -386,7 +419,7 @@ impl CollisionChecker {
                     for i in ka.start..ka.end {
                         for j in kb.start..kb.end {
                             let r = self.sr[i] + self.sr[j];
-                            let d = dist2([cache.x[i], cache.y[i], cache.z[i]], [cache.x[j], cache.y[j], cache.z[j]]);
+                            let d = dist2(cache.sphere(i), cache.sphere(j));
                             if d < r * r {
                                 return false;
                             }
@@ -417,7 +450,7 @@ impl CollisionChecker {
         cache.groups_done |= 1 << g;
         let group = &self.groups[g];
         for c in group.clusters.0..group.clusters.1 {
-            cache.cluster[c] = transform(poses, group.frame, self.clusters[c].center);
+            cache.set_cluster(c, transform(poses, group.frame, self.clusters[c].center));
         }
     }
 
@@ -433,9 +466,14 @@ impl CollisionChecker {
         let cl = &self.clusters[c];
         for k in cl.start..cl.end {
             let (x, y, z) = (self.sx[k], self.sy[k], self.sz[k]);
-            cache.x[k] = r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + p.x;
-            cache.y[k] = r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + p.y;
-            cache.z[k] = r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + p.z;
+            cache.set_sphere(
+                k,
+                [
+                    r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + p.x,
+                    r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + p.y,
+                    r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + p.z,
+                ],
+            );
         }
     }
 
@@ -598,10 +636,11 @@ impl CollisionChecker {
                 self.fill_clusters_lanes(poses, g, cache);
                 for c in group.clusters.0..group.clusters.1 {
                     let cl = &self.clusters[c];
-                    if any!(|l| cache.cluster[c][2][l] - cl.radius < self.floor_z) {
+                    if any!(|l| cache.cluster(c)[2][l] - cl.radius < self.floor_z) {
                         self.fill_spheres_lanes(poses, g, c, cache);
                         for k in cl.start..cl.end {
-                            if any!(|l| cache.z[k][l] - self.sr[k] < self.floor_z) {
+                            let [_, _, z] = cache.sphere(k);
+                            if any!(|l| z[l] - self.sr[k] < self.floor_z) {
                                 return true;
                             }
                         }
@@ -615,14 +654,15 @@ impl CollisionChecker {
                 self.fill_clusters_lanes(poses, g, cache);
                 for c in group.clusters.0..group.clusters.1 {
                     let cl = &self.clusters[c];
-                    let [x, y, z] = &cache.cluster[c];
+                    let [x, y, z] = cache.cluster(c);
                     if !any!(|l| self.box_distance_squared(b, x[l], y[l], z[l]) < cl.radius * cl.radius) {
                         continue;
                     }
                     self.fill_spheres_lanes(poses, g, c, cache);
                     for k in cl.start..cl.end {
                         let r = self.sr[k];
-                        if any!(|l| self.box_distance_squared(b, cache.x[k][l], cache.y[k][l], cache.z[k][l]) < r * r) {
+                        let [x, y, z] = cache.sphere(k);
+                        if any!(|l| self.box_distance_squared(b, x[l], y[l], z[l]) < r * r) {
                             return true;
                         }
                     }
@@ -641,20 +681,17 @@ impl CollisionChecker {
                 for cb in gb.clusters.0..gb.clusters.1 {
                     let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
                     let rr = ka.radius + kb.radius;
-                    if !any!(|l| dist2_lane(&cache.cluster[ca], &cache.cluster[cb], l) < rr * rr) {
+                    if !any!(|l| dist2_lane(&cache.cluster(ca), &cache.cluster(cb), l) < rr * rr) {
                         continue;
                     }
                     self.fill_spheres_lanes(poses, a, ca, cache);
                     self.fill_spheres_lanes(poses, b, cb, cache);
                     for i in ka.start..ka.end {
+                        let [xi, yi, zi] = cache.sphere(i);
                         for j in kb.start..kb.end {
+                            let [xj, yj, zj] = cache.sphere(j);
                             let r = self.sr[i] + self.sr[j];
-                            let hit = any!(|l| {
-                                dist2(
-                                    [cache.x[i][l], cache.y[i][l], cache.z[i][l]],
-                                    [cache.x[j][l], cache.y[j][l], cache.z[j][l]],
-                                ) < r * r
-                            });
+                            let hit = any!(|l| dist2([xi[l], yi[l], zi[l]], [xj[l], yj[l], zj[l]]) < r * r);
                             if hit {
                                 return true;
                             }
@@ -674,7 +711,7 @@ impl CollisionChecker {
         cache.groups_done |= 1 << g;
         let group = &self.groups[g];
         for c in group.clusters.0..group.clusters.1 {
-            cache.cluster[c] = transform_lanes(poses, group.frame, self.clusters[c].center);
+            cache.set_cluster(c, transform_lanes(poses, group.frame, self.clusters[c].center));
         }
     }
 
@@ -689,12 +726,15 @@ impl CollisionChecker {
         let (r, t) = (&poses.r[frame], &poses.p[frame]);
         for k in cl.start..cl.end {
             let (x, y, z) = (self.sx[k], self.sy[k], self.sz[k]);
-            for l in 0..LANES {
-                // Same expression order as `fill_spheres`: identical results per lane.
-                cache.x[k][l] = r[0][l] * x + r[1][l] * y + r[2][l] * z + t[0][l];
-                cache.y[k][l] = r[3][l] * x + r[4][l] * y + r[5][l] * z + t[1][l];
-                cache.z[k][l] = r[6][l] * x + r[7][l] * y + r[8][l] * z + t[2][l];
-            }
+            // Same expression order as `fill_spheres`: identical results per lane.
+            cache.set_sphere(
+                k,
+                [
+                    std::array::from_fn(|l| r[0][l] * x + r[1][l] * y + r[2][l] * z + t[0][l]),
+                    std::array::from_fn(|l| r[3][l] * x + r[4][l] * y + r[5][l] * z + t[1][l]),
+                    std::array::from_fn(|l| r[6][l] * x + r[7][l] * y + r[8][l] * z + t[2][l]),
+                ],
+            );
         }
     }
 
@@ -808,13 +848,13 @@ impl CollisionChecker {
             self.fill_clusters(&poses, g, &mut cache);
             for c in group.clusters.0..group.clusters.1 {
                 let cl = &self.clusters[c];
-                let [cx, cy, cz] = cache.cluster[c];
+                let [cx, cy, cz] = cache.cluster(c);
                 let reach = cl.radius + margin + SLACK;
                 let near = |b: usize| self.box_distance_squared(b, cx, cy, cz) < reach * reach;
                 if floor_near && cz - reach < self.floor_z {
                     self.fill_spheres(&poses, g, c, &mut cache);
                     for k in cl.start..cl.end {
-                        let excess = margin - (cache.z[k] - self.sr[k] - self.floor_z);
+                        let excess = margin - (cache.sphere(k)[2] - self.sr[k] - self.floor_z);
                         if excess > 0.0 {
                             cost += excess * excess;
                             force[k][2] -= 2.0 * excess;
@@ -824,7 +864,7 @@ impl CollisionChecker {
                 for b in (0..n_boxes).filter(|&b| near(b)) {
                     self.fill_spheres(&poses, g, c, &mut cache);
                     for k in cl.start..cl.end {
-                        let (distance, normal) = self.box_signed_distance(b, [cache.x[k], cache.y[k], cache.z[k]]);
+                        let (distance, normal) = self.box_signed_distance(b, cache.sphere(k));
                         let excess = margin - (distance - self.sr[k]);
                         if excess > 0.0 {
                             cost += excess * excess;
@@ -848,14 +888,15 @@ impl CollisionChecker {
                 for cb in b.clusters.0..b.clusters.1 {
                     let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
                     let reach = ka.radius + kb.radius + margin + SLACK;
-                    if dist2(cache.cluster[ca], cache.cluster[cb]) >= reach * reach {
+                    if dist2(cache.cluster(ca), cache.cluster(cb)) >= reach * reach {
                         continue;
                     }
                     self.fill_spheres(&poses, ga, ca, &mut cache);
                     self.fill_spheres(&poses, gb, cb, &mut cache);
                     for i in ka.start..ka.end {
                         for j in kb.start..kb.end {
-                            let d = [cache.x[i] - cache.x[j], cache.y[i] - cache.y[j], cache.z[i] - cache.z[j]];
+                            let (si, sj) = (cache.sphere(i), cache.sphere(j));
+                            let d = [si[0] - sj[0], si[1] - sj[1], si[2] - sj[2]];
                             let norm = dist2(d, [0.0; 3]).sqrt();
                             let excess = margin - (norm - self.sr[i] - self.sr[j]);
                             if excess > 0.0 && norm > 0.0 {
@@ -880,7 +921,7 @@ impl CollisionChecker {
                     continue;
                 }
                 // A sphere with a force was transformed above.
-                let c = [cache.x[k], cache.y[k], cache.z[k]];
+                let c = cache.sphere(k);
                 for (i, g) in gradient.iter_mut().enumerate().take(group.frame) {
                     let z = poses.rotations[i + 1].column(2);
                     let o = &poses.positions[i + 1];
@@ -929,7 +970,7 @@ impl CollisionChecker {
                 self.fill_spheres(poses, g, c, &mut cache);
             }
         }
-        (0..self.sr.len()).map(|k| (cache.x[k], cache.y[k], cache.z[k])).collect()
+        (0..self.sr.len()).map(|k| cache.sphere(k).into()).collect()
     }
 
     fn group_name(&self, g: usize) -> String {
