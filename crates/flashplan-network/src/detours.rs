@@ -91,15 +91,16 @@ pub fn is_valid(
 
 /// The path points a probe checks: the middle four of the N (where a detour's offsets are
 /// largest; the points next to q_init and q_goal stay close to the valid ends).
-pub const PROBE_POINTS: [usize; LANES] = [2, 3, 4, 5];
-const _: () = assert!(PROBE_POINTS[LANES - 1] < N_POINTS - 1, "probe points must be interior");
+pub const PROBE_POINTS: [usize; 4] = [2, 3, 4, 5];
+const _: () = assert!(PROBE_POINTS[3] < N_POINTS - 1, "probe points must be interior");
 
 /// The detour probe (the detour head's input with `detour_probe`) into `out`, one value per
 /// library row: 1 when one of the row's [`PROBE_POINTS`] for this query collides in the scene
 /// of `checker` or leaves the joint limits, else 0. A row that the probe marks is invalid
 /// (those points lie on its executed curve, unless the curve drops one as padding within
 /// 0.05 rad of q_goal); an unmarked one may still collide between them,
-/// which the head has to judge. One batched collision test per row (~1 us), no allocation.
+/// which the head has to judge. Two rows per batched collision test (their probe points fill
+/// the [`LANES`] lanes; the test stops once each row has its answer), no allocation.
 pub fn probe_into(
     robot: &RobotModel,
     checker: &CollisionChecker,
@@ -108,17 +109,39 @@ pub fn probe_into(
     library: &[Vec<f32>],
     out: &mut [f32],
 ) {
+    const HALF: usize = LANES / 2;
+    const _: () = assert!(PROBE_POINTS.len() == HALF, "two rows' probe points fill one batch");
+    const FIRST: u32 = (1 << HALF) - 1;
+    const SECOND: u32 = FIRST << HALF;
     assert_eq!(out.len(), library.len(), "the probe holds one value per library row");
     let (init, goal) = (normalize(robot, q_init), normalize(robot, q_goal));
-    for (row, value) in library.iter().zip(out.iter_mut()) {
-        let knots: [JointVector; LANES] = std::array::from_fn(|l| {
+    let knots = |row: &[f32]| -> [JointVector; HALF] {
+        std::array::from_fn(|l| {
             let i = PROBE_POINTS[l];
             let line = line_point(&init, &goal, fraction(i));
             denormalize(robot, &std::array::from_fn(|j| line[j] + row[(i - 1) * DOF + j]))
-        });
-        let blocked = knots.iter().any(|q| !q.iter().all(|v| v.is_finite()) || !robot.within_limits(q))
-            || checker.any_collision(&knots);
-        *value = blocked as u8 as f32;
+        })
+    };
+    let within = |k: &[JointVector; HALF]| k.iter().all(|q| q.iter().all(|v| v.is_finite()) && robot.within_limits(q));
+    for (rows, values) in library.chunks(2).zip(out.chunks_mut(2)) {
+        let a = knots(&rows[0]);
+        let b = rows.get(1).map(|r| knots(r)).unwrap_or(a);
+        let (a_ok, b_ok) = (within(&a), within(&b));
+        // A row with a point out of the limits is blocked without a test; its lanes then repeat
+        // the other row's points (the batch test needs valid configurations).
+        let (mut a_blocked, mut b_blocked) = (!a_ok, !b_ok);
+        if a_ok || b_ok {
+            let (first, second) = (if a_ok { a } else { b }, if b_ok { b } else { a });
+            let batch: [JointVector; LANES] =
+                std::array::from_fn(|l| if l < HALF { first[l] } else { second[l - HALF] });
+            let found = checker.collisions_until(&batch, |m| m & FIRST != 0 && m & SECOND != 0);
+            a_blocked |= found & FIRST != 0;
+            b_blocked |= found & SECOND != 0;
+        }
+        values[0] = a_blocked as u8 as f32;
+        if let Some(v) = values.get_mut(1) {
+            *v = b_blocked as u8 as f32;
+        }
     }
 }
 

@@ -149,6 +149,10 @@ fn the_probe_marks_rows_whose_middle_points_collide_or_leave_the_limits() {
         assert_eq!(probe[..], t.detour_probe[i * 3..(i + 1) * 3], "sample {i}");
         for (k, (marked, valid)) in probe.iter().zip(&t.detour_valid[i * 3..(i + 1) * 3]).enumerate() {
             assert!(!(*marked == 1.0 && *valid == 1.0), "sample {i}, row {k}: marked yet valid");
+            // The batched probe (two rows per test) against one scalar check per probe point.
+            let points = detours::path(&r, &s.q_init, &s.q_goal, &library[k]);
+            let blocked = detours::PROBE_POINTS.iter().any(|&p| !checker.is_valid(&points[p]));
+            assert_eq!(*marked == 1.0, blocked, "sample {i}, row {k}");
         }
     }
     assert!(t.detour_probe.contains(&1.0) && t.detour_probe.contains(&0.0));

@@ -33,32 +33,84 @@ pub(crate) fn joint_rotation_sc(origin: &Matrix3<f64>, (s, c): (f64, f64)) -> Ma
     Matrix3::from_columns(&[a0 * c + a1 * s, a1 * c - a0 * s, origin.column(2).into_owned()])
 }
 
+/// A lane value type of [`forward_kinematics_lanes_of`]: `f64` (bit-identical to
+/// [`forward_kinematics`]) or `f32` (twice the lanes per SIMD register, for filters that
+/// tolerate ~1e-6 m of error).
+pub trait LaneReal:
+    Copy + std::ops::Add<Output = Self> + std::ops::Sub<Output = Self> + std::ops::Mul<Output = Self>
+{
+    const ZERO: Self;
+    const ONE: Self;
+    fn from_f64(v: f64) -> Self;
+    /// (sin x, cos x) in this type.
+    fn sin_cos(x: f64) -> (Self, Self);
+}
+
+impl LaneReal for f64 {
+    const ZERO: f64 = 0.0;
+    const ONE: f64 = 1.0;
+    #[inline(always)]
+    fn from_f64(v: f64) -> f64 {
+        v
+    }
+    #[inline(always)]
+    fn sin_cos(x: f64) -> (f64, f64) {
+        crate::spatial::sin_cos(x)
+    }
+}
+
+impl LaneReal for f32 {
+    const ZERO: f32 = 0.0;
+    const ONE: f32 = 1.0;
+    #[inline(always)]
+    fn from_f64(v: f64) -> f32 {
+        v as f32
+    }
+    #[inline(always)]
+    fn sin_cos(x: f64) -> (f32, f32) {
+        crate::spatial::sin_cos_f32(x)
+    }
+}
+
 /// World poses of the moving frames of `L` configurations at once, lane-minor:
 /// `r[frame][3 * row + col][lane]`, `p[frame][row][lane]` (frame 0 is the base).
 #[derive(Debug, Clone, Copy)]
-pub struct LanePoses<const L: usize> {
-    pub r: [[[f64; L]; 9]; DOF + 1],
-    pub p: [[[f64; L]; 3]; DOF + 1],
+pub struct LanePosesOf<T, const L: usize> {
+    pub r: [[[T; L]; 9]; DOF + 1],
+    pub p: [[[T; L]; 3]; DOF + 1],
 }
+
+/// [`LanePosesOf`] in f64, as [`forward_kinematics_lanes`] fills it.
+pub type LanePoses<const L: usize> = LanePosesOf<f64, L>;
 
 /// Forward kinematics of `L` configurations with every step a loop over the lanes (so it
 /// vectorizes). Per lane it performs [`forward_kinematics`]'s operations in the same order, so
 /// the frames are bit-identical (tested), and batch and scalar collision checks agree exactly.
+#[inline(always)]
+pub fn forward_kinematics_lanes<const L: usize>(model: &RobotModel, qs: &[JointVector; L]) -> LanePoses<L> {
+    forward_kinematics_lanes_of::<f64, L>(model, qs)
+}
+
+/// [`forward_kinematics_lanes`] in the lane type `T` ([`LaneReal::sin_cos`], then every product
+/// and sum of the frame chain in `T`).
 // Index loops over lane-minor arrays are the point: they are what vectorizes.
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-pub fn forward_kinematics_lanes<const L: usize>(model: &RobotModel, qs: &[JointVector; L]) -> LanePoses<L> {
-    let mut out = LanePoses { r: [[[0.0; L]; 9]; DOF + 1], p: [[[0.0; L]; 3]; DOF + 1] };
+pub fn forward_kinematics_lanes_of<T: LaneReal, const L: usize>(
+    model: &RobotModel,
+    qs: &[JointVector; L],
+) -> LanePosesOf<T, L> {
+    let mut out = LanePosesOf { r: [[[T::ZERO; L]; 9]; DOF + 1], p: [[[T::ZERO; L]; 3]; DOF + 1] };
     for d in [0, 4, 8] {
-        out.r[0][d] = [1.0; L];
+        out.r[0][d] = [T::ONE; L];
     }
     // All trigonometry first: the polynomial evaluations are independent and overlap in the
     // pipeline, while the frame chain below is inherently serial.
-    let mut sin = [[0.0; L]; DOF];
-    let mut cos = [[0.0; L]; DOF];
+    let mut sin = [[T::ZERO; L]; DOF];
+    let mut cos = [[T::ZERO; L]; DOF];
     for i in 0..DOF {
         for l in 0..L {
-            let (s, c) = crate::spatial::sin_cos(qs[l][i]);
+            let (s, c) = T::sin_cos(qs[l][i]);
             sin[i][l] = s;
             cos[i][l] = c;
         }
@@ -66,7 +118,7 @@ pub fn forward_kinematics_lanes<const L: usize>(model: &RobotModel, qs: &[JointV
     for (i, j) in model.joints.iter().enumerate() {
         let r = out.r[i];
         let o = &j.origin;
-        let op = [o.position.x, o.position.y, o.position.z];
+        let op = [T::from_f64(o.position.x), T::from_f64(o.position.y), T::from_f64(o.position.z)];
         for row in 0..3 {
             for l in 0..L {
                 out.p[i + 1][row][l] =
@@ -74,11 +126,12 @@ pub fn forward_kinematics_lanes<const L: usize>(model: &RobotModel, qs: &[JointV
             }
         }
         // A = R_parent * R_origin: a signed column permutation for the Panda's joints.
-        let mut a = [[0.0; L]; 9];
+        let mut a = [[T::ZERO; L]; 9];
         match j.signed_permutation {
             Some(perm) => {
                 for row in 0..3 {
                     for (col, &(src, sign)) in perm.iter().enumerate() {
+                        let sign = T::from_f64(sign);
                         for l in 0..L {
                             a[3 * row + col][l] = r[3 * row + src][l] * sign;
                         }
@@ -89,6 +142,7 @@ pub fn forward_kinematics_lanes<const L: usize>(model: &RobotModel, qs: &[JointV
                 for row in 0..3 {
                     for col in 0..3 {
                         let (o0, o1, o2) = (o.rotation[(0, col)], o.rotation[(1, col)], o.rotation[(2, col)]);
+                        let (o0, o1, o2) = (T::from_f64(o0), T::from_f64(o1), T::from_f64(o2));
                         for l in 0..L {
                             a[3 * row + col][l] = r[3 * row][l] * o0 + r[3 * row + 1][l] * o1 + r[3 * row + 2][l] * o2;
                         }

@@ -119,8 +119,42 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     (sin_sign * sv, cos_sign * cv)
 }
 
+/// [`sin_cos`] to f32 precision (~1e-7): the same reduction by pi/2 in f64, then shorter
+/// polynomials in f32 (degree 9/10 on [-pi/4, pi/4]), for kinematics run in f32 lanes.
+#[inline(always)]
+pub fn sin_cos_f32(x: f64) -> (f32, f32) {
+    const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
+    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2;
+    const PI_2_LO: f64 = 6.123_233_995_736_766e-17;
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let shifted = x * FRAC_2_PI + MAGIC;
+    let quadrant = shifted.to_bits() as i64;
+    let k = shifted - MAGIC;
+    let r = ((x - k * PI_2_HI) - k * PI_2_LO) as f32;
+    let r2 = r * r;
+    let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
+    let c =
+        1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
+    let odd = quadrant & 1 != 0;
+    let sin_sign = 1.0 - 2.0 * ((quadrant >> 1) & 1) as f32;
+    let cos_sign = 1.0 - 2.0 * (((quadrant + 1) >> 1) & 1) as f32;
+    let (sv, cv) = if odd { (c, s) } else { (s, c) };
+    (sin_sign * sv, cos_sign * cv)
+}
+
 #[cfg(test)]
 mod sin_cos_tests {
+    #[test]
+    fn the_f32_variant_is_within_3e_7_of_std() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=200_000 {
+            let x = -12.0 + 24.0 * i as f64 / 200_000.0;
+            let (s, c) = super::sin_cos_f32(x);
+            worst = worst.max((s as f64 - x.sin()).abs()).max((c as f64 - x.cos()).abs());
+        }
+        assert!(worst < 3e-7, "worst error {worst}");
+    }
+
     #[test]
     fn matches_std_to_a_few_ulp() {
         let mut worst: f64 = 0.0;

@@ -8,7 +8,7 @@
 // Index loops over parallel structure-of-arrays slices are the point of this module.
 #![allow(clippy::needless_range_loop)]
 
-use flashplan_robot::kinematics::{forward_kinematics, forward_kinematics_lanes, FramePoses, LanePoses};
+use flashplan_robot::kinematics::{forward_kinematics, FramePoses};
 use std::mem::MaybeUninit;
 
 use flashplan_robot::{JointVector, RobotModel};
@@ -16,17 +16,9 @@ use thiserror::Error;
 
 use crate::scene::Scene;
 
-/// True if the condition holds in any lane; evaluated for every lane (branch-free) so the
-/// loop vectorizes. A macro rather than a closure so the body is inlined in the AVX2 copy.
-macro_rules! any {
-    (|$l:ident| $cond:expr) => {{
-        let mut hit = false;
-        for $l in 0..LANES {
-            hit |= $cond;
-        }
-        hit
-    }};
-}
+mod wide;
+use wide::WideTables;
+pub use wide::LANES;
 
 /// Joint-space resolution of motion checks (max-norm, rad). SPEC 2 asks for at most 0.02.
 pub const DEFAULT_MOTION_RESOLUTION: f64 = 0.02;
@@ -107,26 +99,8 @@ pub struct CollisionChecker {
     resolution: f64,
     /// The scene's boxes as given (the learned planner encodes them).
     boxes: Vec<crate::scene::AlignedBox>,
-}
-
-/// Configurations checked together by [`CollisionChecker::any_collision`].
-pub const LANES: usize = 4;
-
-/// [`SphereCache`] for [`LANES`] configurations at once, lane-minor.
-type LaneCache = Cache<[f64; LANES]>;
-
-/// [`transform`] per lane, same arithmetic.
-#[inline(always)]
-fn transform_lanes(poses: &LanePoses<LANES>, frame: usize, p: [f64; 3]) -> [[f64; LANES]; 3] {
-    let (r, t) = (&poses.r[frame], &poses.p[frame]);
-    std::array::from_fn(|i| {
-        std::array::from_fn(|l| r[3 * i][l] * p[0] + r[3 * i + 1][l] * p[1] + r[3 * i + 2][l] * p[2] + t[i][l])
-    })
-}
-
-#[inline(always)]
-fn dist2_lane(a: &[[f64; LANES]; 3], b: &[[f64; LANES]; 3], l: usize) -> f64 {
-    dist2([a[0][l], a[1][l], a[2][l]], [b[0][l], b[1][l], b[2][l]])
+    /// The same tables in f32 for the batch check.
+    wide: WideTables,
 }
 
 /// World positions of cluster centres (filled per group) and robot spheres (filled per
@@ -257,6 +231,7 @@ impl CollisionChecker {
             floor_z: scene.floor_z,
             boxes: Vec::new(),
             resolution: DEFAULT_MOTION_RESOLUTION,
+            wide: WideTables::default(),
         };
         // Group index in the model -> index in `groups` (only groups that own spheres exist).
         let mut group_index = vec![usize::MAX; robot.collision_groups.len()];
@@ -309,6 +284,7 @@ impl CollisionChecker {
         }
         self.floor_z = scene.floor_z;
         self.boxes.clone_from(&scene.boxes);
+        self.wide = WideTables::new(self);
     }
 
     /// The obstacles of the current scene.
@@ -595,147 +571,6 @@ impl CollisionChecker {
             let batch: [JointVector; LANES] = std::array::from_fn(|l| chunk[l.min(chunk.len() - 1)]);
             !self.any_collision(&batch)
         })
-    }
-
-    /// True iff any of the configurations (finite, within limits) is in collision. Same
-    /// arithmetic as [`Self::is_collision_free`] per lane (so the same verdicts), with the sphere
-    /// stage vectorized across the lanes; compiled for AVX2 when the CPU has it.
-    pub fn any_collision(&self, qs: &[JointVector; LANES]) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
-                return unsafe { self.any_collision_avx2(qs) };
-            }
-        }
-        self.any_collision_lanes(&forward_kinematics_lanes::<LANES>(&self.robot, qs))
-    }
-
-    /// The kinematics too are compiled for AVX2 here (one register per lane quadruple). No FMA
-    /// is enabled, so every operation rounds as in the scalar code: the verdicts stay identical.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn any_collision_avx2(&self, qs: &[JointVector; LANES]) -> bool {
-        self.any_collision_lanes(&forward_kinematics_lanes::<LANES>(&self.robot, qs))
-    }
-
-    #[inline(always)]
-    fn any_collision_lanes(&self, poses: &LanePoses<LANES>) -> bool {
-        let mut cache = LaneCache::new();
-        let cache = &mut cache;
-        let mut bounds = [[[0.0f64; LANES]; 3]; MAX_GROUPS];
-        for (g, group) in self.groups.iter().enumerate() {
-            bounds[g] = transform_lanes(poses, group.frame, group.bound_center);
-        }
-        let n_boxes = self.box_min[0].len();
-        for &g in &self.env_order {
-            let group = &self.groups[g];
-            let [cx, cy, cz] = &bounds[g];
-            let br = group.bound_radius;
-            if group.check_floor && any!(|l| cz[l] - br < self.floor_z) {
-                self.fill_clusters_lanes(poses, g, cache);
-                for c in group.clusters.0..group.clusters.1 {
-                    let cl = &self.clusters[c];
-                    if any!(|l| cache.cluster(c)[2][l] - cl.radius < self.floor_z) {
-                        self.fill_spheres_lanes(poses, g, c, cache);
-                        for k in cl.start..cl.end {
-                            let [_, _, z] = cache.sphere(k);
-                            if any!(|l| z[l] - self.sr[k] < self.floor_z) {
-                                return true;
-                            }
-                        }
-                    }
-                }
-            }
-            for b in 0..n_boxes {
-                if !any!(|l| self.box_distance_squared(b, cx[l], cy[l], cz[l]) < br * br) {
-                    continue;
-                }
-                self.fill_clusters_lanes(poses, g, cache);
-                for c in group.clusters.0..group.clusters.1 {
-                    let cl = &self.clusters[c];
-                    let [x, y, z] = cache.cluster(c);
-                    if !any!(|l| self.box_distance_squared(b, x[l], y[l], z[l]) < cl.radius * cl.radius) {
-                        continue;
-                    }
-                    self.fill_spheres_lanes(poses, g, c, cache);
-                    for k in cl.start..cl.end {
-                        let r = self.sr[k];
-                        let [x, y, z] = cache.sphere(k);
-                        if any!(|l| self.box_distance_squared(b, x[l], y[l], z[l]) < r * r) {
-                            return true;
-                        }
-                    }
-                }
-            }
-        }
-        for &(a, b) in &self.self_pairs {
-            let rr = self.groups[a].bound_radius + self.groups[b].bound_radius;
-            if !any!(|l| dist2_lane(&bounds[a], &bounds[b], l) < rr * rr) {
-                continue;
-            }
-            self.fill_clusters_lanes(poses, a, cache);
-            self.fill_clusters_lanes(poses, b, cache);
-            let (ga, gb) = (self.groups[a], self.groups[b]);
-            for ca in ga.clusters.0..ga.clusters.1 {
-                for cb in gb.clusters.0..gb.clusters.1 {
-                    let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
-                    let rr = ka.radius + kb.radius;
-                    if !any!(|l| dist2_lane(&cache.cluster(ca), &cache.cluster(cb), l) < rr * rr) {
-                        continue;
-                    }
-                    self.fill_spheres_lanes(poses, a, ca, cache);
-                    self.fill_spheres_lanes(poses, b, cb, cache);
-                    for i in ka.start..ka.end {
-                        let [xi, yi, zi] = cache.sphere(i);
-                        for j in kb.start..kb.end {
-                            let [xj, yj, zj] = cache.sphere(j);
-                            let r = self.sr[i] + self.sr[j];
-                            let hit = any!(|l| dist2([xi[l], yi[l], zi[l]], [xj[l], yj[l], zj[l]]) < r * r);
-                            if hit {
-                                return true;
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        false
-    }
-
-    #[inline(always)]
-    fn fill_clusters_lanes(&self, poses: &LanePoses<LANES>, g: usize, cache: &mut LaneCache) {
-        if cache.groups_done & (1 << g) != 0 {
-            return;
-        }
-        cache.groups_done |= 1 << g;
-        let group = &self.groups[g];
-        for c in group.clusters.0..group.clusters.1 {
-            cache.set_cluster(c, transform_lanes(poses, group.frame, self.clusters[c].center));
-        }
-    }
-
-    #[inline(always)]
-    fn fill_spheres_lanes(&self, poses: &LanePoses<LANES>, g: usize, c: usize, cache: &mut LaneCache) {
-        if cache.clusters_done & (1 << c) != 0 {
-            return;
-        }
-        cache.clusters_done |= 1 << c;
-        let frame = self.groups[g].frame;
-        let cl = &self.clusters[c];
-        let (r, t) = (&poses.r[frame], &poses.p[frame]);
-        for k in cl.start..cl.end {
-            let (x, y, z) = (self.sx[k], self.sy[k], self.sz[k]);
-            // Same expression order as `fill_spheres`: identical results per lane.
-            cache.set_sphere(
-                k,
-                [
-                    std::array::from_fn(|l| r[0][l] * x + r[1][l] * y + r[2][l] * z + t[0][l]),
-                    std::array::from_fn(|l| r[3][l] * x + r[4][l] * y + r[5][l] * z + t[1][l]),
-                    std::array::from_fn(|l| r[6][l] * x + r[7][l] * y + r[8][l] * z + t[2][l]),
-                ],
-            );
-        }
     }
 
     /// Every contact at `q` with its depth: the slow, exhaustive explanation of a verdict
