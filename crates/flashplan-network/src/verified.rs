@@ -32,7 +32,9 @@
 //! The deadline covers the whole answer; when it passes, the result is "no plan within the
 //! deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped (straight to the
 //! fallback) when less time is left than [`NETWORK_HEADROOM`] times the planner's running
-//! estimate of that stage's duration (inference and candidate checks): a network stage that
+//! estimate of that stage's duration (inference and candidate checks; an outlier counts at
+//! most twice the estimate, and an estimate that skipped the stage for [`ESTIMATE_LIFETIME`]
+//! is re-measured by the next query, so it cannot stick): a network stage that
 //! leaves the fallback too little time costs more fallback answers than it gives. Measured on
 //! 10,000 fresh queries (docs/PERFORMANCE.md): run whenever it could end in time, 9,301 solved
 //! vs RRT-Connect's 9,449 at a 0.5 ms deadline; with a headroom of 2, 9,618 vs 9,640 within
@@ -68,6 +70,24 @@ pub const INFEASIBLE_SCORE: f64 = 0.0;
 /// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s).
 pub const INFEASIBLE_BUDGET_S: f64 = 2e-4;
 
+/// The running estimate after a network stage that took `took`: 1/8 weight per answer, one
+/// answer counting at most twice the estimate (a thread preempted once, a page fault) so that a
+/// single outlier cannot push the estimate past the deadline's share.
+pub fn updated_estimate(estimate: Duration, took: Duration) -> Duration {
+    if estimate.is_zero() {
+        return took;
+    }
+    (estimate * 7 + took.min(estimate * 2)) / 8
+}
+
+/// How long an estimate that keeps the network stage skipped stays trusted: after that the next
+/// query runs the stage anyway and its duration replaces the estimate. Without it, an estimate
+/// learned in a slow phase of the machine (or from a slow first answer) skipped the stage for
+/// the planner's lifetime (seen once in a bench run: 39 % fallback answers instead of 7 %); a
+/// per-skip decay instead retried it every few queries where it genuinely does not fit (at a
+/// 0.5 ms deadline: 110 fewer solved of 10,000). One retry per second costs nothing measurable.
+pub const ESTIMATE_LIFETIME: Duration = Duration::from_secs(1);
+
 /// Stage names, in the order they run.
 pub const STAGES: [&str; 4] = ["straight_line", "network", "local_repair", "fallback"];
 
@@ -89,8 +109,11 @@ pub struct VerifiedPlanner {
     /// Early "predicted infeasible" answers (None: every query gets the whole deadline).
     pub infeasible_cutoff: Option<InfeasibleCutoff>,
     /// Running mean of the network stage's duration (start/goal checks, encoding, forward,
-    /// post-processing; 1/8 weight per new answer), zero until the first prediction.
+    /// post-processing, candidate checks; [`updated_estimate`]), zero until the first prediction.
     inference_estimate: Duration,
+    /// When the estimate last learned from a network stage ([`ESTIMATE_LIFETIME`]).
+    estimated_at: Option<Instant>,
+    estimate_lifetime: Duration,
 }
 
 impl VerifiedPlanner {
@@ -111,6 +134,8 @@ impl VerifiedPlanner {
             repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
             infeasible_cutoff: None,
             inference_estimate: Duration::ZERO,
+            estimated_at: None,
+            estimate_lifetime: ESTIMATE_LIFETIME,
         })
     }
 
@@ -123,7 +148,13 @@ impl VerifiedPlanner {
     /// Overrides that estimate (e.g. with a benchmark's figure before the first query); the
     /// planner goes on updating it.
     pub fn set_inference_estimate(&mut self, estimate: Duration) {
+        self.estimated_at = Some(Instant::now());
         self.inference_estimate = estimate;
+    }
+
+    /// Overrides [`ESTIMATE_LIFETIME`] (zero: a skip-worthy estimate is always re-measured).
+    pub fn set_estimate_lifetime(&mut self, lifetime: Duration) {
+        self.estimate_lifetime = lifetime;
     }
 
     /// Gives the fallback at most `budget_s` on queries whose feasibility score is below
@@ -255,7 +286,9 @@ impl QueryPlanner for VerifiedPlanner {
             let path = vec![*q_init, *q_goal];
             return Ok(finish_planned(result, stages, "straight_line", path, checker, request));
         }
-        if stages.remaining().is_none_or(|t| t < self.inference_estimate * NETWORK_HEADROOM) {
+        let stale = self.estimated_at.is_some_and(|at| at.elapsed() > self.estimate_lifetime);
+        let fits = stages.remaining().is_some_and(|t| t >= self.inference_estimate * NETWORK_HEADROOM);
+        if !fits && !(stale && stages.remaining().is_some()) {
             // Too late for the network stage to leave the fallback its share: the fallback
             // gets the time.
             let invalid = invalid_endpoint(checker, q_init, q_goal);
@@ -313,8 +346,9 @@ impl QueryPlanner for VerifiedPlanner {
         });
         stages.lap("network_check");
         let took = inference_start.elapsed();
-        self.inference_estimate =
-            if self.inference_estimate.is_zero() { took } else { (self.inference_estimate * 7 + took) / 8 };
+        // A stale estimate that would have skipped the stage is replaced by what it took.
+        self.inference_estimate = if fits { updated_estimate(self.inference_estimate, took) } else { took };
+        self.estimated_at = Some(Instant::now());
         if let Some((rank, c)) = valid {
             let stage = match (rank, c.candidate) {
                 (0, _) => "network",

@@ -340,14 +340,22 @@ fn the_network_is_skipped_when_its_inference_cannot_end_before_the_deadline() {
     assert_valid(&res, &checker, &q_init, &q_goal);
     assert_eq!(res.stage.as_deref(), Some("fallback"));
     assert!(res.stage_us.iter().any(|(name, _)| name == "network_skipped"), "{:?}", res.stage_us);
-    assert_eq!(planner.inference_estimate(), std::time::Duration::from_secs(3600), "no inference, no update");
+    let s = std::time::Duration::from_secs;
+    assert_eq!(planner.inference_estimate(), s(3600), "no inference, no update");
     // The stage must leave the fallback twice as long as it takes itself (NETWORK_HEADROOM =
     // 3): with the 30 s deadline, an estimate of 11 s skips it and one of 9 s does not.
     assert_eq!(flashplan_network::verified::NETWORK_HEADROOM, 3);
-    planner.set_inference_estimate(std::time::Duration::from_secs(11));
+    planner.set_inference_estimate(s(11));
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_eq!(res.stage.as_deref(), Some("fallback"));
-    planner.set_inference_estimate(std::time::Duration::from_secs(9));
+    // A stale estimate (older than the lifetime, here zero) is re-measured: the stage runs and
+    // what it took replaces the estimate, so a slow phase does not disable the stage for good.
+    planner.set_estimate_lifetime(std::time::Duration::ZERO);
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert!(planner.inference_estimate() < s(1), "replaced: {:?}", planner.inference_estimate());
+    planner.set_estimate_lifetime(flashplan_network::verified::ESTIMATE_LIFETIME);
+    planner.set_inference_estimate(s(9));
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_eq!(res.stage.as_deref(), Some("network"));
     assert!(planner.inference_estimate() < std::time::Duration::from_secs(9), "updated by the stage's duration");
@@ -469,4 +477,14 @@ fn detours_the_probe_marks_are_skipped_and_the_next_valid_one_is_the_plan() {
     assert_eq!(res.path, flashplan_network::detours::path(&r, &q_init, &q_goal, &rows[1]));
     // Ranked after the skipped row: still reported as a detour behind the first candidate.
     assert_eq!(res.stage.as_deref(), Some("network_detour"));
+}
+
+#[test]
+fn one_slow_network_stage_moves_the_estimate_by_at_most_an_eighth() {
+    use flashplan_network::verified::updated_estimate;
+    let us = std::time::Duration::from_micros;
+    assert_eq!(updated_estimate(us(0), us(700)), us(700), "the first answer sets it");
+    assert_eq!(updated_estimate(us(200), us(280)), us(210), "1/8 weight per answer");
+    // A 5 ms hiccup counts as twice the estimate: 200 -> 225 us, not 800 us.
+    assert_eq!(updated_estimate(us(200), us(5000)), us(225));
 }
