@@ -288,7 +288,8 @@ impl QueryPlanner for VerifiedPlanner {
         }
         let stale = self.estimated_at.is_some_and(|at| at.elapsed() > self.estimate_lifetime);
         let fits = stages.remaining().is_some_and(|t| t >= self.inference_estimate * NETWORK_HEADROOM);
-        if !fits && !(stale && stages.remaining().is_some()) {
+        let run_network = fits || (stale && stages.remaining().is_some());
+        if !run_network {
             // Too late for the network stage to leave the fallback its share: the fallback
             // gets the time.
             let invalid = invalid_endpoint(checker, q_init, q_goal);
