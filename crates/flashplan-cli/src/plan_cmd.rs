@@ -201,7 +201,8 @@ pub struct BenchPlannersArgs {
 }
 
 pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
-    let names: Vec<String> = if args.planners == "all" {
+    let all = args.planners == "all";
+    let names: Vec<String> = if all {
         PAPER_PLANNERS.iter().chain(&["flashplan"]).map(|s| s.to_string()).collect()
     } else {
         args.planners.split(',').map(|s| s.trim().to_string()).collect()
@@ -211,14 +212,23 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     }
     let term = termination(args.time_limit, None)?;
     let robot = args.robot.load()?;
+    // Every planner is built before any runs, so a model that does not fit the robot is
+    // reported at once, not after the others' minutes of work. `all` leaves such a model out.
+    let mut planners = Vec::new();
+    for name in names {
+        match make_planner(&name, &args.learned, &robot) {
+            Ok(planner) => planners.push((name, planner)),
+            Err(e) if all && name == "flashplan" => eprintln!("note: `all` runs without flashplan here: {e}"),
+            Err(e) => return Err(e),
+        }
+    }
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let checkers = checkers_per_query(&robot, &file)?;
     let mut latency = String::from("planner,id,success,planning_time_us,path_length,validity_checks\n");
     let mut groups = Vec::new();
     let mut summary = String::from("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us\n");
-    for name in &names {
-        let mut planner = make_planner(name, &args.learned, &robot)?;
+    for (name, planner) in &mut planners {
         let bar = progress_bar(file.queries.len() as u64, name);
         let mut times = Vec::new();
         for (k, (q, checker)) in file.queries.iter().zip(&checkers).enumerate() {

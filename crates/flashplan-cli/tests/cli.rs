@@ -701,3 +701,22 @@ fn train_eval_and_plan_with_the_learned_planner() {
         &["trained for end effector `catcher`"],
     );
 }
+
+#[test]
+fn bench_planners_all_with_another_end_effector_runs_without_the_catcher_model() {
+    let queries = dev_subset(2, "bench_hand_q.json");
+    let dir = tmp("bench_hand");
+    let args = ["bench", "planners", "--queries", &queries, "--time-limit", "0.05", "--end-effector", "hand"];
+    let out = flashplan(&[&args[..], &["--planners", "all", "--out", dir.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("without flashplan"));
+    let summary = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    assert_eq!(summary.lines().count(), 1 + 8, "the paper's eight planners: {summary}");
+    assert!(!summary.contains("flashplan"));
+    // Asked for by name, the mismatch is an error before any planner runs.
+    let named = tmp("bench_hand_named");
+    let out =
+        flashplan(&[&args[..], &["--planners", "rrtconnect,flashplan", "--out", named.to_str().unwrap()]].concat());
+    assert_clear_error(&out, &["trained for end effector `catcher`"]);
+    assert!(!named.join("summary.csv").exists());
+}
