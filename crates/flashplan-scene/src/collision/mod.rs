@@ -108,8 +108,8 @@ pub struct CollisionChecker {
 type SphereCache = Cache<f64>;
 
 /// World positions of cluster centres and robot spheres, one `T` per coordinate (`f64` for one
-/// configuration, `[f64; LANES]` for a batch). Left uninitialized: a check runs ~10^5 times per
-/// planning second, and zeroing the 2-9 KB cost several percent of it; an entry is only read
+/// configuration, `[f32; LANES]` for a batch). Left uninitialized: a check runs ~10^5 times per
+/// planning second, and zeroing the 2-5 KB cost several percent of it; an entry is only read
 /// after it was written (the `fill_*` functions test and set the `*_done` bits first), which
 /// the readers assert in debug builds.
 struct Cache<T: Copy> {
@@ -136,6 +136,22 @@ impl<T: Copy> Cache<T> {
             #[cfg(debug_assertions)]
             written: (0, 0),
         }
+    }
+
+    /// Marks group `g`'s cluster centres as being filled; false if they already were.
+    #[inline(always)]
+    fn claim_group(&mut self, g: usize) -> bool {
+        let fresh = self.groups_done & (1 << g) == 0;
+        self.groups_done |= 1 << g;
+        fresh
+    }
+
+    /// Marks cluster `c`'s spheres as being filled; false if they already were.
+    #[inline(always)]
+    fn claim_cluster(&mut self, c: usize) -> bool {
+        let fresh = self.clusters_done & (1 << c) == 0;
+        self.clusters_done |= 1 << c;
+        fresh
     }
 
     #[inline(always)]
@@ -420,10 +436,9 @@ impl CollisionChecker {
 
     #[inline(always)]
     fn fill_clusters(&self, poses: &FramePoses, g: usize, cache: &mut SphereCache) {
-        if cache.groups_done & (1 << g) != 0 {
+        if !cache.claim_group(g) {
             return;
         }
-        cache.groups_done |= 1 << g;
         let group = &self.groups[g];
         for c in group.clusters.0..group.clusters.1 {
             cache.set_cluster(c, transform(poses, group.frame, self.clusters[c].center));
@@ -432,10 +447,9 @@ impl CollisionChecker {
 
     #[inline(always)]
     fn fill_spheres(&self, poses: &FramePoses, g: usize, c: usize, cache: &mut SphereCache) {
-        if cache.clusters_done & (1 << c) != 0 {
+        if !cache.claim_cluster(c) {
             return;
         }
-        cache.clusters_done |= 1 << c;
         let frame = self.groups[g].frame;
         let r = &poses.rotations[frame];
         let p = &poses.positions[frame];

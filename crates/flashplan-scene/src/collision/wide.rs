@@ -281,10 +281,9 @@ impl CollisionChecker {
 
     #[inline(always)]
     fn fill_clusters_wide(&self, poses: &WidePoses, g: usize, cache: &mut LaneCache) {
-        if cache.groups_done & (1 << g) != 0 {
+        if !cache.claim_group(g) {
             return;
         }
-        cache.groups_done |= 1 << g;
         let group = &self.groups[g];
         for c in group.clusters.0..group.clusters.1 {
             cache.set_cluster(c, transform(poses, group.frame, self.wide.cluster_center[c]));
@@ -293,10 +292,9 @@ impl CollisionChecker {
 
     #[inline(always)]
     fn fill_spheres_wide(&self, poses: &WidePoses, g: usize, c: usize, cache: &mut LaneCache) {
-        if cache.clusters_done & (1 << c) != 0 {
+        if !cache.claim_cluster(c) {
             return;
         }
-        cache.clusters_done |= 1 << c;
         let w = &self.wide;
         let frame = self.groups[g].frame;
         for k in self.clusters[c].start..self.clusters[c].end {
