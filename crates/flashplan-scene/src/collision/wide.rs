@@ -2,10 +2,11 @@
 //! VAMP checks), with the exact f64 check of [`CollisionChecker::is_collision_free`] deciding
 //! the rare lanes that come within [`BAND`] of a contact, so the verdicts are the f64 check's.
 //!
-//! Why exact: f32 kinematics are off by ~1e-6 m (7 chained frames; tested below against the f64
-//! frames), so a sphere whose f32 distance to an obstacle clears its radius by more than
-//! [`BAND`] = 1e-4 m clears it in f64 too, and one that penetrates by more than [`BAND`]
-//! penetrates in f64 too. Only a lane with a distance inside the band is re-checked in f64.
+//! Why exact: f32 sphere centres are off by less than 1e-6 m (7 chained frames; tested below
+//! against the f64 ones) and the f32 box bounds, floor and radii by less than 1e-7 m, so a
+//! sphere whose f32 distance to an obstacle clears its radius by more than [`BAND`] = 1e-4 m
+//! clears it in f64 too, and one that penetrates by more than [`BAND`] penetrates in f64 too.
+//! Only a lane with a distance inside the band is re-checked in f64.
 use std::mem::MaybeUninit;
 
 use flashplan_robot::kinematics::{forward_kinematics, forward_kinematics_lanes_of, FramePoses, LanePosesOf};
@@ -17,16 +18,16 @@ use super::{Cache, CollisionChecker, MAX_GROUPS};
 pub const LANES: usize = 8;
 
 /// Half-width (m) of the band around contact where the f32 verdict defers to the f64 check:
-/// 100x the f32 kinematics' error bound, ~1e-4 of a sphere's radius in volume.
+/// 100x the f32 sphere centres' error bound; thin enough that few lanes land in it.
 const BAND: f64 = 1e-4;
 
 type Lanes = [f32; LANES];
 type LaneCache = Cache<Lanes>;
 type WidePoses = LanePosesOf<f32, LANES>;
 
-/// The checker's tables in f32. Radii are stored as the squared thresholds of the three-way
-/// test: `hit` (distance below radius - BAND: in contact in f64 too) and `near` (below
-/// radius + BAND: possibly in contact); bounding radii only as `near`.
+/// The checker's tables in f32. Sphere radii are stored as the two thresholds of the three-way
+/// test: `r_hit` (a distance below radius - BAND is a contact in f64 too) and `r_near` (below
+/// radius + BAND: possibly one); cluster bounds as the squared `near` threshold.
 #[derive(Debug, Clone, Default)]
 pub(super) struct WideTables {
     sx: Vec<f32>,
