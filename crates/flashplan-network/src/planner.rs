@@ -129,6 +129,19 @@ pub fn post_process_with(
     q_goal: &JointVector,
     choice: &Choice,
 ) -> Trajectory {
+    post_process_candidates(robot, raw, q_init, q_goal, choice, Candidates::All)
+}
+
+/// [`post_process_with`] building only what `candidates` asks for: with
+/// [`Candidates::Chosen`] the chosen candidate (same as with `All`) and no alternatives.
+pub fn post_process_candidates(
+    robot: &RobotModel,
+    raw: &RawOutput,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    choice: &Choice,
+    wanted: Candidates,
+) -> Trajectory {
     let n = raw.s.len();
     let hypotheses = raw.q.len() / (n * DOF);
     let straight = raw.choice.len() == hypotheses + 1;
@@ -166,14 +179,19 @@ pub fn post_process_with(
         }
     };
     // The raw goal error is the best-scored hypothesis's own last point, before pinning.
-    let mut raw_goal_error = None;
+    let raw_goal_error = candidates.iter().find(|c| matches!(c, Candidate::Hypothesis(_))).map(|&c| {
+        let last = points(c)[n - 1];
+        last.iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt()
+    });
+    if wanted == Candidates::Chosen {
+        // The ~20 paths of a detour library model cost ~10 us to build; the chosen one is all
+        // the plain planner executes.
+        candidates.truncate(1);
+    }
     let mut pinned: Vec<CandidatePath> = candidates
         .into_iter()
         .map(|candidate| {
             let mut q = points(candidate);
-            if matches!(candidate, Candidate::Hypothesis(_)) && raw_goal_error.is_none() {
-                raw_goal_error = Some(q[n - 1].iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt());
-            }
             q[0] = *q_init;
             q[n - 1] = *q_goal;
             let s = match candidate {
@@ -222,8 +240,8 @@ pub enum Candidates {
     /// alternatives (the verified planner, `flashplan eval`).
     All,
     /// What picking the chosen one needs: where the straight line is chosen, the detour probe
-    /// and head (which only order the detours) are skipped, and the alternatives hold no
-    /// detours. The chosen candidate is the same as with [`Candidates::All`].
+    /// and head (which only order the detours) are skipped, and no alternatives are built. The
+    /// chosen candidate (and the raw goal error) are the same as with [`Candidates::All`].
     Chosen,
 }
 
@@ -416,7 +434,7 @@ fn predict_with(
         encode_probe(robot, net.config(), checker, q_init, q_goal, probe);
         net.detour_scores(probe, ws, raw);
     }
-    Ok(post_process_with(robot, raw, q_init, q_goal, choice))
+    Ok(post_process_candidates(robot, raw, q_init, q_goal, choice, candidates))
 }
 
 /// `InvalidStart` or `InvalidGoal` when that end of the query is out of limits or in collision.

@@ -754,19 +754,16 @@ fn scoring_only_the_chosen_candidate_picks_what_scoring_all_does() {
         planner.set_candidates(Candidates::Chosen);
         let chosen = planner.predict(&checker, &s.q_init, &s.q_goal).unwrap();
         assert_eq!((chosen.candidate, &chosen.q, &chosen.s), (all.candidate, &all.q, &all.s));
-        assert_eq!(chosen.feasibility, all.feasibility);
+        assert_eq!((chosen.feasibility, chosen.raw_goal_error), (all.feasibility, all.raw_goal_error));
         let detours = |t: &flashplan_network::Trajectory| {
             t.alternatives.iter().filter(|c| matches!(c.candidate, Candidate::Detour(_))).count()
         };
         assert!(detours(&all) > 0, "every prediction of a library model lists detours");
+        assert!(chosen.alternatives.is_empty(), "only the chosen candidate is built");
         if all.candidate == Candidate::StraightLine {
             line += 1;
-            assert_eq!(detours(&chosen), 0, "the line chosen: no detour scored");
         } else {
             other += 1;
-            let kinds =
-                |t: &flashplan_network::Trajectory| t.alternatives.iter().map(|c| c.candidate).collect::<Vec<_>>();
-            assert_eq!(kinds(&chosen), kinds(&all), "the line not chosen: every candidate scored");
         }
     }
     assert!(line > 0 && other > 0, "both cases exercised ({line} line, {other} other)");
