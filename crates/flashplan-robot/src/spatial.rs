@@ -84,16 +84,7 @@ mod tests {
 /// matters because the 7 joint angles' trigonometry dominates forward kinematics.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
-    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2; // the f64 nearest pi/2
-    const PI_2_LO: f64 = 6.123_233_995_736_766e-17; // pi/2 - PI_2_HI
-                                                    // Round to nearest with the 1.5 * 2^52 trick: `f64::round` is a library call on baseline
-                                                    // x86-64, and the quadrant is then read from the low mantissa bits without a branch.
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let shifted = x * FRAC_2_PI + MAGIC;
-    let quadrant = shifted.to_bits() as i64;
-    let k = shifted - MAGIC;
-    let r = (x - k * PI_2_HI) - k * PI_2_LO;
+    let (r, quadrant) = reduce_by_half_pi(x);
     let r2 = r * r;
     // Horner forms of the Taylor series of sin(r)/r and cos(r).
     let s = r
@@ -112,34 +103,45 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
                         + r2 * (-1.0 / 3_628_800.0
                             + r2 * (1.0 / 479_001_600.0
                                 + r2 * (-1.0 / 87_178_291_200.0 + r2 * (1.0 / 20_922_789_888_000.0))))))));
-    let odd = quadrant & 1 != 0;
-    let sin_sign = 1.0 - 2.0 * ((quadrant >> 1) & 1) as f64;
-    let cos_sign = 1.0 - 2.0 * (((quadrant + 1) >> 1) & 1) as f64;
-    let (sv, cv) = if odd { (c, s) } else { (s, c) };
-    (sin_sign * sv, cos_sign * cv)
+    let (swap, sin_negative, cos_negative) = quadrant_signs(quadrant);
+    let (sv, cv) = if swap { (c, s) } else { (s, c) };
+    (if sin_negative { -sv } else { sv }, if cos_negative { -cv } else { cv })
 }
 
 /// [`sin_cos`] to f32 precision (~1e-7): the same reduction by pi/2 in f64, then shorter
 /// polynomials in f32 (degree 9/10 on [-pi/4, pi/4]), for kinematics run in f32 lanes.
 #[inline(always)]
 pub fn sin_cos_f32(x: f64) -> (f32, f32) {
-    const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
-    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2;
-    const PI_2_LO: f64 = 6.123_233_995_736_766e-17;
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let shifted = x * FRAC_2_PI + MAGIC;
-    let quadrant = shifted.to_bits() as i64;
-    let k = shifted - MAGIC;
-    let r = ((x - k * PI_2_HI) - k * PI_2_LO) as f32;
+    let (r, quadrant) = reduce_by_half_pi(x);
+    let r = r as f32;
     let r2 = r * r;
     let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (1.0 / 362_880.0)))));
     let c =
         1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
-    let odd = quadrant & 1 != 0;
-    let sin_sign = 1.0 - 2.0 * ((quadrant >> 1) & 1) as f32;
-    let cos_sign = 1.0 - 2.0 * (((quadrant + 1) >> 1) & 1) as f32;
-    let (sv, cv) = if odd { (c, s) } else { (s, c) };
-    (sin_sign * sv, cos_sign * cv)
+    let (swap, sin_negative, cos_negative) = quadrant_signs(quadrant);
+    let (sv, cv) = if swap { (c, s) } else { (s, c) };
+    (if sin_negative { -sv } else { sv }, if cos_negative { -cv } else { cv })
+}
+
+/// x = r + k pi/2 with |r| <= pi/4, and the quadrant k (two-part Cody-Waite constant).
+#[inline(always)]
+fn reduce_by_half_pi(x: f64) -> (f64, i64) {
+    const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
+    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2; // the f64 nearest pi/2
+    const PI_2_LO: f64 = 6.123_233_995_736_766e-17; // pi/2 - PI_2_HI
+                                                    // Round to nearest with the 1.5 * 2^52 trick: `f64::round` is a library call on baseline
+                                                    // x86-64, and the quadrant is then read from the low mantissa bits without a branch.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let shifted = x * FRAC_2_PI + MAGIC;
+    let quadrant = shifted.to_bits() as i64;
+    let k = shifted - MAGIC;
+    ((x - k * PI_2_HI) - k * PI_2_LO, quadrant)
+}
+
+/// For quadrant k: whether sin and cos of r swap, and whether each result is negated.
+#[inline(always)]
+fn quadrant_signs(quadrant: i64) -> (bool, bool, bool) {
+    (quadrant & 1 != 0, (quadrant >> 1) & 1 != 0, ((quadrant + 1) >> 1) & 1 != 0)
 }
 
 #[cfg(test)]
