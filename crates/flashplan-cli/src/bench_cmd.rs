@@ -10,7 +10,7 @@ use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::model::joint_vector;
 use flashplan_robot::{JointVector, RobotModel};
-use flashplan_scene::{CollisionChecker, QueryFile, Scene};
+use flashplan_scene::{CollisionChecker, QueryFile, Scene, LANES};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{json, Value};
@@ -248,6 +248,9 @@ fn collision(args: CollisionBenchArgs) -> Result<(), String> {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let mut checker = CollisionChecker::new(&model, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
     let (mut valid_times, mut invalid_times, mut motion_valid, mut motion_invalid) = (vec![], vec![], vec![], vec![]);
+    // Batches of LANES collision-free configurations (a batch that finds nothing runs every
+    // test): the batch check, and is_valid on the same LANES configurations.
+    let (mut batch_times, mut scalar_times) = (vec![], vec![]);
     for q in &file.queries {
         checker.set_scene(&q.scene(file.floor_z));
         let mut configs = vec![q.q_init, q.q_goal];
@@ -267,6 +270,15 @@ fn collision(args: CollisionBenchArgs) -> Result<(), String> {
                 invalid_times.push(t)
             }
         }
+        let free: Vec<JointVector> = configs.iter().copied().filter(|c| checker.is_valid(c)).collect();
+        let batches: Vec<[JointVector; LANES]> =
+            free.chunks_exact(LANES).map(|c| std::array::from_fn(|l| c[l])).collect();
+        batch_times.extend(per_input_ns(&batches, 20, |b| {
+            black_box(checker.any_collision(black_box(b)));
+        }));
+        scalar_times.extend(per_input_ns(&batches, 20, |b| {
+            black_box(b.iter().all(|c| checker.is_valid(black_box(c))));
+        }));
         let line = [(q.q_init, q.q_goal)];
         let t = per_input_ns(&line, 2, |(a, b)| {
             black_box(checker.is_motion_valid(black_box(a), b));
@@ -287,6 +299,9 @@ fn collision(args: CollisionBenchArgs) -> Result<(), String> {
         "is_valid_invalid_configs": summarize(invalid_times),
         "is_motion_valid_valid_lines": summarize(motion_valid),
         "is_motion_valid_invalid_lines": summarize(motion_invalid),
+        "batch_lanes": LANES,
+        "any_collision_free_batch": summarize(batch_times),
+        "is_valid_on_the_same_batch": summarize(scalar_times),
     });
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }

@@ -80,23 +80,71 @@ impl WideTables {
     }
 }
 
-/// One lane bit per lane where `cond` holds (a loop the compiler turns into one compare).
-macro_rules! lane_mask {
-    (|$l:ident| $cond:expr) => {{
+/// How a lane comparison becomes a bit mask (bit l for lane l). LLVM turns a loop over the
+/// lanes into per-lane extracts (~20 instructions a mask, as costly as the distance test before
+/// it), so the AVX2 build uses one compare and one movemask.
+trait LaneMask: Copy {
+    /// The lanes where `v[l] < threshold`.
+    fn below(self, v: &Lanes, threshold: f32) -> u32;
+}
+
+/// Any CPU: a loop over the lanes.
+#[derive(Clone, Copy)]
+struct Portable;
+
+impl LaneMask for Portable {
+    #[inline(always)]
+    fn below(self, v: &Lanes, threshold: f32) -> u32 {
         let mut mask = 0u32;
-        for $l in 0..LANES {
-            mask |= ($cond as u32) << $l;
+        for (l, x) in v.iter().enumerate() {
+            mask |= ((*x < threshold) as u32) << l;
         }
         mask
+    }
+}
+
+/// Proof that the CPU has AVX2: made only by [`Avx2::detect`].
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Avx2(());
+
+#[cfg(target_arch = "x86_64")]
+impl Avx2 {
+    fn detect() -> Option<Avx2> {
+        std::arch::is_x86_feature_detected!("avx2").then_some(Avx2(()))
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl LaneMask for Avx2 {
+    #[inline(always)]
+    fn below(self, v: &Lanes, threshold: f32) -> u32 {
+        use std::arch::x86_64::{_mm256_cmp_ps, _mm256_loadu_ps, _mm256_movemask_ps, _mm256_set1_ps, _CMP_LT_OQ};
+        const _: () = assert!(LANES == 8, "one AVX register of f32 lanes");
+        // SAFETY: an `Avx2` exists only where the CPU has AVX2; `v` holds 8 f32.
+        unsafe {
+            let below = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_loadu_ps(v.as_ptr()), _mm256_set1_ps(threshold));
+            _mm256_movemask_ps(below) as u32
+        }
+    }
+}
+
+/// The lanes where `value(l) < threshold`: the values as one lane array, then one mask.
+macro_rules! lanes_below {
+    ($mask:expr, |$l:ident| $value:expr, $threshold:expr) => {{
+        let mut values = [0.0f32; LANES];
+        for $l in 0..LANES {
+            values[$l] = $value;
+        }
+        $mask.below(&values, $threshold)
     }};
 }
 
 /// Sure hit, or where f32 cannot tell: a three-way sphere test over the lanes.
 #[inline(always)]
-fn classify(d2: &Lanes, hit: f32, near: f32) -> (u32, u32) {
+fn classify(m: impl LaneMask, d2: &Lanes, hit: f32, near: f32) -> (u32, u32) {
     let hit2 = if hit > 0.0 { hit * hit } else { -1.0 };
-    let near2 = near * near;
-    (lane_mask!(|l| d2[l] < hit2), lane_mask!(|l| d2[l] < near2))
+    (m.below(d2, hit2), m.below(d2, near * near))
 }
 
 // Plain index loops below, not `array::from_fn`: its closures were left as calls in the AVX2
@@ -139,26 +187,24 @@ impl CollisionChecker {
     /// batch (e.g. two 4-point paths) stops as soon as each has its answer.
     pub fn collisions_until(&self, qs: &[JointVector; LANES], done: impl Fn(u32) -> bool) -> u32 {
         #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
-                return unsafe { self.collisions_avx2(qs, done) };
-            }
+        if let Some(avx2) = Avx2::detect() {
+            // SAFETY: the CPU supports AVX2 (an `Avx2` proves it).
+            return unsafe { self.collisions_avx2(avx2, qs, done) };
         }
-        self.collisions_wide(qs, done)
+        self.collisions_wide(Portable, qs, done)
     }
 
     /// The kinematics and the sphere stage compiled for AVX2: one register per 8 lanes.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn collisions_avx2(&self, qs: &[JointVector; LANES], done: impl Fn(u32) -> bool) -> u32 {
-        self.collisions_wide(qs, done)
+    unsafe fn collisions_avx2(&self, avx2: Avx2, qs: &[JointVector; LANES], done: impl Fn(u32) -> bool) -> u32 {
+        self.collisions_wide(avx2, qs, done)
     }
 
     #[inline(always)]
-    fn collisions_wide(&self, qs: &[JointVector; LANES], done: impl Fn(u32) -> bool) -> u32 {
+    fn collisions_wide(&self, m: impl LaneMask, qs: &[JointVector; LANES], done: impl Fn(u32) -> bool) -> u32 {
         let poses = forward_kinematics_lanes_of::<f32, LANES>(&self.robot, qs);
-        let (mut found, unsure) = self.wide_verdict(&poses, &done);
+        let (mut found, unsure) = self.wide_verdict(m, &poses, &done);
         for l in 0..LANES {
             if done(found) {
                 break;
@@ -178,7 +224,7 @@ impl CollisionChecker {
     /// the boxes and the self-collision pairs, until `done(sure hits)`. Returns the lanes with a
     /// sure hit and the other lanes that came within [`BAND`] of a contact.
     #[inline(always)]
-    fn wide_verdict(&self, poses: &WidePoses, done: &impl Fn(u32) -> bool) -> (u32, u32) {
+    fn wide_verdict(&self, m: impl LaneMask, poses: &WidePoses, done: &impl Fn(u32) -> bool) -> (u32, u32) {
         let w = &self.wide;
         let mut cache = LaneCache::new();
         let cache = &mut cache;
@@ -195,28 +241,28 @@ impl CollisionChecker {
             let group = &self.groups[g];
             let [cx, cy, cz] = bound(g);
             let near = w.group_radius[g] + BAND as f32;
-            if group.check_floor && lane_mask!(|l| cz[l] - near < floor) != 0 {
+            if group.check_floor && lanes_below!(m, |l| cz[l] - near, floor) != 0 {
                 self.fill_clusters_wide(poses, g, cache);
                 for c in group.clusters.0..group.clusters.1 {
                     let cl = &self.clusters[c];
                     let cnear = cl.radius as f32 + BAND as f32;
-                    if lane_mask!(|l| cache.cluster(c)[2][l] - cnear < floor) == 0 {
+                    if lanes_below!(m, |l| cache.cluster(c)[2][l] - cnear, floor) == 0 {
                         continue;
                     }
                     self.fill_spheres_wide(poses, g, c, cache);
                     for k in cl.start..cl.end {
                         let [_, _, z] = cache.sphere(k);
-                        found |= lane_mask!(|l| z[l] - w.r_hit[k] < floor);
+                        found |= lanes_below!(m, |l| z[l] - w.r_hit[k], floor);
                         if found != 0 && done(found) {
                             return (found, 0);
                         }
-                        unsure |= lane_mask!(|l| z[l] - w.r_near[k] < floor);
+                        unsure |= lanes_below!(m, |l| z[l] - w.r_near[k], floor);
                     }
                 }
             }
             let near2 = near * near;
             for b in 0..n_boxes {
-                if lane_mask!(|l| w.box_distance_squared(b, cx[l], cy[l], cz[l]) < near2) == 0 {
+                if lanes_below!(m, |l| w.box_distance_squared(b, cx[l], cy[l], cz[l]), near2) == 0 {
                     continue;
                 }
                 self.fill_clusters_wide(poses, g, cache);
@@ -224,7 +270,7 @@ impl CollisionChecker {
                     let cl = &self.clusters[c];
                     let [x, y, z] = cache.cluster(c);
                     let cnear2 = w.cluster_near2[c];
-                    if lane_mask!(|l| w.box_distance_squared(b, x[l], y[l], z[l]) < cnear2) == 0 {
+                    if lanes_below!(m, |l| w.box_distance_squared(b, x[l], y[l], z[l]), cnear2) == 0 {
                         continue;
                     }
                     self.fill_spheres_wide(poses, g, c, cache);
@@ -234,7 +280,7 @@ impl CollisionChecker {
                         for l in 0..LANES {
                             d2[l] = w.box_distance_squared(b, x[l], y[l], z[l]);
                         }
-                        let (hit, near) = classify(&d2, w.r_hit[k], w.r_near[k]);
+                        let (hit, near) = classify(m, &d2, w.r_hit[k], w.r_near[k]);
                         found |= hit;
                         if hit != 0 && done(found) {
                             return (found, 0);
@@ -246,7 +292,7 @@ impl CollisionChecker {
         }
         for &(a, b) in &self.self_pairs {
             let near = w.group_radius[a] + w.group_radius[b] + BAND as f32;
-            if lane_mask!(|l| dist2_lanes(bound(a), bound(b))[l] < near * near) == 0 {
+            if m.below(&dist2_lanes(bound(a), bound(b)), near * near) == 0 {
                 continue;
             }
             self.fill_clusters_wide(poses, a, cache);
@@ -256,7 +302,7 @@ impl CollisionChecker {
                 for cb in gb.clusters.0..gb.clusters.1 {
                     let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
                     let near = (ka.radius + kb.radius + BAND) as f32;
-                    if lane_mask!(|l| dist2_lanes(&cache.cluster(ca), &cache.cluster(cb))[l] < near * near) == 0 {
+                    if m.below(&dist2_lanes(&cache.cluster(ca), &cache.cluster(cb)), near * near) == 0 {
                         continue;
                     }
                     self.fill_spheres_wide(poses, a, ca, cache);
@@ -266,7 +312,7 @@ impl CollisionChecker {
                         for j in kb.start..kb.end {
                             let r = self.sr[i] + self.sr[j];
                             let (hit, near) =
-                                classify(&dist2_lanes(&si, &cache.sphere(j)), (r - BAND) as f32, (r + BAND) as f32);
+                                classify(m, &dist2_lanes(&si, &cache.sphere(j)), (r - BAND) as f32, (r + BAND) as f32);
                             found |= hit;
                             if hit != 0 && done(found) {
                                 return (found, 0);
@@ -386,7 +432,8 @@ mod tests {
         }
         for q in &boundary {
             let batch = [*q; LANES];
-            let (_, deferred) = c.wide_verdict(&forward_kinematics_lanes_of::<f32, LANES>(&robot, &batch), &|_| false);
+            let (_, deferred) =
+                c.wide_verdict(Portable, &forward_kinematics_lanes_of::<f32, LANES>(&robot, &batch), &|_| false);
             unsure += (deferred != 0) as usize;
             disagreements += (c.any_collision(&batch) == c.is_valid(q)) as usize;
         }
@@ -408,6 +455,8 @@ mod tests {
             assert_eq!(c.any_collision(&qs), qs.iter().any(|q| !c.is_valid(q)));
             let exact = qs.iter().enumerate().fold(0u32, |m, (l, q)| m | ((!c.is_valid(q) as u32) << l));
             assert_eq!(c.collisions_until(&qs, |_| false), exact);
+            // The portable masks (CPUs without AVX2) give the same lanes.
+            assert_eq!(c.collisions_wide(Portable, &qs, |_| false), exact);
             // Stopping once each half has an answer keeps that answer.
             let halves = |m: u32| m & 0x0f != 0 && m & 0xf0 != 0;
             let found = c.collisions_until(&qs, halves);
