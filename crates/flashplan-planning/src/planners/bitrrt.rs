@@ -38,7 +38,7 @@ enum Step {
 
 fn extend(ctx: &mut PlanningContext, t: &mut CostTree, target: &JointVector, range: f64, rng: &mut ChaCha8Rng) -> Step {
     let near = t.tree.nearest(target);
-    let from = t.tree.states[near];
+    let from = *t.tree.state(near);
     let q = StateSpace::steer(&from, target, range);
     let d = StateSpace::distance(&from, &q);
     if !ctx.is_valid(&q) {
@@ -84,7 +84,7 @@ impl Planner for BiTrrt {
             let q_rand = ctx.space.sample_uniform(rng);
             let (a, b) = if from_start { (&mut start, &mut goal) } else { (&mut goal, &mut start) };
             if let Step::Advanced(id) | Step::Reached(id) = extend(ctx, a, &q_rand, range, rng) {
-                let target = a.tree.states[id];
+                let target = *a.tree.state(id);
                 loop {
                     match extend(ctx, b, &target, range, rng) {
                         Step::Advanced(_) if !term.out_of_time() => continue,

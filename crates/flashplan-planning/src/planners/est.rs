@@ -95,7 +95,7 @@ impl Planner for Est {
         while !term.should_stop(it) {
             it += 1;
             let chosen = density.select(rng);
-            let from = tree.states[chosen];
+            let from = *tree.state(chosen);
             let q_new = if unit(rng) < self.goal_bias { *q_goal } else { space.sample_near(&from, range, rng) };
             if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(&from, &q_new) {
                 continue;

@@ -50,8 +50,8 @@ enum Extend {
 
 fn extend(ctx: &mut PlanningContext, tree: &mut Tree, target: &JointVector, range: f64) -> Extend {
     let near = tree.nearest(target);
-    let q = StateSpace::steer(&tree.states[near], target, range);
-    if !ctx.is_valid(&q) || !ctx.is_motion_valid(&tree.states[near], &q) {
+    let q = StateSpace::steer(tree.state(near), target, range);
+    if !ctx.is_valid(&q) || !ctx.is_motion_valid(tree.state(near), &q) {
         return Extend::Trapped;
     }
     let id = tree.add(q, near);
@@ -92,7 +92,7 @@ impl Planner for RrtConnect {
                 Extend::Advanced(id) | Extend::Reached(id) => Some(id),
             };
             if let Some(new_a) = new_a {
-                let target = a.states[new_a];
+                let target = *a.state(new_a);
                 loop {
                     match extend(ctx, b, &target, range) {
                         Extend::Advanced(_) if !term.out_of_time() => continue,

@@ -58,15 +58,15 @@ impl Planner for RrtStar {
             it += 1;
             let target = ctx.space.sample_goal_biased(q_goal, self.goal_bias, rng);
             let nearest = tree.nearest(&target);
-            let q_new = StateSpace::steer(&tree.states[nearest], &target, range);
-            if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(&tree.states[nearest], &q_new) {
+            let q_new = StateSpace::steer(tree.state(nearest), &target, range);
+            if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(tree.state(nearest), &q_new) {
                 continue;
             }
             let n = tree.len() as f64 + 1.0;
             let radius = range.min(gamma * (n.ln() / n).powf(1.0 / d));
             let mut near = tree.near(&q_new, radius);
             // Choose parent: cheapest through-cost first, lazily motion-checked.
-            let through = |i: usize| cost[i] + StateSpace::distance(&tree.states[i], &q_new);
+            let through = |i: usize| cost[i] + StateSpace::distance(tree.state(i), &q_new);
             near.sort_by(|&a, &b| through(a).total_cmp(&through(b)));
             let mut parent = nearest;
             let mut parent_cost = through(nearest);
@@ -74,7 +74,7 @@ impl Planner for RrtStar {
                 if through(i) >= parent_cost {
                     break;
                 }
-                if i == nearest || ctx.is_motion_valid(&tree.states[i], &q_new) {
+                if i == nearest || ctx.is_motion_valid(tree.state(i), &q_new) {
                     parent = i;
                     parent_cost = through(i);
                     break;
@@ -89,8 +89,8 @@ impl Planner for RrtStar {
                 if i == parent {
                     continue;
                 }
-                let c = parent_cost + StateSpace::distance(&q_new, &tree.states[i]);
-                if c + 1e-12 < cost[i] && ctx.is_motion_valid(&q_new, &tree.states[i]) {
+                let c = parent_cost + StateSpace::distance(&q_new, tree.state(i));
+                if c + 1e-12 < cost[i] && ctx.is_motion_valid(&q_new, tree.state(i)) {
                     let old = tree.parents[i] as usize;
                     children[old].retain(|&k| k as usize != i);
                     tree.parents[i] = id as u32;

@@ -137,13 +137,13 @@ impl Planner for Trrt {
             it += 1;
             let target = ctx.space.sample_goal_biased(q_goal, self.goal_bias, rng);
             let near = tree.nearest(&target);
-            let q_new = StateSpace::steer(&tree.states[near], &target, range);
-            let d = StateSpace::distance(&tree.states[near], &q_new);
+            let q_new = StateSpace::steer(tree.state(near), &target, range);
+            let d = StateSpace::distance(tree.state(near), &q_new);
             if !ts.expansion_allowed(d, range) || !ctx.is_valid(&q_new) {
                 continue;
             }
             let c = state_cost(ctx, &q_new);
-            if !ts.accept(c, costs[near], d, rng) || !ctx.is_motion_valid(&tree.states[near], &q_new) {
+            if !ts.accept(c, costs[near], d, rng) || !ctx.is_motion_valid(tree.state(near), &q_new) {
                 continue;
             }
             let id = tree.add(q_new, near);
