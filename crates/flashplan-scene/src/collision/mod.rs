@@ -288,19 +288,23 @@ impl CollisionChecker {
                 (ga != usize::MAX && gb != usize::MAX).then_some((ga, gb))
             })
             .collect();
+        c.wide = WideTables::new(&c);
         c.set_scene(scene);
         Ok(c)
     }
 
     /// Replaces the obstacles (keeps the robot tables).
+    /// Reuses the tables' buffers: row labels and catch episodes set a scene per query.
     pub fn set_scene(&mut self, scene: &Scene) {
         for axis in 0..3 {
-            self.box_min[axis] = scene.boxes.iter().map(|b| b.min()[axis]).collect();
-            self.box_max[axis] = scene.boxes.iter().map(|b| b.max()[axis]).collect();
+            self.box_min[axis].clear();
+            self.box_min[axis].extend(scene.boxes.iter().map(|b| b.min()[axis]));
+            self.box_max[axis].clear();
+            self.box_max[axis].extend(scene.boxes.iter().map(|b| b.max()[axis]));
         }
         self.floor_z = scene.floor_z;
         self.boxes.clone_from(&scene.boxes);
-        self.wide = WideTables::new(self);
+        self.wide.set_obstacles(&self.box_min, &self.box_max, self.floor_z);
     }
 
     /// The obstacles of the current scene.

@@ -72,6 +72,17 @@ impl WideTables {
         }
     }
 
+    /// The obstacles of a new scene (the robot's tables stay).
+    pub(super) fn set_obstacles(&mut self, box_min: &[Vec<f64>; 3], box_max: &[Vec<f64>; 3], floor_z: f64) {
+        for axis in 0..3 {
+            self.box_min[axis].clear();
+            self.box_min[axis].extend(box_min[axis].iter().map(|&v| v as f32));
+            self.box_max[axis].clear();
+            self.box_max[axis].extend(box_max[axis].iter().map(|&v| v as f32));
+        }
+        self.floor_z = floor_z as f32;
+    }
+
     #[inline(always)]
     fn box_distance_squared(&self, b: usize, x: f32, y: f32, z: f32) -> f32 {
         let d = |axis: usize, v: f32| (self.box_min[axis][b] - v).max(v - self.box_max[axis][b]).max(0.0);
@@ -400,6 +411,26 @@ mod tests {
             }
         }
         assert!(worst < BAND / 100.0, "f32 sphere centres off by {worst} m");
+    }
+
+    /// A checker moved to another scene (its buffers reused) checks as one built for it.
+    #[test]
+    fn set_scene_replaces_the_obstacles_of_the_batch_check() {
+        let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+        let mut reused = checker(&robot);
+        let other = Scene::new(vec![AlignedBox { center: [0.4, 0.2, 0.5], size: [0.3, 0.3, 0.6] }], -0.05).unwrap();
+        reused.set_scene(&other);
+        let fresh = CollisionChecker::new(&robot, &other).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let mut differ_from_before = 0;
+        let before = checker(&robot);
+        for _ in 0..500 {
+            let qs: [JointVector; LANES] = std::array::from_fn(|_| random_q(&robot, &mut rng));
+            let exact = qs.iter().enumerate().fold(0u32, |m, (l, q)| m | ((!fresh.is_valid(q) as u32) << l));
+            assert_eq!(reused.collisions_until(&qs, |_| false), exact);
+            differ_from_before += (before.collisions_until(&qs, |_| false) != exact) as usize;
+        }
+        assert!(differ_from_before > 50, "the two scenes should give different verdicts ({differ_from_before})");
     }
 
     /// Configurations a hair from contact (bisected to 1e-12 of the boundary between a free and
