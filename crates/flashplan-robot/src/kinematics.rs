@@ -1,4 +1,6 @@
 //! Forward kinematics and the geometric Jacobian.
+use std::mem::MaybeUninit;
+
 use nalgebra::{Matrix3, Vector3};
 
 use crate::model::RobotModel;
@@ -93,17 +95,26 @@ pub fn forward_kinematics_lanes<const L: usize>(model: &RobotModel, qs: &[JointV
 
 /// [`forward_kinematics_lanes`] in the lane type `T` ([`LaneReal::sin_cos`], then every product
 /// and sum of the frame chain in `T`).
-// Index loops over lane-minor arrays are the point: they are what vectorizes.
-#[allow(clippy::needless_range_loop)]
 #[inline(always)]
 pub fn forward_kinematics_lanes_of<T: LaneReal, const L: usize>(
     model: &RobotModel,
     qs: &[JointVector; L],
 ) -> LanePosesOf<T, L> {
-    let mut out = LanePosesOf { r: [[[T::ZERO; L]; 9]; DOF + 1], p: [[[T::ZERO; L]; 3]; DOF + 1] };
-    for d in [0, 4, 8] {
-        out.r[0][d] = [T::ONE; L];
-    }
+    let mut out = MaybeUninit::uninit();
+    *forward_kinematics_lanes_into(model, qs, &mut out)
+}
+
+/// [`forward_kinematics_lanes_of`] written into `out` (left uninitialized by the caller): a
+/// batch collision check calls it ~10^5 times per planning second, and zeroing then copying
+/// the 3 KB of poses cost ~5 % of RRT-Connect's time.
+// Index loops over lane-minor arrays are the point: they are what vectorizes.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+pub fn forward_kinematics_lanes_into<'a, T: LaneReal, const L: usize>(
+    model: &RobotModel,
+    qs: &[JointVector; L],
+    out: &'a mut MaybeUninit<LanePosesOf<T, L>>,
+) -> &'a LanePosesOf<T, L> {
     // All trigonometry first: the polynomial evaluations are independent and overlap in the
     // pipeline, while the frame chain below is inherently serial.
     let mut sin = [[T::ZERO; L]; DOF];
@@ -115,52 +126,72 @@ pub fn forward_kinematics_lanes_of<T: LaneReal, const L: usize>(
             cos[i][l] = c;
         }
     }
-    for (i, j) in model.joints.iter().enumerate() {
-        let r = out.r[i];
-        let o = &j.origin;
-        let op = [T::from_f64(o.position.x), T::from_f64(o.position.y), T::from_f64(o.position.z)];
-        for row in 0..3 {
-            for l in 0..L {
-                out.p[i + 1][row][l] =
-                    r[3 * row][l] * op[0] + r[3 * row + 1][l] * op[1] + r[3 * row + 2][l] * op[2] + out.p[i][row][l];
-            }
+    let o = out.as_mut_ptr();
+    // SAFETY: only places are written through `o` (no reference to uninitialized data), frame
+    // i + 1 only after frame i, and frame i is read only once written; every element of every
+    // frame is written before `assume_init_ref`.
+    unsafe {
+        (*o).r[0] = [[T::ZERO; L]; 9];
+        for d in [0, 4, 8] {
+            (*o).r[0][d] = [T::ONE; L];
         }
-        // A = R_parent * R_origin: a signed column permutation for the Panda's joints.
-        let mut a = [[T::ZERO; L]; 9];
-        match j.signed_permutation {
-            Some(perm) => {
-                for row in 0..3 {
-                    for (col, &(src, sign)) in perm.iter().enumerate() {
-                        let sign = T::from_f64(sign);
-                        for l in 0..L {
-                            a[3 * row + col][l] = r[3 * row + src][l] * sign;
+        (*o).p[0] = [[T::ZERO; L]; 3];
+        for (i, j) in model.joints.iter().enumerate() {
+            let r = (*o).r[i];
+            let parent_p = (*o).p[i];
+            let jo = &j.origin;
+            let op = [T::from_f64(jo.position.x), T::from_f64(jo.position.y), T::from_f64(jo.position.z)];
+            let mut p = [[T::ZERO; L]; 3];
+            for row in 0..3 {
+                for l in 0..L {
+                    p[row][l] = r[3 * row][l] * op[0]
+                        + r[3 * row + 1][l] * op[1]
+                        + r[3 * row + 2][l] * op[2]
+                        + parent_p[row][l];
+                }
+            }
+            (*o).p[i + 1] = p;
+            // A = R_parent * R_origin: a signed column permutation for the Panda's joints.
+            let mut a = [[T::ZERO; L]; 9];
+            match j.signed_permutation {
+                Some(perm) => {
+                    for row in 0..3 {
+                        for (col, &(src, sign)) in perm.iter().enumerate() {
+                            let sign = T::from_f64(sign);
+                            for l in 0..L {
+                                a[3 * row + col][l] = r[3 * row + src][l] * sign;
+                            }
+                        }
+                    }
+                }
+                None => {
+                    for row in 0..3 {
+                        for col in 0..3 {
+                            let (o0, o1, o2) = (jo.rotation[(0, col)], jo.rotation[(1, col)], jo.rotation[(2, col)]);
+                            let (o0, o1, o2) = (T::from_f64(o0), T::from_f64(o1), T::from_f64(o2));
+                            for l in 0..L {
+                                a[3 * row + col][l] =
+                                    r[3 * row][l] * o0 + r[3 * row + 1][l] * o1 + r[3 * row + 2][l] * o2;
+                            }
                         }
                     }
                 }
             }
-            None => {
-                for row in 0..3 {
-                    for col in 0..3 {
-                        let (o0, o1, o2) = (o.rotation[(0, col)], o.rotation[(1, col)], o.rotation[(2, col)]);
-                        let (o0, o1, o2) = (T::from_f64(o0), T::from_f64(o1), T::from_f64(o2));
-                        for l in 0..L {
-                            a[3 * row + col][l] = r[3 * row][l] * o0 + r[3 * row + 1][l] * o1 + r[3 * row + 2][l] * o2;
-                        }
-                    }
+            // R = A * Rz(q): column 0 = a0 c + a1 s, column 1 = a1 c - a0 s, column 2 = a2.
+            let mut rot = [[T::ZERO; L]; 9];
+            for row in 0..3 {
+                for l in 0..L {
+                    let (a0, a1) = (a[3 * row][l], a[3 * row + 1][l]);
+                    rot[3 * row][l] = a0 * cos[i][l] + a1 * sin[i][l];
+                    rot[3 * row + 1][l] = a1 * cos[i][l] - a0 * sin[i][l];
+                    rot[3 * row + 2][l] = a[3 * row + 2][l];
                 }
             }
+            (*o).r[i + 1] = rot;
         }
-        // R = A * Rz(q): column 0 = a0 c + a1 s, column 1 = a1 c - a0 s, column 2 = a2.
-        for row in 0..3 {
-            for l in 0..L {
-                let (a0, a1) = (a[3 * row][l], a[3 * row + 1][l]);
-                out.r[i + 1][3 * row][l] = a0 * cos[i][l] + a1 * sin[i][l];
-                out.r[i + 1][3 * row + 1][l] = a1 * cos[i][l] - a0 * sin[i][l];
-                out.r[i + 1][3 * row + 2][l] = a[3 * row + 2][l];
-            }
-        }
+        // `model.joints` has DOF entries: frames 0..=DOF are all written.
+        out.assume_init_ref()
     }
-    out
 }
 
 /// Fills `out` with the world pose of every moving frame at `q`.

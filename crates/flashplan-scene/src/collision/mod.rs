@@ -125,16 +125,19 @@ struct Cache<T: Copy> {
 }
 
 impl<T: Copy> Cache<T> {
+    #[inline(always)]
     fn new() -> Self {
-        Cache {
-            x: [MaybeUninit::uninit(); MAX_SPHERES],
-            y: [MaybeUninit::uninit(); MAX_SPHERES],
-            z: [MaybeUninit::uninit(); MAX_SPHERES],
-            cluster: [MaybeUninit::uninit(); MAX_CLUSTERS],
-            groups_done: 0,
-            clusters_done: 0,
+        let mut cache = MaybeUninit::<Self>::uninit();
+        let c = cache.as_mut_ptr();
+        // SAFETY: only the bit fields are written (through raw places); the position arrays are
+        // `MaybeUninit` and may stay uninitialized, so the whole is initialized after. Built this
+        // way because LLVM merged the arrays' undefined bytes into one 3 KB memset with the bits.
+        unsafe {
+            std::ptr::addr_of_mut!((*c).groups_done).write(0);
+            std::ptr::addr_of_mut!((*c).clusters_done).write(0);
             #[cfg(debug_assertions)]
-            written: (0, 0),
+            std::ptr::addr_of_mut!((*c).written).write((0, 0));
+            cache.assume_init()
         }
     }
 

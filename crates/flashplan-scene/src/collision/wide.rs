@@ -9,7 +9,7 @@
 //! Only a lane with a distance inside the band is re-checked in f64.
 use std::mem::MaybeUninit;
 
-use flashplan_robot::kinematics::{forward_kinematics, forward_kinematics_lanes_of, FramePoses, LanePosesOf};
+use flashplan_robot::kinematics::{forward_kinematics, forward_kinematics_lanes_into, FramePoses, LanePosesOf};
 use flashplan_robot::JointVector;
 
 use super::{Cache, CollisionChecker, MAX_GROUPS};
@@ -214,8 +214,9 @@ impl CollisionChecker {
 
     #[inline(always)]
     fn collisions_wide(&self, m: impl LaneMask, qs: &[JointVector; LANES], done: impl Fn(u32) -> bool) -> u32 {
-        let poses = forward_kinematics_lanes_of::<f32, LANES>(&self.robot, qs);
-        let (mut found, unsure) = self.wide_verdict(m, &poses, &done);
+        let mut poses = MaybeUninit::uninit();
+        let poses = forward_kinematics_lanes_into::<f32, LANES>(&self.robot, qs, &mut poses);
+        let (mut found, unsure) = self.wide_verdict(m, poses, &done);
         for l in 0..LANES {
             if done(found) {
                 break;
@@ -365,6 +366,7 @@ impl CollisionChecker {
 mod tests {
     use super::*;
     use crate::scene::{AlignedBox, Scene};
+    use flashplan_robot::kinematics::forward_kinematics_lanes_of;
     use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
     use rand_chacha::rand_core::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
