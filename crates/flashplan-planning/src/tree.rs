@@ -1,7 +1,7 @@
 //! A search tree with linear-scan nearest neighbours (fast for the tree sizes these queries
-//! produce, and exact). The states are also kept joint by joint (structure of arrays) so the
-//! scan runs over several states per instruction: on the dev set's hard queries the scan was
-//! 82 % of RRT-Connect's time.
+//! produce, and exact). The states are also kept joint by joint in blocks of [`SCAN_LANES`]
+//! (an array of structures of arrays) so the scan runs over several states per instruction: on
+//! the dev set's hard queries the scan was 82 % of RRT-Connect's time.
 use flashplan_robot::{JointVector, DOF};
 
 use crate::space::StateSpace;
@@ -11,11 +11,15 @@ pub const NO_PARENT: u32 = u32::MAX;
 /// States per step of the nearest-neighbour scan: two AVX2 registers of f64.
 const SCAN_LANES: usize = 8;
 
+/// [`SCAN_LANES`] states joint by joint: `block[j][l]` is joint j of state l. Unused lanes
+/// of the last block hold +inf, whose distance never wins.
+type Block = [[f64; SCAN_LANES]; DOF];
+
 #[derive(Debug, Clone, Default)]
 pub struct Tree {
     states: Vec<JointVector>,
-    /// `columns[j][i]` = `states[i][j]`.
-    columns: [Vec<f64>; DOF],
+    /// State i is lane i % SCAN_LANES of block i / SCAN_LANES.
+    blocks: Vec<Block>,
     pub parents: Vec<u32>,
 }
 
@@ -44,10 +48,15 @@ impl Tree {
     }
 
     fn push(&mut self, q: JointVector, parent: u32) {
-        self.states.push(q);
-        for (column, v) in self.columns.iter_mut().zip(q) {
-            column.push(v);
+        let lane = self.states.len() % SCAN_LANES;
+        if lane == 0 {
+            self.blocks.push([[f64::INFINITY; SCAN_LANES]; DOF]);
         }
+        let block = self.blocks.last_mut().expect("pushed above");
+        for (j, v) in q.iter().enumerate() {
+            block[j][lane] = *v;
+        }
+        self.states.push(q);
         self.parents.push(parent);
     }
 
@@ -78,16 +87,13 @@ impl Tree {
     #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn nearest_lanes(&self, q: &JointVector) -> usize {
-        let n = self.states.len();
-        let full = n - n % SCAN_LANES;
         let mut best_d = [f64::INFINITY; SCAN_LANES];
         let mut best_i = [0usize; SCAN_LANES];
-        for start in (0..full).step_by(SCAN_LANES) {
+        for (b, block) in self.blocks.iter().enumerate() {
             let mut d = [0.0; SCAN_LANES];
             for j in 0..DOF {
-                let column = &self.columns[j][start..start + SCAN_LANES];
                 for l in 0..SCAN_LANES {
-                    let x = column[l] - q[j];
+                    let x = block[j][l] - q[j];
                     d[l] += x * x;
                 }
             }
@@ -95,7 +101,7 @@ impl Tree {
                 // Strictly less: each lane keeps its first minimum.
                 if d[l] < best_d[l] {
                     best_d[l] = d[l];
-                    best_i[l] = start + l;
+                    best_i[l] = b * SCAN_LANES + l;
                 }
             }
         }
@@ -103,12 +109,6 @@ impl Tree {
         for l in 0..SCAN_LANES {
             if best_d[l] < least || (best_d[l] == least && best_i[l] < best) {
                 (best, least) = (best_i[l], best_d[l]);
-            }
-        }
-        for i in full..n {
-            let d = StateSpace::distance_squared(&self.states[i], q);
-            if d < least {
-                (best, least) = (i, d);
             }
         }
         best
