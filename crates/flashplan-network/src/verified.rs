@@ -315,7 +315,8 @@ impl QueryPlanner for VerifiedPlanner {
             result.stage_us = stages.times;
             return Ok(result);
         }
-        let predicted = match self.learned.last.clone() {
+        // Taken, not cloned: nothing reads it after this (a clone copied ~20 candidate paths).
+        let predicted = match self.learned.last.take() {
             Some(p) => p,
             // No prediction: only the fallback can answer.
             None => return Ok(fallback_only(result, stages, checker, q_init, q_goal, request)),
