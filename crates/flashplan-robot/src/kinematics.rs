@@ -127,9 +127,9 @@ pub fn forward_kinematics_lanes_into<'a, T: LaneReal, const L: usize>(
         }
     }
     let o = out.as_mut_ptr();
-    // SAFETY: only places are written through `o` (no reference to uninitialized data), frame
-    // i + 1 only after frame i, and frame i is read only once written; every element of every
-    // frame is written before `assume_init_ref`.
+    // SAFETY: frames are written through `o` as places, frame i + 1 after frame i; the only
+    // references taken are to frame i once it is written, and no write overlaps them; every
+    // element of every frame is written before `assume_init_ref`.
     unsafe {
         (*o).r[0] = [[T::ZERO; L]; 9];
         for d in [0, 4, 8] {
@@ -137,8 +137,9 @@ pub fn forward_kinematics_lanes_into<'a, T: LaneReal, const L: usize>(
         }
         (*o).p[0] = [[T::ZERO; L]; 3];
         for (i, j) in model.joints.iter().enumerate() {
-            let r = (*o).r[i];
-            let parent_p = (*o).p[i];
+            // References to frame i (written): copying it out cost a `memmove` call per joint.
+            let r = &*std::ptr::addr_of!((*o).r[i]);
+            let parent_p = &*std::ptr::addr_of!((*o).p[i]);
             let jo = &j.origin;
             let op = [T::from_f64(jo.position.x), T::from_f64(jo.position.y), T::from_f64(jo.position.z)];
             let mut p = [[T::ZERO; L]; 3];
