@@ -132,6 +132,7 @@ impl<T: Copy> Cache<T> {
         // SAFETY: only the bit fields are written (through raw places); the position arrays are
         // `MaybeUninit` and may stay uninitialized, so the whole is initialized after. Built this
         // way because LLVM merged the arrays' undefined bytes into one 3 KB memset with the bits.
+        // A field added to `Cache` that is not `MaybeUninit` must be written here too.
         unsafe {
             std::ptr::addr_of_mut!((*c).groups_done).write(0);
             std::ptr::addr_of_mut!((*c).clusters_done).write(0);
