@@ -42,17 +42,15 @@ def main(path):
     ok = lambda r: r["success"] == "true"  # noqa: E731
 
     print(f"{len(ids)} queries, deadline ~{deadline:.0f} us (answer latency in us)\n")
-    print("per verified stage: verified | RRT-Connect on the same queries (median / p90)")
+    print("per verified stage: verified | RRT-Connect on the same queries (median / p90 / p99)")
     by_stage = defaultdict(list)
     for i in ids:
         by_stage[verified[i]["stage"] or "none"].append(i)
     for stage, members in sorted(by_stage.items(), key=lambda kv: -len(kv[1])):
         v = [t(verified[i]) for i in members]
         c = [t(rrtc[i]) for i in members]
-        print(
-            f"  {stage:20s} {len(members):6d}  {percentile(v, 50):6.0f} / {percentile(v, 90):6.0f}"
-            f"  |  {percentile(c, 50):6.0f} / {percentile(c, 90):6.0f}"
-        )
+        spread = lambda x: " / ".join(f"{percentile(x, p):5.0f}" for p in (50, 90, 99))  # noqa: E731
+        print(f"  {stage:20s} {len(members):6d}  {spread(v)}  |  {spread(c)}")
     print()
     print(line("RRT-Connect alone", [t(rrtc[i]) for i in ids], sum(ok(rrtc[i]) for i in ids)))
     print(line("flashplan-verified as run", [t(verified[i]) for i in ids], sum(ok(verified[i]) for i in ids)))
