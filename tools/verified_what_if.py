@@ -55,47 +55,45 @@ def main(path):
     print(line("RRT-Connect alone", [t(rrtc[i]) for i in ids], sum(ok(rrtc[i]) for i in ids)))
     print(line("flashplan-verified as run", [t(verified[i]) for i in ids], sum(ok(verified[i]) for i in ids)))
 
-    # The network stage's recorded share of a query's time: everything after the straight line.
-    # The straight line's own time is about RRT-Connect's on a straight-line query.
-    print("\nthe network stage at a fraction f of its recorded time:")
-    for f in [0.75, 0.5, 0.35, 0.25]:
+    def replay(name, answer):
+        """One what-if: `answer(v, c)` gives a blocked-line query's (time, solved) from its two
+        recorded answers; straight-line queries keep their recorded answer."""
         times, solved = [], 0
         for i in ids:
-            v, c, stage = verified[i], rrtc[i], verified[i]["stage"]
-            if stage == "straight_line":
-                times.append(t(v))
-                solved += 1
-            elif stage.startswith("network"):
-                times.append(t(v) * f)
-                solved += 1
-            elif stage == "fallback" and ok(c):
+            v, c = verified[i], rrtc[i]
+            time, done = (t(v), True) if v["stage"] == "straight_line" else answer(v, c)
+            times.append(min(time, deadline) if done else deadline)
+            solved += done
+        print(line(name, times, solved))
+
+    # The network stage's recorded time is everything after the straight line (the straight
+    # line's own time is about RRT-Connect's on a straight-line query).
+    print("\nthe network stage at a fraction f of its recorded time:")
+    for f in [0.75, 0.5, 0.35, 0.25]:
+
+        def cheaper(v, c, f=f):
+            if v["stage"].startswith("network"):
+                return t(v) * f, True
+            if v["stage"] == "fallback" and ok(c):
                 # The stage ran (~200 us recorded at f = 1), then RRT-Connect.
-                times.append(min(deadline, 200 * f + t(c)))
-                solved += t(c) + 200 * f < deadline
-            else:
-                times.append(deadline)
-        print(line(f"  f = {f}", times, solved))
+                return 200 * f + t(c), 200 * f + t(c) < deadline
+            return deadline, False
+
+        replay(f"  f = {f}", cheaper)
 
     print("\nRRT-Connect first for B us on blocked lines, then the network stage:")
     for budget in [50, 100, 200, 300]:
-        times, solved = [], 0
-        for i in ids:
-            v, c, stage = verified[i], rrtc[i], verified[i]["stage"]
-            if stage == "straight_line":
-                times.append(t(v))
-                solved += 1
-            elif ok(c) and t(c) <= budget:
-                times.append(t(c))
-                solved += 1
-            elif stage.startswith("network"):
-                times.append(budget + t(v))
-                solved += 1
-            elif stage == "fallback" and budget + t(v) <= deadline:
-                times.append(budget + t(v))
-                solved += 1
-            else:
-                times.append(deadline)
-        print(line(f"  B = {budget}", times, solved))
+
+        def rrtc_first(v, c, budget=budget):
+            if ok(c) and t(c) <= budget:
+                return t(c), True
+            if v["stage"].startswith("network"):
+                return budget + t(v), True
+            if v["stage"] == "fallback":
+                return budget + t(v), budget + t(v) <= deadline
+            return deadline, False
+
+        replay(f"  B = {budget}", rrtc_first)
 
 
 if __name__ == "__main__":
