@@ -327,6 +327,25 @@ fn bench_planners_writes_csvs_and_a_plot() {
 }
 
 #[test]
+fn bench_collision_reports_single_checks_motions_and_free_batches() {
+    let queries = dev_subset(3, "bench_collision_q.json");
+    let out_file = tmp("bench_collision.json");
+    let out = flashplan(&["bench", "collision", "--queries", &queries, "--out", out_file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
+    assert_eq!(report["queries"], 3);
+    // 3 queries x (q_init, q_goal + 30 random configurations).
+    assert_eq!(report["is_valid_all"]["samples"], 96);
+    assert_eq!(report["batch_lanes"], 8);
+    // The batch and the scalar check time the same batches of free configurations.
+    let batches = report["any_collision_free_batch"]["samples"].as_u64().unwrap();
+    assert!(batches > 0);
+    assert_eq!(report["is_valid_on_the_same_batch"]["samples"].as_u64(), Some(batches));
+    let free = report["is_valid_valid_configs"]["samples"].as_u64().unwrap();
+    assert!(batches * 8 <= free, "{batches} batches of 8 from {free} free configurations");
+}
+
+#[test]
 fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadline() {
     let queries = dev_subset(6, "bench_verified_q.json");
     let dir = tmp("bench_verified_out");
