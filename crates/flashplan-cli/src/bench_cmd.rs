@@ -314,9 +314,34 @@ fn summarize_us(mut v: Vec<f64>) -> Value {
            "p99_over_median": q(0.99) / q(0.5), "samples": v.len()})
 }
 
+/// One probe schedule's planner latencies, all and per mode (whether the line was chosen).
+#[derive(Default)]
+struct ScheduleTimes {
+    all: Vec<f64>,
+    line_chosen: Vec<f64>,
+    line_not_chosen: Vec<f64>,
+}
+
+impl ScheduleTimes {
+    fn push(&mut self, us: f64, line_chosen: bool) {
+        self.all.push(us);
+        if line_chosen { &mut self.line_chosen } else { &mut self.line_not_chosen }.push(us);
+    }
+
+    fn summary(self) -> Value {
+        let share = self.line_chosen.len() as f64 / self.all.len() as f64;
+        let mode = |v: Vec<f64>| if v.is_empty() { Value::Null } else { summarize_us(v) };
+        let mut all = summarize_us(self.all);
+        all["line_chosen_share"] = json!(share);
+        all["line_chosen"] = mode(self.line_chosen);
+        all["line_not_chosen"] = mode(self.line_not_chosen);
+        all
+    }
+}
+
 fn network(args: NetworkBenchArgs) -> Result<(), String> {
     use flashplan_network::model::FlashPlanNet;
-    use flashplan_network::{encode_query, LearnedPlanner, ModelSource, NetworkConfig};
+    use flashplan_network::{encode_query, LearnedPlanner, ModelSource, NetworkConfig, ProbeSchedule};
     use flashplan_planning::{PlanRequest, QueryPlanner};
     use flashplan_scene::generator::{generate_queries, RandomBoxesV1};
 
@@ -331,8 +356,9 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
     let checkers = crate::plan_cmd::checkers_per_query(&robot, &file)?;
     // Everything below on this thread only.
-    let one_thread = |planner: &mut LearnedPlanner| -> Result<(Value, Value, Value, Value, Value), String> {
-        let (mut whole, mut forward) = (Vec::new(), Vec::new());
+    type Timings = ((Value, Value), Value, Value, Value, Value);
+    let one_thread = |planner: &mut LearnedPlanner| -> Result<Timings, String> {
+        let mut forward = Vec::new();
         let req = PlanRequest::default();
         for (q, c) in file.queries.iter().zip(&checkers) {
             planner.plan(c, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
@@ -355,29 +381,36 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let chain = floor_chain_length(median(&mut warm));
         // The whole planner, then its encoding, its forward alone and the arithmetic chain,
         // query by query in one loop: the machine's speed drifts over seconds, and separate
-        // loops would compare different phases of it.
+        // loops would compare different phases of it. The planner runs with each probe
+        // schedule in turn, alternating query by query, over two passes so that each schedule
+        // times every query (a second prediction of the same query right after the first
+        // would find the caches warm); the parts are recorded in the first pass.
         let (mut encode, mut floor) = (Vec::new(), Vec::new());
-        let (mut line_mode, mut other_mode) = (Vec::new(), Vec::new());
-        for (q, c) in file.queries.iter().zip(&checkers) {
-            let t = Instant::now();
-            let prediction = planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
-            let us = t.elapsed().as_secs_f64() * 1e6;
-            whole.push(us);
-            if prediction.candidate == flashplan_network::Candidate::StraightLine {
-                line_mode.push(us);
-            } else {
-                other_mode.push(us);
+        let schedules = [ProbeSchedule::WhenNeeded, ProbeSchedule::EveryQuery];
+        let mut timed = [ScheduleTimes::default(), ScheduleTimes::default()];
+        for pass in 0..2 {
+            for (k, (q, c)) in file.queries.iter().zip(&checkers).enumerate() {
+                let i = (k + pass) % 2;
+                planner.set_probe_schedule(schedules[i]);
+                let t = Instant::now();
+                let prediction = planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
+                let us = t.elapsed().as_secs_f64() * 1e6;
+                timed[i].push(us, prediction.candidate == flashplan_network::Candidate::StraightLine);
+                let t = Instant::now();
+                let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
+                    .map_err(|e| e.to_string())?;
+                let encoded = t.elapsed().as_secs_f64() * 1e6;
+                let t = Instant::now();
+                net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
+                let forwarded = t.elapsed().as_secs_f64() * 1e6;
+                let t = Instant::now();
+                black_box(arithmetic_chain(chain));
+                if pass == 0 {
+                    floor.push(t.elapsed().as_secs_f64() * 1e6);
+                    encode.push(encoded);
+                    forward.push(forwarded);
+                }
             }
-            let t = Instant::now();
-            let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
-                .map_err(|e| e.to_string())?;
-            encode.push(t.elapsed().as_secs_f64() * 1e6);
-            let t = Instant::now();
-            net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
-            forward.push(t.elapsed().as_secs_f64() * 1e6);
-            let t = Instant::now();
-            black_box(arithmetic_chain(chain));
-            floor.push(t.elapsed().as_secs_f64() * 1e6);
         }
         // The first query's inputs, repeated: what is left of the spread is the machine's.
         let (q0, c0) = (&file.queries[0], &checkers[0]);
@@ -389,14 +422,11 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
             same.push(t.elapsed().as_secs_f64() * 1e6);
         }
-        // The planner's latency has two modes: where the line is chosen, the probe is skipped.
-        let mut planner_latency = summarize_us(whole);
-        planner_latency["line_chosen_share"] = json!(line_mode.len() as f64 / file.queries.len() as f64);
-        let mode = |v: Vec<f64>| if v.is_empty() { Value::Null } else { summarize_us(v) };
-        planner_latency["line_chosen"] = mode(line_mode);
-        planner_latency["line_not_chosen"] = mode(other_mode);
+        planner.set_probe_schedule(ProbeSchedule::default());
+        let [when_needed, every_query] = timed;
         let mut floor = summarize_us(floor);
         floor["chain_length"] = json!(chain);
+        let planner_latency = (when_needed.summary(), every_query.summary());
         Ok((planner_latency, summarize_us(forward), summarize_us(same), summarize_us(encode), floor))
     };
     let burn_forward = |model: &FlashPlanNet, model_config: &NetworkConfig| -> Value {
@@ -421,7 +451,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?;
     let report = pool.install(|| -> Result<Value, String> {
         let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
-        let (whole, forward, same, encode, floor) = one_thread(&mut shipped)?;
+        let ((whole, whole_every_query), forward, same, encode, floor) = one_thread(&mut shipped)?;
         let (burn_model, _) = source.load_burn(&flashplan_network::device()).map_err(|e| e.to_string())?;
         let burn_shipped = burn_forward(&burn_model, &card.network);
         // Paper-sized: freshly initialized weights (latency does not depend on their values).
@@ -435,13 +465,14 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         )
         .map_err(|e| e.to_string())?;
         let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot).map_err(|e| e.to_string())?;
-        let (paper_whole, paper_forward, _, _, _) = one_thread(&mut paper)?;
+        let ((paper_whole, _), paper_forward, _, _, _) = one_thread(&mut paper)?;
         let burn_paper = burn_forward(&paper_model, &paper_cfg);
         let _ = std::fs::remove_dir_all(&dir);
         Ok(json!({
             "queries": file.queries.len(), "seed": args.seed, "threads": 1,
             "shipped": {"model": source.describe(), "multiply_adds": card.network.multiply_adds(),
-                        "planner_latency": whole, "forward_only": forward, "forward_same_input_repeated": same,
+                        "planner_latency": whole, "planner_latency_probe_every_query": whole_every_query,
+                        "forward_only": forward, "forward_same_input_repeated": same,
                         "encode_only": encode, "machine_floor": floor,
                         "burn_forward_batch1": burn_shipped},
             "paper_sized": {"multiply_adds": paper_cfg.multiply_adds(), "planner_latency": paper_whole,
@@ -451,10 +482,12 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))?;
     let m = |v: &Value| v["median_us"].as_f64().unwrap_or(f64::NAN);
     eprintln!(
-        "shipped: planner median {:.1} us (p99 {:.1}, max {:.1}), forward {:.1} us, burn forward {:.1} us; paper-sized: planner median {:.1} us, burn {:.1} us",
+        "shipped: planner median {:.1} us (p99 {:.1}, max {:.1}; probe on every query: median {:.1}, p99 {:.1}), forward {:.1} us, burn forward {:.1} us; paper-sized: planner median {:.1} us, burn {:.1} us",
         m(&report["shipped"]["planner_latency"]),
         report["shipped"]["planner_latency"]["p99_us"].as_f64().unwrap_or(f64::NAN),
         report["shipped"]["planner_latency"]["max_us"].as_f64().unwrap_or(f64::NAN),
+        m(&report["shipped"]["planner_latency_probe_every_query"]),
+        report["shipped"]["planner_latency_probe_every_query"]["p99_us"].as_f64().unwrap_or(f64::NAN),
         m(&report["shipped"]["forward_only"]),
         m(&report["shipped"]["burn_forward_batch1"]),
         m(&report["paper_sized"]["planner_latency"]),

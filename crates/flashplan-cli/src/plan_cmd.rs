@@ -75,11 +75,17 @@ pub struct LearnedArgs {
     /// flashplan-verified: longest fallback search for such a query (s).
     #[arg(long, default_value_t = flashplan_network::verified::INFEASIBLE_BUDGET_S)]
     pub infeasible_budget: f64,
+    /// flashplan: run the detour probe only where the straight line is not chosen (lowest
+    /// median, two latency modes) or on every query (one mode, median ~30 us higher); the plans
+    /// are the same.
+    #[arg(long, default_value = "when-needed", value_parser = flashplan_network::ProbeSchedule::NAMES)]
+    pub probe: String,
 }
 
 impl LearnedArgs {
     pub fn options(&self) -> LearnedOptions {
         LearnedOptions {
+            probe_schedule: flashplan_network::ProbeSchedule::parse(&self.probe).expect("clap checked the name"),
             model: ModelSource::from_option(self.model.as_deref()),
             deadline_s: self.deadline,
             repair_budget_s: self.repair_budget,

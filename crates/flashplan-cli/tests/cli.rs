@@ -390,6 +390,10 @@ fn bench_network_reports_each_part_and_the_share_that_skips_the_probe() {
         (modes["line_chosen"]["samples"].as_u64().unwrap(), modes["line_not_chosen"]["samples"].as_u64().unwrap());
     assert_eq!(line + other, 40);
     assert!((line as f64 / 40.0 - share).abs() < 1e-12);
+    // The other probe schedule timed the same queries, and chose the same candidates.
+    let every = &shipped["planner_latency_probe_every_query"];
+    assert_eq!(every["samples"], 40);
+    assert_eq!(every["line_chosen"]["samples"].as_u64().unwrap(), line);
     assert!(shipped["machine_floor"]["chain_length"].as_u64().unwrap() > 0);
     assert_eq!(report["paper_sized"]["forward_only"]["samples"], 40);
 }
@@ -690,6 +694,26 @@ fn train_eval_and_plan_with_the_learned_planner() {
     }
     let out = flashplan(&["validate", "--queries", &queries, "--results", results.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The probe on every query plans the same paths; an unknown schedule is refused.
+    let every = tmp("net_results_every.json");
+    let out = flashplan(&[
+        "plan",
+        "--planner",
+        "flashplan",
+        "--probe",
+        "every-query",
+        "--queries",
+        &queries,
+        "--out",
+        every.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let e: Value = serde_json::from_str(&std::fs::read_to_string(&every).unwrap()).unwrap();
+    for (a, b) in r["results"].as_array().unwrap().iter().zip(e["results"].as_array().unwrap()) {
+        assert_eq!((&a["path"], &a["feasibility"], &a["status"]), (&b["path"], &b["feasibility"], &b["status"]));
+    }
+    let out = flashplan(&["plan", "--planner", "flashplan", "--probe", "always", "--queries", &queries]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("every-query"));
     // The same queries with the freshly trained model (and its own card) also plan.
     let out = flashplan(&["plan", "--planner", "flashplan", "--model", model.to_str().unwrap(), "--queries", &queries]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

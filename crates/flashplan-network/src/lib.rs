@@ -29,7 +29,7 @@ pub use config::{NetworkConfig, PathTargets};
 pub use hot::{HotNetwork, RawOutput, Workspace};
 pub use planner::{
     encode_query, planner_by_name, planner_names, post_process, Candidate, CandidatePath, Candidates, LearnedOptions,
-    LearnedPlanner, Trajectory,
+    LearnedPlanner, ProbeSchedule, Trajectory,
 };
 pub use store::{ModelCard, ModelSource};
 pub use verified::VerifiedPlanner;

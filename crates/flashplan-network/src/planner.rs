@@ -239,10 +239,49 @@ pub enum Candidates {
     /// Every candidate, in the order of [`post_process_with`]: for callers that go on to the
     /// alternatives (the verified planner, `flashplan eval`).
     All,
-    /// What picking the chosen one needs: where the straight line is chosen, the detour probe
-    /// and head (which only order the detours) are skipped, and no alternatives are built. The
-    /// chosen candidate (and the raw goal error) are the same as with [`Candidates::All`].
+    /// What picking the chosen one needs: no alternatives are built, and with
+    /// [`ProbeSchedule::WhenNeeded`] the detour probe and head (which only order the detours)
+    /// are skipped where the straight line is chosen. The chosen candidate (and the raw goal
+    /// error) are the same as with [`Candidates::All`].
     Chosen,
+}
+
+/// When a [`Candidates::Chosen`] prediction runs the detour probe and the detour head (with
+/// [`Candidates::All`] they always run). Either way the plan is the same; only the latency
+/// differs (`flashplan bench network` times both in one run, docs/PERFORMANCE.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ProbeSchedule {
+    /// Only where the straight line is not chosen: the lowest median. The latency has two
+    /// modes ~30-45 us apart (the probe's 32 batched collision tests), p99 / median ~1.6.
+    #[default]
+    WhenNeeded,
+    /// On every query, also where the line is chosen (the detour scores then go unused): every
+    /// query does the same work, so the latency has one mode and p99 / median falls to about
+    /// the machine's own jitter (1.2 in a quiet phase), but the median is ~30 us higher and
+    /// the p99 is no lower. For callers that want one latency mode.
+    EveryQuery,
+}
+
+impl ProbeSchedule {
+    pub const NAMES: [&'static str; 2] = ["when-needed", "every-query"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ProbeSchedule::WhenNeeded => Self::NAMES[0],
+            ProbeSchedule::EveryQuery => Self::NAMES[1],
+        }
+    }
+
+    pub fn parse(name: &str) -> Result<ProbeSchedule, NetworkError> {
+        match name {
+            "when-needed" => Ok(ProbeSchedule::WhenNeeded),
+            "every-query" => Ok(ProbeSchedule::EveryQuery),
+            _ => Err(NetworkError::Config(format!(
+                "unknown probe schedule `{name}` (valid: {})",
+                Self::NAMES.join(", ")
+            ))),
+        }
+    }
 }
 
 /// The learned planner: the model is loaded once; a query costs encode + forward +
@@ -262,6 +301,8 @@ pub struct LearnedPlanner {
     detour_threshold: f64,
     /// What [`Self::predict`] scores: [`Candidates::Chosen`] unless set.
     candidates: Candidates,
+    /// When a `Chosen` prediction runs the probe: [`ProbeSchedule::WhenNeeded`] unless set.
+    probe_schedule: ProbeSchedule,
     /// The last prediction (for callers that want the raw goal error).
     pub last: Option<Trajectory>,
 }
@@ -303,6 +344,7 @@ impl LearnedPlanner {
             line_threshold,
             detour_threshold,
             candidates: Candidates::Chosen,
+            probe_schedule: ProbeSchedule::default(),
             last: None,
         })
     }
@@ -334,13 +376,22 @@ impl LearnedPlanner {
         self.candidates = candidates;
     }
 
+    /// Sets when a [`Candidates::Chosen`] prediction runs the detour probe.
+    pub fn set_probe_schedule(&mut self, schedule: ProbeSchedule) {
+        self.probe_schedule = schedule;
+    }
+
+    pub fn probe_schedule(&self) -> ProbeSchedule {
+        self.probe_schedule
+    }
+
     pub fn network(&self) -> &HotNetwork {
         &self.net
     }
 
     /// The detour probe (one value per library row, 1 = the row is blocked at one of its
-    /// probe points) of the last prediction that scored the detours, i.e. whose candidates list
-    /// detours: the buffer is not rewritten where they were skipped.
+    /// probe points) of the last prediction that ran it (see [`ProbeSchedule`]): the buffer is
+    /// not rewritten where the probe was skipped.
     pub fn last_probe(&self) -> &[f32] {
         &self.probe
     }
@@ -355,7 +406,8 @@ impl LearnedPlanner {
     ) -> Result<Trajectory, NetworkError> {
         let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
         let buffers = (&mut self.ws, &mut self.raw, &mut self.grid, &mut self.probe);
-        predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers, self.candidates)
+        let wanted = (self.candidates, self.probe_schedule);
+        predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers, wanted)
     }
 
     /// One forward for one query, post-processed with each (straight-line threshold, detour
@@ -388,7 +440,7 @@ impl LearnedPlanner {
         queries: &[(JointVector, JointVector)],
     ) -> Vec<Result<Trajectory, NetworkError>> {
         let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
-        let candidates = self.candidates;
+        let wanted = (self.candidates, self.probe_schedule);
         queries
             .par_iter()
             .zip(checkers.par_iter())
@@ -403,7 +455,7 @@ impl LearnedPlanner {
                 },
                 |(ws, raw, grid, probe), ((q_init, q_goal), checker)| {
                     let buffers = (ws, raw, grid, probe);
-                    predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers, candidates)
+                    predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers, wanted)
                 },
             )
             .collect()
@@ -416,7 +468,7 @@ fn overridden(net: &HotNetwork, line_threshold: f64, detour_threshold: f64) -> C
 }
 
 /// Encode + forward + post-process with the caller's buffers (workspace, raw output, grid,
-/// probe); the probe and the detour scores only where `candidates` needs them.
+/// probe); the probe and the detour scores where `candidates` needs them or `schedule` says.
 #[allow(clippy::too_many_arguments)]
 fn predict_with(
     robot: &RobotModel,
@@ -426,11 +478,11 @@ fn predict_with(
     q_init: &JointVector,
     q_goal: &JointVector,
     (ws, raw, grid, probe): (&mut Workspace, &mut RawOutput, &mut Vec<f32>, &mut Vec<f32>),
-    candidates: Candidates,
+    (candidates, schedule): (Candidates, ProbeSchedule),
 ) -> Result<Trajectory, NetworkError> {
     let context = encode_inputs(robot, net.config(), checker, q_init, q_goal, grid)?;
     net.forward_before_detours(context.as_flattened(), grid, ws, raw);
-    if candidates == Candidates::All || !choice.line_first(raw) {
+    if candidates == Candidates::All || schedule == ProbeSchedule::EveryQuery || !choice.line_first(raw) {
         encode_probe(robot, net.config(), checker, q_init, q_goal, probe);
         net.detour_scores(probe, ws, raw);
     }
@@ -561,6 +613,8 @@ pub struct LearnedOptions {
     /// fallback gets at most `infeasible_budget_s` (0 = off).
     pub infeasible_score: f64,
     pub infeasible_budget_s: f64,
+    /// When `flashplan` runs the detour probe.
+    pub probe_schedule: ProbeSchedule,
 }
 
 impl Default for LearnedOptions {
@@ -571,6 +625,7 @@ impl Default for LearnedOptions {
             repair_budget_s: crate::verified::LOCAL_REPAIR_BUDGET_S,
             infeasible_score: crate::verified::INFEASIBLE_SCORE,
             infeasible_budget_s: crate::verified::INFEASIBLE_BUDGET_S,
+            probe_schedule: ProbeSchedule::default(),
         }
     }
 }
@@ -583,7 +638,11 @@ pub fn planner_by_name(
     robot: &RobotModel,
 ) -> Result<Box<dyn QueryPlanner>, NetworkError> {
     match name {
-        "flashplan" => return Ok(Box::new(LearnedPlanner::new(&options.model, robot)?)),
+        "flashplan" => {
+            let mut planner = LearnedPlanner::new(&options.model, robot)?;
+            planner.set_probe_schedule(options.probe_schedule);
+            return Ok(Box::new(planner));
+        }
         "flashplan-verified" => {
             let mut planner = crate::verified::VerifiedPlanner::new(&options.model, robot, options.deadline_s)?;
             planner.set_repair_budget(options.repair_budget_s)?;

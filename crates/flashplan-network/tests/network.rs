@@ -768,3 +768,43 @@ fn scoring_only_the_chosen_candidate_picks_what_scoring_all_does() {
     }
     assert!(line > 0 && other > 0, "both cases exercised ({line} line, {other} other)");
 }
+
+#[test]
+fn the_probe_schedule_changes_when_the_probe_runs_and_not_the_plan() {
+    // Every query: the probe buffer holds this query's probe after each prediction. Only when
+    // needed: where the line is chosen, it still holds the previous query's.
+    use flashplan_network::{detours, Candidate, ProbeSchedule};
+    let r = robot();
+    let mut planner = LearnedPlanner::new(&ModelSource::Embedded, &r).unwrap();
+    assert_eq!(planner.probe_schedule(), ProbeSchedule::WhenNeeded, "the default");
+    let library = planner.card().network.detours.clone();
+    let mut checker = CollisionChecker::new(&r, &Scene::empty(r.default_floor_z)).unwrap();
+    let (mut stale, mut line_chosen) = (0, 0);
+    for s in tiny_dataset(40, 22) {
+        checker.set_scene(&Scene::new(s.boxes.clone(), r.default_floor_z).unwrap());
+        let mut expected = vec![0.0f32; library.len()];
+        detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, &mut expected);
+        planner.set_probe_schedule(ProbeSchedule::WhenNeeded);
+        let before = planner.last_probe().to_vec();
+        let lazy = planner.predict(&checker, &s.q_init, &s.q_goal).unwrap();
+        if lazy.candidate == Candidate::StraightLine {
+            line_chosen += 1;
+            assert_eq!(planner.last_probe(), &before[..], "skipped where the line is chosen");
+            stale += (before != expected) as usize;
+        } else {
+            assert_eq!(planner.last_probe(), &expected[..]);
+        }
+        planner.set_probe_schedule(ProbeSchedule::EveryQuery);
+        let every = planner.predict(&checker, &s.q_init, &s.q_goal).unwrap();
+        assert_eq!(planner.last_probe(), &expected[..], "run on every query");
+        assert_eq!((every.candidate, &every.q, &every.s), (lazy.candidate, &lazy.q, &lazy.s));
+        assert_eq!((every.feasibility, every.raw_goal_error), (lazy.feasibility, lazy.raw_goal_error));
+    }
+    assert!(line_chosen > 0 && stale > 0, "a skipped probe that differs ({line_chosen} line, {stale} stale)");
+    assert_eq!(ProbeSchedule::parse("every-query").unwrap(), ProbeSchedule::EveryQuery);
+    for schedule in [ProbeSchedule::WhenNeeded, ProbeSchedule::EveryQuery] {
+        assert_eq!(ProbeSchedule::parse(schedule.name()).unwrap(), schedule);
+    }
+    let err = ProbeSchedule::parse("always").unwrap_err().to_string();
+    assert!(err.contains("`always`") && err.contains("every-query"), "{err}");
+}
