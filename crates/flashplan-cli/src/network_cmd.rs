@@ -97,6 +97,10 @@ pub struct TrainArgs {
     /// (zero weights: the model starts as it was).
     #[arg(long)]
     detour_probe: Option<bool>,
+    /// The path points the probe tests (1, 2 or 4 increasing interior indices of the N, e.g.
+    /// `3,4`); default: the middle four, 2,3,4,5. Fewer points make the probe cheaper.
+    #[arg(long, value_delimiter = ',')]
+    probe_points: Option<Vec<usize>>,
     /// Start from this model directory's weights and network config (detour library included)
     /// instead of a fresh network: fine-tuning, or going on with a stopped training. The size
     /// flags (--preset, --hypotheses, --detours, ...) must then be left out.
@@ -271,6 +275,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         "line_channels": opts.network.line_channels, "line_samples": opts.network.line_samples,
         "detours": opts.network.detours.len(), "detour_hidden": opts.network.detour_hidden,
         "detour_probe": opts.network.detour_probe,
+        "probe_points": opts.network.probe_points,
         "init": args.init.as_ref().map(|p| p.display().to_string()),
         "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
         "straight_line_threshold": tuned,
@@ -302,9 +307,10 @@ fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &st
         || args.straight_line_candidate.is_some()
         || args.line_channels.is_some()
         || args.line_samples.is_some()
-        || args.detours > 0;
+        || args.detours > 0
+        || args.probe_points.is_some();
     if sized {
-        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples and --detours".into());
+        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples, --detours and --probe-points".into());
     }
     let (card, _) = ModelSource::Dir(dir.to_path_buf()).read().map_err(|e| e.to_string())?;
     if card.end_effector != end_effector || card.limits != limits {
@@ -341,6 +347,9 @@ fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) ->
     }
     network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
     network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
+    if let Some(points) = &args.probe_points {
+        network.probe_points.clone_from(points);
+    }
     network.validate().map_err(|e| e.to_string())?;
     Ok(network)
 }

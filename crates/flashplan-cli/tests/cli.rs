@@ -657,6 +657,13 @@ fn train_eval_and_plan_with_the_learned_planner() {
     let tuned = &training["straight_line_threshold"];
     assert_eq!(tuned["valid_rate_by_thresholds"].as_array().map(Vec::len), Some(5), "{tuned}");
     assert_eq!(config["network"]["straight_line_threshold"], tuned["chosen"]);
+    assert_eq!(config["network"]["probe_points"], serde_json::json!([2, 3, 4, 5]), "the default probe points");
+    // Probe points that are not 1, 2 or 4 increasing interior ones are refused before training.
+    let refused = tmp("net_model_bad_probe");
+    let (d, m) = (data.to_str().unwrap(), refused.to_str().unwrap());
+    let args = ["train", "--data", d, "--out", m, "--epochs", "1", "--detours", "2", "--detour-hidden", "4"];
+    let out = flashplan(&[&args[..], &["--detour-probe", "true", "--probe-points", "4,3"]].concat());
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("probe_points [4, 3]"));
 
     // eval on a dataset split: the documented keys, rates in [0, 1].
     let out =

@@ -88,6 +88,15 @@ pub struct NetworkConfig {
     /// do for the straight line. Needs `detour_hidden` > 0. Older model directories: false.
     #[serde(default)]
     pub detour_probe: bool,
+    /// The path points the probe tests: interior indices in increasing order, 1, 2 or 4 of them
+    /// (whole rows fill a batched collision test). Older model directories: the middle four,
+    /// [`crate::detours::PROBE_POINTS`].
+    #[serde(default = "probe_points")]
+    pub probe_points: Vec<usize>,
+}
+
+fn probe_points() -> Vec<usize> {
+    crate::detours::PROBE_POINTS.to_vec()
 }
 
 fn line_samples() -> usize {
@@ -168,6 +177,7 @@ impl NetworkConfig {
             detour_threshold: 0.5,
             detour_hidden: 0,
             detour_probe: false,
+            probe_points: probe_points(),
         }
     }
 
@@ -237,6 +247,15 @@ impl NetworkConfig {
         }
         if self.detour_probe && self.detour_hidden == 0 {
             return bad("detour_probe needs a detour hidden layer (detour_hidden > 0)".into());
+        }
+        let interior = |&i: &usize| (1..self.n_points - 1).contains(&i);
+        let points = &self.probe_points;
+        if !matches!(points.len(), 1 | 2 | 4) || !points.iter().all(interior) || !points.windows(2).all(|w| w[0] < w[1])
+        {
+            return bad(format!(
+                "probe_points {points:?} must be 1, 2 or 4 increasing interior path points (1..={})",
+                self.n_points - 2
+            ));
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return bad(format!("dropout {} must be in [0, 1)", self.dropout));

@@ -89,58 +89,82 @@ pub fn is_valid(
     ExecutedCurve::from_predicted(EXECUTED_CURVE, &even_times(q.len()), &q).is_ok_and(|c| c.is_valid(checker))
 }
 
-/// The path points a probe checks: the middle four of the N (where a detour's offsets are
-/// largest; the points next to q_init and q_goal stay close to the valid ends).
+/// The path points the shipped model's probe checks: the middle four of the N (where a
+/// detour's offsets are largest; the points next to q_init and q_goal stay close to the valid
+/// ends). A model's own are [`crate::NetworkConfig::probe_points`].
 pub const PROBE_POINTS: [usize; 4] = [2, 3, 4, 5];
 const _: () = assert!(PROBE_POINTS[3] < N_POINTS - 1, "probe points must be interior");
 
 /// The detour probe (the detour head's input with `detour_probe`) into `out`, one value per
-/// library row: 1 when one of the row's [`PROBE_POINTS`] for this query collides in the scene
-/// of `checker` or leaves the joint limits, else 0. A row that the probe marks is invalid
-/// (those points lie on its executed curve, unless the curve drops one as padding within
-/// 0.05 rad of q_goal); an unmarked one may still collide between them,
-/// which the head has to judge. Two rows per batched collision test (their probe points fill
-/// the [`LANES`] lanes; the test stops once each row has its answer), no allocation.
+/// library row: 1 when one of the row's `points` (path point indices, 1, 2 or 4 interior ones;
+/// the model's [`crate::NetworkConfig::probe_points`]) for this query collides in the scene of
+/// `checker` or leaves the joint limits, else 0. A row that the probe marks is invalid (those
+/// points lie on its executed curve, unless the curve drops one as padding within 0.05 rad of
+/// q_goal); an unmarked one may still collide between them, which the head has to judge.
+/// [`LANES`] / points.len() rows per batched collision test (their points fill the lanes; the
+/// test stops once each row has its answer), no allocation.
 pub fn probe_into(
     robot: &RobotModel,
     checker: &CollisionChecker,
     q_init: &JointVector,
     q_goal: &JointVector,
     library: &[Vec<f32>],
+    points: &[usize],
     out: &mut [f32],
 ) {
-    const HALF: usize = LANES / 2;
-    const _: () = assert!(PROBE_POINTS.len() == HALF, "two rows' probe points fill one batch");
-    const FIRST: u32 = (1 << HALF) - 1;
-    const SECOND: u32 = FIRST << HALF;
+    let per_row = points.len();
+    assert!(
+        matches!(per_row, 1 | 2 | 4) && points.iter().all(|i| (1..N_POINTS - 1).contains(i)),
+        "the probe tests 1, 2 or 4 interior path points, got {points:?}"
+    );
     assert_eq!(out.len(), library.len(), "the probe holds one value per library row");
-    let (init, goal) = (normalize(robot, q_init), normalize(robot, q_goal));
-    let knots = |row: &[f32]| -> [JointVector; HALF] {
-        std::array::from_fn(|l| {
-            let i = PROBE_POINTS[l];
-            let line = line_point(&init, &goal, fraction(i));
-            denormalize(robot, &std::array::from_fn(|j| line[j] + row[(i - 1) * DOF + j]))
-        })
-    };
-    let within = |k: &[JointVector; HALF]| k.iter().all(|q| q.iter().all(|v| v.is_finite()) && robot.within_limits(q));
-    for (rows, values) in library.chunks(2).zip(out.chunks_mut(2)) {
-        let a = knots(&rows[0]);
-        let b = rows.get(1).map(|r| knots(r)).unwrap_or(a);
-        let (a_ok, b_ok) = (within(&a), within(&b));
-        // A row with a point out of the limits is blocked without a test; its lanes then repeat
-        // the other row's points (the batch test needs valid configurations).
-        let (mut a_blocked, mut b_blocked) = (!a_ok, !b_ok);
-        if a_ok || b_ok {
-            let (first, second) = (if a_ok { a } else { b }, if b_ok { b } else { a });
-            let batch: [JointVector; LANES] =
-                std::array::from_fn(|l| if l < HALF { first[l] } else { second[l - HALF] });
-            let found = checker.collisions_until(&batch, |m| m & FIRST != 0 && m & SECOND != 0);
-            a_blocked |= found & FIRST != 0;
-            b_blocked |= found & SECOND != 0;
+    let rows_per_batch = LANES / per_row;
+    // A lane mask folded so that the first lane of each row's group says whether any lane of
+    // the group collides (one shift-or per halving; the stop test is then one compare).
+    let any_in_group = |m: u32| match per_row {
+        1 => m,
+        2 => m | (m >> 1),
+        _ => {
+            let m = m | (m >> 1);
+            m | (m >> 2)
         }
-        values[0] = a_blocked as u8 as f32;
-        if let Some(v) = values.get_mut(1) {
-            *v = b_blocked as u8 as f32;
+    };
+    let first_lane = |r: usize| 1u32 << (r * per_row);
+    let (init, goal) = (normalize(robot, q_init), normalize(robot, q_goal));
+    let knot = |row: &[f32], i: usize| -> JointVector {
+        let line = line_point(&init, &goal, fraction(i));
+        denormalize(robot, &std::array::from_fn(|j| line[j] + row[(i - 1) * DOF + j]))
+    };
+    let within = |q: &JointVector| q.iter().all(|v| v.is_finite()) && robot.within_limits(q);
+    for (rows, values) in library.chunks(rows_per_batch).zip(out.chunks_mut(rows_per_batch)) {
+        let mut batch = [[0.0; DOF]; LANES];
+        let mut ok = [false; LANES];
+        for (r, row) in rows.iter().enumerate() {
+            let lanes = &mut batch[r * per_row..(r + 1) * per_row];
+            for (lane, &i) in lanes.iter_mut().zip(points) {
+                *lane = knot(row, i);
+            }
+            ok[r] = lanes.iter().all(within);
+        }
+        // A row with a point out of the limits is blocked without a test; its lanes (and those
+        // past the library's end) repeat a tested row's points (the batch test needs valid
+        // configurations).
+        let Some(tested) = ok.iter().position(|&o| o) else {
+            values.fill(1.0);
+            continue;
+        };
+        let mut tested_rows = 0u32;
+        for (r, &row_ok) in ok[..rows_per_batch].iter().enumerate() {
+            if row_ok {
+                tested_rows |= first_lane(r);
+            } else {
+                batch.copy_within(tested * per_row..(tested + 1) * per_row, r * per_row);
+            }
+        }
+        let found = checker.collisions_until(&batch, |m| any_in_group(m) & tested_rows == tested_rows);
+        let hit = any_in_group(found);
+        for (r, v) in values.iter_mut().enumerate() {
+            *v = (!ok[r] || hit & first_lane(r) != 0) as u8 as f32;
         }
     }
 }
@@ -195,14 +219,14 @@ pub fn library(robot: &RobotModel, samples: &[&Sample], rows: usize) -> Result<V
 type RowValues = (Vec<f32>, Vec<f32>);
 
 /// Per sample and library row, row-major (samples x rows): the row's verdict ([`is_valid`], 1
-/// or 0: the detour head's targets) and, when `with_probe`, its probe ([`probe_into`]: an input;
+/// or 0: the detour head's targets) and, with `probe_points`, its probe at those points ([`probe_into`]: an input;
 /// else empty). On all cores, with a progress bar.
 pub fn row_labels(
     robot: &RobotModel,
     floor_z: f64,
     samples: &[&Sample],
     library: &[Vec<f32>],
-    with_probe: bool,
+    probe_points: Option<&[usize]>,
 ) -> Result<RowValues, NetworkError> {
     let bar = ProgressBar::new(samples.len() as u64);
     bar.set_style(
@@ -225,9 +249,9 @@ pub fn row_labels(
                     .iter()
                     .map(|row| is_valid(robot, checker, &s.q_init, &s.q_goal, row) as u8 as f32)
                     .collect();
-                let mut probe = vec![0.0; if with_probe { library.len() } else { 0 }];
-                if with_probe {
-                    probe_into(robot, checker, &s.q_init, &s.q_goal, library, &mut probe);
+                let mut probe = vec![0.0; if probe_points.is_some() { library.len() } else { 0 }];
+                if let Some(points) = probe_points {
+                    probe_into(robot, checker, &s.q_init, &s.q_goal, library, points, &mut probe);
                 }
                 Ok((valid, probe))
             },

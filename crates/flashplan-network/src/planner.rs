@@ -547,7 +547,7 @@ fn encode_probe(
     probe: &mut [f32],
 ) {
     if config.detour_probe {
-        crate::detours::probe_into(robot, checker, q_init, q_goal, &config.detours, probe);
+        crate::detours::probe_into(robot, checker, q_init, q_goal, &config.detours, &config.probe_points, probe);
     }
 }
 

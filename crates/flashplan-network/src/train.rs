@@ -141,8 +141,13 @@ impl Tensors {
             });
         }
         if !config.detours.is_empty() {
-            (t.detour_valid, t.detour_probe) =
-                crate::detours::row_labels(robot, floor_z, samples, &config.detours, config.detour_probe)?;
+            (t.detour_valid, t.detour_probe) = crate::detours::row_labels(
+                robot,
+                floor_z,
+                samples,
+                &config.detours,
+                config.detour_probe.then_some(&config.probe_points[..]),
+            )?;
             t.detour_rows = config.detours.len();
         }
         Ok(t)

@@ -120,14 +120,14 @@ fn the_probe_marks_rows_whose_middle_points_collide_or_leave_the_limits() {
     let library = vec![straight.clone(), bent.clone(), beyond];
     let mut probe = [9.0f32; 3];
     let empty = CollisionChecker::new(&r, &Scene::empty(r.default_floor_z)).unwrap();
-    detours::probe_into(&r, &empty, &q_init, &q_goal, &library, &mut probe);
+    detours::probe_into(&r, &empty, &q_init, &q_goal, &library, &detours::PROBE_POINTS, &mut probe);
     assert_eq!(probe, [0.0, 0.0, 1.0], "empty scene: only the row beyond the limits is marked");
     // A small box on the straight row's middle point (the hand's position there) marks it.
     let middle = &detours::path(&r, &q_init, &q_goal, &straight)[detours::PROBE_POINTS[1]];
     let (hand, _) = *empty.spheres_at(middle).last().unwrap();
     let boxed = Scene::new(vec![AlignedBox { center: hand, size: [0.05; 3] }], r.default_floor_z).unwrap();
     let checker = CollisionChecker::new(&r, &boxed).unwrap();
-    detours::probe_into(&r, &checker, &q_init, &q_goal, &library, &mut probe);
+    detours::probe_into(&r, &checker, &q_init, &q_goal, &library, &detours::PROBE_POINTS, &mut probe);
     assert_eq!(probe[0], 1.0, "the box on the straight row's middle point");
     assert_eq!(probe[2], 1.0);
     assert!(!detours::is_valid(&r, &checker, &q_init, &q_goal, &straight));
@@ -145,7 +145,7 @@ fn the_probe_marks_rows_whose_middle_points_collide_or_leave_the_limits() {
     assert_eq!(t.detour_probe.len(), 3 * refs.len());
     for (i, s) in refs.iter().enumerate() {
         let checker = CollisionChecker::new(&r, &Scene::new(s.boxes.clone(), r.default_floor_z).unwrap()).unwrap();
-        detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, &mut probe);
+        detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, &detours::PROBE_POINTS, &mut probe);
         assert_eq!(probe[..], t.detour_probe[i * 3..(i + 1) * 3], "sample {i}");
         for (k, (marked, valid)) in probe.iter().zip(&t.detour_valid[i * 3..(i + 1) * 3]).enumerate() {
             assert!(!(*marked == 1.0 && *valid == 1.0), "sample {i}, row {k}: marked yet valid");
@@ -159,6 +159,51 @@ fn the_probe_marks_rows_whose_middle_points_collide_or_leave_the_limits() {
     // Without the probe in the config, none.
     let plain = Tensors::from_samples(&r, &refs, &NetworkConfig { detour_probe: false, ..cfg }, r.default_floor_z);
     assert!(plain.unwrap().detour_probe.is_empty());
+}
+
+#[test]
+fn the_probe_at_one_two_or_four_points_marks_exactly_the_rows_blocked_there() {
+    // 1, 2 or 4 points per row: 8, 4 or 2 rows per batched test, the last batch partial (11
+    // rows), one row out of the limits; each value against one scalar check per point.
+    let r = robot();
+    let data = samples(80, 31);
+    let refs: Vec<&Sample> = data.iter().collect();
+    let mut library = detours::library(&r, &refs, 10).unwrap();
+    let mut beyond = vec![0.0f32; ROW_LEN];
+    for v in beyond.iter_mut().step_by(7) {
+        *v = 2.0; // joint 0 two normalized units off the line at every interior point
+    }
+    library.insert(3, beyond);
+    let (mut marked, mut clear) = (0, 0);
+    for points in [&[4][..], &[3, 4], &[1, 3, 4, 6], &detours::PROBE_POINTS] {
+        for s in &refs {
+            let checker = CollisionChecker::new(&r, &Scene::new(s.boxes.clone(), r.default_floor_z).unwrap()).unwrap();
+            let mut probe = vec![9.0f32; library.len()];
+            detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, points, &mut probe);
+            for (k, row) in library.iter().enumerate() {
+                let path = detours::path(&r, &s.q_init, &s.q_goal, row);
+                let blocked = points.iter().any(|&p| !(r.within_limits(&path[p]) && checker.is_valid(&path[p])));
+                assert_eq!(probe[k], blocked as u8 as f32, "points {points:?}, sample {}, row {k}", s.id);
+                (marked, clear) = if blocked { (marked + 1, clear) } else { (marked, clear + 1) };
+            }
+            assert_eq!(probe[3], 1.0, "the row beyond the limits");
+        }
+    }
+    assert!(marked > 0 && clear > 0, "{marked} marked, {clear} clear");
+    // A model's probe points are checked with its config.
+    let base =
+        NetworkConfig { detours: library, detour_hidden: 8, detour_probe: true, ..NetworkConfig::default_model() };
+    assert_eq!(base.probe_points, detours::PROBE_POINTS.to_vec(), "the default");
+    base.validate().unwrap();
+    for bad in [vec![], vec![3, 4, 5], vec![0, 3], vec![4, 3], vec![3, 7], vec![1, 2, 3, 4, 5, 6, 6, 6]] {
+        let err = NetworkConfig { probe_points: bad.clone(), ..base.clone() }.validate().unwrap_err().to_string();
+        assert!(err.contains("probe_points"), "{bad:?}: {err}");
+    }
+    // Older model directories have no probe_points: the middle four.
+    let mut json = serde_json::to_value(&base).unwrap();
+    json.as_object_mut().unwrap().remove("probe_points");
+    let old: NetworkConfig = serde_json::from_value(json).unwrap();
+    assert_eq!(old.probe_points, detours::PROBE_POINTS.to_vec());
 }
 
 #[test]

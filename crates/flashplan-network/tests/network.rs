@@ -783,7 +783,15 @@ fn the_probe_schedule_changes_when_the_probe_runs_and_not_the_plan() {
     for s in tiny_dataset(40, 22) {
         checker.set_scene(&Scene::new(s.boxes.clone(), r.default_floor_z).unwrap());
         let mut expected = vec![0.0f32; library.len()];
-        detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, &mut expected);
+        detours::probe_into(
+            &r,
+            &checker,
+            &s.q_init,
+            &s.q_goal,
+            &library,
+            &planner.card().network.probe_points,
+            &mut expected,
+        );
         planner.set_probe_schedule(ProbeSchedule::WhenNeeded);
         let before = planner.last_probe().to_vec();
         let lazy = planner.predict(&checker, &s.q_init, &s.q_goal).unwrap();
