@@ -8,7 +8,9 @@ what-ifs, replayed from the recorded per-query times (standard library only):
 - the network stage costing a fraction f of what it took (a cheaper forward, probe or check);
   a query the stage did not solve keeps RRT-Connect's own time after it;
 - RRT-Connect first for a budget B on every query whose straight line is blocked, the network
-  stage after it (its recorded time) where RRT-Connect did not finish within B.
+  stage after it (its recorded time) where RRT-Connect did not finish within B;
+- a second thread running RRT-Connect beside the network stage from the start, the answer
+  whichever valid plan comes first, plus a hand-over overhead O.
 
 A replay is an estimate (RRT-Connect restarted after the network stage would draw other samples),
 good for ranking the options. Run from the repository root:
@@ -27,9 +29,9 @@ def percentile(values, p):
     return v[round((len(v) - 1) * p / 100)]
 
 
-def line(name, times, solved):
+def line(name, times, solved, solved_times):
     cells = " ".join(f"p{p} {percentile(times, p):6.0f}" for p in PERCENTILES)
-    return f"{name:34s} {cells} | solved {solved}"
+    return f"{name:34s} {cells} | solved {solved}, their p99 {percentile(solved_times, 99):5.0f}"
 
 
 def main(path):
@@ -52,19 +54,21 @@ def main(path):
         spread = lambda x: " / ".join(f"{percentile(x, p):5.0f}" for p in (50, 90, 99))  # noqa: E731
         print(f"  {stage:20s} {len(members):6d}  {spread(v)}  |  {spread(c)}")
     print()
-    print(line("RRT-Connect alone", [t(rrtc[i]) for i in ids], sum(ok(rrtc[i]) for i in ids)))
-    print(line("flashplan-verified as run", [t(verified[i]) for i in ids], sum(ok(verified[i]) for i in ids)))
+    for name, runs in [("RRT-Connect alone", rrtc), ("flashplan-verified as run", verified)]:
+        solved = [t(runs[i]) for i in ids if ok(runs[i])]
+        print(line(name, [t(runs[i]) for i in ids], len(solved), solved))
 
     def replay(name, answer):
         """One what-if: `answer(v, c)` gives a blocked-line query's (time, solved) from its two
         recorded answers; straight-line queries keep their recorded answer."""
-        times, solved = [], 0
+        times, solved = [], []
         for i in ids:
             v, c = verified[i], rrtc[i]
             time, done = (t(v), True) if v["stage"] == "straight_line" else answer(v, c)
             times.append(min(time, deadline) if done else deadline)
-            solved += done
-        print(line(name, times, solved))
+            if done:
+                solved.append(min(time, deadline))
+        print(line(name, times, len(solved), solved))
 
     # The network stage's recorded time is everything after the straight line (the straight
     # line's own time is about RRT-Connect's on a straight-line query).
@@ -94,6 +98,21 @@ def main(path):
             return deadline, False
 
         replay(f"  B = {budget}", rrtc_first)
+
+    # Not a peer on equal terms: two cores against RRT-Connect's one (RRT-Connect racing
+    # itself on two would gain too). The replay takes the two threads as independent; on this
+    # VM they are not: a prototype (docs/PERFORMANCE.md) ran RRT-Connect 1.3x slower beside the
+    # forward and ended up slower than RRT-Connect alone.
+    print("\na second thread running RRT-Connect from the start beside the network stage (+ O us):")
+    for overhead in [1, 5, 20]:
+
+        def race(v, c, overhead=overhead):
+            wins = [t(c)] if ok(c) else []
+            if v["stage"].startswith("network"):
+                wins.append(t(v))
+            return (min(wins) + overhead, True) if wins else (deadline, False)
+
+        replay(f"  O = {overhead}", race)
 
 
 if __name__ == "__main__":
