@@ -348,6 +348,9 @@ fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) ->
     network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
     network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
     if let Some(points) = &args.probe_points {
+        if !network.detour_probe {
+            return Err("--probe-points sets the detour probe's points: it needs --detour-probe true".into());
+        }
         network.probe_points.clone_from(points);
     }
     network.validate().map_err(|e| e.to_string())?;

@@ -664,6 +664,8 @@ fn train_eval_and_plan_with_the_learned_planner() {
     let args = ["train", "--data", d, "--out", m, "--epochs", "1", "--detours", "2", "--detour-hidden", "4"];
     let out = flashplan(&[&args[..], &["--detour-probe", "true", "--probe-points", "4,3"]].concat());
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("probe_points [4, 3]"));
+    let out = flashplan(&[&args[..], &["--probe-points", "3,4"]].concat());
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("needs --detour-probe true"));
 
     // eval on a dataset split: the documented keys, rates in [0, 1].
     let out =
