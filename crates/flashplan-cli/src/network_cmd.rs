@@ -44,6 +44,16 @@ pub struct TrainArgs {
     /// the preset's.
     #[arg(long, value_delimiter = ',')]
     mlp_hidden: Option<Vec<usize>>,
+    /// Channels of the context network's stem and residual blocks; default: the preset's.
+    #[arg(long)]
+    context_channels: Option<usize>,
+    /// Residual blocks of the context network; default: the preset's.
+    #[arg(long)]
+    residual_blocks: Option<usize>,
+    /// Output channels of the map network's stride-2 conv blocks, comma-separated (e.g.
+    /// `8,16,16,16`); default: the preset's.
+    #[arg(long, value_delimiter = ',')]
+    map_channels: Option<Vec<usize>>,
     /// Network sizes: `default` (the shipped model) or `paper`.
     #[arg(long, default_value = "default")]
     preset: String,
@@ -268,7 +278,8 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     let summary = json!({
         "dataset": args.data.display().to_string(), "dataset_seed": meta.seed, "preset": args.preset,
         "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "lr_schedule": lr_schedule, "seed": args.seed,
-        "mlp_hidden": opts.network.mlp_hidden,
+        "mlp_hidden": opts.network.mlp_hidden, "context_channels": opts.network.context_channels,
+        "residual_blocks": opts.network.residual_blocks, "map_channels": opts.network.map_channels,
         "parameters": report.parameters, "multiply_adds": opts.network.multiply_adds(),
         "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
         "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
@@ -301,6 +312,9 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
 /// the dataset's robot and the flags.
 fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &str) -> Result<NetworkConfig, String> {
     let sized = args.mlp_hidden.is_some()
+        || args.context_channels.is_some()
+        || args.residual_blocks.is_some()
+        || args.map_channels.is_some()
         || args.preset != "default"
         || args.targets.is_some()
         || args.hypotheses.is_some()
@@ -310,7 +324,7 @@ fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &st
         || args.detours > 0
         || args.probe_points.is_some();
     if sized {
-        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples, --detours and --probe-points".into());
+        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --context-channels, --residual-blocks, --map-channels, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples, --detours and --probe-points".into());
     }
     let (card, _) = ModelSource::Dir(dir.to_path_buf()).read().map_err(|e| e.to_string())?;
     if card.end_effector != end_effector || card.limits != limits {
@@ -340,6 +354,11 @@ fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) ->
     network.line_samples = args.line_samples.unwrap_or(network.line_samples);
     if let Some(widths) = &args.mlp_hidden {
         network.mlp_hidden.clone_from(widths);
+    }
+    network.context_channels = args.context_channels.unwrap_or(network.context_channels);
+    network.residual_blocks = args.residual_blocks.unwrap_or(network.residual_blocks);
+    if let Some(channels) = &args.map_channels {
+        network.map_channels.clone_from(channels);
     }
     network.validate().map_err(|e| e.to_string())?;
     if args.detours > 0 {

@@ -666,6 +666,34 @@ fn train_eval_and_plan_with_the_learned_planner() {
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("probe_points [4, 3]"));
     let out = flashplan(&[&args[..], &["--probe-points", "3,4"]].concat());
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("needs --detour-probe true"));
+    // The network's sizes from flags: the config saved beside the weights holds them.
+    let small = tmp("net_model_small");
+    let sizes =
+        ["--context-channels", "4", "--residual-blocks", "1", "--map-channels", "4,8,8,8", "--mlp-hidden", "16"];
+    let out =
+        flashplan(&[&["train", "--data", d, "--out", small.to_str().unwrap(), "--epochs", "1"][..], &sizes].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let config: Value = serde_json::from_slice(&std::fs::read(small.join("config.json")).unwrap()).unwrap();
+    let n = &config["network"];
+    assert_eq!((&n["context_channels"], &n["residual_blocks"]), (&serde_json::json!(4), &serde_json::json!(1)));
+    assert_eq!((&n["map_channels"], &n["mlp_hidden"]), (&serde_json::json!([4, 8, 8, 8]), &serde_json::json!([16])));
+    let out = flashplan(&[
+        "plan",
+        "--planner",
+        "flashplan",
+        "--model",
+        small.to_str().unwrap(),
+        "--queries",
+        &dev_subset(2, "small_q.json"),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Sizes cannot change under --init (the weights would not fit), nor be unusable.
+    let init = ["--init", small.to_str().unwrap(), "--context-channels", "8"];
+    let out = flashplan(&[&["train", "--data", d, "--out", m, "--epochs", "1"][..], &init].concat());
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--context-channels"));
+    let out =
+        flashplan(&[&["train", "--data", d, "--out", m, "--epochs", "1"][..], &["--map-channels", "8,0"]].concat());
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("map_channels"));
 
     // eval on a dataset split: the documented keys, rates in [0, 1].
     let out =
