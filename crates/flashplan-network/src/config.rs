@@ -248,14 +248,8 @@ impl NetworkConfig {
         if self.detour_probe && self.detour_hidden == 0 {
             return bad("detour_probe needs a detour hidden layer (detour_hidden > 0)".into());
         }
-        let interior = |&i: &usize| (1..self.n_points - 1).contains(&i);
-        let points = &self.probe_points;
-        if !matches!(points.len(), 1 | 2 | 4) || !points.iter().all(interior) || !points.windows(2).all(|w| w[0] < w[1])
-        {
-            return bad(format!(
-                "probe_points {points:?} must be 1, 2 or 4 increasing interior path points (1..={})",
-                self.n_points - 2
-            ));
+        if let Some(problem) = crate::detours::probe_points_problem(&self.probe_points) {
+            return bad(problem);
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return bad(format!("dropout {} must be in [0, 1)", self.dropout));

@@ -95,6 +95,16 @@ pub fn is_valid(
 pub const PROBE_POINTS: [usize; 4] = [2, 3, 4, 5];
 const _: () = assert!(PROBE_POINTS[3] < N_POINTS - 1, "probe points must be interior");
 
+/// What is wrong with `points` as a probe's path points, if anything: they must be 1, 2 or 4
+/// (whole rows fill a batch) increasing interior indices of the N. The config's check and the
+/// probe's own guard.
+pub fn probe_points_problem(points: &[usize]) -> Option<String> {
+    let interior = points.iter().all(|i| (1..N_POINTS - 1).contains(i));
+    (!matches!(points.len(), 1 | 2 | 4) || !interior || !points.windows(2).all(|w| w[0] < w[1])).then(|| {
+        format!("probe_points {points:?} must be 1, 2 or 4 increasing interior path points (1..={})", N_POINTS - 2)
+    })
+}
+
 /// The detour probe (the detour head's input with `detour_probe`) into `out`, one value per
 /// library row: 1 when one of the row's `points` (path point indices, 1, 2 or 4 interior ones;
 /// the model's [`crate::NetworkConfig::probe_points`]) for this query collides in the scene of
@@ -112,11 +122,10 @@ pub fn probe_into(
     points: &[usize],
     out: &mut [f32],
 ) {
+    if let Some(problem) = probe_points_problem(points) {
+        panic!("{problem}");
+    }
     let per_row = points.len();
-    assert!(
-        matches!(per_row, 1 | 2 | 4) && points.iter().all(|i| (1..N_POINTS - 1).contains(i)),
-        "the probe tests 1, 2 or 4 interior path points, got {points:?}"
-    );
     assert_eq!(out.len(), library.len(), "the probe holds one value per library row");
     let rows_per_batch = LANES / per_row;
     // A lane mask folded so that the first lane of each row's group says whether any lane of
