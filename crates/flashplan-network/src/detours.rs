@@ -140,20 +140,38 @@ pub fn probe_into(
     };
     let first_lane = |r: usize| 1u32 << (r * per_row);
     let (init, goal) = (normalize(robot, q_init), normalize(robot, q_goal));
-    let knot = |row: &[f32], i: usize| -> JointVector {
-        let line = line_point(&init, &goal, fraction(i));
-        denormalize(robot, &std::array::from_fn(|j| line[j] + row[(i - 1) * DOF + j]))
+    // Per query, not per knot: the line points, and the joint limits as plain arrays. A knot is
+    // then `denormalize(line + offset)` with the same operations, in a loop LLVM unrolls (the
+    // function calls and `Joint` lookups were a fifth of the probe's time).
+    let mut lines = [[0.0f32; DOF]; 4];
+    for (line, &i) in lines.iter_mut().zip(points) {
+        *line = line_point(&init, &goal, fraction(i));
+    }
+    let lower: [f64; DOF] = std::array::from_fn(|j| robot.joints[j].lower);
+    let upper: [f64; DOF] = std::array::from_fn(|j| robot.joints[j].upper);
+    let range: [f64; DOF] = std::array::from_fn(|j| upper[j] - lower[j]);
+    // The knot (as `denormalize` gives it) and whether it is finite and within the limits.
+    let knot = |row: &[f32], p: usize, out: &mut JointVector| -> bool {
+        let offsets = &row[(points[p] - 1) * DOF..points[p] * DOF];
+        let mut within = true;
+        for j in 0..DOF {
+            let v = lower[j] + ((lines[p][j] + offsets[j]) as f64 + 1.0) * 0.5 * range[j];
+            out[j] = v;
+            // NaN fails both comparisons.
+            within &= v >= lower[j] && v <= upper[j];
+        }
+        within
     };
-    let within = |q: &JointVector| q.iter().all(|v| v.is_finite()) && robot.within_limits(q);
     for (rows, values) in library.chunks(rows_per_batch).zip(out.chunks_mut(rows_per_batch)) {
         let mut batch = [[0.0; DOF]; LANES];
         let mut ok = [false; LANES];
         for (r, row) in rows.iter().enumerate() {
             let lanes = &mut batch[r * per_row..(r + 1) * per_row];
-            for (lane, &i) in lanes.iter_mut().zip(points) {
-                *lane = knot(row, i);
+            let mut within = true;
+            for (p, lane) in lanes.iter_mut().enumerate() {
+                within &= knot(row, p, lane);
             }
-            ok[r] = lanes.iter().all(within);
+            ok[r] = within;
         }
         // A row with a point out of the limits is blocked without a test; its lanes (and those
         // past the library's end) repeat a tested row's points (the batch test needs valid
