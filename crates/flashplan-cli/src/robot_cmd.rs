@@ -126,6 +126,10 @@ fn info(args: InfoArgs) -> Result<(), String> {
         "collision_spheres": robot.spheres.len(),
         "collision_groups": robot.collision_groups,
         "self_collision_pairs": robot.self_collision_pairs.len(),
+        // Proved never to touch within the position limits; verdicts skip them.
+        "separated_self_pairs": robot.separated_self_pairs.iter().map(|&((a, b), clearance)| json!({
+            "pair": [&robot.collision_groups[a], &robot.collision_groups[b]], "min_clearance_m": clearance,
+        })).collect::<Vec<_>>(),
         "default_floor_z": robot.default_floor_z,
         "ready_configuration": robot.ready_configuration,
         "warnings": robot.warnings,

@@ -414,6 +414,7 @@ fn build(
             )));
         }
     }
+    let separated_self_pairs = crate::separation::separated_pairs(&joints, &spheres, &self_collision_pairs);
     let flange = frame_of.get("panda_link8").map(|&(_, p)| p).unwrap_or_default();
     let base_min_z =
         spheres.iter().filter(|s| s.frame == 0).map(|s| s.center.z - s.radius).fold(f64::INFINITY, f64::min);
@@ -433,6 +434,7 @@ fn build(
         spheres,
         collision_groups: groups,
         self_collision_pairs,
+        separated_self_pairs,
         ready_configuration: ready,
         default_floor_z,
         warnings,

@@ -19,6 +19,7 @@ pub mod error;
 pub mod ik;
 pub mod kinematics;
 pub mod model;
+pub mod separation;
 pub mod spatial;
 
 pub use description::{EndEffector, LimitProfile};

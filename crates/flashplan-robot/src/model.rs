@@ -93,6 +93,10 @@ pub struct RobotModel {
     pub collision_groups: Vec<String>,
     /// Pairs of collision groups checked for self-collision.
     pub self_collision_pairs: Vec<(usize, usize)>,
+    /// The pairs of `self_collision_pairs` proved at load never to touch within the position
+    /// limits ([`crate::separation`]), with the smallest clearance the proof saw (m): collision
+    /// verdicts skip them (contacts, clearance and penetration still measure them).
+    pub separated_self_pairs: Vec<((usize, usize), f64)>,
     pub ready_configuration: JointVector,
     /// Floor height for this model: just below the lowest base sphere (SPEC 2).
     pub default_floor_z: f64,

@@ -92,7 +92,12 @@ pub struct CollisionChecker {
     group_names: Vec<String>,
     /// Groups in the order the environment test visits them (end effector first: it moves most).
     env_order: Vec<usize>,
+    /// Every self-collision pair (contacts, clearance, penetration measure them all).
     self_pairs: Vec<(usize, usize)>,
+    /// The pairs the verdicts test: `self_pairs` less those the robot model proved never touch
+    /// within the position limits (`RobotModel::separated_self_pairs`; the Panda's link 5 and
+    /// link 7, whose bounds overlap everywhere: ~18 % of a batch check).
+    verdict_pairs: Vec<(usize, usize)>,
     box_min: [Vec<f64>; 3],
     box_max: [Vec<f64>; 3],
     floor_z: f64,
@@ -246,6 +251,7 @@ impl CollisionChecker {
             group_names: Vec::new(),
             env_order: Vec::new(),
             self_pairs: Vec::new(),
+            verdict_pairs: Vec::new(),
             box_min: Default::default(),
             box_max: Default::default(),
             floor_z: scene.floor_z,
@@ -284,13 +290,16 @@ impl CollisionChecker {
             start = end;
         }
         c.env_order = (0..c.groups.len()).rev().collect();
-        c.self_pairs = robot
+        let groups_of = |&(a, b): &(usize, usize)| {
+            let (ga, gb) = (group_index[a], group_index[b]);
+            (ga != usize::MAX && gb != usize::MAX).then_some((ga, gb))
+        };
+        c.self_pairs = robot.self_collision_pairs.iter().filter_map(groups_of).collect();
+        c.verdict_pairs = robot
             .self_collision_pairs
             .iter()
-            .filter_map(|&(a, b)| {
-                let (ga, gb) = (group_index[a], group_index[b]);
-                (ga != usize::MAX && gb != usize::MAX).then_some((ga, gb))
-            })
+            .filter(|pair| !robot.separated_self_pairs.iter().any(|(separated, _)| separated == *pair))
+            .filter_map(groups_of)
             .collect();
         c.wide = WideTables::new(&c);
         c.set_scene(scene);
@@ -348,11 +357,18 @@ impl CollisionChecker {
         }
         let mut poses = FramePoses::default();
         forward_kinematics(&self.robot, q, &mut poses);
-        self.is_collision_free(&poses)
+        self.collision_free_with(&poses, &self.verdict_pairs)
     }
 
-    /// Collision test on precomputed frame poses (limits not checked).
+    /// Collision test on precomputed frame poses, of a configuration that may lie outside the
+    /// limits (which are not checked): every self-collision pair is tested.
     pub fn is_collision_free(&self, poses: &FramePoses) -> bool {
+        self.collision_free_with(poses, &self.self_pairs)
+    }
+
+    /// [`Self::is_collision_free`] testing the self-collision `pairs` given: all of them, or,
+    /// for a configuration within the limits, `verdict_pairs`.
+    fn collision_free_with(&self, poses: &FramePoses, pairs: &[(usize, usize)]) -> bool {
         let mut cache = SphereCache::new();
         let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
         for (g, group) in self.groups.iter().enumerate() {
@@ -399,7 +415,7 @@ impl CollisionChecker {
                 }
             }
         }
-        for &(a, b) in &self.self_pairs {
+        for &(a, b) in pairs {
             let rr = self.groups[a].bound_radius + self.groups[b].bound_radius;
             if dist2(bounds[a], bounds[b]) >= rr * rr {
                 continue;
@@ -913,5 +929,40 @@ mod tests {
         }
         // Both kinds occur, so a broad phase that skipped too much (or too little) would show.
         assert!(touching > 200 && clear > 200, "{touching} touching, {clear} clear");
+    }
+
+    /// The verdicts skip the pairs the robot model proved apart within the limits: within them
+    /// no verdict changes (random configurations, every pair tested against the verdict
+    /// pairs), and outside them, where such a pair can touch, `is_collision_free` still sees it.
+    #[test]
+    fn pairs_proved_apart_are_skipped_only_within_the_limits() {
+        use rand_chacha::rand_core::{Rng, SeedableRng};
+        let m = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+        let c = CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap();
+        assert_eq!(c.verdict_pairs.len() + m.separated_self_pairs.len(), c.self_pairs.len());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut poses = FramePoses::default();
+        let mut self_colliding = 0;
+        for _ in 0..20_000 {
+            let q: JointVector = std::array::from_fn(|j| uniform(m.joints[j].lower, m.joints[j].upper));
+            forward_kinematics(&m, &q, &mut poses);
+            let all = c.is_collision_free(&poses);
+            assert_eq!(c.collision_free_with(&poses, &c.verdict_pairs), all, "{q:?}");
+            assert_eq!(c.is_valid(&q), all);
+            self_colliding += !all as usize;
+        }
+        assert!(self_colliding > 100, "only {self_colliding} self-colliding configurations");
+        // Joint 6 beyond its lower limit folds link 7 back onto link 5.
+        let link = |name: &str| m.collision_groups.iter().position(|g| g == name).unwrap();
+        let pair = (link("panda_link5"), link("panda_link7"));
+        assert_eq!(m.separated_self_pairs[0].0, pair);
+        let touching = (0..200).find_map(|i| {
+            let mut q = m.ready_configuration;
+            q[5] = -3.0 + 2.9 * i as f64 / 200.0;
+            forward_kinematics(&m, &q, &mut poses);
+            (!c.is_collision_free(&poses) && c.collision_free_with(&poses, &c.verdict_pairs)).then_some(q)
+        });
+        assert!(touching.is_some(), "no configuration outside the limits where only the skipped pair touches");
     }
 }

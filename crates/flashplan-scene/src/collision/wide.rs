@@ -185,7 +185,8 @@ fn dist2_lanes(a: &[Lanes; 3], b: &[Lanes; 3]) -> Lanes {
 }
 
 impl CollisionChecker {
-    /// True iff any of the configurations (finite, within limits) is in collision: the same
+    /// True iff any of the configurations (finite, within limits: the self-collision pairs proved
+    /// separated there are skipped) is in collision: the same
     /// verdict as [`Self::is_collision_free`] on each (f32 lanes, f64 where they cannot tell;
     /// see the module docs). Compiled for AVX2 when the CPU has it.
     pub fn any_collision(&self, qs: &[JointVector; LANES]) -> bool {
@@ -224,7 +225,7 @@ impl CollisionChecker {
             if unsure & (1 << l) != 0 {
                 let mut frames = FramePoses::default();
                 forward_kinematics(&self.robot, &qs[l], &mut frames);
-                if !self.is_collision_free(&frames) {
+                if !self.collision_free_with(&frames, &self.verdict_pairs) {
                     found |= 1 << l;
                 }
             }
@@ -302,7 +303,7 @@ impl CollisionChecker {
                 }
             }
         }
-        for &(a, b) in &self.self_pairs {
+        for &(a, b) in &self.verdict_pairs {
             let near = w.group_radius[a] + w.group_radius[b] + BAND as f32;
             if m.below(&dist2_lanes(bound(a), bound(b)), near * near) == 0 {
                 continue;
