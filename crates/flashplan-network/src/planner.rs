@@ -252,7 +252,8 @@ pub enum Candidates {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ProbeSchedule {
     /// Only where the straight line is not chosen: the lowest median. The latency has two
-    /// modes ~30-45 us apart (the probe's 32 batched collision tests), p99 / median ~1.6-1.8.
+    /// modes ~30-35 us apart (the probe's ~19 batched collision tests and the detour head),
+    /// p99 / median ~1.6-1.75.
     #[default]
     WhenNeeded,
     /// On every query, also where the line is chosen (the detour scores then go unused): every

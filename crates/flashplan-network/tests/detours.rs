@@ -149,7 +149,7 @@ fn the_probe_marks_rows_whose_middle_points_collide_or_leave_the_limits() {
         assert_eq!(probe[..], t.detour_probe[i * 3..(i + 1) * 3], "sample {i}");
         for (k, (marked, valid)) in probe.iter().zip(&t.detour_valid[i * 3..(i + 1) * 3]).enumerate() {
             assert!(!(*marked == 1.0 && *valid == 1.0), "sample {i}, row {k}: marked yet valid");
-            // The batched probe (two rows per test) against one scalar check per probe point.
+            // The batched probe against one scalar check per probe point.
             let points = detours::path(&r, &s.q_init, &s.q_goal, &library[k]);
             let blocked = detours::PROBE_POINTS.iter().any(|&p| !checker.is_valid(&points[p]));
             assert_eq!(*marked == 1.0, blocked, "sample {i}, row {k}");
@@ -163,8 +163,8 @@ fn the_probe_marks_rows_whose_middle_points_collide_or_leave_the_limits() {
 
 #[test]
 fn the_probe_at_one_two_or_four_points_marks_exactly_the_rows_blocked_there() {
-    // 1, 2 or 4 points per row: 8, 4 or 2 rows per batched test, the last batch partial (11
-    // rows), one row out of the limits; each value against one scalar check per point.
+    // 1, 2 or 4 points per row, 11 rows (partial batches), one row out of the limits, and a
+    // library longer than one 64-row block; each value against one scalar check per point.
     let r = robot();
     let data = samples(80, 31);
     let refs: Vec<&Sample> = data.iter().collect();
@@ -174,9 +174,11 @@ fn the_probe_at_one_two_or_four_points_marks_exactly_the_rows_blocked_there() {
         *v = 2.0; // joint 0 two normalized units off the line at every interior point
     }
     library.insert(3, beyond);
+    let long: Vec<Vec<f32>> = library.iter().cycle().take(70).cloned().collect();
     let (mut marked, mut clear) = (0, 0);
-    for points in [&[4][..], &[3, 4], &[1, 3, 4, 6], &detours::PROBE_POINTS] {
-        for s in &refs {
+    let runs = [&[4][..], &[3, 4], &[1, 3, 4, 6], &detours::PROBE_POINTS].map(|points| (points, &library, 80));
+    for (points, library, queries) in runs.into_iter().chain([(&detours::PROBE_POINTS[..], &long, 10)]) {
+        for s in &refs[..queries] {
             let checker = CollisionChecker::new(&r, &Scene::new(s.boxes.clone(), r.default_floor_z).unwrap()).unwrap();
             let mut probe = vec![9.0f32; library.len()];
             detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, points, &mut probe);
