@@ -181,7 +181,7 @@ fn the_probe_at_one_two_or_four_points_marks_exactly_the_rows_blocked_there() {
         for s in &refs[..queries] {
             let checker = CollisionChecker::new(&r, &Scene::new(s.boxes.clone(), r.default_floor_z).unwrap()).unwrap();
             let mut probe = vec![9.0f32; library.len()];
-            detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, &library, points, &mut probe);
+            detours::probe_into(&r, &checker, &s.q_init, &s.q_goal, library, points, &mut probe);
             for (k, row) in library.iter().enumerate() {
                 let path = detours::path(&r, &s.q_init, &s.q_goal, row);
                 let blocked = points.iter().any(|&p| !(r.within_limits(&path[p]) && checker.is_valid(&path[p])));
