@@ -84,19 +84,17 @@ pub fn encode_grid_into(boxes: &[AlignedBox], g: &mut [f32]) {
     assert_eq!(g.len(), GRID * GRID, "grid buffer must hold {GRID} x {GRID} cells");
     g.fill(0.0);
     let cell = 2.0 / GRID as f64;
+    let centre = |i: usize| -1.0 + (i as f64 + 0.5) * cell;
     for b in boxes {
         let (lo, hi) = (b.min(), b.max());
-        for row in 0..GRID {
-            let y = -1.0 + (row as f64 + 0.5) * cell;
-            if y < lo[1] || y > hi[1] {
-                continue;
-            }
-            for col in 0..GRID {
-                let x = -1.0 + (col as f64 + 0.5) * cell;
-                if x >= lo[0] && x <= hi[0] {
-                    g[row * GRID + col] = 1.0;
-                }
-            }
+        // The columns whose centres lie in [lo x, hi x] (a contiguous range), found once per
+        // box; then every row whose centre lies in [lo y, hi y] gets them.
+        let Some(first) = (0..GRID).find(|&col| centre(col) >= lo[0] && centre(col) <= hi[0]) else {
+            continue;
+        };
+        let end = (first..GRID).find(|&col| centre(col) > hi[0]).unwrap_or(GRID);
+        for row in (0..GRID).filter(|&row| centre(row) >= lo[1] && centre(row) <= hi[1]) {
+            g[row * GRID + first..row * GRID + end].fill(1.0);
         }
     }
 }
@@ -134,6 +132,40 @@ pub fn encode_line_channels_into(
     samples: usize,
     out: &mut [f32],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2.
+        return unsafe { line_channels_avx2(robot, boxes, floor_z, q_init, q_goal, samples, out) };
+    }
+    line_channels(robot, boxes, floor_z, q_init, q_goal, samples, out)
+}
+
+/// [`line_channels`] compiled for AVX2: its 4-lane f64 loops in one register each, the same
+/// operations in the same order (no fused multiply-adds), so the same cells.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn line_channels_avx2(
+    robot: &RobotModel,
+    boxes: &[AlignedBox],
+    floor_z: f64,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    samples: usize,
+    out: &mut [f32],
+) {
+    line_channels(robot, boxes, floor_z, q_init, q_goal, samples, out)
+}
+
+#[inline(always)]
+fn line_channels(
+    robot: &RobotModel,
+    boxes: &[AlignedBox],
+    floor_z: f64,
+    q_init: &JointVector,
+    q_goal: &JointVector,
+    samples: usize,
+    out: &mut [f32],
+) {
     assert!(samples >= 2, "the line channels need at least the two ends");
     // The broad phase keeps a bit per box; the network encodes at most MAX_BOXES anyway.
     assert!(boxes.len() <= 64, "the line channels take at most 64 boxes, got {}", boxes.len());
@@ -159,8 +191,13 @@ pub fn encode_line_channels_into(
         let d = ((s.center.x - c[0]).powi(2) + (s.center.y - c[1]).powi(2) + (s.center.z - c[2]).powi(2)).sqrt();
         bound_radius[s.frame] = bound_radius[s.frame].max(d + s.radius);
     }
-    let box_distance2 = |b: &AlignedBox, x: f64, y: f64, z: f64| {
-        let (lo, hi) = (b.min(), b.max());
+    // Corners once per call, not per sphere test.
+    let mut corners = [([0.0f64; 3], [0.0f64; 3]); 64];
+    for (c, b) in corners.iter_mut().zip(boxes) {
+        *c = (b.min(), b.max());
+    }
+    let box_distance2 = |b: usize, x: f64, y: f64, z: f64| {
+        let (lo, hi) = &corners[b];
         let d = |a: usize, v: f64| (lo[a] - v).max(v - hi[a]).max(0.0);
         let (dx, dy, dz) = (d(0, x), d(1, y), d(2, z));
         dx * dx + dy * dy + dz * dz
@@ -188,8 +225,8 @@ pub fn encode_line_channels_into(
             let [x, y, z] = to_world(f, bound_center[f]);
             let rr = bound_radius[f] * bound_radius[f];
             near_floor[f] = f != 0 && (0..LANES).any(|l| z[l] - bound_radius[f] < floor_z);
-            for (b, aligned) in boxes.iter().enumerate() {
-                if (0..LANES).any(|l| box_distance2(aligned, x[l], y[l], z[l]) < rr) {
+            for b in 0..boxes.len() {
+                if (0..LANES).any(|l| box_distance2(b, x[l], y[l], z[l]) < rr) {
                     near_boxes[f] |= 1 << b;
                 }
             }
@@ -201,7 +238,7 @@ pub fn encode_line_channels_into(
             let mut hit: [bool; LANES] = std::array::from_fn(|l| near_floor[f] && z[l] - sphere.radius < floor_z);
             let mut bits = near_boxes[f];
             while bits != 0 {
-                let b = &boxes[bits.trailing_zeros() as usize];
+                let b = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 for l in 0..LANES {
                     hit[l] |= box_distance2(b, x[l], y[l], z[l]) < r2;
@@ -237,5 +274,30 @@ pub fn encode_map_into(
         encode_line_channels_into(robot, boxes, floor_z, q_init, q_goal, samples, line);
     } else {
         assert!(line.is_empty(), "map buffer must hold {GRID} x {GRID} cells without the line channels");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flashplan_robot::{EndEffector, LimitProfile};
+    use flashplan_scene::{generate_queries, RandomBoxesV1};
+
+    /// The AVX2 build of the line channels marks the same cells as the portable one.
+    #[test]
+    fn the_dispatched_line_channels_equal_the_portable_ones() {
+        let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+        let floor = robot.default_floor_z;
+        let file = generate_queries(&RandomBoxesV1::default(), &robot, floor, 60, 5, &|| {}).unwrap();
+        let (mut dispatched, mut portable) = (vec![0.0f32; 2 * GRID * GRID], vec![0.0f32; 2 * GRID * GRID]);
+        let mut contacts = 0;
+        for q in &file.queries {
+            let boxes = q.scene(floor).boxes;
+            encode_line_channels_into(&robot, &boxes, floor, &q.q_init, &q.q_goal, LINE_SAMPLES, &mut dispatched);
+            line_channels(&robot, &boxes, floor, &q.q_init, &q.q_goal, LINE_SAMPLES, &mut portable);
+            assert_eq!(dispatched, portable, "query {}", q.id);
+            contacts += dispatched[GRID * GRID..].contains(&1.0) as usize;
+        }
+        assert!(contacts > 10, "only {contacts} lines touch a box");
     }
 }
