@@ -147,47 +147,60 @@ pub fn post_process_candidates(
     let straight = raw.choice.len() == hypotheses + 1;
     // Hypotheses in choice order. The straight line (choice index 0 when there is one) goes
     // first when chosen ([`Choice::line_first`]), else last.
-    let mut order: Vec<usize> = (straight as usize..raw.choice.len().max(1)).collect();
-    order.sort_by(|&a, &b| raw.choice[b].total_cmp(&raw.choice[a]));
+    let hypothesis_choices = straight as usize..raw.choice.len().max(1);
     let hypothesis = |c: usize| Candidate::Hypothesis(c - straight as usize);
     let line_first = choice.line_first(raw);
     let rows = choice.detours.len().min(raw.detour.len());
-    let mut detours: Vec<usize> = (0..rows).collect();
-    detours.sort_by(|&a, &b| raw.detour[b].total_cmp(&raw.detour[a]));
-    detours.truncate(MAX_DETOUR_CANDIDATES);
-    let confident = detours.iter().take_while(|&&k| sigmoid(raw.detour[k]) as f64 >= choice.detour_threshold).count();
-    let mut candidates: Vec<Candidate> = Vec::with_capacity(order.len() + detours.len() + 1);
-    if line_first {
-        candidates.push(Candidate::StraightLine);
-    }
-    candidates.extend(detours[..confident].iter().map(|&k| Candidate::Detour(k)));
-    candidates.extend(order.iter().map(|&c| hypothesis(c)));
-    candidates.extend(detours[confident..].iter().map(|&k| Candidate::Detour(k)));
-    if straight && !line_first {
-        candidates.push(Candidate::StraightLine);
-    }
+    let confident = |k: usize| sigmoid(raw.detour[k]) as f64 >= choice.detour_threshold;
+    let top_choice = best(hypothesis_choices.clone(), |c| raw.choice[c]);
+    let candidates: Vec<Candidate> = match wanted {
+        // The first of the `All` order without sorting: the line if chosen, else the
+        // best-scored detour if confident, else the best-scored hypothesis (ties to the lower
+        // index, as the stable sorts below keep them).
+        Candidates::Chosen => {
+            let best_detour = (rows > 0).then(|| best(0..rows, |k| raw.detour[k]));
+            vec![match best_detour {
+                _ if line_first => Candidate::StraightLine,
+                Some(k) if confident(k) => Candidate::Detour(k),
+                _ => hypothesis(top_choice),
+            }]
+        }
+        Candidates::All => {
+            let mut order: Vec<usize> = hypothesis_choices.collect();
+            order.sort_by(|&a, &b| raw.choice[b].total_cmp(&raw.choice[a]));
+            let mut detours: Vec<usize> = (0..rows).collect();
+            detours.sort_by(|&a, &b| raw.detour[b].total_cmp(&raw.detour[a]));
+            detours.truncate(MAX_DETOUR_CANDIDATES);
+            let sure = detours.iter().take_while(|&&k| confident(k)).count();
+            let mut candidates: Vec<Candidate> = Vec::with_capacity(order.len() + detours.len() + 1);
+            if line_first {
+                candidates.push(Candidate::StraightLine);
+            }
+            candidates.extend(detours[..sure].iter().map(|&k| Candidate::Detour(k)));
+            candidates.extend(order.iter().map(|&c| hypothesis(c)));
+            candidates.extend(detours[sure..].iter().map(|&k| Candidate::Detour(k)));
+            if straight && !line_first {
+                candidates.push(Candidate::StraightLine);
+            }
+            candidates
+        }
+    };
+    let hypothesis_point = |k: usize, i: usize| -> JointVector {
+        let c = &raw.q[(k * n + i) * DOF..(k * n + i + 1) * DOF];
+        denormalize(robot, &std::array::from_fn(|j| c[j]))
+    };
     let points = |c: Candidate| -> Vec<JointVector> {
         match c {
             Candidate::StraightLine => {
                 (0..n).map(|i| StateSpace::interpolate(q_init, q_goal, i as f64 / (n - 1) as f64)).collect()
             }
-            Candidate::Hypothesis(k) => raw.q[k * n * DOF..(k + 1) * n * DOF]
-                .chunks_exact(DOF)
-                .map(|c| denormalize(robot, &std::array::from_fn(|j| c[j])))
-                .collect(),
+            Candidate::Hypothesis(k) => (0..n).map(|i| hypothesis_point(k, i)).collect(),
             Candidate::Detour(k) => crate::detours::path(robot, q_init, q_goal, &choice.detours[k]),
         }
     };
     // The raw goal error is the best-scored hypothesis's own last point, before pinning.
-    let raw_goal_error = candidates.iter().find(|c| matches!(c, Candidate::Hypothesis(_))).map(|&c| {
-        let last = points(c)[n - 1];
-        last.iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt()
-    });
-    if wanted == Candidates::Chosen {
-        // The ~20 paths of a detour library model cost ~10 us to build; the chosen one is all
-        // the plain planner executes.
-        candidates.truncate(1);
-    }
+    let last = hypothesis_point(top_choice - straight as usize, n - 1);
+    let raw_goal_error = last.iter().zip(q_goal).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
     let mut pinned: Vec<CandidatePath> = candidates
         .into_iter()
         .map(|candidate| {
@@ -208,7 +221,7 @@ pub fn post_process_candidates(
         feasibility: 1.0 / (1.0 + (-logit).exp()),
         s,
         q,
-        raw_goal_error: raw_goal_error.unwrap_or(0.0),
+        raw_goal_error,
         candidate: chosen,
         alternatives: pinned,
     }
@@ -216,6 +229,13 @@ pub fn post_process_candidates(
 
 fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
+}
+
+/// The first index of `range` with the largest `score` (what a stable descending sort puts
+/// first); `score` is not called on a single-index range.
+fn best(mut range: std::ops::Range<usize>, score: impl Fn(usize) -> f32) -> usize {
+    let first = range.next().expect("a non-empty range");
+    range.fold(first, |b, i| if score(i).total_cmp(&score(b)).is_gt() { i } else { b })
 }
 
 /// The time head's output sorted and clamped, s_1 = 0, s_N = 1.

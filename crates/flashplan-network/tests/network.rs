@@ -816,3 +816,42 @@ fn the_probe_schedule_changes_when_the_probe_runs_and_not_the_plan() {
     let err = ProbeSchedule::parse("always").unwrap_err().to_string();
     assert!(err.contains("`always`") && err.contains("every-query"), "{err}");
 }
+
+#[test]
+fn the_chosen_candidate_without_sorting_is_the_first_of_all_candidates() {
+    // Synthetic raw outputs, scores drawn from a few values so that ties occur, with and
+    // without the straight line and the detour library: `Chosen` picks (and measures the raw
+    // goal error of) what `All` puts first.
+    use flashplan_network::planner::{post_process_candidates, Choice};
+    use flashplan_network::{Candidate, Candidates};
+    let r = robot();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut pick = |values: &[f32]| values[rng.next_u32() as usize % values.len()];
+    let n = 8;
+    let library: Vec<Vec<f32>> = (0..5).map(|k| vec![0.01 * k as f32; (n - 2) * 7]).collect();
+    let (q_init, q_goal) = (r.ready_configuration, r.lower_limits().map(|v| v + 0.5));
+    let mut seen = std::collections::HashSet::new();
+    for case in 0..600 {
+        let (hypotheses, straight, rows) = (1 + case % 3, case % 2 == 0, [0, 5][(case / 2) % 2]);
+        let raw = RawOutput {
+            feasibility_logit: 0.3,
+            s: (0..n).map(|i| i as f32 / (n - 1) as f32).collect(),
+            q: (0..hypotheses * n * 7).map(|_| pick(&[-0.2, 0.0, 0.3])).collect(),
+            choice: if hypotheses == 1 && !straight {
+                vec![]
+            } else {
+                (0..hypotheses + straight as usize).map(|_| pick(&[-1.0, 0.5, 2.0, 3.0])).collect()
+            },
+            detour: (0..rows).map(|_| pick(&[-3.0, -1.0, 1.0])).collect(),
+        };
+        let choice = Choice { line_threshold: 0.6, detours: &library[..rows], detour_threshold: 0.5 };
+        let all = post_process_candidates(&r, &raw, &q_init, &q_goal, &choice, Candidates::All);
+        let chosen = post_process_candidates(&r, &raw, &q_init, &q_goal, &choice, Candidates::Chosen);
+        assert_eq!((chosen.candidate, &chosen.q, &chosen.s), (all.candidate, &all.q, &all.s), "case {case}");
+        assert_eq!(chosen.raw_goal_error, all.raw_goal_error, "case {case}");
+        assert!(chosen.alternatives.is_empty());
+        seen.insert(std::mem::discriminant(&all.candidate));
+    }
+    let kinds = [Candidate::StraightLine, Candidate::Hypothesis(0), Candidate::Detour(0)];
+    assert!(kinds.iter().all(|k| seen.contains(&std::mem::discriminant(k))), "every kind of candidate chosen");
+}
