@@ -296,8 +296,7 @@ impl QueryPlanner for VerifiedPlanner {
             let mut result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
             stages.lap("network_skipped");
             if invalid.is_some() {
-                result.stage_us = stages.times;
-                return Ok(result);
+                return Ok(invalid_query(result, stages));
             }
             return Ok(fallback_only(result, stages, checker, q_init, q_goal, request));
         }
@@ -312,8 +311,7 @@ impl QueryPlanner for VerifiedPlanner {
         result.planner = "flashplan-verified".into();
         stages.lap("network");
         if matches!(result.status, PlanStatus::InvalidStart | PlanStatus::InvalidGoal) {
-            result.stage_us = stages.times;
-            return Ok(result);
+            return Ok(invalid_query(result, stages));
         }
         // Taken, not cloned: nothing reads it after this (a clone copied ~20 candidate paths).
         let predicted = match self.learned.last.take() {
@@ -474,6 +472,14 @@ fn finish_solved(
     result.times = times;
     result.executed_curve = Some(kind);
     result.stage = Some(stage.to_string());
+    result.planning_time_us = stages.start.elapsed().as_secs_f64() * 1e6;
+    result.stage_us = stages.times;
+    result
+}
+
+/// An invalid start or goal: the status says which, the time is the whole answer's (the
+/// straight line's check included).
+fn invalid_query(mut result: PlanResult, stages: Stages) -> PlanResult {
     result.planning_time_us = stages.start.elapsed().as_secs_f64() * 1e6;
     result.stage_us = stages.times;
     result

@@ -366,6 +366,14 @@ fn the_network_is_skipped_when_its_inference_cannot_end_before_the_deadline() {
     assert_eq!(res.status, flashplan_planning::PlanStatus::InvalidStart);
     let res = planner.plan(&checker, &q_init, &bad, &request(1000, 0)).unwrap();
     assert_eq!(res.status, flashplan_planning::PlanStatus::InvalidGoal);
+    // Whether the network stage ran or was skipped, the answer's time covers its stages.
+    for estimate in [9, 11] {
+        planner.set_inference_estimate(s(estimate));
+        let res = planner.plan(&checker, &bad, &q_goal, &request(1000, 0)).unwrap();
+        assert_eq!(res.status, flashplan_planning::PlanStatus::InvalidStart);
+        let stages: f64 = res.stage_us.iter().map(|(_, us)| us).sum();
+        assert!(res.stage_us.len() == 2 && res.planning_time_us >= stages, "{estimate} s: {res:?}");
+    }
 }
 
 #[test]
