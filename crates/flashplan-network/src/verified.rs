@@ -293,7 +293,7 @@ impl QueryPlanner for VerifiedPlanner {
             // Too late for the network stage to leave the fallback its share: the fallback
             // gets the time.
             let invalid = invalid_endpoint(checker, q_init, q_goal);
-            let mut result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
+            let result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
             stages.lap("network_skipped");
             if invalid.is_some() {
                 return Ok(invalid_query(result, stages));
