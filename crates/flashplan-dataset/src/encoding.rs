@@ -132,40 +132,37 @@ pub fn encode_line_channels_into(
     samples: usize,
     out: &mut [f32],
 ) {
+    let line = Line { robot, boxes, floor_z, q_init, q_goal, samples };
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2.
-        return unsafe { line_channels_avx2(robot, boxes, floor_z, q_init, q_goal, samples, out) };
+        return unsafe { line_channels_avx2(&line, out) };
     }
-    line_channels(robot, boxes, floor_z, q_init, q_goal, samples, out)
+    line_channels(&line, out)
+}
+
+/// The arguments of [`encode_line_channels_into`].
+#[derive(Clone, Copy)]
+struct Line<'a> {
+    robot: &'a RobotModel,
+    boxes: &'a [AlignedBox],
+    floor_z: f64,
+    q_init: &'a JointVector,
+    q_goal: &'a JointVector,
+    samples: usize,
 }
 
 /// [`line_channels`] compiled for AVX2: its 4-lane f64 loops in one register each, the same
 /// operations in the same order (no fused multiply-adds), so the same cells.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn line_channels_avx2(
-    robot: &RobotModel,
-    boxes: &[AlignedBox],
-    floor_z: f64,
-    q_init: &JointVector,
-    q_goal: &JointVector,
-    samples: usize,
-    out: &mut [f32],
-) {
-    line_channels(robot, boxes, floor_z, q_init, q_goal, samples, out)
+unsafe fn line_channels_avx2(line: &Line, out: &mut [f32]) {
+    line_channels(line, out)
 }
 
 #[inline(always)]
-fn line_channels(
-    robot: &RobotModel,
-    boxes: &[AlignedBox],
-    floor_z: f64,
-    q_init: &JointVector,
-    q_goal: &JointVector,
-    samples: usize,
-    out: &mut [f32],
-) {
+fn line_channels(line: &Line, out: &mut [f32]) {
+    let Line { robot, boxes, floor_z, q_init, q_goal, samples } = *line;
     assert!(samples >= 2, "the line channels need at least the two ends");
     // The broad phase keeps a bit per box; the network encodes at most MAX_BOXES anyway.
     assert!(boxes.len() <= 64, "the line channels take at most 64 boxes, got {}", boxes.len());
@@ -294,7 +291,15 @@ mod tests {
         for q in &file.queries {
             let boxes = q.scene(floor).boxes;
             encode_line_channels_into(&robot, &boxes, floor, &q.q_init, &q.q_goal, LINE_SAMPLES, &mut dispatched);
-            line_channels(&robot, &boxes, floor, &q.q_init, &q.q_goal, LINE_SAMPLES, &mut portable);
+            let line = Line {
+                robot: &robot,
+                boxes: &boxes,
+                floor_z: floor,
+                q_init: &q.q_init,
+                q_goal: &q.q_goal,
+                samples: LINE_SAMPLES,
+            };
+            line_channels(&line, &mut portable);
             assert_eq!(dispatched, portable, "query {}", q.id);
             contacts += dispatched[GRID * GRID..].contains(&1.0) as usize;
         }
