@@ -278,8 +278,8 @@ pub enum ProbeSchedule {
     WhenNeeded,
     /// On every query, also where the line is chosen (the detour scores then go unused): every
     /// query does the same work, so the latency has one mode and p99 / median falls to about
-    /// the machine's own jitter (1.2 in a quiet phase), but the median is ~30 us higher and
-    /// the p99 is no lower. For callers that want one latency mode.
+    /// the machine's own jitter (1.22-1.26 measured), but the median is ~25 us higher for the
+    /// same p99 (within ~1 us). For callers that want one latency mode.
     EveryQuery,
 }
 
