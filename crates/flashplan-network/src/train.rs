@@ -86,8 +86,10 @@ impl LrSchedule {
 pub struct Tensors {
     pub n: usize,
     pub context: Vec<f32>,
-    /// Map inputs, `grid_channels` x GRID x GRID per sample.
-    pub grid: Vec<f32>,
+    /// Map inputs, `grid_channels` x GRID x GRID per sample, one byte per cell: every channel
+    /// is 0 or 1 (occupancy, line sweep, line contacts), and f32 storage made the map input
+    /// 48 KB per sample (10 GB for 200,000: more data did not fit the 24 GB VM).
+    pub grid: Vec<u8>,
     pub grid_channels: usize,
     pub feasible: Vec<f32>,
     pub s: Vec<f32>,
@@ -121,11 +123,15 @@ impl Tensors {
         let grid_channels = config.grid_channels();
         let mut t = Tensors { n: samples.len(), floor_z, grid_channels, ..Default::default() };
         let mut map = vec![0.0f32; config.grid_len()];
+        t.grid.reserve_exact(samples.len() * map.len());
         for s in samples {
             t.context.extend(s.context.iter().flatten());
             let line = config.line_channel_samples();
             encode_map_into(robot, &s.boxes, floor_z, &s.q_init, &s.q_goal, line, &mut map);
-            t.grid.extend_from_slice(&map);
+            t.grid.extend(map.iter().map(|&v| {
+                assert!(v == 0.0 || v == 1.0, "map cells are 0 or 1, got {v}");
+                v as u8
+            }));
             t.feasible.push(s.feasible as u8 as f32);
             let (times, points) = path_targets(s, targets);
             t.s.extend_from_slice(&times);
@@ -167,7 +173,9 @@ impl Tensors {
         let t4 = |v: Vec<f32>, shape: [usize; 4]| Tensor::<4>::from_data(TensorData::new(v, shape), device);
         let t2 = |v: Vec<f32>, shape: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, shape), device);
         let context = t4(gather(&self.context, ctx_len), [b, 1, rows, DOF]);
-        let grid = t4(gather(&self.grid, grid_len), [b, self.grid_channels, side, side]);
+        let cells: Vec<f32> =
+            idx.iter().flat_map(|&i| self.grid[i * grid_len..(i + 1) * grid_len].iter().map(|&v| v as f32)).collect();
+        let grid = t4(cells, [b, self.grid_channels, side, side]);
         let probe = (!self.detour_probe.is_empty())
             .then(|| t2(gather(&self.detour_probe, self.detour_rows), [b, self.detour_rows]));
         let targets = Targets {
@@ -535,4 +543,36 @@ pub fn train(
         weights: opts.weights,
         collision: opts.collision,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flashplan_dataset::generate::{generate, ExpertConfig};
+    use flashplan_robot::{EndEffector, LimitProfile};
+
+    /// The byte-per-cell map input goes into the network as the planner's f32 encoding.
+    #[test]
+    fn a_batch_holds_the_planners_map_encoding() {
+        let r = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+        let (samples, _) = generate(&r, r.default_floor_z, 12, 3, (0, 1), &ExpertConfig::default(), &|| {}).unwrap();
+        let refs: Vec<&Sample> = samples.iter().collect();
+        let config = NetworkConfig::default_model();
+        let t = Tensors::from_samples(&r, &refs, &config, r.default_floor_z).unwrap();
+        let device = crate::device();
+        let idx = [7, 2, 11];
+        let (_, grid, _, _) = t.batch(&idx, &device);
+        assert_eq!(grid.dims(), [3, config.grid_channels(), config.grid, config.grid]);
+        let got: Vec<f32> = grid.into_data().to_vec().unwrap();
+        let mut map = vec![0.0f32; config.grid_len()];
+        let mut ones = 0;
+        for (k, &i) in idx.iter().enumerate() {
+            let s = refs[i];
+            let line = config.line_channel_samples();
+            encode_map_into(&r, &s.boxes, r.default_floor_z, &s.q_init, &s.q_goal, line, &mut map);
+            assert_eq!(got[k * map.len()..(k + 1) * map.len()], map[..], "sample {i}");
+            ones += map.iter().filter(|&&v| v == 1.0).count();
+        }
+        assert!(ones > 100, "only {ones} occupied cells");
+    }
 }
