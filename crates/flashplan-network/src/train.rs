@@ -563,7 +563,7 @@ mod tests {
         let idx = [7, 2, 11];
         let (_, grid, _, _) = t.batch(&idx, &device);
         assert_eq!(grid.dims(), [3, config.grid_channels(), config.grid, config.grid]);
-        let got: Vec<f32> = grid.into_data().to_vec().unwrap();
+        let got: Vec<f32> = grid.into_data().try_to_vec().unwrap();
         let mut map = vec![0.0f32; config.grid_len()];
         let mut ones = 0;
         for (k, &i) in idx.iter().enumerate() {
