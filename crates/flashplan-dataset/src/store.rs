@@ -161,7 +161,10 @@ pub fn read(dir: &Path) -> Result<(Vec<Sample>, Meta), StoreError> {
     let split = tensor(&st, "split", Dtype::U8, &[n], &p)?.data().to_vec();
     let feasible = f32s(tensor(&st, "feasible", Dtype::F32, &[n], &p)?.data());
     let context = f32s(tensor(&st, "context", Dtype::F32, &[n, CONTEXT_ROWS, DOF], &p)?.data());
-    let grid = f32s(tensor(&st, "grid", Dtype::F32, &[n, GRID, GRID], &p)?.data());
+    // Decoded sample by sample below, straight from the file's bytes: a flat copy first held the
+    // grids twice (3.3 GB more at the peak for 200,000 samples).
+    let grid = tensor(&st, "grid", Dtype::F32, &[n, GRID, GRID], &p)?.data();
+    let cells = GRID * GRID * 4;
     let s = f32s(tensor(&st, "s", Dtype::F32, &[n, N_POINTS], &p)?.data());
     let q = f32s(tensor(&st, "q", Dtype::F32, &[n, N_POINTS, DOF], &p)?.data());
     let q_init = f64s(tensor(&st, "q_init", Dtype::F64, &[n, DOF], &p)?.data());
@@ -175,7 +178,7 @@ pub fn read(dir: &Path) -> Result<(Vec<Sample>, Meta), StoreError> {
             split: split[k],
             feasible: feasible[k] > 0.5,
             context: std::array::from_fn(|r| std::array::from_fn(|c| context[k * ctx_len + r * DOF + c])),
-            grid: grid[k * GRID * GRID..(k + 1) * GRID * GRID].to_vec(),
+            grid: f32s(&grid[k * cells..(k + 1) * cells]),
             s: std::array::from_fn(|i| s[k * N_POINTS + i]),
             // Stored in f32: path points come back rounded to f32.
             q: std::array::from_fn(|i| std::array::from_fn(|j| q[(k * N_POINTS + i) * DOF + j] as f64)),
