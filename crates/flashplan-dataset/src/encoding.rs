@@ -37,10 +37,45 @@ pub fn normalize(robot: &RobotModel, q: &JointVector) -> [f32; DOF] {
 
 /// Inverse of [`normalize`].
 pub fn denormalize(robot: &RobotModel, x: &[f32; DOF]) -> JointVector {
-    std::array::from_fn(|i| {
-        let (lo, hi) = (robot.joints[i].lower, robot.joints[i].upper);
-        lo + (x[i] as f64 + 1.0) * 0.5 * (hi - lo)
-    })
+    let mut q = [0.0; DOF];
+    JointScale::of(robot).denormalize_into(x, &mut q);
+    q
+}
+
+/// The joint limits as plain arrays, for callers that denormalize many configurations of one
+/// robot (the detour probe: ~140 per query); [`denormalize`] is one call of it.
+#[derive(Debug, Clone, Copy)]
+pub struct JointScale {
+    lower: [f64; DOF],
+    upper: [f64; DOF],
+    range: [f64; DOF],
+}
+
+impl JointScale {
+    pub fn of(robot: &RobotModel) -> JointScale {
+        let lower: [f64; DOF] = std::array::from_fn(|j| robot.joints[j].lower);
+        let upper: [f64; DOF] = std::array::from_fn(|j| robot.joints[j].upper);
+        JointScale { lower, upper, range: std::array::from_fn(|j| upper[j] - lower[j]) }
+    }
+
+    /// [`denormalize`] into `q`; true when every joint is within its limits (and finite).
+    #[inline(always)]
+    pub fn denormalize_into(&self, x: &[f32; DOF], q: &mut JointVector) -> bool {
+        self.denormalize_with(|j| x[j], q)
+    }
+
+    /// [`Self::denormalize_into`] of the normalized values `x(j)` (computed in the same loop:
+    /// the probe's knots, line point + offset, without an intermediate array).
+    #[inline(always)]
+    pub fn denormalize_with(&self, x: impl Fn(usize) -> f32, q: &mut JointVector) -> bool {
+        let mut within = true;
+        for (j, v) in q.iter_mut().enumerate() {
+            *v = self.lower[j] + (x(j) as f64 + 1.0) * 0.5 * self.range[j];
+            // NaN fails both comparisons.
+            within &= *v >= self.lower[j] && *v <= self.upper[j];
+        }
+        within
+    }
 }
 
 pub fn encode_context(

@@ -11,7 +11,7 @@
 //!
 //! A row holds the offsets, normalized by the joint limits, at the N - 2 interior points of the
 //! line at fractions i / (N - 1) — the q head's own baseline — so a row is a path for any query.
-use flashplan_dataset::encoding::{denormalize, normalize};
+use flashplan_dataset::encoding::{denormalize, normalize, JointScale};
 use flashplan_dataset::generate::Sample;
 use flashplan_dataset::N_POINTS;
 use flashplan_planning::path::ExecutedCurve;
@@ -96,8 +96,8 @@ pub const PROBE_POINTS: [usize; 4] = [2, 3, 4, 5];
 const _: () = assert!(PROBE_POINTS[3] < N_POINTS - 1, "probe points must be interior");
 
 /// What is wrong with `points` as a probe's path points, if anything: they must be 1, 2 or 4
-/// (whole rows fill a batch) increasing interior indices of the N. The config's check and the
-/// probe's own guard.
+/// increasing interior indices of the N (the sizes the probe first packed in whole batches; the
+/// models trained since use them). The config's check and the probe's own guard.
 pub fn probe_points_problem(points: &[usize]) -> Option<String> {
     let interior = points.iter().all(|i| (1..N_POINTS - 1).contains(i));
     (!matches!(points.len(), 1 | 2 | 4) || !interior || !points.windows(2).all(|w| w[0] < w[1])).then(|| {
@@ -132,27 +132,17 @@ pub fn probe_into(
     }
     assert_eq!(out.len(), library.len(), "the probe holds one value per library row");
     let (init, goal) = (normalize(robot, q_init), normalize(robot, q_goal));
-    // Per query, not per knot: the line points, and the joint limits as plain arrays. A knot is
-    // then `denormalize(line + offset)` with the same operations, in a loop LLVM unrolls (the
-    // function calls and `Joint` lookups were a fifth of the probe's time).
+    // Per query, not per knot: the line points and the joint limits (the function calls and
+    // `Joint` lookups per knot were a fifth of the probe's time).
     let mut lines = [[0.0f32; DOF]; 4];
     for (line, &i) in lines.iter_mut().zip(points) {
         *line = line_point(&init, &goal, fraction(i));
     }
-    let lower: [f64; DOF] = std::array::from_fn(|j| robot.joints[j].lower);
-    let upper: [f64; DOF] = std::array::from_fn(|j| robot.joints[j].upper);
-    let range: [f64; DOF] = std::array::from_fn(|j| upper[j] - lower[j]);
+    let scale = JointScale::of(robot);
     // The knot (as `denormalize` gives it) and whether it is finite and within the limits.
     let knot = |row: &[f32], p: usize, out: &mut JointVector| -> bool {
         let offsets = &row[(points[p] - 1) * DOF..points[p] * DOF];
-        let mut within = true;
-        for j in 0..DOF {
-            let v = lower[j] + ((lines[p][j] + offsets[j]) as f64 + 1.0) * 0.5 * range[j];
-            out[j] = v;
-            // NaN fails both comparisons.
-            within &= v >= lower[j] && v <= upper[j];
-        }
-        within
+        scale.denormalize_with(|j| lines[p][j] + offsets[j], out)
     };
     // Indices into `points`, nearest the path's middle first.
     let middle = (N_POINTS - 1) as f64 / 2.0;

@@ -87,8 +87,8 @@ pub struct Tensors {
     pub n: usize,
     pub context: Vec<f32>,
     /// Map inputs, `grid_channels` x GRID x GRID per sample, one byte per cell: every channel
-    /// is 0 or 1 (occupancy, line sweep, line contacts), and f32 storage made the map input
-    /// 48 KB per sample (10 GB for 200,000: more data did not fit the 24 GB VM).
+    /// is 0 or 1 (occupancy, line sweep, line contacts); in f32 the map input was 48 KB per
+    /// sample, 7.7 GB of the 160,000 training samples of a 200,000-sample dataset.
     pub grid: Vec<u8>,
     pub grid_channels: usize,
     pub feasible: Vec<f32>,
