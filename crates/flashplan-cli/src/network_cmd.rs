@@ -7,7 +7,7 @@ use flashplan_dataset::store::read;
 use flashplan_network::collision_loss::CollisionLoss;
 use flashplan_network::detours;
 use flashplan_network::loss::LossWeights;
-use flashplan_network::planner::FEASIBLE_THRESHOLD;
+use flashplan_network::planner::{CANDIDATE_CURVE, EXECUTED_CURVE, FEASIBLE_THRESHOLD};
 use flashplan_network::train::{train, EpochRow, LrSchedule, Tensors, TrainOptions};
 use flashplan_network::{Candidate, CandidatePath, LearnedPlanner, ModelSource, NetworkConfig, PathTargets};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
@@ -172,7 +172,7 @@ fn tune_thresholds(dir: &Path, robot: &RobotModel, val: &[&Sample], floor_z: f64
             let verdict = match verdicts.iter().find(|(c, _)| *c == p.candidate) {
                 Some(&(_, v)) => v,
                 None => {
-                    let v = executes_validly(CurveKind::Polyline, &p.s, &p.q, &checker);
+                    let v = executes_validly(CANDIDATE_CURVE, &p.s, &p.q, &checker);
                     verdicts.push((p.candidate, v));
                     v
                 }
@@ -430,10 +430,11 @@ pub struct EvalArgs {
     /// JSON summary file (default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Executed curve the predictions are checked on: polyline (rest-to-rest through the
-    /// points, what `--planner flashplan` executes) or spline (clamped cubic through (s_i, q_i)).
-    #[arg(long, default_value = "polyline", value_parser = ["spline", "polyline"])]
-    curve: String,
+    /// Executed curve the predictions are checked on: spline (clamped cubic through
+    /// (s_i, q_i), what `--planner flashplan` executes) or polyline (rest-to-rest through the
+    /// points, what training checks).
+    #[arg(long, value_parser = ["spline", "polyline"])]
+    curve: Option<String>,
     /// Probability of the choice head from which the straight line is executed (default: the
     /// model's `straight_line_threshold`); for tuning it on the validation split.
     #[arg(long)]
@@ -514,7 +515,11 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     if cases.is_empty() {
         return Err("nothing to evaluate: the split or query file is empty".into());
     }
-    let kind = if args.curve == "polyline" { CurveKind::Polyline } else { CurveKind::Spline };
+    let kind = match args.curve.as_deref() {
+        Some("polyline") => CurveKind::Polyline,
+        Some(_) => CurveKind::Spline,
+        None => EXECUTED_CURVE,
+    };
     let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
     // The alternatives' verdicts are reported too ("some candidate valid").
     planner.set_candidates(flashplan_network::Candidates::All);
@@ -625,7 +630,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         "reference_expert_labels_valid_rate": if args.data.is_some() { ratio(expert_valid, labelled_feasible) } else { serde_json::Value::Null },
         "straight_line_threshold": args.straight_line_threshold.unwrap_or(planner.card().network.straight_line_threshold),
         "detour_threshold": args.detour_threshold.unwrap_or(planner.card().network.detour_threshold),
-        "executed_curve": format!("{} through the post-processed (s_i, q_i), dense check at the checker's resolution", args.curve),
+        "executed_curve": format!("{} through the post-processed (s_i, q_i), dense check at the checker's resolution", kind.name()),
     });
     crate::write_output(&args.out, &serde_json::to_string_pretty(&summary).expect("json"))?;
     let pct = |v: &serde_json::Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));

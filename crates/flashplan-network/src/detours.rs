@@ -21,7 +21,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::config::PathTargets;
-use crate::planner::{even_times, EXECUTED_CURVE};
+use crate::planner::{even_times, CANDIDATE_CURVE};
 use crate::train::path_targets;
 use crate::NetworkError;
 
@@ -76,8 +76,9 @@ pub fn path(robot: &RobotModel, q_init: &JointVector, q_goal: &JointVector, row:
     points
 }
 
-/// Whether row `row` is a valid plan for the query: its executed curve (the one the learned
-/// planner executes for it) densely collision-free and within the joint limits.
+/// Whether row `row` is a valid plan for the query: its rest-to-rest polyline
+/// ([`CANDIDATE_CURVE`], what the shipped model's row labels were computed on) densely
+/// collision-free and within the joint limits.
 pub fn is_valid(
     robot: &RobotModel,
     checker: &CollisionChecker,
@@ -86,7 +87,7 @@ pub fn is_valid(
     row: &[f32],
 ) -> bool {
     let q = path(robot, q_init, q_goal, row);
-    ExecutedCurve::from_predicted(EXECUTED_CURVE, &even_times(q.len()), &q).is_ok_and(|c| c.is_valid(checker))
+    ExecutedCurve::from_predicted(CANDIDATE_CURVE, &even_times(q.len()), &q).is_ok_and(|c| c.is_valid(checker))
 }
 
 /// The path points the shipped model's probe checks: the middle four of the N (where a

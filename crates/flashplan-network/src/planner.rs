@@ -56,11 +56,21 @@ pub enum Candidate {
 /// Score threshold of "predicted feasible".
 pub const FEASIBLE_THRESHOLD: f64 = 0.5;
 
-/// The curve a prediction is executed on: the rest-to-rest polyline through the predicted
-/// points. Measured on the default model's test split (docs/NETWORK.md), the clamped spline
-/// through the same (s_i, q_i) is collision-free and within limits less often (56.9 % vs
-/// 61.3 %): it bulges between unevenly timed knots, where the polyline stays on its segments.
-pub const EXECUTED_CURVE: CurveKind = CurveKind::Polyline;
+/// The curve `flashplan` executes a prediction on: the clamped cubic spline through the
+/// predicted (s_i, q_i), as the paper does. With the shipped model it is as often collision-free
+/// as the rest-to-rest polyline through the same points (81.6 % of the fresh 10,000 feasible
+/// queries on either; within the limits too 81.4 % vs 81.6 %), and it does not stop at every
+/// point: ball catching 36.0 % instead of 16.1 % on the same throws (docs/NETWORK.md,
+/// docs/CONTROL.md). Earlier models without the detour library predicted unevenly timed knots
+/// the spline bulged between (56.9 % vs 61.3 %), hence the polyline before.
+pub const EXECUTED_CURVE: CurveKind = CurveKind::Spline;
+
+/// The curve a candidate is validated on where validity is what counts: training's detour row
+/// labels and threshold tuning, and the verified planner's checks. The rest-to-rest polyline
+/// stays on its segments inside the (convex) limit box and its check is the cheaper one (points
+/// first, then the segments' bisection levels, batched). Kept apart from [`EXECUTED_CURVE`] so
+/// that the shipped model's recipe trains the same model.
+pub const CANDIDATE_CURVE: CurveKind = CurveKind::Polyline;
 
 /// Detours a prediction keeps as candidates at most (best-scored first): a colliding one is
 /// rejected in a few microseconds, but the verified planner checks them in turn.

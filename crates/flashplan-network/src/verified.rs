@@ -5,8 +5,8 @@
 //! 0. `straight_line`: the segment q_init -> q_goal, densely checked. It is the shortest plan
 //!    there is, rejecting it costs a few microseconds (the first colliding sample exits), and
 //!    it is valid for most random queries: the network's inference is spent where it is not;
-//! 1. `network`: the prediction on the learned planner's executed curve, the rest-to-rest
-//!    polyline through the predicted points (which stays on its straight segments), densely
+//! 1. `network`: the prediction on the rest-to-rest polyline through the predicted points
+//!    (which stays on its straight segments; `flashplan` itself executes the spline), densely
 //!    validated with the joint limits, whatever the feasibility head says; with a
 //!    multi-hypothesis model the other hypotheses follow in the choice head's order
 //!    (`network_alternative`), and with a detour library its best-scored detours
@@ -48,7 +48,7 @@ use flashplan_planning::{plan_uncertified, PlanError, PlanRequest, PlanResult, P
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::CollisionChecker;
 
-use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner, EXECUTED_CURVE};
+use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner, CANDIDATE_CURVE};
 use crate::store::ModelSource;
 use crate::NetworkError;
 
@@ -319,12 +319,13 @@ impl QueryPlanner for VerifiedPlanner {
             // No prediction: only the fallback can answer.
             None => return Ok(fallback_only(result, stages, checker, q_init, q_goal, request)),
         };
-        // 1. The prediction on the curve the learned planner executes (the rest-to-rest
-        //    polyline through its points, EXECUTED_CURVE), densely validated with the limits.
-        //    This is also the stage (a): the spline through the predicted times is
-        //    valid less often (docs/NETWORK.md) and costs a full dense check to reject, so
-        //    it is not tried on the hot path; `request.simplify` upgrades a valid plan to the
-        //    certified spline afterwards.
+        // 1. The prediction on the rest-to-rest polyline through its points (CANDIDATE_CURVE,
+        //    the stage (a)), densely validated with the limits. `flashplan` executes
+        //    the spline through the predicted times, which is as often valid with the shipped
+        //    model, but checking it first made this planner slower (p90 198 vs 161-167 us on
+        //    fresh 10k, two alternating runs: its samples are evaluated and checked without the
+        //    polyline's points-first batching), and the polyline never leaves the limits box;
+        //    `request.simplify` upgrades a valid plan to the certified spline afterwards.
         //    With several candidates, the others follow in the choice head's order (the
         //    straight line was stage 0); a colliding one is rejected in a few microseconds.
         //    Detours the probe marks (a middle point collides or leaves the limits) are invalid
@@ -342,7 +343,7 @@ impl QueryPlanner for VerifiedPlanner {
         let knots = candidates.peek().map_or_else(|| vec![*q_init, *q_goal], |(_, c)| c.q.clone());
         // Up to ~20 candidates with a detour library: the deadline is checked before each.
         let valid = candidates.take_while(|_| stages.remaining().is_some()).find(|(_, c)| {
-            ExecutedCurve::from_predicted(EXECUTED_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
+            ExecutedCurve::from_predicted(CANDIDATE_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
         });
         stages.lap("network_check");
         let took = inference_start.elapsed();
@@ -355,7 +356,7 @@ impl QueryPlanner for VerifiedPlanner {
                 (_, Candidate::Detour(_)) => "network_detour",
                 _ => "network_alternative",
             };
-            return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), EXECUTED_CURVE, checker, request));
+            return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), CANDIDATE_CURVE, checker, request));
         }
         // 2. Local repair, 3. fallback, while time is left; a query below the infeasible
         // cut-off gets only the cut-off's budget of fallback search.

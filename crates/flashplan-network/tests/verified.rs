@@ -208,14 +208,20 @@ fn the_network_stage_executes_the_polyline_where_the_spline_would_leave_the_limi
     q_goal[0] = r.joints[0].upper - 0.01;
     let (checker, detour) = box_on_the_line(&q_init, &q_goal, Vec::new());
     let source = hand_made_model("polyline", 5.0, bunched, detour);
+    // The learned planner alone executes its prediction on the spline, which leaves the limits.
+    let mut plain = LearnedPlanner::new(&source, &r).unwrap();
+    let plain = plain.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_eq!(plain.executed_curve, Some(flashplan_planning::path::CurveKind::Spline));
+    assert!(!plain.executed().unwrap().is_valid(&checker));
     let learned = LearnedPlanner::new(&source, &r).unwrap();
     let mut planner = VerifiedPlanner::from_learned(learned, 30.0).unwrap();
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
     assert_eq!(res.stage.as_deref(), Some("network"));
     assert_eq!(res.executed_curve, Some(flashplan_planning::path::CurveKind::Polyline));
-    // The spline through the same predicted (s_i, q_i) is invalid: why it is not the
-    // executed curve.
+    assert_eq!(res.path, plain.path, "the same points");
+    // The spline through the same predicted (s_i, q_i) is invalid: why the verified planner
+    // checks the polyline.
     let spline = flashplan_planning::path::ExecutedCurve::from_predicted(
         flashplan_planning::path::CurveKind::Spline,
         res.times.as_ref().unwrap(),

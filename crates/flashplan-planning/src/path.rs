@@ -173,6 +173,16 @@ pub enum CurveKind {
     Polyline,
 }
 
+impl CurveKind {
+    /// The name files and the command line use (`spline`, `polyline`).
+    pub fn name(self) -> &'static str {
+        match self {
+            CurveKind::Spline => "spline",
+            CurveKind::Polyline => "polyline",
+        }
+    }
+}
+
 /// 0..n in coarse-to-fine order: the ends, then the middle, then the quarter points, ...
 pub fn bisection_order(n: usize) -> Vec<usize> {
     if n == 0 {
