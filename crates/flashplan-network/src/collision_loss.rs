@@ -1,6 +1,7 @@
 //! The collision term of the training loss (our addition to SPEC 4's five terms): the mean
-//! penetration cost ([`CollisionChecker::penetration`]) along the polyline the planner would
-//! execute, q_init -> predicted interior points -> q_goal, plus the squared excess of those
+//! penetration cost ([`CollisionChecker::penetration`]) along the polyline through the
+//! prediction (the verified planner's check; the executed spline passes through the same
+//! points), q_init -> predicted interior points -> q_goal, plus the squared excess of those
 //! points beyond the joint limits (in normalized units, where the limits are +-1; the segments
 //! between points within the limits stay within them). The expert's detours are random, so
 //! imitating them with MSE averages detours into paths through the obstacles; this term
