@@ -433,7 +433,7 @@ pub struct EvalArgs {
     /// Executed curve the predictions are checked on: spline (clamped cubic through
     /// (s_i, q_i), what `--planner flashplan` executes) or polyline (rest-to-rest through the
     /// points, what training checks).
-    #[arg(long, value_parser = ["spline", "polyline"])]
+    #[arg(long, value_parser = CurveKind::NAMES)]
     curve: Option<String>,
     /// Probability of the choice head from which the straight line is executed (default: the
     /// model's `straight_line_threshold`); for tuning it on the validation split.
@@ -515,11 +515,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     if cases.is_empty() {
         return Err("nothing to evaluate: the split or query file is empty".into());
     }
-    let kind = match args.curve.as_deref() {
-        Some("polyline") => CurveKind::Polyline,
-        Some(_) => CurveKind::Spline,
-        None => EXECUTED_CURVE,
-    };
+    let kind = args.curve.as_deref().map_or(Ok(EXECUTED_CURVE), CurveKind::parse)?;
     let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
     // The alternatives' verdicts are reported too ("some candidate valid").
     planner.set_candidates(flashplan_network::Candidates::All);

@@ -173,9 +173,7 @@ fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
             let success = r.get("success").and_then(|x| x.as_bool()).unwrap_or(!points.is_empty());
             let curve = match r.get("executed_curve").and_then(|x| x.as_str()) {
                 None => CurveKind::Spline,
-                Some("spline") => CurveKind::Spline,
-                Some("polyline") => CurveKind::Polyline,
-                Some(other) => return Err(format!("{at}.executed_curve: unknown `{other}` (spline or polyline)")),
+                Some(name) => CurveKind::parse(name).map_err(|e| format!("{at}.executed_curve: {e}"))?,
             };
             let times = match r.get("times") {
                 None | Some(Value::Null) => None,

@@ -33,11 +33,7 @@ pub struct TimingArgs {
 
 pub fn run(args: TimingArgs) -> Result<(), String> {
     let model = args.robot.load()?;
-    let kind = match args.curve.as_str() {
-        "spline" => CurveKind::Spline,
-        "polyline" => CurveKind::Polyline,
-        other => return Err(format!("--curve: unknown `{other}` (spline or polyline)")),
-    };
+    let kind = CurveKind::parse(&args.curve).map_err(|e| format!("--curve: {e}"))?;
     let text = read_text(&args.results)?;
     let v: Value =
         serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", args.results.display()))?;

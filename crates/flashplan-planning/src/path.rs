@@ -174,11 +174,22 @@ pub enum CurveKind {
 }
 
 impl CurveKind {
+    pub const NAMES: [&'static str; 2] = ["spline", "polyline"];
+
     /// The name files and the command line use (`spline`, `polyline`).
     pub fn name(self) -> &'static str {
         match self {
-            CurveKind::Spline => "spline",
-            CurveKind::Polyline => "polyline",
+            CurveKind::Spline => Self::NAMES[0],
+            CurveKind::Polyline => Self::NAMES[1],
+        }
+    }
+
+    /// The kind of a [`Self::name`], with an error naming the valid ones.
+    pub fn parse(name: &str) -> Result<CurveKind, String> {
+        match name {
+            "spline" => Ok(CurveKind::Spline),
+            "polyline" => Ok(CurveKind::Polyline),
+            other => Err(format!("unknown `{other}` (spline or polyline)")),
         }
     }
 }
