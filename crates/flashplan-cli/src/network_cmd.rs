@@ -421,7 +421,8 @@ pub struct EvalArgs {
     /// train, val or test.
     #[arg(long, default_value = "test")]
     split: String,
-    /// A query file instead: each query is labelled by RRT-Connect with --label-time-limit.
+    /// A query file instead: each query is labelled by the dataset's expert (RRT-Connect
+    /// alternating its trees) with --label-time-limit.
     #[arg(long)]
     queries: Option<PathBuf>,
     /// Budget of the RRT-Connect labels for --queries (s; 100,000 iterations at most).
@@ -498,7 +499,8 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
             for q in &qf.queries {
                 let scene = q.scene(qf.floor_z);
                 checker.set_scene(&scene);
-                let r = plan("rrtconnect", &checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+                let r = plan(flashplan_dataset::generate::EXPERT, &checker, &q.q_init, &q.q_goal, &req)
+                    .map_err(|e| e.to_string())?;
                 cases.push(Case { scene, q_init: q.q_init, q_goal: q.q_goal, feasible: r.success, expert: None });
                 bar.inc(1);
             }

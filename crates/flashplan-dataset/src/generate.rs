@@ -20,6 +20,11 @@ use serde::{Deserialize, Serialize};
 use crate::encoding::{encode_context, encode_grid, Context};
 use crate::N_POINTS;
 
+/// The expert planner: RRT-Connect swapping its trees every iteration, as OMPL does (and as
+/// `rrtconnect` did before it balanced its trees), so the shipped model's data stays
+/// reproducible. `flashplan eval --queries` labels with it too.
+pub const EXPERT: &str = "rrtconnect-alternating";
+
 /// The expert's fixed budget and the path post-processing.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 pub struct ExpertConfig {
@@ -99,7 +104,7 @@ pub fn label(
         seed: seed ^ id.rotate_left(17),
         simplify: false,
     };
-    let mut result = plan("rrtconnect", &checker, &query.q_init, &query.q_goal, &req).expect("rrtconnect exists");
+    let mut result = plan(EXPERT, &checker, &query.q_init, &query.q_goal, &req).expect("the expert exists");
     let context =
         encode_context(robot, &query.q_init, &query.q_goal, &query.boxes).expect("random-boxes-v1 has at most 6 boxes");
     let mut sample = Sample {
@@ -127,7 +132,7 @@ pub fn label(
             break;
         }
         let req = PlanRequest { seed: req.seed ^ (run as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15), ..req.clone() };
-        result = plan("rrtconnect", &checker, &query.q_init, &query.q_goal, &req).expect("rrtconnect exists");
+        result = plan(EXPERT, &checker, &query.q_init, &query.q_goal, &req).expect("the expert exists");
         sample.expert_us += result.planning_time_us;
         if result.success {
             let other = path::shortcut(&mut ctx, &result.path, expert.shortcut_attempts, &mut rng);

@@ -316,3 +316,36 @@ fn rrt_connect_grows_from_given_chains() {
     let plain = plan_uncertified(&mut RrtConnect::default(), &blocked, &a, &b, &req).unwrap();
     assert!(r.iterations <= plain.iterations, "{} vs {}", r.iterations, plain.iterations);
 }
+
+#[test]
+fn balanced_trees_need_fewer_checks_than_alternating_ones_on_blocked_queries() {
+    // Fresh random-boxes-v1 queries with a blocked straight line, the same seeds for both:
+    // the balanced RRT-Connect (the default) solves as many and, on those both solve, does
+    // less work in total (the unsolved ones spend the whole budget either way).
+    use flashplan_scene::generator::{generate_queries, RandomBoxesV1};
+    let m = robot();
+    let file = generate_queries(&RandomBoxesV1::default(), &m, m.default_floor_z, 400, 2, &|| {}).unwrap();
+    let (mut work, mut solved) = ([0u64; 2], [0usize; 2]);
+    let mut differs = false;
+    for (k, q) in file.queries.iter().enumerate() {
+        let c = CollisionChecker::new(&m, &q.scene(file.floor_z)).unwrap();
+        if !(c.is_valid(&q.q_init) && c.is_valid(&q.q_goal)) || c.is_motion_valid(&q.q_init, &q.q_goal) {
+            continue;
+        }
+        let req = PlanRequest { termination: Termination::iterations(3_000), seed: 11 + k as u64, simplify: false };
+        let balanced = plan("rrtconnect", &c, &q.q_init, &q.q_goal, &req).unwrap();
+        let alternating = plan("rrtconnect-alternating", &c, &q.q_init, &q.q_goal, &req).unwrap();
+        assert_eq!((balanced.planner.as_str(), alternating.planner.as_str()), ("rrtconnect", "rrtconnect-alternating"));
+        for (i, r) in [&balanced, &alternating].into_iter().enumerate() {
+            if balanced.success && alternating.success {
+                work[i] += r.validity_checks;
+            }
+            solved[i] += r.success as usize;
+        }
+        differs |= balanced.iterations != alternating.iterations;
+    }
+    assert!(differs, "balancing changed no search");
+    assert!(solved[0] >= solved[1], "solved {solved:?}");
+    eprintln!("solved {solved:?}, validity checks {work:?}");
+    assert!(work[0] < work[1], "validity checks, balanced vs alternating: {work:?}");
+}

@@ -38,9 +38,21 @@ pub trait Planner: Send {
 }
 
 /// Names accepted by [`planner_by_name`] (`rrtstar` stops at the first solution;
-/// `rrtstar-anytime` keeps improving until the termination condition).
-pub const PLANNER_NAMES: [&str; 9] =
-    ["rrt", "prm", "rrtstar", "rrtstar-anytime", "rrtconnect", "trrt", "bitrrt", "pdst", "est"];
+/// `rrtstar-anytime` keeps improving until the termination condition; `rrtconnect` balances
+/// its trees as VAMP does, `rrtconnect-alternating` swaps them every iteration as OMPL does and
+/// is the dataset's expert).
+pub const PLANNER_NAMES: [&str; 10] = [
+    "rrt",
+    "prm",
+    "rrtstar",
+    "rrtstar-anytime",
+    "rrtconnect",
+    "rrtconnect-alternating",
+    "trrt",
+    "bitrrt",
+    "pdst",
+    "est",
+];
 
 /// The eight planners of the paper (RRT* in first-solution mode).
 pub const PAPER_PLANNERS: [&str; 8] = ["rrt", "prm", "rrtstar", "rrtconnect", "trrt", "bitrrt", "pdst", "est"];
@@ -52,6 +64,7 @@ pub fn planner_by_name(name: &str) -> Option<Box<dyn Planner>> {
         "rrtstar" => Box::new(rrt_star::RrtStar::default()),
         "rrtstar-anytime" => Box::new(rrt_star::RrtStar { anytime: true, ..Default::default() }),
         "rrtconnect" => Box::new(rrt_connect::RrtConnect::default()),
+        "rrtconnect-alternating" => Box::new(rrt_connect::RrtConnect { balance: false, ..Default::default() }),
         "trrt" => Box::new(trrt::Trrt::default()),
         "bitrrt" => Box::new(bitrrt::BiTrrt::default()),
         "pdst" => Box::new(pdst::Pdst::default()),

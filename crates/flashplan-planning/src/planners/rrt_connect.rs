@@ -1,6 +1,11 @@
 //! RRT-Connect (Kuffner & LaValle 2000): two trees, one extends towards a sample, the other
-//! greedily connects to the new state; the trees swap roles every iteration. As VAMP does, the
-//! straight segment start-goal is tried first (`check_direct`).
+//! greedily connects to the new state. As VAMP does, the straight segment start-goal is tried
+//! first (`check_direct`), and the trees are balanced (`balance`): the tree that extended goes
+//! on extending while it holds fewer than half the other's states, so a tree stuck in a
+//! narrow region gets the samples it needs to leave it (OMPL swaps the roles every iteration:
+//! `balance: false`). On the 4,221 fresh queries whose straight line is blocked, balancing
+//! took RRT-Connect's p99 from ~610-690 us to ~390-500 us and solved 8-15 more within 2 ms
+//! (docs/PLANNING.md).
 //!
 //! The trees can start from chains of known-valid states instead of their roots alone
 //! (`start_chain`, `goal_chain`): repairing a learned path grows them from its valid prefix
@@ -25,11 +30,15 @@ pub struct RrtConnect {
     pub start_chain: Vec<JointVector>,
     /// The same before q_goal, in path order (the last one connects to q_goal).
     pub goal_chain: Vec<JointVector>,
+    /// Balanced trees (VAMP's `balance` with `tree_ratio` 1): after an iteration the tree that
+    /// extended extends again while the other holds at least twice its states; otherwise (and
+    /// always when false, as OMPL does) the roles swap.
+    pub balance: bool,
 }
 
 impl Default for RrtConnect {
     fn default() -> Self {
-        RrtConnect { range: 0.0, check_direct: true, start_chain: Vec::new(), goal_chain: Vec::new() }
+        RrtConnect { range: 0.0, check_direct: true, start_chain: Vec::new(), goal_chain: Vec::new(), balance: true }
     }
 }
 
@@ -64,7 +73,11 @@ fn extend(ctx: &mut PlanningContext, tree: &mut Tree, target: &JointVector, rang
 
 impl Planner for RrtConnect {
     fn name(&self) -> &'static str {
-        "rrtconnect"
+        if self.balance {
+            "rrtconnect"
+        } else {
+            "rrtconnect-alternating"
+        }
     }
 
     fn solve(
@@ -103,7 +116,10 @@ impl Planner for RrtConnect {
                     }
                 }
             }
-            from_start = !from_start;
+            let (extended, other) = if from_start { (&start_tree, &goal_tree) } else { (&goal_tree, &start_tree) };
+            if !(self.balance && other.len() >= 2 * extended.len()) {
+                from_start = !from_start;
+            }
         }
         Outcome { path: None, iterations: it }
     }
