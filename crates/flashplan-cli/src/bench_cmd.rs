@@ -386,7 +386,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         // times every query (a second prediction of the same query right after the first
         // would find the caches warm); the parts are recorded in the first pass.
         let (mut encode, mut floor) = (Vec::new(), Vec::new());
-        let schedules = [ProbeSchedule::WhenNeeded, ProbeSchedule::EveryQuery];
+        let schedules = [ProbeSchedule::EveryQuery, ProbeSchedule::WhenNeeded];
         let mut timed = [ScheduleTimes::default(), ScheduleTimes::default()];
         for pass in 0..2 {
             for (k, (q, c)) in file.queries.iter().zip(&checkers).enumerate() {
@@ -423,10 +423,10 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             same.push(t.elapsed().as_secs_f64() * 1e6);
         }
         planner.set_probe_schedule(ProbeSchedule::default());
-        let [when_needed, every_query] = timed;
+        let [every_query, when_needed] = timed;
         let mut floor = summarize_us(floor);
         floor["chain_length"] = json!(chain);
-        let planner_latency = (when_needed.summary(), every_query.summary());
+        let planner_latency = (every_query.summary(), when_needed.summary());
         Ok((planner_latency, summarize_us(forward), summarize_us(same), summarize_us(encode), floor))
     };
     let burn_forward = |model: &FlashPlanNet, model_config: &NetworkConfig| -> Value {
@@ -451,7 +451,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?;
     let report = pool.install(|| -> Result<Value, String> {
         let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
-        let ((whole, whole_every_query), forward, same, encode, floor) = one_thread(&mut shipped)?;
+        let ((whole, whole_when_needed), forward, same, encode, floor) = one_thread(&mut shipped)?;
         let (burn_model, _) = source.load_burn(&flashplan_network::device()).map_err(|e| e.to_string())?;
         let burn_shipped = burn_forward(&burn_model, &card.network);
         // Paper-sized: freshly initialized weights (latency does not depend on their values).
@@ -471,7 +471,7 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         Ok(json!({
             "queries": file.queries.len(), "seed": args.seed, "threads": 1,
             "shipped": {"model": source.describe(), "multiply_adds": card.network.multiply_adds(),
-                        "planner_latency": whole, "planner_latency_probe_every_query": whole_every_query,
+                        "planner_latency": whole, "planner_latency_probe_when_needed": whole_when_needed,
                         "forward_only": forward, "forward_same_input_repeated": same,
                         "encode_only": encode, "machine_floor": floor,
                         "burn_forward_batch1": burn_shipped},
@@ -482,12 +482,12 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))?;
     let m = |v: &Value| v["median_us"].as_f64().unwrap_or(f64::NAN);
     eprintln!(
-        "shipped: planner median {:.1} us (p99 {:.1}, max {:.1}; probe on every query: median {:.1}, p99 {:.1}), forward {:.1} us, burn forward {:.1} us; paper-sized: planner median {:.1} us, burn {:.1} us",
+        "shipped: planner median {:.1} us (p99 {:.1}, max {:.1}; probe only when needed: median {:.1}, p99 {:.1}), forward {:.1} us, burn forward {:.1} us; paper-sized: planner median {:.1} us, burn {:.1} us",
         m(&report["shipped"]["planner_latency"]),
         report["shipped"]["planner_latency"]["p99_us"].as_f64().unwrap_or(f64::NAN),
         report["shipped"]["planner_latency"]["max_us"].as_f64().unwrap_or(f64::NAN),
-        m(&report["shipped"]["planner_latency_probe_every_query"]),
-        report["shipped"]["planner_latency_probe_every_query"]["p99_us"].as_f64().unwrap_or(f64::NAN),
+        m(&report["shipped"]["planner_latency_probe_when_needed"]),
+        report["shipped"]["planner_latency_probe_when_needed"]["p99_us"].as_f64().unwrap_or(f64::NAN),
         m(&report["shipped"]["forward_only"]),
         m(&report["shipped"]["burn_forward_batch1"]),
         m(&report["paper_sized"]["planner_latency"]),

@@ -75,10 +75,10 @@ pub struct LearnedArgs {
     /// flashplan-verified: longest fallback search for such a query (s).
     #[arg(long, default_value_t = flashplan_network::verified::INFEASIBLE_BUDGET_S)]
     pub infeasible_budget: f64,
-    /// flashplan: run the detour probe only where the straight line is not chosen (lowest
-    /// median, two latency modes) or on every query (one mode, median ~30 us higher); the plans
-    /// are the same.
-    #[arg(long, default_value = "when-needed", value_parser = flashplan_network::ProbeSchedule::NAMES)]
+    /// flashplan: run the detour probe on every query (one latency mode, p99 / median ~1.25)
+    /// or only where the straight line is not chosen (median ~25 us lower, two modes, the same
+    /// p99); the plans are the same.
+    #[arg(long, default_value = "every-query", value_parser = flashplan_network::ProbeSchedule::NAMES)]
     pub probe: String,
 }
 

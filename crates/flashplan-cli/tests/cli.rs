@@ -391,9 +391,9 @@ fn bench_network_reports_each_part_and_the_share_that_skips_the_probe() {
     assert_eq!(line + other, 40);
     assert!((line as f64 / 40.0 - share).abs() < 1e-12);
     // The other probe schedule timed the same queries, and chose the same candidates.
-    let every = &shipped["planner_latency_probe_every_query"];
-    assert_eq!(every["samples"], 40);
-    assert_eq!(every["line_chosen"]["samples"].as_u64().unwrap(), line);
+    let lazy = &shipped["planner_latency_probe_when_needed"];
+    assert_eq!(lazy["samples"], 40);
+    assert_eq!(lazy["line_chosen"]["samples"].as_u64().unwrap(), line);
     assert!(shipped["machine_floor"]["chain_length"].as_u64().unwrap() > 0);
     assert_eq!(report["paper_sized"]["forward_only"]["samples"], 40);
 }

@@ -281,15 +281,17 @@ pub enum Candidates {
 /// differs (`flashplan bench network` times both in one run, docs/PERFORMANCE.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ProbeSchedule {
-    /// Only where the straight line is not chosen: the lowest median. The latency has two
-    /// modes ~30-35 us apart (the probe's ~19 batched collision tests and the detour head),
-    /// p99 / median ~1.6-1.75.
-    #[default]
+    /// Only where the straight line is not chosen: the lowest median (~25 us lower), but the
+    /// latency has two modes ~30 us apart (the probe's ~19 batched collision tests and the
+    /// detour head), p99 / median ~1.6-1.75, for the same p99.
     WhenNeeded,
     /// On every query, also where the line is chosen (the detour scores then go unused): every
     /// query does the same work, so the latency has one mode and p99 / median falls to about
-    /// the machine's own jitter (1.22-1.26 measured), but the median is ~25 us higher for the
-    /// same p99 (within ~1 us). For callers that want one latency mode.
+    /// the machine's own jitter (1.22-1.26 measured) at the same p99 (within ~1 us). The
+    /// default since the eighteenth session: a caller that budgets time for a plan budgets for
+    /// the tail, which is the same either way, and one mode makes the answer's time
+    /// predictable (the p99 <= 1.3x median).
+    #[default]
     EveryQuery,
 }
 
@@ -332,7 +334,7 @@ pub struct LearnedPlanner {
     detour_threshold: f64,
     /// What [`Self::predict`] scores: [`Candidates::Chosen`] unless set.
     candidates: Candidates,
-    /// When a `Chosen` prediction runs the probe: [`ProbeSchedule::WhenNeeded`] unless set.
+    /// When a `Chosen` prediction runs the probe: [`ProbeSchedule::EveryQuery`] unless set.
     probe_schedule: ProbeSchedule,
     /// The last prediction (for callers that want the raw goal error).
     pub last: Option<Trajectory>,

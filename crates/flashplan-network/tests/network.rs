@@ -776,7 +776,7 @@ fn the_probe_schedule_changes_when_the_probe_runs_and_not_the_plan() {
     use flashplan_network::{detours, Candidate, ProbeSchedule};
     let r = robot();
     let mut planner = LearnedPlanner::new(&ModelSource::Embedded, &r).unwrap();
-    assert_eq!(planner.probe_schedule(), ProbeSchedule::WhenNeeded, "the default");
+    assert_eq!(planner.probe_schedule(), ProbeSchedule::EveryQuery, "the default");
     let library = planner.card().network.detours.clone();
     let mut checker = CollisionChecker::new(&r, &Scene::empty(r.default_floor_z)).unwrap();
     let (mut stale, mut line_chosen) = (0, 0);
