@@ -144,12 +144,23 @@ impl Conv {
         let padded = &mut padded[..self.padded_in_len()];
         zero_border(padded, self.in_hw, cin);
         let planes = &planes[..self.in_len()];
-        // Row by row, each cell's channels gathered: the writes stay contiguous.
-        for y in 0..ih {
-            let row = &mut padded[((y + 1) * (iw + 2) + 1) * cin..][..iw * cin];
-            for (x, cell) in row.chunks_exact_mut(cin).enumerate() {
-                for (ci, v) in cell.iter_mut().enumerate() {
-                    *v = planes[(ci * ih + y) * iw + x];
+        // The map input's 3 channels and the context's 1 with the channel count known at
+        // compile time (no bounds checks in the gather: it was ~8 % of a fallback query's
+        // network stage), any other count through the general loop.
+        match cin {
+            1 => pad_rows::<1>(planes, padded, self.in_hw),
+            2 => pad_rows::<2>(planes, padded, self.in_hw),
+            3 => pad_rows::<3>(planes, padded, self.in_hw),
+            4 => pad_rows::<4>(planes, padded, self.in_hw),
+            _ => {
+                // Row by row, each cell's channels gathered: the writes stay contiguous.
+                for y in 0..ih {
+                    let row = &mut padded[((y + 1) * (iw + 2) + 1) * cin..][..iw * cin];
+                    for (x, cell) in row.chunks_exact_mut(cin).enumerate() {
+                        for (ci, v) in cell.iter_mut().enumerate() {
+                            *v = planes[(ci * ih + y) * iw + x];
+                        }
+                    }
                 }
             }
         }
@@ -228,6 +239,20 @@ impl Conv {
 /// Values of a padded channels-last activation of `hw` positions and `c` channels.
 fn padded_len((h, w): (usize, usize), c: usize) -> usize {
     (h + 2) * (w + 2) * c
+}
+
+/// [`Conv::pad_input`]'s gather for `C` channels: rows of the C planes side by side, each
+/// cell's C values written together.
+fn pad_rows<const C: usize>(planes: &[f32], padded: &mut [f32], (ih, iw): (usize, usize)) {
+    for y in 0..ih {
+        let rows: [&[f32]; C] = std::array::from_fn(|ci| &planes[(ci * ih + y) * iw..][..iw]);
+        let out = &mut padded[((y + 1) * (iw + 2) + 1) * C..][..iw * C];
+        for (x, cell) in out.chunks_exact_mut(C).enumerate() {
+            for ci in 0..C {
+                cell[ci] = rows[ci][x];
+            }
+        }
+    }
 }
 
 /// Zeroes the border of a padded channels-last activation (buffers are reused across shapes).
