@@ -64,9 +64,12 @@ pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
 /// queries and had a longer tail than a fresh search right after the network.
 pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 
-/// Default feasibility score below which the fallback is cut short: 0, off (measured in
-/// docs/PERFORMANCE.md).
-pub const INFEASIBLE_SCORE: f64 = 0.0;
+/// Default feasibility score below which the fallback is cut short (0 would turn it off).
+/// With RRT-Connect's balanced trees, four alternating runs on two fresh 10k sets
+/// (docs/PERFORMANCE.md): the same success as without it (within 1 query of RRT-Connect's either
+/// way), and the whole-answer p99 ~0.5-0.54 ms instead of the 2 ms deadline, since ~85 % of the
+/// queries no planner solves score below it.
+pub const INFEASIBLE_SCORE: f64 = 0.1;
 /// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s).
 pub const INFEASIBLE_BUDGET_S: f64 = 2e-4;
 
@@ -132,7 +135,10 @@ impl VerifiedPlanner {
             learned,
             deadline: Duration::from_secs_f64(deadline_s),
             repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
-            infeasible_cutoff: None,
+            infeasible_cutoff: (INFEASIBLE_SCORE > 0.0).then(|| InfeasibleCutoff {
+                score: INFEASIBLE_SCORE,
+                budget: Duration::from_secs_f64(INFEASIBLE_BUDGET_S),
+            }),
             inference_estimate: Duration::ZERO,
             estimated_at: None,
             estimate_lifetime: ESTIMATE_LIFETIME,

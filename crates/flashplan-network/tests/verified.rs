@@ -123,9 +123,13 @@ fn request(iterations: u64, seed: u64) -> PlanRequest {
 }
 
 /// Budgets in iterations only (the request's), so stages do not depend on the machine's speed.
+/// A verified planner with room for every stage: 30 s deadline and repair budget, no early
+/// "predicted infeasible" (its budget is wall-clock time; the tests bound searches by
+/// iterations).
 fn verified(source: &ModelSource) -> VerifiedPlanner {
     let mut planner = VerifiedPlanner::new(source, &robot(), 30.0).unwrap();
     planner.repair_budget = std::time::Duration::from_secs(30);
+    planner.set_infeasible_cutoff(0.0, 0.0).unwrap();
     planner
 }
 
@@ -410,6 +414,10 @@ fn a_query_the_head_calls_infeasible_can_be_cut_short() {
     let (checker, q_init, q_goal) = blocked_dev_query();
     // Feasibility score sigmoid(-5) = 0.0067; the prediction collides (points on the line).
     let doubtful = hand_made_model("cutoff-doubtful", -5.0, uniform_times(), [0.0; 56]);
+    let default = VerifiedPlanner::new(&doubtful, &robot(), 30.0).unwrap();
+    let cutoff = default.infeasible_cutoff.expect("on by default");
+    assert_eq!(cutoff.score, flashplan_network::verified::INFEASIBLE_SCORE);
+    assert_eq!(cutoff.budget.as_secs_f64(), flashplan_network::verified::INFEASIBLE_BUDGET_S);
     let mut planner = verified(&doubtful);
     assert!(planner.set_infeasible_cutoff(1.5, 0.0).is_err() && planner.set_infeasible_cutoff(0.5, -1.0).is_err());
     // Below the cut-off with no search budget: "predicted infeasible", no plan, no search.
