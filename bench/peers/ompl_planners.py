@@ -11,6 +11,9 @@ at least as fine). Planning time is OMPL's own solve time to the first exact sol
 Writes DIR/ompl_latency.csv and DIR/ompl_summary.csv in the schema of `flashplan bench
 planners`; with --with-flashplan it also runs `flashplan bench planners` on the same queries in
 the same run and prints a ratio table (plus VAMP's recorded RRT-Connect figures on the dev set).
+Our `rrtconnect` balances its trees as VAMP's does; `rrtconnect-alternating` is OMPL's
+algorithm (trees swap every iteration), for a like-for-like run pass it to `flashplan bench
+planners` yourself.
 
     pip install ompl==2.0.1 numpy
     cargo build --release
