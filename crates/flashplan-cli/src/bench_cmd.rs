@@ -54,6 +54,11 @@ pub struct NetworkBenchArgs {
     /// Fresh random-boxes-v1 queries to time (one call each, after a warm-up pass).
     #[arg(long, default_value_t = 2000)]
     queries: usize,
+    /// Rounds over all the queries for the planner's best-of-rounds latencies (each query's
+    /// fastest call: its own cost without the VM's preemptions; the first round is also
+    /// reported alone).
+    #[arg(long, default_value_t = 3)]
+    rounds: usize,
     #[arg(long, default_value_t = 7)]
     seed: u64,
     /// Queries also run through burn's own forward (batch 1), the framework peer.
@@ -356,7 +361,13 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
     let checkers = crate::plan_cmd::checkers_per_query(&robot, &file)?;
     // Everything below on this thread only.
-    type Timings = ((Value, Value), Value, Value, Value, Value);
+    // The planner (every query, when needed, then the same two best of the rounds), forward,
+    // same input repeated, encode, machine floor.
+    type Timings = ([Value; 4], Value, Value, Value, Value);
+    if args.rounds == 0 {
+        return Err("--rounds must be at least 1".into());
+    }
+    let rounds = args.rounds;
     let one_thread = |planner: &mut LearnedPlanner| -> Result<Timings, String> {
         let mut forward = Vec::new();
         let req = PlanRequest::default();
@@ -388,14 +399,23 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let (mut encode, mut floor) = (Vec::new(), Vec::new());
         let schedules = [ProbeSchedule::EveryQuery, ProbeSchedule::WhenNeeded];
         let mut timed = [ScheduleTimes::default(), ScheduleTimes::default()];
-        for pass in 0..2 {
+        // Each query's fastest call per schedule over the rounds, and whether its line was chosen.
+        let n = file.queries.len();
+        let mut best = [vec![f64::INFINITY; n], vec![f64::INFINITY; n]];
+        let mut line_chosen = vec![false; n];
+        for pass in 0..2 * rounds {
             for (k, (q, c)) in file.queries.iter().zip(&checkers).enumerate() {
                 let i = (k + pass) % 2;
                 planner.set_probe_schedule(schedules[i]);
                 let t = Instant::now();
                 let prediction = planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
                 let us = t.elapsed().as_secs_f64() * 1e6;
-                timed[i].push(us, prediction.candidate == flashplan_network::Candidate::StraightLine);
+                line_chosen[k] = prediction.candidate == flashplan_network::Candidate::StraightLine;
+                best[i][k] = best[i][k].min(us);
+                if pass >= 2 {
+                    continue; // the parts and the single calls come from the first round
+                }
+                timed[i].push(us, line_chosen[k]);
                 let t = Instant::now();
                 let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
                     .map_err(|e| e.to_string())?;
@@ -426,7 +446,12 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         let [every_query, when_needed] = timed;
         let mut floor = summarize_us(floor);
         floor["chain_length"] = json!(chain);
-        let planner_latency = (every_query.summary(), when_needed.summary());
+        let best_of = |times: &[f64]| {
+            let mut modes = ScheduleTimes::default();
+            times.iter().zip(&line_chosen).for_each(|(&us, &line)| modes.push(us, line));
+            modes.summary()
+        };
+        let planner_latency = [every_query.summary(), when_needed.summary(), best_of(&best[0]), best_of(&best[1])];
         Ok((planner_latency, summarize_us(forward), summarize_us(same), summarize_us(encode), floor))
     };
     let burn_forward = |model: &FlashPlanNet, model_config: &NetworkConfig| -> Value {
@@ -451,7 +476,8 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?;
     let report = pool.install(|| -> Result<Value, String> {
         let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
-        let ((whole, whole_when_needed), forward, same, encode, floor) = one_thread(&mut shipped)?;
+        let ([whole, whole_when_needed, best, best_when_needed], forward, same, encode, floor) =
+            one_thread(&mut shipped)?;
         let (burn_model, _) = source.load_burn(&flashplan_network::device()).map_err(|e| e.to_string())?;
         let burn_shipped = burn_forward(&burn_model, &card.network);
         // Paper-sized: freshly initialized weights (latency does not depend on their values).
@@ -465,13 +491,15 @@ fn network(args: NetworkBenchArgs) -> Result<(), String> {
         )
         .map_err(|e| e.to_string())?;
         let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot).map_err(|e| e.to_string())?;
-        let ((paper_whole, _), paper_forward, _, _, _) = one_thread(&mut paper)?;
+        let ([paper_whole, ..], paper_forward, _, _, _) = one_thread(&mut paper)?;
         let burn_paper = burn_forward(&paper_model, &paper_cfg);
         let _ = std::fs::remove_dir_all(&dir);
         Ok(json!({
             "queries": file.queries.len(), "seed": args.seed, "threads": 1,
             "shipped": {"model": source.describe(), "multiply_adds": card.network.multiply_adds(),
                         "planner_latency": whole, "planner_latency_probe_when_needed": whole_when_needed,
+                        "rounds": rounds, "planner_latency_best_of_rounds": best,
+                        "planner_latency_probe_when_needed_best_of_rounds": best_when_needed,
                         "forward_only": forward, "forward_same_input_repeated": same,
                         "encode_only": encode, "machine_floor": floor,
                         "burn_forward_batch1": burn_shipped},

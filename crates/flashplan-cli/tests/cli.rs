@@ -394,6 +394,19 @@ fn bench_network_reports_each_part_and_the_share_that_skips_the_probe() {
     let lazy = &shipped["planner_latency_probe_when_needed"];
     assert_eq!(lazy["samples"], 40);
     assert_eq!(lazy["line_chosen"]["samples"].as_u64().unwrap(), line);
+    // Best of the rounds: each query's fastest call, so every percentile is at most the first
+    // round's, with the same queries in each mode.
+    assert_eq!(shipped["rounds"], 3);
+    for (single, best) in [
+        ("planner_latency", "planner_latency_best_of_rounds"),
+        ("planner_latency_probe_when_needed", "planner_latency_probe_when_needed_best_of_rounds"),
+    ] {
+        let (single, best) = (&shipped[single], &shipped[best]);
+        assert_eq!(best["line_chosen"]["samples"].as_u64().unwrap(), line);
+        for p in ["median_us", "p90_us", "p99_us", "max_us"] {
+            assert!(best[p].as_f64().unwrap() <= single[p].as_f64().unwrap(), "{p}: {best} vs {single}");
+        }
+    }
     assert!(shipped["machine_floor"]["chain_length"].as_u64().unwrap() > 0);
     assert_eq!(report["paper_sized"]["forward_only"]["samples"], 40);
 }
