@@ -32,6 +32,15 @@ impl<'a> PlanningContext<'a> {
         self.checker.is_interior_valid(a, b)
     }
 
+    /// A tree extension from the valid `from` to `to`: `is_valid(to) && is_motion_valid(from, to)`
+    /// in one batched check ([`CollisionChecker::is_extension_valid`]), counted as both.
+    #[inline]
+    pub fn is_extension_valid(&mut self, from: &JointVector, to: &JointVector) -> bool {
+        self.motion_checks += 1;
+        self.validity_checks += self.checker.motion_segments(from, to) as u64;
+        self.checker.is_extension_valid(from, to)
+    }
+
     /// Walks the straight motion from the valid state `a` towards `b` at the checker's resolution
     /// and returns the last valid sample before the first invalid one (`b` itself when the whole
     /// motion is valid), or None when not even the first step is valid: OMPL's

@@ -286,6 +286,45 @@ fn polyline_checks_agree_with_point_and_segment_checks() {
     assert!(!CollisionChecker::new(&m, &Scene::empty(m.default_floor_z)).unwrap().is_polyline_valid(&[]));
 }
 
+#[test]
+fn extension_checks_agree_with_the_end_and_motion_checks() {
+    // From a valid state towards random targets (some in collision, some past the limits, one
+    // not finite), at the lengths RRT-Connect extends by and shorter: the one-batch extension
+    // check gives the verdict of checking the end, then the motion.
+    let m = robot(EndEffector::Catcher);
+    let queries = generate_queries(&RandomBoxesV1::default(), &m, m.default_floor_z, 40, 23, &|| {}).unwrap().queries;
+    let mut rng = <rand_chacha::ChaCha8Rng as rand_chacha::rand_core::SeedableRng>::seed_from_u64(9);
+    let (mut valid, mut end_invalid, mut motion_invalid) = (0, 0, 0);
+    for query in &queries {
+        let c = CollisionChecker::new(&m, &query.scene(m.default_floor_z)).unwrap();
+        let from = query.q_init;
+        // Random targets, and points towards the goal (whose line is often blocked).
+        let targets = [0.01, 0.3, 1.0, 2.6, 6.0]
+            .map(|reach| -> JointVector {
+                std::array::from_fn(|j| from[j] + reach * (2.0 * rand_unit(&mut rng) - 1.0))
+            })
+            .into_iter()
+            .chain(
+                [0.5, 1.0]
+                    .map(|t| -> JointVector { std::array::from_fn(|j| from[j] + t * (query.q_goal[j] - from[j])) }),
+            );
+        for (reach, to) in targets.enumerate() {
+            let separate = c.is_valid(&to) && c.is_interior_valid(&from, &to);
+            assert_eq!(c.is_extension_valid(&from, &to), separate, "target {reach}");
+            match (separate, c.is_valid(&to)) {
+                (true, _) => valid += 1,
+                (false, false) => end_invalid += 1,
+                (false, true) => motion_invalid += 1,
+            }
+        }
+        let mut nan = from;
+        nan[3] = f64::NAN;
+        assert!(!c.is_extension_valid(&from, &nan));
+    }
+    eprintln!("{valid} valid, {end_invalid} with the end invalid, {motion_invalid} with the motion invalid");
+    assert!(valid > 10 && end_invalid > 10 && motion_invalid > 5, "{valid} / {end_invalid} / {motion_invalid}");
+}
+
 fn rand_unit(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
     use rand_chacha::rand_core::Rng;
     (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64

@@ -97,7 +97,7 @@ impl Planner for Est {
             let chosen = density.select(rng);
             let from = *tree.state(chosen);
             let q_new = if unit(rng) < self.goal_bias { *q_goal } else { space.sample_near(&from, range, rng) };
-            if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(&from, &q_new) {
+            if !ctx.is_extension_valid(&from, &q_new) {
                 continue;
             }
             let id = tree.add(q_new, chosen);

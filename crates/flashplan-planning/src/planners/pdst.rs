@@ -166,7 +166,7 @@ impl Planner for Pdst {
             // The selected motion's priority changed (and maybe its cell): one fresh entry.
             motions[sel].version += 1;
             push(&mut heap, sel, &motions, &cells);
-            if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(&from, &q_new) {
+            if !ctx.is_extension_valid(&from, &q_new) {
                 continue;
             }
             let p = project(&q_new);

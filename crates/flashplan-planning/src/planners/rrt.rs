@@ -43,7 +43,7 @@ impl Planner for Rrt {
             let target = ctx.space.sample_goal_biased(q_goal, self.goal_bias, rng);
             let near = tree.nearest(&target);
             let q_new = StateSpace::steer(tree.state(near), &target, range);
-            if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(tree.state(near), &q_new) {
+            if !ctx.is_extension_valid(tree.state(near), &q_new) {
                 continue;
             }
             let id = tree.add(q_new, near);

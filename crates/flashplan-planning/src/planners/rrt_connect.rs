@@ -60,7 +60,7 @@ enum Extend {
 fn extend(ctx: &mut PlanningContext, tree: &mut Tree, target: &JointVector, range: f64) -> Extend {
     let near = tree.nearest(target);
     let q = StateSpace::steer(tree.state(near), target, range);
-    if !ctx.is_valid(&q) || !ctx.is_motion_valid(tree.state(near), &q) {
+    if !ctx.is_extension_valid(tree.state(near), &q) {
         return Extend::Trapped;
     }
     let id = tree.add(q, near);

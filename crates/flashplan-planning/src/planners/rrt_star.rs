@@ -59,7 +59,7 @@ impl Planner for RrtStar {
             let target = ctx.space.sample_goal_biased(q_goal, self.goal_bias, rng);
             let nearest = tree.nearest(&target);
             let q_new = StateSpace::steer(tree.state(nearest), &target, range);
-            if !ctx.is_valid(&q_new) || !ctx.is_motion_valid(tree.state(nearest), &q_new) {
+            if !ctx.is_extension_valid(tree.state(nearest), &q_new) {
                 continue;
             }
             let n = tree.len() as f64 + 1.0;

@@ -512,11 +512,28 @@ impl CollisionChecker {
     /// A motion and its reverse sample bit-identical configurations (from the lexicographically
     /// smaller end), so a path of tree edges keeps their verdicts whichever way it walks them.
     pub fn is_interior_valid(&self, qa: &JointVector, qb: &JointVector) -> bool {
+        self.interior_valid_after(qa, qb, None)
+    }
+
+    /// `is_valid(to) && is_interior_valid(from, to)` for a tree extension from the valid
+    /// `from`, the same verdict with `to` checked in the motion's first batch instead of by
+    /// itself: the scalar check of each new state was a quarter of RRT-Connect's time on hard
+    /// queries, and an extension needs the batches anyway (VAMP checks the end of an extension
+    /// among its motion's samples too).
+    pub fn is_extension_valid(&self, from: &JointVector, to: &JointVector) -> bool {
+        to.iter().all(|v| v.is_finite())
+            && self.robot.within_limits(to)
+            && self.interior_valid_after(from, to, Some(to))
+    }
+
+    /// [`Self::is_interior_valid`], with `first` (valid there iff collision-free) as the
+    /// first member of the first batch.
+    fn interior_valid_after(&self, qa: &JointVector, qb: &JointVector, first: Option<&JointVector>) -> bool {
         let (qa, qb) = if qb < qa { (qb, qa) } else { (qa, qb) };
         let n = self.motion_segments(qa, qb);
         let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
-        let mut batch = [*qa; LANES];
-        let mut filled = 0;
+        let mut batch = [*first.unwrap_or(qa); LANES];
+        let mut filled = first.is_some() as usize;
         let mut step = n.next_power_of_two();
         while step > 1 {
             let half = step / 2;
