@@ -287,7 +287,7 @@ fn polyline_checks_agree_with_point_and_segment_checks() {
 }
 
 #[test]
-fn extension_checks_agree_with_the_end_and_motion_checks() {
+fn extension_and_motion_checks_agree_with_the_end_and_interior_checks() {
     // From a valid state towards random targets (some in collision, some past the limits, one
     // not finite), at the lengths RRT-Connect extends by and shorter: the one-batch extension
     // check gives the verdict of checking the end, then the motion.
@@ -311,6 +311,10 @@ fn extension_checks_agree_with_the_end_and_motion_checks() {
         for (reach, to) in targets.enumerate() {
             let separate = c.is_valid(&to) && c.is_interior_valid(&from, &to);
             assert_eq!(c.is_extension_valid(&from, &to), separate, "target {reach}");
+            // The motion check takes both ends into its first batch: the same verdict too,
+            // whichever end is the invalid one.
+            assert_eq!(c.is_motion_valid(&from, &to), separate && c.is_valid(&from), "target {reach}");
+            assert_eq!(c.is_motion_valid(&to, &from), separate && c.is_valid(&from), "target {reach}");
             match (separate, c.is_valid(&to)) {
                 (true, _) => valid += 1,
                 (false, false) => end_invalid += 1,
@@ -319,7 +323,9 @@ fn extension_checks_agree_with_the_end_and_motion_checks() {
         }
         let mut nan = from;
         nan[3] = f64::NAN;
-        assert!(!c.is_extension_valid(&from, &nan));
+        assert!(
+            !c.is_extension_valid(&from, &nan) && !c.is_motion_valid(&from, &nan) && !c.is_motion_valid(&nan, &from)
+        );
     }
     eprintln!("{valid} valid, {end_invalid} with the end invalid, {motion_invalid} with the motion invalid");
     assert!(valid > 10 && end_invalid > 10 && motion_invalid > 5, "{valid} / {end_invalid} / {motion_invalid}");

@@ -501,10 +501,9 @@ impl CollisionChecker {
     /// checked at the resolution (max-norm). Endpoints first, then the interior in bisection
     /// order, so a colliding motion is usually rejected after few samples.
     pub fn is_motion_valid(&self, qa: &JointVector, qb: &JointVector) -> bool {
-        if !self.is_valid(qb) || !self.is_valid(qa) {
-            return false;
-        }
-        self.is_interior_valid(qa, qb)
+        let admissible = |q: &JointVector| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q);
+        // Both ends in the first batch (the verdict of checking them one by one first).
+        admissible(qa) && admissible(qb) && self.interior_valid_after(qa, qb, &[*qb, *qa])
     }
 
     /// Like [`Self::is_motion_valid`] for a segment whose endpoints are known to be valid.
@@ -512,7 +511,7 @@ impl CollisionChecker {
     /// A motion and its reverse sample bit-identical configurations (from the lexicographically
     /// smaller end), so a path of tree edges keeps their verdicts whichever way it walks them.
     pub fn is_interior_valid(&self, qa: &JointVector, qb: &JointVector) -> bool {
-        self.interior_valid_after(qa, qb, None)
+        self.interior_valid_after(qa, qb, &[])
     }
 
     /// `is_valid(to) && is_interior_valid(from, to)` for a tree extension from the valid
@@ -521,19 +520,18 @@ impl CollisionChecker {
     /// queries, and an extension needs the batches anyway (VAMP checks the end of an extension
     /// among its motion's samples too).
     pub fn is_extension_valid(&self, from: &JointVector, to: &JointVector) -> bool {
-        to.iter().all(|v| v.is_finite())
-            && self.robot.within_limits(to)
-            && self.interior_valid_after(from, to, Some(to))
+        to.iter().all(|v| v.is_finite()) && self.robot.within_limits(to) && self.interior_valid_after(from, to, &[*to])
     }
 
-    /// [`Self::is_interior_valid`], with `first` (valid there iff collision-free) as the
-    /// first member of the first batch.
-    fn interior_valid_after(&self, qa: &JointVector, qb: &JointVector, first: Option<&JointVector>) -> bool {
+    /// [`Self::is_interior_valid`], with the configurations `first` (finite and within the
+    /// limits, so valid iff collision-free; fewer than [`LANES`]) leading the first batch.
+    fn interior_valid_after(&self, qa: &JointVector, qb: &JointVector, first: &[JointVector]) -> bool {
         let (qa, qb) = if qb < qa { (qb, qa) } else { (qa, qb) };
         let n = self.motion_segments(qa, qb);
         let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
-        let mut batch = [*first.unwrap_or(qa); LANES];
-        let mut filled = first.is_some() as usize;
+        let mut batch = [*first.first().unwrap_or(qa); LANES];
+        batch[..first.len()].copy_from_slice(first);
+        let mut filled = first.len();
         let mut step = n.next_power_of_two();
         while step > 1 {
             let half = step / 2;
