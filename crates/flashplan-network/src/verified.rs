@@ -67,8 +67,8 @@ pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 /// Default feasibility score below which the fallback is cut short (0 would turn it off).
 /// With RRT-Connect's balanced trees, four alternating runs on two fresh 10k sets
 /// (docs/PERFORMANCE.md): the same success as without it (within 1 query of RRT-Connect's either
-/// way), and the whole-answer p99 ~0.5-0.54 ms instead of the 2 ms deadline, since ~85 % of the
-/// queries no planner solves score below it.
+/// way), and the whole-answer p99 ~0.5 ms instead of the 2 ms deadline (0.32-0.5 ms with the
+/// batched extension checks since), as ~85 % of the queries no planner solves score below it.
 pub const INFEASIBLE_SCORE: f64 = 0.1;
 /// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s).
 pub const INFEASIBLE_BUDGET_S: f64 = 2e-4;

@@ -350,9 +350,16 @@ impl CollisionChecker {
         self.sr.len()
     }
 
+    /// Finite and within the joint limits: what a configuration must be before its collision
+    /// test means anything (and what lets the batch check skip the pairs proved apart there).
+    #[inline]
+    fn admissible(&self, q: &JointVector) -> bool {
+        q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q)
+    }
+
     /// True iff `q` is finite, within limits and collision-free.
     pub fn is_valid(&self, q: &JointVector) -> bool {
-        if !q.iter().all(|v| v.is_finite()) || !self.robot.within_limits(q) {
+        if !self.admissible(q) {
             return false;
         }
         let mut poses = FramePoses::default();
@@ -501,9 +508,8 @@ impl CollisionChecker {
     /// checked at the resolution (max-norm). Endpoints first, then the interior in bisection
     /// order, so a colliding motion is usually rejected after few samples.
     pub fn is_motion_valid(&self, qa: &JointVector, qb: &JointVector) -> bool {
-        let admissible = |q: &JointVector| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q);
         // Both ends in the first batch (the verdict of checking them one by one first).
-        admissible(qa) && admissible(qb) && self.interior_valid_after(qa, qb, &[*qb, *qa])
+        self.admissible(qa) && self.admissible(qb) && self.interior_valid_after(qa, qb, &[*qb, *qa])
     }
 
     /// Like [`Self::is_motion_valid`] for a segment whose endpoints are known to be valid.
@@ -520,12 +526,13 @@ impl CollisionChecker {
     /// queries, and an extension needs the batches anyway (VAMP checks the end of an extension
     /// among its motion's samples too).
     pub fn is_extension_valid(&self, from: &JointVector, to: &JointVector) -> bool {
-        to.iter().all(|v| v.is_finite()) && self.robot.within_limits(to) && self.interior_valid_after(from, to, &[*to])
+        self.admissible(to) && self.interior_valid_after(from, to, &[*to])
     }
 
     /// [`Self::is_interior_valid`], with the configurations `first` (finite and within the
     /// limits, so valid iff collision-free; fewer than [`LANES`]) leading the first batch.
     fn interior_valid_after(&self, qa: &JointVector, qb: &JointVector, first: &[JointVector]) -> bool {
+        debug_assert!(first.len() < LANES, "the leading configurations fill less than one batch");
         let (qa, qb) = if qb < qa { (qb, qa) } else { (qa, qb) };
         let n = self.motion_segments(qa, qb);
         let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
@@ -563,7 +570,7 @@ impl CollisionChecker {
     /// the segments' bisection levels round by round across all segments (every midpoint, then
     /// every quarter point, ...), [`LANES`] configurations per check. Allocates nothing.
     pub fn is_polyline_valid(&self, points: &[JointVector]) -> bool {
-        if points.is_empty() || !points.iter().all(|q| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q)) {
+        if points.is_empty() || !points.iter().all(|q| self.admissible(q)) {
             return false;
         }
         let mut batch = [points[0]; LANES];
@@ -617,7 +624,7 @@ impl CollisionChecker {
 
     /// True iff every configuration is valid (limits and collisions), checked [`LANES`] at a time.
     pub fn all_valid(&self, qs: &[JointVector]) -> bool {
-        if !qs.iter().all(|q| q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q)) {
+        if !qs.iter().all(|q| self.admissible(q)) {
             return false;
         }
         qs.chunks(LANES).all(|chunk| {
