@@ -620,7 +620,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     ];
     let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
     let bar = crate::scene_cmd::progress_bar(file.queries.len() as u64, "verified vs rrtconnect");
-    let mut csv = String::from("id,planner,success,status,stage,answer_us,plan_valid,feasibility\n");
+    let mut csv = String::from("id,planner,success,status,stage,answer_us,plan_valid,feasibility,stage_us\n");
     let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     let mut solved_times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     let (mut solved, mut invalid, mut answerable) = ([0usize; 2], [0usize; 2], 0usize);
@@ -629,7 +629,12 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     let mut in_time = [0usize; 2];
     let deadline_us = args.learned.deadline * 1e6;
     let mut stages: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
+    // Queries one planner solved within the deadline and the other did not: (id, answer
+    // times, the verified planner's feasibility score).
+    let mut one_only: [Vec<Value>; 2] = [Vec::new(), Vec::new()];
     for (k, q) in file.queries.iter().enumerate() {
+        let mut answers: [(bool, f64); 2] = [(false, 0.0); 2];
+        let mut score = None;
         checker.set_scene(&q.scene(file.floor_z));
         let valid_ends = checker.is_valid(&q.q_init) && checker.is_valid(&q.q_goal);
         answerable += valid_ends as usize;
@@ -644,6 +649,8 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
             let valid = r.success && r.executed().map(|c| c.is_valid(&checker)).unwrap_or(false);
             solved[p] += r.success as usize;
             in_time[p] += (r.success && r.planning_time_us <= deadline_us) as usize;
+            answers[p] = (r.success && r.planning_time_us <= deadline_us, r.planning_time_us);
+            score = score.or(r.feasibility);
             invalid[p] += (r.success && !valid) as usize;
             if valid_ends {
                 times[p].push(r.planning_time_us);
@@ -659,9 +666,10 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
                 };
                 *stages.entry(r.stage.clone().unwrap_or_else(|| none.into())).or_insert(0) += 1;
             }
+            let stage_us: Vec<String> = r.stage_us.iter().map(|(s, us)| format!("{s}:{us:.1}")).collect();
             let _ = writeln!(
                 csv,
-                "{},{},{},{:?},{},{:.2},{},{}",
+                "{},{},{},{:?},{},{:.2},{},{},{}",
                 q.id,
                 planner.name(),
                 r.success,
@@ -669,8 +677,14 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
                 r.stage.as_deref().unwrap_or(""),
                 r.planning_time_us,
                 valid,
-                r.feasibility.map(|f| format!("{f:.4}")).unwrap_or_default()
+                r.feasibility.map(|f| format!("{f:.4}")).unwrap_or_default(),
+                stage_us.join("|")
             );
+        }
+        if answers[0].0 != answers[1].0 {
+            let p = if answers[0].0 { 0 } else { 1 };
+            one_only[p].push(json!({"id": q.id, "verified_us": answers[0].1, "rrtconnect_us": answers[1].1,
+                                    "feasibility": score}));
         }
         bar.inc(1);
     }
@@ -696,6 +710,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         "queries": n, "answerable": answerable, "deadline_s": args.learned.deadline, "model": args.learned.options().model.describe(),
         "infeasible_below": args.learned.infeasible_below, "infeasible_budget_s": args.learned.infeasible_budget,
         "end_effector": robot.end_effector.name(), "planners": per_planner, "verified_stage_share": stage_share,
+        "solved_by_one_only": {"flashplan-verified": one_only[0], "rrtconnect": one_only[1]},
         "note": "answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_solved: over solved queries; RRT-Connect's excludes its curve certification",
     });
     std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
@@ -723,5 +738,10 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         );
     }
     eprintln!("stages: {}", serde_json::to_string(&summary["verified_stage_share"]).unwrap_or_default());
+    eprintln!(
+        "solved within the deadline by one only: flashplan-verified {}, rrtconnect {} (summary.json lists them)",
+        one_only[0].len(),
+        one_only[1].len()
+    );
     Ok(())
 }

@@ -68,8 +68,8 @@ pub struct LearnedArgs {
     /// Longest local repair of flashplan-verified before its fallback search (s).
     #[arg(long, default_value_t = flashplan_network::verified::LOCAL_REPAIR_BUDGET_S)]
     pub repair_budget: f64,
-    /// flashplan-verified: feasibility score below which a query whose network candidates all
-    /// fail gets only --infeasible-budget of fallback search, then "predicted infeasible"
+    /// flashplan-verified: feasibility score below which a query skips the network's candidates
+    /// and gets only --infeasible-budget of fallback search, then "predicted infeasible"
     /// (0 = off: every query gets the whole deadline).
     #[arg(long, default_value_t = flashplan_network::verified::INFEASIBLE_SCORE)]
     pub infeasible_below: f64,

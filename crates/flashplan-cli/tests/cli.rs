@@ -362,8 +362,16 @@ fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadlin
     }
     let shares: f64 = summary["verified_stage_share"].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
     assert!((shares - 1.0).abs() < 1e-9, "every query has one stage: {shares}");
+    // The paired difference: what one solved in time and the other did not.
+    let only = |name: &str| summary["solved_by_one_only"][name].as_array().unwrap().len() as i64;
+    let in_time = |p: usize| planners[p]["solved_within_deadline"].as_i64().unwrap();
+    assert_eq!(in_time(0) - in_time(1), only("flashplan-verified") - only("rrtconnect"), "{summary}");
     let answers = std::fs::read_to_string(dir.join("answers.csv")).unwrap();
     assert_eq!(answers.lines().count(), 1 + 2 * 6);
+    // Every verified answer times its stages, the straight line first.
+    for line in answers.lines().skip(1).filter(|l| l.contains(",flashplan-verified,")) {
+        assert!(line.rsplit(',').next().unwrap().starts_with("straight_line:"), "{line}");
+    }
     assert_eq!(&std::fs::read(dir.join("latency.png")).unwrap()[1..4], b"PNG");
 }
 

@@ -226,15 +226,12 @@ pub fn post_process_candidates(
         })
         .collect();
     let CandidatePath { candidate: chosen, s, q } = pinned.remove(0);
-    let logit = raw.feasibility_logit as f64;
-    Trajectory {
-        feasibility: 1.0 / (1.0 + (-logit).exp()),
-        s,
-        q,
-        raw_goal_error,
-        candidate: chosen,
-        alternatives: pinned,
-    }
+    Trajectory { feasibility: feasibility(raw), s, q, raw_goal_error, candidate: chosen, alternatives: pinned }
+}
+
+/// The feasibility head's score in [0, 1].
+fn feasibility(raw: &RawOutput) -> f64 {
+    1.0 / (1.0 + (-(raw.feasibility_logit as f64)).exp())
 }
 
 fn sigmoid(x: f32) -> f32 {
@@ -336,6 +333,8 @@ pub struct LearnedPlanner {
     candidates: Candidates,
     /// When a `Chosen` prediction runs the probe: [`ProbeSchedule::EveryQuery`] unless set.
     probe_schedule: ProbeSchedule,
+    /// Feasibility score below which no prediction runs the probe (0 unless set).
+    probe_floor: f64,
     /// The last prediction (for callers that want the raw goal error).
     pub last: Option<Trajectory>,
 }
@@ -378,6 +377,7 @@ impl LearnedPlanner {
             detour_threshold,
             candidates: Candidates::Chosen,
             probe_schedule: ProbeSchedule::default(),
+            probe_floor: 0.0,
             last: None,
         })
     }
@@ -418,6 +418,14 @@ impl LearnedPlanner {
         self.probe_schedule
     }
 
+    /// Skips the detour probe and the detour head, whatever the candidates and the schedule,
+    /// on a query whose feasibility score is below `score` (0, the default: never): for a
+    /// caller that does not use the candidates of such a query (the verified planner sends it
+    /// to its search). Its prediction then holds no detours.
+    pub fn set_probe_floor(&mut self, score: f64) {
+        self.probe_floor = score;
+    }
+
     pub fn network(&self) -> &HotNetwork {
         &self.net
     }
@@ -439,7 +447,7 @@ impl LearnedPlanner {
     ) -> Result<Trajectory, NetworkError> {
         let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
         let buffers = (&mut self.ws, &mut self.raw, &mut self.grid, &mut self.probe);
-        let wanted = (self.candidates, self.probe_schedule);
+        let wanted = (self.candidates, self.probe_schedule, self.probe_floor);
         predict_with(&self.robot, &self.net, &choice, checker, q_init, q_goal, buffers, wanted)
     }
 
@@ -473,7 +481,7 @@ impl LearnedPlanner {
         queries: &[(JointVector, JointVector)],
     ) -> Vec<Result<Trajectory, NetworkError>> {
         let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
-        let wanted = (self.candidates, self.probe_schedule);
+        let wanted = (self.candidates, self.probe_schedule, self.probe_floor);
         queries
             .par_iter()
             .zip(checkers.par_iter())
@@ -501,7 +509,8 @@ fn overridden(net: &HotNetwork, line_threshold: f64, detour_threshold: f64) -> C
 }
 
 /// Encode + forward + post-process with the caller's buffers (workspace, raw output, grid,
-/// probe); the probe and the detour scores where `candidates` needs them or `schedule` says.
+/// probe); the probe and the detour scores where `candidates` needs them or `schedule` says,
+/// unless the feasibility score is below `floor`.
 #[allow(clippy::too_many_arguments)]
 fn predict_with(
     robot: &RobotModel,
@@ -511,10 +520,13 @@ fn predict_with(
     q_init: &JointVector,
     q_goal: &JointVector,
     (ws, raw, grid, probe): (&mut Workspace, &mut RawOutput, &mut Vec<f32>, &mut Vec<f32>),
-    (candidates, schedule): (Candidates, ProbeSchedule),
+    (candidates, schedule, floor): (Candidates, ProbeSchedule, f64),
 ) -> Result<Trajectory, NetworkError> {
     let context = encode_inputs(robot, net.config(), checker, q_init, q_goal, grid)?;
     net.forward_before_detours(context.as_flattened(), grid, ws, raw);
+    if feasibility(raw) < floor {
+        return Ok(post_process_candidates(robot, raw, q_init, q_goal, choice, candidates));
+    }
     if candidates == Candidates::All || schedule == ProbeSchedule::EveryQuery || !choice.line_first(raw) {
         encode_probe(robot, net.config(), checker, q_init, q_goal, probe);
         net.detour_scores(probe, ws, raw);

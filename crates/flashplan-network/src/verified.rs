@@ -71,7 +71,7 @@ pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 /// batched extension checks since), as ~85 % of the queries no planner solves score below it.
 pub const INFEASIBLE_SCORE: f64 = 0.1;
 /// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s).
-pub const INFEASIBLE_BUDGET_S: f64 = 2e-4;
+pub const INFEASIBLE_BUDGET_S: f64 = 3e-4;
 
 /// The running estimate after a network stage that took `took`: 1/8 weight per answer, one
 /// answer counting at most twice the estimate (a thread preempted once, a page fault) so that a
@@ -110,7 +110,7 @@ pub struct VerifiedPlanner {
     /// Time the local repair may take before the fallback starts.
     pub repair_budget: Duration,
     /// Early "predicted infeasible" answers (None: every query gets the whole deadline).
-    pub infeasible_cutoff: Option<InfeasibleCutoff>,
+    infeasible_cutoff: Option<InfeasibleCutoff>,
     /// Running mean of the network stage's duration (start/goal checks, encoding, forward,
     /// post-processing, candidate checks; [`updated_estimate`]), zero until the first prediction.
     inference_estimate: Duration,
@@ -131,18 +131,17 @@ impl VerifiedPlanner {
             return Err(NetworkError::Query(format!("the deadline must be finite and > 0 s, got {deadline_s}")));
         }
         learned.set_candidates(crate::planner::Candidates::All);
-        Ok(VerifiedPlanner {
+        let mut planner = VerifiedPlanner {
             learned,
             deadline: Duration::from_secs_f64(deadline_s),
             repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
-            infeasible_cutoff: (INFEASIBLE_SCORE > 0.0).then(|| InfeasibleCutoff {
-                score: INFEASIBLE_SCORE,
-                budget: Duration::from_secs_f64(INFEASIBLE_BUDGET_S),
-            }),
+            infeasible_cutoff: None,
             inference_estimate: Duration::ZERO,
             estimated_at: None,
             estimate_lifetime: ESTIMATE_LIFETIME,
-        })
+        };
+        planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
+        Ok(planner)
     }
 
     /// The planner's estimate of its network stage's duration, inference and candidate checks
@@ -163,6 +162,11 @@ impl VerifiedPlanner {
         self.estimate_lifetime = lifetime;
     }
 
+    /// The early "predicted infeasible" rule (None: off).
+    pub fn infeasible_cutoff(&self) -> Option<InfeasibleCutoff> {
+        self.infeasible_cutoff
+    }
+
     /// Gives the fallback at most `budget_s` on queries whose feasibility score is below
     /// `score`, then answers "predicted infeasible"; `score` 0 turns it off.
     pub fn set_infeasible_cutoff(&mut self, score: f64, budget_s: f64) -> Result<(), NetworkError> {
@@ -176,6 +180,8 @@ impl VerifiedPlanner {
         }
         self.infeasible_cutoff =
             (score > 0.0).then(|| InfeasibleCutoff { score, budget: Duration::from_secs_f64(budget_s) });
+        // Such a query's candidates are not checked: the probe that orders them is not needed.
+        self.learned.set_probe_floor(score);
         Ok(())
     }
 
@@ -337,12 +343,16 @@ impl QueryPlanner for VerifiedPlanner {
         //    Detours the probe marks (a middle point collides or leaves the limits) are invalid
         //    and skipped unchecked (they could only be valid where the executed curve drops
         //    that point as padding near q_goal: a rare plan given up for ~3 us per row).
+        //    A query below the infeasible cut-off skips this stage (and the learned planner
+        //    skipped the probe): the network solved ~0.1 % of all queries there, each of which
+        //    RRT-Connect solves in under 0.1 ms, and the fallback's budget starts earlier.
+        let cut_off = self.infeasible_cutoff.filter(|c| predicted.feasibility < c.score);
         let chosen = CandidatePath { candidate: predicted.candidate, s: predicted.s, q: predicted.q };
         let probe = self.learned.last_probe();
         let blocked = |c: &CandidatePath| matches!(c.candidate, Candidate::Detour(k) if probe.get(k) == Some(&1.0));
         let mut candidates = std::iter::once(chosen)
             .chain(predicted.alternatives)
-            .filter(|c| c.candidate != Candidate::StraightLine)
+            .filter(|c| c.candidate != Candidate::StraightLine && cut_off.is_none())
             .enumerate()
             .filter(|(_, c)| !blocked(c))
             .peekable();
@@ -367,7 +377,6 @@ impl QueryPlanner for VerifiedPlanner {
         // 2. Local repair, 3. fallback, while time is left; a query below the infeasible
         // cut-off gets only the cut-off's budget of fallback search.
         // Planned paths are valid by construction (`planned`).
-        let cut_off = self.infeasible_cutoff.filter(|c| predicted.feasibility < c.score);
         if stages.remaining().is_some() && !self.repair_budget.is_zero() && cut_off.is_none() {
             let chains = valid_chains(checker, &knots);
             let repaired = stages

@@ -415,7 +415,7 @@ fn a_query_the_head_calls_infeasible_can_be_cut_short() {
     // Feasibility score sigmoid(-5) = 0.0067; the prediction collides (points on the line).
     let doubtful = hand_made_model("cutoff-doubtful", -5.0, uniform_times(), [0.0; 56]);
     let default = VerifiedPlanner::new(&doubtful, &robot(), 30.0).unwrap();
-    let cutoff = default.infeasible_cutoff.expect("on by default");
+    let cutoff = default.infeasible_cutoff().expect("on by default");
     assert_eq!(cutoff.score, flashplan_network::verified::INFEASIBLE_SCORE);
     assert_eq!(cutoff.budget.as_secs_f64(), flashplan_network::verified::INFEASIBLE_BUDGET_S);
     let mut planner = verified(&doubtful);
@@ -473,11 +473,9 @@ fn simplified_answers_stay_valid_and_get_the_certified_curve() {
     assert!(r.path.len() <= plain.path.len(), "shortcutting never adds points");
 }
 
-#[test]
-fn detours_the_probe_marks_are_skipped_and_the_next_valid_one_is_the_plan() {
-    // As above with the detour probe: row 0 (on the blocked line) is scored first and marked
-    // by the probe, so the verified planner goes on to row 1 (around the box) without checking it.
-    let r = robot();
+/// The blocked query and a model with the detour probe whose detour row 0 (scored first) lies
+/// on the blocked line and row 1 goes around the box: (q_init, q_goal, checker, rows, model).
+fn probed_detour_model(tag: &str) -> (JointVector, JointVector, CollisionChecker, Vec<Vec<f32>>, ModelSource) {
     let (q_init, q_goal, checker, around) = blocked_query(Vec::new());
     let rows = vec![vec![0.0; 42], around[7..49].to_vec()];
     let cfg = NetworkConfig {
@@ -488,7 +486,16 @@ fn detours_the_probe_marks_are_skipped_and_the_next_valid_one_is_the_plan() {
         detour_probe: true,
         ..small_config()
     };
-    let source = hand_made_model_with_detours("probe-skip", cfg, &[0.0; 56], &[-3.0, 3.0], &[3.0, 1.0]);
+    let source = hand_made_model_with_detours(tag, cfg, &[0.0; 56], &[-3.0, 3.0], &[3.0, 1.0]);
+    (q_init, q_goal, checker, rows, source)
+}
+
+#[test]
+fn detours_the_probe_marks_are_skipped_and_the_next_valid_one_is_the_plan() {
+    // As above with the detour probe: row 0 (on the blocked line) is scored first and marked
+    // by the probe, so the verified planner goes on to row 1 (around the box) without checking it.
+    let r = robot();
+    let (q_init, q_goal, checker, rows, source) = probed_detour_model("probe-skip");
     let mut learned = LearnedPlanner::new(&source, &r).unwrap();
     learned.set_candidates(flashplan_network::Candidates::All);
     let t = learned.predict(&checker, &q_init, &q_goal).unwrap();
@@ -499,6 +506,34 @@ fn detours_the_probe_marks_are_skipped_and_the_next_valid_one_is_the_plan() {
     assert_eq!(res.path, flashplan_network::detours::path(&r, &q_init, &q_goal, &rows[1]));
     // Ranked after the skipped row: still reported as a detour behind the first candidate.
     assert_eq!(res.stage.as_deref(), Some("network_detour"));
+}
+
+#[test]
+fn a_query_below_the_cut_off_skips_the_probe_and_goes_to_the_search() {
+    // The probe-skip model above (feasibility score sigmoid(5) = 0.993): its row 1 is a valid
+    // plan, which the network stage returns unless the cut-off's score is above 0.993.
+    let r = robot();
+    let (q_init, q_goal, checker, _, source) = probed_detour_model("cut-off-probe");
+    let mut learned = LearnedPlanner::new(&source, &r).unwrap();
+    learned.set_candidates(flashplan_network::Candidates::All);
+    learned.set_probe_floor(0.999);
+    let t = learned.predict(&checker, &q_init, &q_goal).unwrap();
+    assert_eq!(learned.last_probe(), &[0.0, 0.0], "no probe ran");
+    let detour = |c: &flashplan_network::Candidate| matches!(c, flashplan_network::Candidate::Detour(_));
+    assert!(!detour(&t.candidate) && !t.alternatives.iter().any(|c| detour(&c.candidate)), "no detour scored");
+    learned.set_probe_floor(0.99);
+    let t = learned.predict(&checker, &q_init, &q_goal).unwrap();
+    assert_eq!(learned.last_probe(), &[1.0, 0.0], "above the floor the probe runs");
+    assert_eq!(t.candidate, flashplan_network::Candidate::Detour(0));
+    // The verified planner: the network's valid detour above the cut-off, the search below it.
+    let mut planner = verified(&source);
+    planner.set_infeasible_cutoff(0.99, 30.0).unwrap();
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
+    assert_eq!(res.stage.as_deref(), Some("network_detour"));
+    planner.set_infeasible_cutoff(0.999, 30.0).unwrap();
+    let res = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 0)).unwrap();
+    assert_valid(&res, &checker, &q_init, &q_goal);
+    assert_eq!(res.stage.as_deref(), Some("fallback"));
 }
 
 #[test]
