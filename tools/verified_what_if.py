@@ -35,7 +35,8 @@ def line(name, times, solved, solved_times):
 
 
 def main(path):
-    rows = list(csv.DictReader(open(path)))
+    # The first round only (answers.csv of `--rounds N` holds every round; older files none).
+    rows = [r for r in csv.DictReader(open(path)) if r.get("round", "0") == "0"]
     verified = {r["id"]: r for r in rows if r["planner"] == "flashplan-verified"}
     rrtc = {r["id"]: r for r in rows if r["planner"] == "rrtconnect"}
     ids = [i for i in verified if i in rrtc]

@@ -43,6 +43,11 @@ pub struct VerifiedBenchArgs {
     out: PathBuf,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Rounds over all the queries, the same seeds each time (only the timing differs):
+    /// success and invalid plans per round and in all, and each query's fastest answer (the
+    /// planner's own cost without the VM's preemptions); the first round is reported alone.
+    #[arg(long, default_value_t = 1)]
+    rounds: usize,
     #[command(flatten)]
     learned: crate::plan_cmd::LearnedArgs,
     #[command(flatten)]
@@ -611,6 +616,9 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     use flashplan_planning::{PlanRequest, Termination};
     use std::fmt::Write as _;
 
+    if args.rounds == 0 {
+        return Err("--rounds must be at least 1".into());
+    }
     let robot = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
@@ -618,79 +626,95 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         crate::plan_cmd::make_planner("flashplan-verified", &args.learned, &robot)?,
         crate::plan_cmd::make_planner("rrtconnect", &args.learned, &robot)?,
     ];
+    let names = ["flashplan-verified", "rrtconnect"];
     let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
-    let bar = crate::scene_cmd::progress_bar(file.queries.len() as u64, "verified vs rrtconnect");
-    let mut csv = String::from("id,planner,success,status,stage,answer_us,plan_valid,feasibility,stage_us\n");
-    let mut times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    let mut solved_times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    let (mut solved, mut invalid, mut answerable) = ([0usize; 2], [0usize; 2], 0usize);
+    let n = file.queries.len();
+    let bar = crate::scene_cmd::progress_bar((n * args.rounds) as u64, "verified vs rrtconnect");
+    let mut csv = String::from("round,id,planner,success,status,stage,answer_us,plan_valid,feasibility,stage_us\n");
+    // Per round and planner: answer times (queries with valid ends; failures at their time),
+    // times of the solved answers, solved, solved within the deadline, invalid plans.
+    let mut rounds: Vec<[RoundTally; 2]> = Vec::new();
+    // Each answerable query's fastest answer over the rounds, per planner.
+    let mut best: [Vec<f64>; 2] = [vec![f64::INFINITY; n], vec![f64::INFINITY; n]];
+    let mut answerable = 0usize;
     // A plan handed over after the deadline missed it: both planners check their clocks
     // between steps, so both can overshoot by a step.
-    let mut in_time = [0usize; 2];
     let deadline_us = args.learned.deadline * 1e6;
     let mut stages: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
-    // Queries one planner solved within the deadline and the other did not: (id, answer
-    // times, the verified planner's feasibility score).
+    // Queries one planner solved within the deadline and the other did not, in the same
+    // round: (round, id, answer times, the verified planner's feasibility score).
     let mut one_only: [Vec<Value>; 2] = [Vec::new(), Vec::new()];
-    for (k, q) in file.queries.iter().enumerate() {
-        let mut answers: [(bool, f64); 2] = [(false, 0.0); 2];
-        let mut score = None;
-        checker.set_scene(&q.scene(file.floor_z));
-        let valid_ends = checker.is_valid(&q.q_init) && checker.is_valid(&q.q_goal);
-        answerable += valid_ends as usize;
-        for (p, planner) in planners.iter_mut().enumerate() {
-            // RRT-Connect gets the same deadline as its time limit.
-            let req = PlanRequest {
-                termination: Termination::time_limit_s(args.learned.deadline),
-                seed: args.seed + k as u64,
-                simplify: false,
-            };
-            let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
-            let valid = r.success && r.executed().map(|c| c.is_valid(&checker)).unwrap_or(false);
-            solved[p] += r.success as usize;
-            in_time[p] += (r.success && r.planning_time_us <= deadline_us) as usize;
-            answers[p] = (r.success && r.planning_time_us <= deadline_us, r.planning_time_us);
-            score = score.or(r.feasibility);
-            invalid[p] += (r.success && !valid) as usize;
-            if valid_ends {
-                times[p].push(r.planning_time_us);
-            }
-            if r.success {
-                solved_times[p].push(r.planning_time_us);
-            }
-            if p == 0 {
-                let none = if r.status == flashplan_planning::PlanStatus::PredictedInfeasible {
-                    "predicted_infeasible"
-                } else {
-                    "none"
+    for round in 0..args.rounds {
+        let mut tally: [RoundTally; 2] = Default::default();
+        for (k, q) in file.queries.iter().enumerate() {
+            checker.set_scene(&q.scene(file.floor_z));
+            let valid_ends = checker.is_valid(&q.q_init) && checker.is_valid(&q.q_goal);
+            answerable += (round == 0 && valid_ends) as usize;
+            let mut answers: [(bool, f64); 2] = [(false, 0.0); 2];
+            let mut score = None;
+            // The planner that goes first on a query pays the first touch of the memory a
+            // larger search than any before needs (~7 % of a 1.8 ms search, measured): the
+            // order alternates between queries and between rounds.
+            let order = if (round + k) % 2 == 0 { [0, 1] } else { [1, 0] };
+            for p in order {
+                let planner = &mut planners[p];
+                // RRT-Connect gets the same deadline as its time limit; every round the same
+                // seed, so only the timing differs between rounds.
+                let req = PlanRequest {
+                    termination: Termination::time_limit_s(args.learned.deadline),
+                    seed: args.seed + k as u64,
+                    simplify: false,
                 };
-                *stages.entry(r.stage.clone().unwrap_or_else(|| none.into())).or_insert(0) += 1;
+                let r =
+                    planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
+                let valid = r.success && r.executed().map(|c| c.is_valid(&checker)).unwrap_or(false);
+                let in_time = r.success && r.planning_time_us <= deadline_us;
+                let t = &mut tally[p];
+                t.solved += r.success as usize;
+                t.in_time += in_time as usize;
+                t.invalid += (r.success && !valid) as usize;
+                if valid_ends {
+                    t.times.push(r.planning_time_us);
+                    best[p][k] = best[p][k].min(r.planning_time_us);
+                }
+                if r.success {
+                    t.solved_times.push(r.planning_time_us);
+                }
+                answers[p] = (in_time, r.planning_time_us);
+                score = score.or(r.feasibility);
+                if p == 0 && round == 0 {
+                    let none = if r.status == flashplan_planning::PlanStatus::PredictedInfeasible {
+                        "predicted_infeasible"
+                    } else {
+                        "none"
+                    };
+                    *stages.entry(r.stage.clone().unwrap_or_else(|| none.into())).or_insert(0) += 1;
+                }
+                let stage_us: Vec<String> = r.stage_us.iter().map(|(s, us)| format!("{s}:{us:.1}")).collect();
+                let _ = writeln!(
+                    csv,
+                    "{round},{},{},{},{:?},{},{:.2},{},{},{}",
+                    q.id,
+                    planner.name(),
+                    r.success,
+                    r.status,
+                    r.stage.as_deref().unwrap_or(""),
+                    r.planning_time_us,
+                    valid,
+                    r.feasibility.map(|f| format!("{f:.4}")).unwrap_or_default(),
+                    stage_us.join("|")
+                );
             }
-            let stage_us: Vec<String> = r.stage_us.iter().map(|(s, us)| format!("{s}:{us:.1}")).collect();
-            let _ = writeln!(
-                csv,
-                "{},{},{},{:?},{},{:.2},{},{},{}",
-                q.id,
-                planner.name(),
-                r.success,
-                r.status,
-                r.stage.as_deref().unwrap_or(""),
-                r.planning_time_us,
-                valid,
-                r.feasibility.map(|f| format!("{f:.4}")).unwrap_or_default(),
-                stage_us.join("|")
-            );
+            if answers[0].0 != answers[1].0 {
+                let p = if answers[0].0 { 0 } else { 1 };
+                one_only[p].push(json!({"round": round, "id": q.id, "verified_us": answers[0].1,
+                                        "rrtconnect_us": answers[1].1, "feasibility": score}));
+            }
+            bar.inc(1);
         }
-        if answers[0].0 != answers[1].0 {
-            let p = if answers[0].0 { 0 } else { 1 };
-            one_only[p].push(json!({"id": q.id, "verified_us": answers[0].1, "rrtconnect_us": answers[1].1,
-                                    "feasibility": score}));
-        }
-        bar.inc(1);
+        rounds.push(tally);
     }
     bar.finish_and_clear();
-    let n = file.queries.len();
-    let names = ["flashplan-verified", "rrtconnect"];
     let dist = |v: &[f64]| {
         let mut v = v.to_vec();
         let [m, p90, p99, max] = crate::plan_cmd::percentiles(&mut v);
@@ -698,50 +722,96 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     };
     let per_planner: Vec<Value> = (0..2)
         .map(|p| {
-            json!({"planner": names[p], "solved": solved[p], "success_rate": solved[p] as f64 / answerable.max(1) as f64,
-                   "solved_within_deadline": in_time[p],
-                   "invalid_plans_returned": invalid[p], "answer_latency": dist(&times[p]),
-                   "answer_latency_solved": dist(&solved_times[p])})
+            // The first round, as a single run reports it; then every round and the totals.
+            let first = &rounds[0][p];
+            let per_round: Vec<Value> = rounds
+                .iter()
+                .map(|r| {
+                    json!({"solved_within_deadline": r[p].in_time, "invalid_plans_returned": r[p].invalid,
+                           "answer_latency": dist(&r[p].times)})
+                })
+                .collect();
+            let best: Vec<f64> = best[p].iter().copied().filter(|t| t.is_finite()).collect();
+            json!({"planner": names[p], "solved": first.solved,
+                   "success_rate": first.solved as f64 / answerable.max(1) as f64,
+                   "solved_within_deadline": first.in_time,
+                   "invalid_plans_returned": first.invalid, "answer_latency": dist(&first.times),
+                   "answer_latency_solved": dist(&first.solved_times),
+                   "rounds": per_round,
+                   "solved_within_deadline_all_rounds": rounds.iter().map(|r| r[p].in_time).sum::<usize>(),
+                   "invalid_plans_returned_all_rounds": rounds.iter().map(|r| r[p].invalid).sum::<usize>(),
+                   "answer_latency_best_of_rounds": dist(&best)})
         })
         .collect();
     let stage_share: serde_json::Map<String, Value> =
         stages.iter().map(|(s, c)| (s.clone(), json!(*c as f64 / n as f64))).collect();
     let summary = json!({
-        "queries": n, "answerable": answerable, "deadline_s": args.learned.deadline, "model": args.learned.options().model.describe(),
+        "queries": n, "answerable": answerable, "rounds": args.rounds, "deadline_s": args.learned.deadline,
+        "model": args.learned.options().model.describe(),
         "infeasible_below": args.learned.infeasible_below, "infeasible_budget_s": args.learned.infeasible_budget,
         "end_effector": robot.end_effector.name(), "planners": per_planner, "verified_stage_share": stage_share,
         "solved_by_one_only": {"flashplan-verified": one_only[0], "rrtconnect": one_only[1]},
-        "note": "answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_solved: over solved queries; RRT-Connect's excludes its curve certification",
+        "note": "solved, answer_latency(_solved), verified_stage_share: the first round; answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_best_of_rounds: each such query's fastest answer over the rounds (the planner's own cost without the VM's preemptions); solved_by_one_only: per round; RRT-Connect's times exclude its curve certification",
     });
     std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
         .map_err(|e| e.to_string())?;
     std::fs::write(args.out.join("answers.csv"), csv).map_err(|e| e.to_string())?;
-    let groups: Vec<(String, Vec<f64>)> = names.iter().map(|s| s.to_string()).zip(times).collect();
+    let first_times = rounds.swap_remove(0).map(|t| t.times);
+    let groups: Vec<(String, Vec<f64>)> = names.iter().map(|s| s.to_string()).zip(first_times).collect();
     crate::plot::latency_boxplot(
         &args.out.join("latency.png"),
         &format!("Whole-answer latency, {} queries, deadline {} ms", n, args.learned.deadline * 1e3),
         &groups,
     )?;
     for p in &summary["planners"].as_array().expect("list").clone() {
+        let us = |d: &Value, key: &str| d[key].as_f64().unwrap_or(f64::NAN);
         eprintln!(
             "{:>18}: solved {}/{answerable} ({} within the deadline), invalid returned {}, latency median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}; solved only: median {:.0}, p99 {:.0}",
             p["planner"].as_str().unwrap_or(""),
             p["solved"],
             p["solved_within_deadline"],
             p["invalid_plans_returned"],
-            p["answer_latency"]["median_us"].as_f64().unwrap_or(f64::NAN),
-            p["answer_latency"]["p90_us"].as_f64().unwrap_or(f64::NAN),
-            p["answer_latency"]["p99_us"].as_f64().unwrap_or(f64::NAN),
-            p["answer_latency"]["max_us"].as_f64().unwrap_or(f64::NAN),
-            p["answer_latency_solved"]["median_us"].as_f64().unwrap_or(f64::NAN),
-            p["answer_latency_solved"]["p99_us"].as_f64().unwrap_or(f64::NAN),
+            us(&p["answer_latency"], "median_us"),
+            us(&p["answer_latency"], "p90_us"),
+            us(&p["answer_latency"], "p99_us"),
+            us(&p["answer_latency"], "max_us"),
+            us(&p["answer_latency_solved"], "median_us"),
+            us(&p["answer_latency_solved"], "p99_us"),
         );
+        if args.rounds > 1 {
+            let per_round: Vec<String> = p["rounds"]
+                .as_array()
+                .expect("list")
+                .iter()
+                .map(|r| format!("{} / p99 {:.0}", r["solved_within_deadline"], us(&r["answer_latency"], "p99_us")))
+                .collect();
+            eprintln!(
+                "{:>18}  {} rounds: solved in time / p99 (us) {}; all rounds {} solved, {} invalid; best of rounds median {:.0}, p99 {:.0}",
+                "",
+                args.rounds,
+                per_round.join(", "),
+                p["solved_within_deadline_all_rounds"],
+                p["invalid_plans_returned_all_rounds"],
+                us(&p["answer_latency_best_of_rounds"], "median_us"),
+                us(&p["answer_latency_best_of_rounds"], "p99_us"),
+            );
+        }
     }
-    eprintln!("stages: {}", serde_json::to_string(&summary["verified_stage_share"]).unwrap_or_default());
+    eprintln!("stages (first round): {}", serde_json::to_string(&summary["verified_stage_share"]).unwrap_or_default());
     eprintln!(
-        "solved within the deadline by one only: flashplan-verified {}, rrtconnect {} (summary.json lists them)",
+        "solved within the deadline by one only (all rounds): flashplan-verified {}, rrtconnect {} (summary.json lists them)",
         one_only[0].len(),
         one_only[1].len()
     );
     Ok(())
+}
+
+/// One planner's answers in one round of `bench verified`.
+#[derive(Default)]
+struct RoundTally {
+    times: Vec<f64>,
+    solved_times: Vec<f64>,
+    solved: usize,
+    in_time: usize,
+    invalid: usize,
 }

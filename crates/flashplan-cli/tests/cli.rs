@@ -349,8 +349,8 @@ fn bench_collision_reports_single_checks_motions_and_free_batches() {
 fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadline() {
     let queries = dev_subset(6, "bench_verified_q.json");
     let dir = tmp("bench_verified_out");
-    let out =
-        flashplan(&["bench", "verified", "--queries", &queries, "--deadline", "0.002", "--out", dir.to_str().unwrap()]);
+    let args = ["bench", "verified", "--queries", &queries, "--deadline", "0.002", "--rounds", "2"];
+    let out = flashplan(&[&args[..], &["--out", dir.to_str().unwrap()]].concat());
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let planners = summary["planners"].as_array().unwrap();
@@ -362,12 +362,23 @@ fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadlin
     }
     let shares: f64 = summary["verified_stage_share"].as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum();
     assert!((shares - 1.0).abs() < 1e-9, "every query has one stage: {shares}");
-    // The paired difference: what one solved in time and the other did not.
+    // Both rounds counted; the paired difference is what one solved in time and the other did
+    // not, over all rounds.
+    for p in planners {
+        let rounds = p["rounds"].as_array().unwrap();
+        assert_eq!(rounds.len(), 2);
+        assert_eq!(rounds[0]["solved_within_deadline"], p["solved_within_deadline"], "{p}");
+        let total: u64 = rounds.iter().map(|r| r["solved_within_deadline"].as_u64().unwrap()).sum();
+        assert_eq!(p["solved_within_deadline_all_rounds"].as_u64(), Some(total), "{p}");
+        assert_eq!(p["invalid_plans_returned_all_rounds"], 0, "{p}");
+        let (best, first) = (&p["answer_latency_best_of_rounds"], &p["answer_latency"]);
+        assert!(best["max_us"].as_f64().unwrap() <= first["max_us"].as_f64().unwrap(), "{p}");
+    }
     let only = |name: &str| summary["solved_by_one_only"][name].as_array().unwrap().len() as i64;
-    let in_time = |p: usize| planners[p]["solved_within_deadline"].as_i64().unwrap();
+    let in_time = |p: usize| planners[p]["solved_within_deadline_all_rounds"].as_i64().unwrap();
     assert_eq!(in_time(0) - in_time(1), only("flashplan-verified") - only("rrtconnect"), "{summary}");
     let answers = std::fs::read_to_string(dir.join("answers.csv")).unwrap();
-    assert_eq!(answers.lines().count(), 1 + 2 * 6);
+    assert_eq!(answers.lines().count(), 1 + 2 * 2 * 6);
     // Every verified answer times its stages, the straight line first.
     for line in answers.lines().skip(1).filter(|l| l.contains(",flashplan-verified,")) {
         assert!(line.rsplit(',').next().unwrap().starts_with("straight_line:"), "{line}");
