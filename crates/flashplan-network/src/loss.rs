@@ -86,7 +86,7 @@ pub struct Targets {
     pub detour_valid: Option<Tensor<2>>,
 }
 
-/// The terms and their weighted sum (scalar tensors, shape [1]); the path terms are the
+/// The terms and their weighted sum (scalar tensors, shape `[1]`); the path terms are the
 /// winner-weighted ones, `choice` is 0 with a single candidate.
 #[derive(Debug, Clone)]
 pub struct LossTerms {

@@ -232,7 +232,7 @@ impl FlashPlanNet {
 
     /// burn's forward for one query (`context` rows x 7 and `grid` C x G x G, row-major; `probe`
     /// one value per library row, empty without `detour_probe`) on `device`, as a
-    /// [`RawOutput`]: the framework reference the hot path is held to.
+    /// [`RawOutput`](crate::hot::RawOutput): the framework reference the hot path is held to.
     pub fn forward_one(&self, context: &[f32], grid: &[f32], probe: &[f32], device: &Device) -> crate::hot::RawOutput {
         use burn::tensor::TensorData;
         let cols = self.dof;

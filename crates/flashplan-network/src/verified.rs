@@ -21,10 +21,11 @@
 //!    than going straight to the fallback, the prediction's points being poor seeds (numbers
 //!    in docs/PERFORMANCE.md);
 //! 3. `fallback`: RRT-Connect from scratch for the time that is left — or, when the
-//!    feasibility head's score is below `infeasible_cutoff.score` (off by default), for at most
-//!    `infeasible_cutoff.budget`, after which the answer is "predicted infeasible"
-//!    (status `PredictedInfeasible`, no plan): a query the network is sure has no solution
-//!    does not spend the whole deadline proving it.
+//!    feasibility head's score is below `infeasible_cutoff.score` ([`INFEASIBLE_SCORE`] by
+//!    default), for at most `infeasible_cutoff.budget`, after which the answer is "predicted
+//!    infeasible" (status `PredictedInfeasible`, no plan): a query the network is sure has no
+//!    solution does not spend the whole deadline proving it. Such a query skips stage 1 (and
+//!    the detour probe), so its search starts right after the forward.
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
 //! certified spline when that is valid, as the classical planners' plans are.
@@ -70,7 +71,10 @@ pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 /// way), and the whole-answer p99 ~0.5 ms instead of the 2 ms deadline (0.32-0.5 ms with the
 /// batched extension checks since), as ~85 % of the queries no planner solves score below it.
 pub const INFEASIBLE_SCORE: f64 = 0.1;
-/// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s).
+/// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s). With the candidates
+/// skipped it starts ~60 us into the answer, so such answers end near 0.4 ms; 0.2 ms gave the
+/// same success in alternating runs, and the extra 0.1 ms covers slow phases of the machine
+/// (docs/PERFORMANCE.md, nineteenth session).
 pub const INFEASIBLE_BUDGET_S: f64 = 3e-4;
 
 /// The running estimate after a network stage that took `took`: 1/8 weight per answer, one
