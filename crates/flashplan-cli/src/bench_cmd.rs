@@ -641,6 +641,11 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     // between steps, so both can overshoot by a step.
     let deadline_us = args.learned.deadline * 1e6;
     let mut stages: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
+    // The verified planner's stage times (us, first round): every stage where it ran, and the
+    // network stage and its check on the answers the network stage solved (the issue's "the
+    // check in a small fraction of the inference").
+    let mut stage_times: std::collections::BTreeMap<String, Vec<f64>> = std::collections::BTreeMap::new();
+    let mut network_solved: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     // Queries one planner solved within the deadline and the other did not, in the same
     // round: (round, id, answer times, the verified planner's feasibility score).
     let mut one_only: [Vec<Value>; 2] = [Vec::new(), Vec::new()];
@@ -689,6 +694,18 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
                         "none"
                     };
                     *stages.entry(r.stage.clone().unwrap_or_else(|| none.into())).or_insert(0) += 1;
+                    for (name, us) in &r.stage_us {
+                        stage_times.entry(name.clone()).or_default().push(*us);
+                    }
+                    let stage_us = |name: &str| r.stage_us.iter().find(|(s, _)| s == name).map(|(_, us)| *us);
+                    if let (true, Some(net), Some(check)) = (
+                        r.stage.as_deref().is_some_and(|s| s.starts_with("network")),
+                        stage_us("network"),
+                        stage_us("network_check"),
+                    ) {
+                        network_solved[0].push(net);
+                        network_solved[1].push(check);
+                    }
                 }
                 let stage_us: Vec<String> = r.stage_us.iter().map(|(s, us)| format!("{s}:{us:.1}")).collect();
                 let _ = writeln!(
@@ -745,12 +762,28 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         .collect();
     let stage_share: serde_json::Map<String, Value> =
         stages.iter().map(|(s, c)| (s.clone(), json!(*c as f64 / n as f64))).collect();
+    let stage_latency: serde_json::Map<String, Value> = stage_times
+        .iter()
+        .map(|(s, v)| {
+            let mut d = dist(v);
+            d["answers"] = json!(v.len());
+            (s.clone(), d)
+        })
+        .collect();
+    let median = |v: &[f64]| dist(v)["median_us"].as_f64().unwrap_or(f64::NAN);
+    let network_solved_json = json!({
+        "answers": network_solved[0].len(),
+        "network_us": dist(&network_solved[0]),
+        "network_check_us": dist(&network_solved[1]),
+        "check_over_network_median": median(&network_solved[1]) / median(&network_solved[0]),
+    });
     let summary = json!({
         "queries": n, "answerable": answerable, "rounds": args.rounds, "deadline_s": args.learned.deadline,
         "model": args.learned.options().model.describe(),
         "infeasible_below": args.learned.infeasible_below, "infeasible_budget_s": args.learned.infeasible_budget,
         "end_effector": robot.end_effector.name(), "planners": per_planner, "verified_stage_share": stage_share,
         "solved_by_one_only": {"flashplan-verified": one_only[0], "rrtconnect": one_only[1]},
+        "verified_stage_latency": stage_latency, "verified_network_solved": network_solved_json,
         "note": "solved, answer_latency(_solved), verified_stage_share: the first round; answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_best_of_rounds: each such query's fastest answer over the rounds (the planner's own cost without the VM's preemptions); solved_by_one_only: per round; RRT-Connect's times exclude its curve certification",
     });
     std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
@@ -798,6 +831,14 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         }
     }
     eprintln!("stages (first round): {}", serde_json::to_string(&summary["verified_stage_share"]).unwrap_or_default());
+    let solved_by_network = &summary["verified_network_solved"];
+    eprintln!(
+        "answers the network stage solved: {}, its inference median {:.1} us, its dense check median {:.1} us ({:.2}x)",
+        solved_by_network["answers"],
+        solved_by_network["network_us"]["median_us"].as_f64().unwrap_or(f64::NAN),
+        solved_by_network["network_check_us"]["median_us"].as_f64().unwrap_or(f64::NAN),
+        solved_by_network["check_over_network_median"].as_f64().unwrap_or(f64::NAN),
+    );
     eprintln!(
         "solved within the deadline by one only (all rounds): flashplan-verified {}, rrtconnect {} (summary.json lists them)",
         one_only[0].len(),

@@ -377,6 +377,14 @@ fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadlin
     let only = |name: &str| summary["solved_by_one_only"][name].as_array().unwrap().len() as i64;
     let in_time = |p: usize| planners[p]["solved_within_deadline_all_rounds"].as_i64().unwrap();
     assert_eq!(in_time(0) - in_time(1), only("flashplan-verified") - only("rrtconnect"), "{summary}");
+    // Stage times: the straight line runs first on every query of the first round.
+    assert_eq!(summary["verified_stage_latency"]["straight_line"]["answers"], 6, "{summary}");
+    let by_network = summary["verified_network_solved"]["answers"].as_u64().unwrap();
+    let network_share: f64 = ["network", "network_alternative", "network_detour"]
+        .iter()
+        .map(|s| summary["verified_stage_share"][s].as_f64().unwrap_or(0.0))
+        .sum();
+    assert_eq!(by_network as f64, (network_share * 6.0).round(), "{summary}");
     let answers = std::fs::read_to_string(dir.join("answers.csv")).unwrap();
     assert_eq!(answers.lines().count(), 1 + 2 * 2 * 6);
     // Every verified answer times its stages, the straight line first.
