@@ -76,6 +76,11 @@ pub struct LearnedArgs {
     /// flashplan-verified: longest fallback search for such a query (s).
     #[arg(long, default_value_t = flashplan_network::verified::INFEASIBLE_BUDGET_S)]
     pub infeasible_budget: f64,
+    /// flashplan-verified: RRT-Connect searches this long before the network, and its fallback
+    /// resumes that search (s; 0 = the network first). Below the infeasible cut-off this time
+    /// counts against --infeasible-budget.
+    #[arg(long, default_value_t = flashplan_network::verified::SEARCH_FIRST_S)]
+    pub search_first: f64,
     /// flashplan: run the detour probe on every query (one latency mode, p99 / median ~1.25)
     /// or only where the straight line is not chosen (median ~25 us lower, two modes, the same
     /// p99); the plans are the same.
@@ -92,6 +97,7 @@ impl LearnedArgs {
             repair_budget_s: self.repair_budget,
             infeasible_score: self.infeasible_below,
             infeasible_budget_s: self.infeasible_budget,
+            search_first_s: self.search_first,
         }
     }
 }

@@ -658,6 +658,8 @@ pub struct LearnedOptions {
     /// fallback gets at most `infeasible_budget_s` (0 = off).
     pub infeasible_score: f64,
     pub infeasible_budget_s: f64,
+    /// How long `flashplan-verified` runs RRT-Connect before the network (s; 0 = not at all).
+    pub search_first_s: f64,
     /// When `flashplan` runs the detour probe.
     pub probe_schedule: ProbeSchedule,
 }
@@ -670,6 +672,7 @@ impl Default for LearnedOptions {
             repair_budget_s: crate::verified::LOCAL_REPAIR_BUDGET_S,
             infeasible_score: crate::verified::INFEASIBLE_SCORE,
             infeasible_budget_s: crate::verified::INFEASIBLE_BUDGET_S,
+            search_first_s: crate::verified::SEARCH_FIRST_S,
             probe_schedule: ProbeSchedule::default(),
         }
     }
@@ -692,6 +695,7 @@ pub fn planner_by_name(
             let mut planner = crate::verified::VerifiedPlanner::new(&options.model, robot, options.deadline_s)?;
             planner.set_repair_budget(options.repair_budget_s)?;
             planner.set_infeasible_cutoff(options.infeasible_score, options.infeasible_budget_s)?;
+            planner.set_search_first(options.search_first_s)?;
             return Ok(Box::new(planner));
         }
         _ => {}

@@ -5,6 +5,11 @@
 //! 0. `straight_line`: the segment q_init -> q_goal, densely checked. It is the shortest plan
 //!    there is, rejecting it costs a few microseconds (the first colliding sample exits), and
 //!    it is valid for most random queries: the network's inference is spent where it is not;
+//!
+//!    `search_first` (optional, [`SEARCH_FIRST_S`] = 0 by default): RRT-Connect for
+//!    `search_first`, stopping between iterations; the fallback resumes that search
+//!    ([`RrtConnectSearch`]) rather than starting again. At 0.1 ms the p90 falls to
+//!    RRT-Connect's own with the same success, for a 1-7 % higher p99 (docs/PERFORMANCE.md);
 //! 1. `network`: the prediction on the rest-to-rest polyline through the predicted points
 //!    (which stays on its straight segments; `flashplan` itself executes the spline), densely
 //!    validated with the joint limits, whatever the feasibility head says; with a
@@ -20,7 +25,8 @@
 //!    10,000 fresh queries every budget tried made the answer slower and solved fewer queries
 //!    than going straight to the fallback, the prediction's points being poor seeds (numbers
 //!    in docs/PERFORMANCE.md);
-//! 3. `fallback`: RRT-Connect from scratch for the time that is left — or, when the
+//! 3. `fallback`: RRT-Connect from scratch (or the search-first one resumed) for the time that
+//!    is left — or, when the
 //!    feasibility head's score is below `infeasible_cutoff.score` ([`INFEASIBLE_SCORE`] by
 //!    default), for at most `infeasible_cutoff.budget`, after which the answer is "predicted
 //!    infeasible" (status `PredictedInfeasible`, no plan): a query the network is sure has no
@@ -44,10 +50,14 @@
 use std::time::{Duration, Instant};
 
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
-use flashplan_planning::planners::rrt_connect::RrtConnect;
-use flashplan_planning::{plan_uncertified, PlanError, PlanRequest, PlanResult, PlanStatus, QueryPlanner, Termination};
+use flashplan_planning::planners::rrt_connect::{RrtConnect, RrtConnectSearch};
+use flashplan_planning::{
+    plan_uncertified, PlanError, PlanRequest, PlanResult, PlanStatus, PlanningContext, QueryPlanner, Termination,
+};
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::CollisionChecker;
+use rand_chacha::rand_core::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner, CANDIDATE_CURVE};
 use crate::store::ModelSource;
@@ -95,8 +105,12 @@ pub fn updated_estimate(estimate: Duration, took: Duration) -> Duration {
 /// 0.5 ms deadline: 110 fewer solved of 10,000). One retry per second costs nothing measurable.
 pub const ESTIMATE_LIFETIME: Duration = Duration::from_secs(1);
 
+/// Default time RRT-Connect searches before the network stage (s): none, the issue's order,
+/// which has the lower p99 (see the module docs).
+pub const SEARCH_FIRST_S: f64 = 0.0;
+
 /// Stage names, in the order they run.
-pub const STAGES: [&str; 4] = ["straight_line", "network", "local_repair", "fallback"];
+pub const STAGES: [&str; 5] = ["straight_line", "search_first", "network", "local_repair", "fallback"];
 
 /// When to give up early on a query the feasibility head calls infeasible.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -113,6 +127,9 @@ pub struct VerifiedPlanner {
     pub deadline: Duration,
     /// Time the local repair may take before the fallback starts.
     pub repair_budget: Duration,
+    /// Time RRT-Connect searches before the network stage; the fallback goes on with that
+    /// search rather than starting again.
+    search_first: Duration,
     /// Early "predicted infeasible" answers (None: every query gets the whole deadline).
     infeasible_cutoff: Option<InfeasibleCutoff>,
     /// Running mean of the network stage's duration (start/goal checks, encoding, forward,
@@ -139,6 +156,7 @@ impl VerifiedPlanner {
             learned,
             deadline: Duration::from_secs_f64(deadline_s),
             repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
+            search_first: Duration::from_secs_f64(SEARCH_FIRST_S),
             infeasible_cutoff: None,
             inference_estimate: Duration::ZERO,
             estimated_at: None,
@@ -187,6 +205,20 @@ impl VerifiedPlanner {
         // Such a query's candidates are not checked: the probe that orders them is not needed.
         self.learned.set_probe_floor(score);
         Ok(())
+    }
+
+    /// Sets how long RRT-Connect searches before the network stage (s; 0, the default: not
+    /// at all). The search stops between iterations; the fallback resumes it.
+    pub fn set_search_first(&mut self, seconds: f64) -> Result<(), NetworkError> {
+        if !(seconds.is_finite() && seconds >= 0.0) {
+            return Err(NetworkError::Query(format!("the search-first time must be finite and >= 0 s, got {seconds}")));
+        }
+        self.search_first = Duration::from_secs_f64(seconds);
+        Ok(())
+    }
+
+    pub fn search_first(&self) -> Duration {
+        self.search_first
     }
 
     /// Sets the longest local repair (s; 0 goes straight from the network to the fallback).
@@ -240,6 +272,50 @@ fn rrt_connect(
         RrtConnect { check_direct: false, start_chain: chains.0, goal_chain: chains.1, ..Default::default() };
     let r = plan_uncertified(&mut planner, checker, a, b, &req).ok()?;
     r.success.then_some(r.path)
+}
+
+/// The answer's own RRT-Connect search (the search-first slice and the fallback): its context,
+/// random stream (`request.seed`, as RRT-Connect alone seeds it) and deadline last for the whole
+/// answer, so the fallback goes on where the slice stopped.
+struct Search<'c> {
+    ctx: PlanningContext<'c>,
+    rng: ChaCha8Rng,
+    deadline: Termination,
+    search: RrtConnectSearch,
+    /// Time searched so far.
+    searched: Duration,
+}
+
+impl<'c> Search<'c> {
+    /// A search that stops `time_left` from now (and at the request's iteration limit, if any).
+    fn new(
+        checker: &'c CollisionChecker,
+        q_init: &JointVector,
+        q_goal: &JointVector,
+        time_left: Duration,
+        request: &PlanRequest,
+    ) -> Search<'c> {
+        let ctx = PlanningContext::new(checker);
+        let mut deadline = match request.termination.max_iterations {
+            Some(n) => Termination::either(time_left.as_secs_f64(), n),
+            None => Termination::time_limit_s(time_left.as_secs_f64()),
+        };
+        deadline.start();
+        // The straight line was the first stage.
+        let search = RrtConnectSearch::new(&RrtConnect::default(), &ctx, q_init, q_goal);
+        Search { ctx, rng: ChaCha8Rng::seed_from_u64(request.seed), deadline, search, searched: Duration::ZERO }
+    }
+
+    /// Searches for at most `budget` more (None: until the deadline), stopping between
+    /// iterations; a found path is valid by construction ([`planned`]).
+    fn run(&mut self, budget: Option<Duration>) -> Option<Vec<JointVector>> {
+        let mut slice = budget.map_or_else(Termination::unlimited, |b| Termination::time_limit_s(b.as_secs_f64()));
+        slice.start();
+        let started = Instant::now();
+        let path = self.search.run(&mut self.ctx, &slice, &self.deadline, &mut self.rng);
+        self.searched += started.elapsed();
+        path.map(|p| planned(self.ctx.checker, p))
+    }
 }
 
 /// A planned path is valid as a polyline by construction: every node passed `is_valid` and
@@ -302,6 +378,24 @@ impl QueryPlanner for VerifiedPlanner {
             let path = vec![*q_init, *q_goal];
             return Ok(finish_planned(result, stages, "straight_line", path, checker, request));
         }
+        // RRT-Connect first, for `search_first` (the fallback resumes this search).
+        let mut search = None;
+        if !self.search_first.is_zero() {
+            if let Some(status) = invalid_endpoint(checker, q_init, q_goal) {
+                stages.lap("search_first");
+                return Ok(invalid_query(PlanResult::empty("flashplan-verified", status), stages));
+            }
+            if let Some(left) = stages.remaining() {
+                let mut first = Search::new(checker, q_init, q_goal, left, request);
+                let path = first.run(Some(self.search_first));
+                stages.lap("search_first");
+                if let Some(path) = path {
+                    let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
+                    return Ok(finish_planned(result, stages, "search_first", path, checker, request));
+                }
+                search = Some(first);
+            }
+        }
         let stale = self.estimated_at.is_some_and(|at| at.elapsed() > self.estimate_lifetime);
         let fits = stages.remaining().is_some_and(|t| t >= self.inference_estimate * NETWORK_HEADROOM);
         let run_network = fits || (stale && stages.remaining().is_some());
@@ -314,7 +408,7 @@ impl QueryPlanner for VerifiedPlanner {
             if invalid.is_some() {
                 return Ok(invalid_query(result, stages));
             }
-            return Ok(fallback_only(result, stages, checker, q_init, q_goal, request));
+            return Ok(fallback_only(result, stages, search, checker, q_init, q_goal, request));
         }
         // Start/goal checks and the network's prediction (the learned planner does both). A
         // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
@@ -333,7 +427,7 @@ impl QueryPlanner for VerifiedPlanner {
         let predicted = match self.learned.last.take() {
             Some(p) => p,
             // No prediction: only the fallback can answer.
-            None => return Ok(fallback_only(result, stages, checker, q_init, q_goal, request)),
+            None => return Ok(fallback_only(result, stages, search, checker, q_init, q_goal, request)),
         };
         // 1. The prediction on the rest-to-rest polyline through its points (CANDIDATE_CURVE,
         //    the issue's stage (a)), densely validated with the limits. `flashplan` executes
@@ -393,11 +487,14 @@ impl QueryPlanner for VerifiedPlanner {
             }
         }
         if let Some(time) = stages.remaining() {
-            let time = cut_off.map_or(time, |c| time.min(c.budget));
-            let path = (!time.is_zero())
-                .then(|| rrt_connect(checker, q_init, q_goal, Default::default(), time, request))
-                .flatten()
-                .map(|p| planned(checker, p));
+            // Below the cut-off the search-first slice counts against the budget.
+            let searched = search.as_ref().map_or(Duration::ZERO, |s| s.searched);
+            let budget = cut_off.map(|c| c.budget.saturating_sub(searched));
+            let path = if budget.is_some_and(|b| b.is_zero()) {
+                None
+            } else {
+                search.get_or_insert_with(|| Search::new(checker, q_init, q_goal, time, request)).run(budget)
+            };
             stages.lap("fallback");
             if let Some(path) = path {
                 return Ok(finish_planned(result, stages, "fallback", path, checker, request));
@@ -411,10 +508,12 @@ impl QueryPlanner for VerifiedPlanner {
     }
 }
 
-/// RRT-Connect from scratch for the time that is left, the only stage after the straight line.
+/// RRT-Connect for the time that is left (the search-first one resumed, if any), the only
+/// stage after the straight line.
 fn fallback_only(
     result: PlanResult,
     mut stages: Stages,
+    search: Option<Search>,
     checker: &CollisionChecker,
     q_init: &JointVector,
     q_goal: &JointVector,
@@ -423,7 +522,7 @@ fn fallback_only(
     let Some(time) = stages.remaining() else {
         return no_plan(result, stages);
     };
-    let path = rrt_connect(checker, q_init, q_goal, Default::default(), time, request).map(|p| planned(checker, p));
+    let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, time, request)).run(None);
     stages.lap("fallback");
     match path {
         Some(path) => finish_planned(result, stages, "fallback", path, checker, request),

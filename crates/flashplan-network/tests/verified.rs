@@ -277,6 +277,43 @@ fn a_colliding_prediction_is_repaired_locally_and_deterministically() {
 }
 
 #[test]
+fn a_search_first_answers_before_the_network_and_the_fallback_resumes_it() {
+    // The prediction collides (points on the blocked line), so without a search first the
+    // fallback answers.
+    let source = hand_made_model("search-first", 5.0, uniform_times(), [0.0; 56]);
+    let (checker, q_init, q_goal) = blocked_dev_query();
+    let mut planner = VerifiedPlanner::new(&source, &robot(), 30.0).unwrap();
+    planner.set_infeasible_cutoff(0.0, 0.0).unwrap();
+    assert!(planner.set_search_first(-1.0).is_err() && planner.set_search_first(f64::INFINITY).is_err());
+    assert_eq!(planner.search_first(), std::time::Duration::ZERO, "the network first by default");
+    let fallback = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_valid(&fallback, &checker, &q_init, &q_goal);
+    assert_eq!(fallback.stage.as_deref(), Some("fallback"));
+    assert!(fallback.stage_us.iter().all(|(s, _)| s != "search_first"), "{:?}", fallback.stage_us);
+    // With time for it the search answers first; the network never runs.
+    planner.set_search_first(30.0).unwrap();
+    let first = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_valid(&first, &checker, &q_init, &q_goal);
+    assert_eq!(first.stage.as_deref(), Some("search_first"));
+    assert!(first.stage_us.iter().all(|(s, _)| s != "network"), "{:?}", first.stage_us);
+    // The same search as the fallback's (same seed, same iterations): the same path.
+    assert_eq!(first.path, fallback.path);
+    // Stopped after a moment, the search is resumed by the fallback: still the same search.
+    planner.set_search_first(1e-9).unwrap();
+    let resumed = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_valid(&resumed, &checker, &q_init, &q_goal);
+    assert_eq!(resumed.stage.as_deref(), Some("fallback"));
+    assert!(resumed.stage_us.iter().any(|(s, _)| s == "search_first"), "{:?}", resumed.stage_us);
+    assert_eq!(resumed.path, fallback.path);
+    // An invalid end is reported before any search.
+    let mut bad = q_goal;
+    bad[0] = 10.0;
+    let res = planner.plan(&checker, &q_init, &bad, &request(20_000, 4)).unwrap();
+    assert_eq!(res.status, PlanStatus::InvalidGoal);
+    assert!(!res.success && res.path.is_empty());
+}
+
+#[test]
 fn the_other_hypotheses_are_tried_in_the_choice_heads_order() {
     // Three candidates: the straight line (rejected by stage 0), hypothesis 0 on the blocked
     // line (ranked first by the choice head), hypothesis 1 around the box (ranked second).

@@ -23,6 +23,11 @@ impl Termination {
         }
     }
 
+    /// No limit at all (a planner under it runs until it solves).
+    pub fn unlimited() -> Self {
+        Termination { time_limit: None, max_iterations: None, first_solution: true, started: None }
+    }
+
     pub fn iterations(n: u64) -> Self {
         Termination { time_limit: None, max_iterations: Some(n), first_solution: true, started: None }
     }
@@ -38,7 +43,9 @@ impl Termination {
         self
     }
 
-    pub(crate) fn start(&mut self) {
+    /// Starts the clock (planners are handed a started termination; a caller that runs a
+    /// search itself starts its own).
+    pub fn start(&mut self) {
         self.started = Some(Instant::now());
     }
 

@@ -349,3 +349,42 @@ fn balanced_trees_need_fewer_checks_than_alternating_ones_on_blocked_queries() {
     eprintln!("solved {solved:?}, validity checks {work:?}");
     assert!(work[0] < work[1], "validity checks, balanced vs alternating: {work:?}");
 }
+
+#[test]
+fn an_rrt_connect_search_run_in_slices_makes_the_uninterrupted_searchs_iterations() {
+    // Blocked fresh queries: the search stopped every 7 iterations and resumed (the same
+    // random stream) returns the path of the planner run in one go, after the same iterations.
+    use flashplan_planning::planners::rrt_connect::{RrtConnect, RrtConnectSearch};
+    use flashplan_planning::PlanningContext;
+    use flashplan_scene::generator::{generate_queries, RandomBoxesV1};
+    use rand_chacha::rand_core::SeedableRng;
+    let m = robot();
+    let file = generate_queries(&RandomBoxesV1::default(), &m, m.default_floor_z, 200, 5, &|| {}).unwrap();
+    let mut sliced_queries = 0;
+    for (k, q) in file.queries.iter().enumerate() {
+        let c = CollisionChecker::new(&m, &q.scene(file.floor_z)).unwrap();
+        if !(c.is_valid(&q.q_init) && c.is_valid(&q.q_goal)) || c.is_motion_valid(&q.q_init, &q.q_goal) {
+            continue;
+        }
+        let req = PlanRequest { termination: Termination::iterations(2_000), seed: k as u64, simplify: false };
+        let whole = plan("rrtconnect", &c, &q.q_init, &q.q_goal, &req).unwrap();
+        let mut ctx = PlanningContext::new(&c);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(k as u64);
+        let mut search = RrtConnectSearch::new(&RrtConnect::default(), &ctx, &q.q_init, &q.q_goal);
+        let mut deadline = Termination::iterations(2_000);
+        deadline.start();
+        let mut path = None;
+        let mut runs = 0;
+        while path.is_none() && search.iterations() < 2_000 {
+            let mut slice = Termination::iterations(7);
+            slice.start();
+            path = search.run(&mut ctx, &slice, &deadline, &mut rng);
+            runs += 1;
+        }
+        assert_eq!(path.is_some(), whole.success, "query {k}");
+        assert_eq!(path.unwrap_or_default(), whole.path, "query {k}");
+        assert_eq!(search.iterations(), whole.iterations, "query {k}");
+        sliced_queries += (runs > 1) as usize;
+    }
+    assert!(sliced_queries > 10, "only {sliced_queries} searches took more than one slice");
+}

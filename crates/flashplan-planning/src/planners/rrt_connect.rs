@@ -71,6 +71,85 @@ fn extend(ctx: &mut PlanningContext, tree: &mut Tree, target: &JointVector, rang
     }
 }
 
+/// An RRT-Connect search that can stop and go on later where it stopped: the trees, the side
+/// that extends next and the iteration count are kept between [`RrtConnectSearch::run`]s. Run
+/// with the same random stream, searching in slices gives the same iterations as one
+/// uninterrupted search (tested) as long as every slice ends between iterations, which `budget`
+/// does and `deadline` does not.
+#[derive(Debug, Clone)]
+pub struct RrtConnectSearch {
+    start_tree: Tree,
+    goal_tree: Tree,
+    from_start: bool,
+    iterations: u64,
+    range: f64,
+    balance: bool,
+}
+
+impl RrtConnectSearch {
+    /// A search from `q_init` to `q_goal` (both valid; the straight line is not tried) with
+    /// `params`' range, balance and chains.
+    pub fn new(params: &RrtConnect, ctx: &PlanningContext, q_init: &JointVector, q_goal: &JointVector) -> Self {
+        RrtConnectSearch {
+            start_tree: chain_tree(*q_init, params.start_chain.iter().copied()),
+            goal_tree: chain_tree(*q_goal, params.goal_chain.iter().rev().copied()),
+            from_start: true,
+            iterations: 0,
+            range: resolve_range(params.range, ctx),
+            balance: params.balance,
+        }
+    }
+
+    /// Iterations run so far, over all the runs.
+    pub fn iterations(&self) -> u64 {
+        self.iterations
+    }
+
+    /// Searches until a path is found, or `budget` (checked between iterations, its iteration
+    /// limit counting this run's iterations) or `deadline` (also checked inside a connect
+    /// step) says stop. Both must have started.
+    pub fn run(
+        &mut self,
+        ctx: &mut PlanningContext,
+        budget: &Termination,
+        deadline: &Termination,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<Vec<JointVector>> {
+        let mut it = 0;
+        while !budget.should_stop(it) && !deadline.should_stop(self.iterations) {
+            it += 1;
+            self.iterations += 1;
+            let q_rand = ctx.space.sample_uniform(rng);
+            let from_start = self.from_start;
+            let (a, b) = if from_start {
+                (&mut self.start_tree, &mut self.goal_tree)
+            } else {
+                (&mut self.goal_tree, &mut self.start_tree)
+            };
+            let new_a = match extend(ctx, a, &q_rand, self.range) {
+                Extend::Trapped => None,
+                Extend::Advanced(id) | Extend::Reached(id) => Some(id),
+            };
+            if let Some(new_a) = new_a {
+                let target = *a.state(new_a);
+                loop {
+                    match extend(ctx, b, &target, self.range) {
+                        Extend::Advanced(_) if !deadline.out_of_time() => continue,
+                        Extend::Advanced(_) | Extend::Trapped => break,
+                        Extend::Reached(new_b) => return Some(join_trees(a, new_a, b, new_b, from_start)),
+                    }
+                }
+            }
+            let (extended, other) =
+                if from_start { (&self.start_tree, &self.goal_tree) } else { (&self.goal_tree, &self.start_tree) };
+            if !(self.balance && other.len() >= 2 * extended.len()) {
+                self.from_start = !from_start;
+            }
+        }
+        None
+    }
+}
+
 impl Planner for RrtConnect {
     fn name(&self) -> &'static str {
         if self.balance {
@@ -91,36 +170,8 @@ impl Planner for RrtConnect {
         if self.check_direct && ctx.is_motion_valid(q_init, q_goal) {
             return Outcome { path: Some(vec![*q_init, *q_goal]), iterations: 0 };
         }
-        let range = resolve_range(self.range, ctx);
-        let mut start_tree = chain_tree(*q_init, self.start_chain.iter().copied());
-        let mut goal_tree = chain_tree(*q_goal, self.goal_chain.iter().rev().copied());
-        let mut from_start = true;
-        let mut it = 0;
-        while !term.should_stop(it) {
-            it += 1;
-            let q_rand = ctx.space.sample_uniform(rng);
-            let (a, b) = if from_start { (&mut start_tree, &mut goal_tree) } else { (&mut goal_tree, &mut start_tree) };
-            let new_a = match extend(ctx, a, &q_rand, range) {
-                Extend::Trapped => None,
-                Extend::Advanced(id) | Extend::Reached(id) => Some(id),
-            };
-            if let Some(new_a) = new_a {
-                let target = *a.state(new_a);
-                loop {
-                    match extend(ctx, b, &target, range) {
-                        Extend::Advanced(_) if !term.out_of_time() => continue,
-                        Extend::Advanced(_) | Extend::Trapped => break,
-                        Extend::Reached(new_b) => {
-                            return Outcome { path: Some(join_trees(a, new_a, b, new_b, from_start)), iterations: it };
-                        }
-                    }
-                }
-            }
-            let (extended, other) = if from_start { (&start_tree, &goal_tree) } else { (&goal_tree, &start_tree) };
-            if !(self.balance && other.len() >= 2 * extended.len()) {
-                from_start = !from_start;
-            }
-        }
-        Outcome { path: None, iterations: it }
+        let mut search = RrtConnectSearch::new(self, ctx, q_init, q_goal);
+        let path = search.run(ctx, &Termination::unlimited(), term, rng);
+        Outcome { path, iterations: search.iterations() }
     }
 }
