@@ -1,5 +1,5 @@
 //! A search tree with linear-scan nearest neighbours (fast for the tree sizes these queries
-//! produce, and exact). The states are also kept joint by joint in blocks of [`SCAN_LANES`]
+//! produce, and exact). The states are also kept joint by joint in blocks of `SCAN_LANES`
 //! (an array of structures of arrays) so the scan runs over several states per instruction: on
 //! the dev set's hard queries the scan was 82 % of RRT-Connect's time.
 use flashplan_robot::{JointVector, DOF};
