@@ -236,6 +236,17 @@ fn bad_input_gets_clear_errors() {
     let out = flashplan(&["validate", "--queries", &short, "--end-effector", "gripper"]);
     assert_ne!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stderr).contains("valid: none, hand, catcher"));
+
+    // The verified benchmark's own settings.
+    let dev = repo("data/queries-dev.json");
+    let dev = dev.as_str();
+    let out_dir = tmp("bad_bench_verified");
+    let bench = |extra: &[&str]| {
+        flashplan(&[&["bench", "verified", "--queries", dev, "--out", out_dir.to_str().unwrap()][..], extra].concat())
+    };
+    assert_clear_error(&bench(&["--rounds", "0"]), &["--rounds", "at least 1"]);
+    assert_clear_error(&bench(&["--search-first=-0.001"]), &["search-first", ">= 0"]);
+    assert_clear_error(&bench(&["--infeasible-below", "1.5"]), &["cut-off score", "[0, 1]"]);
 }
 
 #[test]
