@@ -10,6 +10,9 @@
 //! The trees can start from chains of known-valid states instead of their roots alone
 //! (`start_chain`, `goal_chain`): repairing a learned path grows them from its valid prefix
 //! and suffix, so only the gap between is searched while the whole space stays reachable.
+//!
+//! [`RrtConnectSearch`] is the search itself, which can stop between iterations and go on later
+//! (the verified planner searches before its network stage and resumes after it).
 use flashplan_robot::JointVector;
 use rand_chacha::ChaCha8Rng;
 
