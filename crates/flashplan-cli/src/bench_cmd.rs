@@ -38,7 +38,8 @@ pub struct VerifiedBenchArgs {
     /// Query file.
     #[arg(long)]
     queries: PathBuf,
-    /// Output directory: summary.json, answers.csv, latency.png.
+    /// Output directory: summary.json, answers.csv, latency.png (box plots) and
+    /// latency_tail.png (the share of answers slower than t), the last two of the first round.
     #[arg(long)]
     out: PathBuf,
     #[arg(long, default_value_t = 0)]
@@ -792,11 +793,9 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
     std::fs::write(args.out.join("answers.csv"), csv).map_err(|e| e.to_string())?;
     let first_times = rounds.swap_remove(0).map(|t| t.times);
     let groups: Vec<(String, Vec<f64>)> = names.iter().map(|s| s.to_string()).zip(first_times).collect();
-    crate::plot::latency_boxplot(
-        &args.out.join("latency.png"),
-        &format!("Whole-answer latency, {} queries, deadline {} ms", n, args.learned.deadline * 1e3),
-        &groups,
-    )?;
+    let title = format!("Whole-answer latency, {} queries, deadline {} ms", n, args.learned.deadline * 1e3);
+    crate::plot::latency_boxplot(&args.out.join("latency.png"), &title, &groups)?;
+    crate::plot::latency_tail(&args.out.join("latency_tail.png"), &title, &groups)?;
     for p in &summary["planners"].as_array().expect("list").clone() {
         let us = |d: &Value, key: &str| d[key].as_f64().unwrap_or(f64::NAN);
         eprintln!(

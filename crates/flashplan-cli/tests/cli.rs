@@ -402,7 +402,9 @@ fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadlin
     for line in answers.lines().skip(1).filter(|l| l.contains(",flashplan-verified,")) {
         assert!(line.rsplit(',').next().unwrap().starts_with("straight_line:"), "{line}");
     }
-    assert_eq!(&std::fs::read(dir.join("latency.png")).unwrap()[1..4], b"PNG");
+    for png in ["latency.png", "latency_tail.png"] {
+        assert_eq!(&std::fs::read(dir.join(png)).unwrap()[1..4], b"PNG", "{png}");
+    }
 }
 
 #[test]
