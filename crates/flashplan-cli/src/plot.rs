@@ -363,8 +363,8 @@ mod tests {
         assert!((b.whisker_low - 6f64.log10()).abs() < 1e-12, "1-5 us lie past the lower fence");
         assert!((b.whisker_high - 100f64.log10()).abs() < 1e-12, "2 ms lies past the upper fence");
         assert!((b.max - 2000f64.log10()).abs() < 1e-12);
-        assert!(b.q1 < b.median && b.median < b.q3 && b.q3 < b.p99 && b.p99 <= b.max);
-        // The p99 of 101 answers interpolates between the 100th and the 101st.
-        assert!(b.p99 > 100f64.log10() && b.p99 < 2000f64.log10());
+        assert!(b.q1 < b.median && b.median < b.q3 && b.q3 < b.p99 && b.p99 < b.max);
+        // The p99 of 101 answers is the 100th (rank 0.99 x 100), not the 2 ms one.
+        assert!((b.p99 - 100f64.log10()).abs() < 1e-12, "{}", b.p99);
     }
 }
