@@ -26,12 +26,11 @@
 //!    than going straight to the fallback, the prediction's points being poor seeds (numbers
 //!    in docs/PERFORMANCE.md);
 //! 3. `fallback`: RRT-Connect from scratch (or the search-first one resumed) for the time that
-//!    is left — or, when the
-//!    feasibility head's score is below `infeasible_cutoff.score` ([`INFEASIBLE_SCORE`] by
-//!    default), for at most `infeasible_cutoff.budget`, after which the answer is "predicted
-//!    infeasible" (status `PredictedInfeasible`, no plan): a query the network is sure has no
-//!    solution does not spend the whole deadline proving it. Such a query skips stage 1 (and
-//!    the detour probe), so its search starts right after the forward.
+//!    is left — or, when the feasibility head's score is below `infeasible_cutoff.score`
+//!    ([`INFEASIBLE_SCORE`] by default), for at most `infeasible_cutoff.budget`, after which
+//!    the answer is "predicted infeasible" (status `PredictedInfeasible`, no plan): a query the
+//!    network is sure has no solution does not spend the whole deadline proving it. Such a
+//!    query skips stage 1 (and the detour probe), so its search starts right after the forward.
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
 //! certified spline when that is valid, as the classical planners' plans are.
