@@ -45,16 +45,25 @@ impl LogBox {
     }
 }
 
-/// A log-scale box plot of latencies (us) per named group, like the paper's Fig. 4: box =
-/// quartiles, whiskers = the most extreme answers within 1.5 IQR, red tick = p99, cross = max.
-pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> Result<(), String> {
-    register_font();
-    let groups: Vec<&(String, Vec<f64>)> = groups.iter().filter(|(_, v)| !v.is_empty()).collect();
+/// A named group of latencies (us).
+type LatencyGroup = (String, Vec<f64>);
+
+/// The groups with latencies to plot, and the smallest and largest latency over them.
+fn latency_groups(groups: &[LatencyGroup]) -> Result<(Vec<&LatencyGroup>, f64, f64), String> {
+    let groups: Vec<&LatencyGroup> = groups.iter().filter(|(_, v)| !v.is_empty()).collect();
     if groups.is_empty() {
         return Err("no latencies to plot".into());
     }
     let all = groups.iter().flat_map(|(_, v)| v.iter().copied());
     let (lo, hi) = all.fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
+    Ok((groups, lo, hi))
+}
+
+/// A log-scale box plot of latencies (us) per named group, like the paper's Fig. 4: box =
+/// quartiles, whiskers = the most extreme answers within 1.5 IQR, red tick = p99, cross = max.
+pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> Result<(), String> {
+    register_font();
+    let (groups, lo, hi) = latency_groups(groups)?;
     let (lo, hi) = ((lo * 0.5).max(1e-3).log10().floor() as f32, (hi * 2.0).log10().ceil() as f32);
     let names: Vec<String> = groups.iter().map(|(n, _)| n.clone()).collect();
     let root = BitMapBackend::new(path, ((220 + 110 * names.len() as u32).max(720), 620)).into_drawing_area();
@@ -115,12 +124,7 @@ pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) 
 /// dashed 1 % line).
 pub fn latency_tail(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> Result<(), String> {
     register_font();
-    let groups: Vec<&(String, Vec<f64>)> = groups.iter().filter(|(_, v)| !v.is_empty()).collect();
-    if groups.is_empty() {
-        return Err("no latencies to plot".into());
-    }
-    let all = groups.iter().flat_map(|(_, v)| v.iter().copied());
-    let (lo, hi) = all.fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
+    let (groups, lo, hi) = latency_groups(groups)?;
     let (lo, hi) = (10f64.powf((lo.max(1e-3)).log10().floor()), 10f64.powf((hi * 1.5).log10().ceil()));
     let n_max = groups.iter().map(|(_, v)| v.len()).max().unwrap_or(1);
     let share_lo = 10f64.powf((1.0 / n_max as f64).log10().floor());

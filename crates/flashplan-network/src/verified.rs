@@ -250,6 +250,15 @@ impl Stages {
     }
 }
 
+/// A search stage's limit: `time`, and the request's iteration limit if it has one (the tests'
+/// machine-independent budgets).
+fn stage_termination(time: Duration, request: &PlanRequest) -> Termination {
+    match request.termination.max_iterations {
+        Some(n) => Termination::either(time.as_secs_f64(), n),
+        None => Termination::time_limit_s(time.as_secs_f64()),
+    }
+}
+
 /// RRT-Connect between two valid configurations, its trees started from `chains` (see
 /// [`RrtConnect::start_chain`]), for at most `time` (and the request's iteration budget, if
 /// any), segments checked, no certification.
@@ -261,11 +270,7 @@ fn rrt_connect(
     time: Duration,
     request: &PlanRequest,
 ) -> Option<Vec<JointVector>> {
-    let termination = match request.termination.max_iterations {
-        Some(n) => Termination::either(time.as_secs_f64(), n),
-        None => Termination::time_limit_s(time.as_secs_f64()),
-    };
-    let req = PlanRequest { termination, seed: request.seed, simplify: false };
+    let req = PlanRequest { termination: stage_termination(time, request), seed: request.seed, simplify: false };
     // The straight line was the first stage.
     let mut planner =
         RrtConnect { check_direct: false, start_chain: chains.0, goal_chain: chains.1, ..Default::default() };
@@ -295,10 +300,7 @@ impl<'c> Search<'c> {
         request: &PlanRequest,
     ) -> Search<'c> {
         let ctx = PlanningContext::new(checker);
-        let mut deadline = match request.termination.max_iterations {
-            Some(n) => Termination::either(time_left.as_secs_f64(), n),
-            None => Termination::time_limit_s(time_left.as_secs_f64()),
-        };
+        let mut deadline = stage_termination(time_left, request);
         deadline.start();
         // The straight line was the first stage.
         let search = RrtConnectSearch::new(&RrtConnect::default(), &ctx, q_init, q_goal);
