@@ -1,5 +1,6 @@
 //! PNG figures with plotters; text uses the DejaVu Sans font shipped in assets/fonts (no
 //! system font lookup, so plots render on a bare machine).
+use std::ops::Range;
 use std::path::Path;
 use std::sync::Once;
 
@@ -310,13 +311,18 @@ pub fn path_projections(
     let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
     let halves = root.split_evenly((1, 2));
     for (half, (a, b, name)) in halves.iter().zip([(0usize, 1usize, "top view (x, y)"), (0, 2, "side view (x, z)")]) {
-        let y_range = if b == 1 { -0.9..0.9 } else { -0.05..1.3 };
+        // Everything drawn, at one scale on both axes (the plot area is ~478 x 400 px):
+        // fixed ranges had cut paths that left them and drawn them along the frame.
+        let corners = boxes.iter().flat_map(|(lo, hi)| [(lo[a], lo[b]), (hi[a], hi[b])]);
+        let drawn = paths.iter().flat_map(|(_, pts)| pts.iter().map(|p| (p[a], p[b])));
+        let base = std::iter::once((0.0, 0.0)); // the robot's base
+        let (x_range, y_range) = fitted_ranges(corners.chain(drawn).chain(base), 478.0 / 400.0);
         let mut chart = ChartBuilder::on(half)
             .caption(name, ("sans-serif", 16))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
-            .build_cartesian_2d(-0.4..1.0, y_range)
+            .build_cartesian_2d(x_range, y_range)
             .map_err(err)?;
         chart.configure_mesh().x_desc("x (m)").y_desc(if b == 1 { "y (m)" } else { "z (m)" }).draw().map_err(err)?;
         chart
@@ -351,9 +357,48 @@ pub fn path_projections(
     Ok(())
 }
 
+/// Ranges holding every point with a 5 % margin (at least 0.1 m across), the shorter side
+/// widened about its centre so that one metre is as long on both axes of a plot area of
+/// width / height `aspect`.
+fn fitted_ranges(points: impl Iterator<Item = (f64, f64)>, aspect: f64) -> (Range<f64>, Range<f64>) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        (lo[0], hi[0], lo[1], hi[1]) = (lo[0].min(x), hi[0].max(x), lo[1].min(y), hi[1].max(y));
+    }
+    if lo[0] > hi[0] {
+        (lo, hi) = ([-1.0; 2], [1.0; 2]); // nothing to draw
+    }
+    let centre = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+    let mut span = [((hi[0] - lo[0]) * 1.1).max(0.1), ((hi[1] - lo[1]) * 1.1).max(0.1)];
+    if span[0] < span[1] * aspect {
+        span[0] = span[1] * aspect;
+    } else {
+        span[1] = span[0] / aspect;
+    }
+    let range = |i: usize| centre[i] - span[i] / 2.0..centre[i] + span[i] / 2.0;
+    (range(0), range(1))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fitted_ranges_hold_every_point_at_one_scale() {
+        let pts = [(-0.7, 0.2), (0.9, -0.1), (0.1, 1.25), (f64::NAN, 9.0)];
+        for aspect in [0.5, 1.0, 1.2, 3.0] {
+            let (x, y) = fitted_ranges(pts.iter().copied(), aspect);
+            for &(px, py) in &pts[..3] {
+                assert!(x.contains(&px) && y.contains(&py), "({px}, {py}) outside {x:?} x {y:?}");
+            }
+            assert!(!y.contains(&9.0), "a point with a NaN coordinate is left out");
+            let ratio = (x.end - x.start) / (y.end - y.start);
+            assert!((ratio - aspect).abs() < 1e-9, "aspect {aspect}: {ratio}");
+            assert!(x.end - x.start >= 1.6 * 1.1 - 1e-9 && y.end - y.start >= 1.15 * 1.1 - 1e-9, "5 % margins");
+        }
+        let (x, y) = fitted_ranges(std::iter::once((0.3, 0.4)), 1.0);
+        assert!((x.end - x.start - 0.1).abs() < 1e-12 && x.contains(&0.3) && y.contains(&0.4), "one point");
+    }
 
     #[test]
     fn box_whiskers_end_at_answers_and_the_tail_markers_are_the_p99_and_the_max() {
