@@ -17,6 +17,7 @@ mod report_cmd;
 mod robot_cmd;
 mod scene_cmd;
 mod timing_cmd;
+mod view_cmd;
 
 /// Motion planning for time-critical manipulation with a 7-DoF Franka Panda.
 #[derive(Parser)]
@@ -76,7 +77,7 @@ enum Command {
     },
     /// Inverse kinematics for one pose or a file of poses.
     Ik(ik_cmd::IkArgs),
-    /// Plan every query of a query file with one classical planner.
+    /// Plan every query of a query file with one planner (classical or learned).
     Plan(plan_cmd::PlanArgs),
     /// Torque-constrained time scaling (T*) of every path in a results file.
     Timing(timing_cmd::TimingArgs),
@@ -101,6 +102,8 @@ enum Command {
         #[command(subcommand)]
         command: figures_cmd::FiguresCommand,
     },
+    /// One query's plan as an HTML page that plays it in 3D (robot spheres, boxes, collisions).
+    View(view_cmd::ViewArgs),
     /// Timing loops for the hot paths (JSON out), used with the peer scripts in bench/peers/.
     Bench {
         #[command(subcommand)]
@@ -124,6 +127,7 @@ fn main() -> ExitCode {
         Command::Tune(a) => network_cmd::run_tune(a),
         Command::Report(a) => report_cmd::run(a),
         Command::Figures { command } => figures_cmd::run(command),
+        Command::View(a) => view_cmd::run(a),
         Command::Bench { command } => bench_cmd::run(command),
     };
     match result {

@@ -108,7 +108,7 @@ pub fn make_planner(name: &str, learned: &LearnedArgs, robot: &RobotModel) -> Re
     flashplan_network::planner_by_name(name, &learned.options(), robot).map_err(|e| e.to_string())
 }
 
-fn termination(time_limit: f64, max_iterations: Option<u64>) -> Result<Termination, String> {
+pub fn termination(time_limit: f64, max_iterations: Option<u64>) -> Result<Termination, String> {
     if !(time_limit.is_finite() && time_limit > 0.0) {
         return Err(format!("--time-limit must be finite and > 0, got {time_limit}"));
     }

@@ -123,19 +123,34 @@ pub fn validate(args: ValidateArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// One entry of a results file, as far as validation needs it.
-struct ResultEntry {
-    id: u64,
-    success: bool,
-    path: Vec<JointVector>,
+/// One entry of a results file, as far as validation and the viewer need it.
+pub struct ResultEntry {
+    pub id: u64,
+    /// The file's `planner` ("" where it names none).
+    pub planner: String,
+    pub success: bool,
+    /// The entry's `status` ("" where it has none).
+    pub status: String,
+    pub path: Vec<JointVector>,
     curve: CurveKind,
     /// The planner's own path-point times (the learned planner), else arc length.
     times: Option<Vec<f64>>,
 }
 
-fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
+impl ResultEntry {
+    /// The curve the planner executes through the path (its own times where it gave them).
+    pub fn executed(&self) -> Result<ExecutedCurve, String> {
+        match &self.times {
+            Some(s) => ExecutedCurve::from_predicted(self.curve, s, &self.path),
+            None => ExecutedCurve::through(self.curve, &self.path),
+        }
+    }
+}
+
+pub fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
     let text = crate::read_text(path)?;
     let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
+    let planner = v.get("planner").and_then(|p| p.as_str()).unwrap_or_default().to_string();
     let list = match &v {
         Value::Array(a) => a,
         Value::Object(o) => o
@@ -189,7 +204,8 @@ fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
             if times.as_ref().is_some_and(|t| t.len() != points.len()) {
                 return Err(format!("{at}.times: {} times for {} path points", times.unwrap().len(), points.len()));
             }
-            Ok(ResultEntry { id, success, path: points, curve, times })
+            let status = r.get("status").and_then(|x| x.as_str()).unwrap_or_default().to_string();
+            Ok(ResultEntry { id, planner: planner.clone(), success, status, path: points, curve, times })
         })
         .collect()
 }
@@ -205,11 +221,7 @@ fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &
         checker.set_scene(&q.scene(file.floor_z));
         let has_path = e.success && !e.path.is_empty();
         let path_valid = has_path && path::is_polyline_valid(checker, &e.path);
-        let curve = match &e.times {
-            Some(s) => ExecutedCurve::from_predicted(e.curve, s, &e.path),
-            None => ExecutedCurve::through(e.curve, &e.path),
-        };
-        let curve_valid = has_path && curve.map(|c| c.is_valid(checker)).unwrap_or(false);
+        let curve_valid = has_path && e.executed().map(|c| c.is_valid(checker)).unwrap_or(false);
         let starts = has_path && close(&e.path[0], &q.q_init);
         let ends = has_path && close(&e.path[e.path.len() - 1], &q.q_goal);
         n_success += e.success as usize;

@@ -311,6 +311,102 @@ fn plan_then_validate_results_independently() {
     assert_clear_error(&out, &["results[0] (id 0).path[0]", "expected 7 values"]);
 }
 
+/// The data `flashplan view` embedded in its page.
+fn page_data(page: &std::path::Path) -> Value {
+    let html = std::fs::read_to_string(page).unwrap();
+    let start = html.find(r#"<script id="plan-data" type="application/json">"#).expect("data element");
+    let body = &html[start..];
+    let json = &body[body.find('>').unwrap() + 1..body.find("</script>").unwrap()];
+    serde_json::from_str(json).unwrap()
+}
+
+#[test]
+fn view_writes_a_page_for_a_results_file_a_planner_or_the_straight_line() {
+    let queries = dev_subset(12, "view_q.json");
+    let results = tmp("view_r.json");
+    let out =
+        flashplan(&["plan", "--planner", "rrtconnect", "--queries", &queries, "--out", results.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+    let first_solved = r["results"].as_array().unwrap().iter().find(|x| x["success"] == true).unwrap()["id"].clone();
+
+    // A results file: its first solved query by default.
+    let page = tmp("view_results.html");
+    let out = flashplan(&[
+        "view",
+        "--queries",
+        &queries,
+        "--results",
+        results.to_str().unwrap(),
+        "--frames",
+        "30",
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let d = page_data(&page);
+    assert!(d["label"].as_str().unwrap().starts_with("rrtconnect: solved"), "{}", d["label"]);
+    assert_eq!(d["curve_valid"], true);
+    let frames = d["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 30);
+    assert!(frames.iter().all(|f| f["valid"] == true));
+    assert_eq!(frames[0]["centers"], d["start"]["centers"], "the plan starts at q_init");
+    assert_eq!(frames[29]["centers"], d["goal"]["centers"], "and ends at q_goal");
+    let title = format!("query {first_solved} of");
+    assert!(std::fs::read_to_string(&page).unwrap().contains(&title), "{title}");
+
+    // No plan given: the straight line, which collides in a query where it is blocked.
+    let blocked = (0..12u64)
+        .find(|id| {
+            let out = flashplan(&["validate", "--queries", &queries]);
+            let line: Value =
+                serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().nth(*id as usize).unwrap()).unwrap();
+            line["q_init_valid"] == true && line["q_goal_valid"] == true && line["straight_line_valid"] == false
+        })
+        .expect("a blocked straight line among the first 12 dev queries");
+    let id = blocked.to_string();
+    let out =
+        flashplan(&["view", "--queries", &queries, "--id", &id, "--frames", "60", "--out", page.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("COLLIDES"));
+    let d = page_data(&page);
+    assert_eq!(d["curve_valid"], false);
+    let hits: Vec<&Value> = d["frames"].as_array().unwrap().iter().filter(|f| f["valid"] == false).collect();
+    assert!(!hits.is_empty() && hits.iter().all(|f| !f["contacts"].as_array().unwrap().is_empty()));
+
+    // A planner run on the spot: the verified learned planner never shows an invalid curve.
+    let out = flashplan(&[
+        "view",
+        "--queries",
+        &queries,
+        "--id",
+        &id,
+        "--planner",
+        "flashplan-verified",
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let d = page_data(&page);
+    assert!(d["label"].as_str().unwrap().starts_with("flashplan-verified: "), "{}", d["label"]);
+    assert!(d["curve_valid"] == true || d["frames"].as_array().unwrap().is_empty(), "{}", d["curve_valid"]);
+
+    let p = page.to_str().unwrap();
+    assert_clear_error(&flashplan(&["view", "--queries", &queries, "--id", "9999", "--out", p]), &["query id 9999"]);
+    assert_clear_error(&flashplan(&["view", "--queries", &queries, "--frames", "1", "--out", p]), &["--frames"]);
+    assert_clear_error(
+        &flashplan(&["view", "--queries", &queries, "--planner", "rrt", "--time-limit=-1", "--out", p]),
+        &["--time-limit"],
+    );
+    let one = write("view_one.json", r#"{"planner": "x", "results": [{"id": 0, "success": false}]}"#);
+    assert_clear_error(
+        &flashplan(&["view", "--queries", &queries, "--results", &one, "--id", "1", "--out", p]),
+        &["query id 1 has no result"],
+    );
+    let out = flashplan(&["view", "--queries", &queries, "--results", &one, "--planner", "rrt", "--out", p]);
+    assert_eq!(out.status.code(), Some(2), "--results and --planner exclude each other");
+}
+
 #[test]
 fn bench_planners_writes_csvs_and_a_plot() {
     let queries = dev_subset(4, "bench_q.json");

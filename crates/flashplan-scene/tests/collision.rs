@@ -68,6 +68,32 @@ fn boxes_floor_and_limits_decide_validity() {
 }
 
 #[test]
+fn each_sphere_is_named_by_its_link_and_the_box_contacts_are_the_links_of_the_spheres_inside() {
+    let m = robot(EndEffector::Catcher);
+    let q = m.ready_configuration;
+    let box_ = cube(ee_position(&m, &q), 0.08);
+    let checker = CollisionChecker::new(&m, &Scene::new(vec![box_], m.default_floor_z).unwrap()).unwrap();
+    let (spheres, links) = (checker.spheres_at(&q), checker.sphere_links());
+    assert_eq!(links.len(), spheres.len());
+    for name in &m.collision_groups {
+        let owns = m.spheres.iter().filter(|s| &m.collision_groups[s.group] == name).count();
+        assert_eq!(links.iter().filter(|l| *l == name).count(), owns, "{name}");
+    }
+    let (lo, hi) = (box_.min(), box_.max());
+    let inside = |(p, r): &([f64; 3], f64)| {
+        let d2: f64 = (0..3).map(|i| (lo[i] - p[i]).max(p[i] - hi[i]).max(0.0).powi(2)).sum();
+        d2 < r * r
+    };
+    let mut hit: Vec<&str> = spheres.iter().zip(&links).filter(|(s, _)| inside(s)).map(|(_, l)| *l).collect();
+    hit.dedup();
+    let mut reported: Vec<String> =
+        checker.contacts(&q).into_iter().filter(|c| c.kind == ContactKind::Box { index: 0 }).map(|c| c.link).collect();
+    reported.dedup();
+    assert!(!hit.is_empty());
+    assert_eq!(hit, reported);
+}
+
+#[test]
 fn touching_is_not_a_collision() {
     let m = robot(EndEffector::Catcher);
     let q = m.ready_configuration;

@@ -712,6 +712,15 @@ impl CollisionChecker {
         self.world_spheres(q).into_iter().zip(&self.sr).map(|((x, y, z), r)| ([x, y, z], *r)).collect()
     }
 
+    /// The link (collision group) of each sphere of [`Self::spheres_at`], in the same order.
+    pub fn sphere_links(&self) -> Vec<&str> {
+        let mut links = vec![""; self.sr.len()];
+        for (g, group) in self.groups.iter().enumerate() {
+            links[group.start..group.end].fill(&self.group_names[g]);
+        }
+        links
+    }
+
     /// Penetration cost of `q` and its gradient with respect to q: the sum, over every robot
     /// sphere and obstacle (box, floor) or self-collision partner closer than `margin` (m), of
     /// (margin - signed distance)^2. Zero iff the clearance is at least `margin`; smooth where
