@@ -783,6 +783,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         "model": args.learned.options().model.describe(),
         "infeasible_below": args.learned.infeasible_below, "infeasible_budget_s": args.learned.infeasible_budget,
         "search_first_s": args.learned.search_first,
+        "guide_bias": args.learned.guide_bias, "guide_radius": args.learned.guide_radius,
         "end_effector": robot.end_effector.name(), "planners": per_planner, "verified_stage_share": stage_share,
         "solved_by_one_only": {"flashplan-verified": one_only[0], "rrtconnect": one_only[1]},
         "verified_stage_latency": stage_latency, "verified_network_solved": network_solved_json,

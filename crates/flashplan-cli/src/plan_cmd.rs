@@ -81,6 +81,13 @@ pub struct LearnedArgs {
     /// counts against --infeasible-budget.
     #[arg(long, default_value_t = flashplan_network::verified::SEARCH_FIRST_S)]
     pub search_first: f64,
+    /// flashplan-verified: share of the fallback's RRT-Connect samples drawn near the network's
+    /// path that collided (0 = uniform, RRT-Connect's own sampling).
+    #[arg(long, default_value_t = flashplan_network::verified::GUIDE_BIAS)]
+    pub guide_bias: f64,
+    /// flashplan-verified: how near those samples are drawn (rad per joint).
+    #[arg(long, default_value_t = flashplan_network::verified::GUIDE_RADIUS)]
+    pub guide_radius: f64,
     /// flashplan: run the detour probe on every query (one latency mode, p99 / median ~1.25)
     /// or only where the straight line is not chosen (median ~25 us lower, two modes, the same
     /// p99); the plans are the same.
@@ -98,6 +105,8 @@ impl LearnedArgs {
             infeasible_score: self.infeasible_below,
             infeasible_budget_s: self.infeasible_budget,
             search_first_s: self.search_first,
+            guide_bias: self.guide_bias,
+            guide_radius: self.guide_radius,
         }
     }
 }

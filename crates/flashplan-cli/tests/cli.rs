@@ -247,6 +247,8 @@ fn bad_input_gets_clear_errors() {
     assert_clear_error(&bench(&["--rounds", "0"]), &["--rounds", "at least 1"]);
     assert_clear_error(&bench(&["--search-first=-0.001"]), &["search-first", ">= 0"]);
     assert_clear_error(&bench(&["--infeasible-below", "1.5"]), &["cut-off score", "[0, 1]"]);
+    assert_clear_error(&bench(&["--guide-bias", "1.5"]), &["guide bias", "[0, 1]"]);
+    assert_clear_error(&bench(&["--guide-radius", "0"]), &["guide radius", "> 0"]);
 }
 
 #[test]
@@ -486,6 +488,7 @@ fn bench_verified_compares_with_rrtconnect_and_counts_answers_within_the_deadlin
     assert_eq!(in_time(0) - in_time(1), only("flashplan-verified") - only("rrtconnect"), "{summary}");
     // Stage times: the straight line runs first on every query of the first round.
     assert_eq!(summary["verified_stage_latency"]["straight_line"]["answers"], 6, "{summary}");
+    assert_eq!((summary["guide_bias"].as_f64(), summary["guide_radius"].as_f64()), (Some(0.5), Some(0.8)));
     let by_network = summary["verified_network_solved"]["answers"].as_u64().unwrap();
     let network_share: f64 = ["network", "network_alternative", "network_detour"]
         .iter()

@@ -660,6 +660,10 @@ pub struct LearnedOptions {
     pub infeasible_budget_s: f64,
     /// How long `flashplan-verified` runs RRT-Connect before the network (s; 0 = not at all).
     pub search_first_s: f64,
+    /// Share of `flashplan-verified`'s fallback samples drawn near the network's path (0 = off)
+    /// and how near (rad per joint).
+    pub guide_bias: f64,
+    pub guide_radius: f64,
     /// When `flashplan` runs the detour probe.
     pub probe_schedule: ProbeSchedule,
 }
@@ -673,6 +677,8 @@ impl Default for LearnedOptions {
             infeasible_score: crate::verified::INFEASIBLE_SCORE,
             infeasible_budget_s: crate::verified::INFEASIBLE_BUDGET_S,
             search_first_s: crate::verified::SEARCH_FIRST_S,
+            guide_bias: crate::verified::GUIDE_BIAS,
+            guide_radius: crate::verified::GUIDE_RADIUS,
             probe_schedule: ProbeSchedule::default(),
         }
     }
@@ -696,6 +702,7 @@ pub fn planner_by_name(
             planner.set_repair_budget(options.repair_budget_s)?;
             planner.set_infeasible_cutoff(options.infeasible_score, options.infeasible_budget_s)?;
             planner.set_search_first(options.search_first_s)?;
+            planner.set_fallback_guide(options.guide_bias, options.guide_radius)?;
             return Ok(Box::new(planner));
         }
         _ => {}

@@ -49,7 +49,7 @@
 use std::time::{Duration, Instant};
 
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
-use flashplan_planning::planners::rrt_connect::{RrtConnect, RrtConnectSearch};
+use flashplan_planning::planners::rrt_connect::{Guide, RrtConnect, RrtConnectSearch};
 use flashplan_planning::{
     plan_uncertified, PlanError, PlanRequest, PlanResult, PlanStatus, PlanningContext, QueryPlanner, Termination,
 };
@@ -73,6 +73,11 @@ pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
 /// fresh queries (docs/PERFORMANCE.md): budgets of 0.15 and 0.5 ms and no cap all solved fewer
 /// queries and had a longer tail than a fresh search right after the network.
 pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
+
+/// Default share of the fallback's samples drawn near the network's path (0 would turn the
+/// guide off), and how near (rad per joint).
+pub const GUIDE_BIAS: f64 = 0.5;
+pub const GUIDE_RADIUS: f64 = 0.8;
 
 /// Default feasibility score below which the fallback is cut short (0 would turn it off).
 /// With RRT-Connect's balanced trees, four alternating runs on two fresh 10k sets
@@ -111,6 +116,14 @@ pub const SEARCH_FIRST_S: f64 = 0.0;
 /// Stage names, in the order they run.
 pub const STAGES: [&str; 5] = ["straight_line", "search_first", "network", "local_repair", "fallback"];
 
+/// How the fallback's RRT-Connect leans on the network's path ([`Guide`]): the share of its
+/// samples drawn near the path and how near (rad, per joint).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuideSettings {
+    pub bias: f64,
+    pub radius: f64,
+}
+
 /// When to give up early on a query the feasibility head calls infeasible.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InfeasibleCutoff {
@@ -131,6 +144,8 @@ pub struct VerifiedPlanner {
     search_first: Duration,
     /// Early "predicted infeasible" answers (None: every query gets the whole deadline).
     infeasible_cutoff: Option<InfeasibleCutoff>,
+    /// The fallback's samples biased towards the network's first candidate (None: uniform).
+    fallback_guide: Option<GuideSettings>,
     /// Running mean of the network stage's duration (start/goal checks, encoding, forward,
     /// post-processing, candidate checks; [`updated_estimate`]), zero until the first prediction.
     inference_estimate: Duration,
@@ -157,12 +172,33 @@ impl VerifiedPlanner {
             repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
             search_first: Duration::from_secs_f64(SEARCH_FIRST_S),
             infeasible_cutoff: None,
+            fallback_guide: None,
             inference_estimate: Duration::ZERO,
             estimated_at: None,
             estimate_lifetime: ESTIMATE_LIFETIME,
         };
         planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
+        planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS)?;
         Ok(planner)
+    }
+
+    /// The fallback's sampling prior (None: uniform, RRT-Connect's own).
+    pub fn fallback_guide(&self) -> Option<GuideSettings> {
+        self.fallback_guide
+    }
+
+    /// Biases `bias` of the fallback's samples towards the network's first unchecked-or-failed
+    /// candidate, within `radius` rad per joint ([`Guide`]); `bias` 0 turns it off. A query
+    /// below the infeasible cut-off has no candidate and searches uniformly.
+    pub fn set_fallback_guide(&mut self, bias: f64, radius: f64) -> Result<(), NetworkError> {
+        if !(0.0..=1.0).contains(&bias) {
+            return Err(NetworkError::Query(format!("the guide bias must be in [0, 1], got {bias}")));
+        }
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(NetworkError::Query(format!("the guide radius must be finite and > 0 rad, got {radius}")));
+        }
+        self.fallback_guide = (bias > 0.0).then_some(GuideSettings { bias, radius });
+        Ok(())
     }
 
     /// The planner's estimate of its network stage's duration, inference and candidate checks
@@ -449,23 +485,27 @@ impl QueryPlanner for VerifiedPlanner {
         let chosen = CandidatePath { candidate: predicted.candidate, s: predicted.s, q: predicted.q };
         let probe = self.learned.last_probe();
         let blocked = |c: &CandidatePath| matches!(c.candidate, Candidate::Detour(k) if probe.get(k) == Some(&1.0));
-        let mut candidates = std::iter::once(chosen)
+        // Ranked as the choice head ordered them (0: the chosen one); the blocked detours stay
+        // in the list for the fallback's guide but are not checked.
+        let mut candidates: Vec<(usize, CandidatePath)> = std::iter::once(chosen)
             .chain(predicted.alternatives)
             .filter(|c| c.candidate != Candidate::StraightLine && cut_off.is_none())
             .enumerate()
-            .filter(|(_, c)| !blocked(c))
-            .peekable();
-        let knots = candidates.peek().map_or_else(|| vec![*q_init, *q_goal], |(_, c)| c.q.clone());
+            .collect();
+        // The first candidate to check: the local repair's seeds.
+        let knots = candidates.iter().find(|(_, c)| !blocked(c)).map(|(_, c)| c.q.clone());
         // Up to ~20 candidates with a detour library: the deadline is checked before each.
-        let valid = candidates.take_while(|_| stages.remaining().is_some()).find(|(_, c)| {
-            ExecutedCurve::from_predicted(CANDIDATE_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
+        let valid = candidates.iter().position(|(_, c)| {
+            !blocked(c)
+                && stages.remaining().is_some()
+                && ExecutedCurve::from_predicted(CANDIDATE_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
         });
         stages.lap("network_check");
         let took = inference_start.elapsed();
         // A stale estimate that would have skipped the stage is replaced by what it took.
         self.inference_estimate = if fits { updated_estimate(self.inference_estimate, took) } else { took };
         self.estimated_at = Some(Instant::now());
-        if let Some((rank, c)) = valid {
+        if let Some((rank, c)) = valid.map(|i| candidates.swap_remove(i)) {
             let stage = match (rank, c.candidate) {
                 (0, _) => "network",
                 (_, Candidate::Detour(_)) => "network_detour",
@@ -477,7 +517,7 @@ impl QueryPlanner for VerifiedPlanner {
         // cut-off gets only the cut-off's budget of fallback search.
         // Planned paths are valid by construction (`planned`).
         if stages.remaining().is_some() && !self.repair_budget.is_zero() && cut_off.is_none() {
-            let chains = valid_chains(checker, &knots);
+            let chains = valid_chains(checker, knots.as_deref().unwrap_or(&[*q_init, *q_goal]));
             let repaired = stages
                 .remaining()
                 .and_then(|t| rrt_connect(checker, q_init, q_goal, chains, t.min(self.repair_budget), request))
@@ -491,10 +531,19 @@ impl QueryPlanner for VerifiedPlanner {
             // Below the cut-off the search-first slice counts against the budget.
             let searched = search.as_ref().map_or(Duration::ZERO, |s| s.searched);
             let budget = cut_off.map(|c| c.budget.saturating_sub(searched));
+            // Every candidate the network proposed, all of which failed: near one of them
+            // there is often a way through (their mixture guided best, docs/PERFORMANCE.md).
+            let guide = self.fallback_guide.filter(|_| !candidates.is_empty()).map(|g| Guide {
+                paths: candidates.into_iter().map(|(_, c)| c.q).collect(),
+                bias: g.bias,
+                radius: g.radius,
+            });
             let path = if budget.is_some_and(|b| b.is_zero()) {
                 None
             } else {
-                search.get_or_insert_with(|| Search::new(checker, q_init, q_goal, time, request)).run(budget)
+                let search = search.get_or_insert_with(|| Search::new(checker, q_init, q_goal, time, request));
+                search.search.set_guide(guide);
+                search.run(budget)
             };
             stages.lap("fallback");
             if let Some(path) = path {

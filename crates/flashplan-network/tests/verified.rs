@@ -3,6 +3,7 @@
 
 use flashplan_network::model::FlashPlanNet;
 use flashplan_network::store::{to_bytes, ModelCard, CONFIG_FILE, WEIGHTS_FILE};
+use flashplan_network::verified::{GuideSettings, GUIDE_BIAS, GUIDE_RADIUS};
 use flashplan_network::{LearnedPlanner, ModelSource, NetworkConfig, VerifiedPlanner};
 use flashplan_planning::{PlanRequest, PlanResult, PlanStatus, QueryPlanner, Termination};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
@@ -284,6 +285,9 @@ fn a_search_first_answers_before_the_network_and_the_fallback_resumes_it() {
     let (checker, q_init, q_goal) = blocked_dev_query();
     let mut planner = VerifiedPlanner::new(&source, &robot(), 30.0).unwrap();
     planner.set_infeasible_cutoff(0.0, 0.0).unwrap();
+    // Unguided, so that the fallback searches as the search-first slice does (the guide is
+    // tested below).
+    planner.set_fallback_guide(0.0, 1.0).unwrap();
     assert!(planner.set_search_first(-1.0).is_err() && planner.set_search_first(f64::INFINITY).is_err());
     assert_eq!(planner.search_first(), std::time::Duration::ZERO, "the network first by default");
     let fallback = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
@@ -311,6 +315,34 @@ fn a_search_first_answers_before_the_network_and_the_fallback_resumes_it() {
     let res = planner.plan(&checker, &q_init, &bad, &request(20_000, 4)).unwrap();
     assert_eq!(res.status, PlanStatus::InvalidGoal);
     assert!(!res.success && res.path.is_empty());
+}
+
+#[test]
+fn the_fallback_is_guided_by_the_failed_candidates_and_stays_deterministic() {
+    // The prediction collides, so the fallback answers: by default half its samples are drawn
+    // near the failed candidates, which changes its search (another path) but not its
+    // validity or its determinism per seed; bias 0 is RRT-Connect's own search.
+    let source = hand_made_model("guided", 5.0, uniform_times(), [0.0; 56]);
+    let (checker, q_init, q_goal) = blocked_dev_query();
+    let mut planner = VerifiedPlanner::new(&source, &robot(), 30.0).unwrap();
+    planner.set_infeasible_cutoff(0.0, 0.0).unwrap();
+    assert_eq!(planner.fallback_guide(), Some(GuideSettings { bias: GUIDE_BIAS, radius: GUIDE_RADIUS }));
+    const { assert!(GUIDE_BIAS > 0.0, "on by default") };
+    let guided = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_valid(&guided, &checker, &q_init, &q_goal);
+    assert_eq!(guided.stage.as_deref(), Some("fallback"));
+    let again = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_eq!((&again.path, again.iterations), (&guided.path, guided.iterations), "deterministic per seed");
+    planner.set_fallback_guide(0.0, 1.0).unwrap();
+    assert_eq!(planner.fallback_guide(), None);
+    let uniform = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_valid(&uniform, &checker, &q_init, &q_goal);
+    assert_ne!(uniform.path, guided.path, "the guide changed the search");
+    let alone = flashplan_planning::plan("rrtconnect", &checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_eq!(uniform.path, alone.path, "unguided, the fallback is RRT-Connect's own search");
+    for (bias, radius) in [(-0.1, 1.0), (1.5, 1.0), (0.5, 0.0), (0.5, f64::NAN), (f64::NAN, 1.0)] {
+        assert!(planner.set_fallback_guide(bias, radius).is_err(), "bias {bias}, radius {radius}");
+    }
 }
 
 #[test]

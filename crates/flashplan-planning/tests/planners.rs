@@ -388,3 +388,61 @@ fn an_rrt_connect_search_run_in_slices_makes_the_uninterrupted_searchs_iteration
     }
     assert!(sliced_queries > 10, "only {sliced_queries} searches took more than one slice");
 }
+
+#[test]
+fn a_guides_samples_fall_near_its_paths_at_its_bias_and_the_rest_are_uniform() {
+    use flashplan_planning::planners::rrt_connect::Guide;
+    use flashplan_planning::space::StateSpace;
+    use rand_chacha::rand_core::SeedableRng;
+    let space = StateSpace::new(&robot());
+    let near = |x: &JointVector, c: &JointVector, r: f64| x.iter().zip(c).all(|(a, b)| (a - b).abs() <= r + 1e-12);
+    let inside = |x: &JointVector| (0..7).all(|i| x[i] >= space.lower[i] && x[i] <= space.upper[i]);
+    // A path that stays at MID: its samples lie in the 0.1 rad box around it, which a uniform
+    // sample practically never hits (0.2^7 of the ranges' product).
+    let guide = Guide { paths: vec![vec![MID, MID]], bias: 0.5, radius: 0.1 };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let samples: Vec<JointVector> = (0..4000).map(|_| guide.sample(&space, &mut rng)).collect();
+    let share = samples.iter().filter(|x| near(x, &MID, 0.1)).count() as f64 / 4000.0;
+    assert!((0.46..=0.54).contains(&share), "share near the path {share}");
+    assert!(samples.iter().all(inside));
+    // A segment, always guided: every sample is within the radius of a point on it.
+    let guide = Guide { paths: vec![vec![A, B]], bias: 1.0, radius: 0.05 };
+    for _ in 0..500 {
+        let x = guide.sample(&space, &mut rng);
+        let t = ((x[0] - A[0]) / (B[0] - A[0])).clamp(0.0, 1.0);
+        assert!(near(&x, &StateSpace::interpolate(&A, &B, t), 0.05 + 1e-9), "{x:?}");
+    }
+    // No path to draw from: the uniform sampler's own stream.
+    let (mut r1, mut r2) = (rand_chacha::ChaCha8Rng::seed_from_u64(4), rand_chacha::ChaCha8Rng::seed_from_u64(4));
+    let empty = Guide { paths: vec![], bias: 0.5, radius: 0.1 };
+    for _ in 0..20 {
+        assert_eq!(empty.sample(&space, &mut r1), space.sample_uniform(&mut r2));
+    }
+}
+
+#[test]
+fn a_guide_through_the_narrow_passage_makes_rrt_connect_find_it_sooner() {
+    // The slot scene, over the same 24 seeds: guided along a path through the slot (one RRT-
+    // Connect found), RRT-Connect needs fewer iterations in total than with uniform samples;
+    // guided along the straight line, which hits the slab, it needs more but still solves
+    // every seed (half the samples stay uniform). Every path is valid.
+    use flashplan_planning::plan_uncertified;
+    use flashplan_planning::planners::rrt_connect::{Guide, RrtConnect};
+    let (_, narrow, a, b) = scenes().swap_remove(2);
+    let req = |seed| PlanRequest { termination: Termination::iterations(20_000), seed, simplify: false };
+    let through = plan_uncertified(&mut RrtConnect::default(), &narrow, &a, &b, &req(1000)).unwrap();
+    assert!(through.success);
+    let guide = |paths| Some(Guide { paths, bias: 0.5, radius: 0.8 });
+    let guides = [None, guide(vec![through.path.clone()]), guide(vec![vec![a, MID, b]])];
+    let mut iterations = [0u64; 3];
+    for seed in 0..24 {
+        for (k, g) in guides.iter().enumerate() {
+            let mut planner = RrtConnect { guide: g.clone(), ..Default::default() };
+            let r = plan_uncertified(&mut planner, &narrow, &a, &b, &req(seed)).unwrap();
+            assert!(r.success && path::is_polyline_valid(&narrow, &r.path), "seed {seed}, guide {k}");
+            iterations[k] += r.iterations;
+        }
+    }
+    eprintln!("iterations uniform / through the slot / straight line: {iterations:?}");
+    assert!(iterations[1] < iterations[0], "{iterations:?}");
+}

@@ -11,6 +11,10 @@
 //! (`start_chain`, `goal_chain`): repairing a learned path grows them from its valid prefix
 //! and suffix, so only the gap between is searched while the whole space stays reachable.
 //!
+//! A [`Guide`] (`guide`) biases the samples towards a polyline a predictor expects the path
+//! near (the verified planner's fallback: the network's path that collided), the rest staying
+//! uniform; without one the random stream and the search are RRT-Connect's own.
+//!
 //! [`RrtConnectSearch`] is the search itself, which can stop between iterations and go on later
 //! (the verified planner searches before its network stage and resumes after it).
 use flashplan_robot::JointVector;
@@ -18,7 +22,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::{resolve_range, Outcome, Planner};
 use crate::context::PlanningContext;
-use crate::space::StateSpace;
+use crate::space::{unit, StateSpace};
 use crate::termination::Termination;
 use crate::tree::{join_trees, Tree};
 
@@ -37,11 +41,51 @@ pub struct RrtConnect {
     /// extended extends again while the other holds at least twice its states; otherwise (and
     /// always when false, as OMPL does) the roles swap.
     pub balance: bool,
+    /// Samples drawn near this polyline with its probability (None: uniform samples only).
+    pub guide: Option<Guide>,
 }
 
 impl Default for RrtConnect {
     fn default() -> Self {
-        RrtConnect { range: 0.0, check_direct: true, start_chain: Vec::new(), goal_chain: Vec::new(), balance: true }
+        RrtConnect {
+            range: 0.0,
+            check_direct: true,
+            start_chain: Vec::new(),
+            goal_chain: Vec::new(),
+            balance: true,
+            guide: None,
+        }
+    }
+}
+
+/// A sampling prior: with probability `bias` a sample is uniform in the box of half-width
+/// `radius` (rad, clamped to the limits) around a uniform point of one of the `paths` (a path,
+/// then one of its segments, chosen uniformly); otherwise it is uniform over the whole space,
+/// so every region stays reachable and the search stays probabilistically complete. Learned
+/// samplers in the field (Ichter et al. 2018, MPNet) mix a predicted region with uniform
+/// samples the same way.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Guide {
+    /// Polylines of 2 or more points (shorter ones are never drawn from).
+    pub paths: Vec<Vec<JointVector>>,
+    pub bias: f64,
+    pub radius: f64,
+}
+
+impl Guide {
+    /// One sample (see the type's docs); uniform where no path has a segment.
+    pub fn sample(&self, space: &StateSpace, rng: &mut ChaCha8Rng) -> JointVector {
+        if self.paths.is_empty() || unit(rng) >= self.bias {
+            return space.sample_uniform(rng);
+        }
+        let path = &self.paths[((unit(rng) * self.paths.len() as f64) as usize).min(self.paths.len() - 1)];
+        let segments = path.len().saturating_sub(1);
+        if segments == 0 {
+            return space.sample_uniform(rng);
+        }
+        let k = ((unit(rng) * segments as f64) as usize).min(segments - 1);
+        let centre = StateSpace::interpolate(&path[k], &path[k + 1], unit(rng));
+        space.sample_near(&centre, self.radius, rng)
     }
 }
 
@@ -87,6 +131,7 @@ pub struct RrtConnectSearch {
     iterations: u64,
     range: f64,
     balance: bool,
+    guide: Option<Guide>,
 }
 
 impl RrtConnectSearch {
@@ -100,7 +145,14 @@ impl RrtConnectSearch {
             iterations: 0,
             range: resolve_range(params.range, ctx),
             balance: params.balance,
+            guide: params.guide.clone(),
         }
+    }
+
+    /// Replaces the sampling prior from the next iteration on (a search started before the
+    /// prediction it is guided by existed).
+    pub fn set_guide(&mut self, guide: Option<Guide>) {
+        self.guide = guide;
     }
 
     /// Iterations run so far, over all the runs.
@@ -122,7 +174,10 @@ impl RrtConnectSearch {
         while !budget.should_stop(it) && !deadline.should_stop(self.iterations) {
             it += 1;
             self.iterations += 1;
-            let q_rand = ctx.space.sample_uniform(rng);
+            let q_rand = match &self.guide {
+                Some(guide) => guide.sample(&ctx.space, rng),
+                None => ctx.space.sample_uniform(rng),
+            };
             let from_start = self.from_start;
             let (a, b) = if from_start {
                 (&mut self.start_tree, &mut self.goal_tree)
