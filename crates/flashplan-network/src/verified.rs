@@ -31,6 +31,13 @@
 //!    the answer is "predicted infeasible" (status `PredictedInfeasible`, no plan): a query the
 //!    network is sure has no solution does not spend the whole deadline proving it. Such a
 //!    query skips stage 1 (and the detour probe), so its search starts right after the forward.
+//!    The other queries' fallback is guided ([`Guide`], [`GUIDE_BIAS`] = 0.5 of its samples
+//!    within [`GUIDE_RADIUS`] = 0.8 rad per joint of a point on one of the candidates that
+//!    failed, the rest uniform): the candidates collide, but near one of them there is often a
+//!    way through. On queries RRT-Connect finds hard this solves more within the deadline
+//!    than RRT-Connect alone, which makes up for the deadline-edge queries the network stage
+//!    delays (with uniform samples the fallback is RRT-Connect's own search, and the planner
+//!    solved 0.005 % fewer queries than it; guided, 0.0125 % more: docs/PERFORMANCE.md).
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
 //! certified spline when that is valid, as the classical planners' plans are.
