@@ -81,8 +81,9 @@ pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
 /// queries and had a longer tail than a fresh search right after the network.
 pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 
-/// Default share of the fallback's samples drawn near the network's path (0 would turn the
-/// guide off), and how near (rad per joint).
+/// Default share of the fallback's samples drawn near the network's candidates (0 would turn
+/// the guide off), and how near (rad per joint). Tuned on the feasible queries RRT-Connect finds
+/// hard (docs/PERFORMANCE.md): 93.0 % solved within 1.9 ms against 87.4 % uniform.
 pub const GUIDE_BIAS: f64 = 0.5;
 pub const GUIDE_RADIUS: f64 = 0.8;
 
@@ -151,7 +152,7 @@ pub struct VerifiedPlanner {
     search_first: Duration,
     /// Early "predicted infeasible" answers (None: every query gets the whole deadline).
     infeasible_cutoff: Option<InfeasibleCutoff>,
-    /// The fallback's samples biased towards the network's first candidate (None: uniform).
+    /// The fallback's samples biased towards the network's candidates (None: uniform).
     fallback_guide: Option<GuideSettings>,
     /// Running mean of the network stage's duration (start/goal checks, encoding, forward,
     /// post-processing, candidate checks; [`updated_estimate`]), zero until the first prediction.
@@ -194,9 +195,9 @@ impl VerifiedPlanner {
         self.fallback_guide
     }
 
-    /// Biases `bias` of the fallback's samples towards the network's first unchecked-or-failed
-    /// candidate, within `radius` rad per joint ([`Guide`]); `bias` 0 turns it off. A query
-    /// below the infeasible cut-off has no candidate and searches uniformly.
+    /// Draws `bias` of the fallback's samples near the network's candidates, every one of
+    /// which failed its check, within `radius` rad per joint ([`Guide`]); `bias` 0 turns it
+    /// off. A query below the infeasible cut-off has no candidates and searches uniformly.
     pub fn set_fallback_guide(&mut self, bias: f64, radius: f64) -> Result<(), NetworkError> {
         if !(0.0..=1.0).contains(&bias) {
             return Err(NetworkError::Query(format!("the guide bias must be in [0, 1], got {bias}")));

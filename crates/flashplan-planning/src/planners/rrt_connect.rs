@@ -11,9 +11,9 @@
 //! (`start_chain`, `goal_chain`): repairing a learned path grows them from its valid prefix
 //! and suffix, so only the gap between is searched while the whole space stays reachable.
 //!
-//! A [`Guide`] (`guide`) biases the samples towards a polyline a predictor expects the path
-//! near (the verified planner's fallback: the network's path that collided), the rest staying
-//! uniform; without one the random stream and the search are RRT-Connect's own.
+//! A [`Guide`] (`guide`) biases the samples towards polylines a predictor expects the path
+//! near (the verified planner's fallback: the network's candidates, which collided), the rest
+//! staying uniform; without one the random stream and the search are RRT-Connect's own.
 //!
 //! [`RrtConnectSearch`] is the search itself, which can stop between iterations and go on later
 //! (the verified planner searches before its network stage and resumes after it).
@@ -41,7 +41,7 @@ pub struct RrtConnect {
     /// extended extends again while the other holds at least twice its states; otherwise (and
     /// always when false, as OMPL does) the roles swap.
     pub balance: bool,
-    /// Samples drawn near this polyline with its probability (None: uniform samples only).
+    /// Samples drawn near these polylines with its probability (None: uniform samples only).
     pub guide: Option<Guide>,
 }
 
