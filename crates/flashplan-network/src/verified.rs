@@ -37,7 +37,7 @@
 //!    way through. On queries RRT-Connect finds hard this solves more within the deadline
 //!    than RRT-Connect alone, which makes up for the deadline-edge queries the network stage
 //!    delays (with uniform samples the fallback is RRT-Connect's own search, and the planner
-//!    solved 0.005 % fewer queries than it; guided, 0.0125 % more: docs/PERFORMANCE.md).
+//!    solved 0.005 % fewer queries than it; guided, 0.014 % more: docs/PERFORMANCE.md).
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
 //! certified spline when that is valid, as the classical planners' plans are.
