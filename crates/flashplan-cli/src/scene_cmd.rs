@@ -131,6 +131,8 @@ pub struct ResultEntry {
     pub success: bool,
     /// The entry's `status` ("" where it has none).
     pub status: String,
+    /// The verified planner's `stage` that produced the plan (None for the others).
+    pub stage: Option<String>,
     pub path: Vec<JointVector>,
     curve: CurveKind,
     /// The planner's own path-point times (the learned planner), else arc length.
@@ -205,7 +207,8 @@ pub fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String>
                 return Err(format!("{at}.times: {} times for {} path points", times.unwrap().len(), points.len()));
             }
             let status = r.get("status").and_then(|x| x.as_str()).unwrap_or_default().to_string();
-            Ok(ResultEntry { id, planner: planner.clone(), success, status, path: points, curve, times })
+            let stage = r.get("stage").and_then(|x| x.as_str()).map(str::to_string);
+            Ok(ResultEntry { id, planner: planner.clone(), success, status, stage, path: points, curve, times })
         })
         .collect()
 }

@@ -85,13 +85,15 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         // A path without success (the learned planner's "predicted infeasible") is shown too.
         let curve = (!e.path.is_empty()).then(|| e.executed()).transpose()?;
         let planner = if e.planner.is_empty() { "results" } else { &e.planner };
-        Shown { label: format!("{planner}: {}", if e.status.is_empty() { "?" } else { &e.status }), curve }
+        let status = if e.status.is_empty() { "?" } else { &e.status };
+        Shown { label: format!("{planner}: {status}{}", by_stage(e.stage.as_deref())), curve }
     } else if let Some(name) = &args.planner {
         let mut planner = make_planner(name, &args.learned, &robot)?;
         let req = PlanRequest { termination: termination(args.time_limit, None)?, seed: args.seed, simplify: false };
         let r = planner.plan(&checker, &query.q_init, &query.q_goal, &req).map_err(|e| e.to_string())?;
         let status = json!(r.status);
-        let label = format!("{name}: {} in {:.0} us", status.as_str().unwrap_or("?"), r.planning_time_us);
+        let (status, stage) = (status.as_str().unwrap_or("?"), by_stage(r.stage.as_deref()));
+        let label = format!("{name}: {status}{stage} in {:.0} us", r.planning_time_us);
         Shown { label, curve: (!r.path.is_empty()).then(|| r.executed()).transpose()? }
     } else {
         let line = ExecutedCurve::through(CurveKind::Polyline, &[query.q_init, query.q_goal])?;
@@ -108,6 +110,11 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
     };
     eprintln!("wrote {} ({}; executed curve {verdict})", args.out.display(), shown.label);
     Ok(())
+}
+
+/// " by STAGE" for the verified planner's answers, else nothing.
+fn by_stage(stage: Option<&str>) -> String {
+    stage.map(|s| format!(" by {s}")).unwrap_or_default()
 }
 
 /// Rounds to 0.1 mm: the page's scale, and a third of the file size of full precision.

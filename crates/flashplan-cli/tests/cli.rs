@@ -390,7 +390,9 @@ fn view_writes_a_page_for_a_results_file_a_planner_or_the_straight_line() {
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let d = page_data(&page);
-    assert!(d["label"].as_str().unwrap().starts_with("flashplan-verified: "), "{}", d["label"]);
+    let label = d["label"].as_str().unwrap();
+    assert!(label.starts_with("flashplan-verified: "), "{label}");
+    assert!(!label.starts_with("flashplan-verified: solved") || label.contains(" by "), "the stage: {label}");
     assert!(d["curve_valid"] == true || d["frames"].as_array().unwrap().is_empty(), "{}", d["curve_valid"]);
 
     let p = page.to_str().unwrap();
