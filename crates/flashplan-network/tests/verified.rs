@@ -340,6 +340,19 @@ fn the_fallback_is_guided_by_the_failed_candidates_and_stays_deterministic() {
     assert_ne!(uniform.path, guided.path, "the guide changed the search");
     let alone = flashplan_planning::plan("rrtconnect", &checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
     assert_eq!(uniform.path, alone.path, "unguided, the fallback is RRT-Connect's own search");
+    // A search begun before the network (search-first; 1 ns ends the slice before its first
+    // iteration) is guided from the fallback on: a valid, deterministic answer, not the
+    // unguided resumed search's.
+    planner.set_search_first(1e-9).unwrap();
+    let resumed_uniform = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS).unwrap();
+    let resumed = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_valid(&resumed, &checker, &q_init, &q_goal);
+    assert_eq!(resumed.stage.as_deref(), Some("fallback"));
+    assert!(resumed.stage_us.iter().any(|(s, _)| s == "search_first"), "{:?}", resumed.stage_us);
+    let again = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
+    assert_eq!(again.path, resumed.path, "deterministic per seed");
+    assert_ne!(resumed.path, resumed_uniform.path, "the guide reached the resumed search");
     for (bias, radius) in [(-0.1, 1.0), (1.5, 1.0), (0.5, 0.0), (0.5, f64::NAN), (f64::NAN, 1.0)] {
         assert!(planner.set_fallback_guide(bias, radius).is_err(), "bias {bias}, radius {radius}");
     }
