@@ -126,21 +126,27 @@ fn mm(v: f64) -> f64 {
 /// end effector's position. `links` names the sphere model's links in order.
 fn pose_data(checker: &CollisionChecker, q: &JointVector, poses: &mut FramePoses, links: &[&str]) -> Value {
     let centers: Vec<f64> = checker.spheres_at(q).iter().flat_map(|(c, _)| c.map(mm)).collect();
-    let found = checker.contacts(q);
-    // One line per link and obstacle, at its deepest sphere (joint limits: by how far, in rad).
+    // One line per link and obstacle, at its deepest sphere (joint limits: by how far, in
+    // rad), and the links in contact (both of a self-collision) as indices into `links`.
     let mut deepest: Vec<(String, f64, bool)> = Vec::new();
-    for c in &found {
-        let (what, joint) = match &c.kind {
-            ContactKind::JointLimit { joint } => (format!("joint {joint} outside its limits"), true),
-            ContactKind::Floor => (format!("{} - the floor", c.link), false),
-            ContactKind::Box { index } => (format!("{} - box {index}", c.link), false),
-            ContactKind::SelfCollision { other } => (format!("{} - {other}", c.link), false),
+    let mut hit: Vec<usize> = Vec::new();
+    for c in checker.contacts(q) {
+        let (what, joint, touching) = match &c.kind {
+            ContactKind::JointLimit { joint } => (format!("joint {joint} outside its limits"), true, vec![]),
+            ContactKind::Floor => (format!("{} - the floor", c.link), false, vec![c.link.as_str()]),
+            ContactKind::Box { index } => (format!("{} - box {index}", c.link), false, vec![c.link.as_str()]),
+            ContactKind::SelfCollision { other } => {
+                (format!("{} - {other}", c.link), false, vec![c.link.as_str(), other.as_str()])
+            }
         };
+        hit.extend(touching.iter().filter_map(|n| links.iter().position(|l| l == n)));
         match deepest.iter_mut().find(|(w, ..)| *w == what) {
             Some((_, d, _)) => *d = d.max(c.depth),
             None => deepest.push((what, c.depth, joint)),
         }
     }
+    hit.sort_unstable();
+    hit.dedup();
     let contacts: Vec<String> = deepest
         .iter()
         .map(|(what, depth, joint)| match joint {
@@ -148,18 +154,6 @@ fn pose_data(checker: &CollisionChecker, q: &JointVector, poses: &mut FramePoses
             false => format!("{what} ({:.1} mm deep)", depth * 1e3),
         })
         .collect();
-    // The links in contact (both of a self-collision), as indices into `links`.
-    let mut hit: Vec<usize> = Vec::new();
-    for c in &found {
-        let names = match &c.kind {
-            ContactKind::SelfCollision { other } => vec![c.link.as_str(), other.as_str()],
-            ContactKind::JointLimit { .. } => vec![],
-            _ => vec![c.link.as_str()],
-        };
-        hit.extend(names.iter().filter_map(|n| links.iter().position(|l| l == n)));
-    }
-    hit.sort_unstable();
-    hit.dedup();
     forward_kinematics(checker.robot(), q, poses);
     let ee = end_effector_pose(checker.robot(), poses).position;
     json!({"centers": centers, "valid": checker.is_valid(q), "contacts": contacts, "hit_links": hit,
