@@ -1,0 +1,320 @@
+//! Time-optimal path parametrization by reachability analysis (TOPP-RA: Pham & Pham, "A New
+//! Approach to Time-Optimal Path Parameterization Based on Reachability Analysis", IEEE T-RO
+//! 2018) over an executed curve q(s).
+//!
+//! On a grid s_0 < ... < s_N with x = s'^2 and u = s'' (constant on each interval, so
+//! x_{i+1} = x_i + 2 (s_{i+1} - s_i) u_i), every limit at grid point i is a linear row
+//! lo <= a u + b x <= hi (collocation, as toppra's default for torques):
+//! - torque: tau = M q' u + (M q'' + C(q, q') q') x + g, i.e. a = RNEA(q, 0, q') - g,
+//!   b = RNEA(q, q', q'') - g, the row's bounds +-tau_max - g;
+//! - acceleration (optional): qdd = q' u + q'' x;
+//! - velocity: |q'_j| sqrt(x) <= v_max,j, an upper bound on x.
+//!
+//! The backward pass computes the controllable sets K_i (the x at s_i from which rest at s_N
+//! can still be reached), each a two-variable linear program; the forward pass starts at the
+//! given x_0 and takes the largest u that stays in K_{i+1}. The result is the fastest profile on
+//! the grid; [`ToppProfile::sample`] turns it into (t, q, qd, qdd).
+use flashplan_planning::path::ExecutedCurve;
+use flashplan_robot::dynamics::{gravity, rnea, DynamicsWorkspace};
+use flashplan_robot::{JointVector, RobotModel, DOF};
+use thiserror::Error;
+
+/// Grid intervals of [`ToppLimits::default`]: T changes by less than 0.5 % from 100 to 400 on
+/// RRT-Connect paths of the dev set (docs/CONTROL.md).
+pub const DEFAULT_GRID: usize = 100;
+
+/// Bound on x = s'^2 and |u| where no limit binds (a joint at rest on the curve, q' = 0).
+const UNBOUNDED: f64 = 1e9;
+
+#[derive(Debug, Error, PartialEq)]
+pub enum ToppError {
+    #[error("need at least 2 grid intervals, got {0}")]
+    TooFewGridPoints(usize),
+    #[error("{0} must be in (0, 1], got {1}")]
+    InvalidFraction(&'static str, f64),
+    #[error("acceleration limit of joint {joint} must be finite and > 0, got {value}")]
+    InvalidAcceleration { joint: usize, value: f64 },
+    #[error("start velocity s' = {0} must be finite and >= 0")]
+    InvalidStartVelocity(f64),
+    #[error("no velocity profile reaches rest at the goal from s = {s:.3} (the limits cannot hold there: gravity alone over a torque limit, or no way to stop in time)")]
+    Infeasible { s: f64 },
+    #[error("the start velocity s' = {start:.4} is too fast to stop by the goal (at most {max:.4})")]
+    StartTooFast { start: f64, max: f64 },
+}
+
+/// The limits TOPP respects.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ToppLimits {
+    /// Fraction of the model's torque limits used (the rest is left for feedback).
+    pub torque_fraction: f64,
+    /// Fraction of the model's velocity limits used.
+    pub velocity_fraction: f64,
+    /// Optional joint acceleration limits (rad/s^2).
+    pub acceleration: Option<JointVector>,
+    /// Grid intervals along s.
+    pub grid: usize,
+}
+
+impl Default for ToppLimits {
+    fn default() -> Self {
+        ToppLimits { torque_fraction: 1.0, velocity_fraction: 1.0, acceleration: None, grid: DEFAULT_GRID }
+    }
+}
+
+/// One linear limit at a grid point: lo <= a u + b x <= hi.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row {
+    pub a: f64,
+    pub b: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// The limits at one grid point: rows and the largest x.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GridLimits {
+    pub rows: Vec<Row>,
+    pub x_max: f64,
+}
+
+/// The fastest profile on the grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ToppProfile {
+    /// Grid s_0 = 0 .. s_N = 1.
+    pub s: Vec<f64>,
+    /// x_i = s'^2 at the grid points.
+    pub x: Vec<f64>,
+    /// u_i = s'' on interval i.
+    pub u: Vec<f64>,
+    /// Time at each grid point (t_0 = 0).
+    pub t: Vec<f64>,
+    /// The controllable sets [min, max] of x.
+    pub controllable: Vec<(f64, f64)>,
+}
+
+impl ToppProfile {
+    /// Total duration (s).
+    pub fn duration(&self) -> f64 {
+        *self.t.last().unwrap_or(&0.0)
+    }
+
+    /// (s, s', s'') at time `t` (clamped to [0, duration]).
+    pub fn at(&self, t: f64) -> (f64, f64, f64) {
+        let n = self.t.len();
+        let t = t.clamp(0.0, self.duration());
+        let i = self.t.partition_point(|&ti| ti <= t).clamp(1, n - 1) - 1;
+        let tau = t - self.t[i];
+        let v0 = self.x[i].max(0.0).sqrt();
+        let u = self.u[i];
+        let sd = (v0 + u * tau).max(0.0);
+        let s = (self.s[i] + v0 * tau + 0.5 * u * tau * tau).clamp(self.s[i], self.s[i + 1]);
+        (s, sd, u)
+    }
+
+    /// `count` >= 2 samples uniform in time of the curve: (t, q, qd, qdd).
+    pub fn sample(&self, curve: &ExecutedCurve, count: usize) -> Vec<(f64, JointVector, JointVector, JointVector)> {
+        let count = count.max(2);
+        let duration = self.duration();
+        (0..count)
+            .map(|k| {
+                let t = duration * k as f64 / (count - 1) as f64;
+                let (s, sd, sdd) = self.at(t);
+                let (q, dq, ddq) = curve.evaluate(s);
+                let qd = std::array::from_fn(|j| dq[j] * sd);
+                let qdd = std::array::from_fn(|j| dq[j] * sdd + ddq[j] * sd * sd);
+                (t, q, qd, qdd)
+            })
+            .collect()
+    }
+}
+
+/// The robot's limits along `curve` on a uniform grid of `limits.grid` intervals.
+pub fn robot_grid_limits(
+    model: &RobotModel,
+    curve: &ExecutedCurve,
+    limits: &ToppLimits,
+    ws: &mut DynamicsWorkspace,
+) -> Result<(Vec<f64>, Vec<GridLimits>), ToppError> {
+    if limits.grid < 2 {
+        return Err(ToppError::TooFewGridPoints(limits.grid));
+    }
+    for (name, f) in [("torque_fraction", limits.torque_fraction), ("velocity_fraction", limits.velocity_fraction)] {
+        if !(f > 0.0 && f <= 1.0) {
+            return Err(ToppError::InvalidFraction(name, f));
+        }
+    }
+    if let Some(acc) = &limits.acceleration {
+        if let Some(j) = acc.iter().position(|a| !(a.is_finite() && *a > 0.0)) {
+            return Err(ToppError::InvalidAcceleration { joint: j + 1, value: acc[j] });
+        }
+    }
+    let n = limits.grid;
+    let zero = [0.0; DOF];
+    let mut grid = Vec::with_capacity(n + 1);
+    let mut all = Vec::with_capacity(n + 1);
+    for i in 0..=n {
+        let s = i as f64 / n as f64;
+        let (q, dq, ddq) = curve.evaluate(s);
+        let g = gravity(model, ws, &q);
+        let m_dq = rnea(model, ws, &q, &zero, &dq);
+        let full = rnea(model, ws, &q, &dq, &ddq);
+        let mut rows = Vec::with_capacity(2 * DOF);
+        let mut x_max = UNBOUNDED;
+        for j in 0..DOF {
+            let tau = limits.torque_fraction * model.effort_limits[j];
+            rows.push(Row { a: m_dq[j] - g[j], b: full[j] - g[j], lo: -tau - g[j], hi: tau - g[j] });
+            if let Some(acc) = &limits.acceleration {
+                rows.push(Row { a: dq[j], b: ddq[j], lo: -acc[j], hi: acc[j] });
+            }
+            let v = limits.velocity_fraction * model.velocity_limits[j];
+            if dq[j].abs() > 1e-12 {
+                x_max = x_max.min((v / dq[j]).powi(2));
+            }
+        }
+        grid.push(s);
+        all.push(GridLimits { rows, x_max });
+    }
+    Ok((grid, all))
+}
+
+/// TOPP-RA on `curve` for `model` from s' = `start_velocity` at s = 0 to rest at s = 1.
+pub fn topp(
+    model: &RobotModel,
+    curve: &ExecutedCurve,
+    limits: &ToppLimits,
+    start_velocity: f64,
+    ws: &mut DynamicsWorkspace,
+) -> Result<ToppProfile, ToppError> {
+    let (grid, rows) = robot_grid_limits(model, curve, limits, ws)?;
+    topp_on_grid(&grid, &rows, start_velocity)
+}
+
+/// TOPP-RA on given grid limits (any system whose limits are linear in (u, x)).
+pub fn topp_on_grid(grid: &[f64], limits: &[GridLimits], start_velocity: f64) -> Result<ToppProfile, ToppError> {
+    let n = grid.len().saturating_sub(1);
+    if n < 2 || limits.len() != grid.len() {
+        return Err(ToppError::TooFewGridPoints(n));
+    }
+    if !(start_velocity.is_finite() && start_velocity >= 0.0) {
+        return Err(ToppError::InvalidStartVelocity(start_velocity));
+    }
+    // Backward pass: K_N = {0} (rest at the goal), checked against the goal's own limits.
+    let mut k = vec![(0.0, 0.0); n + 1];
+    if x_interval(&limits[n], None).is_none() {
+        return Err(ToppError::Infeasible { s: grid[n] });
+    }
+    for i in (0..n).rev() {
+        let step = 2.0 * (grid[i + 1] - grid[i]);
+        k[i] = x_interval(&limits[i], Some((&limits[i + 1], step, k[i + 1]))).ok_or(ToppError::Infeasible { s: grid[i] })?;
+    }
+    let x0 = start_velocity * start_velocity;
+    let tolerance = 1e-9 * (1.0 + k[0].1);
+    if x0 > k[0].1 + tolerance || x0 < k[0].0 - tolerance {
+        return Err(ToppError::StartTooFast { start: start_velocity, max: k[0].1.max(0.0).sqrt() });
+    }
+    // Forward pass: the largest admissible u at each step.
+    let mut x = vec![0.0; n + 1];
+    let mut u = vec![0.0; n];
+    let mut t = vec![0.0; n + 1];
+    x[0] = x0.clamp(k[0].0, k[0].1);
+    for i in 0..n {
+        let step = 2.0 * (grid[i + 1] - grid[i]);
+        let (lo, hi) = u_interval(&limits[i], &limits[i + 1], x[i], step, k[i + 1]);
+        // Rounding can leave the interval empty by a hair: the upper end still lands in K_{i+1}.
+        let ui = if hi >= lo { hi } else { 0.5 * (lo + hi) };
+        let next = (x[i] + step * ui).clamp(k[i + 1].0, k[i + 1].1).max(0.0);
+        u[i] = (next - x[i]) / step;
+        x[i + 1] = next;
+        let speed = x[i].sqrt() + next.sqrt();
+        t[i + 1] = t[i] + if speed > 0.0 { 2.0 * (grid[i + 1] - grid[i]) / speed } else { 0.0 };
+    }
+    Ok(ToppProfile { s: grid.to_vec(), x, u, t, controllable: k })
+}
+
+/// Half-planes alpha u + beta x <= gamma of interval i: the rows of its first grid point `l`,
+/// those of the next one (`next`: its limits, the step 2 (s_{i+1} - s_i) and K_{i+1}) at
+/// x + step u, x + step u in K_{i+1}, and the box bounds.
+fn half_planes(l: &GridLimits, next: Option<(&GridLimits, f64, (f64, f64))>, out: &mut Vec<(f64, f64, f64)>) {
+    out.clear();
+    for r in &l.rows {
+        out.push((r.a, r.b, r.hi));
+        out.push((-r.a, -r.b, -r.lo));
+    }
+    if let Some((l1, step, (lo, hi))) = next {
+        for r in &l1.rows {
+            let a = r.a + r.b * step;
+            out.push((a, r.b, r.hi));
+            out.push((-a, -r.b, -r.lo));
+        }
+        out.push((step, 1.0, hi));
+        out.push((-step, -1.0, -lo));
+    }
+    out.push((1.0, 0.0, UNBOUNDED));
+    out.push((-1.0, 0.0, UNBOUNDED));
+    out.push((0.0, 1.0, l.x_max.min(UNBOUNDED)));
+    out.push((0.0, -1.0, 0.0));
+}
+
+/// The feasible u for a fixed x: [max of lower bounds, min of upper bounds].
+fn u_range(planes: &[(f64, f64, f64)], x: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for &(alpha, beta, gamma) in planes {
+        let rhs = gamma - beta * x;
+        if alpha > 1e-12 {
+            hi = hi.min(rhs / alpha);
+        } else if alpha < -1e-12 {
+            lo = lo.max(rhs / alpha);
+        } else if rhs < -1e-9 * (1.0 + gamma.abs()) {
+            return (f64::INFINITY, f64::NEG_INFINITY);
+        }
+    }
+    (lo, hi)
+}
+
+fn feasible(planes: &[(f64, f64, f64)], x: f64) -> bool {
+    let (lo, hi) = u_range(planes, x);
+    lo.is_finite() && hi.is_finite() && hi - lo >= -1e-9 * (1.0 + lo.abs().min(hi.abs()))
+}
+
+/// [min x, max x] over the feasible (u, x) of a grid point: the two-variable linear program,
+/// solved exactly by its vertices (pairwise intersections of the half-planes' lines).
+fn x_interval(l: &GridLimits, next: Option<(&GridLimits, f64, (f64, f64))>) -> Option<(f64, f64)> {
+    let mut planes = Vec::with_capacity(4 * l.rows.len() + 6);
+    half_planes(l, next, &mut planes);
+    let mut best: Option<(f64, f64)> = None;
+    let mut consider = |x: f64| {
+        if x.is_finite() && x >= -1e-12 && feasible(&planes, x) {
+            let x = x.max(0.0);
+            best = Some(best.map_or((x, x), |(a, b)| (a.min(x), b.max(x))));
+        }
+    };
+    // Vertices: where a bound on u from below meets one from above, or where an x-only line is.
+    for (i, &(a1, b1, g1)) in planes.iter().enumerate() {
+        if a1.abs() <= 1e-12 {
+            if b1.abs() > 1e-12 {
+                consider(g1 / b1);
+            }
+            continue;
+        }
+        for &(a2, b2, g2) in &planes[i + 1..] {
+            if a2.abs() <= 1e-12 || (a1 > 0.0) == (a2 > 0.0) {
+                continue;
+            }
+            // (g1 - b1 x) / a1 = (g2 - b2 x) / a2
+            let den = b1 * a2 - b2 * a1;
+            if den.abs() > 1e-15 {
+                consider((g1 * a2 - g2 * a1) / den);
+            }
+        }
+    }
+    best
+}
+
+/// The admissible u at x (the limits at the grid point and x + step u in `next`).
+fn u_interval(l: &GridLimits, l1: &GridLimits, x: f64, step: f64, next: (f64, f64)) -> (f64, f64) {
+    let mut planes = Vec::with_capacity(4 * l.rows.len() + 6);
+    half_planes(l, Some((l1, step, next)), &mut planes);
+    // The x-only rows (x bounds) are not the forward pass's to enforce: x is given.
+    planes.retain(|p| p.0.abs() > 1e-12);
+    u_range(&planes, x)
+}
