@@ -1,10 +1,15 @@
-//! `flashplan catch`: ball-catching episodes for several planners on the same throws, Table I.
+//! `flashplan catch`: ball-catching episodes for several rows (planner x latency source x
+//! timing) on the same throws, Table I.
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_experiments::catching::{episode_rng, highest_speed_at, CatchSetup, CatchTask, Episode, Outcome};
-use rand_chacha::rand_core::Rng;
+use flashplan_experiments::catching::{
+    catch_goals, catch_pose, episode_rng, summarize, CatchSetup, CatchTask, CatchTiming, Episode, Outcome,
+    PlannerSummary,
+};
+use flashplan_planning::QueryPlanner;
+use flashplan_scene::{CollisionChecker, Query, QueryFile};
 
 use crate::plan_cmd::{check_planner, make_planner};
 use crate::scene_cmd::progress_bar;
@@ -12,10 +17,22 @@ use crate::RobotArgs;
 
 #[derive(Args)]
 pub struct CatchArgs {
-    /// Comma-separated planners, all run on the same throws.
-    #[arg(long, default_value = "rrtconnect,est")]
+    /// Comma-separated planners measured live, all run on the same throws.
+    #[arg(long, default_value = "flashplan-verified,rrtconnect,est")]
     planners: String,
-    /// Episodes on the baseline throw distribution (|v_x| uniform in [5, 10] m/s).
+    /// Comma-separated timings of the catch motion, each its own rows: topp (time-optimal,
+    /// TOPP-RA) and/or uniform (the paper's torque-constrained uniform scaling).
+    #[arg(long, default_value = "topp")]
+    timing: String,
+    /// NAME=FILE: a row of planner NAME with planning latencies replayed from FILE (one value in
+    /// ms per line; line k is episode k's, cycled) instead of measured; repeatable.
+    #[arg(long)]
+    replay: Vec<String>,
+    /// Add a zero-latency row (RRT-Connect's paths with t_plan = 0): the upper bound of the
+    /// geometry and the timing.
+    #[arg(long)]
+    zero_latency: bool,
+    /// Episodes on the baseline throw distribution (|v_x| uniform in --speed).
     #[arg(long, default_value_t = 1000)]
     episodes: usize,
     #[arg(long, default_value_t = 0)]
@@ -23,16 +40,40 @@ pub struct CatchArgs {
     /// Throws per 0.25 m/s step of the |v_x| sweep (for v_x,75 and v_x,50); 0 skips the sweep.
     #[arg(long, default_value_t = 100)]
     sweep_throws: usize,
-    /// Sweep range of |v_x| (m/s).
+    /// The sweep starts here and goes on until every row's success is below 50 % or
+    /// --sweep-max (m/s).
     #[arg(long, default_value_t = 5.0)]
     sweep_min: f64,
-    #[arg(long, default_value_t = 12.0)]
+    #[arg(long, default_value_t = 20.0)]
     sweep_max: f64,
-    /// `replay:FILE`: replay planning latencies (one value in ms per line, cycled) instead of
-    /// measuring them live; labelled in the table.
+    /// Interception plane x (m); the disk centre's x follows it.
+    #[arg(long, default_value_t = 0.8)]
+    plane_x: f64,
+    /// Disk centre y,z on the plane (m).
+    #[arg(long, default_value = "0,0.40", value_parser = pair)]
+    disk_center: (f64, f64),
+    #[arg(long, default_value_t = 0.20)]
+    disk_radius: f64,
+    /// Launch x (m).
+    #[arg(long, default_value_t = 4.8)]
+    launch_x: f64,
+    /// Launch height range lo,hi (m).
+    #[arg(long, default_value = "0.8,1.4", value_parser = pair)]
+    launch_height: (f64, f64),
+    /// Launch lateral offset range lo,hi (m).
+    #[arg(long, default_value = "-0.3,0.3", value_parser = pair)]
+    launch_lateral: (f64, f64),
+    /// Baseline approach speed range lo,hi (|v_x|, m/s).
+    #[arg(long, default_value = "5,10", value_parser = pair)]
+    speed: (f64, f64),
+    /// Fraction of the torque limits the timing leaves to the feedback.
+    #[arg(long, default_value_t = 0.1)]
+    torque_margin: f64,
+    /// Also write the baseline episodes' queries (ready pose -> fastest goal, the scene) as a
+    /// query file, for the peer latency scripts (bench/peers/ompl_catch_latency.py).
     #[arg(long)]
-    latency: Option<String>,
-    /// Output directory: table1.md, table1.csv, episodes.csv, sweep.csv.
+    queries_out: Option<PathBuf>,
+    /// Output directory: table1.md, table1.csv, table1.json, episodes.csv, sweep.csv.
     #[arg(long)]
     out: PathBuf,
     #[command(flatten)]
@@ -41,161 +82,334 @@ pub struct CatchArgs {
     robot: RobotArgs,
 }
 
-fn csv_row(e: &Episode, index: usize, set: &str) -> String {
+fn pair(s: &str) -> Result<(f64, f64), String> {
+    let v: Vec<f64> =
+        s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| e.to_string())?;
+    match v[..] {
+        [a, b] if a.is_finite() && b.is_finite() => Ok((a, b)),
+        _ => Err(format!("expected two finite numbers `a,b`, got `{s}`")),
+    }
+}
+
+/// Where a row's t_plan comes from.
+enum Latency {
+    Live,
+    Replay(Vec<f64>),
+    Zero,
+}
+
+struct Row {
+    label: String,
+    planner: Box<dyn QueryPlanner>,
+    latency: Latency,
+    timing: CatchTiming,
+}
+
+impl Row {
+    fn latency_name(&self) -> &'static str {
+        match self.latency {
+            Latency::Live => "live",
+            Latency::Replay(_) => "replay",
+            Latency::Zero => "zero",
+        }
+    }
+
+    fn latency_at(&self, k: usize) -> Option<f64> {
+        match &self.latency {
+            Latency::Live => None,
+            Latency::Replay(v) => Some(v[k % v.len()]),
+            Latency::Zero => Some(0.0),
+        }
+    }
+}
+
+fn read_latencies(file: &str) -> Result<Vec<f64>, String> {
+    let text = crate::read_text(std::path::Path::new(file))?;
+    let v: Vec<f64> = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            l.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x >= 0.0)
+                .map(|ms| ms / 1000.0)
+                .ok_or(format!("{file}:{}: not a latency in ms", i + 1))
+        })
+        .collect::<Result<_, _>>()?;
+    if v.is_empty() {
+        return Err(format!("{file}: no latencies"));
+    }
+    Ok(v)
+}
+
+fn csv_row(e: &Episode, index: usize, set: &str, label: &str) -> String {
     format!(
-        "{set},{index},{},{:.3},{:?},{:.6},{:.6},{:.6},{:.6},{:.5},{:.3},{}\n",
-        e.planner, e.speed_x, e.outcome, e.t_arr, e.t_plan, e.t_control, e.t_star, e.distance, e.angle_deg, e.boxes
+        "{set},{index},{label},{},{:.3},{:.4},{:.4},{:?},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.5},{:.3},{:.5},{}\n",
+        e.timing.name(),
+        e.speed_x,
+        e.intercept[1],
+        e.intercept[2],
+        e.outcome,
+        e.t_arr,
+        e.t_plan,
+        e.t_goals,
+        e.t_control,
+        e.t_star,
+        e.goals,
+        e.distance,
+        e.angle_deg,
+        e.tracking_error,
+        e.boxes
     )
     .replace("NaN", "")
 }
 
-pub fn run(args: CatchArgs) -> Result<(), String> {
-    let planners: Vec<String> = args.planners.split(',').map(|s| s.trim().to_string()).collect();
-    for p in &planners {
-        check_planner(p)?;
+fn setup_from(args: &CatchArgs) -> Result<CatchSetup, String> {
+    let setup = CatchSetup {
+        plane_x: args.plane_x,
+        disk_center: [args.plane_x, args.disk_center.0, args.disk_center.1],
+        disk_radius: args.disk_radius,
+        launch_x: args.launch_x,
+        launch_height: args.launch_height,
+        launch_lateral: args.launch_lateral,
+        speed: args.speed,
+        torque_margin: args.torque_margin,
+        ..CatchSetup::default()
+    };
+    setup.validate()?;
+    Ok(setup)
+}
+
+fn rows(args: &CatchArgs, robot: &flashplan_robot::RobotModel) -> Result<Vec<Row>, String> {
+    let timings: Vec<CatchTiming> =
+        args.timing.split(',').map(|t| CatchTiming::parse(t.trim())).collect::<Result<_, _>>()?;
+    let mut specs: Vec<(String, String, Latency)> = Vec::new();
+    for name in args.planners.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+        check_planner(name)?;
+        specs.push((name.to_string(), name.to_string(), Latency::Live));
     }
+    for r in &args.replay {
+        let (name, file) = r.split_once('=').ok_or(format!("--replay: expected NAME=FILE, got `{r}`"))?;
+        check_planner(name)?;
+        specs.push((format!("{name} replayed"), name.to_string(), Latency::Replay(read_latencies(file)?)));
+    }
+    if args.zero_latency {
+        specs.push(("zero latency".into(), "rrtconnect".into(), Latency::Zero));
+    }
+    if specs.is_empty() {
+        return Err("no rows: give --planners, --replay or --zero-latency".into());
+    }
+    let mut out = Vec::new();
+    for (label, name, latency) in specs {
+        for &timing in &timings {
+            let latency = match &latency {
+                Latency::Live => Latency::Live,
+                Latency::Replay(v) => Latency::Replay(v.clone()),
+                Latency::Zero => Latency::Zero,
+            };
+            let label = if timings.len() > 1 || timing != CatchTiming::Topp {
+                format!("{label} / {}", timing.name())
+            } else {
+                label.clone()
+            };
+            out.push(Row { label, planner: make_planner(&name, &args.learned, robot)?, latency, timing });
+        }
+    }
+    Ok(out)
+}
+
+pub fn run(args: CatchArgs) -> Result<(), String> {
     if args.episodes == 0 {
         return Err("--episodes must be at least 1".into());
     }
     if !(args.sweep_min > 0.0 && args.sweep_max >= args.sweep_min) {
         return Err("--sweep-min must be > 0 and <= --sweep-max".into());
     }
-    let replay: Option<Vec<f64>> = match &args.latency {
-        None => None,
-        Some(spec) => {
-            let file = spec.strip_prefix("replay:").ok_or("--latency must be replay:FILE")?;
-            let text = crate::read_text(std::path::Path::new(file))?;
-            let v: Vec<f64> = text
-                .lines()
-                .filter(|l| !l.trim().is_empty())
-                .enumerate()
-                .map(|(i, l)| {
-                    l.trim()
-                        .parse::<f64>()
-                        .ok()
-                        .filter(|x| x.is_finite() && *x >= 0.0)
-                        .ok_or(format!("{file}:{}: not a latency in ms", i + 1))
-                })
-                .collect::<Result<_, _>>()?;
-            if v.is_empty() {
-                return Err(format!("{file}: no latencies"));
-            }
-            Some(v.into_iter().map(|ms| ms / 1000.0).collect())
-        }
-    };
+    let setup = setup_from(&args)?;
     let robot = args.robot.load()?;
-    let setup = CatchSetup::default();
-    let task = CatchTask::new(robot.clone(), setup).ok_or("no catch-ready configuration (IK failed)")?;
-    let q_ready = task.q_ready;
+    let mut rows = rows(&args, &robot)?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
-    let latency_at = |k: usize| replay.as_ref().map(|v| v[k % v.len()]);
-    let mut objects = planners.iter().map(|n| make_planner(n, &args.learned, &robot)).collect::<Result<Vec<_>, _>>()?;
+    eprintln!("choosing the catch-ready configuration (SPEC 6)...");
+    let task =
+        CatchTask::new(robot.clone(), setup).ok_or("no catch-ready configuration (IK failed at the disk centre)")?;
+    let ready = &task.ready;
+    let ready_line = format!(
+        "Catch-ready configuration q = [{}]: of {} collision-free IK solutions of the disk-centre catch pose, the one with the lowest p90 time to the fastest IK solution of {} catch poses over the disk ({} reachable): p90 {:.3} s, median {:.3} s, max {:.3} s (uniform scaling of the straight line).",
+        task.q_ready.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(", "),
+        ready.candidates,
+        ready.sample_poses,
+        ready.reachable_poses,
+        ready.p90_s,
+        ready.median_s,
+        ready.max_s
+    );
+    eprintln!("{ready_line}");
 
     let mut episodes_csv = String::from(
-        "set,index,planner,speed_x,outcome,t_arr_s,t_plan_s,t_control_s,t_star_s,distance_m,angle_deg,boxes\n",
+        "set,index,row,timing,speed_x,intercept_y,intercept_z,outcome,t_arr_s,t_plan_s,t_goals_s,t_control_s,t_star_s,goals,distance_m,angle_deg,tracking_error_rad,boxes\n",
     );
-    let mut baseline: Vec<Vec<Episode>> = vec![Vec::new(); planners.len()];
+    let mut baseline: Vec<Vec<Episode>> = vec![Vec::new(); rows.len()];
+    let mut queries = Vec::new();
     let bar = progress_bar(args.episodes as u64, "catch");
     for k in 0..args.episodes {
         let mut rng = episode_rng(args.seed, k as u64);
-        let speed = 5.0 + 5.0 * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64);
-        let throw = setup.throw(speed, &mut rng);
-        let scene = setup.scene(&robot, &throw, &q_ready, &mut rng);
-        for (p, planner) in objects.iter_mut().enumerate() {
-            let e = task.episode(&throw, &scene, planner.as_mut(), k as u64, latency_at(k));
-            episodes_csv.push_str(&csv_row(&e, k, "baseline"));
+        let throw = setup.baseline_throw(&mut rng);
+        let scene = setup.scene(&robot, &throw, &task.q_ready, &mut rng);
+        if args.queries_out.is_some() {
+            let checker = CollisionChecker::new(&robot, &scene).map_err(|e| e.to_string())?;
+            if let Some(goal) = catch_goals(&task, &catch_pose(&setup, &throw), &checker).first() {
+                queries.push(Query { id: k as u64, boxes: scene.boxes.clone(), q_init: task.q_ready, q_goal: *goal });
+            }
+        }
+        for (p, row) in rows.iter_mut().enumerate() {
+            let latency = row.latency_at(k);
+            let e = task.episode(&throw, &scene, row.planner.as_mut(), row.timing, k as u64, latency);
+            episodes_csv.push_str(&csv_row(&e, k, "baseline", &row.label));
             baseline[p].push(e);
         }
         bar.inc(1);
     }
     bar.finish_and_clear();
+    if let Some(path) = &args.queries_out {
+        let file = QueryFile {
+            name: format!("catch-seed{}", args.seed),
+            seed: args.seed,
+            robot: "panda".into(),
+            floor_z: robot.default_floor_z,
+            joint_limits: (0..7).map(|i| [robot.lower_limits()[i], robot.upper_limits()[i]]).collect(),
+            queries,
+        };
+        file.write(path).map_err(|e| e.to_string())?;
+    }
 
-    let steps = ((args.sweep_max - args.sweep_min) / 0.25).round() as usize + 1;
-    let mut sweep: Vec<Vec<(f64, f64)>> = vec![Vec::new(); planners.len()];
-    let mut sweep_csv = String::from("planner,speed_x,throws,caught,success_rate\n");
+    let mut sweep: Vec<Vec<(f64, f64)>> = vec![Vec::new(); rows.len()];
+    let mut sweep_csv = String::from("row,speed_x,throws,caught,success_rate\n");
     if args.sweep_throws > 0 {
-        let bar = progress_bar((steps * args.sweep_throws) as u64, "sweep");
-        for step in 0..steps {
+        let max_steps = ((args.sweep_max - args.sweep_min) / 0.25).round() as usize + 1;
+        let bar = progress_bar((max_steps * args.sweep_throws) as u64, "sweep");
+        for step in 0..max_steps {
             let speed = args.sweep_min + 0.25 * step as f64;
-            let mut caught = vec![0usize; planners.len()];
-            let mut valid = vec![0usize; planners.len()];
+            let mut caught = vec![0usize; rows.len()];
+            let mut valid = vec![0usize; rows.len()];
             for t in 0..args.sweep_throws {
                 let index = (1_000_000 + step * args.sweep_throws + t) as u64;
                 let mut rng = episode_rng(args.seed, index);
                 let throw = setup.throw(speed, &mut rng);
-                let scene = setup.scene(&robot, &throw, &q_ready, &mut rng);
-                for (p, planner) in objects.iter_mut().enumerate() {
-                    let e = task.episode(&throw, &scene, planner.as_mut(), index, latency_at(t));
+                let scene = setup.scene(&robot, &throw, &task.q_ready, &mut rng);
+                for (p, row) in rows.iter_mut().enumerate() {
+                    let latency = row.latency_at(t);
+                    let e = task.episode(&throw, &scene, row.planner.as_mut(), row.timing, index, latency);
                     if e.outcome != Outcome::NoIkSolution {
                         valid[p] += 1;
                         caught[p] += (e.outcome == Outcome::Caught) as usize;
                     }
-                    episodes_csv.push_str(&csv_row(&e, index as usize, "sweep"));
+                    episodes_csv.push_str(&csv_row(&e, index as usize, "sweep", &row.label));
                 }
                 bar.inc(1);
             }
-            for p in 0..planners.len() {
+            let mut any_above = false;
+            for (p, row) in rows.iter().enumerate() {
                 let rate = if valid[p] > 0 { caught[p] as f64 / valid[p] as f64 } else { 0.0 };
+                any_above |= rate >= 0.5;
                 sweep[p].push((speed, rate));
-                let _ = writeln!(sweep_csv, "{},{speed:.2},{},{},{rate:.4}", planners[p], valid[p], caught[p]);
+                let _ = writeln!(sweep_csv, "{},{speed:.2},{},{},{rate:.4}", row.label, valid[p], caught[p]);
+            }
+            if !any_above {
+                break;
             }
         }
         bar.finish_and_clear();
     }
 
-    let label = if replay.is_some() { " (replayed latency)" } else { "" };
-    let mut md = format!(
-        "# Table I: ball catching\n\n{} episodes on |v_x| ~ U[5, 10] m/s, seed {}, end effector {}, limits {}{label}.\n\
-         Success rate over episodes with an IK solution (those without are listed apart).\n\n\
-         | planner | episodes | success_rate | avg_t_control_ms | avg_t_plan_ms | vx75 | vx50 | no IK |\n|---|---|---|---|---|---|---|---|\n",
-        args.episodes, args.seed, robot.end_effector, robot.limit_profile
+    let summaries: Vec<PlannerSummary> = rows
+        .iter()
+        .enumerate()
+        .map(|(p, row)| summarize(&row.label, row.latency_name(), &baseline[p], &sweep[p]))
+        .collect();
+    let md = table_markdown(&args, &setup, &robot, &ready_line, &summaries);
+    let mut csv = String::from(
+        "planner,timing,latency,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,p99_t_plan_ms,median_t_star_s,median_tracking_error_rad,vx75,vx50,no_ik\n",
     );
-    let mut csv =
-        String::from("planner,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,vx75,vx50,no_ik,latency\n");
-    for (p, name) in planners.iter().enumerate() {
-        let eps = &baseline[p];
-        let with_ik: Vec<&Episode> = eps.iter().filter(|e| e.outcome != Outcome::NoIkSolution).collect();
-        let caught = with_ik.iter().filter(|e| e.outcome == Outcome::Caught).count();
-        let planned: Vec<&&Episode> = with_ik.iter().filter(|e| e.t_plan.is_finite()).collect();
-        let avg = |f: &dyn Fn(&Episode) -> f64| {
-            if planned.is_empty() {
-                f64::NAN
-            } else {
-                planned.iter().map(|e| f(e)).sum::<f64>() / planned.len() as f64
-            }
-        };
-        let sr = if with_ik.is_empty() { 0.0 } else { caught as f64 / with_ik.len() as f64 };
-        let (tc, tp) = (avg(&|e| e.t_control * 1e3), avg(&|e| e.t_plan * 1e3));
-        let v75 = highest_speed_at(&sweep[p], 0.75);
-        let v50 = highest_speed_at(&sweep[p], 0.5);
-        let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
-        let no_ik = eps.len() - with_ik.len();
-        let name_l = format!("{name}{label}");
-        let _ = writeln!(
-            md,
-            "| {name_l} | {} | {:.1} % | {tc:.1} | {tp:.2} | {} | {} | {no_ik} |",
-            eps.len(),
-            100.0 * sr,
-            fmt(v75),
-            fmt(v50)
-        );
+    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+    for s in &summaries {
         let _ = writeln!(
             csv,
-            "{name},{},{sr:.4},{tc:.2},{tp:.3},{},{},{no_ik},{}",
-            eps.len(),
-            fmt(v75),
-            fmt(v50),
-            if replay.is_some() { "replay" } else { "live" }
+            "{},{},{},{},{:.4},{:.2},{:.3},{:.3},{:.4},{:.5},{},{},{}",
+            s.planner,
+            s.timing.name(),
+            s.latency,
+            s.episodes,
+            s.success_rate,
+            s.avg_t_control_ms,
+            s.avg_t_plan_ms,
+            s.p99_t_plan_ms,
+            s.median_t_star_s,
+            s.median_tracking_error_rad,
+            fmt(s.vx75),
+            fmt(s.vx50),
+            s.no_ik
         );
     }
-    md.push_str("\nFailure reasons per episode: episodes.csv (outcome column). Sweep: sweep.csv.\n");
+    let json =
+        serde_json::to_string_pretty(&serde_json::json!({"ready_pose": ready, "rows": summaries})).expect("json");
     let write = |name: &str, text: &str| {
         std::fs::write(args.out.join(name), text).map_err(|e| format!("cannot write {name}: {e}"))
     };
     write("table1.md", &md)?;
     write("table1.csv", &csv)?;
+    write("table1.json", &json)?;
     write("episodes.csv", &episodes_csv)?;
     write("sweep.csv", &sweep_csv)?;
     print!("{md}");
     Ok(())
+}
+
+fn table_markdown(
+    args: &CatchArgs,
+    setup: &CatchSetup,
+    robot: &flashplan_robot::RobotModel,
+    ready_line: &str,
+    summaries: &[PlannerSummary],
+) -> String {
+    let mut md = format!(
+        "# Table I: ball catching\n\n{} episodes on |v_x| ~ U[{}, {}] m/s, seed {}, end effector {}, limits {}; \
+         plane x = {} m, disk radius {} m around (y, z) = ({}, {}) m, launch x = {} m; torque margin {}.\n\
+         Success rate over episodes with an IK solution (those without are counted apart). t_plan covers IK, the \
+         goal ranking, planning and the time parametrization.\n\n{ready_line}\n\n\
+         | row | episodes | success_rate | avg_t_control_ms | avg_t_plan_ms | p99_t_plan_ms | median T* (s) | vx75 | vx50 | no IK |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+        args.episodes,
+        setup.speed.0,
+        setup.speed.1,
+        args.seed,
+        robot.end_effector,
+        robot.limit_profile,
+        setup.plane_x,
+        setup.disk_radius,
+        setup.disk_center[1],
+        setup.disk_center[2],
+        setup.launch_x,
+        setup.torque_margin
+    );
+    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+    for s in summaries {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.1} % | {:.1} | {:.2} | {:.2} | {:.3} | {} | {} | {} |",
+            s.planner,
+            s.episodes,
+            100.0 * s.success_rate,
+            s.avg_t_control_ms,
+            s.avg_t_plan_ms,
+            s.p99_t_plan_ms,
+            s.median_t_star_s,
+            fmt(s.vx75),
+            fmt(s.vx50),
+            s.no_ik
+        );
+    }
+    md.push_str("\nFailure reasons per episode: episodes.csv (outcome column). Sweep: sweep.csv.\n");
+    md
 }

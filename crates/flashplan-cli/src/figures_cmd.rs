@@ -4,16 +4,14 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 use flashplan_control::timing::{TimingSamples, DEFAULT_SAMPLES};
-use flashplan_experiments::catching::{catch_rotation, CatchSetup, CatchTask};
+use flashplan_experiments::catching::{catch_goals, catch_pose, CatchSetup, CatchTask, Throw};
 use flashplan_planning::path::{certify_executed_curve, ExecutedCurve};
 use flashplan_planning::{PlanRequest, Termination};
 use flashplan_robot::dynamics::DynamicsWorkspace;
-use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
-use flashplan_robot::{JointVector, Pose};
+use flashplan_robot::JointVector;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 use flashplan_sim::Ball;
-use nalgebra::Vector3;
 
 use crate::plan_cmd::make_planner;
 use crate::plot::{heat_map, line_panels, path_projections, Panel};
@@ -92,15 +90,13 @@ fn mkdir(p: &Path) -> Result<(), String> {
     std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))
 }
 
-/// The catch goal for an intercept point, with the ball thrown at `speed` from the launch
+/// The catch goal (the fastest IK solution) for an intercept point, with the ball thrown at `speed` from the launch
 /// point straight in front of it at 1.1 m.
 fn catch_goal(task: &CatchTask, checker: &CollisionChecker, intercept: [f64; 3], speed: f64) -> Option<JointVector> {
     let launch = [task.setup.launch_x, intercept[1], 1.1];
     let (v0, t) = Ball::launch_velocity(launch, intercept, -speed, task.setup.gravity)?;
-    let (_, v) = Ball::new(launch, v0).state(t);
-    let target = Pose { rotation: catch_rotation(v, -Vector3::z()), position: Vector3::from(intercept) };
-    let opts = IkOptions { free_roll: true, solutions: 8, ..IkOptions::default() };
-    solve_ik(&task.robot, &target, &task.q_ready, &opts, |q| checker.is_valid(q)).ok()?.ok().map(|s| s[0].q)
+    let throw = Throw { launch, velocity: v0, intercept, speed_x: speed, flight_time: t };
+    catch_goals(task, &catch_pose(&task.setup, &throw), checker).first().copied()
 }
 
 fn trajectory(args: &FigureArgs) -> Result<(), String> {

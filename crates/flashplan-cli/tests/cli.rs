@@ -578,12 +578,42 @@ fn timing_and_catch_commands() {
         assert!(["torque", "velocity"].contains(&p["binding"].as_str().unwrap()));
     }
     assert_clear_error(&flashplan(&["timing", "--results", results.to_str().unwrap(), "--alpha", "0"]), &["alpha"]);
+    // TOPP: never slower than the uniform scaling, with the sampled trajectories written.
+    let traj = tmp("timing_traj.json");
+    let out = flashplan(&[
+        "timing",
+        "--results",
+        results.to_str().unwrap(),
+        "--end-effector",
+        "hand",
+        "--method",
+        "topp",
+        "--trajectory-out",
+        traj.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let t: Value = serde_json::from_slice(&out.stdout).unwrap();
+    for p in t["paths"].as_array().unwrap() {
+        let (topp, uniform) = (p["t_topp"].as_f64().unwrap(), p["t_star"].as_f64().unwrap());
+        assert!(topp > 0.0 && topp <= uniform * (1.0 + 1e-9), "{topp} vs {uniform}");
+    }
+    let tr: Value = serde_json::from_str(&std::fs::read_to_string(&traj).unwrap()).unwrap();
+    let first = &tr["trajectories"][0];
+    let t_samples = first["t"].as_array().unwrap();
+    assert!(t_samples.len() >= 100 && first["qdd"].as_array().unwrap().len() == t_samples.len());
+    assert!((t_samples.last().unwrap().as_f64().unwrap() - first["duration_s"].as_f64().unwrap()).abs() < 1e-9);
+    assert_clear_error(
+        &flashplan(&["timing", "--results", results.to_str().unwrap(), "--method", "fastest"]),
+        &["uniform or topp"],
+    );
 
     let dir = tmp("catch_out");
     let out = flashplan(&[
         "catch",
         "--planners",
         "rrtconnect,prm",
+        "--timing",
+        "topp,uniform",
         "--episodes",
         "4",
         "--sweep-throws",
@@ -597,32 +627,59 @@ fn timing_and_catch_commands() {
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let table = std::fs::read_to_string(dir.join("table1.csv")).unwrap();
-    assert!(table.starts_with("planner,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,vx75,vx50"));
-    assert_eq!(table.lines().count(), 3);
+    assert!(table.starts_with("planner,timing,latency,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms"));
+    assert_eq!(table.lines().count(), 5, "two planners x two timings");
     let episodes = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();
-    assert_eq!(episodes.lines().count(), 1 + 2 * 4 + 2 * 2 * 2);
-    assert!(std::fs::read_to_string(dir.join("table1.md")).unwrap().contains("| rrtconnect |"));
+    // Each sweep step's throws run for every row; the sweep stops early when all rows fall below 50 %.
+    let sweep_rows = episodes.lines().filter(|l| l.starts_with("sweep,")).count();
+    assert_eq!(episodes.lines().filter(|l| l.starts_with("baseline,")).count(), 4 * 4);
+    assert!(sweep_rows == 2 * 4 || sweep_rows == 2 * 2 * 4, "{sweep_rows}");
+    let md = std::fs::read_to_string(dir.join("table1.md")).unwrap();
+    assert!(md.contains("| rrtconnect / topp |") && md.contains("| prm / uniform |"));
+    assert!(md.contains("Catch-ready configuration q = ["));
     let lat = write("latency.txt", "1.5\n300\n");
+    let queries = tmp("catch_queries.json");
     let out = flashplan(&[
         "catch",
         "--planners",
-        "rrtconnect",
+        "",
+        "--replay",
+        &format!("rrtconnect={lat}"),
+        "--zero-latency",
         "--episodes",
         "2",
         "--sweep-throws",
         "0",
-        "--latency",
-        &format!("replay:{lat}"),
+        "--queries-out",
+        queries.to_str().unwrap(),
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(out.status.success());
-    assert!(std::fs::read_to_string(dir.join("table1.md")).unwrap().contains("replayed latency"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("table1.csv")).unwrap();
+    assert!(csv.contains("rrtconnect replayed,topp,replay,2,") && csv.contains("zero latency,topp,zero,2,"), "{csv}");
+    let episodes = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();
+    // Episode 1 replays 300 ms: more than most flights leave.
+    assert!(episodes.lines().any(|l| l.contains("rrtconnect replayed") && l.contains(",0.300000,")), "{episodes}");
+    let q = flashplan_scene::QueryFile::from_path(&queries).unwrap();
+    assert!(!q.queries.is_empty() && q.queries.len() <= 2);
     assert_clear_error(
         &flashplan(&["catch", "--planners", "nope", "--out", dir.to_str().unwrap()]),
         &["unknown planner"],
     );
-    assert_clear_error(&flashplan(&["catch", "--latency", "live", "--out", dir.to_str().unwrap()]), &["replay:FILE"]);
+    assert_clear_error(
+        &flashplan(&["catch", "--replay", "rrtconnect", "--out", dir.to_str().unwrap()]),
+        &["NAME=FILE"],
+    );
+    assert_clear_error(&flashplan(&["catch", "--timing", "fast", "--out", dir.to_str().unwrap()]), &["unknown timing"]);
+    assert_clear_error(
+        &flashplan(&["catch", "--launch-x", "0.5", "--out", dir.to_str().unwrap()]),
+        &["in front of the plane"],
+    );
+    assert_clear_error(
+        &flashplan(&["catch", "--speed", "10", "--out", dir.to_str().unwrap()]),
+        &["two finite numbers"],
+    );
 }
 
 #[test]

@@ -200,12 +200,14 @@ pub fn topp_on_grid(grid: &[f64], limits: &[GridLimits], start_velocity: f64) ->
     }
     // Backward pass: K_N = {0} (rest at the goal), checked against the goal's own limits.
     let mut k = vec![(0.0, 0.0); n + 1];
-    if x_interval(&limits[n], None).is_none() {
+    let mut planes = Vec::with_capacity(4 * limits[0].rows.len() + 6);
+    if x_interval(&limits[n], None, &mut planes).is_none() {
         return Err(ToppError::Infeasible { s: grid[n] });
     }
     for i in (0..n).rev() {
         let step = 2.0 * (grid[i + 1] - grid[i]);
-        k[i] = x_interval(&limits[i], Some((&limits[i + 1], step, k[i + 1]))).ok_or(ToppError::Infeasible { s: grid[i] })?;
+        k[i] = x_interval(&limits[i], Some((&limits[i + 1], step, k[i + 1])), &mut planes)
+            .ok_or(ToppError::Infeasible { s: grid[i] })?;
     }
     let x0 = start_velocity * start_velocity;
     let tolerance = 1e-9 * (1.0 + k[0].1);
@@ -219,7 +221,7 @@ pub fn topp_on_grid(grid: &[f64], limits: &[GridLimits], start_velocity: f64) ->
     x[0] = x0.clamp(k[0].0, k[0].1);
     for i in 0..n {
         let step = 2.0 * (grid[i + 1] - grid[i]);
-        let (lo, hi) = u_interval(&limits[i], &limits[i + 1], x[i], step, k[i + 1]);
+        let (lo, hi) = u_interval(&limits[i], &limits[i + 1], x[i], step, k[i + 1], &mut planes);
         // Rounding can leave the interval empty by a hair: the upper end still lands in K_{i+1}.
         let ui = if hi >= lo { hi } else { 0.5 * (lo + hi) };
         let next = (x[i] + step * ui).clamp(k[i + 1].0, k[i + 1].1).max(0.0);
@@ -271,14 +273,85 @@ fn u_range(planes: &[(f64, f64, f64)], x: f64) -> (f64, f64) {
     (lo, hi)
 }
 
-fn feasible(planes: &[(f64, f64, f64)], x: f64) -> bool {
-    let (lo, hi) = u_range(planes, x);
-    lo.is_finite() && hi.is_finite() && hi - lo >= -1e-9 * (1.0 + lo.abs().min(hi.abs()))
+/// [min x, max x] over the feasible (u, x) of an interval: a two-variable linear program.
+/// For a fixed x the feasible u form [L(x), U(x)] (L the largest lower bound, U the smallest
+/// upper one), so h(x) = U(x) - L(x) is concave and piecewise linear and the feasible x are the
+/// interval where h >= 0 within the x-only bounds. From either end of those bounds a Newton
+/// step on h (through a supergradient) never overshoots its root and lands on it after a few
+/// pieces; [`x_interval_by_vertices`] (every vertex, ~30x slower) is the test's reference.
+fn x_interval(
+    l: &GridLimits,
+    next: Option<(&GridLimits, f64, (f64, f64))>,
+    planes: &mut Vec<(f64, f64, f64)>,
+) -> Option<(f64, f64)> {
+    half_planes(l, next, planes);
+    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+    for &(alpha, beta, gamma) in planes.iter() {
+        if alpha.abs() > 1e-12 {
+            continue;
+        }
+        if beta > 1e-12 {
+            hi = hi.min(gamma / beta);
+        } else if beta < -1e-12 {
+            lo = lo.max(gamma / beta);
+        } else if gamma < -1e-9 {
+            return None;
+        }
+    }
+    if lo > hi + 1e-12 {
+        return None;
+    }
+    let x_max = root_from(planes, hi, lo, -1.0)?;
+    let x_min = root_from(planes, lo, x_max, 1.0)?;
+    Some((x_min, x_max))
 }
 
-/// [min x, max x] over the feasible (u, x) of a grid point: the two-variable linear program,
-/// solved exactly by its vertices (pairwise intersections of the half-planes' lines).
-fn x_interval(l: &GridLimits, next: Option<(&GridLimits, f64, (f64, f64))>) -> Option<(f64, f64)> {
+/// h(x) = U(x) - L(x) and a supergradient of it at x.
+fn h_and_slope(planes: &[(f64, f64, f64)], x: f64) -> (f64, f64) {
+    let (mut u, mut su, mut l, mut sl) = (f64::INFINITY, 0.0, f64::NEG_INFINITY, 0.0);
+    for &(alpha, beta, gamma) in planes {
+        if alpha.abs() <= 1e-12 {
+            continue;
+        }
+        let v = (gamma - beta * x) / alpha;
+        if alpha > 0.0 && v < u {
+            (u, su) = (v, -beta / alpha);
+        } else if alpha < 0.0 && v > l {
+            (l, sl) = (v, -beta / alpha);
+        }
+    }
+    (u - l, su - sl)
+}
+
+/// Starting at `x` and moving in `direction` (-1: down, +1: up) no further than `limit`, the
+/// first x with h(x) >= 0; None when h stays negative.
+fn root_from(planes: &[(f64, f64, f64)], mut x: f64, limit: f64, direction: f64) -> Option<f64> {
+    for _ in 0..64 {
+        let (h, slope) = h_and_slope(planes, x);
+        let tolerance = 1e-9 * (1.0 + x.abs());
+        if h >= -tolerance {
+            return Some(x.max(0.0));
+        }
+        // Moving in `direction` must raise h: the slope must point back towards the root.
+        if slope * direction <= 0.0 {
+            return None;
+        }
+        let next = x - h / slope;
+        if (next - limit) * direction > tolerance {
+            return None;
+        }
+        if (next - x).abs() <= 1e-15 * (1.0 + x.abs()) {
+            return None;
+        }
+        x = next;
+    }
+    None
+}
+
+/// The same linear program solved at every vertex (pairwise intersections of a lower and an
+/// upper bound on u, and the x-only bounds): the reference [`x_interval`] is tested against.
+#[cfg(test)]
+fn x_interval_by_vertices(l: &GridLimits, next: Option<(&GridLimits, f64, (f64, f64))>) -> Option<(f64, f64)> {
     let mut planes = Vec::with_capacity(4 * l.rows.len() + 6);
     half_planes(l, next, &mut planes);
     let mut best: Option<(f64, f64)> = None;
@@ -288,7 +361,6 @@ fn x_interval(l: &GridLimits, next: Option<(&GridLimits, f64, (f64, f64))>) -> O
             best = Some(best.map_or((x, x), |(a, b)| (a.min(x), b.max(x))));
         }
     };
-    // Vertices: where a bound on u from below meets one from above, or where an x-only line is.
     for (i, &(a1, b1, g1)) in planes.iter().enumerate() {
         if a1.abs() <= 1e-12 {
             if b1.abs() > 1e-12 {
@@ -310,11 +382,58 @@ fn x_interval(l: &GridLimits, next: Option<(&GridLimits, f64, (f64, f64))>) -> O
     best
 }
 
+#[cfg(test)]
+fn feasible(planes: &[(f64, f64, f64)], x: f64) -> bool {
+    let (lo, hi) = u_range(planes, x);
+    lo.is_finite() && hi.is_finite() && hi - lo >= -1e-9 * (1.0 + lo.abs().min(hi.abs()))
+}
+
 /// The admissible u at x (the limits at the grid point and x + step u in `next`).
-fn u_interval(l: &GridLimits, l1: &GridLimits, x: f64, step: f64, next: (f64, f64)) -> (f64, f64) {
-    let mut planes = Vec::with_capacity(4 * l.rows.len() + 6);
-    half_planes(l, Some((l1, step, next)), &mut planes);
+fn u_interval(
+    l: &GridLimits,
+    l1: &GridLimits,
+    x: f64,
+    step: f64,
+    next: (f64, f64),
+    planes: &mut Vec<(f64, f64, f64)>,
+) -> (f64, f64) {
+    half_planes(l, Some((l1, step, next)), planes);
     // The x-only rows (x bounds) are not the forward pass's to enforce: x is given.
     planes.retain(|p| p.0.abs() > 1e-12);
-    u_range(&planes, x)
+    u_range(planes, x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_chacha::rand_core::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn newton_solution_of_the_linear_program_equals_the_vertex_solution() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut r = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+        let (mut both, mut neither) = (0, 0);
+        for case in 0..3000 {
+            let row = |r: &mut dyn FnMut() -> f64| {
+                // Rows hold the origin; the next set may not be reachable from it.
+                Row { a: 3.0 * r(), b: 3.0 * r(), lo: -0.2 - 2.0 * r().abs(), hi: 0.2 + 2.0 * r().abs() }
+            };
+            let l = GridLimits { rows: (0..4).map(|_| row(&mut r)).collect(), x_max: 1.0 + 5.0 * r().abs() };
+            let l1 = GridLimits { rows: (0..4).map(|_| row(&mut r)).collect(), x_max: 1.0 + 5.0 * r().abs() };
+            let k_lo = (2.0 * r()).max(0.0);
+            let next = (&l1, 0.02 + 0.1 * r().abs(), (k_lo, k_lo + 3.0 * r().abs()));
+            let fast = x_interval(&l, Some(next), &mut Vec::new());
+            let slow = x_interval_by_vertices(&l, Some(next));
+            match (fast, slow) {
+                (Some(a), Some(b)) => {
+                    both += 1;
+                    assert!((a.0 - b.0).abs() < 1e-7 && (a.1 - b.1).abs() < 1e-7, "case {case}: {a:?} vs {b:?}");
+                }
+                (None, None) => neither += 1,
+                _ => panic!("case {case}: {fast:?} vs {slow:?}"),
+            }
+        }
+        assert!(both > 300 && neither > 300, "both {both}, neither {neither}");
+    }
 }

@@ -115,7 +115,8 @@ fn two_joint_path_matches_brute_force() {
 fn robot_profile_respects_every_limit_and_beats_uniform_scaling() {
     let m = model();
     let mut ws = DynamicsWorkspace::default();
-    for (kind, path) in [(CurveKind::Spline, vec![A, C, B]), (CurveKind::Polyline, vec![A, B]), (CurveKind::Spline, vec![A, B])]
+    for (kind, path) in
+        [(CurveKind::Spline, vec![A, C, B]), (CurveKind::Polyline, vec![A, B]), (CurveKind::Spline, vec![A, B])]
     {
         let curve = ExecutedCurve::through(kind, &path).unwrap();
         let limits = ToppLimits { acceleration: Some([12.0; 7]), ..ToppLimits::default() };
@@ -130,7 +131,12 @@ fn robot_profile_respects_every_limit_and_beats_uniform_scaling() {
             let qdd: JointVector = std::array::from_fn(|j| dq[j] * sdd + ddq[j] * sd * sd);
             let tau = rnea(&m, &mut ws, &q, &qd, &qdd);
             for j in 0..7 {
-                assert!(tau[j].abs() <= m.effort_limits[j] * (1.0 + 1e-6), "{kind:?} s {} joint {j}: tau {}", profile.s[i], tau[j]);
+                assert!(
+                    tau[j].abs() <= m.effort_limits[j] * (1.0 + 1e-6),
+                    "{kind:?} s {} joint {j}: tau {}",
+                    profile.s[i],
+                    tau[j]
+                );
                 assert!(qd[j].abs() <= m.velocity_limits[j] * (1.0 + 1e-6));
                 assert!(qdd[j].abs() <= 12.0 * (1.0 + 1e-6));
             }

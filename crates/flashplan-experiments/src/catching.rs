@@ -1,18 +1,24 @@
-//! Ball catching (SPEC 6). A throw starts 4 m in front of the interception plane x = 0.5 m and
-//! crosses it at an intercept point on the disk of radius 0.25 m around (0.5, 0, 0.55); the
-//! robot learns the ball's state 100 ms after launch, computes the catch pose (catcher centre at
-//! the intercept point, flange z axis against the ball's velocity there), solves IK for q_goal,
-//! plans from the catch-ready configuration with any planner (t_plan measured live), time-scales
-//! the executed curve, and executes it in the simulator from t_plan on. Success: the plan
-//! exists, the robot never collides, and when the ball reaches the plane the catcher centre is
-//! within 5 cm of it and the flange z axis within 20 degrees of the reversed ball velocity.
+//! Ball catching (SPEC 6, version 2). A throw starts 4 m in front of the interception plane
+//! x = 0.8 m and crosses it at an intercept point on the disk of radius 0.20 m around
+//! (0.8, 0, 0.40); the robot learns the ball's state 100 ms after launch. Then, all of it
+//! counted in t_plan and measured live: the catch pose (catcher centre at the intercept point,
+//! flange z axis against the ball's velocity there, roll free), up to [`CATCH_IK_SOLUTIONS`]
+//! collision-free IK solutions warm-started from the ready pose's table of solutions over the
+//! disk, the goals ranked by their time-scaled straight line, planning to the goal set with any
+//! planner, and the time parametrization of the executed curve (TOPP-RA by default, or the
+//! paper's uniform scaling). The trajectory runs in the simulator from t_plan on under
+//! computed-torque control. Success: the plan exists, the robot never collides, and when the
+//! ball reaches the plane the catcher centre is within 5 cm of it and the flange z axis within
+//! 20 degrees of the reversed ball velocity.
 use std::time::Instant;
 
-use flashplan_control::timing::time_scale;
+use flashplan_control::timing::{time_scale, TimingSamples};
+use flashplan_control::topp::{topp, ToppLimits, ToppProfile};
 use flashplan_control::{ControlMode, Controller, Gains};
+use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::{PlanRequest, QueryPlanner, Termination};
 use flashplan_robot::dynamics::DynamicsWorkspace;
-use flashplan_robot::ik::{solve_ik, IkOptions};
+use flashplan_robot::ik::{solve_ik_seeded, IkOptions};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::{JointVector, Pose, RobotModel};
 use flashplan_scene::{AlignedBox, CollisionChecker, RandomBoxesV1, Scene};
@@ -22,10 +28,55 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-/// Distinct IK solutions computed per catch pose (the nearest to the ready pose is used).
-pub const CATCH_IK_SOLUTIONS: usize = 8;
+/// Distinct IK solutions sought per catch pose; the fastest reachable one is the goal.
+pub const CATCH_IK_SOLUTIONS: usize = 16;
 
-/// Geometry and timing of the catching task (SPEC 6 values by default).
+/// Solutions closer than this (max-norm, rad) count as one goal.
+pub const DISTINCT_GOAL_RAD: f64 = 0.05;
+
+/// Samples of the straight-line time scaling that ranks the goals (the closed form of
+/// [`TimingSamples::solve`]; 24 samples rank like 200 and cost an eighth).
+pub const RANKING_SAMPLES: usize = 24;
+
+/// A catch pose with no exact IK solution is taken within this distance (m) and angle (rad) of
+/// the catcher axis: 1/5 of the success test's 5 cm and 1/7 of its 20 degrees.
+pub const GOAL_POSITION_TOLERANCE: f64 = 0.01;
+pub const GOAL_ANGLE_TOLERANCE: f64 = 0.05;
+
+/// Solutions per sample pose kept in the ready pose's table (the fastest from it).
+pub const TABLE_SOLUTIONS: usize = 8;
+
+/// Sample poses nearest the catch pose whose table solutions warm-start the catch IK.
+pub const WARM_START_POSES: usize = 3;
+
+/// How the catch motion is timed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CatchTiming {
+    /// Time-optimal parametrization (TOPP-RA) of the executed curve: the default.
+    Topp,
+    /// The paper's uniform torque-constrained scaling t = s T*.
+    Uniform,
+}
+
+impl CatchTiming {
+    pub fn name(self) -> &'static str {
+        match self {
+            CatchTiming::Topp => "topp",
+            CatchTiming::Uniform => "uniform",
+        }
+    }
+
+    pub fn parse(name: &str) -> Result<CatchTiming, String> {
+        match name {
+            "topp" => Ok(CatchTiming::Topp),
+            "uniform" => Ok(CatchTiming::Uniform),
+            other => Err(format!("unknown timing `{other}` (valid: topp, uniform)")),
+        }
+    }
+}
+
+/// Geometry and timing of the catching task (SPEC 6 v2 values by default).
 #[derive(Debug, Clone, Copy)]
 pub struct CatchSetup {
     pub plane_x: f64,
@@ -34,6 +85,8 @@ pub struct CatchSetup {
     pub launch_x: f64,
     pub launch_height: (f64, f64),
     pub launch_lateral: (f64, f64),
+    /// Baseline approach speeds |v_x| (m/s), uniform.
+    pub speed: (f64, f64),
     pub perception_latency: f64,
     pub gravity: f64,
     pub success_distance: f64,
@@ -44,17 +97,21 @@ pub struct CatchSetup {
     pub planning_time_limit: f64,
     /// Controller bandwidth (computed torque) when executing.
     pub bandwidth: f64,
+    /// Fraction of every torque limit the timing leaves to the feedback (0.1: the trajectory
+    /// uses 90 %): a time-optimal trajectory rides its limits, and the controller saturates.
+    pub torque_margin: f64,
 }
 
 impl Default for CatchSetup {
     fn default() -> Self {
         CatchSetup {
-            plane_x: 0.5,
-            disk_center: [0.5, 0.0, 0.55],
-            disk_radius: 0.25,
-            launch_x: 4.5,
+            plane_x: 0.8,
+            disk_center: [0.8, 0.0, 0.40],
+            disk_radius: 0.20,
+            launch_x: 4.8,
             launch_height: (0.8, 1.4),
             launch_lateral: (-0.3, 0.3),
+            speed: (5.0, 10.0),
             perception_latency: 0.1,
             gravity: 9.81,
             success_distance: 0.05,
@@ -62,10 +119,66 @@ impl Default for CatchSetup {
             max_boxes: 3,
             planning_time_limit: 1.0,
             bandwidth: 40.0,
+            torque_margin: 0.1,
         }
     }
 }
 
+impl CatchSetup {
+    /// Rejects geometry that cannot make throws (the launch behind the plane, a negative
+    /// radius, empty or reversed ranges, non-finite values).
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = [
+            self.plane_x,
+            self.disk_radius,
+            self.launch_x,
+            self.launch_height.0,
+            self.launch_height.1,
+            self.launch_lateral.0,
+            self.launch_lateral.1,
+            self.speed.0,
+            self.speed.1,
+            self.perception_latency,
+            self.gravity,
+            self.torque_margin,
+        ]
+        .iter()
+        .chain(&self.disk_center)
+        .all(|v| v.is_finite());
+        if !finite {
+            return Err("catch setup: every value must be finite".into());
+        }
+        if self.launch_x <= self.plane_x {
+            return Err(format!("the launch x ({}) must be in front of the plane x ({})", self.launch_x, self.plane_x));
+        }
+        if (self.disk_center[0] - self.plane_x).abs() > 1e-9 {
+            return Err(format!("the disk centre x ({}) must be the plane x ({})", self.disk_center[0], self.plane_x));
+        }
+        if self.disk_radius < 0.0 {
+            return Err(format!("the disk radius must be >= 0, got {}", self.disk_radius));
+        }
+        for (name, (lo, hi)) in
+            [("launch height", self.launch_height), ("launch lateral", self.launch_lateral), ("speed", self.speed)]
+        {
+            if lo > hi {
+                return Err(format!("{name}: the range [{lo}, {hi}] is reversed"));
+            }
+        }
+        if self.speed.0 <= 0.0 {
+            return Err(format!("speeds must be > 0 m/s, got {}", self.speed.0));
+        }
+        if !(0.0..1.0).contains(&self.torque_margin) {
+            return Err(format!("the torque margin must be in [0, 1), got {}", self.torque_margin));
+        }
+        Ok(())
+    }
+
+    /// A baseline throw: |v_x| uniform in `speed`, then [`CatchSetup::throw`].
+    pub fn baseline_throw(&self, rng: &mut ChaCha8Rng) -> Throw {
+        let speed = uniform(rng, self.speed);
+        self.throw(speed, rng)
+    }
+}
 /// One throw.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Throw {
@@ -141,53 +254,177 @@ pub fn catch_rotation(ball_velocity: [f64; 3], reference_x: Vector3<f64>) -> Mat
     Matrix3::from_columns(&[x, y, z])
 }
 
-/// The catch-ready configuration: the catcher 5 cm behind the disk centre, facing the thrower
-/// (+x, tilted up towards the incoming ball by 20 degrees, or 10 or 0 where the arm cannot). The pose is cramped for the Panda (facing away from the base only 0.45 m in front of
-/// it) and has many IK branches, so the branch is chosen for the task: among up to 32 distinct
-/// collision-free solutions, the one whose velocity-weighted max-norm distance to the nearest
-/// IK solution of 39 catch poses spread over the disk (13 points x 3 tilts) is smallest on average (the time it takes
-/// to reach a catch pose is what matters). Deterministic.
-pub fn catch_ready_configuration(robot: &RobotModel, setup: &CatchSetup) -> Option<JointVector> {
-    let checker = CollisionChecker::new(robot, &Scene::empty(robot.default_floor_z)).ok()?;
-    // Balls arrive descending (10-40 degrees on the baseline throws), so the catcher faces the
-    // thrower tilted up by the typical 20 degrees, and the branch is scored on tilts 10-40.
-    let facing_up = |deg: f64| {
-        let a = deg.to_radians();
-        catch_rotation([-a.cos(), 0.0, -a.sin()], -Vector3::z())
+/// The catch pose of a throw: catcher centre at the intercept point, flange z against the
+/// ball's velocity there.
+pub fn catch_pose(setup: &CatchSetup, throw: &Throw) -> Pose {
+    let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
+    let (_, v) = ball.state(throw.flight_time);
+    Pose { rotation: catch_rotation(v, -Vector3::z()), position: Vector3::from(throw.intercept) }
+}
+
+/// Duration of the uniform torque-constrained scaling of the straight line a -> b (the spline
+/// through the two points, [`RANKING_SAMPLES`] samples, the closed form): how the goals rank.
+pub fn straight_line_time(
+    robot: &RobotModel,
+    a: &JointVector,
+    b: &JointVector,
+    alpha: f64,
+    ws: &mut DynamicsWorkspace,
+) -> f64 {
+    let Ok(curve) = ExecutedCurve::through(CurveKind::Spline, &[*a, *b]) else {
+        return f64::INFINITY;
     };
-    let pose_at = |p: [f64; 3], deg: f64| Pose { rotation: facing_up(deg), position: Vector3::from(p) };
+    TimingSamples::new(robot, &curve, RANKING_SAMPLES, ws)
+        .and_then(|t| t.solve(robot, alpha))
+        .map_or(f64::INFINITY, |t| t.t_star)
+}
+
+/// A lower bound of [`straight_line_time`]: the spline's peak joint speed is 1.5 |dq| / T.
+fn velocity_bound(robot: &RobotModel, a: &JointVector, b: &JointVector) -> f64 {
+    (0..7).map(|i| 1.5 * (a[i] - b[i]).abs() / robot.velocity_limits[i]).fold(0.0, f64::max)
+}
+
+/// The catch poses the ready pose is optimised for, and whose IK solutions warm-start the
+/// catch IK: the disk centre and two rings (6 points at half the radius, 12 at the rim), each
+/// for the slowest, middle and fastest baseline speed from the middle launch point.
+pub fn disk_sample_poses(setup: &CatchSetup) -> Vec<Pose> {
     let [cx, cy, cz] = setup.disk_center;
-    let seed = robot.ready_configuration;
-    let many = IkOptions { max_attempts: 2000, solutions: 32, free_roll: true, ..IkOptions::default() };
-    // The largest tilt (of 20, 10, 0 degrees) the arm reaches there.
-    let candidates = [20.0, 10.0, 0.0].into_iter().find_map(|deg| {
-        solve_ik(robot, &pose_at([cx - 0.05, cy, cz], deg), &seed, &many, |q| checker.is_valid(q)).ok()?.ok()
-    })?;
-    let mut targets = vec![[cx, cy, cz]];
-    for ring in [0.5, 1.0] {
-        for k in 0..6 {
-            let a = std::f64::consts::TAU * k as f64 / 6.0;
+    let mut points = vec![[cx, cy, cz]];
+    for (ring, count) in [(0.5, 6), (1.0, 12)] {
+        for k in 0..count {
+            let a = std::f64::consts::TAU * k as f64 / count as f64;
             let r = ring * setup.disk_radius;
-            targets.push([cx, cy + r * a.cos(), cz + r * a.sin()]);
+            points.push([setup.plane_x, cy + r * a.cos(), cz + r * a.sin()]);
         }
     }
-    let some = IkOptions { max_attempts: 600, solutions: 16, free_roll: true, ..IkOptions::default() };
-    let target_solutions: Vec<Vec<JointVector>> = targets
-        .iter()
-        .flat_map(|&t| [10.0, 25.0, 40.0].map(|deg| (t, deg)))
-        .filter_map(|(t, deg)| solve_ik(robot, &pose_at(t, deg), &seed, &some, |q| checker.is_valid(q)).ok()?.ok())
-        .map(|s| s.into_iter().map(|x| x.q).collect())
+    let launch = [
+        setup.launch_x,
+        0.5 * (setup.launch_lateral.0 + setup.launch_lateral.1),
+        0.5 * (setup.launch_height.0 + setup.launch_height.1),
+    ];
+    let speeds = [setup.speed.0, 0.5 * (setup.speed.0 + setup.speed.1), setup.speed.1];
+    let mut poses = Vec::new();
+    for p in &points {
+        for &v in &speeds {
+            if let Some((velocity, flight_time)) = Ball::launch_velocity(launch, *p, -v, setup.gravity) {
+                let throw = Throw { launch, velocity, intercept: *p, speed_x: v, flight_time };
+                poses.push(catch_pose(setup, &throw));
+            }
+        }
+    }
+    poses
+}
+
+/// The catch-ready configuration and how it was chosen.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReadyPose {
+    pub q: JointVector,
+    /// The objective: p90 over [`disk_sample_poses`] of the time (uniform scaling of the
+    /// straight line, s) to the fastest of that pose's IK solutions.
+    pub p90_s: f64,
+    pub median_s: f64,
+    pub max_s: f64,
+    /// Collision-free IK solutions of the disk-centre pose that were compared.
+    pub candidates: usize,
+    /// Sample poses (and how many have an IK solution).
+    pub sample_poses: usize,
+    pub reachable_poses: usize,
+    /// Per sample pose, its [`TABLE_SOLUTIONS`] fastest IK solutions from `q`: the warm starts
+    /// of the catch IK.
+    #[serde(skip)]
+    pub table: Vec<(Pose, Vec<JointVector>)>,
+}
+
+/// Chooses the catch-ready configuration (SPEC 6): among up to 32 distinct collision-free IK
+/// solutions of the disk-centre catch pose (the middle throw's direction, roll free), the one
+/// that minimises the p90 over [`disk_sample_poses`] of the time to reach the pose's fastest IK
+/// solution, timed by the uniform scaling of the straight line (ties: the lower median).
+/// The sample poses' solutions are found warm-started from every candidate, plus random
+/// restarts. Deterministic (fixed IK seeds).
+pub fn optimise_ready_pose(robot: &RobotModel, setup: &CatchSetup) -> Option<ReadyPose> {
+    let checker = CollisionChecker::new(robot, &Scene::empty(robot.default_floor_z)).ok()?;
+    let poses = disk_sample_poses(setup);
+    // The centre pose of the middle speed.
+    let centre = poses[1.min(poses.len().checked_sub(1)?)];
+    let many = IkOptions { max_attempts: 3000, solutions: 32, free_roll: true, distinct: 0.1, ..IkOptions::default() };
+    let seed = [robot.ready_configuration];
+    let candidates: Vec<JointVector> = solve_ik_seeded(robot, &centre, &seed, &many, |q| checker.is_valid(q))
+        .ok()?
+        .ok()?
+        .into_iter()
+        .map(|s| s.q)
         .collect();
-    let time_to = |a: &JointVector, b: &JointVector| {
-        (0..7).map(|i| (a[i] - b[i]).abs() / robot.velocity_limits[i]).fold(0.0, f64::max)
+    let some = IkOptions {
+        max_attempts: candidates.len() + 200,
+        solutions: 48,
+        free_roll: true,
+        distinct: DISTINCT_GOAL_RAD,
+        ..IkOptions::default()
     };
-    let score = |c: &JointVector| -> f64 {
-        target_solutions
+    let table: Vec<(Pose, Vec<JointVector>)> = poses
+        .iter()
+        .map(|p| {
+            let sols = solve_ik_seeded(robot, p, &candidates, &some, |q| checker.is_valid(q))
+                .ok()
+                .and_then(|r| r.ok())
+                .map(|v| v.into_iter().map(|s| s.q).collect())
+                .unwrap_or_default();
+            (*p, sols)
+        })
+        .collect();
+    let reachable = table.iter().filter(|(_, s)| !s.is_empty()).count();
+    let mut ws = DynamicsWorkspace::default();
+    let alpha = 1.0 - setup.torque_margin;
+    let mut best: Option<(f64, f64, f64, JointVector)> = None;
+    for c in &candidates {
+        let mut times: Vec<f64> = table
             .iter()
-            .map(|sols| sols.iter().map(|s| time_to(c, s)).fold(f64::INFINITY, f64::min))
-            .sum::<f64>()
-    };
-    candidates.into_iter().map(|s| s.q).min_by(|a, b| score(a).total_cmp(&score(b)))
+            .filter(|(_, s)| !s.is_empty())
+            .map(|(_, sols)| {
+                let mut order: Vec<&JointVector> = sols.iter().collect();
+                order.sort_by(|a, b| velocity_bound(robot, c, a).total_cmp(&velocity_bound(robot, c, b)));
+                let mut fastest = f64::INFINITY;
+                for s in order {
+                    if velocity_bound(robot, c, s) >= fastest {
+                        break;
+                    }
+                    fastest = fastest.min(straight_line_time(robot, c, s, alpha, &mut ws));
+                }
+                fastest
+            })
+            .collect();
+        if times.is_empty() {
+            continue;
+        }
+        times.sort_by(f64::total_cmp);
+        let at = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
+        let (p90, median, max) = (at(0.9), at(0.5), at(1.0));
+        if best.is_none_or(|(bp, bm, _, _)| (p90, median) < (bp, bm)) {
+            best = Some((p90, median, max, *c));
+        }
+    }
+    let (p90_s, median_s, max_s, q) = best?;
+    // The table keeps each pose's fastest solutions from the chosen pose: the catch IK's warm
+    // starts land on fast goals.
+    let table = table
+        .into_iter()
+        .map(|(pose, sols)| {
+            let mut timed: Vec<(f64, JointVector)> =
+                sols.into_iter().map(|s| (straight_line_time(robot, &q, &s, alpha, &mut ws), s)).collect();
+            timed.sort_by(|a, b| a.0.total_cmp(&b.0));
+            (pose, timed.into_iter().take(TABLE_SOLUTIONS).map(|(_, s)| s).collect())
+        })
+        .collect();
+    Some(ReadyPose {
+        q,
+        p90_s,
+        median_s,
+        max_s,
+        candidates: candidates.len(),
+        sample_poses: poses.len(),
+        reachable_poses: reachable,
+        table,
+    })
 }
 
 /// Why an episode failed (or `Caught`).
@@ -209,15 +446,28 @@ pub enum Outcome {
 #[derive(Debug, Clone, Serialize)]
 pub struct Episode {
     pub planner: String,
+    pub timing: CatchTiming,
     pub speed_x: f64,
+    /// Where the ball crosses the plane.
+    pub intercept: [f64; 3],
     pub outcome: Outcome,
     /// Perception to arrival (s).
     pub t_arr: f64,
+    /// IK, goal ranking, planning and time parametrization (s), or the replayed latency.
     pub t_plan: f64,
+    /// The measured part of t_plan spent in IK and goal ranking (s).
+    pub t_goals: f64,
     pub t_control: f64,
+    /// Duration of the timed catch motion (s).
     pub t_star: f64,
+    /// Distinct collision-free IK solutions found for the catch pose.
+    pub goals: usize,
     pub distance: f64,
     pub angle_deg: f64,
+    /// Joint tracking error (max-norm, rad) when the ball reaches the plane, and its peak
+    /// during the motion.
+    pub tracking_error: f64,
+    pub peak_tracking_error: f64,
     pub boxes: usize,
 }
 
@@ -227,34 +477,122 @@ pub struct CatchTask {
     pub robot: RobotModel,
     pub setup: CatchSetup,
     pub q_ready: JointVector,
+    pub ready: ReadyPose,
+}
+
+/// The catch motion in time: the executed curve and its parametrization.
+enum Timed {
+    Uniform(f64),
+    Topp(ToppProfile),
+}
+
+impl Timed {
+    fn duration(&self) -> f64 {
+        match self {
+            Timed::Uniform(t) => *t,
+            Timed::Topp(p) => p.duration(),
+        }
+    }
+
+    /// (s, s', s'') at time t (at rest at s = 1 afterwards).
+    fn at(&self, t: f64) -> (f64, f64, f64) {
+        match self {
+            Timed::Uniform(total) => {
+                if *total <= 0.0 || t >= *total {
+                    (1.0, 0.0, 0.0)
+                } else {
+                    (t / total, 1.0 / total, 0.0)
+                }
+            }
+            Timed::Topp(p) => {
+                if t >= p.duration() {
+                    (1.0, 0.0, 0.0)
+                } else {
+                    p.at(t)
+                }
+            }
+        }
+    }
+}
+
+/// The catch pose's goals: distinct collision-free IK solutions warm-started from the ready
+/// pose and the table's solutions of the [`WARM_START_POSES`] nearest sample poses, ranked by
+/// [`straight_line_time`] from the ready pose. Only when those give none: random restarts, with
+/// the pose met within [`GOAL_POSITION_TOLERANCE`] and [`GOAL_ANGLE_TOLERANCE`].
+pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) -> Vec<JointVector> {
+    let (robot, setup) = (&task.robot, &task.setup);
+    let gap = |p: &Pose| {
+        (p.position - target.position).norm() + 0.3 * (p.rotation.column(2) - target.rotation.column(2)).norm()
+    };
+    let mut near: Vec<&(Pose, Vec<JointVector>)> = task.ready.table.iter().filter(|(_, s)| !s.is_empty()).collect();
+    near.sort_by(|a, b| gap(&a.0).total_cmp(&gap(&b.0)));
+    let mut seeds = vec![task.q_ready];
+    for (_, sols) in near.iter().take(WARM_START_POSES) {
+        seeds.extend(sols.iter().copied());
+    }
+    let warm = IkOptions {
+        max_attempts: seeds.len(),
+        solutions: CATCH_IK_SOLUTIONS,
+        free_roll: true,
+        distinct: DISTINCT_GOAL_RAD,
+        max_iterations: 40,
+        ..IkOptions::default()
+    };
+    let mut goals: Vec<JointVector> = match solve_ik_seeded(robot, target, &seeds, &warm, |q| checker.is_valid(q)) {
+        Ok(Ok(s)) => s.into_iter().map(|x| x.q).collect(),
+        _ => Vec::new(),
+    };
+    if goals.is_empty() {
+        // Random restarts, and a pose the arm cannot reach exactly (the rim of the workspace)
+        // is taken within the catch's own tolerances' small share, TRAC-IK style bounds.
+        let cold = IkOptions {
+            max_attempts: 40,
+            max_iterations: 60,
+            position_tolerance: GOAL_POSITION_TOLERANCE,
+            orientation_tolerance: GOAL_ANGLE_TOLERANCE,
+            ..warm
+        };
+        if let Ok(Ok(s)) = solve_ik_seeded(robot, target, &seeds[..1], &cold, |q| checker.is_valid(q)) {
+            goals = s.into_iter().map(|x| x.q).collect();
+        }
+    }
+    let mut ws = DynamicsWorkspace::default();
+    let alpha = 1.0 - setup.torque_margin;
+    let mut timed: Vec<(f64, JointVector)> =
+        goals.into_iter().map(|g| (straight_line_time(robot, &task.q_ready, &g, alpha, &mut ws), g)).collect();
+    timed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    timed.into_iter().map(|(_, g)| g).collect()
 }
 
 impl CatchTask {
-    /// The task with its catch-ready configuration (None when no IK solution exists).
+    /// The task with its optimised catch-ready configuration (None when the disk centre has no
+    /// collision-free IK solution).
     pub fn new(robot: RobotModel, setup: CatchSetup) -> Option<CatchTask> {
-        let q_ready = catch_ready_configuration(&robot, &setup)?;
-        Some(CatchTask { robot, setup, q_ready })
+        let ready = optimise_ready_pose(&robot, &setup)?;
+        Some(CatchTask { robot, setup, q_ready: ready.q, ready })
     }
 
-    /// Runs one episode; see [`run_episode`].
+    /// Runs one episode: t_plan measured live, or `latency_override` (replayed) in its place.
     pub fn episode(
         &self,
         throw: &Throw,
         scene: &Scene,
         planner: &mut dyn QueryPlanner,
+        timing: CatchTiming,
         seed: u64,
         latency_override: Option<f64>,
     ) -> Episode {
-        run_episode(self, throw, scene, planner, seed, latency_override)
+        run_episode(self, throw, scene, planner, timing, seed, latency_override)
     }
 }
 
-/// Runs one episode with `planner` (t_plan measured live, or taken from `latency_override`).
+/// See [`CatchTask::episode`].
 pub fn run_episode(
     task: &CatchTask,
     throw: &Throw,
     scene: &Scene,
     planner: &mut dyn QueryPlanner,
+    timing: CatchTiming,
     seed: u64,
     latency_override: Option<f64>,
 ) -> Episode {
@@ -262,14 +600,20 @@ pub fn run_episode(
     let t_arr = throw.flight_time - setup.perception_latency;
     let mut episode = Episode {
         planner: planner.name().to_string(),
+        timing,
         speed_x: throw.speed_x,
+        intercept: throw.intercept,
         outcome: Outcome::PlanningFailed,
         t_arr,
         t_plan: f64::NAN,
+        t_goals: f64::NAN,
         t_control: f64::NAN,
         t_star: f64::NAN,
+        goals: 0,
         distance: f64::NAN,
         angle_deg: f64::NAN,
+        tracking_error: f64::NAN,
+        peak_tracking_error: f64::NAN,
         boxes: scene.boxes.len(),
     };
     if t_arr <= 0.0 {
@@ -281,74 +625,66 @@ pub fn run_episode(
         Ok(c) => c,
         Err(_) => return episode,
     };
-    let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
-    let (_, v_at_plane) = ball.state(throw.flight_time);
-    let mut poses = FramePoses::default();
-    forward_kinematics(robot, q_ready, &mut poses);
-    let ready_x = end_effector_pose(robot, &poses).rotation.column(0).into_owned();
-    let target = Pose { rotation: catch_rotation(v_at_plane, ready_x), position: Vector3::from(throw.intercept) };
+    let target = catch_pose(setup, throw);
 
-    // Perception happened; the clock for t_plan starts with the catch-pose computation.
+    // Perception happened; the clock for t_plan starts with the catch pose's IK.
     let t0 = Instant::now();
-    // Several distinct solutions, nearest first: the seed's own descent often ends at a joint
-    // limit in this cramped workspace, and the first restart may land in another branch.
-    let ik = solve_ik(
-        robot,
-        &target,
-        q_ready,
-        &IkOptions { free_roll: true, solutions: CATCH_IK_SOLUTIONS, ..IkOptions::default() },
-        |q| checker.is_valid(q),
-    );
-    let q_goal = match ik {
-        Ok(Ok(s)) => s[0].q,
-        _ => {
-            episode.outcome = Outcome::NoIkSolution;
-            return episode;
-        }
-    };
+    let goals = catch_goals(task, &target, &checker);
+    episode.t_goals = t0.elapsed().as_secs_f64();
+    episode.goals = goals.len();
+    if goals.is_empty() {
+        episode.outcome = Outcome::NoIkSolution;
+        return episode;
+    }
     let request =
         PlanRequest { termination: Termination::time_limit_s(setup.planning_time_limit), seed, simplify: true };
-    let result = match planner.plan(&checker, q_ready, &q_goal, &request) {
+    let result = match planner.plan_goals(&checker, q_ready, &goals, &request) {
         Ok(r) if r.success => r,
         _ => return episode,
+    };
+    // The planner's own times when it gives them (the learned planner), else arc length.
+    let Ok(curve) = result.executed() else {
+        return episode;
+    };
+    let mut ws = DynamicsWorkspace::default();
+    let alpha = 1.0 - setup.torque_margin;
+    let timed = match timing {
+        CatchTiming::Uniform => time_scale(robot, &curve, alpha, &mut ws).ok().map(|t| Timed::Uniform(t.t_star)),
+        CatchTiming::Topp => {
+            let limits = ToppLimits { torque_fraction: alpha, ..ToppLimits::default() };
+            topp(robot, &curve, &limits, 0.0, &mut ws).ok().map(Timed::Topp)
+        }
     };
     let measured = t0.elapsed().as_secs_f64();
     let t_plan = latency_override.unwrap_or(measured);
     episode.t_plan = t_plan;
     episode.t_control = t_arr - t_plan;
-    // The planner's own times when it gives them (the learned planner), else arc length.
-    let curve = match result.executed() {
-        Ok(c) => c,
-        Err(_) => return episode,
+    let Some(timed) = timed else {
+        return episode;
     };
-    let mut ws = DynamicsWorkspace::default();
-    let t_star = match time_scale(robot, &curve, 1.0, &mut ws) {
-        Ok(t) => t.t_star,
-        Err(_) => return episode,
-    };
-    episode.t_star = t_star;
-    if t_star > episode.t_control {
+    episode.t_star = timed.duration();
+    if episode.t_star > episode.t_control {
         episode.outcome = Outcome::TooLate;
         return episode;
     }
     // Execute from t_plan to the ball's arrival, then read the catch.
-    let mut sim = match ArmSimulator::new(robot.clone(), *q_ready, [0.0; 7], DEFAULT_DT) {
-        Ok(s) => s,
-        Err(_) => return episode,
+    let Ok(mut sim) = ArmSimulator::new(robot.clone(), *q_ready, [0.0; 7], DEFAULT_DT) else {
+        return episode;
     };
     let mut ctrl = Controller::new(
         Gains::for_model(robot, setup.bandwidth),
         ControlMode::ComputedTorque { bandwidth: setup.bandwidth },
     );
-    let duration = episode.t_control;
-    let steps = (duration / DEFAULT_DT).round() as usize;
-    let t_scale = t_star.max(1e-6);
+    let steps = (episode.t_control / DEFAULT_DT).round() as usize;
+    let mut peak: f64 = 0.0;
+    let mut q_d = *q_ready;
     for k in 0..steps {
-        let s = (k as f64 * DEFAULT_DT / t_scale).min(1.0);
-        let (q_d, dq, ddq) = curve.evaluate(s);
-        let moving = s < 1.0;
-        let qd_d: JointVector = std::array::from_fn(|i| if moving { dq[i] / t_scale } else { 0.0 });
-        let qdd_d: JointVector = std::array::from_fn(|i| if moving { ddq[i] / (t_scale * t_scale) } else { 0.0 });
+        let (s, sd, sdd) = timed.at(k as f64 * DEFAULT_DT);
+        let (q, dq, ddq) = curve.evaluate(s);
+        q_d = q;
+        let qd_d: JointVector = std::array::from_fn(|i| dq[i] * sd);
+        let qdd_d: JointVector = std::array::from_fn(|i| dq[i] * sdd + ddq[i] * sd * sd);
+        peak = peak.max(max_error(&sim.q, &q_d));
         let tau = ctrl.torque(robot, &sim.q, &sim.qd, &q_d, &qd_d, &qdd_d);
         match sim.step(&tau, Some(&checker)) {
             Ok(StepEvent::Collision) | Err(_) => {
@@ -358,14 +694,22 @@ pub fn run_episode(
             _ => {}
         }
     }
+    episode.tracking_error = max_error(&sim.q, &q_d);
+    episode.peak_tracking_error = peak.max(episode.tracking_error);
+    let mut poses = FramePoses::default();
     forward_kinematics(robot, &sim.q, &mut poses);
     let ee = end_effector_pose(robot, &poses);
+    let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
     let (ball_p, ball_v) = ball.state(throw.flight_time);
     let (outcome, distance, angle) = judge_catch(setup, false, &ee, ball_p, ball_v);
     episode.distance = distance;
     episode.angle_deg = angle;
     episode.outcome = outcome;
     episode
+}
+
+fn max_error(a: &JointVector, b: &JointVector) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
 
 /// The success test of SPEC 6 when the ball reaches the plane: no collision, catcher centre
@@ -400,17 +744,68 @@ pub fn episode_rng(seed: u64, index: u64) -> ChaCha8Rng {
     rng
 }
 
-/// Table I metrics for one planner.
+/// Table I metrics for one row (a planner, its latency source and its timing).
 #[derive(Debug, Clone, Serialize)]
 pub struct PlannerSummary {
+    /// The row's label: planner, then the latency source and timing when not the default.
     pub planner: String,
+    pub timing: CatchTiming,
+    /// live, replay or zero.
+    pub latency: String,
     pub episodes: usize,
+    /// Episodes without an IK solution (excluded from the rates).
     pub no_ik: usize,
+    /// Caught / episodes with an IK solution.
     pub success_rate: f64,
+    /// Over the episodes that planned.
     pub avg_t_control_ms: f64,
     pub avg_t_plan_ms: f64,
+    pub p99_t_plan_ms: f64,
+    /// Median duration of the timed catch motions (s).
+    pub median_t_star_s: f64,
+    /// Median joint tracking error at the catch (rad) over the motions that ran.
+    pub median_tracking_error_rad: f64,
+    /// Highest swept |v_x| with success >= 75 % / 50 % (m/s).
     pub vx75: Option<f64>,
     pub vx50: Option<f64>,
+}
+
+/// The row's summary over its baseline episodes and its sweep of (speed, success rate).
+pub fn summarize(label: &str, latency: &str, episodes: &[Episode], sweep: &[(f64, f64)]) -> PlannerSummary {
+    let with_ik: Vec<&Episode> = episodes.iter().filter(|e| e.outcome != Outcome::NoIkSolution).collect();
+    let caught = with_ik.iter().filter(|e| e.outcome == Outcome::Caught).count();
+    let planned: Vec<&&Episode> = with_ik.iter().filter(|e| e.t_plan.is_finite()).collect();
+    let mean = |f: &dyn Fn(&Episode) -> f64| {
+        if planned.is_empty() {
+            f64::NAN
+        } else {
+            planned.iter().map(|e| f(e)).sum::<f64>() / planned.len() as f64
+        }
+    };
+    let quantile = |mut v: Vec<f64>, q: f64| {
+        v.retain(|x| x.is_finite());
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v[((v.len() - 1) as f64 * q).round() as usize]
+        }
+    };
+    PlannerSummary {
+        planner: label.to_string(),
+        timing: episodes.first().map_or(CatchTiming::Topp, |e| e.timing),
+        latency: latency.to_string(),
+        episodes: episodes.len(),
+        no_ik: episodes.len() - with_ik.len(),
+        success_rate: if with_ik.is_empty() { 0.0 } else { caught as f64 / with_ik.len() as f64 },
+        avg_t_control_ms: mean(&|e| e.t_control * 1e3),
+        avg_t_plan_ms: mean(&|e| e.t_plan * 1e3),
+        p99_t_plan_ms: quantile(planned.iter().map(|e| e.t_plan * 1e3).collect(), 0.99),
+        median_t_star_s: quantile(with_ik.iter().map(|e| e.t_star).collect(), 0.5),
+        median_tracking_error_rad: quantile(with_ik.iter().map(|e| e.tracking_error).collect(), 0.5),
+        vx75: highest_speed_at(sweep, 0.75),
+        vx50: highest_speed_at(sweep, 0.5),
+    }
 }
 
 /// Highest swept speed whose success rate is at least `level` (the sweep is (speed, rate)).

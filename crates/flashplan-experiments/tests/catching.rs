@@ -1,14 +1,27 @@
-//! Ball catching: throws follow the ballistics, the success test on hand-built cases, and
-//! whole episodes (a slow central throw is caught, a throw faster than perception is late).
-use flashplan_experiments::catching::{catch_rotation, episode_rng, judge_catch, CatchSetup, CatchTask, Outcome};
+//! Ball catching: throws follow the ballistics, the success test on hand-built cases, the
+//! ready pose's optimisation, the fastest of many goals, whole episodes (a central throw is
+//! caught, a throw faster than perception is late) and determinism with replayed latencies.
+use std::sync::OnceLock;
+
+use flashplan_experiments::catching::{
+    catch_goals, catch_pose, catch_rotation, episode_rng, judge_catch, optimise_ready_pose, straight_line_time,
+    CatchSetup, CatchTask, CatchTiming, Outcome, Throw, CATCH_IK_SOLUTIONS,
+};
+use flashplan_robot::dynamics::DynamicsWorkspace;
+use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::{EndEffector, LimitProfile, Pose, RobotModel};
-use flashplan_scene::Scene;
+use flashplan_scene::{CollisionChecker, Scene};
 use flashplan_sim::Ball;
 use nalgebra::Vector3;
 
+/// The task (its ready-pose optimisation takes a few seconds), shared by the tests.
 fn task() -> CatchTask {
-    let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
-    CatchTask::new(robot, CatchSetup::default()).unwrap()
+    static TASK: OnceLock<CatchTask> = OnceLock::new();
+    TASK.get_or_init(|| {
+        let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+        CatchTask::new(robot, CatchSetup::default()).unwrap()
+    })
+    .clone()
 }
 
 #[test]
@@ -23,7 +36,7 @@ fn throws_cross_the_plane_at_their_intercept_point() {
         let r =
             ((t.intercept[1] - setup.disk_center[1]).powi(2) + (t.intercept[2] - setup.disk_center[2]).powi(2)).sqrt();
         assert!(r <= setup.disk_radius);
-        assert!((t.launch[0] - 4.5).abs() < 1e-12 && (0.8..=1.4).contains(&t.launch[2]) && t.launch[1].abs() <= 0.3);
+        assert!((t.launch[0] - 4.8).abs() < 1e-12 && (0.8..=1.4).contains(&t.launch[2]) && t.launch[1].abs() <= 0.3);
         assert!((t.velocity[0] + t.speed_x).abs() < 1e-12);
     }
 }
@@ -32,15 +45,15 @@ fn throws_cross_the_plane_at_their_intercept_point() {
 fn success_test_on_hand_built_cases() {
     let setup = CatchSetup::default();
     let v = [-7.0, 0.0, -2.0];
-    let ball = [0.5, 0.1, 0.5];
+    let ball = [0.8, 0.1, 0.5];
     let facing = catch_rotation(v, -Vector3::z());
     let at = |p: [f64; 3], rotation| Pose { rotation, position: Vector3::from(p) };
     let (o, d, a) = judge_catch(&setup, false, &at(ball, facing), ball, v);
     assert_eq!(o, Outcome::Caught);
     assert!(d < 1e-12 && a < 1e-6);
-    assert_eq!(judge_catch(&setup, false, &at([0.5, 0.16, 0.5], facing), ball, v).0, Outcome::MissedDistance);
+    assert_eq!(judge_catch(&setup, false, &at([0.8, 0.16, 0.5], facing), ball, v).0, Outcome::MissedDistance);
     assert_eq!(
-        judge_catch(&setup, false, &at([0.5, 0.14, 0.5], facing), ball, v).0,
+        judge_catch(&setup, false, &at([0.8, 0.14, 0.5], facing), ball, v).0,
         Outcome::Caught,
         "4 cm is within 5 cm"
     );
@@ -50,29 +63,104 @@ fn success_test_on_hand_built_cases() {
 }
 
 #[test]
-fn a_slow_central_throw_is_caught_and_a_throw_faster_than_perception_is_late() {
+fn a_central_throw_is_caught_and_a_throw_faster_than_perception_is_late() {
     let task = task();
     let setup = task.setup;
     let free = Scene::empty(task.robot.default_floor_z);
-    // 10 m/s from 0.6 m height to the disk centre: it arrives 12 degrees down, near the tilt of
-    // the ready pose, so the catch pose is close to the ready pose.
-    let intercept = setup.disk_center;
-    let launch = [4.5, 0.0, 0.6];
-    let (velocity, flight_time) = Ball::launch_velocity(launch, intercept, -10.0, setup.gravity).unwrap();
-    let slow = flashplan_experiments::catching::Throw { launch, velocity, intercept, speed_x: 10.0, flight_time };
-    let e = task.episode(&slow, &free, &mut rrtc(), 0, None);
-    assert_eq!(e.outcome, Outcome::Caught, "{e:?}");
-    assert!(e.t_plan > 0.0 && e.t_control < e.t_arr && e.t_star <= e.t_control);
-    assert!(e.distance <= 0.05 && e.angle_deg <= 20.0);
+    // 8 m/s, 15 cm off the disk centre.
+    let intercept = [setup.plane_x, 0.1, setup.disk_center[2] + 0.1];
+    let launch = [setup.launch_x, 0.0, 1.1];
+    let (velocity, flight_time) = Ball::launch_velocity(launch, intercept, -8.0, setup.gravity).unwrap();
+    let throw = Throw { launch, velocity, intercept, speed_x: 8.0, flight_time };
+    for timing in [CatchTiming::Topp, CatchTiming::Uniform] {
+        let e = task.episode(&throw, &free, &mut rrtc(), timing, 0, None);
+        assert_eq!(e.outcome, Outcome::Caught, "{e:?}");
+        assert!(e.t_plan > 0.0 && e.t_control < e.t_arr && e.t_star <= e.t_control);
+        assert!(e.distance <= 0.05 && e.angle_deg <= 20.0);
+        // Computed-torque tracking with the torque margin: the arm is where the plan says.
+        assert!(e.tracking_error < 0.01, "{timing:?}: tracking error {} rad", e.tracking_error);
+        assert!(e.goals >= CATCH_IK_SOLUTIONS / 2, "only {} goals", e.goals);
+    }
+    let topp = task.episode(&throw, &free, &mut rrtc(), CatchTiming::Topp, 0, None);
+    let uniform = task.episode(&throw, &free, &mut rrtc(), CatchTiming::Uniform, 0, None);
+    assert!(topp.t_star < uniform.t_star, "time-optimal {} vs uniform {}", topp.t_star, uniform.t_star);
 
     let (velocity, flight_time) = Ball::launch_velocity(launch, intercept, -60.0, setup.gravity).unwrap();
-    let fast = flashplan_experiments::catching::Throw { launch, velocity, intercept, speed_x: 60.0, flight_time };
-    assert_eq!(task.episode(&fast, &free, &mut rrtc(), 0, None).outcome, Outcome::TooLate);
+    let fast = Throw { launch, velocity, intercept, speed_x: 60.0, flight_time };
+    assert_eq!(task.episode(&fast, &free, &mut rrtc(), CatchTiming::Topp, 0, None).outcome, Outcome::TooLate);
 
     // A replayed latency longer than the flight leaves no time to move.
-    let e = task.episode(&slow, &free, &mut rrtc(), 0, Some(5.0));
+    let e = task.episode(&throw, &free, &mut rrtc(), CatchTiming::Topp, 0, Some(5.0));
     assert_eq!(e.outcome, Outcome::TooLate);
     assert_eq!(e.t_plan, 5.0);
+}
+
+#[test]
+fn the_ready_pose_optimisation_is_deterministic_and_collision_free() {
+    let task = task();
+    let again = optimise_ready_pose(&task.robot, &task.setup).unwrap();
+    assert_eq!(again.q, task.q_ready);
+    assert_eq!(again.p90_s, task.ready.p90_s);
+    let checker = CollisionChecker::new(&task.robot, &Scene::empty(task.robot.default_floor_z)).unwrap();
+    assert!(checker.is_valid(&task.q_ready));
+    assert!(task.ready.candidates >= 8 && task.ready.reachable_poses * 10 >= task.ready.sample_poses * 9);
+    assert!(task.ready.p90_s > 0.0 && task.ready.p90_s <= task.ready.max_s);
+    assert!(task.ready.p90_s < 0.4, "p90 {} s", task.ready.p90_s);
+}
+
+#[test]
+fn the_fastest_goal_is_never_slower_than_the_first_ik_solution() {
+    let task = task();
+    let setup = task.setup;
+    let free = CollisionChecker::new(&task.robot, &Scene::empty(task.robot.default_floor_z)).unwrap();
+    let mut ws = DynamicsWorkspace::default();
+    let alpha = 1.0 - setup.torque_margin;
+    let mut rng = episode_rng(4, 0);
+    let (mut faster, mut compared) = (0, 0);
+    for _ in 0..30 {
+        let throw = setup.baseline_throw(&mut rng);
+        let pose = catch_pose(&setup, &throw);
+        let goals = catch_goals(&task, &pose, &free);
+        // The plain IK's answer: the solution nearest the ready pose.
+        let opts = IkOptions { free_roll: true, ..IkOptions::default() };
+        let Ok(Ok(first)) = solve_ik(&task.robot, &pose, &task.q_ready, &opts, |q| free.is_valid(q)) else {
+            continue;
+        };
+        assert!(!goals.is_empty());
+        let best = straight_line_time(&task.robot, &task.q_ready, &goals[0], alpha, &mut ws);
+        let plain = straight_line_time(&task.robot, &task.q_ready, &first[0].q, alpha, &mut ws);
+        assert!(best <= plain + 1e-9, "the chosen goal ({best} s) is slower than the first IK solution ({plain} s)");
+        compared += 1;
+        faster += (best < plain * 0.99) as usize;
+        // Ranked fastest first, distinct, collision-free.
+        let times: Vec<f64> =
+            goals.iter().map(|g| straight_line_time(&task.robot, &task.q_ready, g, alpha, &mut ws)).collect();
+        assert!(times.windows(2).all(|w| w[0] <= w[1]));
+        assert!(goals.iter().all(|g| free.is_valid(g)));
+    }
+    assert!(compared >= 25, "{compared}");
+    assert!(faster > 0, "the goal set never beat the nearest solution");
+}
+
+#[test]
+fn catching_is_deterministic_per_seed_with_replayed_latencies() {
+    let task = task();
+    let setup = task.setup;
+    let run = || {
+        let mut planner = rrtc();
+        (0..6)
+            .map(|k| {
+                let mut rng = episode_rng(11, k);
+                let throw = setup.baseline_throw(&mut rng);
+                let scene = setup.scene(&task.robot, &throw, &task.q_ready, &mut rng);
+                let e = task.episode(&throw, &scene, &mut planner, CatchTiming::Topp, k, Some(0.05));
+                (e.outcome, e.t_star.to_bits(), e.distance.to_bits(), e.goals)
+            })
+            .collect::<Vec<_>>()
+    };
+    let first = run();
+    assert_eq!(first, run());
+    assert!(first.iter().any(|e| e.0 == Outcome::Caught));
 }
 
 #[test]
@@ -82,6 +170,7 @@ fn catch_scenes_spare_the_ball_and_the_ready_pose() {
     let mut rng = episode_rng(9, 1);
     for _ in 0..20 {
         let t = setup.throw(7.0, &mut rng);
+        assert!(CatchSetup { launch_x: 0.5, ..setup }.validate().is_err());
         let scene = setup.scene(&task.robot, &t, &task.q_ready, &mut rng);
         assert!(scene.boxes.len() <= setup.max_boxes);
         let ball = Ball::new(t.launch, t.velocity);

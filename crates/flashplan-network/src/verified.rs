@@ -160,6 +160,8 @@ pub struct VerifiedPlanner {
     /// When the estimate last learned from a network stage ([`ESTIMATE_LIFETIME`]).
     estimated_at: Option<Instant>,
     estimate_lifetime: Duration,
+    /// Goals besides q_goal that the searches may reach too (set by `plan_goals` for one answer).
+    other_goals: Vec<JointVector>,
 }
 
 impl VerifiedPlanner {
@@ -184,6 +186,7 @@ impl VerifiedPlanner {
             inference_estimate: Duration::ZERO,
             estimated_at: None,
             estimate_lifetime: ESTIMATE_LIFETIME,
+            other_goals: Vec::new(),
         };
         planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
         planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS)?;
@@ -335,11 +338,13 @@ struct Search<'c> {
 }
 
 impl<'c> Search<'c> {
-    /// A search that stops `time_left` from now (and at the request's iteration limit, if any).
+    /// A search that stops `time_left` from now (and at the request's iteration limit, if any),
+    /// its goal tree rooted at `q_goal` and every one of `other_goals`.
     fn new(
         checker: &'c CollisionChecker,
         q_init: &JointVector,
         q_goal: &JointVector,
+        other_goals: &[JointVector],
         time_left: Duration,
         request: &PlanRequest,
     ) -> Search<'c> {
@@ -347,7 +352,12 @@ impl<'c> Search<'c> {
         let mut deadline = stage_termination(time_left, request);
         deadline.start();
         // The straight line was the first stage.
-        let search = RrtConnectSearch::new(&RrtConnect::default(), &ctx, q_init, q_goal);
+        let search = if other_goals.is_empty() {
+            RrtConnectSearch::new(&RrtConnect::default(), &ctx, q_init, q_goal)
+        } else {
+            let goals: Vec<JointVector> = std::iter::once(*q_goal).chain(other_goals.iter().copied()).collect();
+            RrtConnectSearch::with_goals(&RrtConnect::default(), &ctx, q_init, &goals)
+        };
         Search { ctx, rng: ChaCha8Rng::seed_from_u64(request.seed), deadline, search, searched: Duration::ZERO }
     }
 
@@ -411,6 +421,8 @@ impl QueryPlanner for VerifiedPlanner {
         request: &PlanRequest,
     ) -> Result<PlanResult, PlanError> {
         flashplan_planning::check_finite(q_init, q_goal)?;
+        let other_goals = std::mem::take(&mut self.other_goals);
+        let other_goals = other_goals.as_slice();
         let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
         let now = Instant::now();
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
@@ -431,7 +443,7 @@ impl QueryPlanner for VerifiedPlanner {
                 return Ok(invalid_query(PlanResult::empty("flashplan-verified", status), stages));
             }
             if let Some(left) = stages.remaining() {
-                let mut first = Search::new(checker, q_init, q_goal, left, request);
+                let mut first = Search::new(checker, q_init, q_goal, &other_goals, left, request);
                 let path = first.run(Some(self.search_first));
                 stages.lap("search_first");
                 if let Some(path) = path {
@@ -453,7 +465,7 @@ impl QueryPlanner for VerifiedPlanner {
             if invalid.is_some() {
                 return Ok(invalid_query(result, stages));
             }
-            return Ok(fallback_only(result, stages, search, checker, q_init, q_goal, request));
+            return Ok(fallback_only(result, stages, search, checker, q_init, q_goal, &other_goals, request));
         }
         // Start/goal checks and the network's prediction (the learned planner does both). A
         // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
@@ -472,7 +484,7 @@ impl QueryPlanner for VerifiedPlanner {
         let predicted = match self.learned.last.take() {
             Some(p) => p,
             // No prediction: only the fallback can answer.
-            None => return Ok(fallback_only(result, stages, search, checker, q_init, q_goal, request)),
+            None => return Ok(fallback_only(result, stages, search, checker, q_init, q_goal, &other_goals, request)),
         };
         // 1. The prediction on the rest-to-rest polyline through its points (CANDIDATE_CURVE,
         //    the stage (a)), densely validated with the limits. `flashplan` executes
@@ -549,7 +561,8 @@ impl QueryPlanner for VerifiedPlanner {
             let path = if budget.is_some_and(|b| b.is_zero()) {
                 None
             } else {
-                let search = search.get_or_insert_with(|| Search::new(checker, q_init, q_goal, time, request));
+                let search =
+                    search.get_or_insert_with(|| Search::new(checker, q_init, q_goal, other_goals, time, request));
                 search.search.set_guide(guide);
                 search.run(budget)
             };
@@ -564,6 +577,36 @@ impl QueryPlanner for VerifiedPlanner {
         }
         Ok(result)
     }
+
+    /// A goal set (best first): the straight line to each goal in turn (stage 0), then the
+    /// network and its candidates towards the first goal, and the fallback's RRT-Connect grows
+    /// its goal tree from every goal. The deadline covers it all.
+    fn plan_goals(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        goals: &[JointVector],
+        request: &PlanRequest,
+    ) -> Result<PlanResult, PlanError> {
+        let (first, rest) =
+            goals.split_first().ok_or_else(|| PlanError::InvalidInput("the goal set is empty".into()))?;
+        for g in goals {
+            flashplan_planning::check_finite(q_init, g)?;
+        }
+        let now = Instant::now();
+        let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
+        let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
+        if let Some(g) = goals.iter().find(|g| checker.is_motion_valid(q_init, g)) {
+            stages.lap("straight_line");
+            let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
+            return Ok(finish_planned(result, stages, "straight_line", vec![*q_init, *g], checker, request));
+        }
+        self.other_goals = rest.iter().copied().filter(|g| checker.is_valid(g)).collect();
+        let mut result = self.plan(checker, q_init, first, request)?;
+        // The other goals' lines are part of the answer.
+        result.planning_time_us = now.elapsed().as_secs_f64() * 1e6;
+        Ok(result)
+    }
 }
 
 /// RRT-Connect for the time that is left (the search-first one resumed, if any), the only
@@ -575,12 +618,13 @@ fn fallback_only(
     checker: &CollisionChecker,
     q_init: &JointVector,
     q_goal: &JointVector,
+    other_goals: &[JointVector],
     request: &PlanRequest,
 ) -> PlanResult {
     let Some(time) = stages.remaining() else {
         return no_plan(result, stages);
     };
-    let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, time, request)).run(None);
+    let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, other_goals, time, request)).run(None);
     stages.lap("fallback");
     match path {
         Some(path) => finish_planned(result, stages, "fallback", path, checker, request),

@@ -145,6 +145,19 @@ pub trait QueryPlanner: Send {
         q_goal: &JointVector,
         request: &PlanRequest,
     ) -> Result<PlanResult, PlanError>;
+
+    /// Plans from `q_init` to any of `goals` (best first, e.g. ranked by how fast the arm
+    /// reaches them); the path ends at the goal reached. By default: the first goal.
+    fn plan_goals(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        goals: &[JointVector],
+        request: &PlanRequest,
+    ) -> Result<PlanResult, PlanError> {
+        let goal = goals.first().ok_or_else(|| PlanError::InvalidInput("the goal set is empty".into()))?;
+        self.plan(checker, q_init, goal, request)
+    }
 }
 
 /// A classical planner as a [`QueryPlanner`].
@@ -169,6 +182,16 @@ impl QueryPlanner for Classical {
         request: &PlanRequest,
     ) -> Result<PlanResult, PlanError> {
         plan_with(self.0.as_mut(), checker, q_init, q_goal, request)
+    }
+
+    fn plan_goals(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        goals: &[JointVector],
+        request: &PlanRequest,
+    ) -> Result<PlanResult, PlanError> {
+        plan_with_goals(self.0.as_mut(), checker, q_init, goals, request)
     }
 }
 
@@ -221,6 +244,24 @@ pub fn plan_with(
     Ok(result)
 }
 
+/// [`plan_with`] to a goal set ([`Planner::solve_goals`]): invalid goals are dropped (status
+/// `InvalidGoal` when none is left), the rest keep their order.
+pub fn plan_with_goals(
+    planner: &mut dyn Planner,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    goals: &[JointVector],
+    request: &PlanRequest,
+) -> Result<PlanResult, PlanError> {
+    let mut result = plan_goals_uncertified(planner, checker, q_init, goals, request)?;
+    if result.success {
+        let t = Instant::now();
+        result.executed_curve = Some(path::certify_executed_curve(checker, &result.path));
+        result.curve_check_us = t.elapsed().as_secs_f64() * 1e6;
+    }
+    Ok(result)
+}
+
 /// [`plan_with`] without certifying the executed curve: the path's straight segments are valid
 /// (every planner checks its motions), `executed_curve` is None (the rest-to-rest polyline is
 /// always safe). For callers that splice sub-paths and certify the whole (repairs).
@@ -231,7 +272,23 @@ pub fn plan_uncertified(
     q_goal: &JointVector,
     request: &PlanRequest,
 ) -> Result<PlanResult, PlanError> {
-    check_finite(q_init, q_goal)?;
+    plan_goals_uncertified(planner, checker, q_init, std::slice::from_ref(q_goal), request)
+}
+
+/// [`plan_uncertified`] to a goal set (see [`plan_with_goals`]).
+pub fn plan_goals_uncertified(
+    planner: &mut dyn Planner,
+    checker: &CollisionChecker,
+    q_init: &JointVector,
+    goals: &[JointVector],
+    request: &PlanRequest,
+) -> Result<PlanResult, PlanError> {
+    if goals.is_empty() {
+        return Err(PlanError::InvalidInput("the goal set is empty".into()));
+    }
+    for g in goals {
+        check_finite(q_init, g)?;
+    }
     let start = Instant::now();
     let mut ctx = PlanningContext::new(checker);
     let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
@@ -249,12 +306,13 @@ pub fn plan_uncertified(
     if !ctx.is_valid(q_init) {
         return Ok(finish(&ctx, PlanStatus::InvalidStart, Vec::new(), 0));
     }
-    if !ctx.is_valid(q_goal) {
+    let valid: Vec<JointVector> = goals.iter().copied().filter(|g| ctx.is_valid(g)).collect();
+    if valid.is_empty() {
         return Ok(finish(&ctx, PlanStatus::InvalidGoal, Vec::new(), 0));
     }
     let mut term = request.termination.clone();
     term.start();
-    let outcome = planner.solve(&mut ctx, q_init, q_goal, &mut term, &mut rng);
+    let outcome = planner.solve_goals(&mut ctx, q_init, &valid, &mut term, &mut rng);
     let iterations = outcome.iterations;
     match outcome.path {
         Some(mut p) => {

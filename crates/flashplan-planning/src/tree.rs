@@ -30,6 +30,12 @@ impl Tree {
         tree
     }
 
+    /// Adds another root (a tree grown from several states at once: a goal set).
+    pub fn add_root(&mut self, q: JointVector) -> usize {
+        self.push(q, NO_PARENT);
+        self.states.len() - 1
+    }
+
     pub fn len(&self) -> usize {
         self.states.len()
     }

@@ -446,3 +446,42 @@ fn a_guide_through_the_narrow_passage_makes_rrt_connect_find_it_sooner() {
     eprintln!("iterations uniform / through the slot / straight line: {iterations:?}");
     assert!(iterations[1] < iterations[0], "{iterations:?}");
 }
+
+#[test]
+fn multi_goal_rrt_connect_reaches_one_of_its_goals_with_a_valid_path() {
+    use flashplan_planning::{plan_with_goals, planner_by_name};
+    let (caged_checker, _, caged_goal) = caged();
+    let req = PlanRequest { termination: Termination::iterations(20_000), seed: 5, simplify: false };
+    let mut planner = planner_by_name("rrtconnect").unwrap();
+    for (name, checker, a, b) in scenes().into_iter().skip(1) {
+        // Another goal beside the scene's own: whichever the search reaches ends the path.
+        let mut near_b = b;
+        near_b[6] -= 0.4;
+        let goals: Vec<JointVector> = [b, near_b].into_iter().filter(|g| checker.is_valid(g)).collect();
+        let r = plan_with_goals(planner.as_mut(), &checker, &a, &goals, &req).unwrap();
+        assert!(r.success, "{name}");
+        let end = *r.path.last().unwrap();
+        assert!(goals.contains(&end), "{name}: ended at {end:?}, not a goal");
+        assert_eq!(r.path[0], a);
+        let curve = ExecutedCurve::through(r.executed_curve.unwrap(), &r.path).unwrap();
+        assert!(curve.is_valid(&checker), "{name}: the path does not validate");
+    }
+    // The goal tree grows from every goal: with the caged goal first, the search reaches the
+    // free second one.
+    let reachable = robot().ready_configuration;
+    let mut start = reachable;
+    start[0] += 0.3;
+    start[3] += 0.3;
+    assert!(caged_checker.is_valid(&start) && !caged_checker.is_motion_valid(&start, &caged_goal));
+    let r = plan_with_goals(planner.as_mut(), &caged_checker, &start, &[caged_goal, reachable], &req).unwrap();
+    assert!(r.success);
+    assert_eq!(*r.path.last().unwrap(), reachable);
+    // Invalid goals are dropped (none left: InvalidGoal); an empty set is an error.
+    let (_, blocked, a, b) = scenes().swap_remove(1);
+    assert!(!blocked.is_valid(&MID));
+    let r = plan_with_goals(planner.as_mut(), &blocked, &a, &[MID, b], &req).unwrap();
+    assert!(r.success && *r.path.last().unwrap() == b);
+    let r = plan_with_goals(planner.as_mut(), &blocked, &a, &[MID], &req).unwrap();
+    assert_eq!(r.status, PlanStatus::InvalidGoal);
+    assert!(plan_with_goals(planner.as_mut(), &blocked, &a, &[], &req).is_err());
+}

@@ -29,6 +29,8 @@ pub struct IkOptions {
     pub max_step: f64,
     /// How many distinct accepted solutions to collect before stopping.
     pub solutions: usize,
+    /// Solutions closer than this (max-norm, rad; at least 1e-3) count as one.
+    pub distinct: f64,
     /// Seed of the restart generator (results are deterministic).
     pub rng_seed: u64,
     /// Ignore rotation about the tool z axis (5-DoF task): for a round end effector such as the
@@ -47,6 +49,7 @@ impl Default for IkOptions {
             damping: 1e-6,
             max_step: 0.4,
             solutions: 1,
+            distinct: 1e-3,
             rng_seed: 0x1c0ffee,
             free_roll: false,
         }
@@ -103,8 +106,25 @@ pub fn solve_ik(
     target: &Pose,
     seed: &JointVector,
     options: &IkOptions,
+    accept: impl FnMut(&JointVector) -> bool,
+) -> Result<Result<Vec<IkSolution>, IkFailure>, RobotError> {
+    solve_ik_seeded(model, target, std::slice::from_ref(seed), options, accept)
+}
+
+/// [`solve_ik`] with several seeds: the first attempts start at `seeds` in order (warm starts,
+/// e.g. solutions of nearby poses), the rest at random configurations; solutions closer than
+/// `options.distinct` (max-norm) to one already found are dropped. Sorted by distance to
+/// `seeds[0]`.
+pub fn solve_ik_seeded(
+    model: &RobotModel,
+    target: &Pose,
+    seeds: &[JointVector],
+    options: &IkOptions,
     mut accept: impl FnMut(&JointVector) -> bool,
 ) -> Result<Result<Vec<IkSolution>, IkFailure>, RobotError> {
+    let Some(seed) = seeds.first() else {
+        return Err(RobotError::InvalidInput { field: "seeds".into(), problem: "at least one seed is needed".into() });
+    };
     if !target.position.iter().all(|v| v.is_finite()) {
         return Err(RobotError::InvalidInput { field: "position".into(), problem: "must be finite".into() });
     }
@@ -114,7 +134,9 @@ pub fn solve_ik(
             problem: "not a rotation matrix (orthonormal, det +1)".into(),
         });
     }
-    model.check_configuration("seed", seed)?;
+    for s in seeds {
+        model.check_configuration("seed", s)?;
+    }
     let shoulder = model.joints[0].origin.position + model.joints[1].origin.position;
     let distance = (target.position - shoulder).norm();
     let reach = reach(model);
@@ -130,8 +152,8 @@ pub fn solve_ik(
     let mut converged = 0;
     let mut best = (f64::INFINITY, f64::INFINITY);
     for attempt in 0..options.max_attempts {
-        let start = if attempt == 0 {
-            *seed
+        let start = if attempt < seeds.len() {
+            seeds[attempt]
         } else {
             std::array::from_fn(|i| lower[i] + (upper[i] - lower[i]) * unit(&mut rng))
         };
@@ -139,7 +161,7 @@ pub fn solve_ik(
             continue;
         };
         converged += 1;
-        if found.iter().any(|f| max_distance(&f.q, &sol.q) < 1e-3) || !accept(&sol.q) {
+        if found.iter().any(|f| max_distance(&f.q, &sol.q) < options.distinct.max(1e-3)) || !accept(&sol.q) {
             continue;
         }
         found.push(sol);

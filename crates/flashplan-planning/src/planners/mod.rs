@@ -35,6 +35,23 @@ pub trait Planner: Send {
         termination: &mut Termination,
         rng: &mut ChaCha8Rng,
     ) -> Outcome;
+
+    /// Plans from `q_init` to any of `goals` (all valid, best first), as OMPL's `GoalStates`:
+    /// the path ends at the goal it reached. By default the planner aims at the first goal;
+    /// planners that can grow from every goal at once (RRT-Connect) override it.
+    fn solve_goals(
+        &mut self,
+        ctx: &mut PlanningContext,
+        q_init: &JointVector,
+        goals: &[JointVector],
+        termination: &mut Termination,
+        rng: &mut ChaCha8Rng,
+    ) -> Outcome {
+        match goals.first() {
+            Some(goal) => self.solve(ctx, q_init, goal, termination, rng),
+            None => Outcome::default(),
+        }
+    }
 }
 
 /// Names accepted by [`planner_by_name`] (`rrtstar` stops at the first solution;

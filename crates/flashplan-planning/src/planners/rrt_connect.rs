@@ -15,6 +15,9 @@
 //! near (the verified planner's fallback: the network's candidates, which collided), the rest
 //! staying uniform; without one the random stream and the search are RRT-Connect's own.
 //!
+//! With a goal set ([`Planner::solve_goals`]) the straight line to each goal is tried in order,
+//! then the goal tree grows from every goal at once (VAMP's multi-goal RRT-Connect).
+//!
 //! [`RrtConnectSearch`] is the search itself, which can stop between iterations and go on later
 //! (the verified planner searches before its network stage and resumes after it).
 use flashplan_robot::JointVector;
@@ -149,6 +152,24 @@ impl RrtConnectSearch {
         }
     }
 
+    /// A search from `q_init` to any of `goals` (all valid, at least one): the goal tree has a
+    /// root at each goal (the goal chain is not used).
+    pub fn with_goals(params: &RrtConnect, ctx: &PlanningContext, q_init: &JointVector, goals: &[JointVector]) -> Self {
+        let mut goal_tree = Tree::with_root(goals[0]);
+        for g in &goals[1..] {
+            goal_tree.add_root(*g);
+        }
+        RrtConnectSearch {
+            start_tree: chain_tree(*q_init, params.start_chain.iter().copied()),
+            goal_tree,
+            from_start: true,
+            iterations: 0,
+            range: resolve_range(params.range, ctx),
+            balance: params.balance,
+            guide: params.guide.clone(),
+        }
+    }
+
     /// Replaces the sampling prior from the next iteration on (a search started before the
     /// prediction it is guided by existed).
     pub fn set_guide(&mut self, guide: Option<Guide>) {
@@ -229,6 +250,29 @@ impl Planner for RrtConnect {
             return Outcome { path: Some(vec![*q_init, *q_goal]), iterations: 0 };
         }
         let mut search = RrtConnectSearch::new(self, ctx, q_init, q_goal);
+        let path = search.run(ctx, &Termination::unlimited(), term, rng);
+        Outcome { path, iterations: search.iterations() }
+    }
+
+    fn solve_goals(
+        &mut self,
+        ctx: &mut PlanningContext,
+        q_init: &JointVector,
+        goals: &[JointVector],
+        term: &mut Termination,
+        rng: &mut ChaCha8Rng,
+    ) -> Outcome {
+        match goals {
+            [] => return Outcome::default(),
+            [goal] => return self.solve(ctx, q_init, goal, term, rng),
+            _ => {}
+        }
+        if self.check_direct {
+            if let Some(g) = goals.iter().find(|g| ctx.is_motion_valid(q_init, g)) {
+                return Outcome { path: Some(vec![*q_init, *g]), iterations: 0 };
+            }
+        }
+        let mut search = RrtConnectSearch::with_goals(self, ctx, q_init, goals);
         let path = search.run(ctx, &Termination::unlimited(), term, rng);
         Outcome { path, iterations: search.iterations() }
     }
