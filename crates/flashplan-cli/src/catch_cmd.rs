@@ -73,6 +73,10 @@ pub struct CatchArgs {
     /// query file, for the peer latency scripts (bench/peers/ompl_catch_latency.py).
     #[arg(long)]
     queries_out: Option<PathBuf>,
+    /// Write baseline episode N of the first row as a 3D page (Fig. 9): the arm, the ball and
+    /// the intercept point, played in time (episode-N.html).
+    #[arg(long)]
+    view_episode: Option<usize>,
     /// Output directory: table1.md, table1.csv, table1.json, episodes.csv, sweep.csv.
     #[arg(long)]
     out: PathBuf,
@@ -227,6 +231,9 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
     if !(args.sweep_min > 0.0 && args.sweep_max >= args.sweep_min) {
         return Err("--sweep-min must be > 0 and <= --sweep-max".into());
     }
+    if let Some(n) = args.view_episode.filter(|n| *n >= args.episodes) {
+        return Err(format!("--view-episode {n}: the run has episodes 0..{}", args.episodes));
+    }
     let setup = setup_from(&args)?;
     let robot = args.robot.load()?;
     let mut rows = rows(&args, &robot)?;
@@ -272,6 +279,29 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
         bar.inc(1);
     }
     bar.finish_and_clear();
+    if let Some(n) = args.view_episode {
+        let mut rng = episode_rng(args.seed, n as u64);
+        let throw = setup.baseline_throw(&mut rng);
+        let scene = setup.scene(&robot, &throw, &task.q_ready, &mut rng);
+        let row = &mut rows[0];
+        let latency = row.latency_at(n);
+        let (e, rec) = task.episode_recorded(&throw, &scene, row.planner.as_mut(), row.timing, n as u64, latency, 10);
+        let checker = CollisionChecker::new(&robot, &scene).map_err(|e| e.to_string())?;
+        let label = format!(
+            "episode {n}, {}: |v_x| {:.2} m/s, {:?}, t_plan {:.2} ms, T* {:.3} s, miss {:.1} mm",
+            row.label,
+            e.speed_x,
+            e.outcome,
+            e.t_plan * 1e3,
+            e.t_star,
+            e.distance * 1e3
+        );
+        let data = crate::view_cmd::catch_view_data(&checker, &task.q_ready, &rec, throw.intercept, &label);
+        let page = crate::view_cmd::viewer_page("FlashPlan catch", &data);
+        let file = args.out.join(format!("episode-{n}.html"));
+        std::fs::write(&file, page).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
+        eprintln!("wrote {}", file.display());
+    }
     if let Some(path) = &args.queries_out {
         let file = QueryFile {
             name: format!("catch-seed{}", args.seed),

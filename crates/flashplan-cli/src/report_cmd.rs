@@ -45,6 +45,11 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
     let fig4 = dir("fig4");
     let table1 = dir("table1");
     let figs = dir("figures");
+    // OMPL's RRT-Connect latencies on the same catching queries (bench/peers/ompl_catch_latency.py).
+    let ompl = args.out.join("ompl_rrtconnect_latency_ms.txt");
+    std::fs::write(&ompl, include_str!("../../../bench/results/catch/ompl_rrtconnect_latency_ms.txt"))
+        .map_err(|e| format!("cannot write {}: {e}", ompl.display()))?;
+    let replay = format!("rrtconnect={}", ompl.display());
     let steps: Vec<(&str, Vec<&str>)> = vec![
         (
             "Fig. 4",
@@ -62,6 +67,11 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
                 "catch",
                 "--planners",
                 "flashplan,flashplan-verified,rrtconnect,est",
+                "--timing",
+                "topp,uniform",
+                "--replay",
+                &replay,
+                "--zero-latency",
                 "--episodes",
                 episodes,
                 "--sweep-throws",

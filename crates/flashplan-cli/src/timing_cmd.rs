@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use clap::Args;
 use flashplan_control::timing::{TimingSamples, DEFAULT_SAMPLES};
-use flashplan_control::topp::{topp, ToppLimits, DEFAULT_GRID};
+use flashplan_control::topp::{topp, ToppLimits, TrajectorySample, DEFAULT_GRID};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_robot::dynamics::DynamicsWorkspace;
 use serde_json::{json, Value};
@@ -87,7 +87,7 @@ pub fn run(args: TimingArgs) -> Result<(), String> {
         let mut row = json!({"id": id, "t_star": scaled.t_star, "binding_joint": scaled.binding_joint,
                         "binding": scaled.binding, "t_torque": scaled.t_torque, "t_velocity": scaled.t_velocity,
                         "knots_s": curve.s, "knots_q": curve.q, "duration_s": scaled.t_star});
-        let samples: Vec<(f64, [f64; 7], [f64; 7], [f64; 7])> = if use_topp {
+        let samples: Vec<TrajectorySample> = if use_topp {
             let t0 = Instant::now();
             let profile =
                 topp(&model, &curve, &limits, 0.0, &mut ws).map_err(|e| format!("results[{i}] (id {id}): {e}"))?;
@@ -108,8 +108,7 @@ pub fn run(args: TimingArgs) -> Result<(), String> {
         };
         row["time_us"] = json!(us);
         if args.trajectory_out.is_some() {
-            let col =
-                |f: &dyn Fn(&(f64, [f64; 7], [f64; 7], [f64; 7])) -> Value| samples.iter().map(f).collect::<Vec<_>>();
+            let col = |f: &dyn Fn(&TrajectorySample) -> Value| samples.iter().map(f).collect::<Vec<_>>();
             trajectories.push(json!({"id": id, "duration_s": row["duration_s"], "t": col(&|x| json!(x.0)),
                 "q": col(&|x| json!(x.1)), "qd": col(&|x| json!(x.2)), "qdd": col(&|x| json!(x.3))}));
         }

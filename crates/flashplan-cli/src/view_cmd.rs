@@ -207,6 +207,42 @@ pub fn view_data(checker: &CollisionChecker, query: &Query, shown: &Shown, frame
     })
 }
 
+/// The page's data for a catch episode (Fig. 9): the scene, the ready pose and the goal as the
+/// two ends, and the recorded frames with the ball's position (`ball`) and the time from
+/// perception (`t`); `intercept` marks where the ball crosses the plane.
+pub fn catch_view_data(
+    checker: &CollisionChecker,
+    q_ready: &JointVector,
+    rec: &flashplan_experiments::catching::Recording,
+    intercept: [f64; 3],
+    label: &str,
+) -> Value {
+    let goal = rec.goal.unwrap_or(*q_ready);
+    let query = Query { id: 0, boxes: checker.boxes().to_vec(), q_init: *q_ready, q_goal: goal };
+    let mut data = view_data(checker, &query, &Shown { label: label.to_string(), curve: None }, 2);
+    let links: Vec<String> = serde_json::from_value(data["links"].clone()).unwrap_or_default();
+    let names: Vec<&str> = links.iter().map(String::as_str).collect();
+    let mut poses = FramePoses::default();
+    let last = rec.t.last().copied().unwrap_or(1.0).max(1e-9);
+    let frames: Vec<Value> = rec
+        .t
+        .iter()
+        .zip(&rec.q)
+        .zip(&rec.ball)
+        .map(|((t, q), b)| {
+            let mut pose = pose_data(checker, q, &mut poses, &names);
+            pose["s"] = json!(t / last);
+            pose["t"] = json!(t);
+            pose["ball"] = json!(b.map(mm));
+            pose
+        })
+        .collect();
+    data["frames"] = json!(frames);
+    data["intercept"] = json!(intercept.map(mm));
+    data["curve_valid"] = json!(frames.iter().all(|f| f["valid"] == json!(true)));
+    data
+}
+
 /// `viewer.html` with the title and the data filled in (the JSON inside a script element,
 /// with `</` escaped so that no string in it can close the element).
 pub fn viewer_page(title: &str, data: &Value) -> String {

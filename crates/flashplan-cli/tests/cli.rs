@@ -622,10 +622,15 @@ fn timing_and_catch_commands() {
         "8",
         "--sweep-max",
         "8.25",
+        "--view-episode",
+        "1",
         "--out",
         dir.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Fig. 9: the episode's page carries the ball per frame and the intercept point.
+    let page = std::fs::read_to_string(dir.join("episode-1.html")).unwrap();
+    assert!(page.contains("\"intercept\":[0.8,") && page.contains("\"ball\":[") && page.contains("\"t\":"));
     let table = std::fs::read_to_string(dir.join("table1.csv")).unwrap();
     assert!(table.starts_with("planner,timing,latency,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms"));
     assert_eq!(table.lines().count(), 5, "two planners x two timings");
@@ -673,6 +678,10 @@ fn timing_and_catch_commands() {
     );
     assert_clear_error(&flashplan(&["catch", "--timing", "fast", "--out", dir.to_str().unwrap()]), &["unknown timing"]);
     assert_clear_error(
+        &flashplan(&["catch", "--episodes", "2", "--view-episode", "5", "--out", dir.to_str().unwrap()]),
+        &["--view-episode 5"],
+    );
+    assert_clear_error(
         &flashplan(&["catch", "--launch-x", "0.5", "--out", dir.to_str().unwrap()]),
         &["in front of the plane"],
     );
@@ -695,8 +704,10 @@ fn quick_report_regenerates_figures_and_table() {
         "Fig. 7",
         "Fig. 8",
         "Table I",
-        "| rrtconnect |",
-        "| flashplan |",
+        "| rrtconnect / topp |",
+        "| flashplan / topp |",
+        "| flashplan-verified / uniform |",
+        "| zero latency / topp |",
         "feasibility_accuracy",
     ] {
         assert!(index.contains(needle), "{needle} missing from index.md");

@@ -19,8 +19,9 @@ use flashplan_robot::dynamics::{gravity, rnea, DynamicsWorkspace};
 use flashplan_robot::{JointVector, RobotModel, DOF};
 use thiserror::Error;
 
-/// Grid intervals of [`ToppLimits::default`]: T changes by less than 0.5 % from 100 to 400 on
-/// RRT-Connect paths of the dev set (docs/CONTROL.md).
+/// Grid intervals of [`ToppLimits::default`]. On the dev set's RRT-Connect paths T at 100
+/// intervals is 1.0 % longer (median, 2.5 % at most) than at 400, in a quarter of the time
+/// (~0.25 ms): the catch's t_plan includes it.
 pub const DEFAULT_GRID: usize = 100;
 
 /// Bound on x = s'^2 and |u| where no limit binds (a joint at rest on the curve, q' = 0).
@@ -41,6 +42,9 @@ pub enum ToppError {
     #[error("the start velocity s' = {start:.4} is too fast to stop by the goal (at most {max:.4})")]
     StartTooFast { start: f64, max: f64 },
 }
+
+/// One sample of a timed trajectory: (t, q, qd, qdd).
+pub type TrajectorySample = (f64, JointVector, JointVector, JointVector);
 
 /// The limits TOPP respects.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,8 +115,8 @@ impl ToppProfile {
         (s, sd, u)
     }
 
-    /// `count` >= 2 samples uniform in time of the curve: (t, q, qd, qdd).
-    pub fn sample(&self, curve: &ExecutedCurve, count: usize) -> Vec<(f64, JointVector, JointVector, JointVector)> {
+    /// `count` >= 2 samples uniform in time of the curve.
+    pub fn sample(&self, curve: &ExecutedCurve, count: usize) -> Vec<TrajectorySample> {
         let count = count.max(2);
         let duration = self.duration();
         (0..count)

@@ -359,6 +359,8 @@ pub fn optimise_ready_pose(robot: &RobotModel, setup: &CatchSetup) -> Option<Rea
         solutions: 48,
         free_roll: true,
         distinct: DISTINCT_GOAL_RAD,
+        // A pose at the rim of the workspace gets the solutions within the goal tolerances.
+        near_tolerance: Some((GOAL_POSITION_TOLERANCE, GOAL_ANGLE_TOLERANCE)),
         ..IkOptions::default()
     };
     let table: Vec<(Pose, Vec<JointVector>)> = poses
@@ -517,8 +519,9 @@ impl Timed {
 
 /// The catch pose's goals: distinct collision-free IK solutions warm-started from the ready
 /// pose and the table's solutions of the [`WARM_START_POSES`] nearest sample poses, ranked by
-/// [`straight_line_time`] from the ready pose. Only when those give none: random restarts, with
-/// the pose met within [`GOAL_POSITION_TOLERANCE`] and [`GOAL_ANGLE_TOLERANCE`].
+/// [`straight_line_time`] from the ready pose. When no descent meets the pose exactly, those
+/// within [`GOAL_POSITION_TOLERANCE`] and [`GOAL_ANGLE_TOLERANCE`] are the goals; when there
+/// are none either, 16 random restarts.
 pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) -> Vec<JointVector> {
     let (robot, setup) = (&task.robot, &task.setup);
     let gap = |p: &Pose| {
@@ -530,11 +533,14 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
     for (_, sols) in near.iter().take(WARM_START_POSES) {
         seeds.extend(sols.iter().copied());
     }
+    // A pose the arm cannot reach exactly (the rim of the workspace) is taken within the goal
+    // tolerances (TRAC-IK style bounds), from the same descents.
     let warm = IkOptions {
         max_attempts: seeds.len(),
         solutions: CATCH_IK_SOLUTIONS,
         free_roll: true,
         distinct: DISTINCT_GOAL_RAD,
+        near_tolerance: Some((GOAL_POSITION_TOLERANCE, GOAL_ANGLE_TOLERANCE)),
         max_iterations: 40,
         ..IkOptions::default()
     };
@@ -543,15 +549,7 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
         _ => Vec::new(),
     };
     if goals.is_empty() {
-        // Random restarts, and a pose the arm cannot reach exactly (the rim of the workspace)
-        // is taken within the catch's own tolerances' small share, TRAC-IK style bounds.
-        let cold = IkOptions {
-            max_attempts: 40,
-            max_iterations: 60,
-            position_tolerance: GOAL_POSITION_TOLERANCE,
-            orientation_tolerance: GOAL_ANGLE_TOLERANCE,
-            ..warm
-        };
+        let cold = IkOptions { max_attempts: 16, max_iterations: 60, ..warm };
         if let Ok(Ok(s)) = solve_ik_seeded(robot, target, &seeds[..1], &cold, |q| checker.is_valid(q)) {
             goals = s.into_iter().map(|x| x.q).collect();
         }
@@ -582,11 +580,42 @@ impl CatchTask {
         seed: u64,
         latency_override: Option<f64>,
     ) -> Episode {
-        run_episode(self, throw, scene, planner, timing, seed, latency_override)
+        run_episode(self, throw, scene, planner, timing, seed, latency_override, None)
+    }
+
+    /// [`CatchTask::episode`], recording the arm and the ball every `every` simulator steps
+    /// (and at the catch) for the viewer.
+    #[allow(clippy::too_many_arguments)]
+    pub fn episode_recorded(
+        &self,
+        throw: &Throw,
+        scene: &Scene,
+        planner: &mut dyn QueryPlanner,
+        timing: CatchTiming,
+        seed: u64,
+        latency_override: Option<f64>,
+        every: usize,
+    ) -> (Episode, Recording) {
+        let mut rec = Recording { every: every.max(1), ..Recording::default() };
+        let e = run_episode(self, throw, scene, planner, timing, seed, latency_override, Some(&mut rec));
+        (e, rec)
     }
 }
 
-/// See [`CatchTask::episode`].
+/// An episode as it ran: times from perception (s), the simulated arm and the ball.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Recording {
+    /// Simulator steps between samples.
+    pub every: usize,
+    /// The chosen goal (None: no plan).
+    pub goal: Option<JointVector>,
+    pub t: Vec<f64>,
+    pub q: Vec<JointVector>,
+    pub ball: Vec<[f64; 3]>,
+}
+
+/// See [`CatchTask::episode`]; `record` collects the motion when given.
+#[allow(clippy::too_many_arguments)]
 pub fn run_episode(
     task: &CatchTask,
     throw: &Throw,
@@ -595,6 +624,7 @@ pub fn run_episode(
     timing: CatchTiming,
     seed: u64,
     latency_override: Option<f64>,
+    mut record: Option<&mut Recording>,
 ) -> Episode {
     let (robot, setup, q_ready) = (&task.robot, &task.setup, &task.q_ready);
     let t_arr = throw.flight_time - setup.perception_latency;
@@ -678,7 +708,23 @@ pub fn run_episode(
     let steps = (episode.t_control / DEFAULT_DT).round() as usize;
     let mut peak: f64 = 0.0;
     let mut q_d = *q_ready;
+    let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
+    if let Some(rec) = record.as_deref_mut() {
+        rec.goal = result.path.last().copied();
+    }
+    // Times from perception: the arm waits for the plan, then moves.
+    let sample = |rec: Option<&mut Recording>, t: f64, q: &JointVector| {
+        if let Some(rec) = rec {
+            rec.t.push(t);
+            rec.q.push(*q);
+            rec.ball.push(ball.state(setup.perception_latency + t).0);
+        }
+    };
+    sample(record.as_deref_mut(), 0.0, q_ready);
     for k in 0..steps {
+        if k % record.as_ref().map_or(usize::MAX, |r| r.every) == 0 && k > 0 {
+            sample(record.as_deref_mut(), t_plan + k as f64 * DEFAULT_DT, &sim.q);
+        }
         let (s, sd, sdd) = timed.at(k as f64 * DEFAULT_DT);
         let (q, dq, ddq) = curve.evaluate(s);
         q_d = q;
@@ -696,10 +742,10 @@ pub fn run_episode(
     }
     episode.tracking_error = max_error(&sim.q, &q_d);
     episode.peak_tracking_error = peak.max(episode.tracking_error);
+    sample(record, t_arr, &sim.q);
     let mut poses = FramePoses::default();
     forward_kinematics(robot, &sim.q, &mut poses);
     let ee = end_effector_pose(robot, &poses);
-    let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
     let (ball_p, ball_v) = ball.state(throw.flight_time);
     let (outcome, distance, angle) = judge_catch(setup, false, &ee, ball_p, ball_v);
     episode.distance = distance;

@@ -162,7 +162,22 @@ pub struct VerifiedPlanner {
     estimate_lifetime: Duration,
     /// Goals besides q_goal that the searches may reach too (set by `plan_goals` for one answer).
     other_goals: Vec<JointVector>,
+    /// Which stages after the straight line run (`plan_goals` splits one answer by goal).
+    stages: StageSet,
 }
+
+/// The stages after the straight line that one `plan` call runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum StageSet {
+    All,
+    /// The network and its candidates only (no plan when they all fail).
+    NetworkOnly,
+    /// Straight to the fallback search.
+    FallbackOnly,
+}
+
+/// Goals whose network candidates `plan_goals` checks, best first.
+pub const NETWORK_GOALS: usize = 3;
 
 impl VerifiedPlanner {
     pub fn new(source: &ModelSource, robot: &RobotModel, deadline_s: f64) -> Result<VerifiedPlanner, NetworkError> {
@@ -187,6 +202,7 @@ impl VerifiedPlanner {
             estimated_at: None,
             estimate_lifetime: ESTIMATE_LIFETIME,
             other_goals: Vec::new(),
+            stages: StageSet::All,
         };
         planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
         planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS)?;
@@ -443,7 +459,7 @@ impl QueryPlanner for VerifiedPlanner {
                 return Ok(invalid_query(PlanResult::empty("flashplan-verified", status), stages));
             }
             if let Some(left) = stages.remaining() {
-                let mut first = Search::new(checker, q_init, q_goal, &other_goals, left, request);
+                let mut first = Search::new(checker, q_init, q_goal, other_goals, left, request);
                 let path = first.run(Some(self.search_first));
                 stages.lap("search_first");
                 if let Some(path) = path {
@@ -455,17 +471,22 @@ impl QueryPlanner for VerifiedPlanner {
         }
         let stale = self.estimated_at.is_some_and(|at| at.elapsed() > self.estimate_lifetime);
         let fits = stages.remaining().is_some_and(|t| t >= self.inference_estimate * NETWORK_HEADROOM);
-        let run_network = fits || (stale && stages.remaining().is_some());
+        let run_network = self.stages != StageSet::FallbackOnly && (fits || (stale && stages.remaining().is_some()));
         if !run_network {
+            if self.stages == StageSet::NetworkOnly {
+                return Ok(no_plan(PlanResult::empty("flashplan-verified", PlanStatus::Timeout), stages));
+            }
             // Too late for the network stage to leave the fallback its share: the fallback
             // gets the time.
             let invalid = invalid_endpoint(checker, q_init, q_goal);
             let result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
-            stages.lap("network_skipped");
+            if self.stages != StageSet::FallbackOnly {
+                stages.lap("network_skipped");
+            }
             if invalid.is_some() {
                 return Ok(invalid_query(result, stages));
             }
-            return Ok(fallback_only(result, stages, search, checker, q_init, q_goal, &other_goals, request));
+            return Ok(fallback_only(result, stages, search, checker, (q_init, q_goal, other_goals), request));
         }
         // Start/goal checks and the network's prediction (the learned planner does both). A
         // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
@@ -484,7 +505,8 @@ impl QueryPlanner for VerifiedPlanner {
         let predicted = match self.learned.last.take() {
             Some(p) => p,
             // No prediction: only the fallback can answer.
-            None => return Ok(fallback_only(result, stages, search, checker, q_init, q_goal, &other_goals, request)),
+            None if self.stages == StageSet::NetworkOnly => return Ok(no_plan(result, stages)),
+            None => return Ok(fallback_only(result, stages, search, checker, (q_init, q_goal, other_goals), request)),
         };
         // 1. The prediction on the rest-to-rest polyline through its points (CANDIDATE_CURVE,
         //    the stage (a)), densely validated with the limits. `flashplan` executes
@@ -533,6 +555,9 @@ impl QueryPlanner for VerifiedPlanner {
             };
             return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), CANDIDATE_CURVE, checker, request));
         }
+        if self.stages == StageSet::NetworkOnly {
+            return Ok(no_plan(result, stages));
+        }
         // 2. Local repair, 3. fallback, while time is left; a query below the infeasible
         // cut-off gets only the cut-off's budget of fallback search.
         // Planned paths are valid by construction (`planned`).
@@ -579,8 +604,9 @@ impl QueryPlanner for VerifiedPlanner {
     }
 
     /// A goal set (best first): the straight line to each goal in turn (stage 0), then the
-    /// network and its candidates towards the first goal, and the fallback's RRT-Connect grows
-    /// its goal tree from every goal. The deadline covers it all.
+    /// network and its candidates for each of the best [`NETWORK_GOALS`] goals in turn, then the
+    /// fallback's RRT-Connect with its goal tree grown from every goal. The deadline covers it
+    /// all.
     fn plan_goals(
         &mut self,
         checker: &CollisionChecker,
@@ -588,8 +614,7 @@ impl QueryPlanner for VerifiedPlanner {
         goals: &[JointVector],
         request: &PlanRequest,
     ) -> Result<PlanResult, PlanError> {
-        let (first, rest) =
-            goals.split_first().ok_or_else(|| PlanError::InvalidInput("the goal set is empty".into()))?;
+        let first = goals.first().ok_or_else(|| PlanError::InvalidInput("the goal set is empty".into()))?;
         for g in goals {
             flashplan_planning::check_finite(q_init, g)?;
         }
@@ -601,9 +626,48 @@ impl QueryPlanner for VerifiedPlanner {
             let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
             return Ok(finish_planned(result, stages, "straight_line", vec![*q_init, *g], checker, request));
         }
-        self.other_goals = rest.iter().copied().filter(|g| checker.is_valid(g)).collect();
-        let mut result = self.plan(checker, q_init, first, request)?;
-        // The other goals' lines are part of the answer.
+        let valid: Vec<JointVector> = goals.iter().copied().filter(|g| checker.is_valid(g)).collect();
+        if valid.len() <= 1 {
+            // One goal left (or none: the first goal's own InvalidGoal answer).
+            return self.plan(checker, q_init, valid.first().unwrap_or(first), request);
+        }
+        // Each stage's call gets what is left of the answer's deadline.
+        let left = |stages: &Stages| {
+            let mut r = request.clone();
+            r.termination.time_limit = Some(stages.remaining().unwrap_or(Duration::ZERO).max(Duration::from_nanos(1)));
+            r
+        };
+        stages.lap("straight_line");
+        // Every call's stages, in order, are the answer's (each call's own line is in them).
+        let mut times = std::mem::take(&mut stages.times);
+        let mut result = None;
+        for g in valid.iter().take(NETWORK_GOALS) {
+            if stages.remaining().is_none() {
+                break;
+            }
+            self.stages = StageSet::NetworkOnly;
+            let r = self.plan(checker, q_init, g, &left(&stages));
+            self.stages = StageSet::All;
+            let r = r?;
+            times.extend(r.stage_us.iter().cloned());
+            if r.success {
+                result = Some(r);
+                break;
+            }
+        }
+        let mut result = match result {
+            Some(r) => r,
+            None => {
+                self.other_goals = valid[1..].to_vec();
+                self.stages = StageSet::FallbackOnly;
+                let r = self.plan(checker, q_init, &valid[0], &left(&stages));
+                self.stages = StageSet::All;
+                let r = r?;
+                times.extend(r.stage_us.iter().cloned());
+                r
+            }
+        };
+        result.stage_us = times;
         result.planning_time_us = now.elapsed().as_secs_f64() * 1e6;
         Ok(result)
     }
@@ -611,19 +675,19 @@ impl QueryPlanner for VerifiedPlanner {
 
 /// RRT-Connect for the time that is left (the search-first one resumed, if any), the only
 /// stage after the straight line.
+/// `ends`: q_init, q_goal and the other goals.
 fn fallback_only(
     result: PlanResult,
     mut stages: Stages,
     search: Option<Search>,
     checker: &CollisionChecker,
-    q_init: &JointVector,
-    q_goal: &JointVector,
-    other_goals: &[JointVector],
+    ends: (&JointVector, &JointVector, &[JointVector]),
     request: &PlanRequest,
 ) -> PlanResult {
     let Some(time) = stages.remaining() else {
         return no_plan(result, stages);
     };
+    let (q_init, q_goal, other_goals) = ends;
     let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, other_goals, time, request)).run(None);
     stages.lap("fallback");
     match path {

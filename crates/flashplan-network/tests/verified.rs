@@ -627,3 +627,53 @@ fn one_slow_network_stage_moves_the_estimate_by_at_most_an_eighth() {
     // A 5 ms hiccup counts as twice the estimate: 200 -> 225 us, not 800 us.
     assert_eq!(updated_estimate(us(200), us(5000)), us(225));
 }
+
+#[test]
+fn a_goal_set_takes_the_first_free_line_then_the_network_then_the_fallback() {
+    let (q_init, q_goal, checker, detour) = blocked_query(Vec::new());
+    // A second goal whose straight line is free: the answer is that line, no inference.
+    let mut near = q_init;
+    near[0] -= 0.3;
+    assert!(checker.is_motion_valid(&q_init, &near));
+    let source = hand_made_model("goals", 5.0, uniform_times(), detour);
+    let r = verified(&source).plan_goals(&checker, &q_init, &[q_goal, near], &request(1000, 0)).unwrap();
+    assert_valid(&r, &checker, &q_init, &near);
+    assert_eq!(r.stage.as_deref(), Some("straight_line"));
+
+    // Every line blocked, the first goal in collision (a box at its catcher): the network's
+    // detour to the second.
+    use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+    let mut bad = q_goal;
+    bad[0] += 0.8;
+    let mut poses = FramePoses::default();
+    forward_kinematics(&robot(), &bad, &mut poses);
+    let p = end_effector_pose(&robot(), &poses).position;
+    let (_, _, walled, _) = blocked_query(vec![AlignedBox { center: [p.x, p.y, p.z], size: [0.1; 3] }]);
+    assert!(!walled.is_valid(&bad), "the first goal is in collision");
+    let r = verified(&source).plan_goals(&walled, &q_init, &[bad, q_goal], &request(1000, 0)).unwrap();
+    assert_valid(&r, &walled, &q_init, &q_goal);
+    assert_eq!(r.stage.as_deref(), Some("network"));
+
+    // Points on the blocked line for every goal: the fallback reaches one of the goals, and the
+    // same seed reaches it the same way.
+    let flat = hand_made_model("goals-flat", 5.0, uniform_times(), [0.0; 56]);
+    let mut other = q_goal;
+    other[0] += 0.2;
+    let goals = [q_goal, other];
+    assert!(goals.iter().all(|g| checker.is_valid(g) && !checker.is_motion_valid(&q_init, g)));
+    let mut planner = verified(&flat);
+    planner.repair_budget = std::time::Duration::ZERO;
+    let a = planner.plan_goals(&checker, &q_init, &goals, &request(20_000, 4)).unwrap();
+    let end = *a.path.last().unwrap();
+    assert!(goals.contains(&end), "the path ends at a goal");
+    assert_eq!(a.stage.as_deref(), Some("fallback"));
+    let networks = a.stage_us.iter().filter(|(s, _)| s == "network").count();
+    assert_eq!(networks, 2, "the network ran for each valid goal first: {:?}", a.stage_us);
+    assert_valid(&a, &checker, &q_init, &end);
+    let mut b = verified(&flat);
+    b.repair_budget = std::time::Duration::ZERO;
+    let b = b.plan_goals(&checker, &q_init, &goals, &request(20_000, 4)).unwrap();
+    assert_eq!(a.path, b.path);
+
+    assert!(verified(&flat).plan_goals(&checker, &q_init, &[], &request(10, 0)).is_err());
+}

@@ -31,6 +31,10 @@ pub struct IkOptions {
     pub solutions: usize,
     /// Solutions closer than this (max-norm, rad; at least 1e-3) count as one.
     pub distinct: f64,
+    /// Looser (position m, orientation rad) bounds, TRAC-IK style: a descent that does not meet
+    /// the tolerances but ends within these is kept as a near solution, and near solutions are
+    /// returned only when no attempt met the tolerances (a pose just out of reach).
+    pub near_tolerance: Option<(f64, f64)>,
     /// Seed of the restart generator (results are deterministic).
     pub rng_seed: u64,
     /// Ignore rotation about the tool z axis (5-DoF task): for a round end effector such as the
@@ -50,6 +54,7 @@ impl Default for IkOptions {
             max_step: 0.4,
             solutions: 1,
             distinct: 1e-3,
+            near_tolerance: None,
             rng_seed: 0x1c0ffee,
             free_roll: false,
         }
@@ -149,25 +154,37 @@ pub fn solve_ik_seeded(
     let mut rng = ChaCha8Rng::seed_from_u64(options.rng_seed);
     let mut poses = FramePoses::default();
     let mut found: Vec<IkSolution> = Vec::new();
+    let mut near: Vec<IkSolution> = Vec::new();
     let mut converged = 0;
     let mut best = (f64::INFINITY, f64::INFINITY);
+    let distinct =
+        |list: &[IkSolution], q: &JointVector| list.iter().all(|f| max_distance(&f.q, q) >= options.distinct.max(1e-3));
     for attempt in 0..options.max_attempts {
         let start = if attempt < seeds.len() {
             seeds[attempt]
         } else {
             std::array::from_fn(|i| lower[i] + (upper[i] - lower[i]) * unit(&mut rng))
         };
-        let Some(sol) = descend(model, target, start, options, &lower, &upper, &mut poses, &mut best) else {
+        let Some((sol, exact)) = descend(model, target, start, options, &lower, &upper, &mut poses, &mut best) else {
             continue;
         };
+        if !exact {
+            if found.is_empty() && near.len() < options.solutions && distinct(&near, &sol.q) && accept(&sol.q) {
+                near.push(sol);
+            }
+            continue;
+        }
         converged += 1;
-        if found.iter().any(|f| max_distance(&f.q, &sol.q) < options.distinct.max(1e-3)) || !accept(&sol.q) {
+        if !distinct(&found, &sol.q) || !accept(&sol.q) {
             continue;
         }
         found.push(sol);
         if found.len() >= options.solutions {
             break;
         }
+    }
+    if found.is_empty() && !near.is_empty() {
+        found = near;
     }
     if found.is_empty() {
         return Ok(Err(if converged > 0 {
@@ -204,7 +221,8 @@ fn max_distance(a: &JointVector, b: &JointVector) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
 
-/// One damped-least-squares descent from `q`; `Some` when it converged within the limits.
+/// One damped-least-squares descent from `q`; `Some((solution, true))` when it converged within
+/// the limits, `Some((last iterate, false))` when it ended within `near_tolerance` instead.
 /// A joint pinned at a limit with the step pushing it outward is dropped from the Jacobian for
 /// that step, so the other joints take over instead of the descent stalling at the limit.
 #[allow(clippy::too_many_arguments)]
@@ -217,7 +235,7 @@ fn descend(
     upper: &JointVector,
     poses: &mut FramePoses,
     best: &mut (f64, f64),
-) -> Option<IkSolution> {
+) -> Option<(IkSolution, bool)> {
     let zt = target.rotation.column(2).into_owned();
     // Two axes orthogonal to the target tool axis, for the 5-DoF (free roll) task.
     let helper = if zt.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
@@ -237,7 +255,7 @@ fn descend(
             *best = (pe, oe);
         }
         if pe < options.position_tolerance && oe < options.orientation_tolerance {
-            return Some(IkSolution { q, position_error: pe, orientation_error: oe });
+            return Some((IkSolution { q, position_error: pe, orientation_error: oe }, true));
         }
         let mut j = end_effector_jacobian(model, poses);
         let mut dq = dls_step(&j, &dp, &dr, options, &u, &v)?;
@@ -260,7 +278,17 @@ fn descend(
             q[i] = (q[i] + dq[i]).clamp(lower[i], upper[i]);
         }
     }
-    None
+    let (near_p, near_o) = options.near_tolerance?;
+    forward_kinematics(model, &q, poses);
+    let ee = end_effector_pose(model, poses);
+    let pe = (target.position - ee.position).norm();
+    let oe = if options.free_roll {
+        axis_alignment_error(&ee.rotation.column(2).into_owned(), &zt)
+    } else {
+        rotation_error(&target.rotation, &ee.rotation)
+    }
+    .norm();
+    (pe < near_p && oe < near_o).then_some((IkSolution { q, position_error: pe, orientation_error: oe }, false))
 }
 
 /// dq = J^T (J J^T + lambda^2 I)^-1 e, with the angular rows projected on (u, v) for free roll.
