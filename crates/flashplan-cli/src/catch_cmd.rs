@@ -42,6 +42,9 @@ pub struct CatchArgs {
     sweep_throws: usize,
     /// The sweep starts here and goes on until every row's success is below 50 % or
     /// --sweep-max (m/s).
+    /// Also list the sweep's episodes in episodes.csv (set `sweep`; sweep.csv has their rates).
+    #[arg(long)]
+    sweep_episodes: bool,
     #[arg(long, default_value_t = 5.0)]
     sweep_min: f64,
     #[arg(long, default_value_t = 20.0)]
@@ -335,7 +338,9 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
                         valid[p] += 1;
                         caught[p] += (e.outcome == Outcome::Caught) as usize;
                     }
-                    episodes_csv.push_str(&csv_row(&e, index as usize, "sweep", &row.label));
+                    if args.sweep_episodes {
+                        episodes_csv.push_str(&csv_row(&e, index as usize, "sweep", &row.label));
+                    }
                 }
                 bar.inc(1);
             }

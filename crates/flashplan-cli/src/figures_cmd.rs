@@ -271,7 +271,7 @@ fn spatial(args: &SpatialArgs) -> Result<(), String> {
 }
 
 fn training(args: &TrainingFigureArgs) -> Result<(), String> {
-    let source = flashplan_network::ModelSource::from_option(args.model.as_deref());
+    let source = flashplan_learned::ModelSource::from_option(args.model.as_deref());
     let csv = source.metrics_csv().map_err(|e| e.to_string())?;
     let rows =
         crate::network_cmd::parse_metrics(&csv).map_err(|e| format!("{}: metrics.csv: {e}", source.describe()))?;

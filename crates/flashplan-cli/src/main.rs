@@ -6,6 +6,8 @@ use clap::{Args, Parser, Subcommand};
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 
 mod bench_cmd;
+#[cfg(feature = "train")]
+mod bench_network_cmd;
 mod catch_cmd;
 mod dataset_cmd;
 mod figures_cmd;
@@ -17,6 +19,8 @@ mod report_cmd;
 mod robot_cmd;
 mod scene_cmd;
 mod timing_cmd;
+#[cfg(feature = "train")]
+mod train_cmd;
 mod view_cmd;
 
 /// Motion planning for time-critical manipulation with a 7-DoF Franka Panda.
@@ -89,7 +93,8 @@ enum Command {
         command: dataset_cmd::DatasetCommand,
     },
     /// Train the FlashPlan network on a dataset (SPEC 4).
-    Train(network_cmd::TrainArgs),
+    #[cfg(feature = "train")]
+    Train(train_cmd::TrainArgs),
     /// Evaluate a FlashPlan model on a dataset split or a query file.
     Eval(network_cmd::EvalArgs),
     /// Re-tune a model's straight-line and detour thresholds on a dataset's validation split
@@ -122,7 +127,8 @@ fn main() -> ExitCode {
         Command::Timing(a) => timing_cmd::run(a),
         Command::Catch(a) => catch_cmd::run(a),
         Command::Dataset { command } => dataset_cmd::run(command),
-        Command::Train(a) => network_cmd::run_train(a),
+        #[cfg(feature = "train")]
+        Command::Train(a) => train_cmd::run_train(a),
         Command::Eval(a) => network_cmd::run_eval(a),
         Command::Tune(a) => network_cmd::run_tune(a),
         Command::Report(a) => report_cmd::run(a),

@@ -1,15 +1,11 @@
-//! `flashplan train` and `flashplan eval`: the FlashPlan network's training and evaluation.
+//! `flashplan tune` and `flashplan eval`: the FlashPlan network's thresholds and evaluation.
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use flashplan_dataset::generate::Sample;
 use flashplan_dataset::store::read;
-use flashplan_network::collision_loss::CollisionLoss;
-use flashplan_network::detours;
-use flashplan_network::loss::LossWeights;
-use flashplan_network::planner::{CANDIDATE_CURVE, EXECUTED_CURVE, FEASIBLE_THRESHOLD};
-use flashplan_network::train::{train, EpochRow, LrSchedule, Tensors, TrainOptions};
-use flashplan_network::{Candidate, CandidatePath, LearnedPlanner, ModelSource, NetworkConfig, PathTargets};
+use flashplan_learned::planner::{CANDIDATE_CURVE, EXECUTED_CURVE, FEASIBLE_THRESHOLD};
+use flashplan_learned::{Candidate, CandidatePath, LearnedPlanner, ModelSource};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::{plan, PlanRequest, Termination};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
@@ -18,105 +14,6 @@ use serde_json::json;
 
 use crate::plot::{line_panels, Panel};
 use crate::scene_cmd::progress_bar;
-
-#[derive(Args)]
-pub struct TrainArgs {
-    /// Dataset directory (from `flashplan dataset generate`).
-    #[arg(long)]
-    data: PathBuf,
-    /// Model directory to write: config.json, model.safetensors (best by validation loss),
-    /// metrics.csv, fig8_feasibility_accuracy.png, training.json.
-    #[arg(long)]
-    out: PathBuf,
-    #[arg(long, default_value_t = 40)]
-    epochs: usize,
-    #[arg(long, default_value_t = 64)]
-    batch: usize,
-    /// Adam learning rate.
-    #[arg(long, default_value_t = 1e-3)]
-    lr: f64,
-    /// Learning-rate schedule over the steps: `constant` or `cosine` (down to 2 % of --lr).
-    #[arg(long, default_value = "constant")]
-    lr_schedule: String,
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Widths of the shared MLP's hidden layers, comma-separated (e.g. `512,512`); default:
-    /// the preset's.
-    #[arg(long, value_delimiter = ',')]
-    mlp_hidden: Option<Vec<usize>>,
-    /// Channels of the context network's stem and residual blocks; default: the preset's.
-    #[arg(long)]
-    context_channels: Option<usize>,
-    /// Residual blocks of the context network; default: the preset's.
-    #[arg(long)]
-    residual_blocks: Option<usize>,
-    /// Output channels of the map network's stride-2 conv blocks, comma-separated (e.g.
-    /// `8,16,16,16`); default: the preset's.
-    #[arg(long, value_delimiter = ',')]
-    map_channels: Option<Vec<usize>>,
-    /// Network sizes: `default` (the shipped model) or `paper`.
-    #[arg(long, default_value = "default")]
-    preset: String,
-    /// Weight of an infeasible sample in the feasibility loss (default: sqrt of the
-    /// feasible/infeasible ratio of the training split; 1 = the paper's plain BCE).
-    #[arg(long)]
-    infeasible_weight: Option<f64>,
-    /// How labels are laid on the N points: `padded` (as stored) or `subdivided` (points
-    /// inserted along the segments); default: the preset's.
-    #[arg(long)]
-    targets: Option<String>,
-    /// Path hypotheses of the q head (winner-takes-all training; 1 = the paper's single path);
-    /// default: the preset's.
-    #[arg(long)]
-    hypotheses: Option<usize>,
-    /// Whether the exact straight line is a candidate of the choice head (`true`/`false`);
-    /// default: the preset's.
-    #[arg(long)]
-    straight_line_candidate: Option<bool>,
-    /// Whether the map input carries the straight-line channels (where the robot passes along
-    /// q_init -> q_goal and where it hits something; `true`/`false`); default: the preset's.
-    #[arg(long)]
-    line_channels: Option<bool>,
-    /// Configurations along the straight line the line channels sample (ends included);
-    /// default: the preset's (16).
-    #[arg(long)]
-    line_samples: Option<usize>,
-    /// Weight of the collision term (mean penetration cost of the predicted polyline, m^2, and
-    /// joint-limit excess); 0 = the paper's five terms only. 300: the shipped model's.
-    #[arg(long, default_value_t = 300.0)]
-    collision_weight: f64,
-    /// Clearance (m) below which the collision term penalizes a robot sphere.
-    #[arg(long, default_value_t = 0.02)]
-    collision_margin: f64,
-    /// Rows of the detour library (k-means centres of the training split's detours) that the
-    /// detour head scores; 0 = no detour head.
-    #[arg(long, default_value_t = 0)]
-    detours: usize,
-    /// Weight of the detour head's ranking term (softmax mass on the valid rows where the
-    /// label detours; 0 = per-row BCE only).
-    #[arg(long, default_value_t = 1.0)]
-    detour_rank_weight: f64,
-    /// Width of the detour head's own hidden layer (0 = logits straight from the shared MLP);
-    /// default: the preset's (0), or with --init the model's. With --init a different width
-    /// starts a new detour head on the model's other weights.
-    #[arg(long)]
-    detour_hidden: Option<usize>,
-    /// Whether the detour head sees each row's probe in the query's scene (1 where one of its
-    /// middle path points collides or leaves the limits; needs --detour-hidden > 0); default:
-    /// false, or with --init the model's. With --init `true` adds it to a model without it
-    /// (zero weights: the model starts as it was).
-    #[arg(long)]
-    detour_probe: Option<bool>,
-    /// The path points the probe tests (1, 2 or 4 increasing interior indices of the N, e.g.
-    /// `3,4`); default: the middle four, 2,3,4,5. Fewer points make the probe cheaper.
-    #[arg(long, value_delimiter = ',')]
-    probe_points: Option<Vec<usize>>,
-    /// Start from this model directory's weights and network config (detour library included)
-    /// instead of a fresh network: fine-tuning, or going on with a stopped training. The size
-    /// flags (--preset, --hypotheses, --detours, ...) must then be left out.
-    #[arg(long)]
-    init: Option<PathBuf>,
-}
 
 #[derive(Args)]
 pub struct TuneArgs {
@@ -148,7 +45,12 @@ const DETOUR_THRESHOLDS: [f64; 7] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.7, 0.9];
 /// most valid executed predictions on the feasible validation samples (the first tried on
 /// ties) and writes them into the model's config.json. Returns the pairs tried with their
 /// valid rates, the chosen first; nothing with a model that has no straight-line candidate.
-fn tune_thresholds(dir: &Path, robot: &RobotModel, val: &[&Sample], floor_z: f64) -> Result<serde_json::Value, String> {
+pub fn tune_thresholds(
+    dir: &Path,
+    robot: &RobotModel,
+    val: &[&Sample],
+    floor_z: f64,
+) -> Result<serde_json::Value, String> {
     let source = ModelSource::Dir(dir.to_path_buf());
     let mut planner = LearnedPlanner::new(&source, robot).map_err(|e| e.to_string())?;
     let mut card = planner.card().clone();
@@ -189,7 +91,7 @@ fn tune_thresholds(dir: &Path, robot: &RobotModel, val: &[&Sample], floor_z: f64
     card.network.straight_line_threshold = best.0;
     card.network.detour_threshold = best.1;
     let text = serde_json::to_string_pretty(&card).expect("card serializes");
-    std::fs::write(dir.join(flashplan_network::store::CONFIG_FILE), text + "\n")
+    std::fs::write(dir.join(flashplan_learned::store::CONFIG_FILE), text + "\n")
         .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
     eprintln!(
         "straight-line threshold {}, detour threshold {} (valid rate on the validation split {:.3}; tried {rates:?})",
@@ -210,170 +112,8 @@ pub fn dataset_robot(end_effector: &str, limits: &str) -> Result<RobotModel, Str
     RobotModel::panda(ee, lp).map_err(|e| e.to_string())
 }
 
-fn split(samples: &[Sample], which: u8) -> Vec<&Sample> {
+pub fn split(samples: &[Sample], which: u8) -> Vec<&Sample> {
     samples.iter().filter(|s| s.split == which).collect()
-}
-
-pub fn run_train(args: TrainArgs) -> Result<(), String> {
-    let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
-    let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
-    let lr_schedule = LrSchedule::parse(&args.lr_schedule).map_err(|e| e.to_string())?;
-    let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
-    let network = match &args.init {
-        Some(dir) => initial_network(dir, &args, &meta.end_effector, &meta.limits)?,
-        None => fresh_network(&args, &robot, &train_set)?,
-    };
-    let feasible = train_set.iter().filter(|s| s.feasible).count();
-    let infeasible = train_set.len() - feasible;
-    let infeasible_class = match args.infeasible_weight {
-        Some(w) if w.is_finite() && w > 0.0 => w,
-        Some(w) => return Err(format!("--infeasible-weight must be finite and > 0, got {w}")),
-        None if infeasible > 0 => (feasible as f64 / infeasible as f64).sqrt(),
-        None => 1.0,
-    };
-    if !(args.detour_rank_weight.is_finite() && args.detour_rank_weight >= 0.0) {
-        return Err(format!("--detour-rank-weight must be finite and >= 0, got {}", args.detour_rank_weight));
-    }
-    let weights = LossWeights { infeasible_class, detour_rank: args.detour_rank_weight, ..LossWeights::default() };
-    eprintln!(
-        "training `{}` ({} multiply-adds per query) on {} samples ({feasible} feasible), validating on {}; infeasible weight {infeasible_class:.2}",
-        args.preset,
-        network.multiply_adds(),
-        train_set.len(),
-        val_set.len()
-    );
-    let opts = TrainOptions {
-        network,
-        epochs: args.epochs,
-        batch: args.batch,
-        learning_rate: args.lr,
-        lr_schedule,
-        seed: args.seed,
-        weights,
-        collision: CollisionLoss {
-            weight: args.collision_weight,
-            margin: args.collision_margin,
-            ..CollisionLoss::default()
-        },
-        init: args.init.clone(),
-        progress: true,
-    };
-    let setup = std::time::Instant::now();
-    let train_t = Tensors::from_samples(&robot, &train_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
-    let val_t = Tensors::from_samples(&robot, &val_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
-    let setup_seconds = setup.elapsed().as_secs_f64();
-    let report = train(&robot, &train_t, &val_t, &opts, &args.out, |row: &EpochRow| {
-        eprintln!(
-            "epoch {:>3}: train loss {:.4} acc {:.3} | val loss {:.4} acc {:.3} | {:.1} s",
-            row.epoch, row.train.loss, row.train.accuracy, row.val.loss, row.val.accuracy, row.seconds
-        );
-    })
-    .map_err(|e| e.to_string())?;
-    let tuning = std::time::Instant::now();
-    let tuned = tune_thresholds(&args.out, &robot, &val_set, meta.floor_z)?;
-    let tuning_seconds = tuning.elapsed().as_secs_f64();
-    let rows: Vec<(f64, f64, f64)> =
-        report.epochs.iter().map(|r| (r.epoch as f64, r.train.accuracy, r.val.accuracy)).collect();
-    plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &rows)?;
-    let summary = json!({
-        "dataset": args.data.display().to_string(), "dataset_seed": meta.seed, "preset": args.preset,
-        "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "lr_schedule": lr_schedule, "seed": args.seed,
-        "mlp_hidden": opts.network.mlp_hidden, "context_channels": opts.network.context_channels,
-        "residual_blocks": opts.network.residual_blocks, "map_channels": opts.network.map_channels,
-        "parameters": report.parameters, "multiply_adds": opts.network.multiply_adds(),
-        "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
-        "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
-        "line_channels": opts.network.line_channels, "line_samples": opts.network.line_samples,
-        "detours": opts.network.detours.len(), "detour_hidden": opts.network.detour_hidden,
-        "detour_probe": opts.network.detour_probe,
-        "probe_points": opts.network.probe_points,
-        "init": args.init.as_ref().map(|p| p.display().to_string()),
-        "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
-        "straight_line_threshold": tuned,
-        "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
-        "time_split_s": {"setup": setup_seconds, "steps": report.time_split,
-                         "threshold_tuning": tuning_seconds},
-        "threads": rayon::current_num_threads(),
-    });
-    std::fs::write(args.out.join("training.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
-        .map_err(|e| format!("cannot write training.json: {e}"))?;
-    eprintln!(
-        "best epoch {} (val loss {:.4}); {} parameters; {:.0} s -> {}",
-        report.best_epoch,
-        report.best_val_loss,
-        report.parameters,
-        report.seconds,
-        args.out.display()
-    );
-    Ok(())
-}
-
-/// The network config of the model `dir` that training starts from (`--init`), checked against
-/// the dataset's robot and the flags.
-fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &str) -> Result<NetworkConfig, String> {
-    let sized = args.mlp_hidden.is_some()
-        || args.context_channels.is_some()
-        || args.residual_blocks.is_some()
-        || args.map_channels.is_some()
-        || args.preset != "default"
-        || args.targets.is_some()
-        || args.hypotheses.is_some()
-        || args.straight_line_candidate.is_some()
-        || args.line_channels.is_some()
-        || args.line_samples.is_some()
-        || args.detours > 0
-        || args.probe_points.is_some();
-    if sized {
-        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --context-channels, --residual-blocks, --map-channels, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples, --detours and --probe-points".into());
-    }
-    let (card, _) = ModelSource::Dir(dir.to_path_buf()).read().map_err(|e| e.to_string())?;
-    if card.end_effector != end_effector || card.limits != limits {
-        return Err(format!(
-            "--init {}: trained for end effector `{}` / limits `{}`, the dataset is for `{end_effector}` / `{limits}`",
-            dir.display(),
-            card.end_effector,
-            card.limits
-        ));
-    }
-    let mut network = card.network;
-    network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
-    network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
-    network.validate().map_err(|e| e.to_string())?;
-    Ok(network)
-}
-
-/// The network config the flags describe, with its detour library computed on `train_set`.
-fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) -> Result<NetworkConfig, String> {
-    let mut network = NetworkConfig::preset(&args.preset).map_err(|e| e.to_string())?;
-    if let Some(targets) = &args.targets {
-        network.path_targets = PathTargets::parse(targets).map_err(|e| e.to_string())?;
-    }
-    network.hypotheses = args.hypotheses.unwrap_or(network.hypotheses);
-    network.straight_line_candidate = args.straight_line_candidate.unwrap_or(network.straight_line_candidate);
-    network.line_channels = args.line_channels.unwrap_or(network.line_channels);
-    network.line_samples = args.line_samples.unwrap_or(network.line_samples);
-    if let Some(widths) = &args.mlp_hidden {
-        network.mlp_hidden.clone_from(widths);
-    }
-    network.context_channels = args.context_channels.unwrap_or(network.context_channels);
-    network.residual_blocks = args.residual_blocks.unwrap_or(network.residual_blocks);
-    if let Some(channels) = &args.map_channels {
-        network.map_channels.clone_from(channels);
-    }
-    network.validate().map_err(|e| e.to_string())?;
-    if args.detours > 0 {
-        network.detours = detours::library(robot, train_set, args.detours).map_err(|e| e.to_string())?;
-    }
-    network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
-    network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
-    if let Some(points) = &args.probe_points {
-        if !network.detour_probe {
-            return Err("--probe-points sets the detour probe's points: it needs --detour-probe true".into());
-        }
-        network.probe_points.clone_from(points);
-    }
-    network.validate().map_err(|e| e.to_string())?;
-    Ok(network)
 }
 
 /// (epoch, train accuracy, validation accuracy) rows of a metrics.csv.
@@ -520,7 +260,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     let kind = args.curve.as_deref().map_or(Ok(EXECUTED_CURVE), CurveKind::parse)?;
     let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
     // The alternatives' verdicts are reported too ("some candidate valid").
-    planner.set_candidates(flashplan_network::Candidates::All);
+    planner.set_candidates(flashplan_learned::Candidates::All);
     if let Some(t) = args.detour_threshold {
         planner.set_detour_threshold(t).map_err(|e| e.to_string())?;
     }

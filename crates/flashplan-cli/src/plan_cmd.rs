@@ -3,7 +3,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use flashplan_network::{planner_names, LearnedOptions, ModelSource};
+use flashplan_learned::{planner_names, LearnedOptions, ModelSource};
 use flashplan_planning::planners::PAPER_PLANNERS;
 use flashplan_planning::{PlanRequest, PlanResult, QueryPlanner, Termination};
 use flashplan_robot::RobotModel;
@@ -63,42 +63,42 @@ pub struct LearnedArgs {
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Deadline of flashplan-verified for the whole answer (s).
-    #[arg(long, default_value_t = flashplan_network::verified::DEFAULT_DEADLINE_S)]
+    #[arg(long, default_value_t = flashplan_learned::verified::DEFAULT_DEADLINE_S)]
     pub deadline: f64,
     /// Longest local repair of flashplan-verified before its fallback search (s).
-    #[arg(long, default_value_t = flashplan_network::verified::LOCAL_REPAIR_BUDGET_S)]
+    #[arg(long, default_value_t = flashplan_learned::verified::LOCAL_REPAIR_BUDGET_S)]
     pub repair_budget: f64,
     /// flashplan-verified: feasibility score below which a query skips the network's candidates
     /// and gets only --infeasible-budget of fallback search, then "predicted infeasible"
     /// (0 = off: every query gets the whole deadline).
-    #[arg(long, default_value_t = flashplan_network::verified::INFEASIBLE_SCORE)]
+    #[arg(long, default_value_t = flashplan_learned::verified::INFEASIBLE_SCORE)]
     pub infeasible_below: f64,
     /// flashplan-verified: longest fallback search for such a query (s).
-    #[arg(long, default_value_t = flashplan_network::verified::INFEASIBLE_BUDGET_S)]
+    #[arg(long, default_value_t = flashplan_learned::verified::INFEASIBLE_BUDGET_S)]
     pub infeasible_budget: f64,
     /// flashplan-verified: RRT-Connect searches this long before the network, and its fallback
     /// resumes that search (s; 0 = the network first). Below the infeasible cut-off this time
     /// counts against --infeasible-budget.
-    #[arg(long, default_value_t = flashplan_network::verified::SEARCH_FIRST_S)]
+    #[arg(long, default_value_t = flashplan_learned::verified::SEARCH_FIRST_S)]
     pub search_first: f64,
     /// flashplan-verified: share of the fallback's RRT-Connect samples drawn near the network's
     /// path that collided (0 = uniform, RRT-Connect's own sampling).
-    #[arg(long, default_value_t = flashplan_network::verified::GUIDE_BIAS)]
+    #[arg(long, default_value_t = flashplan_learned::verified::GUIDE_BIAS)]
     pub guide_bias: f64,
     /// flashplan-verified: how near those samples are drawn (rad per joint).
-    #[arg(long, default_value_t = flashplan_network::verified::GUIDE_RADIUS)]
+    #[arg(long, default_value_t = flashplan_learned::verified::GUIDE_RADIUS)]
     pub guide_radius: f64,
     /// flashplan: run the detour probe on every query (one latency mode, p99 / median ~1.25)
     /// or only where the straight line is not chosen (median ~25 us lower, two modes, the same
     /// p99); the plans are the same.
-    #[arg(long, default_value = "every-query", value_parser = flashplan_network::ProbeSchedule::NAMES)]
+    #[arg(long, default_value = "every-query", value_parser = flashplan_learned::ProbeSchedule::NAMES)]
     pub probe: String,
 }
 
 impl LearnedArgs {
     pub fn options(&self) -> LearnedOptions {
         LearnedOptions {
-            probe_schedule: flashplan_network::ProbeSchedule::parse(&self.probe).expect("clap checked the name"),
+            probe_schedule: flashplan_learned::ProbeSchedule::parse(&self.probe).expect("clap checked the name"),
             model: ModelSource::from_option(self.model.as_deref()),
             deadline_s: self.deadline,
             repair_budget_s: self.repair_budget,
@@ -114,7 +114,7 @@ impl LearnedArgs {
 /// A planner object by name; the learned planners load their model once.
 pub fn make_planner(name: &str, learned: &LearnedArgs, robot: &RobotModel) -> Result<Box<dyn QueryPlanner>, String> {
     check_planner(name)?;
-    flashplan_network::planner_by_name(name, &learned.options(), robot).map_err(|e| e.to_string())
+    flashplan_learned::planner_by_name(name, &learned.options(), robot).map_err(|e| e.to_string())
 }
 
 pub fn termination(time_limit: f64, max_iterations: Option<u64>) -> Result<Termination, String> {

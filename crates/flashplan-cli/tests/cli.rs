@@ -624,6 +624,7 @@ fn timing_and_catch_commands() {
         "8.25",
         "--view-episode",
         "1",
+        "--sweep-episodes",
         "--out",
         dir.to_str().unwrap(),
     ]);

@@ -43,6 +43,15 @@ pub const RANKING_SAMPLES: usize = 24;
 pub const GOAL_POSITION_TOLERANCE: f64 = 0.01;
 pub const GOAL_ANGLE_TOLERANCE: f64 = 0.05;
 
+/// Catch poses with no goal within the tolerances above get one within [`RIM_ANGLE_TOLERANCE`]
+/// of the axis, from the first [`RIM_SEEDS`] warm starts (the ready pose and the nearest sample
+/// pose's solutions) and [`RIM_RESTARTS`] random restarts weighting orientation by
+/// [`RIM_ORIENTATION_WEIGHT`] (position first).
+pub const RIM_ANGLE_TOLERANCE: f64 = 0.2;
+pub const RIM_SEEDS: usize = 1 + TABLE_SOLUTIONS;
+pub const RIM_RESTARTS: usize = 8;
+pub const RIM_ORIENTATION_WEIGHT: f64 = 0.1;
+
 /// Solutions per sample pose kept in the ready pose's table (the fastest from it).
 pub const TABLE_SOLUTIONS: usize = 8;
 
@@ -521,7 +530,8 @@ impl Timed {
 /// pose and the table's solutions of the [`WARM_START_POSES`] nearest sample poses, ranked by
 /// [`straight_line_time`] from the ready pose. When no descent meets the pose exactly, those
 /// within [`GOAL_POSITION_TOLERANCE`] and [`GOAL_ANGLE_TOLERANCE`] are the goals; when there
-/// are none either, 16 random restarts.
+/// are none either, position-first descents within [`RIM_ANGLE_TOLERANCE`], then 16 random
+/// restarts.
 pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) -> Vec<JointVector> {
     let (robot, setup) = (&task.robot, &task.setup);
     let gap = |p: &Pose| {
@@ -548,6 +558,21 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
         Ok(Ok(s)) => s.into_iter().map(|x| x.q).collect(),
         _ => Vec::new(),
     };
+    if goals.is_empty() {
+        // Beyond the rim the position comes first: the catch needs the catcher at the ball
+        // and tolerates a tilt of its axis (the success cone is 20 degrees).
+        let rim = IkOptions {
+            max_attempts: RIM_SEEDS.min(seeds.len()) + RIM_RESTARTS,
+            orientation_weight: RIM_ORIENTATION_WEIGHT,
+            near_tolerance: Some((GOAL_POSITION_TOLERANCE, RIM_ANGLE_TOLERANCE)),
+            max_iterations: 60,
+            ..warm
+        };
+        let starts = &seeds[..RIM_SEEDS.min(seeds.len())];
+        if let Ok(Ok(s)) = solve_ik_seeded(robot, target, starts, &rim, |q| checker.is_valid(q)) {
+            goals = s.into_iter().map(|x| x.q).collect();
+        }
+    }
     if goals.is_empty() {
         let cold = IkOptions { max_attempts: 16, max_iterations: 60, ..warm };
         if let Ok(Ok(s)) = solve_ik_seeded(robot, target, &seeds[..1], &cold, |q| checker.is_valid(q)) {

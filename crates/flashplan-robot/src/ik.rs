@@ -35,6 +35,10 @@ pub struct IkOptions {
     /// the tolerances but ends within these is kept as a near solution, and near solutions are
     /// returned only when no attempt met the tolerances (a pose just out of reach).
     pub near_tolerance: Option<(f64, f64)>,
+    /// Weight of the orientation rows of the least-squares step (1 = as position, in m per
+    /// rad). Below 1 the descent meets the position first and keeps the orientation error
+    /// the pose leaves: for a pose at the rim of the workspace, where both cannot be met.
+    pub orientation_weight: f64,
     /// Seed of the restart generator (results are deterministic).
     pub rng_seed: u64,
     /// Ignore rotation about the tool z axis (5-DoF task): for a round end effector such as the
@@ -55,6 +59,7 @@ impl Default for IkOptions {
             solutions: 1,
             distinct: 1e-3,
             near_tolerance: None,
+            orientation_weight: 1.0,
             rng_seed: 0x1c0ffee,
             free_roll: false,
         }
@@ -300,6 +305,7 @@ fn dls_step(
     u: &Vector3<f64>,
     v: &Vector3<f64>,
 ) -> Option<SVector<f64, DOF>> {
+    let k = options.orientation_weight;
     if options.free_roll {
         let mut j5 = SMatrix::<f64, 5, DOF>::zeros();
         for c in 0..DOF {
@@ -307,14 +313,20 @@ fn dls_step(
             for r in 0..3 {
                 j5[(r, c)] = j[(r, c)];
             }
-            j5[(3, c)] = u.dot(&w);
-            j5[(4, c)] = v.dot(&w);
+            j5[(3, c)] = k * u.dot(&w);
+            j5[(4, c)] = k * v.dot(&w);
         }
-        let e = SVector::<f64, 5>::new(dp.x, dp.y, dp.z, u.dot(dr), v.dot(dr));
+        let e = SVector::<f64, 5>::new(dp.x, dp.y, dp.z, k * u.dot(dr), k * v.dot(dr));
         let jjt: SMatrix<f64, 5, 5> = j5 * j5.transpose() + SMatrix::<f64, 5, 5>::identity() * options.damping;
         Some(j5.transpose() * jjt.cholesky()?.solve(&e))
     } else {
-        let e = SVector::<f64, 6>::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+        let e = SVector::<f64, 6>::new(dp.x, dp.y, dp.z, k * dr.x, k * dr.y, k * dr.z);
+        let mut j = *j;
+        for c in 0..DOF {
+            for r in 3..6 {
+                j[(r, c)] *= k;
+            }
+        }
         let jjt: SMatrix<f64, 6, 6> = j * j.transpose() + SMatrix::<f64, 6, 6>::identity() * options.damping;
         Some(j.transpose() * jjt.cholesky()?.solve(&e))
     }

@@ -108,3 +108,34 @@ fn free_roll_matches_the_tool_axis_only() {
     forward_kinematics(&model, &full[0].q, &mut poses);
     assert!(rotation_error(&target.rotation, &end_effector_pose(&model, &poses).rotation).norm() < 1e-4);
 }
+
+#[test]
+fn position_first_descents_reach_a_pose_at_the_rim_within_a_tilt() {
+    // Catcher ahead at full stretch, axis near +x: the descents of this budget end short of
+    // it within 0.05 rad; weighting the orientation down, they meet it within a tilt.
+    let model = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+    let z = nalgebra::Vector3::new(1.0, 0.0, 0.2).normalize();
+    let x = nalgebra::Vector3::z().cross(&z).cross(&z).normalize();
+    let rotation = nalgebra::Matrix3::from_columns(&[x, z.cross(&x), z]);
+    let target = Pose { rotation, position: nalgebra::Vector3::new(0.8, 0.0, 0.55) };
+    let seed = model.ready_configuration;
+    let base = IkOptions {
+        free_roll: true,
+        max_attempts: 16,
+        max_iterations: 60,
+        near_tolerance: Some((0.01, 0.05)),
+        ..IkOptions::default()
+    };
+    assert!(solve_ik(&model, &target, &seed, &base, |_| true).unwrap().is_err(), "not reachable within 0.05 rad");
+    let rim = IkOptions { orientation_weight: 0.1, near_tolerance: Some((0.01, 0.2)), ..base };
+    let sols = solve_ik(&model, &target, &seed, &rim, |_| true).unwrap().expect("a near solution");
+    let mut poses = FramePoses::default();
+    for s in &sols {
+        forward_kinematics(&model, &s.q, &mut poses);
+        let got = end_effector_pose(&model, &poses);
+        assert!((got.position - target.position).norm() < 0.01);
+        let angle = got.rotation.column(2).dot(&z).clamp(-1.0, 1.0).acos();
+        assert!(angle < 0.2, "axis off by {angle} rad");
+        assert!(model.within_limits(&s.q));
+    }
+}
