@@ -275,7 +275,7 @@ pub enum Candidates {
 
 /// When a [`Candidates::Chosen`] prediction runs the detour probe and the detour head (with
 /// [`Candidates::All`] they always run). Either way the plan is the same; only the latency
-/// differs (`flashplan bench network` times both in one run, docs/PERFORMANCE.md).
+/// differs (`flashplan bench network` times both in one run, docs/decisions.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ProbeSchedule {
     /// Only where the straight line is not chosen: the lowest median (~25 us lower), but the
@@ -285,9 +285,8 @@ pub enum ProbeSchedule {
     /// On every query, also where the line is chosen (the detour scores then go unused): every
     /// query does the same work, so the latency has one mode and p99 / median falls to about
     /// the machine's own jitter (1.22-1.26 measured) at the same p99 (within ~1 us). The
-    /// default since the eighteenth session: a caller that budgets time for a plan budgets for
-    /// the tail, which is the same either way, and one mode makes the answer's time
-    /// predictable (the p99 <= 1.3x median).
+    /// default: a caller that budgets time for a plan budgets for the tail, which is the same
+    /// either way, and one mode makes the answer's time predictable.
     #[default]
     EveryQuery,
 }

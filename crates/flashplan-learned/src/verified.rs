@@ -9,7 +9,7 @@
 //!    `search_first` (optional, [`SEARCH_FIRST_S`] = 0 by default): RRT-Connect for
 //!    `search_first`, stopping between iterations; the fallback resumes that search
 //!    ([`RrtConnectSearch`]) rather than starting again. At 0.1 ms the p90 falls to
-//!    RRT-Connect's own with the same success, for a 1-7 % higher p99 (docs/PERFORMANCE.md);
+//!    RRT-Connect's own with the same success, for a 1-7 % higher p99 (docs/decisions.md);
 //! 1. `network`: the prediction on the rest-to-rest polyline through the predicted points
 //!    (which stays on its straight segments; `flashplan` itself executes the spline), densely
 //!    validated with the joint limits, whatever the feasibility head says; with a
@@ -24,7 +24,7 @@
 //!    `repair_budget` at most, by default [`LOCAL_REPAIR_BUDGET_S`] = 0, i.e. skipped: on
 //!    10,000 fresh queries every budget tried made the answer slower and solved fewer queries
 //!    than going straight to the fallback, the prediction's points being poor seeds (numbers
-//!    in docs/PERFORMANCE.md);
+//!    in docs/decisions.md);
 //! 3. `fallback`: RRT-Connect from scratch (or the search-first one resumed) for the time that
 //!    is left — or, when the feasibility head's score is below `infeasible_cutoff.score`
 //!    ([`INFEASIBLE_SCORE`] by default), for at most `infeasible_cutoff.budget`, after which
@@ -37,7 +37,7 @@
 //!    way through. On queries RRT-Connect finds hard this solves more within the deadline
 //!    than RRT-Connect alone, which makes up for the deadline-edge queries the network stage
 //!    delays (with uniform samples the fallback is RRT-Connect's own search, and the planner
-//!    solved 0.005 % fewer queries than it; guided, 0.014 % more: docs/PERFORMANCE.md).
+//!    solved 0.005 % fewer queries than it; guided, 0.014 % more: docs/decisions.md).
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
 //! certified spline when that is valid, as the classical planners' plans are.
@@ -49,7 +49,7 @@
 //! most twice the estimate, and an estimate that skipped the stage for [`ESTIMATE_LIFETIME`]
 //! is re-measured by the next query, so it cannot stick): a network stage that
 //! leaves the fallback too little time costs more fallback answers than it gives. Measured on
-//! 10,000 fresh queries (docs/PERFORMANCE.md): run whenever it could end in time, 9,301 solved
+//! 10,000 fresh queries (docs/decisions.md): run whenever it could end in time, 9,301 solved
 //! vs RRT-Connect's 9,449 at a 0.5 ms deadline; with a headroom of 2, 9,618 vs 9,640 within
 //! 1 ms; with 3, 9,669 vs 9,663 (the stage then skipped at 1 ms and run at 2 ms). On a
 //! machine where the stage is long against the deadline, the answer is RRT-Connect's.
@@ -77,26 +77,26 @@ pub const NETWORK_HEADROOM: u32 = 3;
 pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
 
 /// Default longest local repair before the fallback takes over (s): none. Measured on 10,000
-/// fresh queries (docs/PERFORMANCE.md): budgets of 0.15 and 0.5 ms and no cap all solved fewer
+/// fresh queries (docs/decisions.md): budgets of 0.15 and 0.5 ms and no cap all solved fewer
 /// queries and had a longer tail than a fresh search right after the network.
 pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 
 /// Default share of the fallback's samples drawn near the network's candidates (0 would turn
 /// the guide off), and how near (rad per joint). Tuned on the feasible queries RRT-Connect finds
-/// hard (docs/PERFORMANCE.md): 93.0 % solved within 1.9 ms against 87.4 % uniform.
+/// hard (docs/decisions.md): 93.0 % solved within 1.9 ms against 87.4 % uniform.
 pub const GUIDE_BIAS: f64 = 0.5;
 pub const GUIDE_RADIUS: f64 = 0.8;
 
 /// Default feasibility score below which the fallback is cut short (0 would turn it off).
 /// With RRT-Connect's balanced trees, four alternating runs on two fresh 10k sets
-/// (docs/PERFORMANCE.md): the same success as without it (within 1 query of RRT-Connect's either
+/// (docs/decisions.md): the same success as without it (within 1 query of RRT-Connect's either
 /// way), and the whole-answer p99 ~0.5 ms instead of the 2 ms deadline (0.32-0.5 ms with the
 /// batched extension checks since), as ~85 % of the queries no planner solves score below it.
 pub const INFEASIBLE_SCORE: f64 = 0.1;
 /// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s). With the candidates
 /// skipped it starts ~60 us into the answer, so such answers end near 0.4 ms; 0.2 ms gave the
 /// same success in alternating runs, and the extra 0.1 ms covers slow phases of the machine
-/// (docs/PERFORMANCE.md, nineteenth session).
+/// (docs/decisions.md).
 pub const INFEASIBLE_BUDGET_S: f64 = 3e-4;
 
 /// The running estimate after a network stage that took `took`: 1/8 weight per answer, one
@@ -577,7 +577,7 @@ impl QueryPlanner for VerifiedPlanner {
             let searched = search.as_ref().map_or(Duration::ZERO, |s| s.searched);
             let budget = cut_off.map(|c| c.budget.saturating_sub(searched));
             // Every candidate the network proposed, all of which failed: near one of them
-            // there is often a way through (their mixture guided best, docs/PERFORMANCE.md).
+            // there is often a way through (their mixture guided best, docs/decisions.md).
             let guide = self.fallback_guide.filter(|_| !candidates.is_empty()).map(|g| Guide {
                 paths: candidates.into_iter().map(|(_, c)| c.q).collect(),
                 bias: g.bias,

@@ -18,7 +18,7 @@
 //! each library row's dense validity on the sample's query, teaches it which fixed detours
 //! clear the scene, and an eighth, L_r, teaches it which ONE to execute where the label
 //! detours: -log of the softmax mass the head puts on the valid rows (so its argmax is a valid
-//! row; the per-row BCE alone ranks the rare valid rows poorly: models/detours64 put a valid
+//! row; the per-row BCE alone ranks the rare valid rows poorly: a model trained with it alone put a valid
 //! row in its top 16 for ~70 % of the blocked queries but first for 29 %).
 use burn::tensor::activation::{log_sigmoid, log_softmax};
 use burn::tensor::{Tensor, TensorData};

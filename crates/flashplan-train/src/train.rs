@@ -356,7 +356,7 @@ pub struct TrainReport {
 }
 
 /// Seconds spent in each phase of the training steps, summed over the run: where a faster
-/// training has to look (docs/PERFORMANCE.md).
+/// training has to look (docs/decisions.md).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct TimeSplit {
     /// Gathering the batch's tensors.

@@ -9,10 +9,11 @@
 //! let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper)?;
 //! let scene = Scene::new(vec![AlignedBox { center: [0.5, 0.0, 0.4], size: [0.1, 0.6, 0.1] }], -0.05)?;
 //! let checker = CollisionChecker::new(&robot, &scene)?;
-//! let mut planner = VerifiedPlanner::new(&ModelSource::Embedded, &robot, 2e-3)?;
+//! let mut planner = VerifiedPlanner::new(&ModelSource::Embedded, &robot, 2e-3)?; // the shipped model
 //! let (q_init, q_goal) = ([0.0, -0.8, 0.0, -2.4, 0.0, 1.6, 0.8], [1.2, 0.3, 0.0, -1.6, 0.0, 1.9, 0.8]);
 //! let plan = planner.plan(&checker, &q_init, &q_goal, &PlanRequest::default())?;
-//! assert!(!plan.success || plan.executed()?.is_valid(&checker));
+//! let profile = topp(&robot, &plan.executed()?, &ToppLimits::default(), 0.0, &mut DynamicsWorkspace::default())?;
+//! assert!(plan.success && plan.executed()?.is_valid(&checker) && profile.duration() > 0.0);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 pub use flashplan_control as control;

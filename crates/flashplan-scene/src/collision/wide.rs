@@ -341,7 +341,7 @@ impl CollisionChecker {
 
     // The same shape as the scalar `fill_clusters` / `fill_spheres`, kept apart: one generic
     // `Cache` helper taking the transform as a closure made the batch ~20 % slower (a free
-    // batch 1,023-1,082 -> 1,252-1,352 ns in alternating runs, fourteenth session).
+    // batch 1,023-1,082 -> 1,252-1,352 ns in alternating runs).
     #[inline(always)]
     fn fill_clusters_wide(&self, poses: &WidePoses, g: usize, cache: &mut LaneCache) {
         if !cache.claim_group(g) {
