@@ -49,20 +49,28 @@ fn parse_end_effector(s: &str) -> Result<EndEffector, String> {
     s.parse()
 }
 
+/// The model's load warnings on stderr.
+pub fn print_warnings(model: &RobotModel) {
+    for w in &model.warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
 fn parse_limits(s: &str) -> Result<LimitProfile, String> {
     s.parse()
 }
 
 impl RobotArgs {
-    /// Loads the model and reports its warnings on stderr.
+    /// Loads the model. A description given with --robot-dir reports its warnings on stderr;
+    /// the shipped one's are known and listed by `robot info`.
     pub fn load(&self) -> Result<RobotModel, String> {
         let model = match &self.robot_dir {
             Some(dir) => RobotModel::from_files(dir, self.end_effector, self.limits),
             None => RobotModel::panda(self.end_effector, self.limits),
         }
         .map_err(|e| e.to_string())?;
-        for w in &model.warnings {
-            eprintln!("warning: {w}");
+        if self.robot_dir.is_some() {
+            print_warnings(&model);
         }
         Ok(model)
     }

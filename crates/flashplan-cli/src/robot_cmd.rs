@@ -108,6 +108,9 @@ fn eval(args: EvalArgs) -> Result<(), String> {
 
 fn info(args: InfoArgs) -> Result<(), String> {
     let robot = args.robot.load()?;
+    if args.robot.robot_dir.is_none() {
+        crate::print_warnings(&robot);
+    }
     let bodies: Vec<Value> = robot
         .bodies
         .iter()

@@ -1023,3 +1023,15 @@ fn bench_planners_all_with_another_end_effector_runs_without_the_catcher_model()
     assert_clear_error(&out, &["trained for end effector `catcher`"]);
     assert!(!named.join("summary.csv").exists());
 }
+
+#[test]
+fn the_shipped_models_inertia_warning_is_printed_by_robot_info_only() {
+    let info = flashplan(&["robot", "info"]);
+    assert!(info.status.success());
+    assert!(String::from_utf8_lossy(&info.stderr).contains("panda_link4"));
+    assert!(String::from_utf8_lossy(&info.stdout).contains("triangle inequality"));
+    let file = tmp("quiet_scenes.json");
+    let out = flashplan(&["scenes", "--count", "2", "--seed", "1", "--out", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("warning:"), "{}", String::from_utf8_lossy(&out.stderr));
+}

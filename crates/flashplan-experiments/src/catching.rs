@@ -49,6 +49,7 @@ pub const GOAL_ANGLE_TOLERANCE: f64 = 0.05;
 /// [`RIM_ORIENTATION_WEIGHT`] (position first).
 pub const RIM_ANGLE_TOLERANCE: f64 = 0.2;
 pub const RIM_SEEDS: usize = 1 + TABLE_SOLUTIONS;
+
 pub const RIM_RESTARTS: usize = 8;
 pub const RIM_ORIENTATION_WEIGHT: f64 = 0.1;
 
@@ -579,12 +580,51 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
             goals = s.into_iter().map(|x| x.q).collect();
         }
     }
+    let mut poses = FramePoses::default();
     let mut ws = DynamicsWorkspace::default();
     let alpha = 1.0 - setup.torque_margin;
-    let mut timed: Vec<(f64, JointVector)> =
-        goals.into_iter().map(|g| (straight_line_time(robot, &task.q_ready, &g, alpha, &mut ws), g)).collect();
+    let mut time = |g: &JointVector| straight_line_time(robot, &task.q_ready, g, alpha, &mut ws);
+    // Each goal as found or with its free roll turned toward the ready pose, whichever is faster.
+    let mut timed: Vec<(f64, JointVector)> = goals
+        .into_iter()
+        .map(|g| {
+            let own = (time(&g), g);
+            match roll_toward(robot, &g, &task.q_ready, &mut poses).filter(|r| checker.is_valid(r)) {
+                Some(r) => {
+                    let rolled = (time(&r), r);
+                    if rolled.0 < own.0 {
+                        rolled
+                    } else {
+                        own
+                    }
+                }
+                None => own,
+            }
+        })
+        .collect();
     timed.sort_by(|a, b| a.0.total_cmp(&b.0));
     timed.into_iter().map(|(_, g)| g).collect()
+}
+
+/// `goal` with the last joint turned to `reference`'s (within its limits) when that leaves the
+/// catcher's centre and axis where they are: the catcher is round, so its roll is free, and a
+/// free roll left far from the ready pose would make the wrist joint the slowest of the move.
+pub fn roll_toward(
+    robot: &RobotModel,
+    goal: &JointVector,
+    reference: &JointVector,
+    poses: &mut FramePoses,
+) -> Option<JointVector> {
+    let last = robot.joints.len() - 1;
+    let mut rolled = *goal;
+    rolled[last] = reference[last].clamp(robot.joints[last].lower, robot.joints[last].upper);
+    forward_kinematics(robot, goal, poses);
+    let before = end_effector_pose(robot, poses);
+    forward_kinematics(robot, &rolled, poses);
+    let after = end_effector_pose(robot, poses);
+    let same = (before.position - after.position).norm() < 1e-9
+        && (before.rotation.column(2) - after.rotation.column(2)).norm() < 1e-9;
+    same.then_some(rolled)
 }
 
 impl CatchTask {

@@ -4,8 +4,8 @@
 use std::sync::OnceLock;
 
 use flashplan_experiments::catching::{
-    catch_goals, catch_pose, catch_rotation, episode_rng, judge_catch, optimise_ready_pose, straight_line_time,
-    CatchSetup, CatchTask, CatchTiming, Outcome, Throw, CATCH_IK_SOLUTIONS,
+    catch_goals, catch_pose, catch_rotation, episode_rng, judge_catch, optimise_ready_pose, roll_toward,
+    straight_line_time, CatchSetup, CatchTask, CatchTiming, Outcome, Throw, CATCH_IK_SOLUTIONS,
 };
 use flashplan_robot::dynamics::DynamicsWorkspace;
 use flashplan_robot::ik::{solve_ik, IkOptions};
@@ -181,6 +181,29 @@ fn catch_scenes_spare_the_ball_and_the_ready_pose() {
         let checker = flashplan_scene::CollisionChecker::new(&task.robot, &scene).unwrap();
         assert!(checker.is_valid(&task.q_ready));
     }
+}
+
+#[test]
+fn the_catchers_free_roll_turns_the_wrist_toward_the_ready_pose_and_keeps_the_catch() {
+    use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+    let t = task();
+    let mut poses = FramePoses::default();
+    let mut goal = t.ready.table[3].1[0];
+    goal[6] = if t.q_ready[6] > 0.0 { -2.5 } else { 2.5 };
+    let rolled = roll_toward(&t.robot, &goal, &t.q_ready, &mut poses).expect("the catcher sits on the last axis");
+    assert_eq!(rolled[6], t.q_ready[6]);
+    assert_eq!(&rolled[..6], &goal[..6]);
+    forward_kinematics(&t.robot, &goal, &mut poses);
+    let before = end_effector_pose(&t.robot, &poses);
+    forward_kinematics(&t.robot, &rolled, &mut poses);
+    let after = end_effector_pose(&t.robot, &poses);
+    assert!((before.position - after.position).norm() < 1e-9);
+    let mut ws = DynamicsWorkspace::default();
+    let alpha = 1.0 - t.setup.torque_margin;
+    assert!(
+        straight_line_time(&t.robot, &t.q_ready, &rolled, alpha, &mut ws)
+            < straight_line_time(&t.robot, &t.q_ready, &goal, alpha, &mut ws)
+    );
 }
 
 fn rrtc() -> flashplan_planning::Classical {

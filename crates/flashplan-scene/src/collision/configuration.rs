@@ -1,0 +1,153 @@
+//! The configuration check: a configuration against the floor, the boxes and the robot itself,
+//! through link, cluster and sphere bounds with early exit.
+use super::*;
+
+impl CollisionChecker {
+    /// Finite and within the joint limits: what a configuration must be before its collision
+    /// test means anything (and what lets the batch check skip the pairs proved apart there).
+    #[inline]
+    pub(super) fn admissible(&self, q: &JointVector) -> bool {
+        q.iter().all(|v| v.is_finite()) && self.robot.within_limits(q)
+    }
+
+    /// True iff `q` is finite, within limits and collision-free.
+    pub fn is_valid(&self, q: &JointVector) -> bool {
+        if !self.admissible(q) {
+            return false;
+        }
+        let mut poses = FramePoses::default();
+        forward_kinematics(&self.robot, q, &mut poses);
+        self.collision_free_with(&poses, &self.verdict_pairs)
+    }
+
+    /// Collision test on precomputed frame poses, of a configuration that may lie outside the
+    /// limits (which are not checked): every self-collision pair is tested.
+    pub fn is_collision_free(&self, poses: &FramePoses) -> bool {
+        self.collision_free_with(poses, &self.self_pairs)
+    }
+
+    /// [`Self::is_collision_free`] testing the self-collision `pairs` given: all of them, or,
+    /// for a configuration within the limits, `verdict_pairs`.
+    pub(super) fn collision_free_with(&self, poses: &FramePoses, pairs: &[(usize, usize)]) -> bool {
+        let mut cache = SphereCache::new();
+        let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
+        for (g, group) in self.groups.iter().enumerate() {
+            bounds[g] = transform(poses, group.frame, group.bound_center);
+        }
+        let n_boxes = self.box_min[0].len();
+        for &g in &self.env_order {
+            let group = &self.groups[g];
+            let [cx, cy, cz] = bounds[g];
+            let br = group.bound_radius;
+            if group.check_floor && cz - br < self.floor_z {
+                self.fill_clusters(poses, g, &mut cache);
+                for c in group.clusters.0..group.clusters.1 {
+                    let cl = &self.clusters[c];
+                    if cache.cluster(c)[2] - cl.radius < self.floor_z {
+                        self.fill_spheres(poses, g, c, &mut cache);
+                        for k in cl.start..cl.end {
+                            if cache.sphere(k)[2] - self.sr[k] < self.floor_z {
+                                return false;
+                            }
+                        }
+                    }
+                }
+            }
+            for b in 0..n_boxes {
+                if self.box_distance_squared(b, cx, cy, cz) >= br * br {
+                    continue;
+                }
+                self.fill_clusters(poses, g, &mut cache);
+                for c in group.clusters.0..group.clusters.1 {
+                    let cl = &self.clusters[c];
+                    let [x, y, z] = cache.cluster(c);
+                    if self.box_distance_squared(b, x, y, z) >= cl.radius * cl.radius {
+                        continue;
+                    }
+                    self.fill_spheres(poses, g, c, &mut cache);
+                    for k in cl.start..cl.end {
+                        let r = self.sr[k];
+                        let [x, y, z] = cache.sphere(k);
+                        if self.box_distance_squared(b, x, y, z) < r * r {
+                            return false;
+                        }
+                    }
+                }
+            }
+        }
+        for &(a, b) in pairs {
+            let rr = self.groups[a].bound_radius + self.groups[b].bound_radius;
+            if dist2(bounds[a], bounds[b]) >= rr * rr {
+                continue;
+            }
+            self.fill_clusters(poses, a, &mut cache);
+            self.fill_clusters(poses, b, &mut cache);
+            let (ga, gb) = (self.groups[a], self.groups[b]);
+            for ca in ga.clusters.0..ga.clusters.1 {
+                for cb in gb.clusters.0..gb.clusters.1 {
+                    let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
+                    let rr = ka.radius + kb.radius;
+                    if dist2(cache.cluster(ca), cache.cluster(cb)) >= rr * rr {
+                        continue;
+                    }
+                    self.fill_spheres(poses, a, ca, &mut cache);
+                    self.fill_spheres(poses, b, cb, &mut cache);
+                    for i in ka.start..ka.end {
+                        for j in kb.start..kb.end {
+                            let r = self.sr[i] + self.sr[j];
+                            let d = dist2(cache.sphere(i), cache.sphere(j));
+                            if d < r * r {
+                                return false;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    #[inline(always)]
+    pub(super) fn box_distance_squared(&self, b: usize, x: f64, y: f64, z: f64) -> f64 {
+        let d = |axis: usize, v: f64| {
+            let lo = self.box_min[axis][b] - v;
+            let hi = v - self.box_max[axis][b];
+            lo.max(hi).max(0.0)
+        };
+        let (dx, dy, dz) = (d(0, x), d(1, y), d(2, z));
+        dx * dx + dy * dy + dz * dz
+    }
+
+    #[inline(always)]
+    pub(super) fn fill_clusters(&self, poses: &FramePoses, g: usize, cache: &mut SphereCache) {
+        if !cache.claim_group(g) {
+            return;
+        }
+        let group = &self.groups[g];
+        for c in group.clusters.0..group.clusters.1 {
+            cache.set_cluster(c, transform(poses, group.frame, self.clusters[c].center));
+        }
+    }
+
+    #[inline(always)]
+    pub(super) fn fill_spheres(&self, poses: &FramePoses, g: usize, c: usize, cache: &mut SphereCache) {
+        if !cache.claim_cluster(c) {
+            return;
+        }
+        let frame = self.groups[g].frame;
+        let r = &poses.rotations[frame];
+        let p = &poses.positions[frame];
+        let cl = &self.clusters[c];
+        for k in cl.start..cl.end {
+            let (x, y, z) = (self.sx[k], self.sy[k], self.sz[k]);
+            cache.set_sphere(
+                k,
+                [
+                    r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z + p.x,
+                    r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z + p.y,
+                    r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z + p.z,
+                ],
+            );
+        }
+    }
+}
