@@ -5,10 +5,10 @@ use std::path::PathBuf;
 
 use clap::Args;
 use flashplan_experiments::catching::{
-    catch_goals, catch_pose, episode_rng, summarize, CatchSetup, CatchTask, CatchTiming, Episode, Outcome,
-    PlannerSummary,
+    catch_goals, catch_pose, CatchSetup, CatchTask, CatchTiming, Episode, PlannerSummary,
 };
-use flashplan_planning::QueryPlanner;
+use flashplan_experiments::progress::Progress;
+use flashplan_experiments::table1::{baseline_throw, run_table1, Latency, Row, Table1Options};
 use flashplan_scene::{CollisionChecker, Query, QueryFile};
 
 use crate::plan_cmd::{check_planner, make_planner};
@@ -98,34 +98,22 @@ fn pair(s: &str) -> Result<(f64, f64), String> {
     }
 }
 
-/// Where a row's t_plan comes from.
-enum Latency {
-    Live,
-    Replay(Vec<f64>),
-    Zero,
-}
+/// The CLI's progress bars for the library's runs.
+#[derive(Default)]
+struct Bars(Option<indicatif::ProgressBar>);
 
-struct Row {
-    label: String,
-    planner: Box<dyn QueryPlanner>,
-    latency: Latency,
-    timing: CatchTiming,
-}
-
-impl Row {
-    fn latency_name(&self) -> &'static str {
-        match self.latency {
-            Latency::Live => "live",
-            Latency::Replay(_) => "replay",
-            Latency::Zero => "zero",
+impl Progress for Bars {
+    fn start(&mut self, what: &str, total: u64) {
+        self.0 = Some(progress_bar(total, what));
+    }
+    fn advance(&mut self, steps: u64) {
+        if let Some(b) = &self.0 {
+            b.inc(steps);
         }
     }
-
-    fn latency_at(&self, k: usize) -> Option<f64> {
-        match &self.latency {
-            Latency::Live => None,
-            Latency::Replay(v) => Some(v[k % v.len()]),
-            Latency::Zero => Some(0.0),
+    fn finish(&mut self) {
+        if let Some(b) = self.0.take() {
+            b.finish_and_clear();
         }
     }
 }
@@ -257,37 +245,19 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
     );
     eprintln!("{ready_line}");
 
-    let mut episodes_csv = String::from(
-        "set,index,row,timing,speed_x,intercept_y,intercept_z,outcome,t_arr_s,t_plan_s,t_goals_s,t_control_s,t_star_s,goals,distance_m,angle_deg,tracking_error_rad,boxes\n",
-    );
-    let mut baseline: Vec<Vec<Episode>> = vec![Vec::new(); rows.len()];
-    let mut queries = Vec::new();
-    let bar = progress_bar(args.episodes as u64, "catch");
-    for k in 0..args.episodes {
-        let mut rng = episode_rng(args.seed, k as u64);
-        let throw = setup.baseline_throw(&mut rng);
-        let scene = setup.scene(&robot, &throw, &task.q_ready, &mut rng);
-        if args.queries_out.is_some() {
-            let checker = CollisionChecker::new(&robot, &scene).map_err(|e| e.to_string())?;
-            if let Some(goal) = catch_goals(&task, &catch_pose(&setup, &throw), &checker).first() {
-                queries.push(Query { id: k as u64, boxes: scene.boxes.clone(), q_init: task.q_ready, q_goal: *goal });
-            }
-        }
-        for (p, row) in rows.iter_mut().enumerate() {
-            let latency = row.latency_at(k);
-            let e = task.episode(&throw, &scene, row.planner.as_mut(), row.timing, k as u64, latency);
-            episodes_csv.push_str(&csv_row(&e, k, "baseline", &row.label));
-            baseline[p].push(e);
-        }
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
+    let options = Table1Options {
+        episodes: args.episodes,
+        seed: args.seed,
+        sweep_throws: args.sweep_throws,
+        sweep_min: args.sweep_min,
+        sweep_max: args.sweep_max,
+        keep_sweep_episodes: args.sweep_episodes,
+    };
+    let table = run_table1(&task, &mut rows, &options, &mut Bars::default());
     if let Some(n) = args.view_episode {
-        let mut rng = episode_rng(args.seed, n as u64);
-        let throw = setup.baseline_throw(&mut rng);
-        let scene = setup.scene(&robot, &throw, &task.q_ready, &mut rng);
+        let (throw, scene) = baseline_throw(&task, args.seed, n);
         let row = &mut rows[0];
-        let latency = row.latency_at(n);
+        let latency = row.latency.at(n);
         let (e, rec) = task.episode_recorded(&throw, &scene, row.planner.as_mut(), row.timing, n as u64, latency, 10);
         let checker = CollisionChecker::new(&robot, &scene).map_err(|e| e.to_string())?;
         let label = format!(
@@ -306,6 +276,14 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
         eprintln!("wrote {}", file.display());
     }
     if let Some(path) = &args.queries_out {
+        let mut queries = Vec::new();
+        for k in 0..args.episodes {
+            let (throw, scene) = baseline_throw(&task, args.seed, k);
+            let checker = CollisionChecker::new(&robot, &scene).map_err(|e| e.to_string())?;
+            if let Some(goal) = catch_goals(&task, &catch_pose(&setup, &throw), &checker).first() {
+                queries.push(Query { id: k as u64, boxes: scene.boxes.clone(), q_init: task.q_ready, q_goal: *goal });
+            }
+        }
         let file = QueryFile {
             name: format!("catch-seed{}", args.seed),
             seed: args.seed,
@@ -317,58 +295,32 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
         file.write(path).map_err(|e| e.to_string())?;
     }
 
-    let mut sweep: Vec<Vec<(f64, f64)>> = vec![Vec::new(); rows.len()];
-    let mut sweep_csv = String::from("row,speed_x,throws,caught,success_rate\n");
-    if args.sweep_throws > 0 {
-        let max_steps = ((args.sweep_max - args.sweep_min) / 0.25).round() as usize + 1;
-        let bar = progress_bar((max_steps * args.sweep_throws) as u64, "sweep");
-        for step in 0..max_steps {
-            let speed = args.sweep_min + 0.25 * step as f64;
-            let mut caught = vec![0usize; rows.len()];
-            let mut valid = vec![0usize; rows.len()];
-            for t in 0..args.sweep_throws {
-                let index = (1_000_000 + step * args.sweep_throws + t) as u64;
-                let mut rng = episode_rng(args.seed, index);
-                let throw = setup.throw(speed, &mut rng);
-                let scene = setup.scene(&robot, &throw, &task.q_ready, &mut rng);
-                for (p, row) in rows.iter_mut().enumerate() {
-                    let latency = row.latency_at(t);
-                    let e = task.episode(&throw, &scene, row.planner.as_mut(), row.timing, index, latency);
-                    if e.outcome != Outcome::NoIkSolution {
-                        valid[p] += 1;
-                        caught[p] += (e.outcome == Outcome::Caught) as usize;
-                    }
-                    if args.sweep_episodes {
-                        episodes_csv.push_str(&csv_row(&e, index as usize, "sweep", &row.label));
-                    }
-                }
-                bar.inc(1);
-            }
-            let mut any_above = false;
-            for (p, row) in rows.iter().enumerate() {
-                let rate = if valid[p] > 0 { caught[p] as f64 / valid[p] as f64 } else { 0.0 };
-                any_above |= rate >= 0.5;
-                sweep[p].push((speed, rate));
-                let _ = writeln!(sweep_csv, "{},{speed:.2},{},{},{rate:.4}", row.label, valid[p], caught[p]);
-            }
-            if !any_above {
-                break;
-            }
+    let header = "set,index,row,timing,speed_x,intercept_y,intercept_z,outcome,t_arr_s,t_plan_s,t_goals_s,t_control_s,t_star_s,goals,distance_m,angle_deg,tracking_error_rad,boxes\n";
+    let mut episodes_csv = String::from(header);
+    for k in 0..args.episodes {
+        for (p, row) in rows.iter().enumerate() {
+            episodes_csv.push_str(&csv_row(&table.baseline[p][k], k, "baseline", &row.label));
         }
-        bar.finish_and_clear();
     }
-
-    let summaries: Vec<PlannerSummary> = rows
-        .iter()
-        .enumerate()
-        .map(|(p, row)| summarize(&row.label, row.latency_name(), &baseline[p], &sweep[p]))
-        .collect();
-    let md = table_markdown(&args, &setup, &robot, &ready_line, &summaries);
+    for (p, index, e) in &table.sweep_episodes {
+        episodes_csv.push_str(&csv_row(e, *index as usize, "sweep", &rows[*p].label));
+    }
+    let mut sweep_csv = String::from("row,speed_x,throws,caught,success_rate\n");
+    let steps = table.sweep.first().map_or(0, Vec::len);
+    for step in 0..steps {
+        for (p, row) in rows.iter().enumerate() {
+            let s = &table.sweep[p][step];
+            let _ =
+                writeln!(sweep_csv, "{},{:.2},{},{},{:.4}", row.label, s.speed_x, s.throws, s.caught, s.success_rate);
+        }
+    }
+    let summaries = &table.rows;
+    let md = table_markdown(&args, &setup, &robot, &ready_line, summaries);
     let mut csv = String::from(
         "planner,timing,latency,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,p99_t_plan_ms,median_t_star_s,median_tracking_error_rad,vx75,vx50,no_ik\n",
     );
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
-    for s in &summaries {
+    for s in summaries {
         let _ = writeln!(
             csv,
             "{},{},{},{},{:.4},{:.2},{:.3},{:.3},{:.4},{:.5},{},{},{}",
@@ -387,8 +339,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
             s.no_ik
         );
     }
-    let json =
-        serde_json::to_string_pretty(&serde_json::json!({"ready_pose": ready, "rows": summaries})).expect("json");
+    let json = serde_json::to_string_pretty(&table).expect("json");
     let write = |name: &str, text: &str| {
         std::fs::write(args.out.join(name), text).map_err(|e| format!("cannot write {name}: {e}"))
     };

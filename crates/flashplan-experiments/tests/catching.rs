@@ -209,3 +209,58 @@ fn the_catchers_free_roll_turns_the_wrist_toward_the_ready_pose_and_keeps_the_ca
 fn rrtc() -> flashplan_planning::Classical {
     flashplan_planning::Classical::by_name("rrtconnect").unwrap()
 }
+
+/// Counts what a run reports.
+#[derive(Default)]
+struct Counted(Vec<(String, u64, u64)>);
+
+impl flashplan_experiments::progress::Progress for Counted {
+    fn start(&mut self, what: &str, total: u64) {
+        self.0.push((what.to_string(), total, 0));
+    }
+    fn advance(&mut self, steps: u64) {
+        self.0.last_mut().unwrap().2 += steps;
+    }
+    fn finish(&mut self) {}
+}
+
+#[test]
+fn table_one_runs_every_row_on_the_same_throws_and_reports_its_progress() {
+    use flashplan_experiments::table1::{run_table1, Latency, Row, Table1Options};
+    let task = task();
+    let row = |label: &str, latency| Row {
+        label: label.into(),
+        planner: Box::new(rrtc()),
+        latency,
+        timing: CatchTiming::Topp,
+    };
+    let mut rows =
+        vec![row("live", Latency::Live), row("zero", Latency::Zero), row("slow", Latency::Replay(vec![0.5]))];
+    let options = Table1Options {
+        episodes: 4,
+        seed: 3,
+        sweep_throws: 2,
+        sweep_min: 9.0,
+        sweep_max: 9.5,
+        keep_sweep_episodes: true,
+    };
+    let mut progress = Counted::default();
+    let table = run_table1(&task, &mut rows, &options, &mut progress);
+    assert_eq!(table.rows.len(), 3);
+    assert!(table.baseline.iter().all(|b| b.len() == 4));
+    // The same throws: the same intercepts, row by row.
+    for k in 0..4 {
+        assert_eq!(table.baseline[0][k].intercept, table.baseline[1][k].intercept);
+        assert_eq!(table.baseline[1][k].t_plan, 0.0);
+        assert_eq!(table.baseline[2][k].t_plan, 0.5);
+    }
+    // Half a second of planning leaves no time for any of these throws.
+    assert!(table.baseline[2].iter().all(|e| e.outcome != Outcome::Caught));
+    assert!(table.rows[2].success_rate <= table.rows[1].success_rate);
+    let steps = table.sweep[0].len();
+    assert!((1..=3).contains(&steps) && table.sweep.iter().all(|s| s.len() == steps));
+    assert_eq!(table.sweep_episodes.len(), 3 * 2 * steps);
+    assert_eq!(progress.0[0], ("catch".to_string(), 4, 4));
+    assert_eq!(progress.0[1].0, "sweep");
+    assert_eq!(progress.0[1].2, 2 * steps as u64);
+}
