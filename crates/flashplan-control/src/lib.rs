@@ -1,5 +1,5 @@
 //! Motion control (SPEC 5): torque-constrained uniform time scaling of an executed curve q(s)
-//! ([`timing`]), the time-optimal parametrization of the same curve ([`topp`], TOPP-RA) and the
+//! ([`timing`]), the time-optimal parametrization of the same curve ([`mod@topp`], TOPP-RA) and the
 //! joint-space controller ([`controller`]).
 
 pub mod controller;

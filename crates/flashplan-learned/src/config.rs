@@ -65,7 +65,7 @@ pub struct NetworkConfig {
     /// The detour library: each row a fixed detour, the offsets (normalized by the joint
     /// limits) from the straight line q_init -> q_goal at the N - 2 interior points, row-major
     /// (N - 2) x 7; the k-means centres of the training labels' detours
-    /// ([`crate::detours::library`]). With rows, the detour head scores each row "this detour
+    /// (`flashplan_train::detour_library::library`). With rows, the detour head scores each row "this detour
     /// is a valid plan here" (multi-label), a classification where the q head regresses.
     /// Empty (older model directories, the `paper` preset): no detour head.
     #[serde(default)]

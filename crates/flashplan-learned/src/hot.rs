@@ -23,10 +23,10 @@ pub struct RawOutput {
     pub s: Vec<f32>,
     /// Normalized path points of the K hypotheses, K x N x 7 row-major.
     pub q: Vec<f32>,
-    /// Choice logits over the candidates (see [`crate::model::Prediction::choice_logits`]);
+    /// Choice logits over the candidates (see `flashplan_train::model::Prediction::choice_logits`);
     /// empty with a single candidate.
     pub choice: Vec<f32>,
-    /// Detour logits, one per library row (see [`crate::model::Prediction::detour_logits`]);
+    /// Detour logits, one per library row (see `flashplan_train::model::Prediction::detour_logits`);
     /// empty without a library.
     pub detour: Vec<f32>,
 }
