@@ -7,12 +7,11 @@ use clap::Args;
 use flashplan_experiments::catching::{
     catch_goals, catch_pose, CatchSetup, CatchTask, CatchTiming, Episode, PlannerSummary,
 };
-use flashplan_experiments::progress::Progress;
 use flashplan_experiments::table1::{baseline_throw, run_table1, Latency, Row, Table1Options};
 use flashplan_scene::{CollisionChecker, Query, QueryFile};
 
 use crate::plan_cmd::{check_planner, make_planner};
-use crate::scene_cmd::progress_bar;
+use crate::scene_cmd::Bars;
 use crate::RobotArgs;
 
 #[derive(Args)]
@@ -95,26 +94,6 @@ fn pair(s: &str) -> Result<(f64, f64), String> {
     match v[..] {
         [a, b] if a.is_finite() && b.is_finite() => Ok((a, b)),
         _ => Err(format!("expected two finite numbers `a,b`, got `{s}`")),
-    }
-}
-
-/// The CLI's progress bars for the library's runs.
-#[derive(Default)]
-struct Bars(Option<indicatif::ProgressBar>);
-
-impl Progress for Bars {
-    fn start(&mut self, what: &str, total: u64) {
-        self.0 = Some(progress_bar(total, what));
-    }
-    fn advance(&mut self, steps: u64) {
-        if let Some(b) = &self.0 {
-            b.inc(steps);
-        }
-    }
-    fn finish(&mut self) {
-        if let Some(b) = self.0.take() {
-            b.finish_and_clear();
-        }
     }
 }
 

@@ -4,16 +4,16 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use flashplan_dataset::generate::Sample;
 use flashplan_dataset::store::read;
-use flashplan_learned::planner::{CANDIDATE_CURVE, EXECUTED_CURVE, FEASIBLE_THRESHOLD};
-use flashplan_learned::{Candidate, CandidatePath, LearnedPlanner, ModelSource};
-use flashplan_planning::path::{CurveKind, ExecutedCurve};
-use flashplan_planning::{plan, PlanRequest, Termination};
-use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
+use flashplan_learned::evaluation::{evaluate, executes_validly, label_queries, EvalCase};
+use flashplan_learned::planner::{CANDIDATE_CURVE, EXECUTED_CURVE};
+use flashplan_learned::{Candidate, LearnedPlanner, ModelSource};
+use flashplan_planning::path::CurveKind;
+use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 use serde_json::json;
 
 use crate::plot::{line_panels, Panel};
-use crate::scene_cmd::progress_bar;
+use crate::scene_cmd::Bars;
 
 #[derive(Args)]
 pub struct TuneArgs {
@@ -100,11 +100,6 @@ pub fn tune_thresholds(
     Ok(json!({"chosen": best.0, "detour_threshold": best.1, "valid_rate_by_thresholds": rates}))
 }
 
-/// Whether (s, q) executed on `kind` is densely collision-free and within the joint limits.
-fn executes_validly(kind: CurveKind, s: &[f64], q: &[JointVector], checker: &CollisionChecker) -> bool {
-    ExecutedCurve::from_predicted(kind, s, q).is_ok_and(|curve| curve.verdict(checker) == (true, true))
-}
-
 /// The robot a dataset or model was made for, from its end-effector and limit names.
 pub fn dataset_robot(end_effector: &str, limits: &str) -> Result<RobotModel, String> {
     let ee: EndEffector = end_effector.parse()?;
@@ -188,18 +183,9 @@ pub struct EvalArgs {
     robot: crate::RobotArgs,
 }
 
-/// One evaluated query.
-struct Case {
-    scene: Scene,
-    q_init: JointVector,
-    q_goal: JointVector,
-    feasible: bool,
-    /// The expert's path points and times (dataset mode).
-    expert: Option<(Vec<f64>, Vec<JointVector>)>,
-}
-
 pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     let source = ModelSource::from_option(args.model.as_deref());
+    let mut bars = Bars::default();
     let (cases, robot, label) = match (&args.data, &args.queries) {
         (Some(dir), None) => {
             let which = match args.split.as_str() {
@@ -210,11 +196,11 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
             };
             let (samples, meta) = read(dir).map_err(|e| e.to_string())?;
             let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
-            let cases: Vec<Case> = samples
+            let cases: Vec<EvalCase> = samples
                 .iter()
                 .filter(|s| s.split == which)
                 .map(|s| {
-                    Ok(Case {
+                    Ok(EvalCase {
                         scene: Scene::new(s.boxes.clone(), meta.floor_z).map_err(|e| e.to_string())?,
                         q_init: s.q_init,
                         q_goal: s.q_goal,
@@ -228,23 +214,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         (None, Some(file)) => {
             let robot = args.robot.load()?;
             let qf = QueryFile::from_path(file).map_err(|e| e.to_string())?;
-            let mut checker = CollisionChecker::new(&robot, &Scene::empty(qf.floor_z)).map_err(|e| e.to_string())?;
-            let bar = progress_bar(qf.queries.len() as u64, "labelling (rrtconnect)");
-            let req = PlanRequest {
-                termination: Termination::either(args.label_time_limit, 100_000),
-                seed: 0,
-                simplify: false,
-            };
-            let mut cases = Vec::new();
-            for q in &qf.queries {
-                let scene = q.scene(qf.floor_z);
-                checker.set_scene(&scene);
-                let r = plan(flashplan_dataset::generate::EXPERT, &checker, &q.q_init, &q.q_goal, &req)
-                    .map_err(|e| e.to_string())?;
-                cases.push(Case { scene, q_init: q.q_init, q_goal: q.q_goal, feasible: r.success, expert: None });
-                bar.inc(1);
-            }
-            bar.finish_and_clear();
+            let cases = label_queries(&robot, &qf, args.label_time_limit, &mut bars).map_err(|e| e.to_string())?;
             let label = format!(
                 "queries {} labelled by RRT-Connect ({} s or 100,000 iterations)",
                 file.display(),
@@ -254,138 +224,34 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         }
         _ => return Err("give --data DIR (with --split) or --queries FILE".into()),
     };
-    if cases.is_empty() {
-        return Err("nothing to evaluate: the split or query file is empty".into());
-    }
     let kind = args.curve.as_deref().map_or(Ok(EXECUTED_CURVE), CurveKind::parse)?;
     let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
-    // The alternatives' verdicts are reported too ("some candidate valid").
-    planner.set_candidates(flashplan_learned::Candidates::All);
     if let Some(t) = args.detour_threshold {
         planner.set_detour_threshold(t).map_err(|e| e.to_string())?;
     }
     if let Some(t) = args.straight_line_threshold {
         planner.set_straight_line_threshold(t).map_err(|e| e.to_string())?;
     }
-    let mut checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z)).map_err(|e| e.to_string())?;
-    let (mut tp, mut fp, mut tn, mut fneg) = (0usize, 0usize, 0usize, 0usize);
-    let (mut mse_sum, mut mse_n, mut goal_err) = (0.0, 0usize, Vec::new());
-    let (mut labelled_feasible, mut free, mut valid, mut free_when_predicted) = (0usize, 0usize, 0usize, 0usize);
-    let (mut predicted_and_feasible, mut line_free, mut expert_valid) = (0usize, 0usize, 0usize);
-    let (mut blocked, mut valid_when_blocked, mut valid_when_clear) = (0usize, 0usize, 0usize);
-    let (mut line_chosen, mut line_chosen_when_blocked, mut any_valid) = (0usize, 0usize, 0usize);
-    let (mut detour_chosen, mut detour_valid, mut best_detour_valid_when_blocked) = (0usize, 0usize, 0usize);
-    let bar = progress_bar(cases.len() as u64, "evaluating");
-    for c in &cases {
-        checker.set_scene(&c.scene);
-        let t = planner.predict(&checker, &c.q_init, &c.q_goal).map_err(|e| e.to_string())?;
-        let predicted = t.feasibility >= FEASIBLE_THRESHOLD;
-        match (predicted, c.feasible) {
-            (true, true) => tp += 1,
-            (true, false) => fp += 1,
-            (false, false) => tn += 1,
-            (false, true) => fneg += 1,
-        }
-        goal_err.push(t.raw_goal_error);
-        if let Some((_, expert)) = &c.expert {
-            for (a, b) in t.q.iter().zip(expert) {
-                mse_sum += a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
-                mse_n += a.len();
-            }
-        }
-        if c.feasible {
-            labelled_feasible += 1;
-            let (is_free, within) = ExecutedCurve::from_predicted(kind, &t.s, &t.q)
-                .map(|curve| curve.verdict(&checker))
-                .unwrap_or((false, false));
-            free += is_free as usize;
-            valid += (is_free && within) as usize;
-            // What a verifying planner can reach by checking every candidate.
-            any_valid += (is_free && within
-                || t.alternatives.iter().any(|a| executes_validly(kind, &a.s, &a.q, &checker)))
-                as usize;
-            let chose_line = t.candidate == Candidate::StraightLine;
-            line_chosen += chose_line as usize;
-            if matches!(t.candidate, Candidate::Detour(_)) {
-                detour_chosen += 1;
-                detour_valid += (is_free && within) as usize;
-            }
-            // References on the same queries: the straight line, and the expert's own labels
-            // executed the same way (the best an imitation of them can do).
-            let line = ExecutedCurve::new(CurveKind::Spline, &[0.0, 1.0], &[c.q_init, c.q_goal]);
-            let line_ok = line.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false);
-            line_free += line_ok as usize;
-            if line_ok {
-                valid_when_clear += (is_free && within) as usize;
-            } else {
-                blocked += 1;
-                valid_when_blocked += (is_free && within) as usize;
-                // The detour head alone: is its best-scored row a valid plan here?
-                let chosen = CandidatePath { candidate: t.candidate, s: t.s.clone(), q: t.q.clone() };
-                let best_detour = std::iter::once(&chosen)
-                    .chain(&t.alternatives)
-                    .find(|c| matches!(c.candidate, Candidate::Detour(_)));
-                best_detour_valid_when_blocked +=
-                    best_detour.is_some_and(|c| executes_validly(kind, &c.s, &c.q, &checker)) as usize;
-                line_chosen_when_blocked += chose_line as usize;
-            }
-            if let Some((s, q)) = &c.expert {
-                expert_valid += executes_validly(kind, s, q, &checker) as usize;
-            }
-            if predicted {
-                predicted_and_feasible += 1;
-                free_when_predicted += (is_free && within) as usize;
-            }
-        }
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let n = cases.len();
-    let ratio = |a: usize, b: usize| if b == 0 { serde_json::Value::Null } else { json!(a as f64 / b as f64) };
-    goal_err.sort_by(f64::total_cmp);
-    let summary = json!({
-        "model": source.describe(), "evaluated_on": label, "n": n,
-        "feasible_labels": labelled_feasible, "infeasible_labels": n - labelled_feasible,
-        "feasibility_accuracy": (tp + tn) as f64 / n as f64,
-        "precision": ratio(tp, tp + fp), "recall": ratio(tp, tp + fneg),
-        "infeasible_recall": ratio(tn, tn + fp),
-        "confusion": {"tp": tp, "fp": fp, "tn": tn, "fn": fneg},
-        "path_point_mse_rad2": if mse_n > 0 { json!(mse_sum / mse_n as f64) } else { serde_json::Value::Null },
-        "raw_goal_error_rad": goal_err.iter().sum::<f64>() / n as f64,
-        "raw_goal_error_median_rad": goal_err[n / 2],
-        "collision_free_rate": ratio(free, labelled_feasible),
-        "valid_rate": ratio(valid, labelled_feasible),
-        "valid_rate_when_predicted_feasible": ratio(free_when_predicted, predicted_and_feasible),
-        "reference_straight_line_valid_rate": ratio(line_free, labelled_feasible),
-        "valid_rate_when_straight_line_blocked": ratio(valid_when_blocked, blocked),
-        "valid_rate_when_straight_line_clear": ratio(valid_when_clear, line_free),
-        "straight_line_chosen_rate": ratio(line_chosen, labelled_feasible),
-        "straight_line_chosen_when_blocked_rate": ratio(line_chosen_when_blocked, blocked),
-        "any_candidate_valid_rate": ratio(any_valid, labelled_feasible),
-        "detour_chosen_rate": ratio(detour_chosen, labelled_feasible),
-        "valid_rate_when_detour_chosen": ratio(detour_valid, detour_chosen),
-        "best_detour_valid_rate_when_straight_line_blocked": ratio(best_detour_valid_when_blocked, blocked),
-        "reference_expert_labels_valid_rate": if args.data.is_some() { ratio(expert_valid, labelled_feasible) } else { serde_json::Value::Null },
-        "straight_line_threshold": args.straight_line_threshold.unwrap_or(planner.card().network.straight_line_threshold),
-        "detour_threshold": args.detour_threshold.unwrap_or(planner.card().network.detour_threshold),
-        "executed_curve": format!("{} through the post-processed (s_i, q_i), dense check at the checker's resolution", kind.name()),
-    });
-    crate::write_output(&args.out, &serde_json::to_string_pretty(&summary).expect("json"))?;
-    let pct = |v: &serde_json::Value| v.as_f64().map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
+    let e = evaluate(&mut planner, &robot, &cases, kind, (&source.describe(), &label), &mut bars)
+        .map_err(|e| e.to_string())?;
+    crate::write_output(&args.out, &serde_json::to_string_pretty(&e).expect("json"))?;
+    let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
     eprintln!(
-        "{n} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {labelled_feasible} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}; {} where the straight line is blocked, {} where it is clear; some candidate valid {}); raw goal error mean {:.4} rad",
-        pct(&summary["feasibility_accuracy"]),
-        pct(&summary["precision"]),
-        pct(&summary["recall"]),
-        pct(&summary["infeasible_recall"]),
-        pct(&summary["collision_free_rate"]),
-        pct(&summary["valid_rate"]),
-        pct(&summary["reference_straight_line_valid_rate"]),
-        pct(&summary["reference_expert_labels_valid_rate"]),
-        pct(&summary["valid_rate_when_straight_line_blocked"]),
-        pct(&summary["valid_rate_when_straight_line_clear"]),
-        pct(&summary["any_candidate_valid_rate"]),
-        summary["raw_goal_error_rad"].as_f64().unwrap_or(f64::NAN)
+        "{} queries ({label}): feasibility accuracy {}, precision {}, recall {}, infeasible recall {}; on the {} feasible: collision-free {}, valid (and within limits) {} (straight line {}, expert labels {}; {} where the straight line is blocked, {} where it is clear; some candidate valid {}); raw goal error mean {:.4} rad",
+        e.n,
+        pct(Some(e.feasibility_accuracy)),
+        pct(e.precision),
+        pct(e.recall),
+        pct(e.infeasible_recall),
+        e.feasible_labels,
+        pct(e.collision_free_rate),
+        pct(e.valid_rate),
+        pct(e.reference_straight_line_valid_rate),
+        pct(e.reference_expert_labels_valid_rate),
+        pct(e.valid_rate_when_straight_line_blocked),
+        pct(e.valid_rate_when_straight_line_clear),
+        pct(e.any_candidate_valid_rate),
+        e.raw_goal_error_rad
     );
     Ok(())
 }

@@ -40,6 +40,26 @@ pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
+/// The CLI's progress bars for the library's runs.
+#[derive(Default)]
+pub struct Bars(Option<indicatif::ProgressBar>);
+
+impl flashplan_planning::progress::Progress for Bars {
+    fn start(&mut self, what: &str, total: u64) {
+        self.0 = Some(progress_bar(total, what));
+    }
+    fn advance(&mut self, steps: u64) {
+        if let Some(b) = &self.0 {
+            b.inc(steps);
+        }
+    }
+    fn finish(&mut self) {
+        if let Some(b) = self.0.take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
 pub fn scenes(args: ScenesArgs) -> Result<(), String> {
     if args.count == 0 {
         return Err("--count must be at least 1".into());

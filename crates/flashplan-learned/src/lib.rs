@@ -7,6 +7,7 @@
 //! - [`detours`]: the rows of the detour library the detour head scores, and their probe;
 //! - [`planner`]: query encoding, post-processing and the learned planner behind
 //!   [`flashplan_planning::QueryPlanner`];
+//! - [`evaluation`]: the network's metrics on a dataset split or labelled queries;
 //! - [`verified`]: the verified planner (validate, repair, fallback search, deadline; never an
 //!   invalid plan).
 //!
@@ -15,6 +16,7 @@
 
 pub mod config;
 pub mod detours;
+pub mod evaluation;
 pub mod hot;
 pub mod planner;
 pub mod store;

@@ -386,6 +386,16 @@ impl LearnedPlanner {
     }
 
     /// Overrides the model's straight-line threshold (for tuning it on a validation split).
+    /// The choice-head probability from which the straight line is executed.
+    pub fn straight_line_threshold(&self) -> f64 {
+        self.line_threshold
+    }
+
+    /// The score from which the best detour is executed.
+    pub fn detour_threshold(&self) -> f64 {
+        self.detour_threshold
+    }
+
     pub fn set_straight_line_threshold(&mut self, threshold: f64) -> Result<(), NetworkError> {
         if !(threshold > 0.0 && threshold <= 1.0) {
             return Err(NetworkError::Config(format!("straight-line threshold {threshold} must be in (0, 1]")));

@@ -20,6 +20,7 @@
 pub mod context;
 pub mod path;
 pub mod planners;
+pub mod progress;
 pub mod space;
 pub mod termination;
 pub mod tree;

@@ -1,0 +1,235 @@
+//! The network's evaluation (SPEC 4's metrics): feasibility accuracy, and on the feasible
+//! queries the validity of the executed prediction, of every candidate, and of references (the
+//! straight line, the expert's labels), on a dataset split or on queries labelled by the expert.
+use flashplan_planning::path::{CurveKind, ExecutedCurve};
+use flashplan_planning::progress::Progress;
+use flashplan_planning::{plan, PlanRequest, Termination};
+use flashplan_robot::{JointVector, RobotModel};
+use flashplan_scene::{CollisionChecker, QueryFile, Scene};
+use serde::Serialize;
+
+use crate::planner::FEASIBLE_THRESHOLD;
+use crate::{Candidate, CandidatePath, Candidates, LearnedPlanner, NetworkError};
+
+/// One evaluated query.
+#[derive(Debug, Clone)]
+pub struct EvalCase {
+    pub scene: Scene,
+    pub q_init: JointVector,
+    pub q_goal: JointVector,
+    /// The label: does the query have a solution.
+    pub feasible: bool,
+    /// The expert's path points and times, when the query comes from a dataset.
+    pub expert: Option<(Vec<f64>, Vec<JointVector>)>,
+}
+
+/// Labels the queries of a file with the dataset's expert (RRT-Connect, alternating trees)
+/// within `time_limit` s or 100,000 iterations.
+pub fn label_queries(
+    robot: &RobotModel,
+    file: &QueryFile,
+    time_limit: f64,
+    progress: &mut dyn Progress,
+) -> Result<Vec<EvalCase>, NetworkError> {
+    let mut checker = CollisionChecker::new(robot, &Scene::empty(file.floor_z))
+        .map_err(|e| NetworkError::Query(format!("collision model: {e}")))?;
+    let request = PlanRequest { termination: Termination::either(time_limit, 100_000), seed: 0, simplify: false };
+    progress.start("labelling (rrtconnect)", file.queries.len() as u64);
+    let mut cases = Vec::new();
+    for q in &file.queries {
+        let scene = q.scene(file.floor_z);
+        checker.set_scene(&scene);
+        let r = plan(flashplan_dataset::generate::EXPERT, &checker, &q.q_init, &q.q_goal, &request)
+            .map_err(|e| NetworkError::Query(format!("query {}: {e}", q.id)))?;
+        cases.push(EvalCase { scene, q_init: q.q_init, q_goal: q.q_goal, feasible: r.success, expert: None });
+        progress.advance(1);
+    }
+    progress.finish();
+    Ok(cases)
+}
+
+/// The feasibility head's confusion counts (feasible = positive).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Confusion {
+    pub tp: usize,
+    pub fp: usize,
+    pub tn: usize,
+    #[serde(rename = "fn")]
+    pub fn_: usize,
+}
+
+/// The evaluation's report (the JSON `flashplan eval` writes). Rates are over the queries
+/// labelled feasible unless named otherwise; `None` (null) where nothing was counted.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    /// The model evaluated, and on what.
+    pub model: String,
+    pub evaluated_on: String,
+    pub n: usize,
+    pub feasible_labels: usize,
+    pub infeasible_labels: usize,
+    /// Feasibility head (score >= 0.5 means feasible) against the labels.
+    pub feasibility_accuracy: f64,
+    pub precision: Option<f64>,
+    pub recall: Option<f64>,
+    pub infeasible_recall: Option<f64>,
+    pub confusion: Confusion,
+    /// Mean squared error of the path points against the expert's (rad^2; datasets only).
+    pub path_point_mse_rad2: Option<f64>,
+    /// Distance of the raw (not yet pinned) last point from q_goal, mean and median (rad).
+    pub raw_goal_error_rad: f64,
+    pub raw_goal_error_median_rad: f64,
+    /// The executed prediction densely collision-free; and also within the joint limits.
+    pub collision_free_rate: Option<f64>,
+    pub valid_rate: Option<f64>,
+    /// Collision-free and within the limits over the queries also predicted feasible.
+    pub valid_rate_when_predicted_feasible: Option<f64>,
+    pub reference_straight_line_valid_rate: Option<f64>,
+    pub valid_rate_when_straight_line_blocked: Option<f64>,
+    pub valid_rate_when_straight_line_clear: Option<f64>,
+    pub straight_line_chosen_rate: Option<f64>,
+    pub straight_line_chosen_when_blocked_rate: Option<f64>,
+    /// Some candidate (chosen or alternative) valid: what a verifying planner can reach.
+    pub any_candidate_valid_rate: Option<f64>,
+    pub detour_chosen_rate: Option<f64>,
+    pub valid_rate_when_detour_chosen: Option<f64>,
+    pub best_detour_valid_rate_when_straight_line_blocked: Option<f64>,
+    /// The expert's own labels executed the same way (datasets only).
+    pub reference_expert_labels_valid_rate: Option<f64>,
+    pub straight_line_threshold: f64,
+    pub detour_threshold: f64,
+    pub executed_curve: String,
+}
+
+/// Whether (s, q) executed on `kind` is densely collision-free and within the joint limits.
+pub fn executes_validly(kind: CurveKind, s: &[f64], q: &[JointVector], checker: &CollisionChecker) -> bool {
+    ExecutedCurve::from_predicted(kind, s, q).is_ok_and(|curve| curve.verdict(checker) == (true, true))
+}
+
+/// Evaluates `planner` (its thresholds as set) on `cases`, its predictions executed on `kind`.
+/// Every candidate's verdict is computed, so the planner's candidate set is widened to all.
+pub fn evaluate(
+    planner: &mut LearnedPlanner,
+    robot: &RobotModel,
+    cases: &[EvalCase],
+    kind: CurveKind,
+    (model, evaluated_on): (&str, &str),
+    progress: &mut dyn Progress,
+) -> Result<Evaluation, NetworkError> {
+    if cases.is_empty() {
+        return Err(NetworkError::Dataset("nothing to evaluate: the split or query file is empty".into()));
+    }
+    planner.set_candidates(Candidates::All);
+    let mut checker = CollisionChecker::new(robot, &Scene::empty(robot.default_floor_z))
+        .map_err(|e| NetworkError::Query(format!("collision model: {e}")))?;
+    let mut confusion = Confusion::default();
+    let (mut mse_sum, mut mse_n, mut goal_err) = (0.0, 0usize, Vec::new());
+    let (mut labelled_feasible, mut free, mut valid, mut free_when_predicted) = (0usize, 0usize, 0usize, 0usize);
+    let (mut predicted_and_feasible, mut line_free, mut expert_valid) = (0usize, 0usize, 0usize);
+    let (mut blocked, mut valid_when_blocked, mut valid_when_clear) = (0usize, 0usize, 0usize);
+    let (mut line_chosen, mut line_chosen_when_blocked, mut any_valid) = (0usize, 0usize, 0usize);
+    let (mut detour_chosen, mut detour_valid, mut best_detour_valid_when_blocked) = (0usize, 0usize, 0usize);
+    progress.start("evaluating", cases.len() as u64);
+    for c in cases {
+        checker.set_scene(&c.scene);
+        let t = planner.predict(&checker, &c.q_init, &c.q_goal)?;
+        let predicted = t.feasibility >= FEASIBLE_THRESHOLD;
+        match (predicted, c.feasible) {
+            (true, true) => confusion.tp += 1,
+            (true, false) => confusion.fp += 1,
+            (false, false) => confusion.tn += 1,
+            (false, true) => confusion.fn_ += 1,
+        }
+        goal_err.push(t.raw_goal_error);
+        if let Some((_, expert)) = &c.expert {
+            for (a, b) in t.q.iter().zip(expert) {
+                mse_sum += a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
+                mse_n += a.len();
+            }
+        }
+        if c.feasible {
+            labelled_feasible += 1;
+            let (is_free, within) = ExecutedCurve::from_predicted(kind, &t.s, &t.q)
+                .map(|curve| curve.verdict(&checker))
+                .unwrap_or((false, false));
+            free += is_free as usize;
+            valid += (is_free && within) as usize;
+            any_valid += (is_free && within
+                || t.alternatives.iter().any(|a| executes_validly(kind, &a.s, &a.q, &checker)))
+                as usize;
+            let chose_line = t.candidate == Candidate::StraightLine;
+            line_chosen += chose_line as usize;
+            if matches!(t.candidate, Candidate::Detour(_)) {
+                detour_chosen += 1;
+                detour_valid += (is_free && within) as usize;
+            }
+            // References on the same queries: the straight line, and the expert's own labels
+            // executed the same way (the best an imitation of them can do).
+            let line = ExecutedCurve::new(CurveKind::Spline, &[0.0, 1.0], &[c.q_init, c.q_goal]);
+            let line_ok = line.map(|l| l.verdict(&checker) == (true, true)).unwrap_or(false);
+            line_free += line_ok as usize;
+            if line_ok {
+                valid_when_clear += (is_free && within) as usize;
+            } else {
+                blocked += 1;
+                valid_when_blocked += (is_free && within) as usize;
+                // The detour head alone: is its best-scored row a valid plan here?
+                let chosen = CandidatePath { candidate: t.candidate, s: t.s.clone(), q: t.q.clone() };
+                let best_detour = std::iter::once(&chosen)
+                    .chain(&t.alternatives)
+                    .find(|c| matches!(c.candidate, Candidate::Detour(_)));
+                best_detour_valid_when_blocked +=
+                    best_detour.is_some_and(|c| executes_validly(kind, &c.s, &c.q, &checker)) as usize;
+                line_chosen_when_blocked += chose_line as usize;
+            }
+            if let Some((s, q)) = &c.expert {
+                expert_valid += executes_validly(kind, s, q, &checker) as usize;
+            }
+            if predicted {
+                predicted_and_feasible += 1;
+                free_when_predicted += (is_free && within) as usize;
+            }
+        }
+        progress.advance(1);
+    }
+    progress.finish();
+    let n = cases.len();
+    let ratio = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
+    let from_dataset = cases.iter().any(|c| c.expert.is_some());
+    goal_err.sort_by(f64::total_cmp);
+    let Confusion { tp, fp, tn, fn_ } = confusion;
+    Ok(Evaluation {
+        model: model.to_string(),
+        evaluated_on: evaluated_on.to_string(),
+        n,
+        feasible_labels: labelled_feasible,
+        infeasible_labels: n - labelled_feasible,
+        feasibility_accuracy: (tp + tn) as f64 / n as f64,
+        precision: ratio(tp, tp + fp),
+        recall: ratio(tp, tp + fn_),
+        infeasible_recall: ratio(tn, tn + fp),
+        confusion,
+        path_point_mse_rad2: (mse_n > 0).then(|| mse_sum / mse_n as f64),
+        raw_goal_error_rad: goal_err.iter().sum::<f64>() / n as f64,
+        raw_goal_error_median_rad: goal_err[n / 2],
+        collision_free_rate: ratio(free, labelled_feasible),
+        valid_rate: ratio(valid, labelled_feasible),
+        valid_rate_when_predicted_feasible: ratio(free_when_predicted, predicted_and_feasible),
+        reference_straight_line_valid_rate: ratio(line_free, labelled_feasible),
+        valid_rate_when_straight_line_blocked: ratio(valid_when_blocked, blocked),
+        valid_rate_when_straight_line_clear: ratio(valid_when_clear, line_free),
+        straight_line_chosen_rate: ratio(line_chosen, labelled_feasible),
+        straight_line_chosen_when_blocked_rate: ratio(line_chosen_when_blocked, blocked),
+        any_candidate_valid_rate: ratio(any_valid, labelled_feasible),
+        detour_chosen_rate: ratio(detour_chosen, labelled_feasible),
+        valid_rate_when_detour_chosen: ratio(detour_valid, detour_chosen),
+        best_detour_valid_rate_when_straight_line_blocked: ratio(best_detour_valid_when_blocked, blocked),
+        reference_expert_labels_valid_rate: if from_dataset { ratio(expert_valid, labelled_feasible) } else { None },
+        straight_line_threshold: planner.straight_line_threshold(),
+        detour_threshold: planner.detour_threshold(),
+        executed_curve: format!(
+            "{} through the post-processed (s_i, q_i), dense check at the checker's resolution",
+            kind.name()
+        ),
+    })
+}
