@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::{Args, Subcommand};
+use flashplan_experiments::deadline::{run_deadline_bench, DeadlineBench, DeadlineOptions};
 use flashplan_robot::dynamics::{aba, crba, gravity, rnea, DynamicsWorkspace};
 use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
@@ -13,6 +14,7 @@ use flashplan_robot::JointVector;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene, LANES};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
 use serde_json::{json, Value};
 
 use crate::{read_text, write_output, RobotArgs};
@@ -292,8 +294,22 @@ fn collision(args: CollisionBenchArgs) -> Result<(), String> {
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }
 
+/// summary.json: the benchmark and the verified planner's settings.
+#[derive(Serialize)]
+struct VerifiedSummary<'a> {
+    #[serde(flatten)]
+    bench: &'a DeadlineBench,
+    model: String,
+    infeasible_below: f64,
+    infeasible_budget_s: f64,
+    search_first_s: f64,
+    guide_bias: f64,
+    guide_radius: f64,
+    end_effector: &'static str,
+    note: &'static str,
+}
+
 fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
-    use flashplan_planning::{PlanRequest, Termination};
     use std::fmt::Write as _;
 
     if args.rounds == 0 {
@@ -306,233 +322,78 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         crate::plan_cmd::make_planner("flashplan-verified", &args.learned, &robot)?,
         crate::plan_cmd::make_planner("rrtconnect", &args.learned, &robot)?,
     ];
-    let names = ["flashplan-verified", "rrtconnect"];
-    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
-    let n = file.queries.len();
-    let bar = crate::scene_cmd::progress_bar((n * args.rounds) as u64, "verified vs rrtconnect");
+    let options = DeadlineOptions { deadline_s: args.learned.deadline, rounds: args.rounds, seed: args.seed };
+    let bench = run_deadline_bench(&robot, &file, &mut planners, &options, &mut crate::scene_cmd::Bars::default())
+        .map_err(|e| e.to_string())?;
     let mut csv = String::from("round,id,planner,success,status,stage,answer_us,plan_valid,feasibility,stage_us\n");
-    // Per round and planner: answer times (queries with valid ends; failures at their time),
-    // times of the solved answers, solved, solved within the deadline, invalid plans.
-    let mut rounds: Vec<[RoundTally; 2]> = Vec::new();
-    // Each answerable query's fastest answer over the rounds, per planner.
-    let mut best: [Vec<f64>; 2] = [vec![f64::INFINITY; n], vec![f64::INFINITY; n]];
-    let mut answerable = 0usize;
-    // A plan handed over after the deadline missed it: both planners check their clocks
-    // between steps, so both can overshoot by a step.
-    let deadline_us = args.learned.deadline * 1e6;
-    let mut stages: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
-    // The verified planner's stage times (us, first round): every stage where it ran, and the
-    // network stage and its check on the answers the network stage solved (the issue's "the
-    // check in a small fraction of the inference").
-    let mut stage_times: std::collections::BTreeMap<String, Vec<f64>> = std::collections::BTreeMap::new();
-    let mut network_solved: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    // Queries one planner solved within the deadline and the other did not, in the same
-    // round: (round, id, answer times, the verified planner's feasibility score).
-    let mut one_only: [Vec<Value>; 2] = [Vec::new(), Vec::new()];
-    for round in 0..args.rounds {
-        let mut tally: [RoundTally; 2] = Default::default();
-        for (k, q) in file.queries.iter().enumerate() {
-            checker.set_scene(&q.scene(file.floor_z));
-            let valid_ends = checker.is_valid(&q.q_init) && checker.is_valid(&q.q_goal);
-            answerable += (round == 0 && valid_ends) as usize;
-            let mut answers: [(bool, f64); 2] = [(false, 0.0); 2];
-            let mut score = None;
-            // The planner that goes first on a query pays the first touch of the memory a
-            // larger search than any before needs (~7 % of a 1.8 ms search, measured): the
-            // order alternates between queries and between rounds.
-            let order = if (round + k) % 2 == 0 { [0, 1] } else { [1, 0] };
-            for p in order {
-                let planner = &mut planners[p];
-                // RRT-Connect gets the same deadline as its time limit; every round the same
-                // seed, so only the timing differs between rounds.
-                let req = PlanRequest {
-                    termination: Termination::time_limit_s(args.learned.deadline),
-                    seed: args.seed + k as u64,
-                    simplify: false,
-                };
-                let r =
-                    planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
-                let valid = r.success && r.executed().map(|c| c.is_valid(&checker)).unwrap_or(false);
-                let in_time = r.success && r.planning_time_us <= deadline_us;
-                let t = &mut tally[p];
-                t.solved += r.success as usize;
-                t.in_time += in_time as usize;
-                t.invalid += (r.success && !valid) as usize;
-                if valid_ends {
-                    t.times.push(r.planning_time_us);
-                    best[p][k] = best[p][k].min(r.planning_time_us);
-                }
-                if r.success {
-                    t.solved_times.push(r.planning_time_us);
-                }
-                answers[p] = (in_time, r.planning_time_us);
-                score = score.or(r.feasibility);
-                if p == 0 && round == 0 {
-                    let none = if r.status == flashplan_planning::PlanStatus::PredictedInfeasible {
-                        "predicted_infeasible"
-                    } else {
-                        "none"
-                    };
-                    *stages.entry(r.stage.clone().unwrap_or_else(|| none.into())).or_insert(0) += 1;
-                    for (name, us) in &r.stage_us {
-                        stage_times.entry(name.clone()).or_default().push(*us);
-                    }
-                    let stage_us = |name: &str| r.stage_us.iter().find(|(s, _)| s == name).map(|(_, us)| *us);
-                    if let (true, Some(net), Some(check)) = (
-                        r.stage.as_deref().is_some_and(|s| s.starts_with("network")),
-                        stage_us("network"),
-                        stage_us("network_check"),
-                    ) {
-                        network_solved[0].push(net);
-                        network_solved[1].push(check);
-                    }
-                }
-                let stage_us: Vec<String> = r.stage_us.iter().map(|(s, us)| format!("{s}:{us:.1}")).collect();
-                let _ = writeln!(
-                    csv,
-                    "{round},{},{},{},{:?},{},{:.2},{},{},{}",
-                    q.id,
-                    planner.name(),
-                    r.success,
-                    r.status,
-                    r.stage.as_deref().unwrap_or(""),
-                    r.planning_time_us,
-                    valid,
-                    r.feasibility.map(|f| format!("{f:.4}")).unwrap_or_default(),
-                    stage_us.join("|")
-                );
-            }
-            if answers[0].0 != answers[1].0 {
-                let p = if answers[0].0 { 0 } else { 1 };
-                one_only[p].push(json!({"round": round, "id": q.id, "verified_us": answers[0].1,
-                                        "rrtconnect_us": answers[1].1, "feasibility": score}));
-            }
-            bar.inc(1);
-        }
-        rounds.push(tally);
+    for a in &bench.answers {
+        let stage_us: Vec<String> = a.stage_us.iter().map(|(s, us)| format!("{s}:{us:.1}")).collect();
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{:?},{},{:.2},{},{},{}",
+            a.round,
+            a.id,
+            a.planner,
+            a.success,
+            a.status,
+            a.stage.as_deref().unwrap_or(""),
+            a.answer_us,
+            a.plan_valid,
+            a.feasibility.map(|f| format!("{f:.4}")).unwrap_or_default(),
+            stage_us.join("|")
+        );
     }
-    bar.finish_and_clear();
-    let dist = |v: &[f64]| {
-        let mut v = v.to_vec();
-        let [m, p90, p99, max] = crate::plan_cmd::percentiles(&mut v);
-        json!({"median_us": m, "p90_us": p90, "p99_us": p99, "max_us": max})
+    let summary = VerifiedSummary {
+        bench: &bench,
+        model: args.learned.options().model.describe(),
+        infeasible_below: args.learned.infeasible_below,
+        infeasible_budget_s: args.learned.infeasible_budget,
+        search_first_s: args.learned.search_first,
+        guide_bias: args.learned.guide_bias,
+        guide_radius: args.learned.guide_radius,
+        end_effector: robot.end_effector.name(),
+        note: "solved, answer_latency(_solved), verified_stage_share: the first round; answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_best_of_rounds: each such query's fastest answer over the rounds (the planner's own cost without the VM's preemptions); solved_by_one_only: per round; RRT-Connect's times exclude its curve certification",
     };
-    let per_planner: Vec<Value> = (0..2)
-        .map(|p| {
-            // The first round, as a single run reports it; then every round and the totals.
-            let first = &rounds[0][p];
-            let per_round: Vec<Value> = rounds
-                .iter()
-                .map(|r| {
-                    json!({"solved_within_deadline": r[p].in_time, "invalid_plans_returned": r[p].invalid,
-                           "answer_latency": dist(&r[p].times)})
-                })
-                .collect();
-            let best: Vec<f64> = best[p].iter().copied().filter(|t| t.is_finite()).collect();
-            json!({"planner": names[p], "solved": first.solved,
-                   "success_rate": first.solved as f64 / answerable.max(1) as f64,
-                   "solved_within_deadline": first.in_time,
-                   "invalid_plans_returned": first.invalid, "answer_latency": dist(&first.times),
-                   "answer_latency_solved": dist(&first.solved_times),
-                   "rounds": per_round,
-                   "solved_within_deadline_all_rounds": rounds.iter().map(|r| r[p].in_time).sum::<usize>(),
-                   "invalid_plans_returned_all_rounds": rounds.iter().map(|r| r[p].invalid).sum::<usize>(),
-                   "answer_latency_best_of_rounds": dist(&best)})
-        })
-        .collect();
-    let stage_share: serde_json::Map<String, Value> =
-        stages.iter().map(|(s, c)| (s.clone(), json!(*c as f64 / n as f64))).collect();
-    let stage_latency: serde_json::Map<String, Value> = stage_times
-        .iter()
-        .map(|(s, v)| {
-            let mut d = dist(v);
-            d["answers"] = json!(v.len());
-            (s.clone(), d)
-        })
-        .collect();
-    let median = |v: &[f64]| dist(v)["median_us"].as_f64().unwrap_or(f64::NAN);
-    let network_solved_json = json!({
-        "answers": network_solved[0].len(),
-        "network_us": dist(&network_solved[0]),
-        "network_check_us": dist(&network_solved[1]),
-        "check_over_network_median": median(&network_solved[1]) / median(&network_solved[0]),
-    });
-    let summary = json!({
-        "queries": n, "answerable": answerable, "rounds": args.rounds, "deadline_s": args.learned.deadline,
-        "model": args.learned.options().model.describe(),
-        "infeasible_below": args.learned.infeasible_below, "infeasible_budget_s": args.learned.infeasible_budget,
-        "search_first_s": args.learned.search_first,
-        "guide_bias": args.learned.guide_bias, "guide_radius": args.learned.guide_radius,
-        "end_effector": robot.end_effector.name(), "planners": per_planner, "verified_stage_share": stage_share,
-        "solved_by_one_only": {"flashplan-verified": one_only[0], "rrtconnect": one_only[1]},
-        "verified_stage_latency": stage_latency, "verified_network_solved": network_solved_json,
-        "note": "solved, answer_latency(_solved), verified_stage_share: the first round; answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_best_of_rounds: each such query's fastest answer over the rounds (the planner's own cost without the VM's preemptions); solved_by_one_only: per round; RRT-Connect's times exclude its curve certification",
-    });
     std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
         .map_err(|e| e.to_string())?;
     std::fs::write(args.out.join("answers.csv"), csv).map_err(|e| e.to_string())?;
-    let first_times = rounds.swap_remove(0).map(|t| t.times);
-    let groups: Vec<(String, Vec<f64>)> = names.iter().map(|s| s.to_string()).zip(first_times).collect();
-    let title = format!("Whole-answer latency, {} queries, deadline {} ms", n, args.learned.deadline * 1e3);
+    let groups: Vec<(String, Vec<f64>)> =
+        bench.planners.iter().map(|p| p.planner.clone()).zip(bench.first_round_times.iter().cloned()).collect();
+    let title = format!("Whole-answer latency, {} queries, deadline {} ms", bench.queries, args.learned.deadline * 1e3);
     crate::plot::latency_boxplot(&args.out.join("latency.png"), &title, &groups)?;
     crate::plot::latency_tail(&args.out.join("latency_tail.png"), &title, &groups)?;
-    for p in &summary["planners"].as_array().expect("list").clone() {
-        let us = |d: &Value, key: &str| d[key].as_f64().unwrap_or(f64::NAN);
+    for p in &bench.planners {
+        let (l, s) = (&p.answer_latency, &p.answer_latency_solved);
         eprintln!(
-            "{:>18}: solved {}/{answerable} ({} within the deadline), invalid returned {}, latency median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}; solved only: median {:.0}, p99 {:.0}",
-            p["planner"].as_str().unwrap_or(""),
-            p["solved"],
-            p["solved_within_deadline"],
-            p["invalid_plans_returned"],
-            us(&p["answer_latency"], "median_us"),
-            us(&p["answer_latency"], "p90_us"),
-            us(&p["answer_latency"], "p99_us"),
-            us(&p["answer_latency"], "max_us"),
-            us(&p["answer_latency_solved"], "median_us"),
-            us(&p["answer_latency_solved"], "p99_us"),
+            "{:>18}: solved {}/{} ({} within the deadline), invalid returned {}, latency median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}; solved only: median {:.0}, p99 {:.0}",
+            p.planner, p.solved, bench.answerable, p.solved_within_deadline, p.invalid_plans_returned,
+            l.median_us, l.p90_us, l.p99_us, l.max_us, s.median_us, s.p99_us,
         );
         if args.rounds > 1 {
-            let per_round: Vec<String> = p["rounds"]
-                .as_array()
-                .expect("list")
+            let per_round: Vec<String> = p
+                .rounds
                 .iter()
-                .map(|r| format!("{} / p99 {:.0}", r["solved_within_deadline"], us(&r["answer_latency"], "p99_us")))
+                .map(|r| format!("{} / p99 {:.0}", r.solved_within_deadline, r.answer_latency.p99_us))
                 .collect();
             eprintln!(
                 "{:>18}  {} rounds: solved in time / p99 (us) {}; all rounds {} solved, {} invalid; best of rounds median {:.0}, p99 {:.0}",
                 "",
                 args.rounds,
                 per_round.join(", "),
-                p["solved_within_deadline_all_rounds"],
-                p["invalid_plans_returned_all_rounds"],
-                us(&p["answer_latency_best_of_rounds"], "median_us"),
-                us(&p["answer_latency_best_of_rounds"], "p99_us"),
+                p.solved_within_deadline_all_rounds,
+                p.invalid_plans_returned_all_rounds,
+                p.answer_latency_best_of_rounds.median_us,
+                p.answer_latency_best_of_rounds.p99_us,
             );
         }
     }
-    eprintln!("stages (first round): {}", serde_json::to_string(&summary["verified_stage_share"]).unwrap_or_default());
-    let solved_by_network = &summary["verified_network_solved"];
+    eprintln!("stages (first round): {}", serde_json::to_string(&bench.stage_share).unwrap_or_default());
+    let n = &bench.network_solved;
     eprintln!(
         "answers the network stage solved: {}, its inference median {:.1} us, its dense check median {:.1} us ({:.2}x)",
-        solved_by_network["answers"],
-        solved_by_network["network_us"]["median_us"].as_f64().unwrap_or(f64::NAN),
-        solved_by_network["network_check_us"]["median_us"].as_f64().unwrap_or(f64::NAN),
-        solved_by_network["check_over_network_median"].as_f64().unwrap_or(f64::NAN),
+        n.answers, n.network_us.median_us, n.network_check_us.median_us, n.check_over_network_median,
     );
-    eprintln!(
-        "solved within the deadline by one only (all rounds): flashplan-verified {}, rrtconnect {} (summary.json lists them)",
-        one_only[0].len(),
-        one_only[1].len()
-    );
+    let only: Vec<String> = bench.solved_by_one_only.iter().map(|(k, v)| format!("{k} {}", v.len())).collect();
+    eprintln!("solved within the deadline by one only (all rounds): {} (summary.json lists them)", only.join(", "));
     Ok(())
-}
-
-/// One planner's answers in one round of `bench verified`.
-#[derive(Default)]
-struct RoundTally {
-    times: Vec<f64>,
-    solved_times: Vec<f64>,
-    solved: usize,
-    in_time: usize,
-    invalid: usize,
 }
