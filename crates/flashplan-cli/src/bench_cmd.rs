@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use clap::{Args, Subcommand};
 use flashplan_experiments::deadline::{run_deadline_bench, DeadlineBench, DeadlineOptions};
+use flashplan_planning::Stage;
 use flashplan_robot::dynamics::{aba, crba, gravity, rnea, DynamicsWorkspace};
 use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
@@ -336,7 +337,7 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
             a.planner,
             a.success,
             a.status,
-            a.stage.as_deref().unwrap_or(""),
+            a.stage.map_or("", Stage::name),
             a.answer_us,
             a.plan_valid,
             a.feasibility.map(|f| format!("{f:.4}")).unwrap_or_default(),

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
-use flashplan_planning::PlanRequest;
+use flashplan_planning::{PlanRequest, Stage};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::JointVector;
 use flashplan_scene::{CollisionChecker, ContactKind, Query, QueryFile};
@@ -92,7 +92,7 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         let req = PlanRequest { termination: termination(args.time_limit, None)?, seed: args.seed, simplify: false };
         let r = planner.plan(&checker, &query.q_init, &query.q_goal, &req).map_err(|e| e.to_string())?;
         let status = json!(r.status);
-        let (status, stage) = (status.as_str().unwrap_or("?"), by_stage(r.stage.as_deref()));
+        let (status, stage) = (status.as_str().unwrap_or("?"), by_stage(r.stage.map(Stage::name)));
         let label = format!("{name}: {status}{stage} in {:.0} us", r.planning_time_us);
         Shown { label, curve: (!r.path.is_empty()).then(|| r.executed()).transpose()? }
     } else {

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use flashplan_planning::progress::Progress;
-use flashplan_planning::{PlanError, PlanRequest, PlanStatus, QueryPlanner, Termination};
+use flashplan_planning::{PlanError, PlanRequest, PlanStatus, QueryPlanner, Stage, Termination};
 use flashplan_robot::RobotModel;
 use flashplan_scene::collision::CollisionError;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
@@ -96,11 +96,11 @@ pub struct Answer {
     pub planner: String,
     pub success: bool,
     pub status: PlanStatus,
-    pub stage: Option<String>,
+    pub stage: Option<Stage>,
     pub answer_us: f64,
     pub plan_valid: bool,
     pub feasibility: Option<f64>,
-    pub stage_us: Vec<(String, f64)>,
+    pub stage_us: Vec<(Stage, f64)>,
 }
 
 /// The run's report (summary.json).
@@ -210,15 +210,15 @@ pub fn run_deadline_bench(
                 if p == 0 && round == 0 {
                     let none =
                         if r.status == PlanStatus::PredictedInfeasible { "predicted_infeasible" } else { "none" };
-                    *stages.entry(r.stage.clone().unwrap_or_else(|| none.into())).or_insert(0) += 1;
+                    *stages.entry(r.stage.map_or(none, Stage::name).to_string()).or_insert(0) += 1;
                     for (name, us) in &r.stage_us {
-                        stage_times.entry(name.clone()).or_default().push(*us);
+                        stage_times.entry(name.to_string()).or_default().push(*us);
                     }
-                    let stage_us = |name: &str| r.stage_us.iter().find(|(s, _)| s == name).map(|(_, us)| *us);
+                    let stage_us = |stage: Stage| r.stage_us.iter().find(|(s, _)| *s == stage).map(|(_, us)| *us);
                     if let (true, Some(net), Some(check)) = (
-                        r.stage.as_deref().is_some_and(|s| s.starts_with("network")),
-                        stage_us("network"),
-                        stage_us("network_check"),
+                        r.stage.is_some_and(|s| s.name().starts_with("network")),
+                        stage_us(Stage::Network),
+                        stage_us(Stage::NetworkCheck),
                     ) {
                         network_solved[0].push(net);
                         network_solved[1].push(check);
@@ -230,7 +230,7 @@ pub fn run_deadline_bench(
                     planner: names[p].clone(),
                     success: r.success,
                     status: r.status,
-                    stage: r.stage.clone(),
+                    stage: r.stage,
                     answer_us: r.planning_time_us,
                     plan_valid: valid,
                     feasibility: r.feasibility,

@@ -58,7 +58,7 @@ use std::time::{Duration, Instant};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::planners::rrt_connect::{Guide, RrtConnect, RrtConnectSearch};
 use flashplan_planning::{
-    plan_uncertified, PlanError, PlanRequest, PlanResult, PlanStatus, PlanningContext, QueryPlanner, Termination,
+    plan_uncertified, PlanError, PlanRequest, PlanResult, PlanStatus, PlanningContext, QueryPlanner, Stage, Termination,
 };
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::CollisionChecker;
@@ -298,13 +298,13 @@ struct Stages {
     start: Instant,
     deadline: Duration,
     last: Instant,
-    times: Vec<(String, f64)>,
+    times: Vec<(Stage, f64)>,
 }
 
 impl Stages {
-    fn lap(&mut self, name: &str) {
+    fn lap(&mut self, stage: Stage) {
         let now = Instant::now();
-        self.times.push((name.to_string(), (now - self.last).as_secs_f64() * 1e6));
+        self.times.push((stage, (now - self.last).as_secs_f64() * 1e6));
         self.last = now;
     }
 
@@ -445,26 +445,26 @@ impl QueryPlanner for VerifiedPlanner {
         // 0. The straight line (`is_motion_valid` checks start and goal first; the learned
         //    planner reports which one is invalid below).
         let line_ok = checker.is_motion_valid(q_init, q_goal);
-        stages.lap("straight_line");
+        stages.lap(Stage::StraightLine);
         if line_ok {
             let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
             let path = vec![*q_init, *q_goal];
-            return Ok(finish_planned(result, stages, "straight_line", path, checker, request));
+            return Ok(finish_planned(result, stages, Stage::StraightLine, path, checker, request));
         }
         // RRT-Connect first, for `search_first` (the fallback resumes this search).
         let mut search = None;
         if !self.search_first.is_zero() {
             if let Some(status) = invalid_endpoint(checker, q_init, q_goal) {
-                stages.lap("search_first");
+                stages.lap(Stage::SearchFirst);
                 return Ok(invalid_query(PlanResult::empty("flashplan-verified", status), stages));
             }
             if let Some(left) = stages.remaining() {
                 let mut first = Search::new(checker, q_init, q_goal, other_goals, left, request);
                 let path = first.run(Some(self.search_first));
-                stages.lap("search_first");
+                stages.lap(Stage::SearchFirst);
                 if let Some(path) = path {
                     let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
-                    return Ok(finish_planned(result, stages, "search_first", path, checker, request));
+                    return Ok(finish_planned(result, stages, Stage::SearchFirst, path, checker, request));
                 }
                 search = Some(first);
             }
@@ -481,7 +481,7 @@ impl QueryPlanner for VerifiedPlanner {
             let invalid = invalid_endpoint(checker, q_init, q_goal);
             let result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
             if self.stages != StageSet::FallbackOnly {
-                stages.lap("network_skipped");
+                stages.lap(Stage::NetworkSkipped);
             }
             if invalid.is_some() {
                 return Ok(invalid_query(result, stages));
@@ -497,7 +497,7 @@ impl QueryPlanner for VerifiedPlanner {
             .plan(checker, q_init, q_goal, request)
             .unwrap_or_else(|_| PlanResult::empty("flashplan-verified", PlanStatus::Timeout));
         result.planner = "flashplan-verified".into();
-        stages.lap("network");
+        stages.lap(Stage::Network);
         if matches!(result.status, PlanStatus::InvalidStart | PlanStatus::InvalidGoal) {
             return Ok(invalid_query(result, stages));
         }
@@ -542,16 +542,16 @@ impl QueryPlanner for VerifiedPlanner {
                 && stages.remaining().is_some()
                 && ExecutedCurve::from_predicted(CANDIDATE_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
         });
-        stages.lap("network_check");
+        stages.lap(Stage::NetworkCheck);
         let took = inference_start.elapsed();
         // A stale estimate that would have skipped the stage is replaced by what it took.
         self.inference_estimate = if fits { updated_estimate(self.inference_estimate, took) } else { took };
         self.estimated_at = Some(Instant::now());
         if let Some((rank, c)) = valid.map(|i| candidates.swap_remove(i)) {
             let stage = match (rank, c.candidate) {
-                (0, _) => "network",
-                (_, Candidate::Detour(_)) => "network_detour",
-                _ => "network_alternative",
+                (0, _) => Stage::Network,
+                (_, Candidate::Detour(_)) => Stage::NetworkDetour,
+                _ => Stage::NetworkAlternative,
             };
             return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), CANDIDATE_CURVE, checker, request));
         }
@@ -567,9 +567,9 @@ impl QueryPlanner for VerifiedPlanner {
                 .remaining()
                 .and_then(|t| rrt_connect(checker, q_init, q_goal, chains, t.min(self.repair_budget), request))
                 .map(|p| planned(checker, p));
-            stages.lap("local_repair");
+            stages.lap(Stage::LocalRepair);
             if let Some(path) = repaired {
-                return Ok(finish_planned(result, stages, "local_repair", path, checker, request));
+                return Ok(finish_planned(result, stages, Stage::LocalRepair, path, checker, request));
             }
         }
         if let Some(time) = stages.remaining() {
@@ -591,9 +591,9 @@ impl QueryPlanner for VerifiedPlanner {
                 search.search.set_guide(guide);
                 search.run(budget)
             };
-            stages.lap("fallback");
+            stages.lap(Stage::Fallback);
             if let Some(path) = path {
-                return Ok(finish_planned(result, stages, "fallback", path, checker, request));
+                return Ok(finish_planned(result, stages, Stage::Fallback, path, checker, request));
             }
         }
         let mut result = no_plan(result, stages);
@@ -622,9 +622,9 @@ impl QueryPlanner for VerifiedPlanner {
         let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
         if let Some(g) = goals.iter().find(|g| checker.is_motion_valid(q_init, g)) {
-            stages.lap("straight_line");
+            stages.lap(Stage::StraightLine);
             let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
-            return Ok(finish_planned(result, stages, "straight_line", vec![*q_init, *g], checker, request));
+            return Ok(finish_planned(result, stages, Stage::StraightLine, vec![*q_init, *g], checker, request));
         }
         let valid: Vec<JointVector> = goals.iter().copied().filter(|g| checker.is_valid(g)).collect();
         if valid.len() <= 1 {
@@ -637,7 +637,7 @@ impl QueryPlanner for VerifiedPlanner {
             r.termination.time_limit = Some(stages.remaining().unwrap_or(Duration::ZERO).max(Duration::from_nanos(1)));
             r
         };
-        stages.lap("straight_line");
+        stages.lap(Stage::StraightLine);
         // Every call's stages, in order, are the answer's (each call's own line is in them).
         let mut times = std::mem::take(&mut stages.times);
         let mut result = None;
@@ -689,9 +689,9 @@ fn fallback_only(
     };
     let (q_init, q_goal, other_goals) = ends;
     let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, other_goals, time, request)).run(None);
-    stages.lap("fallback");
+    stages.lap(Stage::Fallback);
     match path {
-        Some(path) => finish_planned(result, stages, "fallback", path, checker, request),
+        Some(path) => finish_planned(result, stages, Stage::Fallback, path, checker, request),
         None => no_plan(result, stages),
     }
 }
@@ -716,7 +716,7 @@ fn simplified(
 fn finish_planned(
     result: PlanResult,
     stages: Stages,
-    stage: &str,
+    stage: Stage,
     path: Vec<JointVector>,
     checker: &CollisionChecker,
     request: &PlanRequest,
@@ -728,7 +728,7 @@ fn finish_planned(
 fn finish_solved(
     mut result: PlanResult,
     mut stages: Stages,
-    stage: &str,
+    stage: Stage,
     path: Vec<JointVector>,
     times: Option<Vec<f64>>,
     kind: CurveKind,
@@ -741,7 +741,7 @@ fn finish_solved(
         // and kept only if valid.
         let (p, k) = simplified(checker, &path, request);
         let ok = ExecutedCurve::through(k, &p).is_ok_and(|c| c.is_valid(checker));
-        stages.lap("simplify");
+        stages.lap(Stage::Simplify);
         if ok {
             (p, None, k)
         } else {
@@ -756,7 +756,7 @@ fn finish_solved(
     result.path = path;
     result.times = times;
     result.executed_curve = Some(kind);
-    result.stage = Some(stage.to_string());
+    result.stage = Some(stage);
     result.planning_time_us = stages.start.elapsed().as_secs_f64() * 1e6;
     result.stage_us = stages.times;
     result

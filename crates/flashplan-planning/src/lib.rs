@@ -47,6 +47,67 @@ pub struct PlanRequest {
     pub simplify: bool,
 }
 
+/// A stage of a verified planner's answer (serialized as its snake_case name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// The straight segment q_init -> q_goal.
+    StraightLine,
+    /// A search before the network (resumed by the fallback).
+    SearchFirst,
+    /// The network's chosen candidate; its alternatives; a detour of its library.
+    Network,
+    NetworkAlternative,
+    NetworkDetour,
+    /// The dense check of the network's candidates (timed apart).
+    NetworkCheck,
+    /// The network stage left out (too little time, or predicted infeasible).
+    NetworkSkipped,
+    /// Re-planning between the prediction's valid prefix and suffix.
+    LocalRepair,
+    /// The search after the network.
+    Fallback,
+    /// Shortcutting a valid plan.
+    Simplify,
+}
+
+impl Stage {
+    /// The snake_case name, as serialized.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::StraightLine => "straight_line",
+            Stage::SearchFirst => "search_first",
+            Stage::Network => "network",
+            Stage::NetworkAlternative => "network_alternative",
+            Stage::NetworkDetour => "network_detour",
+            Stage::NetworkCheck => "network_check",
+            Stage::NetworkSkipped => "network_skipped",
+            Stage::LocalRepair => "local_repair",
+            Stage::Fallback => "fallback",
+            Stage::Simplify => "simplify",
+        }
+    }
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Stages compare with their names (`stage == "network"`).
+impl PartialEq<str> for Stage {
+    fn eq(&self, other: &str) -> bool {
+        self.name() == other
+    }
+}
+
+impl PartialEq<&str> for Stage {
+    fn eq(&self, other: &&str) -> bool {
+        self.name() == *other
+    }
+}
+
 impl Default for PlanRequest {
     fn default() -> Self {
         PlanRequest { termination: Termination::time_limit_s(2.0), seed: 0, simplify: false }
@@ -93,13 +154,12 @@ pub struct PlanResult {
     /// A learned planner's feasibility score in [0, 1].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub feasibility: Option<f64>,
-    /// The stage of a verified planner that produced the plan (network, polyline,
-    /// local_repair, fallback).
+    /// The stage of a verified planner that produced the plan.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub stage: Option<String>,
+    pub stage: Option<Stage>,
     /// Microseconds per stage, in the order the stages ran.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub stage_us: Vec<(String, f64)>,
+    pub stage_us: Vec<(Stage, f64)>,
 }
 
 impl PlanResult {

@@ -485,3 +485,26 @@ fn multi_goal_rrt_connect_reaches_one_of_its_goals_with_a_valid_path() {
     assert_eq!(r.status, PlanStatus::InvalidGoal);
     assert!(plan_with_goals(planner.as_mut(), &blocked, &a, &[], &req).is_err());
 }
+
+#[test]
+fn stages_serialize_as_their_names() {
+    use flashplan_planning::Stage;
+    let all = [
+        Stage::StraightLine,
+        Stage::SearchFirst,
+        Stage::Network,
+        Stage::NetworkAlternative,
+        Stage::NetworkDetour,
+        Stage::NetworkCheck,
+        Stage::NetworkSkipped,
+        Stage::LocalRepair,
+        Stage::Fallback,
+        Stage::Simplify,
+    ];
+    for s in all {
+        assert_eq!(serde_json::to_string(&s).unwrap(), format!("\"{}\"", s.name()));
+        assert!(s == s.name());
+        assert_eq!(format!("{s}"), s.name());
+    }
+    assert_eq!(Stage::NetworkDetour.name(), "network_detour");
+}

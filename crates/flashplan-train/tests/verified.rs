@@ -4,7 +4,7 @@
 use flashplan_learned::store::{ModelCard, CONFIG_FILE, WEIGHTS_FILE};
 use flashplan_learned::verified::{GuideSettings, GUIDE_BIAS, GUIDE_RADIUS};
 use flashplan_learned::{LearnedPlanner, ModelSource, NetworkConfig, VerifiedPlanner};
-use flashplan_planning::{PlanRequest, PlanResult, PlanStatus, QueryPlanner, Termination};
+use flashplan_planning::{PlanRequest, PlanResult, PlanStatus, QueryPlanner, Stage, Termination};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
 use flashplan_scene::{AlignedBox, CollisionChecker, QueryFile, Scene};
 use flashplan_train::checkpoint::to_bytes;
@@ -187,7 +187,7 @@ fn a_valid_straight_line_is_returned_before_any_inference() {
     q_goal[0] += 0.6;
     let r = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&r, &checker, &q_init, &q_goal);
-    assert_eq!(r.stage.as_deref(), Some("straight_line"));
+    assert_eq!(r.stage.map(Stage::name), Some("straight_line"));
     assert_eq!(r.path, vec![q_init, q_goal]);
     assert!(r.stage_us.iter().all(|(s, _)| s != "network"), "{:?}", r.stage_us);
 }
@@ -198,7 +198,7 @@ fn a_valid_prediction_is_returned_from_the_network_stage() {
     let source = hand_made_model("network", 5.0, uniform_times(), detour);
     let r = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&r, &checker, &q_init, &q_goal);
-    assert_eq!(r.stage.as_deref(), Some("network"));
+    assert_eq!(r.stage.map(Stage::name), Some("network"));
     assert_eq!(r.times.as_ref().map(Vec::len), Some(8));
     assert!(r.stage_us.iter().any(|(s, _)| s == "network"));
 }
@@ -223,7 +223,7 @@ fn the_network_stage_executes_the_polyline_where_the_spline_would_leave_the_limi
     let mut planner = VerifiedPlanner::from_learned(learned, 30.0).unwrap();
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert_eq!(res.stage.map(Stage::name), Some("network"));
     assert_eq!(res.executed_curve, Some(flashplan_planning::path::CurveKind::Polyline));
     assert_eq!(res.path, plain.path, "the same points");
     // The spline through the same predicted (s_i, q_i) is invalid: why the verified planner
@@ -259,7 +259,7 @@ fn a_colliding_prediction_is_repaired_locally_and_deterministically() {
     let mut planner = verified(&source);
     let a = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
     assert_valid(&a, &checker, &q_init, &q_goal);
-    assert_eq!(a.stage.as_deref(), Some("local_repair"));
+    assert_eq!(a.stage.map(Stage::name), Some("local_repair"));
     assert!(a.times.is_none(), "a repaired path is re-timed by arc length");
     let b = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
     assert_eq!(a.path, b.path, "same seed and budget, same plan");
@@ -267,14 +267,14 @@ fn a_colliding_prediction_is_repaired_locally_and_deterministically() {
     planner.repair_budget = std::time::Duration::from_nanos(1);
     let c = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
     assert_valid(&c, &checker, &q_init, &q_goal);
-    assert_eq!(c.stage.as_deref(), Some("fallback"));
+    assert_eq!(c.stage.map(Stage::name), Some("fallback"));
     assert!(c.stage_us.iter().any(|(s, _)| s == "local_repair"), "{:?}", c.stage_us);
     // ...and without a budget (the default) the repair is skipped.
     let mut default = VerifiedPlanner::new(&source, &robot(), 30.0).unwrap();
     assert!(default.set_repair_budget(-1.0).is_err() && default.set_repair_budget(f64::NAN).is_err());
     let d = default.plan(&checker, &q_init, &q_goal, &request(20_000, 3)).unwrap();
     assert_valid(&d, &checker, &q_init, &q_goal);
-    assert_eq!(d.stage.as_deref(), Some("fallback"));
+    assert_eq!(d.stage.map(Stage::name), Some("fallback"));
     assert!(d.stage_us.iter().all(|(s, _)| s != "local_repair"), "{:?}", d.stage_us);
 }
 
@@ -293,13 +293,13 @@ fn a_search_first_answers_before_the_network_and_the_fallback_resumes_it() {
     assert_eq!(planner.search_first(), std::time::Duration::ZERO, "the network first by default");
     let fallback = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
     assert_valid(&fallback, &checker, &q_init, &q_goal);
-    assert_eq!(fallback.stage.as_deref(), Some("fallback"));
+    assert_eq!(fallback.stage.map(Stage::name), Some("fallback"));
     assert!(fallback.stage_us.iter().all(|(s, _)| s != "search_first"), "{:?}", fallback.stage_us);
     // With time for it the search answers first; the network never runs.
     planner.set_search_first(30.0).unwrap();
     let first = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
     assert_valid(&first, &checker, &q_init, &q_goal);
-    assert_eq!(first.stage.as_deref(), Some("search_first"));
+    assert_eq!(first.stage.map(Stage::name), Some("search_first"));
     assert!(first.stage_us.iter().all(|(s, _)| s != "network"), "{:?}", first.stage_us);
     // The same search as the fallback's (same seed, same iterations): the same path.
     assert_eq!(first.path, fallback.path);
@@ -307,7 +307,7 @@ fn a_search_first_answers_before_the_network_and_the_fallback_resumes_it() {
     planner.set_search_first(1e-9).unwrap();
     let resumed = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
     assert_valid(&resumed, &checker, &q_init, &q_goal);
-    assert_eq!(resumed.stage.as_deref(), Some("fallback"));
+    assert_eq!(resumed.stage.map(Stage::name), Some("fallback"));
     assert!(resumed.stage_us.iter().any(|(s, _)| s == "search_first"), "{:?}", resumed.stage_us);
     assert_eq!(resumed.path, fallback.path);
     // An invalid end is reported before any search.
@@ -331,7 +331,7 @@ fn the_fallback_is_guided_by_the_failed_candidates_and_stays_deterministic() {
     const { assert!(GUIDE_BIAS > 0.0, "on by default") };
     let guided = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
     assert_valid(&guided, &checker, &q_init, &q_goal);
-    assert_eq!(guided.stage.as_deref(), Some("fallback"));
+    assert_eq!(guided.stage.map(Stage::name), Some("fallback"));
     let again = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
     assert_eq!((&again.path, again.iterations), (&guided.path, guided.iterations), "deterministic per seed");
     planner.set_fallback_guide(0.0, 1.0).unwrap();
@@ -349,7 +349,7 @@ fn the_fallback_is_guided_by_the_failed_candidates_and_stays_deterministic() {
     planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS).unwrap();
     let resumed = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
     assert_valid(&resumed, &checker, &q_init, &q_goal);
-    assert_eq!(resumed.stage.as_deref(), Some("fallback"));
+    assert_eq!(resumed.stage.map(Stage::name), Some("fallback"));
     assert!(resumed.stage_us.iter().any(|(s, _)| s == "search_first"), "{:?}", resumed.stage_us);
     let again = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
     assert_eq!(again.path, resumed.path, "deterministic per seed");
@@ -370,7 +370,7 @@ fn the_other_hypotheses_are_tried_in_the_choice_heads_order() {
     let source = hand_made_model_with("alternative", cfg.clone(), 5.0, uniform_times(), &offsets, &[3.0, 2.0, 1.0]);
     let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("network_alternative"));
+    assert_eq!(res.stage.map(Stage::name), Some("network_alternative"));
     // The learned planner itself returns the choice head's first hypothesis, as predicted.
     let mut learned = LearnedPlanner::new(&source, &r).unwrap();
     let plain = learned.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
@@ -379,7 +379,7 @@ fn the_other_hypotheses_are_tried_in_the_choice_heads_order() {
     let source = hand_made_model_with("alternative-first", cfg, 5.0, uniform_times(), &offsets, &[3.0, 1.0, 2.0]);
     let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert_eq!(res.stage.map(Stage::name), Some("network"));
 }
 
 #[test]
@@ -392,7 +392,7 @@ fn detours_are_tried_in_the_detour_heads_order_after_the_prediction() {
     let source = hand_made_model_with_detours("detour", cfg.clone(), &[0.0; 56], &[-3.0, 3.0], &[3.0, 1.0]);
     let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("network_detour"));
+    assert_eq!(res.stage.map(Stage::name), Some("network_detour"));
     assert_eq!(res.path, flashplan_learned::detours::path(&r, &q_init, &q_goal, &rows[1]));
     // The learned planner executes the best-scored detour (row 0, on the line), as predicted.
     let mut learned = LearnedPlanner::new(&source, &r).unwrap();
@@ -403,7 +403,7 @@ fn detours_are_tried_in_the_detour_heads_order_after_the_prediction() {
     let source = hand_made_model_with_detours("detour-first", cfg, &[0.0; 56], &[-3.0, 3.0], &[1.0, 3.0]);
     let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert_eq!(res.stage.map(Stage::name), Some("network"));
 }
 
 #[test]
@@ -414,7 +414,7 @@ fn scenes_the_network_cannot_encode_go_to_the_fallback() {
     let (q_init, q_goal, checker, _) = blocked_query(far);
     let res = verified(&source).plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("fallback"));
+    assert_eq!(res.stage.map(Stage::name), Some("fallback"));
 }
 
 #[test]
@@ -425,13 +425,13 @@ fn the_network_is_skipped_when_its_inference_cannot_end_before_the_deadline() {
     let source = hand_made_model("late", 5.0, uniform_times(), around);
     let mut planner = verified(&source);
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
-    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert_eq!(res.stage.map(Stage::name), Some("network"));
     assert!(!planner.inference_estimate().is_zero(), "the stage's duration is learned");
     // An estimate longer than the deadline: straight to the fallback, still a valid plan.
     planner.set_inference_estimate(std::time::Duration::from_secs(3600));
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("fallback"));
+    assert_eq!(res.stage.map(Stage::name), Some("fallback"));
     assert!(res.stage_us.iter().any(|(name, _)| name == "network_skipped"), "{:?}", res.stage_us);
     let s = std::time::Duration::from_secs;
     assert_eq!(planner.inference_estimate(), s(3600), "no inference, no update");
@@ -440,17 +440,17 @@ fn the_network_is_skipped_when_its_inference_cannot_end_before_the_deadline() {
     assert_eq!(flashplan_learned::verified::NETWORK_HEADROOM, 3);
     planner.set_inference_estimate(s(11));
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
-    assert_eq!(res.stage.as_deref(), Some("fallback"));
+    assert_eq!(res.stage.map(Stage::name), Some("fallback"));
     // A stale estimate (older than the lifetime, here zero) is re-measured: the stage runs and
     // what it took replaces the estimate, so a slow phase does not disable the stage for good.
     planner.set_estimate_lifetime(std::time::Duration::ZERO);
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
-    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert_eq!(res.stage.map(Stage::name), Some("network"));
     assert!(planner.inference_estimate() < s(1), "replaced: {:?}", planner.inference_estimate());
     planner.set_estimate_lifetime(flashplan_learned::verified::ESTIMATE_LIFETIME);
     planner.set_inference_estimate(s(9));
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
-    assert_eq!(res.stage.as_deref(), Some("network"));
+    assert_eq!(res.stage.map(Stage::name), Some("network"));
     assert!(planner.inference_estimate() < std::time::Duration::from_secs(9), "updated by the stage's duration");
     // Invalid start and goal are still reported as such.
     let mut bad = q_init;
@@ -489,7 +489,7 @@ fn without_budget_the_answer_is_no_plan_never_an_invalid_one() {
     let doubtful = hand_made_model("doubtful", -5.0, uniform_times(), [0.0; 56]);
     let res = verified(&doubtful).plan(&checker, &q_init, &q_goal, &request(20_000, 1)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_ne!(res.stage.as_deref(), Some("network"));
+    assert_ne!(res.stage.map(Stage::name), Some("network"));
 }
 
 #[test]
@@ -512,7 +512,7 @@ fn a_query_the_head_calls_infeasible_can_be_cut_short() {
     planner.set_infeasible_cutoff(0.5, 30.0).unwrap();
     let res = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 1)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("fallback"));
+    assert_eq!(res.stage.map(Stage::name), Some("fallback"));
     // Above the cut-off score, or with the cut-off off (score 0), the whole deadline is used.
     for score in [0.005, 0.0] {
         planner.set_infeasible_cutoff(score, 0.0).unwrap();
@@ -538,7 +538,8 @@ fn the_shipped_model_never_returns_an_invalid_plan_on_the_dev_set() {
         if res.success {
             assert_valid(&res, &c, &q.q_init, &q.q_goal);
         }
-        *stages.entry(res.stage.clone().unwrap_or_else(|| format!("{:?}", res.status))).or_insert(0) += 1;
+        *stages.entry(res.stage.map_or_else(|| format!("{:?}", res.status), |s| s.name().to_string())).or_insert(0) +=
+            1;
     }
     assert!(stages.get("network").copied().unwrap_or(0) > 0, "{stages:?}");
 }
@@ -588,7 +589,7 @@ fn detours_the_probe_marks_are_skipped_and_the_next_valid_one_is_the_plan() {
     assert_valid(&res, &checker, &q_init, &q_goal);
     assert_eq!(res.path, flashplan_learned::detours::path(&r, &q_init, &q_goal, &rows[1]));
     // Ranked after the skipped row: still reported as a detour behind the first candidate.
-    assert_eq!(res.stage.as_deref(), Some("network_detour"));
+    assert_eq!(res.stage.map(Stage::name), Some("network_detour"));
 }
 
 #[test]
@@ -612,11 +613,11 @@ fn a_query_below_the_cut_off_skips_the_probe_and_goes_to_the_search() {
     let mut planner = verified(&source);
     planner.set_infeasible_cutoff(0.99, 30.0).unwrap();
     let res = planner.plan(&checker, &q_init, &q_goal, &request(1000, 0)).unwrap();
-    assert_eq!(res.stage.as_deref(), Some("network_detour"));
+    assert_eq!(res.stage.map(Stage::name), Some("network_detour"));
     planner.set_infeasible_cutoff(0.999, 30.0).unwrap();
     let res = planner.plan(&checker, &q_init, &q_goal, &request(20_000, 0)).unwrap();
     assert_valid(&res, &checker, &q_init, &q_goal);
-    assert_eq!(res.stage.as_deref(), Some("fallback"));
+    assert_eq!(res.stage.map(Stage::name), Some("fallback"));
 }
 
 #[test]
@@ -639,7 +640,7 @@ fn a_goal_set_takes_the_first_free_line_then_the_network_then_the_fallback() {
     let source = hand_made_model("goals", 5.0, uniform_times(), detour);
     let r = verified(&source).plan_goals(&checker, &q_init, &[q_goal, near], &request(1000, 0)).unwrap();
     assert_valid(&r, &checker, &q_init, &near);
-    assert_eq!(r.stage.as_deref(), Some("straight_line"));
+    assert_eq!(r.stage.map(Stage::name), Some("straight_line"));
 
     // Every line blocked, the first goal in collision (a box at its catcher): the network's
     // detour to the second.
@@ -653,7 +654,7 @@ fn a_goal_set_takes_the_first_free_line_then_the_network_then_the_fallback() {
     assert!(!walled.is_valid(&bad), "the first goal is in collision");
     let r = verified(&source).plan_goals(&walled, &q_init, &[bad, q_goal], &request(1000, 0)).unwrap();
     assert_valid(&r, &walled, &q_init, &q_goal);
-    assert_eq!(r.stage.as_deref(), Some("network"));
+    assert_eq!(r.stage.map(Stage::name), Some("network"));
 
     // Points on the blocked line for every goal: the fallback reaches one of the goals, and the
     // same seed reaches it the same way.
@@ -667,7 +668,7 @@ fn a_goal_set_takes_the_first_free_line_then_the_network_then_the_fallback() {
     let a = planner.plan_goals(&checker, &q_init, &goals, &request(20_000, 4)).unwrap();
     let end = *a.path.last().unwrap();
     assert!(goals.contains(&end), "the path ends at a goal");
-    assert_eq!(a.stage.as_deref(), Some("fallback"));
+    assert_eq!(a.stage.map(Stage::name), Some("fallback"));
     let networks = a.stage_us.iter().filter(|(s, _)| s == "network").count();
     assert_eq!(networks, 2, "the network ran for each valid goal first: {:?}", a.stage_us);
     assert_valid(&a, &checker, &q_init, &end);
