@@ -2,57 +2,33 @@
 //! deadline, and never returned invalid.
 //!
 //! Stages, in order of cost (each runs only if the previous did not give a valid plan):
-//! 0. `straight_line`: the segment q_init -> q_goal, densely checked. It is the shortest plan
-//!    there is, rejecting it costs a few microseconds (the first colliding sample exits), and
-//!    it is valid for most random queries: the network's inference is spent where it is not;
-//!
-//!    `search_first` (optional, [`SEARCH_FIRST_S`] = 0 by default): RRT-Connect for
-//!    `search_first`, stopping between iterations; the fallback resumes that search
-//!    ([`RrtConnectSearch`]) rather than starting again. At 0.1 ms the p90 falls to
-//!    RRT-Connect's own with the same success, for a 1-7 % higher p99 (docs/decisions.md);
-//! 1. `network`: the prediction on the rest-to-rest polyline through the predicted points
-//!    (which stays on its straight segments; `flashplan` itself executes the spline), densely
-//!    validated with the joint limits, whatever the feasibility head says; with a
-//!    multi-hypothesis model the other hypotheses follow in the choice head's order
-//!    (`network_alternative`), and with a detour library its best-scored detours
-//!    (`network_detour` when one of them is the plan, in the order of
-//!    [`crate::planner::post_process_with`]);
-//! 2. `local_repair`: keep the prediction's valid prefix and suffix (the path points up to
-//!    the first bad segment, and back from the goal to the last one) and re-plan between them
-//!    with RRT-Connect whose two trees start as those chains: the gap between the nearest
-//!    valid points is searched first, and the rest of the space stays reachable. It gets
-//!    `repair_budget` at most, by default [`LOCAL_REPAIR_BUDGET_S`] = 0, i.e. skipped: on
-//!    10,000 fresh queries every budget tried made the answer slower and solved fewer queries
-//!    than going straight to the fallback, the prediction's points being poor seeds (numbers
-//!    in docs/decisions.md);
-//! 3. `fallback`: RRT-Connect from scratch (or the search-first one resumed) for the time that
-//!    is left — or, when the feasibility head's score is below `infeasible_cutoff.score`
-//!    ([`INFEASIBLE_SCORE`] by default), for at most `infeasible_cutoff.budget`, after which
-//!    the answer is "predicted infeasible" (status `PredictedInfeasible`, no plan): a query the
-//!    network is sure has no solution does not spend the whole deadline proving it. Such a
-//!    query skips stage 1 (and the detour probe), so its search starts right after the forward.
-//!    The other queries' fallback is guided ([`Guide`], [`GUIDE_BIAS`] = 0.5 of its samples
-//!    within [`GUIDE_RADIUS`] = 0.8 rad per joint of a point on one of the candidates that
-//!    failed, the rest uniform): the candidates collide, but near one of them there is often a
-//!    way through. On queries RRT-Connect finds hard this solves more within the deadline
-//!    than RRT-Connect alone, which makes up for the deadline-edge queries the network stage
-//!    delays (with uniform samples the fallback is RRT-Connect's own search, and the planner
-//!    solved 0.005 % fewer queries than it; guided, 0.014 % more: docs/decisions.md).
+//! 0. `straight_line`: the segment q_init -> q_goal, densely checked: the shortest plan there
+//!    is, rejected in microseconds, and valid for most random queries. Optionally
+//!    `search_first` ([`SEARCH_FIRST_S`], 0 by default): RRT-Connect for that long; the
+//!    fallback resumes its search ([`RrtConnectSearch`]).
+//! 1. `network`: the prediction on the rest-to-rest polyline through the predicted points,
+//!    densely validated with the joint limits whatever the feasibility head says; then the
+//!    other hypotheses in the choice head's order (`network_alternative`) and the best-scored
+//!    library detours (`network_detour`, in the order of
+//!    [`crate::planner::post_process_with`]).
+//! 2. `local_repair`: RRT-Connect between the prediction's valid prefix and suffix, for at most
+//!    `repair_budget` ([`LOCAL_REPAIR_BUDGET_S`], 0 by default: skipped).
+//! 3. `fallback`: RRT-Connect (or the search-first one resumed) for the time that is left,
+//!    half its samples near the candidates that failed ([`Guide`], [`GUIDE_BIAS`],
+//!    [`GUIDE_RADIUS`]). Below the feasibility score [`INFEASIBLE_SCORE`] the candidates are
+//!    skipped and the fallback gets at most [`INFEASIBLE_BUDGET_S`], then the answer is
+//!    "predicted infeasible" (no plan).
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
-//! certified spline when that is valid, as the classical planners' plans are.
+//! certified spline when that is valid, as the classical planners' plans are. A goal set
+//! ([`QueryPlanner::plan_goals`]) checks every goal's line, runs the network stage towards the
+//! best [`NETWORK_GOALS`] valid goals and the fallback towards all of them.
 //!
-//! The deadline covers the whole answer; when it passes, the result is "no plan within the
-//! deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped (straight to the
-//! fallback) when less time is left than [`NETWORK_HEADROOM`] times the planner's running
-//! estimate of that stage's duration (inference and candidate checks; an outlier counts at
-//! most twice the estimate, and an estimate that skipped the stage for [`ESTIMATE_LIFETIME`]
-//! is re-measured by the next query, so it cannot stick): a network stage that
-//! leaves the fallback too little time costs more fallback answers than it gives. Measured on
-//! 10,000 fresh queries (docs/decisions.md): run whenever it could end in time, 9,301 solved
-//! vs RRT-Connect's 9,449 at a 0.5 ms deadline; with a headroom of 2, 9,618 vs 9,640 within
-//! 1 ms; with 3, 9,669 vs 9,663 (the stage then skipped at 1 ms and run at 2 ms). On a
-//! machine where the stage is long against the deadline, the answer is RRT-Connect's.
+//! Invariants: the deadline covers the whole answer; when it passes the result is "no plan
+//! within the deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped when
+//! less time is left than [`NETWORK_HEADROOM`] times the running estimate of its duration (an
+//! outlier counts at most twice; an estimate older than [`ESTIMATE_LIFETIME`] is re-measured).
+//! Why each default is what it is, with its number: docs/decisions.md.
 use std::time::{Duration, Instant};
 
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
