@@ -145,14 +145,10 @@ pub fn checkers_per_query(robot: &RobotModel, file: &QueryFile) -> Result<Vec<Co
         .collect()
 }
 
-/// Median, p90, p99, max of `v` (sorted in place); zeros when empty.
-pub fn percentiles(v: &mut [f64]) -> [f64; 4] {
-    if v.is_empty() {
-        return [0.0; 4];
-    }
-    v.sort_by(f64::total_cmp);
-    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-    [q(0.5), q(0.9), q(0.99), q(1.0)]
+/// Median, p90, p99, max of `v`; zeros when empty.
+pub fn percentiles(v: &[f64]) -> [f64; 4] {
+    let d = flashplan_experiments::deadline::Distribution::of(v);
+    [d.median_us, d.p90_us, d.p99_us, d.max_us]
 }
 
 pub fn run_plan(args: PlanArgs) -> Result<(), String> {
@@ -183,7 +179,7 @@ pub fn run_plan(args: PlanArgs) -> Result<(), String> {
     }
     bar.finish_and_clear();
     let solved = times.len();
-    let [median, p90, p99, max] = percentiles(&mut times);
+    let [median, p90, p99, max] = percentiles(&times);
     let summary = json!({"planner": args.planner, "queries": rows.len(), "solved": solved,
         "median_us": median, "p90_us": p90, "p99_us": p99, "max_us": max,
         "time_limit_s": args.time_limit, "seed": args.seed, "simplify": args.simplify,
@@ -268,7 +264,7 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
         }
         bar.finish_and_clear();
         let solved = times.len();
-        let [median, p90, p99, max] = percentiles(&mut times);
+        let [median, p90, p99, max] = percentiles(&times);
         let n = file.queries.len();
         let _ = writeln!(
             summary,

@@ -555,10 +555,13 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
         max_iterations: 40,
         ..IkOptions::default()
     };
-    let mut goals: Vec<JointVector> = match solve_ik_seeded(robot, target, &seeds, &warm, |q| checker.is_valid(q)) {
-        Ok(Ok(s)) => s.into_iter().map(|x| x.q).collect(),
-        _ => Vec::new(),
+    let solve = |starts: &[JointVector], options: &IkOptions| -> Vec<JointVector> {
+        match solve_ik_seeded(robot, target, starts, options, |q| checker.is_valid(q)) {
+            Ok(Ok(s)) => s.into_iter().map(|x| x.q).collect(),
+            _ => Vec::new(),
+        }
     };
+    let mut goals = solve(&seeds, &warm);
     if goals.is_empty() {
         // Beyond the rim the position comes first: the catch needs the catcher at the ball
         // and tolerates a tilt of its axis (the success cone is 20 degrees).
@@ -569,16 +572,10 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
             max_iterations: 60,
             ..warm
         };
-        let starts = &seeds[..RIM_SEEDS.min(seeds.len())];
-        if let Ok(Ok(s)) = solve_ik_seeded(robot, target, starts, &rim, |q| checker.is_valid(q)) {
-            goals = s.into_iter().map(|x| x.q).collect();
-        }
+        goals = solve(&seeds[..RIM_SEEDS.min(seeds.len())], &rim);
     }
     if goals.is_empty() {
-        let cold = IkOptions { max_attempts: 16, max_iterations: 60, ..warm };
-        if let Ok(Ok(s)) = solve_ik_seeded(robot, target, &seeds[..1], &cold, |q| checker.is_valid(q)) {
-            goals = s.into_iter().map(|x| x.q).collect();
-        }
+        goals = solve(&seeds[..1], &IkOptions { max_attempts: 16, max_iterations: 60, ..warm });
     }
     let mut poses = FramePoses::default();
     let mut ws = DynamicsWorkspace::default();
@@ -589,16 +586,10 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
         .into_iter()
         .map(|g| {
             let own = (time(&g), g);
-            match roll_toward(robot, &g, &task.q_ready, &mut poses).filter(|r| checker.is_valid(r)) {
-                Some(r) => {
-                    let rolled = (time(&r), r);
-                    if rolled.0 < own.0 {
-                        rolled
-                    } else {
-                        own
-                    }
-                }
-                None => own,
+            let rolled = roll_toward(robot, &g, &task.q_ready, &mut poses).filter(|r| *r != g && checker.is_valid(r));
+            match rolled.map(|r| (time(&r), r)) {
+                Some(rolled) if rolled.0 < own.0 => rolled,
+                _ => own,
             }
         })
         .collect();
