@@ -1,21 +1,21 @@
 #!/usr/bin/env python3
-"""Planning latencies of OMPL's RRT-Connect on the catching queries: the paper's baseline setup
-(OMPL from Python with a Python collision checker, as OMPL + PyBullet), for the replayed rows of
-Table I. EST is not among the planners the PyPI bindings (ompl 2.0.1) expose, so it has no
-replayed row.
+"""Planning latencies of OMPL's RRT-Connect and EST on the catching queries: the paper's baseline
+setup (OMPL from Python with a Python collision checker, as OMPL + PyBullet), for the replayed
+rows of Table I. EST is exposed by the 1.x bindings (PyPI ompl 1.7.0), not by 2.x's, so both
+planners run on 1.7.0 in one run.
 
 `flashplan catch --queries-out Q` writes episode k's query (the ready pose, the fastest goal, the
-scene) with id k. This plans each with OMPL (PyPI `ompl` 2.x; the numpy sphere-model checker of
-ompl_planners.py, motions at 0.02 rad) and writes, per planner, one latency in ms per episode, in
-episode order, for `flashplan catch --replay NAME=FILE`. An episode without a query (no IK
-solution) gets the planner's median; a query OMPL does not solve within the time limit gets the
-time limit (the catch is then too late, as it would be).
+scene) with id k. This plans each with OMPL (the numpy sphere-model checker of ompl_planners.py,
+motions at 0.02 rad, OMPL's default planner settings) and writes, per planner, one latency in ms
+per episode, in episode order, for `flashplan catch --replay NAME=FILE`. An episode without a
+query (no IK solution) gets the planner's median; a query OMPL does not solve within the time
+limit gets the time limit (the catch is then too late, as it would be).
 
-    pip install ompl==2.0.1 numpy
+    pip install ompl==1.7.0 numpy
     target/release/flashplan catch --planners "" --zero-latency --episodes 1000 --sweep-throws 0 \\
         --queries-out /tmp/catch-queries.json --out /tmp/catch-q
     python3 bench/peers/ompl_catch_latency.py --queries /tmp/catch-queries.json --episodes 1000 \\
-        --out bench/results/catch
+        --planners rrtconnect,est --out bench/results/catch
 """
 import argparse
 import json

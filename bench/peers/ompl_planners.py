@@ -38,6 +38,9 @@ from ompl import geometric as og
 
 ROOT = Path(__file__).resolve().parents[2]
 PLANNERS = {"rrt": og.RRT, "prm": og.PRM, "rrtstar": og.RRTstar, "rrtconnect": og.RRTConnect}
+# The 1.x bindings (Boost.Python, PyPI ompl 1.7.0) expose EST too; 2.x's do not.
+if hasattr(og, "EST"):
+    PLANNERS["est"] = og.EST
 
 
 def rpy_matrix(r, p, y):
@@ -137,10 +140,15 @@ def plan_all(model, queries, floor_z, names, time_limit):
         for q in queries:
             model.set_scene(q["boxes"], floor_z)
             ss = og.SimpleSetup(space)
-            ss.setStateValidityChecker(valid)  # OMPL 2.x (nanobind) takes a Python callable
+            # OMPL 2.x (nanobind) takes a Python callable, 1.x a wrapped function.
+            checker_fn = getattr(ob, "StateValidityCheckerFn", None)
+            ss.setStateValidityChecker(checker_fn(valid) if checker_fn else valid)
             si = ss.getSpaceInformation()
             si.setStateValidityCheckingResolution(0.02 / space.getMaximumExtent())
-            start, goal = space.allocState(), space.allocState()
+            if hasattr(ob, "StateValidityCheckerFn"):  # 1.x: scoped states
+                start, goal = ob.State(space), ob.State(space)
+            else:
+                start, goal = space.allocState(), space.allocState()
             for i in range(7):
                 start[i], goal[i] = q["q_init"][i], q["q_goal"][i]
             ss.setStartAndGoalStates(start, goal)

@@ -152,13 +152,17 @@ fn setup_from(args: &CatchArgs) -> Result<CatchSetup, String> {
         torque_margin: args.torque_margin,
         ..CatchSetup::default()
     };
-    setup.validate()?;
+    setup.validate().map_err(|e| e.to_string())?;
     Ok(setup)
 }
 
 fn rows(args: &CatchArgs, robot: &flashplan_robot::RobotModel) -> Result<Vec<Row>, String> {
-    let timings: Vec<CatchTiming> =
-        args.timing.split(',').map(|t| CatchTiming::parse(t.trim())).collect::<Result<_, _>>()?;
+    let timings: Vec<CatchTiming> = args
+        .timing
+        .split(',')
+        .map(|t| CatchTiming::parse(t.trim()))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
     let mut specs: Vec<(String, String, Latency)> = Vec::new();
     for name in args.planners.split(',').map(str::trim).filter(|n| !n.is_empty()) {
         check_planner(name)?;

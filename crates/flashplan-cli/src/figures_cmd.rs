@@ -116,8 +116,10 @@ fn trajectory(args: &FigureArgs) -> Result<(), String> {
         }
         // A classical path is certified (spline or polyline); the learned one runs as predicted.
         let curve = match r.times {
-            Some(_) => r.executed()?,
-            None => ExecutedCurve::through(certify_executed_curve(&checker, &r.path), &r.path)?,
+            Some(_) => r.executed().map_err(|e| e.to_string())?,
+            None => {
+                ExecutedCurve::through(certify_executed_curve(&checker, &r.path), &r.path).map_err(|e| e.to_string())?
+            }
         };
         let kind = curve.kind;
         let mut ws = DynamicsWorkspace::default();
@@ -187,7 +189,7 @@ fn paths(args: &FigureArgs) -> Result<(), String> {
             if !r.success {
                 continue;
             }
-            let curve = r.executed()?;
+            let curve = r.executed().map_err(|e| e.to_string())?;
             let pts: Vec<[f64; 3]> = (0..=200)
                 .map(|k| {
                     forward_kinematics(&robot, &curve.position(k as f64 / 200.0), &mut poses);

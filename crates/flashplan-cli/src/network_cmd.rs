@@ -2,7 +2,7 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use flashplan_dataset::generate::Sample;
+use flashplan_dataset::generate::{Sample, Split};
 use flashplan_dataset::store::read;
 use flashplan_learned::evaluation::{evaluate, executes_validly, label_queries, EvalCase};
 use flashplan_learned::planner::{CANDIDATE_CURVE, EXECUTED_CURVE};
@@ -30,7 +30,7 @@ pub struct TuneArgs {
 pub fn run_tune(args: TuneArgs) -> Result<(), String> {
     let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
     let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
-    let tuned = tune_thresholds(&args.model, &robot, &split(&samples, 1), meta.floor_z)?;
+    let tuned = tune_thresholds(&args.model, &robot, &split(&samples, Split::Val), meta.floor_z)?;
     println!("{}", serde_json::to_string_pretty(&tuned).expect("json"));
     Ok(())
 }
@@ -107,7 +107,7 @@ pub fn dataset_robot(end_effector: &str, limits: &str) -> Result<RobotModel, Str
     RobotModel::panda(ee, lp).map_err(|e| e.to_string())
 }
 
-pub fn split(samples: &[Sample], which: u8) -> Vec<&Sample> {
+pub fn split(samples: &[Sample], which: Split) -> Vec<&Sample> {
     samples.iter().filter(|s| s.split == which).collect()
 }
 
@@ -188,12 +188,8 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
     let mut bars = Bars::default();
     let (cases, robot, label) = match (&args.data, &args.queries) {
         (Some(dir), None) => {
-            let which = match args.split.as_str() {
-                "train" => 0,
-                "val" => 1,
-                "test" => 2,
-                other => return Err(format!("--split `{other}`: expected train, val or test")),
-            };
+            let which = Split::parse(&args.split)
+                .map_err(|_| format!("--split `{}`: expected train, val or test", args.split))?;
             let (samples, meta) = read(dir).map_err(|e| e.to_string())?;
             let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
             let cases: Vec<EvalCase> = samples
@@ -224,7 +220,7 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         }
         _ => return Err("give --data DIR (with --split) or --queries FILE".into()),
     };
-    let kind = args.curve.as_deref().map_or(Ok(EXECUTED_CURVE), CurveKind::parse)?;
+    let kind = args.curve.as_deref().map_or(Ok(EXECUTED_CURVE), CurveKind::parse).map_err(|e| e.to_string())?;
     let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
     if let Some(t) = args.detour_threshold {
         planner.set_detour_threshold(t).map_err(|e| e.to_string())?;

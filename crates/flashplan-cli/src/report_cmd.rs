@@ -45,11 +45,17 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
     let fig4 = dir("fig4");
     let table1 = dir("table1");
     let figs = dir("figures");
-    // OMPL's RRT-Connect latencies on the same catching queries (bench/peers/ompl_catch_latency.py).
-    let ompl = args.out.join("ompl_rrtconnect_latency_ms.txt");
-    std::fs::write(&ompl, include_str!("../../../bench/results/catch/ompl_rrtconnect_latency_ms.txt"))
-        .map_err(|e| format!("cannot write {}: {e}", ompl.display()))?;
-    let replay = format!("rrtconnect={}", ompl.display());
+    // OMPL's RRT-Connect and EST latencies on the same catching queries
+    // (bench/peers/ompl_catch_latency.py).
+    let mut replays = Vec::new();
+    for (name, text) in [
+        ("rrtconnect", include_str!("../../../bench/results/catch/ompl_rrtconnect_latency_ms.txt")),
+        ("est", include_str!("../../../bench/results/catch/ompl_est_latency_ms.txt")),
+    ] {
+        let file = args.out.join(format!("ompl_{name}_latency_ms.txt"));
+        std::fs::write(&file, text).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
+        replays.push(format!("{name}={}", file.display()));
+    }
     let steps: Vec<(&str, Vec<&str>)> = vec![
         (
             "Fig. 4",
@@ -70,7 +76,9 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
                 "--timing",
                 "topp,uniform",
                 "--replay",
-                &replay,
+                &replays[0],
+                "--replay",
+                &replays[1],
                 "--zero-latency",
                 "--episodes",
                 episodes,

@@ -2,7 +2,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_planning::path::{self, CurveKind, ExecutedCurve};
+use flashplan_planning::path::{self, CurveError, CurveKind, ExecutedCurve};
 use flashplan_robot::model::joint_vector;
 use flashplan_robot::JointVector;
 use flashplan_scene::{generate_queries, CollisionChecker, QueryFile, RandomBoxesV1, Scene};
@@ -161,7 +161,7 @@ pub struct ResultEntry {
 
 impl ResultEntry {
     /// The curve the planner executes through the path (its own times where it gave them).
-    pub fn executed(&self) -> Result<ExecutedCurve, String> {
+    pub fn executed(&self) -> Result<ExecutedCurve, CurveError> {
         match &self.times {
             Some(s) => ExecutedCurve::from_predicted(self.curve, s, &self.path),
             None => ExecutedCurve::through(self.curve, &self.path),

@@ -2,7 +2,7 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use flashplan_dataset::generate::Sample;
+use flashplan_dataset::generate::{Sample, Split};
 use flashplan_dataset::store::read;
 use flashplan_learned::{ModelSource, NetworkConfig, PathTargets};
 use flashplan_robot::RobotModel;
@@ -116,7 +116,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
     let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
     let lr_schedule = LrSchedule::parse(&args.lr_schedule).map_err(|e| e.to_string())?;
-    let (train_set, val_set) = (split(&samples, 0), split(&samples, 1));
+    let (train_set, val_set) = (split(&samples, Split::Train), split(&samples, Split::Val));
     let network = match &args.init {
         Some(dir) => initial_network(dir, &args, &meta.end_effector, &meta.limits)?,
         None => fresh_network(&args, &robot, &train_set)?,

@@ -83,7 +83,7 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
             .find(|e| e.id == id)
             .ok_or_else(|| format!("query id {id} has no result in the results file"))?;
         // A path without success (the learned planner's "predicted infeasible") is shown too.
-        let curve = (!e.path.is_empty()).then(|| e.executed()).transpose()?;
+        let curve = (!e.path.is_empty()).then(|| e.executed()).transpose().map_err(|e| e.to_string())?;
         let planner = if e.planner.is_empty() { "results" } else { &e.planner };
         let status = if e.status.is_empty() { "?" } else { &e.status };
         Shown { label: format!("{planner}: {status}{}", by_stage(e.stage.as_deref())), curve }
@@ -94,9 +94,10 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         let status = json!(r.status);
         let (status, stage) = (status.as_str().unwrap_or("?"), by_stage(r.stage.map(Stage::name)));
         let label = format!("{name}: {status}{stage} in {:.0} us", r.planning_time_us);
-        Shown { label, curve: (!r.path.is_empty()).then(|| r.executed()).transpose()? }
+        Shown { label, curve: (!r.path.is_empty()).then(|| r.executed()).transpose().map_err(|e| e.to_string())? }
     } else {
-        let line = ExecutedCurve::through(CurveKind::Polyline, &[query.q_init, query.q_goal])?;
+        let line =
+            ExecutedCurve::through(CurveKind::Polyline, &[query.q_init, query.q_goal]).map_err(|e| e.to_string())?;
         Shown { label: "the straight line q_init -> q_goal".into(), curve: Some(line) }
     };
     let data = view_data(&checker, query, &shown, args.frames);

@@ -51,12 +51,59 @@ impl Default for ExpertConfig {
     }
 }
 
-/// 0 train, 1 val, 2 test: 80/10/10 by id.
-pub fn split_of(id: u64) -> u8 {
+/// The part of a data set a sample belongs to (serialized as `train`, `val`, `test`; stored in
+/// samples.safetensors as 0, 1, 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    Train,
+    Val,
+    Test,
+}
+
+impl Split {
+    /// Every split, in the order of their codes.
+    pub const ALL: [Split; 3] = [Split::Train, Split::Val, Split::Test];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Val => "val",
+            Split::Test => "test",
+        }
+    }
+
+    /// The split called `name`.
+    pub fn parse(name: &str) -> Result<Split, SplitError> {
+        Split::ALL.into_iter().find(|s| s.name() == name).ok_or_else(|| SplitError::Unknown(name.to_string()))
+    }
+
+    /// The value stored in samples.safetensors.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The split stored as `code`.
+    pub fn from_code(code: u8) -> Result<Split, SplitError> {
+        Split::ALL.get(code as usize).copied().ok_or(SplitError::Code(code))
+    }
+}
+
+/// A split name or stored code that is none of the three.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SplitError {
+    #[error("unknown split `{0}` (expected train, val or test)")]
+    Unknown(String),
+    #[error("split code {0} (expected 0 train, 1 val or 2 test)")]
+    Code(u8),
+}
+
+/// 80/10/10 by id.
+pub fn split_of(id: u64) -> Split {
     match id % 10 {
-        8 => 1,
-        9 => 2,
-        _ => 0,
+        8 => Split::Val,
+        9 => Split::Test,
+        _ => Split::Train,
     }
 }
 
@@ -64,7 +111,7 @@ pub fn split_of(id: u64) -> u8 {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
     pub id: u64,
-    pub split: u8,
+    pub split: Split,
     pub feasible: bool,
     pub context: Context,
     pub grid: Vec<f32>,
@@ -206,8 +253,8 @@ impl Counts {
         self.samples = samples.len();
         self.feasible = samples.iter().filter(|s| s.feasible).count();
         self.infeasible = self.samples - self.feasible;
-        self.train = samples.iter().filter(|s| s.split == 0).count();
-        self.val = samples.iter().filter(|s| s.split == 1).count();
-        self.test = samples.iter().filter(|s| s.split == 2).count();
+        self.train = samples.iter().filter(|s| s.split == Split::Train).count();
+        self.val = samples.iter().filter(|s| s.split == Split::Val).count();
+        self.test = samples.iter().filter(|s| s.split == Split::Test).count();
     }
 }

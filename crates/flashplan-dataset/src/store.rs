@@ -24,7 +24,7 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::generate::{Counts, ExpertConfig, Sample};
+use crate::generate::{Counts, ExpertConfig, Sample, Split};
 use crate::{CONTEXT_ROWS, GRID, MAX_BOXES, N_POINTS};
 
 pub const GENERATOR_VERSION: &str = "flashplan-dataset 1 (random-boxes-v1, rrtconnect expert)";
@@ -76,7 +76,7 @@ pub fn write(dir: &Path, samples: &[Sample], meta: &Meta) -> Result<(), StoreErr
     };
     let tensors: Vec<(&str, Dtype, Vec<usize>, Vec<u8>)> = vec![
         ("id", Dtype::U64, vec![n], samples.iter().flat_map(|s| s.id.to_le_bytes()).collect()),
-        ("split", Dtype::U8, vec![n], samples.iter().map(|s| s.split).collect()),
+        ("split", Dtype::U8, vec![n], samples.iter().map(|s| s.split.code()).collect()),
         ("feasible", Dtype::F32, vec![n], bytes_f32(samples.iter().map(|s| if s.feasible { 1.0 } else { 0.0 }))),
         (
             "context",
@@ -158,7 +158,11 @@ pub fn read(dir: &Path) -> Result<(Vec<Sample>, Meta), StoreError> {
         .chunks_exact(8)
         .map(|c| u64::from_le_bytes(c.try_into().expect("8")))
         .collect();
-    let split = tensor(&st, "split", Dtype::U8, &[n], &p)?.data().to_vec();
+    let split = tensor(&st, "split", Dtype::U8, &[n], &p)?
+        .data()
+        .iter()
+        .map(|&c| Split::from_code(c).map_err(|e| StoreError::Format { path: p.clone(), problem: e.to_string() }))
+        .collect::<Result<Vec<Split>, StoreError>>()?;
     let feasible = f32s(tensor(&st, "feasible", Dtype::F32, &[n], &p)?.data());
     let context = f32s(tensor(&st, "context", Dtype::F32, &[n, CONTEXT_ROWS, DOF], &p)?.data());
     // Decoded sample by sample below, straight from the file's bytes: a flat copy first held the

@@ -56,8 +56,23 @@ pub const RIM_ORIENTATION_WEIGHT: f64 = 0.1;
 /// Solutions per sample pose kept in the ready pose's table (the fastest from it).
 pub const TABLE_SOLUTIONS: usize = 8;
 
+/// Random restarts of the table's second search, from the chosen ready pose: fast solutions
+/// of the upper disk lie in branches the candidates' warm starts miss (two more catches of
+/// 1,000 at zero latency, seed 0; docs/decisions.md).
+pub const TABLE_RESTARTS: usize = 200;
+
 /// Sample poses nearest the catch pose whose table solutions warm-start the catch IK.
 pub const WARM_START_POSES: usize = 3;
+
+/// Why a catching set-up is rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CatchError {
+    #[error("unknown timing `{0}` (valid: topp, uniform)")]
+    UnknownTiming(String),
+    /// A geometry or distribution that cannot make throws (the message names the value).
+    #[error("catch setup: {0}")]
+    InvalidSetup(String),
+}
 
 /// How the catch motion is timed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -77,11 +92,11 @@ impl CatchTiming {
         }
     }
 
-    pub fn parse(name: &str) -> Result<CatchTiming, String> {
+    pub fn parse(name: &str) -> Result<CatchTiming, CatchError> {
         match name {
             "topp" => Ok(CatchTiming::Topp),
             "uniform" => Ok(CatchTiming::Uniform),
-            other => Err(format!("unknown timing `{other}` (valid: topp, uniform)")),
+            other => Err(CatchError::UnknownTiming(other.to_string())),
         }
     }
 }
@@ -137,7 +152,8 @@ impl Default for CatchSetup {
 impl CatchSetup {
     /// Rejects geometry that cannot make throws (the launch behind the plane, a negative
     /// radius, empty or reversed ranges, non-finite values).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), CatchError> {
+        let invalid = |m: String| Err(CatchError::InvalidSetup(m));
         let finite = [
             self.plane_x,
             self.disk_radius,
@@ -156,29 +172,35 @@ impl CatchSetup {
         .chain(&self.disk_center)
         .all(|v| v.is_finite());
         if !finite {
-            return Err("catch setup: every value must be finite".into());
+            return invalid("every value must be finite".into());
         }
         if self.launch_x <= self.plane_x {
-            return Err(format!("the launch x ({}) must be in front of the plane x ({})", self.launch_x, self.plane_x));
+            return invalid(format!(
+                "the launch x ({}) must be in front of the plane x ({})",
+                self.launch_x, self.plane_x
+            ));
         }
         if (self.disk_center[0] - self.plane_x).abs() > 1e-9 {
-            return Err(format!("the disk centre x ({}) must be the plane x ({})", self.disk_center[0], self.plane_x));
+            return invalid(format!(
+                "the disk centre x ({}) must be the plane x ({})",
+                self.disk_center[0], self.plane_x
+            ));
         }
         if self.disk_radius < 0.0 {
-            return Err(format!("the disk radius must be >= 0, got {}", self.disk_radius));
+            return invalid(format!("the disk radius must be >= 0, got {}", self.disk_radius));
         }
         for (name, (lo, hi)) in
             [("launch height", self.launch_height), ("launch lateral", self.launch_lateral), ("speed", self.speed)]
         {
             if lo > hi {
-                return Err(format!("{name}: the range [{lo}, {hi}] is reversed"));
+                return invalid(format!("{name}: the range [{lo}, {hi}] is reversed"));
             }
         }
         if self.speed.0 <= 0.0 {
-            return Err(format!("speeds must be > 0 m/s, got {}", self.speed.0));
+            return invalid(format!("speeds must be > 0 m/s, got {}", self.speed.0));
         }
         if !(0.0..1.0).contains(&self.torque_margin) {
-            return Err(format!("the torque margin must be in [0, 1), got {}", self.torque_margin));
+            return invalid(format!("the torque margin must be in [0, 1), got {}", self.torque_margin));
         }
         Ok(())
     }
@@ -350,7 +372,8 @@ pub struct ReadyPose {
 /// that minimises the p90 over [`disk_sample_poses`] of the time to reach the pose's fastest IK
 /// solution, timed by the uniform scaling of the straight line (ties: the lower median).
 /// The sample poses' solutions are found warm-started from every candidate, plus random
-/// restarts. Deterministic (fixed IK seeds).
+/// restarts; the table of warm starts then comes from a second search per pose around the
+/// chosen configuration ([`TABLE_RESTARTS`]). Deterministic (fixed IK seeds).
 pub fn optimise_ready_pose(robot: &RobotModel, setup: &CatchSetup) -> Option<ReadyPose> {
     let checker = CollisionChecker::new(robot, &Scene::empty(robot.default_floor_z)).ok()?;
     let poses = disk_sample_poses(setup);
@@ -417,10 +440,18 @@ pub fn optimise_ready_pose(robot: &RobotModel, setup: &CatchSetup) -> Option<Rea
     }
     let (p90_s, median_s, max_s, q) = best?;
     // The table keeps each pose's fastest solutions from the chosen pose: the catch IK's warm
-    // starts land on fast goals.
+    // starts land on fast goals. A second search per pose, from the chosen pose, the first
+    // search's solutions and random restarts, finds the branches the candidates missed.
     let table = table
         .into_iter()
-        .map(|(pose, sols)| {
+        .map(|(pose, first)| {
+            let mut seeds = vec![q];
+            seeds.extend(first.iter().copied());
+            let thorough = IkOptions { max_attempts: seeds.len() + TABLE_RESTARTS, solutions: 400, ..some };
+            let sols = match solve_ik_seeded(robot, &pose, &seeds, &thorough, |x| checker.is_valid(x)) {
+                Ok(Ok(found)) => found.into_iter().map(|s| s.q).collect(),
+                _ => first,
+            };
             let mut timed: Vec<(f64, JointVector)> =
                 sols.into_iter().map(|s| (straight_line_time(robot, &q, &s, alpha, &mut ws), s)).collect();
             timed.sort_by(|a, b| a.0.total_cmp(&b.0));

@@ -405,6 +405,33 @@ impl Dense {
         }
     }
 
+    /// [`Self::forward`] from buffer `src` to buffer `dst` of every workspace, reading each
+    /// weight row once for all of them (the weights, not the activations, are the traffic).
+    fn forward_batch(&self, ws: &mut [Workspace], src: Buffer, dst: Buffer, relu: bool) {
+        for w in ws.iter_mut() {
+            w.buffers(src, dst).1[..self.d_out].copy_from_slice(&self.bias);
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                unsafe { accumulate_batch_avx512(self, ws, src, dst) };
+            } else if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: as above.
+                unsafe { accumulate_batch_avx2(self, ws, src, dst) };
+            } else {
+                accumulate_batch(self, ws, src, dst);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        accumulate_batch(self, ws, src, dst);
+        if relu {
+            for w in ws.iter_mut() {
+                w.buffers(src, dst).1[..self.d_out].iter_mut().for_each(|v| *v = v.max(0.0));
+            }
+        }
+    }
+
     /// y += x W (the bias left out).
     fn accumulate(&self, x: &[f32], y: &mut [f32]) {
         let y = &mut y[..self.d_out];
@@ -460,6 +487,46 @@ fn accumulate_rows(x: &[f32], weight: &[f32], y: &mut [f32]) {
     }
 }
 
+/// y_b += sum_i x_b,i W[i, :] for every workspace b: weight row i is read once and added
+/// into each y_b whose x_b,i is not a ReLU zero.
+#[inline(always)]
+fn accumulate_batch(layer: &Dense, ws: &mut [Workspace], src: Buffer, dst: Buffer) {
+    let d = layer.d_out;
+    for i in 0..layer.d_in {
+        let row = &layer.weight[i * d..][..d];
+        for w in ws.iter_mut() {
+            let (x, y) = w.buffers(src, dst);
+            let a = x[i];
+            if a != 0.0 {
+                for (yj, wj) in y[..d].iter_mut().zip(row) {
+                    *yj += a * wj;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn accumulate_batch_avx512(layer: &Dense, ws: &mut [Workspace], src: Buffer, dst: Buffer) {
+    accumulate_batch(layer, ws, src, dst)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn accumulate_batch_avx2(layer: &Dense, ws: &mut [Workspace], src: Buffer, dst: Buffer) {
+    accumulate_batch(layer, ws, src, dst)
+}
+
+/// The activation buffers of a [`Workspace`] a dense layer reads or writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Buffer {
+    Features,
+    Hidden0,
+    Hidden1,
+    Heads,
+}
+
 /// [`accumulate_rows`] compiled for AVX2 + FMA (chosen at run time).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
@@ -504,6 +571,22 @@ pub struct Workspace {
     features: Vec<f32>,
     hidden: [Vec<f32>; 2],
     heads: Vec<f32>,
+}
+
+impl Workspace {
+    /// Buffer `src` to read and buffer `dst` to write (distinct).
+    fn buffers(&mut self, src: Buffer, dst: Buffer) -> (&[f32], &mut [f32]) {
+        let Workspace { features, hidden: [h0, h1], heads, .. } = self;
+        match (src, dst) {
+            (Buffer::Features, Buffer::Hidden0) => (features, h0),
+            (Buffer::Hidden0, Buffer::Hidden1) => (h0, h1),
+            (Buffer::Hidden1, Buffer::Hidden0) => (h1, h0),
+            (Buffer::Hidden0, Buffer::Heads) => (h0, heads),
+            (Buffer::Hidden1, Buffer::Heads) => (h1, heads),
+            (Buffer::Features, Buffer::Heads) => (features, heads),
+            _ => unreachable!("a dense layer reads the features or a hidden buffer and writes the next"),
+        }
+    }
 }
 
 impl HotNetwork {
@@ -608,6 +691,52 @@ impl HotNetwork {
     /// `out.detour` (left empty). [`Self::detour_scores`] on the same workspace completes it;
     /// a caller that does not need them (the straight line is chosen) saves the probe.
     pub fn forward_before_detours(&self, context: &[f32], grid: &[f32], ws: &mut Workspace, out: &mut RawOutput) {
+        self.features(context, grid, ws);
+        let [h0, h1] = &mut ws.hidden;
+        for (l, layer) in self.mlp.iter().enumerate() {
+            match l {
+                0 => layer.forward(&ws.features, h0, true),
+                _ if l % 2 == 1 => layer.forward(h0, h1, true),
+                _ => layer.forward(h1, h0, true),
+            }
+        }
+        let src: &[f32] = if self.mlp.len() % 2 == 1 { h0 } else { h1 };
+        self.heads.forward(src, &mut ws.heads, false);
+        self.decode(context, ws, out);
+    }
+
+    /// [`Self::forward_before_detours`] for several queries at once (a goal set: one start,
+    /// several goals), `inputs[b]` = (context, grid) into `ws[b]` and `outs[b]`: the
+    /// convolutions per query, then every dense layer (the shared MLP and the stacked heads)
+    /// reads its weights once for the whole batch. The outputs equal the single forwards'.
+    pub fn forward_batch_before_detours(
+        &self,
+        inputs: &[(&[f32], &[f32])],
+        ws: &mut [Workspace],
+        outs: &mut [RawOutput],
+    ) {
+        assert!(ws.len() >= inputs.len() && outs.len() >= inputs.len(), "one workspace and output per query");
+        let (ws, outs) = (&mut ws[..inputs.len()], &mut outs[..inputs.len()]);
+        for ((context, grid), w) in inputs.iter().zip(ws.iter_mut()) {
+            self.features(context, grid, w);
+        }
+        for (l, layer) in self.mlp.iter().enumerate() {
+            let (src, dst) = match l {
+                0 => (Buffer::Features, Buffer::Hidden0),
+                _ if l % 2 == 1 => (Buffer::Hidden0, Buffer::Hidden1),
+                _ => (Buffer::Hidden1, Buffer::Hidden0),
+            };
+            layer.forward_batch(ws, src, dst, true);
+        }
+        let src = if self.mlp.len() % 2 == 1 { Buffer::Hidden0 } else { Buffer::Hidden1 };
+        self.heads.forward_batch(ws, src, Buffer::Heads, false);
+        for (((context, _), w), out) in inputs.iter().zip(ws.iter()).zip(outs.iter_mut()) {
+            self.decode(context, w, out);
+        }
+    }
+
+    /// The convolutions: the context and map features into `ws.features`.
+    fn features(&self, context: &[f32], grid: &[f32], ws: &mut Workspace) {
         let cfg = &self.config;
         let cells = cfg.context_rows * cfg.context_cols;
         assert_eq!(context.len(), cells, "context must be {} x {}", cfg.context_rows, cfg.context_cols);
@@ -640,17 +769,11 @@ impl HotNetwork {
         let last = self.map.last().expect("validated: non-empty");
         unpad_planes(input, last.out_hw, last.cout, &mut ws.planes);
         adaptive_average_pool(&ws.planes, last.cout, last.out_hw, cfg.map_pool, &mut ws.features[ctx_len..]);
-        // Shared MLP and the three heads (one stacked GEMV).
-        let [h0, h1] = &mut ws.hidden;
-        for (l, layer) in self.mlp.iter().enumerate() {
-            match l {
-                0 => layer.forward(&ws.features, h0, true),
-                _ if l % 2 == 1 => layer.forward(h0, h1, true),
-                _ => layer.forward(h1, h0, true),
-            }
-        }
-        let src: &[f32] = if self.mlp.len() % 2 == 1 { h0 } else { h1 };
-        self.heads.forward(src, &mut ws.heads, false);
+    }
+
+    /// The raw outputs from the stacked heads' values in `ws.heads`.
+    fn decode(&self, context: &[f32], ws: &Workspace, out: &mut RawOutput) {
+        let cfg = &self.config;
         // The q head is an offset from the straight line q_init -> q_goal (see the burn model).
         let (n, dof, k) = (cfg.n_points, cfg.context_cols, cfg.hypotheses);
         out.feasibility_logit = ws.heads[0];

@@ -336,6 +336,17 @@ pub struct LearnedPlanner {
     probe_floor: f64,
     /// The last prediction (for callers that want the raw goal error).
     pub last: Option<Trajectory>,
+    /// Buffers of [`Self::predict_goals`].
+    batch: Batch,
+}
+
+/// The buffers of a batch, one per query of the largest batch so far.
+#[derive(Default)]
+struct Batch {
+    ws: Vec<Workspace>,
+    raw: Vec<RawOutput>,
+    grid: Vec<Vec<f32>>,
+    probe: Vec<Vec<f32>>,
 }
 
 impl LearnedPlanner {
@@ -378,6 +389,7 @@ impl LearnedPlanner {
             probe_schedule: ProbeSchedule::default(),
             probe_floor: 0.0,
             last: None,
+            batch: Batch::default(),
         })
     }
 
@@ -480,6 +492,72 @@ impl LearnedPlanner {
                 post_process_with(&self.robot, &self.raw, q_init, q_goal, &choice)
             })
             .collect())
+    }
+
+    /// One start, several goals, in the scene of `checker`: each query encoded, one batched
+    /// forward ([`HotNetwork::forward_batch_before_detours`]: the dense layers read their
+    /// weights once for all), each post-processed as [`Self::predict`] does. Every goal must
+    /// be valid (checked by the caller, as [`QueryPlanner::plan`] checks it).
+    pub fn predict_goals(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        goals: &[JointVector],
+    ) -> Result<Vec<Trajectory>, NetworkError> {
+        let cfg = self.net.config();
+        let b = &mut self.batch;
+        while b.ws.len() < goals.len() {
+            b.ws.push(self.net.workspace());
+            b.raw.push(RawOutput::new());
+            b.grid.push(vec![0.0; cfg.grid_len()]);
+            b.probe.push(vec![0.0; self.net.probe_len()]);
+        }
+        let mut contexts = Vec::with_capacity(goals.len());
+        for (grid, g) in b.grid.iter_mut().zip(goals) {
+            contexts.push(encode_inputs(&self.robot, cfg, checker, q_init, g, grid)?);
+        }
+        let inputs: Vec<(&[f32], &[f32])> =
+            contexts.iter().zip(&b.grid).map(|(c, grid)| (c.as_flattened(), grid.as_slice())).collect();
+        self.net.forward_batch_before_detours(&inputs, &mut b.ws, &mut b.raw);
+        let choice = overridden(&self.net, self.line_threshold, self.detour_threshold);
+        let mut out = Vec::with_capacity(goals.len());
+        for (k, g) in goals.iter().enumerate() {
+            let raw = &mut b.raw[k];
+            let wanted_probe = self.candidates == Candidates::All
+                || self.probe_schedule == ProbeSchedule::EveryQuery
+                || !choice.line_first(raw);
+            if feasibility(raw) >= self.probe_floor && wanted_probe {
+                encode_probe(&self.robot, cfg, checker, q_init, g, &mut b.probe[k]);
+                self.net.detour_scores(&b.probe[k], &mut b.ws[k], raw);
+            }
+            out.push(post_process_candidates(&self.robot, raw, q_init, g, &choice, self.candidates));
+        }
+        Ok(out)
+    }
+
+    /// The detour probe of query `k` of the last [`Self::predict_goals`] (as [`Self::last_probe`]).
+    pub fn batch_probe(&self, k: usize) -> &[f32] {
+        self.batch.probe.get(k).map_or(&[], |p| p.as_slice())
+    }
+
+    /// [`QueryPlanner::plan`]'s answer for a prediction made for the query (`start`: when the
+    /// query began); the prediction becomes [`Self::last`].
+    pub fn answer(&mut self, t: Trajectory, start: Instant) -> PlanResult {
+        let mut result = PlanResult::empty("flashplan", PlanStatus::PredictedInfeasible);
+        result.validity_checks = 2;
+        result.iterations = 1;
+        result.planning_time_us = start.elapsed().as_secs_f64() * 1e6;
+        result.success = t.feasibility >= FEASIBLE_THRESHOLD;
+        if result.success {
+            result.status = PlanStatus::Solved;
+        }
+        result.path_length = length(&t.q);
+        result.path.clone_from(&t.q);
+        result.times = Some(t.s.clone());
+        result.feasibility = Some(t.feasibility);
+        result.executed_curve = Some(EXECUTED_CURVE);
+        self.last = Some(t);
+        result
     }
 
     /// Many queries at once (all cores, one workspace per worker); `scenes[k]` holds the
@@ -632,18 +710,7 @@ impl QueryPlanner for LearnedPlanner {
             return Ok(result);
         }
         let t = self.predict(checker, q_init, q_goal).map_err(|e| PlanError::InvalidInput(e.to_string()))?;
-        result.planning_time_us = start.elapsed().as_secs_f64() * 1e6;
-        result.success = t.feasibility >= FEASIBLE_THRESHOLD;
-        if result.success {
-            result.status = PlanStatus::Solved;
-        }
-        result.path_length = length(&t.q);
-        result.path.clone_from(&t.q);
-        result.times = Some(t.s.clone());
-        result.feasibility = Some(t.feasibility);
-        result.executed_curve = Some(EXECUTED_CURVE);
-        self.last = Some(t);
-        Ok(result)
+        Ok(self.answer(t, start))
     }
 }
 

@@ -21,8 +21,9 @@
 //!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
 //! certified spline when that is valid, as the classical planners' plans are. A goal set
-//! ([`QueryPlanner::plan_goals`]) checks every goal's line, runs the network stage towards the
-//! best [`NETWORK_GOALS`] valid goals and the fallback towards all of them.
+//! ([`QueryPlanner::plan_goals`]) checks every goal's line, predicts for the best
+//! [`NETWORK_GOALS`] valid goals in one batched forward, checks their candidates goal by goal
+//! and runs the fallback towards all of them.
 //!
 //! Invariants: the deadline covers the whole answer; when it passes the result is "no plan
 //! within the deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped when
@@ -41,7 +42,7 @@ use flashplan_scene::CollisionChecker;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner, CANDIDATE_CURVE};
+use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner, Trajectory, CANDIDATE_CURVE};
 use crate::store::ModelSource;
 use crate::NetworkError;
 
@@ -138,6 +139,9 @@ pub struct VerifiedPlanner {
     estimate_lifetime: Duration,
     /// Goals besides q_goal that the searches may reach too (set by `plan_goals` for one answer).
     other_goals: Vec<JointVector>,
+    /// The network's prediction for the next `plan` call's query, made in `plan_goals`' batch
+    /// (and its index there, for the probe).
+    pending: Option<(Trajectory, usize)>,
     /// Which stages after the straight line run (`plan_goals` splits one answer by goal).
     stages: StageSet,
 }
@@ -178,6 +182,7 @@ impl VerifiedPlanner {
             estimated_at: None,
             estimate_lifetime: ESTIMATE_LIFETIME,
             other_goals: Vec::new(),
+            pending: None,
             stages: StageSet::All,
         };
         planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
@@ -445,9 +450,11 @@ impl QueryPlanner for VerifiedPlanner {
                 search = Some(first);
             }
         }
+        let pending = self.pending.take();
         let stale = self.estimated_at.is_some_and(|at| at.elapsed() > self.estimate_lifetime);
         let fits = stages.remaining().is_some_and(|t| t >= self.inference_estimate * NETWORK_HEADROOM);
-        let run_network = self.stages != StageSet::FallbackOnly && (fits || (stale && stages.remaining().is_some()));
+        let run_network = self.stages != StageSet::FallbackOnly
+            && (pending.is_some() || fits || (stale && stages.remaining().is_some()));
         if !run_network {
             if self.stages == StageSet::NetworkOnly {
                 return Ok(no_plan(PlanResult::empty("flashplan-verified", PlanStatus::Timeout), stages));
@@ -468,10 +475,18 @@ impl QueryPlanner for VerifiedPlanner {
         // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
         self.learned.last = None;
         let inference_start = Instant::now();
-        let mut result = self
-            .learned
-            .plan(checker, q_init, q_goal, request)
-            .unwrap_or_else(|_| PlanResult::empty("flashplan-verified", PlanStatus::Timeout));
+        let batch_index = pending.as_ref().map(|(_, k)| *k);
+        let mut result = match pending {
+            // Predicted in `plan_goals`' batch: the ends are checked as the learned planner would.
+            Some((t, _)) => match invalid_endpoint(checker, q_init, q_goal) {
+                Some(status) => PlanResult::empty("flashplan-verified", status),
+                None => self.learned.answer(t, inference_start),
+            },
+            None => self
+                .learned
+                .plan(checker, q_init, q_goal, request)
+                .unwrap_or_else(|_| PlanResult::empty("flashplan-verified", PlanStatus::Timeout)),
+        };
         result.planner = "flashplan-verified".into();
         stages.lap(Stage::Network);
         if matches!(result.status, PlanStatus::InvalidStart | PlanStatus::InvalidGoal) {
@@ -501,7 +516,7 @@ impl QueryPlanner for VerifiedPlanner {
         //    RRT-Connect solves in under 0.1 ms, and the fallback's budget starts earlier.
         let cut_off = self.infeasible_cutoff.filter(|c| predicted.feasibility < c.score);
         let chosen = CandidatePath { candidate: predicted.candidate, s: predicted.s, q: predicted.q };
-        let probe = self.learned.last_probe();
+        let probe = batch_index.map_or(self.learned.last_probe(), |k| self.learned.batch_probe(k));
         let blocked = |c: &CandidatePath| matches!(c.candidate, Candidate::Detour(k) if probe.get(k) == Some(&1.0));
         // Ranked as the choice head ordered them (0: the chosen one); the blocked detours stay
         // in the list for the fallback's guide but are not checked.
@@ -520,9 +535,12 @@ impl QueryPlanner for VerifiedPlanner {
         });
         stages.lap(Stage::NetworkCheck);
         let took = inference_start.elapsed();
-        // A stale estimate that would have skipped the stage is replaced by what it took.
-        self.inference_estimate = if fits { updated_estimate(self.inference_estimate, took) } else { took };
-        self.estimated_at = Some(Instant::now());
+        // A stale estimate that would have skipped the stage is replaced by what it took (a
+        // batched prediction was timed by `plan_goals`).
+        if batch_index.is_none() {
+            self.inference_estimate = if fits { updated_estimate(self.inference_estimate, took) } else { took };
+            self.estimated_at = Some(Instant::now());
+        }
         if let Some((rank, c)) = valid.map(|i| candidates.swap_remove(i)) {
             let stage = match (rank, c.candidate) {
                 (0, _) => Stage::Network,
@@ -579,10 +597,10 @@ impl QueryPlanner for VerifiedPlanner {
         Ok(result)
     }
 
-    /// A goal set (best first): the straight line to each goal in turn (stage 0), then the
-    /// network and its candidates for each of the best [`NETWORK_GOALS`] goals in turn, then the
-    /// fallback's RRT-Connect with its goal tree grown from every goal. The deadline covers it
-    /// all.
+    /// A goal set (best first): the straight line to each goal in turn (stage 0), then one
+    /// batched forward for the best [`NETWORK_GOALS`] goals and their candidates goal by goal,
+    /// then the fallback's RRT-Connect with its goal tree grown from every goal. The deadline
+    /// covers it all.
     fn plan_goals(
         &mut self,
         checker: &CollisionChecker,
@@ -614,13 +632,26 @@ impl QueryPlanner for VerifiedPlanner {
             r
         };
         stages.lap(Stage::StraightLine);
+        // One batched forward for the best goals (when it fits the deadline; otherwise each
+        // call predicts for itself as time allows), then their candidates goal by goal.
+        let batch = &valid[..valid.len().min(NETWORK_GOALS)];
+        let fits =
+            stages.remaining().is_some_and(|t| t >= self.inference_estimate * batch.len() as u32 * NETWORK_HEADROOM);
+        let mut predictions = Vec::new().into_iter();
+        if fits && checker.is_valid(q_init) {
+            if let Ok(p) = self.learned.predict_goals(checker, q_init, batch) {
+                predictions = p.into_iter();
+            }
+            stages.lap(Stage::NetworkBatch);
+        }
         // Every call's stages, in order, are the answer's (each call's own line is in them).
         let mut times = std::mem::take(&mut stages.times);
         let mut result = None;
-        for g in valid.iter().take(NETWORK_GOALS) {
+        for (k, g) in batch.iter().enumerate() {
             if stages.remaining().is_none() {
                 break;
             }
+            self.pending = predictions.next().map(|t| (t, k));
             self.stages = StageSet::NetworkOnly;
             let r = self.plan(checker, q_init, g, &left(&stages));
             self.stages = StageSet::All;
@@ -631,6 +662,7 @@ impl QueryPlanner for VerifiedPlanner {
                 break;
             }
         }
+        self.pending = None;
         let mut result = match result {
             Some(r) => r,
             None => {

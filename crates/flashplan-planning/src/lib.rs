@@ -61,6 +61,9 @@ pub enum Stage {
     NetworkDetour,
     /// The dense check of the network's candidates (timed apart).
     NetworkCheck,
+    /// One batched forward for a goal set's best goals (each goal's own `Network` stage then
+    /// only reads its prediction).
+    NetworkBatch,
     /// The network stage left out (too little time, or predicted infeasible).
     NetworkSkipped,
     /// Re-planning between the prediction's valid prefix and suffix.
@@ -81,6 +84,7 @@ impl Stage {
             Stage::NetworkAlternative => "network_alternative",
             Stage::NetworkDetour => "network_detour",
             Stage::NetworkCheck => "network_check",
+            Stage::NetworkBatch => "network_batch",
             Stage::NetworkSkipped => "network_skipped",
             Stage::LocalRepair => "local_repair",
             Stage::Fallback => "fallback",
@@ -186,7 +190,7 @@ impl PlanResult {
 
     /// The executed curve of this result: through the planner's own times when it gave them
     /// (knots closer than [`path::MIN_KNOT_GAP`] merged), else re-timed by arc length.
-    pub fn executed(&self) -> Result<path::ExecutedCurve, String> {
+    pub fn executed(&self) -> Result<path::ExecutedCurve, path::CurveError> {
         let kind = self.executed_curve.unwrap_or(path::CurveKind::Spline);
         match &self.times {
             Some(s) => path::ExecutedCurve::from_predicted(kind, s, &self.path),

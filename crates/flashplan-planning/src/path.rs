@@ -6,6 +6,7 @@ use flashplan_robot::{JointVector, DOF};
 use flashplan_scene::collision::LANES;
 use flashplan_scene::CollisionChecker;
 use rand_chacha::ChaCha8Rng;
+use thiserror::Error;
 
 use crate::context::PlanningContext;
 use crate::space::{unit, StateSpace};
@@ -185,13 +186,28 @@ impl CurveKind {
     }
 
     /// The kind of a [`Self::name`], with an error naming the valid ones.
-    pub fn parse(name: &str) -> Result<CurveKind, String> {
+    pub fn parse(name: &str) -> Result<CurveKind, CurveError> {
         match name {
             "spline" => Ok(CurveKind::Spline),
             "polyline" => Ok(CurveKind::Polyline),
-            other => Err(format!("unknown `{other}` (spline or polyline)")),
+            other => Err(CurveError::UnknownKind(other.to_string())),
         }
     }
+}
+
+/// Why an executed curve cannot be built.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum CurveError {
+    #[error("need as many times as points (got {times} and {points})")]
+    Lengths { times: usize, points: usize },
+    #[error("times and points must be finite")]
+    NonFinite,
+    #[error("times must be non-decreasing")]
+    Decreasing,
+    #[error("points {0} and {1} share a time but differ")]
+    SharedTime(usize, usize),
+    #[error("unknown curve `{0}` (spline or polyline)")]
+    UnknownKind(String),
 }
 
 /// 0..n in coarse-to-fine order: the ends, then the middle, then the quarter points, ...
@@ -248,15 +264,15 @@ pub struct ExecutedCurve {
 impl ExecutedCurve {
     /// Builds the curve through (s_i, q_i). Knots with equal s (padding) are merged; s must be
     /// non-decreasing from 0 to 1 and finite.
-    pub fn new(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, String> {
+    pub fn new(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, CurveError> {
         if s.len() != q.len() || s.is_empty() {
-            return Err(format!("need as many times as points (got {} and {})", s.len(), q.len()));
+            return Err(CurveError::Lengths { times: s.len(), points: q.len() });
         }
         if s.iter().any(|v| !v.is_finite()) || q.iter().flatten().any(|v| !v.is_finite()) {
-            return Err("times and points must be finite".into());
+            return Err(CurveError::NonFinite);
         }
         if s.windows(2).any(|w| w[1] < w[0]) {
-            return Err("times must be non-decreasing".into());
+            return Err(CurveError::Decreasing);
         }
         let (mut ks, mut kq) = (vec![s[0]], vec![q[0]]);
         for i in 1..s.len() {
@@ -264,7 +280,7 @@ impl ExecutedCurve {
                 ks.push(s[i]);
                 kq.push(q[i]);
             } else if StateSpace::distance(&q[i], &kq[kq.len() - 1]) > 1e-9 {
-                return Err(format!("points {} and {} share a time but differ", i - 1, i));
+                return Err(CurveError::SharedTime(i - 1, i));
             }
         }
         if ks.len() == 1 {
@@ -285,9 +301,9 @@ impl ExecutedCurve {
     /// [`PADDING_TIME`] of its time, are padding and dropped; knots closer than
     /// [`MIN_KNOT_GAP`] in s to the previous kept knot are merged (the earlier kept), so
     /// near-equal predictions never make a spike or an error.
-    pub fn from_predicted(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, String> {
+    pub fn from_predicted(kind: CurveKind, s: &[f64], q: &[JointVector]) -> Result<ExecutedCurve, CurveError> {
         if s.len() != q.len() || s.is_empty() {
-            return Err(format!("need as many times as points (got {} and {})", s.len(), q.len()));
+            return Err(CurveError::Lengths { times: s.len(), points: q.len() });
         }
         let n = s.len();
         let last = q[n - 1];
@@ -307,7 +323,7 @@ impl ExecutedCurve {
     }
 
     /// Curve through `path` re-timed by arc length.
-    pub fn through(kind: CurveKind, path: &[JointVector]) -> Result<ExecutedCurve, String> {
+    pub fn through(kind: CurveKind, path: &[JointVector]) -> Result<ExecutedCurve, CurveError> {
         Self::new(kind, &arc_length_times(path), path)
     }
 

@@ -496,6 +496,7 @@ fn stages_serialize_as_their_names() {
         Stage::NetworkAlternative,
         Stage::NetworkDetour,
         Stage::NetworkCheck,
+        Stage::NetworkBatch,
         Stage::NetworkSkipped,
         Stage::LocalRepair,
         Stage::Fallback,

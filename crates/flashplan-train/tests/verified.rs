@@ -670,7 +670,9 @@ fn a_goal_set_takes_the_first_free_line_then_the_network_then_the_fallback() {
     assert!(goals.contains(&end), "the path ends at a goal");
     assert_eq!(a.stage.map(Stage::name), Some("fallback"));
     let networks = a.stage_us.iter().filter(|(s, _)| s == "network").count();
-    assert_eq!(networks, 2, "the network ran for each valid goal first: {:?}", a.stage_us);
+    assert_eq!(networks, 2, "the network's candidates for each valid goal first: {:?}", a.stage_us);
+    let batches = a.stage_us.iter().filter(|(s, _)| s == "network_batch").count();
+    assert_eq!(batches, 1, "one batched forward for both goals: {:?}", a.stage_us);
     assert_valid(&a, &checker, &q_init, &end);
     let mut b = verified(&flat);
     b.repair_budget = std::time::Duration::ZERO;
