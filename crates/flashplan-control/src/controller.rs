@@ -7,7 +7,9 @@ use flashplan_robot::{JointVector, RobotModel};
 /// PD gains per joint (Nm/rad, Nm s/rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains {
+    /// Proportional gains (Nm/rad).
     pub kp: JointVector,
+    /// Derivative gains (Nm s/rad).
     pub kd: JointVector,
 }
 
@@ -38,17 +40,24 @@ pub enum ControlMode {
     /// Computed torque: tau = M(q) (qdd_d + w^2 e + 2 w e_dot) + C(q, qd) qd + g(q), with the
     /// same bandwidth w on every joint: decouples the arm, so tracking does not depend on the
     /// (here very uneven, see [`Gains::for_model`]) inertia of the joints.
-    ComputedTorque { bandwidth: f64 },
+    ComputedTorque {
+        /// The closed-loop bandwidth w (rad/s).
+        bandwidth: f64,
+    },
 }
 
 #[derive(Debug, Clone)]
+/// A joint-space tracking controller: the torque command for a desired (q, qd, qdd).
 pub struct Controller {
+    /// The PD gains (`PdGravity`).
     pub gains: Gains,
+    /// The control law.
     pub mode: ControlMode,
     ws: DynamicsWorkspace,
 }
 
 impl Controller {
+    /// A controller with its own dynamics workspace.
     pub fn new(gains: Gains, mode: ControlMode) -> Self {
         Controller { gains, mode, ws: DynamicsWorkspace::default() }
     }

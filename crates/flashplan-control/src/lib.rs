@@ -2,6 +2,8 @@
 //! ([`timing`]), the time-optimal parametrization of the same curve ([`mod@topp`], TOPP-RA) and the
 //! joint-space controller ([`controller`]).
 
+#![warn(missing_docs)]
+
 pub mod controller;
 pub mod timing;
 pub mod topp;

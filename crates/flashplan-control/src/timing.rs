@@ -18,12 +18,23 @@ use thiserror::Error;
 pub const DEFAULT_SAMPLES: usize = 200;
 
 #[derive(Debug, Error, PartialEq)]
+/// Why a curve cannot be time-scaled.
 pub enum TimingError {
+    /// Gravity alone exceeds a torque limit somewhere on the curve: no duration works.
     #[error("gravity alone needs {ratio:.2} x the torque limit of joint {joint} at s = {s:.3}: no duration works")]
-    GravityExceedsLimit { joint: usize, s: f64, ratio: f64 },
+    GravityExceedsLimit {
+        /// The joint (1-based).
+        joint: usize,
+        /// Where along the curve.
+        s: f64,
+        /// Gravity torque over the (margined) limit.
+        ratio: f64,
+    },
     #[error("need at least 2 samples, got {0}")]
+    /// Fewer than two samples of the curve.
     TooFewSamples(usize),
     #[error("safety margin alpha must be in (0, 1], got {0}")]
+    /// A torque margin outside (0, 1].
     InvalidMargin(f64),
 }
 
@@ -31,7 +42,9 @@ pub enum TimingError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Binding {
+    /// A torque limit binds.
     Torque,
+    /// A velocity limit binds.
     Velocity,
     /// The curve does not move (T* = 0).
     None,
@@ -44,18 +57,24 @@ pub struct TimeScaling {
     pub t_star: f64,
     /// Joint (1-based) and constraint that bind at T*.
     pub binding_joint: usize,
+    /// Which constraint binds at T*.
     pub binding: Binding,
     /// The torque-only and velocity-only bounds.
     pub t_torque: f64,
+    /// The velocity-only bound (s).
     pub t_velocity: f64,
 }
 
 /// a_k, g_k and q'_k at K samples of a curve: everything Phi(T) needs, for any T.
 #[derive(Debug, Clone)]
 pub struct TimingSamples {
+    /// The sample points along the curve, 0 to 1.
     pub s: Vec<f64>,
+    /// a_k = M(q) q'' + C(q, q') q' at each sample: the torque per unit s'^2.
     pub a: Vec<JointVector>,
+    /// g_k = g(q) at each sample: the gravity torque.
     pub g: Vec<JointVector>,
+    /// q'_k at each sample: the joint speed per unit s'.
     pub dq: Vec<JointVector>,
 }
 

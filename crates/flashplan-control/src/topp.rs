@@ -28,19 +28,39 @@ pub const DEFAULT_GRID: usize = 100;
 const UNBOUNDED: f64 = 1e9;
 
 #[derive(Debug, Error, PartialEq)]
+/// Why TOPP-RA cannot time a curve.
 pub enum ToppError {
     #[error("need at least 2 grid intervals, got {0}")]
+    /// Fewer than two grid intervals.
     TooFewGridPoints(usize),
     #[error("{0} must be in (0, 1], got {1}")]
+    /// A limit fraction (its name, its value) outside (0, 1].
     InvalidFraction(&'static str, f64),
+    /// An acceleration limit that is not finite and positive.
     #[error("acceleration limit of joint {joint} must be finite and > 0, got {value}")]
-    InvalidAcceleration { joint: usize, value: f64 },
+    InvalidAcceleration {
+        /// The joint (0-based).
+        joint: usize,
+        /// The rejected limit.
+        value: f64,
+    },
     #[error("start velocity s' = {0} must be finite and >= 0")]
+    /// A start velocity that is negative or not finite.
     InvalidStartVelocity(f64),
+    /// No profile reaches rest at the goal.
     #[error("no velocity profile reaches rest at the goal from s = {s:.3} (the limits cannot hold there: gravity alone over a torque limit, or no way to stop in time)")]
-    Infeasible { s: f64 },
+    Infeasible {
+        /// Where along the path.
+        s: f64,
+    },
+    /// The start velocity is too fast to stop by the goal.
     #[error("the start velocity s' = {start:.4} is too fast to stop by the goal (at most {max:.4})")]
-    StartTooFast { start: f64, max: f64 },
+    StartTooFast {
+        /// The given start velocity s'.
+        start: f64,
+        /// The fastest start that can still stop.
+        max: f64,
+    },
 }
 
 /// One sample of a timed trajectory: (t, q, qd, qdd).
@@ -68,16 +88,22 @@ impl Default for ToppLimits {
 /// One linear limit at a grid point: lo <= a u + b x <= hi.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Row {
+    /// Coefficient of u = s''.
     pub a: f64,
+    /// Coefficient of x = s'^2.
     pub b: f64,
+    /// Lower bound.
     pub lo: f64,
+    /// Upper bound.
     pub hi: f64,
 }
 
 /// The limits at one grid point: rows and the largest x.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct GridLimits {
+    /// The linear limits on (u, x).
     pub rows: Vec<Row>,
+    /// The largest x the velocity limits allow.
     pub x_max: f64,
 }
 

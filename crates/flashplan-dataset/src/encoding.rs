@@ -18,13 +18,17 @@ use thiserror::Error;
 use crate::{CONTEXT_ROWS, GRID, MAX_BOXES};
 
 #[derive(Debug, Error, PartialEq)]
+/// Why a query cannot be encoded for the network.
 pub enum EncodeError {
     #[error("the scene has {0} boxes; the network encodes at most {MAX_BOXES}")]
+    /// More boxes than the context tensor has rows for.
     TooManyBoxes(usize),
     #[error("{0}: non-finite value")]
+    /// A NaN or infinite input (the input's name).
     NonFinite(&'static str),
 }
 
+/// The context tensor (SPEC 4): q_init, q_goal and one row per box, normalized.
 pub type Context = [[f32; DOF]; CONTEXT_ROWS];
 
 /// q normalized to [-1, 1] by the joint limits.
@@ -52,6 +56,7 @@ pub struct JointScale {
 }
 
 impl JointScale {
+    /// The scale of `robot`'s joint limits.
     pub fn of(robot: &RobotModel) -> JointScale {
         let lower: [f64; DOF] = std::array::from_fn(|j| robot.joints[j].lower);
         let upper: [f64; DOF] = std::array::from_fn(|j| robot.joints[j].upper);
@@ -78,6 +83,7 @@ impl JointScale {
     }
 }
 
+/// The context tensor of a query: normalized q_init and q_goal, then the boxes (SPEC 4).
 pub fn encode_context(
     robot: &RobotModel,
     q_init: &JointVector,

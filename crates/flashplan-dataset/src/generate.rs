@@ -28,8 +28,11 @@ pub const EXPERT: &str = "rrtconnect-alternating";
 /// The expert's fixed budget and the path post-processing.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 pub struct ExpertConfig {
+    /// The expert's iteration budget per query.
     pub max_iterations: u64,
+    /// Shortcut attempts on the expert's path.
     pub shortcut_attempts: usize,
+    /// Ramer-Douglas-Peucker tolerance of the path reduction (rad).
     pub rdp_tolerance: f64,
     /// Expert runs (other seeds, same budget) on a query the first run solved with a detour;
     /// the shortest shortcut path is the label. 1 = the single run of SPEC 4. RRT-Connect's
@@ -56,8 +59,11 @@ impl Default for ExpertConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Split {
+    /// 80 % of the ids (training).
     Train,
+    /// 10 % (validation: threshold tuning, early stopping).
     Val,
+    /// 10 % (test: held out for the evaluation).
     Test,
 }
 
@@ -65,6 +71,7 @@ impl Split {
     /// Every split, in the order of their codes.
     pub const ALL: [Split; 3] = [Split::Train, Split::Val, Split::Test];
 
+    /// The split's name (`train`, `val`, `test`).
     pub fn name(self) -> &'static str {
         match self {
             Split::Train => "train",
@@ -93,8 +100,10 @@ impl Split {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SplitError {
     #[error("unknown split `{0}` (expected train, val or test)")]
+    /// No split has this name.
     Unknown(String),
     #[error("split code {0} (expected 0 train, 1 val or 2 test)")]
+    /// A stored code other than 0, 1, 2.
     Code(u8),
 }
 
@@ -110,16 +119,25 @@ pub fn split_of(id: u64) -> Split {
 /// One labelled sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
+    /// The query id in random-boxes-v1.
     pub id: u64,
+    /// Train, val or test (by id).
     pub split: Split,
+    /// The expert solved the query.
     pub feasible: bool,
+    /// The network's context input.
     pub context: Context,
+    /// The occupancy grid (GRID x GRID).
     pub grid: Vec<f32>,
+    /// Normalized times of the path points, 0 to 1.
     pub s: [f32; N_POINTS],
     /// Path points in radians.
     pub q: [JointVector; N_POINTS],
+    /// Start configuration.
     pub q_init: JointVector,
+    /// Goal configuration.
     pub q_goal: JointVector,
+    /// The scene's boxes.
     pub boxes: Vec<AlignedBox>,
     /// Expert planning time (us); not part of the stored tensors (machine-dependent).
     pub expert_us: f64,
@@ -128,9 +146,11 @@ pub struct Sample {
 /// What labelling one id gave.
 #[derive(Debug, Clone)]
 pub enum Labelled {
+    /// A sample for the data set.
     Sample(Box<Sample>),
     /// Reduced to N points the path was no longer valid.
     Dropped {
+        /// The query id.
         id: u64,
     },
 }
@@ -206,13 +226,21 @@ pub fn label(
 /// Counts and timings of a generation run.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct Counts {
+    /// Ids asked for.
     pub requested: usize,
+    /// Samples written.
     pub samples: usize,
+    /// Of those, solved by the expert.
     pub feasible: usize,
+    /// Of those, not solved.
     pub infeasible: usize,
+    /// Ids dropped (the reduced path was invalid).
     pub dropped: usize,
+    /// Samples in the train split.
     pub train: usize,
+    /// Samples in the val split.
     pub val: usize,
+    /// Samples in the test split.
     pub test: usize,
 }
 
@@ -249,6 +277,7 @@ pub fn generate(
 }
 
 impl Counts {
+    /// Recounts the samples, the feasible ones and each split.
     pub fn tally(&mut self, samples: &[Sample]) {
         self.samples = samples.len();
         self.feasible = samples.iter().filter(|s| s.feasible).count();

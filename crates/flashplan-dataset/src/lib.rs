@@ -1,6 +1,8 @@
 //! The FlashPlan network's data (SPEC 4): the input encodings used by training and inference
 //! alike ([`encoding`]), and expert datasets labelled by RRT-Connect ([`generate`]) stored as
 //! safetensors + meta.json ([`store`]).
+#![warn(missing_docs)]
+
 pub mod encoding;
 pub mod generate;
 pub mod store;

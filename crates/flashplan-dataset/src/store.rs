@@ -27,30 +27,54 @@ use thiserror::Error;
 use crate::generate::{Counts, ExpertConfig, Sample, Split};
 use crate::{CONTEXT_ROWS, GRID, MAX_BOXES, N_POINTS};
 
+/// The generator recorded in meta.json.
 pub const GENERATOR_VERSION: &str = "flashplan-dataset 1 (random-boxes-v1, rrtconnect expert)";
 
 #[derive(Debug, Error)]
+/// Why a data set cannot be read or written.
 pub enum StoreError {
+    /// The file cannot be read or written.
     #[error("{path}: {problem}")]
-    Io { path: String, problem: String },
+    Io {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        problem: String,
+    },
+    /// The file is not a data set of this format.
     #[error("{path}: {problem}")]
-    Format { path: String, problem: String },
+    Format {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
+        problem: String,
+    },
 }
 
 /// meta.json.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Meta {
+    /// [`GENERATOR_VERSION`] of the run.
     pub generator: String,
+    /// random-boxes-v1 seed.
     pub seed: u64,
+    /// End effector the samples are for.
     pub end_effector: String,
+    /// Limit profile the samples are for.
     pub limits: String,
+    /// Floor height of every scene (m).
     pub floor_z: f64,
+    /// The expert's settings.
     pub expert: ExpertConfig,
+    /// What the run produced.
     pub counts: Counts,
+    /// Share of the samples the expert solved.
     pub feasible_fraction: f64,
+    /// `k/n` when the run is one shard of n.
     pub shard: Option<String>,
     /// Wall time of the run and the expert's median planning time (informative only).
     pub seconds: f64,
+    /// The expert's median planning time (us).
     pub expert_median_us: f64,
 }
 
@@ -62,6 +86,7 @@ fn bytes_f64(v: impl Iterator<Item = f64>) -> Vec<u8> {
     v.flat_map(|x| x.to_le_bytes()).collect()
 }
 
+/// Writes samples.safetensors and meta.json into `dir` (created if missing).
 pub fn write(dir: &Path, samples: &[Sample], meta: &Meta) -> Result<(), StoreError> {
     let io = |p: &Path, e: std::io::Error| StoreError::Io { path: p.display().to_string(), problem: e.to_string() };
     std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;

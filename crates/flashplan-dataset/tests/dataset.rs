@@ -4,7 +4,7 @@ use flashplan_dataset::encoding::{
     denormalize, encode_context, encode_grid, encode_line_channels_into, encode_map_into, normalize, EncodeError,
     LINE_GRID_CHANNELS, LINE_SAMPLES,
 };
-use flashplan_dataset::generate::{generate, split_of, ExpertConfig};
+use flashplan_dataset::generate::{generate, split_of, ExpertConfig, Split, SplitError};
 use flashplan_dataset::store::{read, write, Meta, GENERATOR_VERSION};
 use flashplan_dataset::{GRID, N_POINTS};
 use flashplan_planning::path::is_polyline_valid;
@@ -268,4 +268,21 @@ fn expert_restarts_label_detours_with_the_shortest_run() {
     assert!(detours >= 5, "too few detours to compare ({detours})");
     assert!(changed >= 1, "no restart found a shorter detour in {detours}");
     assert!(best_length < single_length, "detours with restarts {best_length} vs one run {single_length}");
+}
+
+#[test]
+fn splits_are_80_10_10_by_id_and_keep_their_names_and_codes() {
+    let mut counts = [0usize; 3];
+    for id in 0..1000 {
+        counts[split_of(id).code() as usize] += 1;
+    }
+    assert_eq!(counts, [800, 100, 100]);
+    for s in Split::ALL {
+        assert_eq!(Split::parse(s.name()), Ok(s));
+        assert_eq!(Split::from_code(s.code()), Ok(s));
+        assert_eq!(serde_json::to_string(&s).unwrap(), format!("\"{}\"", s.name()));
+    }
+    assert_eq!((Split::Train.code(), Split::Val.code(), Split::Test.code()), (0, 1, 2), "the stored codes");
+    assert_eq!(Split::parse("validation"), Err(SplitError::Unknown("validation".into())));
+    assert_eq!(Split::from_code(3), Err(SplitError::Code(3)));
 }

@@ -5,20 +5,26 @@ use flashplan_scene::CollisionChecker;
 
 use crate::space::StateSpace;
 
+/// What a planner works with during one call: the checker, the state space and its counters.
 pub struct PlanningContext<'a> {
+    /// The scene's collision checker.
     pub checker: &'a CollisionChecker,
+    /// The joint-limit box.
     pub space: StateSpace,
     /// Configurations checked, including the samples inside motion checks.
     pub validity_checks: u64,
+    /// Motions checked.
     pub motion_checks: u64,
 }
 
 impl<'a> PlanningContext<'a> {
+    /// A context with zeroed counters.
     pub fn new(checker: &'a CollisionChecker) -> Self {
         PlanningContext { checker, space: StateSpace::new(checker.robot()), validity_checks: 0, motion_checks: 0 }
     }
 
     #[inline]
+    /// The checker's verdict on `q`, counted.
     pub fn is_valid(&mut self, q: &JointVector) -> bool {
         self.validity_checks += 1;
         self.checker.is_valid(q)

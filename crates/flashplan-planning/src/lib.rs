@@ -17,6 +17,8 @@
 //! assert!(result.success);
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod context;
 pub mod path;
 pub mod planners;
@@ -41,7 +43,9 @@ pub use termination::Termination;
 /// What a planning call is asked to do.
 #[derive(Debug, Clone)]
 pub struct PlanRequest {
+    /// When the planner stops.
     pub termination: Termination,
+    /// Seed of the planner's random stream (same seed, same plan).
     pub seed: u64,
     /// Shortcut the solution (same seed, deterministic) before returning it.
     pub simplify: bool,
@@ -57,7 +61,9 @@ pub enum Stage {
     SearchFirst,
     /// The network's chosen candidate; its alternatives; a detour of its library.
     Network,
+    /// Another of the network's candidates.
     NetworkAlternative,
+    /// A detour of the network's library.
     NetworkDetour,
     /// The dense check of the network's candidates (timed apart).
     NetworkCheck,
@@ -122,8 +128,11 @@ impl Default for PlanRequest {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PlanStatus {
+    /// A valid path was found.
     Solved,
+    /// The start is out of limits or in collision.
     InvalidStart,
+    /// The goal is out of limits or in collision.
     InvalidGoal,
     /// The termination condition fired before a solution was found.
     Timeout,
@@ -134,17 +143,23 @@ pub enum PlanStatus {
 /// The result of one planning call.
 #[derive(Debug, Clone, Serialize)]
 pub struct PlanResult {
+    /// The planner's name.
     pub planner: String,
+    /// A path was found (for `flashplan`: predicted feasible).
     pub success: bool,
+    /// How the call ended.
     pub status: PlanStatus,
     /// From the call to the first collision-free path (plus simplification when requested).
     pub planning_time_us: f64,
     /// Waypoints from q_init to q_goal; empty on failure.
     pub path: Vec<JointVector>,
+    /// Joint-space L2 length of the path (rad).
     pub path_length: f64,
     /// Configurations checked (including those inside motion checks).
     pub validity_checks: u64,
+    /// Straight motions checked.
     pub motion_checks: u64,
+    /// The planner's iterations (samples drawn, network passes).
     pub iterations: u64,
     /// The executed curve this path is certified for (dense validation, SPEC 5): the smooth
     /// spline when it is collision-free, else the rest-to-rest polyline. None on failure.
@@ -202,7 +217,9 @@ impl PlanResult {
 /// Anything that answers a planning query: the classical planners (through [`plan_with`]) and
 /// the learned planner of the network crate.
 pub trait QueryPlanner: Send {
+    /// The planner's name, as the registry spells it.
     fn name(&self) -> &str;
+    /// Plans from `q_init` to `q_goal` in the scene of `checker`.
     fn plan(
         &mut self,
         checker: &CollisionChecker,
@@ -229,6 +246,7 @@ pub trait QueryPlanner: Send {
 pub struct Classical(pub Box<dyn Planner>);
 
 impl Classical {
+    /// The planner called `name` (see [`PLANNER_NAMES`]).
     pub fn by_name(name: &str) -> Result<Classical, PlanError> {
         planner_by_name(name).map(Classical).ok_or_else(|| PlanError::UnknownPlanner(name.to_string()))
     }
@@ -261,10 +279,13 @@ impl QueryPlanner for Classical {
 }
 
 #[derive(Debug, Error, PartialEq)]
+/// Why a planning call could not run (an outcome such as a timeout is a [`PlanStatus`]).
 pub enum PlanError {
     #[error("unknown planner `{0}` (valid: {list})", list = PLANNER_NAMES.join(", "))]
+    /// No planner has this name.
     UnknownPlanner(String),
     #[error("{0}")]
+    /// An argument is malformed (NaN, wrong length, an empty goal set).
     InvalidInput(String),
 }
 

@@ -175,6 +175,7 @@ pub enum CurveKind {
 }
 
 impl CurveKind {
+    /// The names, in the order of the variants.
     pub const NAMES: [&'static str; 2] = ["spline", "polyline"];
 
     /// The name files and the command line use (`spline`, `polyline`).
@@ -199,14 +200,24 @@ impl CurveKind {
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum CurveError {
     #[error("need as many times as points (got {times} and {points})")]
-    Lengths { times: usize, points: usize },
+    /// Times and points differ in number (or there are none).
+    Lengths {
+        /// Times given.
+        times: usize,
+        /// Points given.
+        points: usize,
+    },
     #[error("times and points must be finite")]
+    /// A time or a point is NaN or infinite.
     NonFinite,
     #[error("times must be non-decreasing")]
+    /// A time is smaller than the one before it.
     Decreasing,
     #[error("points {0} and {1} share a time but differ")]
+    /// Two points share a time but differ.
     SharedTime(usize, usize),
     #[error("unknown curve `{0}` (spline or polyline)")]
+    /// No curve kind has this name.
     UnknownKind(String),
 }
 
@@ -254,8 +265,11 @@ pub const PADDING_TIME: f64 = 0.05;
 /// The executed curve q(s), s in [0, 1] (SPEC 5: t = s T, qdot = q'/T, qddot = q''/T^2).
 #[derive(Debug, Clone)]
 pub struct ExecutedCurve {
+    /// Spline or polyline.
     pub kind: CurveKind,
+    /// The knots' times, 0 to 1, increasing.
     pub s: Vec<f64>,
+    /// The knots.
     pub q: Vec<JointVector>,
     /// Spline second derivatives at the knots (Spline only).
     m: Vec<JointVector>,
@@ -372,6 +386,7 @@ impl ExecutedCurve {
         }
     }
 
+    /// q(s).
     pub fn position(&self, s: f64) -> JointVector {
         self.evaluate(s).0
     }

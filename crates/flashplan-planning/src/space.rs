@@ -4,12 +4,16 @@ use rand_chacha::rand_core::Rng;
 use rand_chacha::ChaCha8Rng;
 
 #[derive(Debug, Clone, Copy)]
+/// The joint-limit box with OMPL's RealVectorStateSpace metric.
 pub struct StateSpace {
+    /// Lower joint limits.
     pub lower: JointVector,
+    /// Upper joint limits.
     pub upper: JointVector,
 }
 
 impl StateSpace {
+    /// The robot's joint-limit box.
     pub fn new(robot: &RobotModel) -> Self {
         StateSpace { lower: robot.lower_limits(), upper: robot.upper_limits() }
     }
@@ -21,6 +25,7 @@ impl StateSpace {
     }
 
     #[inline]
+    /// Squared Euclidean distance.
     pub fn distance_squared(a: &JointVector, b: &JointVector) -> f64 {
         let mut s = 0.0;
         for i in 0..DOF {
@@ -31,6 +36,7 @@ impl StateSpace {
     }
 
     #[inline]
+    /// a + t (b - a).
     pub fn interpolate(a: &JointVector, b: &JointVector, t: f64) -> JointVector {
         std::array::from_fn(|i| a[i] + (b[i] - a[i]) * t)
     }
@@ -60,6 +66,7 @@ impl StateSpace {
         }
     }
 
+    /// A configuration uniform in the box.
     pub fn sample_uniform(&self, rng: &mut ChaCha8Rng) -> JointVector {
         std::array::from_fn(|i| self.lower[i] + (self.upper[i] - self.lower[i]) * unit(rng))
     }

@@ -4,8 +4,11 @@
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone)]
+/// When a planner stops (OMPL's PlannerTerminationCondition): a time limit, an iteration limit, or both.
 pub struct Termination {
+    /// Wall-clock budget from the first check.
     pub time_limit: Option<Duration>,
+    /// Iteration budget.
     pub max_iterations: Option<u64>,
     /// Stop at the first exact solution (default). Only optimizing planners (RRT*) can go on
     /// after one; with `false` they use the whole budget to improve it.
@@ -14,6 +17,7 @@ pub struct Termination {
 }
 
 impl Termination {
+    /// A time limit of `seconds`.
     pub fn time_limit_s(seconds: f64) -> Self {
         Termination {
             time_limit: Some(Duration::from_secs_f64(seconds.max(0.0))),
@@ -28,6 +32,7 @@ impl Termination {
         Termination { time_limit: None, max_iterations: None, first_solution: true, started: None }
     }
 
+    /// An iteration limit of `n`.
     pub fn iterations(n: u64) -> Self {
         Termination { time_limit: None, max_iterations: Some(n), first_solution: true, started: None }
     }

@@ -6,6 +6,7 @@ use flashplan_robot::{JointVector, DOF};
 
 use crate::space::StateSpace;
 
+/// The root's parent.
 pub const NO_PARENT: u32 = u32::MAX;
 
 /// States per step of the nearest-neighbour scan: two AVX2 registers of f64.
@@ -16,14 +17,17 @@ const SCAN_LANES: usize = 8;
 type Block = [[f64; SCAN_LANES]; DOF];
 
 #[derive(Debug, Clone, Default)]
+/// A search tree: states, their parents, and a lane-blocked copy for the nearest-neighbour scan.
 pub struct Tree {
     states: Vec<JointVector>,
     /// State i is lane i % SCAN_LANES of block i / SCAN_LANES.
     blocks: Vec<Block>,
+    /// Parent of each state ([`NO_PARENT`] for the root).
     pub parents: Vec<u32>,
 }
 
 impl Tree {
+    /// A tree holding `root` alone.
     pub fn with_root(root: JointVector) -> Tree {
         let mut tree = Tree::default();
         tree.push(root, NO_PARENT);
@@ -36,10 +40,12 @@ impl Tree {
         self.states.len() - 1
     }
 
+    /// States in the tree.
     pub fn len(&self) -> usize {
         self.states.len()
     }
 
+    /// No state at all.
     pub fn is_empty(&self) -> bool {
         self.states.is_empty()
     }
@@ -49,6 +55,7 @@ impl Tree {
         &self.states[i]
     }
 
+    /// Every state, in insertion order.
     pub fn states(&self) -> &[JointVector] {
         &self.states
     }
@@ -66,6 +73,7 @@ impl Tree {
         self.parents.push(parent);
     }
 
+    /// Adds `q` with parent `parent`; its index.
     pub fn add(&mut self, q: JointVector, parent: usize) -> usize {
         self.push(q, parent as u32);
         self.states.len() - 1

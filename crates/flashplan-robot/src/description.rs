@@ -33,7 +33,9 @@ pub enum EndEffector {
 }
 
 impl EndEffector {
+    /// Every end effector, in the order of their names.
     pub const ALL: [EndEffector; 3] = [EndEffector::None, EndEffector::Hand, EndEffector::Catcher];
+    /// The name used by the CLI, the files and the model cards (`none`, `hand`, `catcher`).
     pub fn name(self) -> &'static str {
         match self {
             EndEffector::None => "none",
@@ -70,6 +72,7 @@ pub enum LimitProfile {
 }
 
 impl LimitProfile {
+    /// The name used by the CLI, the files and the model cards (`paper`, `franka`).
     pub fn name(self) -> &'static str {
         match self {
             LimitProfile::Paper => "paper",

@@ -9,16 +9,33 @@ pub enum RobotError {
     UrdfParse(String),
     /// An element of the description has an invalid field.
     #[error("robot description: {element}: field `{field}`: {problem}")]
-    Description { element: String, field: String, problem: String },
+    Description {
+        /// The element (link, joint, sphere) that holds the field.
+        element: String,
+        /// The field's name.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// The configuration file beside the URDF is malformed.
     #[error("robot configuration: {0}")]
     Config(String),
     /// A file could not be read.
     #[error("cannot read {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
     /// An input vector is wrong (length, NaN/inf, out of limits).
     #[error("{field}: {problem}")]
-    InvalidInput { field: String, problem: String },
+    InvalidInput {
+        /// The argument's name.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// The mass matrix was not positive definite (only with a broken description).
     #[error("mass matrix is not positive definite at this configuration")]
     SingularMassMatrix,

@@ -22,6 +22,7 @@ pub struct IkOptions {
     pub max_attempts: usize,
     /// Convergence thresholds.
     pub position_tolerance: f64,
+    /// Convergence threshold on the orientation error (rad).
     pub orientation_tolerance: f64,
     /// Damping lambda^2 of the least-squares step.
     pub damping: f64,
@@ -69,8 +70,11 @@ impl Default for IkOptions {
 /// One accepted IK solution.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IkSolution {
+    /// The joint configuration.
     pub q: JointVector,
+    /// Distance of the end effector from the target position (m).
     pub position_error: f64,
+    /// Angle between the end-effector and the target orientation (rad; the tool axes' angle with `free_roll`).
     pub orientation_error: f64,
 }
 
@@ -78,11 +82,24 @@ pub struct IkSolution {
 #[derive(Debug, Clone, PartialEq)]
 pub enum IkFailure {
     /// The target is farther from the shoulder than the arm reaches.
-    Unreachable { distance: f64, reach: f64 },
+    Unreachable {
+        /// Distance of the target from the shoulder (m).
+        distance: f64,
+        /// The arm's reach (m).
+        reach: f64,
+    },
     /// Solutions were found but all were rejected (e.g. in collision).
-    AllRejected { converged: usize },
+    AllRejected {
+        /// Attempts that converged before rejection.
+        converged: usize,
+    },
     /// No attempt converged; the best residual is reported.
-    NotConverged { position_error: f64, orientation_error: f64 },
+    NotConverged {
+        /// The best attempt's position error (m).
+        position_error: f64,
+        /// Its orientation error (rad).
+        orientation_error: f64,
+    },
 }
 
 impl std::fmt::Display for IkFailure {

@@ -11,7 +11,9 @@ use crate::{Jacobian, JointVector, DOF};
 /// Reused between calls; filling it allocates nothing.
 #[derive(Debug, Clone, Copy)]
 pub struct FramePoses {
+    /// Rotation of each frame in the world.
     pub rotations: [Matrix3<f64>; DOF + 1],
+    /// Origin of each frame in the world (m).
     pub positions: [Vector3<f64>; DOF + 1],
 }
 
@@ -22,6 +24,7 @@ impl Default for FramePoses {
 }
 
 impl FramePoses {
+    /// The pose of `frame` (0 = base, i = after joint i).
     pub fn pose(&self, frame: usize) -> Pose {
         Pose { rotation: self.rotations[frame], position: self.positions[frame] }
     }
@@ -41,8 +44,11 @@ pub(crate) fn joint_rotation_sc(origin: &Matrix3<f64>, (s, c): (f64, f64)) -> Ma
 pub trait LaneReal:
     Copy + std::ops::Add<Output = Self> + std::ops::Sub<Output = Self> + std::ops::Mul<Output = Self>
 {
+    /// Additive identity.
     const ZERO: Self;
+    /// Multiplicative identity.
     const ONE: Self;
+    /// The nearest value of this type.
     fn from_f64(v: f64) -> Self;
     /// (sin x, cos x) in this type.
     fn sin_cos(x: f64) -> (Self, Self);
@@ -78,7 +84,9 @@ impl LaneReal for f32 {
 /// `r[frame][3 * row + col][lane]`, `p[frame][row][lane]` (frame 0 is the base).
 #[derive(Debug, Clone, Copy)]
 pub struct LanePosesOf<T, const L: usize> {
+    /// Rotation entries per frame, row-major, then lane.
     pub r: [[[T; L]; 9]; DOF + 1],
+    /// Position entries per frame, then lane (m).
     pub p: [[[T; L]; 3]; DOF + 1],
 }
 

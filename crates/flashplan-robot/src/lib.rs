@@ -13,6 +13,8 @@
 //! assert!(ee.position.norm() > 0.3);
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod description;
 pub mod dynamics;
 pub mod error;

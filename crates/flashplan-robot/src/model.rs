@@ -9,10 +9,13 @@ use crate::{JointVector, DOF};
 /// A revolute joint about its own z axis.
 #[derive(Debug, Clone)]
 pub struct Joint {
+    /// The URDF joint name.
     pub name: String,
     /// Pose of the joint frame in the previous moving frame at q = 0 (fixed joints folded in).
     pub origin: Pose,
+    /// Lower position limit (rad).
     pub lower: f64,
+    /// Upper position limit (rad).
     pub upper: f64,
     /// When the origin rotation is a signed permutation (as every Panda joint's is: 0 or
     /// +-90 deg about x), column j of it is `sign * e_index`: FK then permutes columns instead of
@@ -21,6 +24,7 @@ pub struct Joint {
 }
 
 impl Joint {
+    /// A joint, with its signed-permutation shortcut detected.
     pub fn new(name: String, origin: Pose, lower: f64, upper: f64) -> Joint {
         let r = origin.rotation;
         let mut perm = [(0usize, 0.0f64); 3];
@@ -39,6 +43,7 @@ impl Joint {
 /// The rigid body moved by one joint: its link plus every link fixed to it.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Body {
+    /// Mass (kg).
     pub mass: f64,
     /// Centre of mass in the joint frame.
     pub com: Vector3<f64>,
@@ -65,9 +70,11 @@ impl Body {
 /// A collision sphere fixed to a moving frame (0 = base, i = after joint i).
 #[derive(Debug, Clone, Copy)]
 pub struct CollisionSphere {
+    /// The moving frame the sphere is fixed to.
     pub frame: usize,
     /// Centre in that frame.
     pub center: Vector3<f64>,
+    /// Radius (m).
     pub radius: f64,
     /// Index into [`RobotModel::collision_groups`] (the URDF link that owns the sphere).
     pub group: usize,
@@ -76,10 +83,15 @@ pub struct CollisionSphere {
 /// The Panda with one end effector and one limit profile. Constant once loaded.
 #[derive(Debug, Clone)]
 pub struct RobotModel {
+    /// The URDF robot name.
     pub name: String,
+    /// The end effector mounted on the flange.
     pub end_effector: EndEffector,
+    /// Which velocity and torque limits apply.
     pub limit_profile: LimitProfile,
+    /// The seven revolute joints, base to flange.
     pub joints: [Joint; DOF],
+    /// The body each joint moves (link plus fixed links, the end effector in the last).
     pub bodies: [Body; DOF],
     /// Gravity in the world (base) frame.
     pub gravity: Vector3<f64>,
@@ -87,9 +99,13 @@ pub struct RobotModel {
     pub flange: Pose,
     /// The end-effector frame in the frame of joint 7.
     pub tip: Pose,
+    /// Joint speed limits (rad/s) of the limit profile.
     pub velocity_limits: JointVector,
+    /// Joint torque limits (Nm) of the limit profile.
     pub effort_limits: JointVector,
+    /// The collision spheres of every link (SPEC 2).
     pub spheres: Vec<CollisionSphere>,
+    /// The URDF link name of each collision group.
     pub collision_groups: Vec<String>,
     /// Pairs of collision groups checked for self-collision.
     pub self_collision_pairs: Vec<(usize, usize)>,
@@ -97,6 +113,7 @@ pub struct RobotModel {
     /// limits ([`crate::separation`]), with the smallest clearance the proof saw (m): collision
     /// verdicts skip them (contacts, clearance and penetration still measure them).
     pub separated_self_pairs: Vec<((usize, usize), f64)>,
+    /// A collision-free configuration well inside the limits (the Panda's usual ready pose).
     pub ready_configuration: JointVector,
     /// Floor height for this model: just below the lowest base sphere (SPEC 2).
     pub default_floor_z: f64,
@@ -105,10 +122,12 @@ pub struct RobotModel {
 }
 
 impl RobotModel {
+    /// The lower position limits of the seven joints.
     pub fn lower_limits(&self) -> JointVector {
         std::array::from_fn(|i| self.joints[i].lower)
     }
 
+    /// The upper position limits of the seven joints.
     pub fn upper_limits(&self) -> JointVector {
         std::array::from_fn(|i| self.joints[i].upper)
     }

@@ -4,7 +4,9 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 /// A rigid pose: rotation and position of a frame in its parent (usually the world).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose {
+    /// Rotation of the frame in its parent.
     pub rotation: Matrix3<f64>,
+    /// Position of the frame's origin in its parent (m).
     pub position: Vector3<f64>,
 }
 

@@ -15,16 +15,25 @@ use crate::scene::{AlignedBox, Scene};
 /// Parameters of random-boxes-v1; [`Default`] is the specification.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RandomBoxesV1 {
+    /// Fewest boxes per scene.
     pub min_boxes: usize,
+    /// Most boxes per scene.
     pub max_boxes: usize,
+    /// Range of each box side (m).
     pub side: (f64, f64),
+    /// Range of a box centre's distance from the base axis (m).
     pub radius: (f64, f64),
+    /// Range of a box centre's height (m).
     pub height: (f64, f64),
+    /// Probability that a scene's first box is an obstructor (near and low, in the arm's way).
     pub obstructor_probability: f64,
+    /// An obstructor's distance from the base axis (m).
     pub obstructor_radius: (f64, f64),
+    /// An obstructor's centre height (m).
     pub obstructor_height: (f64, f64),
     /// The fixed base, kept free of boxes: a cylinder of this radius up to this height.
     pub base_radius: f64,
+    /// Height of that cylinder (m).
     pub base_height: f64,
     /// Rejection-sampling budget for one valid configuration.
     pub max_attempts: usize,
@@ -53,10 +62,20 @@ impl Default for RandomBoxesV1 {
 }
 
 #[derive(Debug, Error, PartialEq)]
+/// Why a query cannot be generated.
 pub enum GeneratorError {
+    /// Every sample of a configuration collided.
     #[error("query {id}: no valid {what} found in {attempts} samples (the scene blocks the robot)")]
-    NoValidConfiguration { id: u64, what: &'static str, attempts: usize },
+    NoValidConfiguration {
+        /// The query.
+        id: u64,
+        /// `q_init` or `q_goal`.
+        what: &'static str,
+        /// Samples drawn.
+        attempts: usize,
+    },
     #[error("collision model: {0}")]
+    /// The robot's collision model was rejected.
     Collision(String),
 }
 

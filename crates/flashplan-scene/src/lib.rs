@@ -3,6 +3,8 @@
 //! ([`collision`]), the `random-boxes-v1` scene generator ([`generator`]) and the query file
 //! format shared by every command ([`query`]).
 
+#![warn(missing_docs)]
+
 pub mod collision;
 pub mod generator;
 pub mod query;

@@ -15,13 +15,18 @@ use crate::scene::{AlignedBox, Scene};
 /// One planning query: a scene's boxes plus start and goal.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Query {
+    /// The query's id (unique in its file).
     pub id: u64,
+    /// The scene's obstacles.
     pub boxes: Vec<AlignedBox>,
+    /// Start configuration.
     pub q_init: JointVector,
+    /// Goal configuration.
     pub q_goal: JointVector,
 }
 
 impl Query {
+    /// The query's scene with the file's floor.
     pub fn scene(&self, floor_z: f64) -> Scene {
         Scene { boxes: self.boxes.clone(), floor_z }
     }
@@ -30,23 +35,43 @@ impl Query {
 /// A whole query file.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct QueryFile {
+    /// The generator or source (e.g. `random-boxes-v1`).
     pub name: String,
+    /// The generator's seed.
     pub seed: u64,
+    /// The robot the queries are for (e.g. `panda`).
     pub robot: String,
+    /// Height of the floor's top face (m), shared by every query.
     pub floor_z: f64,
     #[serde(skip_serializing_if = "Vec::is_empty")]
+    /// The joint limits the configurations were drawn in (lower, upper; empty: the robot's).
     pub joint_limits: Vec<[f64; 2]>,
+    /// The queries.
     pub queries: Vec<Query>,
 }
 
 #[derive(Debug, Error, PartialEq)]
+/// Why a query file cannot be read or written.
 pub enum QueryFileError {
+    /// The file cannot be read or written.
     #[error("cannot read {path}: {problem}")]
-    Io { path: String, problem: String },
+    Io {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        problem: String,
+    },
     #[error("malformed JSON: {0}")]
+    /// Not JSON.
     Json(String),
+    /// A field is missing or invalid.
     #[error("{path}: {problem}")]
-    Field { path: String, problem: String },
+    Field {
+        /// The JSON path of the field (e.g. `queries[3].q_init`).
+        path: String,
+        /// What is wrong with it.
+        problem: String,
+    },
 }
 
 fn field_err(path: impl Into<String>, problem: impl Into<String>) -> QueryFileError {
@@ -88,6 +113,7 @@ pub fn parse_box(v: &Value, path: &str) -> Result<AlignedBox, QueryFileError> {
 }
 
 impl QueryFile {
+    /// Reads and validates a query file (every field checked, errors name the JSON path).
     pub fn from_path(path: &Path) -> Result<QueryFile, QueryFileError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| QueryFileError::Io { path: path.display().to_string(), problem: e.to_string() })?;
@@ -183,10 +209,12 @@ impl QueryFile {
         Ok(QueryFile { name, seed, robot, floor_z, joint_limits, queries })
     }
 
+    /// The file as pretty-printed JSON.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("query files always serialize")
     }
 
+    /// Writes the file as JSON.
     pub fn write(&self, path: &Path) -> Result<(), QueryFileError> {
         std::fs::write(path, self.to_json())
             .map_err(|e| QueryFileError::Io { path: path.display().to_string(), problem: e.to_string() })

@@ -5,14 +5,18 @@ use thiserror::Error;
 /// An axis-aligned box given by its centre and FULL side lengths (SPEC 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AlignedBox {
+    /// Centre (m).
     pub center: [f64; 3],
+    /// Side lengths along x, y, z (m), > 0.
     pub size: [f64; 3],
 }
 
 impl AlignedBox {
+    /// The corner with the smallest coordinates.
     pub fn min(&self) -> [f64; 3] {
         std::array::from_fn(|i| self.center[i] - 0.5 * self.size[i])
     }
+    /// The corner with the largest coordinates.
     pub fn max(&self) -> [f64; 3] {
         std::array::from_fn(|i| self.center[i] + 0.5 * self.size[i])
     }
@@ -36,15 +40,25 @@ impl AlignedBox {
 /// A scene: boxes and the floor (top face at `floor_z`, always an obstacle).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
+    /// The obstacles.
     pub boxes: Vec<AlignedBox>,
+    /// Height of the floor's top face (m).
     pub floor_z: f64,
 }
 
 #[derive(Debug, Error, PartialEq)]
+/// Why a scene is rejected.
 pub enum SceneError {
+    /// A box with a non-finite centre or a non-positive size.
     #[error("boxes[{index}]: {problem}")]
-    InvalidBox { index: usize, problem: String },
+    InvalidBox {
+        /// The box's index in the scene.
+        index: usize,
+        /// What is wrong with it.
+        problem: String,
+    },
     #[error("floor_z must be finite, got {0}")]
+    /// A non-finite floor height.
     InvalidFloor(f64),
 }
 

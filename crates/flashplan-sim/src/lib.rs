@@ -3,6 +3,8 @@
 //! 1 kHz torque interface delivers it), joint limits enforced, collisions with boxes, floor and
 //! itself detected after every step, and the ball as a point mass under gravity (closed form;
 //! no drag). Deterministic: no randomness, no threads.
+#![warn(missing_docs)]
+
 use flashplan_robot::dynamics::{aba, DynamicsWorkspace};
 use flashplan_robot::{JointVector, RobotModel, DOF};
 use flashplan_scene::CollisionChecker;
@@ -12,23 +14,29 @@ use thiserror::Error;
 pub const DEFAULT_DT: f64 = 1e-3;
 
 #[derive(Debug, Error, PartialEq)]
+/// Why a simulator cannot be built or stepped.
 pub enum SimError {
     #[error("step must be finite and > 0, got {0}")]
+    /// A step that is not finite and positive.
     InvalidStep(f64),
     #[error("{0}")]
+    /// The dynamics rejected the state (the robot crate's message).
     Dynamics(String),
     #[error("torque command has a non-finite entry")]
+    /// A torque command with a NaN or an infinity.
     NonFiniteTorque,
 }
 
 /// What happened during a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum StepEvent {
+    /// Nothing happened.
     Ok,
     /// The arm collided (boxes, floor or itself): the episode ends.
     Collision,
     /// A joint reached its limit; it was stopped there (velocity zeroed).
     JointLimit {
+        /// The joint (0-based).
         joint: usize,
     },
 }
@@ -36,15 +44,21 @@ pub enum StepEvent {
 /// The arm's state and the integrator.
 #[derive(Debug, Clone)]
 pub struct ArmSimulator {
+    /// The robot simulated.
     pub model: RobotModel,
+    /// Joint positions (rad).
     pub q: JointVector,
+    /// Joint velocities (rad/s).
     pub qd: JointVector,
+    /// Simulated time (s).
     pub time: f64,
+    /// Integration step (s).
     pub dt: f64,
     ws: DynamicsWorkspace,
 }
 
 impl ArmSimulator {
+    /// A simulator at (q, qd) stepping by `dt` seconds (RK4).
     pub fn new(model: RobotModel, q: JointVector, qd: JointVector, dt: f64) -> Result<Self, SimError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(SimError::InvalidStep(dt));
@@ -109,12 +123,16 @@ impl ArmSimulator {
 /// A ball in free flight: position and velocity at time 0 (world frame), gravity along -z.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ball {
+    /// Position at time 0 (m, world frame).
     pub position: [f64; 3],
+    /// Velocity at time 0 (m/s).
     pub velocity: [f64; 3],
+    /// Gravity's magnitude (m/s^2), along -z.
     pub gravity: f64,
 }
 
 impl Ball {
+    /// A ball under Earth's gravity (9.81 m/s^2).
     pub fn new(position: [f64; 3], velocity: [f64; 3]) -> Ball {
         Ball { position, velocity, gravity: 9.81 }
     }

@@ -12,9 +12,11 @@ use crate::termination::Termination;
 use crate::tree::{join_trees, Tree};
 
 #[derive(Debug, Clone)]
+/// Bidirectional transition-based RRT (OMPL's BiTRRT): RRT-Connect on the clearance cost map.
 pub struct BiTrrt {
     /// Longest edge (rad, L2); 0 = OMPL's default (0.2 x maximum extent).
     pub range: f64,
+    /// The transition test's parameters.
     pub transition: Transition,
 }
 

@@ -21,9 +21,11 @@ use crate::tree::Tree;
 const CELLS: f64 = 16.0;
 
 #[derive(Debug, Clone)]
+/// Expansive space trees (OMPL's EST): grows from states in sparsely covered cells.
 pub struct Est {
     /// Longest edge (rad, L2); 0 = OMPL's default (0.2 x maximum extent).
     pub range: f64,
+    /// Probability of steering toward the goal.
     pub goal_bias: f64,
 }
 

@@ -19,12 +19,15 @@ pub mod trrt;
 /// What a planner returns: the path (start to goal) when solved, and its iteration count.
 #[derive(Debug, Clone, Default)]
 pub struct Outcome {
+    /// Start to goal, when solved.
     pub path: Option<Vec<JointVector>>,
+    /// Iterations run.
     pub iterations: u64,
 }
 
 /// One planning algorithm.
 pub trait Planner: Send {
+    /// The registry name (`rrtconnect`, ...).
     fn name(&self) -> &'static str;
     /// Plans between two valid configurations until solved or `termination` fires.
     fn solve(
@@ -74,6 +77,7 @@ pub const PLANNER_NAMES: [&str; 10] = [
 /// The eight planners of the paper (RRT* in first-solution mode).
 pub const PAPER_PLANNERS: [&str; 8] = ["rrt", "prm", "rrtstar", "rrtconnect", "trrt", "bitrrt", "pdst", "est"];
 
+/// The planner called `name`, with its default settings (None: no such planner).
 pub fn planner_by_name(name: &str) -> Option<Box<dyn Planner>> {
     Some(match name {
         "rrt" => Box::new(rrt::Rrt::default()),

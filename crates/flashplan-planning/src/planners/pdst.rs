@@ -17,9 +17,11 @@ use crate::tree::NO_PARENT;
 const PROJECTED: usize = 3;
 
 #[derive(Debug, Clone)]
+/// Path-directed subdivision trees (OMPL's PDST).
 pub struct Pdst {
     /// Longest motion (rad, L2); 0 = OMPL's default (0.2 x maximum extent).
     pub range: f64,
+    /// Probability of steering toward the goal.
     pub goal_bias: f64,
 }
 

@@ -13,6 +13,7 @@ use crate::space::StateSpace;
 use crate::termination::Termination;
 
 #[derive(Debug, Clone)]
+/// Probabilistic roadmap (OMPL's PRM), grown until start and goal connect.
 pub struct Prm {
     /// Neighbours tried per new milestone (OMPL's default for PRM: 10).
     pub neighbors: usize,

@@ -10,9 +10,11 @@ use crate::termination::Termination;
 use crate::tree::Tree;
 
 #[derive(Debug, Clone)]
+/// Rapidly-exploring random tree (OMPL's RRT).
 pub struct Rrt {
     /// Longest edge (rad, L2); 0 = OMPL's default (0.2 x maximum extent).
     pub range: f64,
+    /// Probability of steering toward the goal.
     pub goal_bias: f64,
 }
 

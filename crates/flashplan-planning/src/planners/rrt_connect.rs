@@ -30,6 +30,7 @@ use crate::termination::Termination;
 use crate::tree::{join_trees, Tree};
 
 #[derive(Debug, Clone)]
+/// RRT-Connect (VAMP's `rrtc.hh`, OMPL's RRTConnect): two trees grown toward each other.
 pub struct RrtConnect {
     /// Longest edge (rad, L2); 0 = OMPL's default (0.2 x maximum extent).
     pub range: f64,
@@ -71,7 +72,9 @@ impl Default for RrtConnect {
 pub struct Guide {
     /// Polylines of 2 or more points (shorter ones are never drawn from).
     pub paths: Vec<Vec<JointVector>>,
+    /// Share of samples drawn near the paths (0 = none).
     pub bias: f64,
+    /// How far from the paths they are drawn (rad per joint).
     pub radius: f64,
 }
 

@@ -11,12 +11,15 @@ use crate::termination::Termination;
 use crate::tree::Tree;
 
 #[derive(Debug, Clone)]
+/// Asymptotically optimal RRT (OMPL's RRT*).
 pub struct RrtStar {
     /// Longest edge (rad, L2); 0 = OMPL's default (0.2 x maximum extent).
     pub range: f64,
+    /// Probability of steering toward the goal.
     pub goal_bias: f64,
     /// OMPL's rewire factor on the asymptotically optimal radius.
     pub rewire_factor: f64,
+    /// Keep improving after the first solution until the termination fires.
     pub anytime: bool,
 }
 

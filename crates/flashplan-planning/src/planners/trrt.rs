@@ -14,10 +14,12 @@ use crate::tree::Tree;
 /// Transition-test parameters shared with BiTRRT (OMPL's defaults).
 #[derive(Debug, Clone, Copy)]
 pub struct Transition {
+    /// Starting temperature.
     pub init_temperature: f64,
     /// Temperature rate alpha: T <- T 2^-alpha after an accepted climb, T 2^alpha after
     /// `max_failures` rejections in a row.
     pub temp_change_factor: f64,
+    /// Rejections in a row before the temperature rises.
     pub max_failures: u32,
     /// Refinement (short) expansions allowed per frontier expansion.
     pub frontier_node_ratio: f64,
@@ -40,16 +42,22 @@ impl Default for Transition {
 /// Temperature state of one tree.
 #[derive(Debug, Clone)]
 pub struct TransitionState {
+    /// The parameters.
     pub params: Transition,
+    /// The current temperature.
     pub temperature: f64,
+    /// Rejections in a row.
     pub failures: u32,
+    /// Frontier expansions so far.
     pub frontier: f64,
+    /// Refinement expansions so far.
     pub refinement: f64,
     /// Cost normalization (the start's cost).
     pub k: f64,
 }
 
 impl TransitionState {
+    /// A fresh state with cost normalization `k`.
     pub fn new(params: Transition, k: f64) -> Self {
         TransitionState {
             params,
@@ -102,10 +110,13 @@ pub(crate) fn state_cost(ctx: &mut PlanningContext, q: &JointVector) -> f64 {
 }
 
 #[derive(Debug, Clone)]
+/// Transition-based RRT (OMPL's TRRT): RRT with a cost-climbing test on the clearance cost.
 pub struct Trrt {
     /// Longest edge (rad, L2); 0 = OMPL's default (0.2 x maximum extent).
     pub range: f64,
+    /// Probability of steering toward the goal.
     pub goal_bias: f64,
+    /// The transition test's parameters.
     pub transition: Transition,
 }
 

@@ -34,12 +34,16 @@ const MAX_CLUSTERS: usize = 32;
 const CLUSTER_SIZE: usize = 4;
 
 #[derive(Debug, Error, PartialEq)]
+/// Why a checker cannot be built for a robot model or a setting is rejected.
 pub enum CollisionError {
     #[error("the robot model has {0} collision spheres; at most {MAX_SPHERES} are supported")]
+    /// More spheres than the packed layout holds.
     TooManySpheres(usize),
     #[error("the robot model has {0} collision groups; at most {MAX_GROUPS} are supported")]
+    /// More collision groups than the self-collision masks hold.
     TooManyGroups(usize),
     #[error("motion resolution must be finite and > 0, got {0}")]
+    /// A motion-check resolution that is not finite and positive.
     InvalidResolution(f64),
 }
 
@@ -67,10 +71,23 @@ struct Group {
 /// What a robot sphere touches.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ContactKind {
-    JointLimit { joint: usize },
+    /// The configuration is outside joint `joint`'s limits.
+    JointLimit {
+        /// The joint (0-based).
+        joint: usize,
+    },
+    /// The floor.
     Floor,
-    Box { index: usize },
-    SelfCollision { other: String },
+    /// Box `index` of the scene.
+    Box {
+        /// The box's index in the scene.
+        index: usize,
+    },
+    /// Another link of the robot (its collision group's name).
+    SelfCollision {
+        /// The other link's collision group.
+        other: String,
+    },
 }
 
 /// One contact found by [`CollisionChecker::contacts`].
@@ -78,6 +95,7 @@ pub enum ContactKind {
 pub struct Contact {
     /// The robot link (collision group) involved; empty for joint limits.
     pub link: String,
+    /// What the link touches.
     pub kind: ContactKind,
     /// Penetration depth (m), > 0.
     pub depth: f64,
@@ -338,18 +356,22 @@ impl CollisionChecker {
         Ok(self)
     }
 
+    /// The largest joint step (max-norm, rad) between two checked configurations of a motion.
     pub fn resolution(&self) -> f64 {
         self.resolution
     }
 
+    /// The robot model the checker was built for.
     pub fn robot(&self) -> &RobotModel {
         &self.robot
     }
 
+    /// Height of the floor's top face (m).
     pub fn floor_z(&self) -> f64 {
         self.floor_z
     }
 
+    /// Robot collision spheres the checker tests.
     pub fn sphere_count(&self) -> usize {
         self.sr.len()
     }
