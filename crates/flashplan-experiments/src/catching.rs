@@ -41,6 +41,7 @@ pub const RANKING_SAMPLES: usize = 24;
 /// A catch pose with no exact IK solution is taken within this distance (m) and angle (rad) of
 /// the catcher axis: 1/5 of the success test's 5 cm and 1/7 of its 20 degrees.
 pub const GOAL_POSITION_TOLERANCE: f64 = 0.01;
+/// See [`GOAL_POSITION_TOLERANCE`].
 pub const GOAL_ANGLE_TOLERANCE: f64 = 0.05;
 
 /// Catch poses with no goal within the tolerances above get one within [`RIM_ANGLE_TOLERANCE`]
@@ -48,9 +49,12 @@ pub const GOAL_ANGLE_TOLERANCE: f64 = 0.05;
 /// pose's solutions) and [`RIM_RESTARTS`] random restarts weighting orientation by
 /// [`RIM_ORIENTATION_WEIGHT`] (position first).
 pub const RIM_ANGLE_TOLERANCE: f64 = 0.2;
+/// See [`RIM_ANGLE_TOLERANCE`].
 pub const RIM_SEEDS: usize = 1 + TABLE_SOLUTIONS;
 
+/// See [`RIM_ANGLE_TOLERANCE`].
 pub const RIM_RESTARTS: usize = 8;
+/// See [`RIM_ANGLE_TOLERANCE`].
 pub const RIM_ORIENTATION_WEIGHT: f64 = 0.1;
 
 /// Solutions per sample pose kept in the ready pose's table (the fastest from it).
@@ -68,6 +72,7 @@ pub const WARM_START_POSES: usize = 3;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CatchError {
     #[error("unknown timing `{0}` (valid: topp, uniform)")]
+    /// No timing has this name.
     UnknownTiming(String),
     /// A geometry or distribution that cannot make throws (the message names the value).
     #[error("catch setup: {0}")]
@@ -85,6 +90,7 @@ pub enum CatchTiming {
 }
 
 impl CatchTiming {
+    /// The CLI's name (`topp`, `uniform`).
     pub fn name(self) -> &'static str {
         match self {
             CatchTiming::Topp => "topp",
@@ -92,6 +98,7 @@ impl CatchTiming {
         }
     }
 
+    /// The timing called `name`.
     pub fn parse(name: &str) -> Result<CatchTiming, CatchError> {
         match name {
             "topp" => Ok(CatchTiming::Topp),
@@ -104,17 +111,27 @@ impl CatchTiming {
 /// Geometry and timing of the catching task (SPEC 6 v2 values by default).
 #[derive(Debug, Clone, Copy)]
 pub struct CatchSetup {
+    /// x of the interception plane (m).
     pub plane_x: f64,
+    /// Centre of the interception disk (m; its x is `plane_x`).
     pub disk_center: [f64; 3],
+    /// Radius of the interception disk (m).
     pub disk_radius: f64,
+    /// x of the launch points (m).
     pub launch_x: f64,
+    /// Range of the launch height (m).
     pub launch_height: (f64, f64),
+    /// Range of the launch's lateral offset y (m).
     pub launch_lateral: (f64, f64),
     /// Baseline approach speeds |v_x| (m/s), uniform.
     pub speed: (f64, f64),
+    /// Perception to the start of planning (s): the time the ball flies before t_arr counts.
     pub perception_latency: f64,
+    /// Gravity's magnitude (m/s^2).
     pub gravity: f64,
+    /// Success: the catcher centre within this distance of the ball (m).
     pub success_distance: f64,
+    /// Success: the catcher axis within this angle of the reversed ball velocity (degrees).
     pub success_angle_deg: f64,
     /// Scenes: up to this many boxes from random-boxes-v1 (0..=max, uniform).
     pub max_boxes: usize,
@@ -214,8 +231,11 @@ impl CatchSetup {
 /// One throw.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Throw {
+    /// Where the ball leaves (m).
     pub launch: [f64; 3],
+    /// Its initial velocity (m/s).
     pub velocity: [f64; 3],
+    /// Where it crosses the interception plane (m).
     pub intercept: [f64; 3],
     /// |v_x| (m/s).
     pub speed_x: f64,
@@ -350,16 +370,20 @@ pub fn disk_sample_poses(setup: &CatchSetup) -> Vec<Pose> {
 /// The catch-ready configuration and how it was chosen.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReadyPose {
+    /// The configuration.
     pub q: JointVector,
     /// The objective: p90 over [`disk_sample_poses`] of the time (uniform scaling of the
     /// straight line, s) to the fastest of that pose's IK solutions.
     pub p90_s: f64,
+    /// The median of the same times (s).
     pub median_s: f64,
+    /// Their maximum (s).
     pub max_s: f64,
     /// Collision-free IK solutions of the disk-centre pose that were compared.
     pub candidates: usize,
     /// Sample poses (and how many have an IK solution).
     pub sample_poses: usize,
+    /// Of those, with an IK solution.
     pub reachable_poses: usize,
     /// Per sample pose, its [`TABLE_SOLUTIONS`] fastest IK solutions from `q`: the warm starts
     /// of the catch IK.
@@ -474,25 +498,34 @@ pub fn optimise_ready_pose(robot: &RobotModel, setup: &CatchSetup) -> Option<Rea
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
+    /// The ball is in the catcher.
     Caught,
     /// No valid IK solution for the catch pose: a failure of the episode, not of the planner.
     NoIkSolution,
+    /// The planner gave no path.
     PlanningFailed,
     /// The fastest feasible execution ends after the ball arrives.
     TooLate,
+    /// The arm hit an obstacle, the floor or itself.
     Collision,
+    /// The catcher was too far from the ball.
     MissedDistance,
+    /// The catcher faced the ball at too large an angle.
     MissedAngle,
 }
 
 /// The record of one episode.
 #[derive(Debug, Clone, Serialize)]
 pub struct Episode {
+    /// The row's planner.
     pub planner: String,
+    /// The row's timing.
     pub timing: CatchTiming,
+    /// The throw's |v_x| (m/s).
     pub speed_x: f64,
     /// Where the ball crosses the plane.
     pub intercept: [f64; 3],
+    /// How it ended.
     pub outcome: Outcome,
     /// Perception to arrival (s).
     pub t_arr: f64,
@@ -500,26 +533,35 @@ pub struct Episode {
     pub t_plan: f64,
     /// The measured part of t_plan spent in IK and goal ranking (s).
     pub t_goals: f64,
+    /// t_arr - t_plan: the time left to move (s).
     pub t_control: f64,
     /// Duration of the timed catch motion (s).
     pub t_star: f64,
     /// Distinct collision-free IK solutions found for the catch pose.
     pub goals: usize,
+    /// Catcher centre to ball when the ball reaches the plane (m).
     pub distance: f64,
+    /// Catcher axis to reversed ball velocity then (degrees).
     pub angle_deg: f64,
     /// Joint tracking error (max-norm, rad) when the ball reaches the plane, and its peak
     /// during the motion.
     pub tracking_error: f64,
+    /// See `tracking_error`.
     pub peak_tracking_error: f64,
+    /// Boxes in the scene.
     pub boxes: usize,
 }
 
 /// What every episode shares: the robot, the task and the catch-ready configuration.
 #[derive(Debug, Clone)]
 pub struct CatchTask {
+    /// The robot.
     pub robot: RobotModel,
+    /// The geometry, the throws and the success test.
     pub setup: CatchSetup,
+    /// The catch-ready configuration every episode starts from.
     pub q_ready: JointVector,
+    /// How it was chosen, with the warm-start table.
     pub ready: ReadyPose,
 }
 
@@ -696,8 +738,11 @@ pub struct Recording {
     pub every: usize,
     /// The chosen goal (None: no plan).
     pub goal: Option<JointVector>,
+    /// Sample times from perception (s).
     pub t: Vec<f64>,
+    /// The arm's configuration at each.
     pub q: Vec<JointVector>,
+    /// The ball's position at each (m).
     pub ball: Vec<[f64; 3]>,
 }
 
@@ -882,9 +927,11 @@ pub fn episode_rng(seed: u64, index: u64) -> ChaCha8Rng {
 pub struct PlannerSummary {
     /// The row's label: planner, then the latency source and timing when not the default.
     pub planner: String,
+    /// The row's timing.
     pub timing: CatchTiming,
     /// live, replay or zero.
     pub latency: String,
+    /// Baseline episodes.
     pub episodes: usize,
     /// Episodes without an IK solution (excluded from the rates).
     pub no_ik: usize,
@@ -892,7 +939,9 @@ pub struct PlannerSummary {
     pub success_rate: f64,
     /// Over the episodes that planned.
     pub avg_t_control_ms: f64,
+    /// Mean t_plan over the episodes that planned (ms).
     pub avg_t_plan_ms: f64,
+    /// Its 99th percentile (ms).
     pub p99_t_plan_ms: f64,
     /// Median duration of the timed catch motions (s).
     pub median_t_star_s: f64,
@@ -900,6 +949,7 @@ pub struct PlannerSummary {
     pub median_tracking_error_rad: f64,
     /// Highest swept |v_x| with success >= 75 % / 50 % (m/s).
     pub vx75: Option<f64>,
+    /// See `vx75`.
     pub vx50: Option<f64>,
 }
 

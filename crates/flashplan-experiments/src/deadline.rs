@@ -13,9 +13,13 @@ use serde::Serialize;
 /// Median, p90, p99 and max of a set of times (us); zeros for an empty set.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Distribution {
+    /// Median (us).
     pub median_us: f64,
+    /// 90th percentile (us).
     pub p90_us: f64,
+    /// 99th percentile (us).
     pub p99_us: f64,
+    /// Maximum (us).
     pub max_us: f64,
 }
 
@@ -35,25 +39,36 @@ impl Distribution {
 /// One round of one planner.
 #[derive(Debug, Clone, Serialize)]
 pub struct RoundSummary {
+    /// Queries solved within the deadline.
     pub solved_within_deadline: usize,
+    /// Plans returned that fail the dense check (must be 0).
     pub invalid_plans_returned: usize,
+    /// Answer times over the queries with a valid start and goal.
     pub answer_latency: Distribution,
 }
 
 /// One planner over all rounds; the unqualified fields are the first round's.
 #[derive(Debug, Clone, Serialize)]
 pub struct PlannerRun {
+    /// The planner's name.
     pub planner: String,
+    /// Queries solved (first round).
     pub solved: usize,
     /// Solved over the queries with a valid start and goal.
     pub success_rate: f64,
+    /// Solved within the deadline (first round).
     pub solved_within_deadline: usize,
+    /// Plans returned that fail the dense check (first round; must be 0).
     pub invalid_plans_returned: usize,
     /// Over the queries with a valid start and goal (a failure counts at its time).
     pub answer_latency: Distribution,
+    /// Over the solved queries.
     pub answer_latency_solved: Distribution,
+    /// Every round's summary.
     pub rounds: Vec<RoundSummary>,
+    /// Solved within the deadline, summed over the rounds.
     pub solved_within_deadline_all_rounds: usize,
+    /// Invalid plans returned, summed over the rounds.
     pub invalid_plans_returned_all_rounds: usize,
     /// Each query's fastest answer over the rounds: the planner's own cost without the
     /// machine's preemptions.
@@ -63,9 +78,13 @@ pub struct PlannerRun {
 /// A query one planner solved within the deadline and the other did not, in the same round.
 #[derive(Debug, Clone, Serialize)]
 pub struct OneOnly {
+    /// The round.
     pub round: usize,
+    /// The query.
     pub id: u64,
+    /// The first planner's answer time (us).
     pub first_us: f64,
+    /// The second planner's (us).
     pub second_us: f64,
     /// The first planner's feasibility score, when it has one.
     pub feasibility: Option<f64>,
@@ -75,54 +94,77 @@ pub struct OneOnly {
 #[derive(Debug, Clone, Serialize)]
 pub struct StageLatency {
     #[serde(flatten)]
+    /// The stage's times (us).
     pub latency: Distribution,
+    /// Answers in which the stage ran.
     pub answers: usize,
 }
 
 /// The network stage and its check on the answers it solved (first planner, first round).
 #[derive(Debug, Clone, Serialize)]
 pub struct NetworkSolved {
+    /// Answers the network stage solved.
     pub answers: usize,
+    /// The network stage's times (us).
     pub network_us: Distribution,
+    /// The dense check's times (us).
     pub network_check_us: Distribution,
+    /// Median check time over median network time.
     pub check_over_network_median: f64,
 }
 
 /// One answer (answers.csv).
 #[derive(Debug, Clone)]
 pub struct Answer {
+    /// The round.
     pub round: usize,
+    /// The query.
     pub id: u64,
+    /// The planner.
     pub planner: String,
+    /// A plan was returned.
     pub success: bool,
+    /// How the call ended.
     pub status: PlanStatus,
+    /// The stage that answered.
     pub stage: Option<Stage>,
+    /// Answer time (us).
     pub answer_us: f64,
+    /// The returned plan passes the dense check.
     pub plan_valid: bool,
+    /// The feasibility score, for a learned planner.
     pub feasibility: Option<f64>,
+    /// Each stage's time (us).
     pub stage_us: Vec<(Stage, f64)>,
 }
 
 /// The run's report (summary.json).
 #[derive(Debug, Clone, Serialize)]
 pub struct DeadlineBench {
+    /// Queries in the file.
     pub queries: usize,
     /// Queries with a valid start and goal.
     pub answerable: usize,
+    /// Rounds over the queries.
     pub rounds: usize,
+    /// The deadline (s).
     pub deadline_s: f64,
+    /// Per planner, its summary.
     pub planners: Vec<PlannerRun>,
     /// The first planner's answering stage, share of the queries (first round). The JSON
     /// names say "verified": the first planner of `flashplan bench verified`.
     #[serde(rename = "verified_stage_share")]
     pub stage_share: BTreeMap<String, f64>,
     #[serde(rename = "verified_stage_latency")]
+    /// The first planner's stage times.
     pub stage_latency: BTreeMap<String, StageLatency>,
     #[serde(rename = "verified_network_solved")]
+    /// The first planner's network stage where it answered.
     pub network_solved: NetworkSolved,
     /// By planner name, what it alone solved in time.
     pub solved_by_one_only: BTreeMap<String, Vec<OneOnly>>,
     #[serde(skip)]
+    /// Every answer (answers.csv).
     pub answers: Vec<Answer>,
     /// The first round's answer times per planner (for plots).
     #[serde(skip)]
@@ -132,7 +174,9 @@ pub struct DeadlineBench {
 /// What the benchmark needs besides the planners.
 #[derive(Debug, Clone, Copy)]
 pub struct DeadlineOptions {
+    /// The deadline (s).
     pub deadline_s: f64,
+    /// Rounds over the queries.
     pub rounds: usize,
     /// Query k is planned with seed `seed + k` in every round.
     pub seed: u64,

@@ -41,9 +41,13 @@ impl Latency {
 
 /// One row of the table.
 pub struct Row {
+    /// The row's label in the table.
     pub label: String,
+    /// The planner.
     pub planner: Box<dyn QueryPlanner>,
+    /// Where its t_plan comes from.
     pub latency: Latency,
+    /// How its motions are timed.
     pub timing: CatchTiming,
 }
 
@@ -52,11 +56,13 @@ pub struct Row {
 pub struct Table1Options {
     /// Baseline throws (SPEC 6's distribution).
     pub episodes: usize,
+    /// Seed of the throws and scenes.
     pub seed: u64,
     /// Throws per sweep step (0: no sweep).
     pub sweep_throws: usize,
     /// The sweep's first and last |v_x| (m/s).
     pub sweep_min: f64,
+    /// See `sweep_min`.
     pub sweep_max: f64,
     /// Keep the sweep's episodes (they are many; their rates are kept either way).
     pub keep_sweep_episodes: bool,
@@ -65,16 +71,20 @@ pub struct Table1Options {
 /// One sweep step of one row.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct SweepPoint {
+    /// The step's |v_x| (m/s).
     pub speed_x: f64,
     /// Throws with an IK solution, and of those caught.
     pub throws: usize,
+    /// Of those, caught.
     pub caught: usize,
+    /// caught / throws.
     pub success_rate: f64,
 }
 
 /// What a run gives.
 #[derive(Debug, Clone, Serialize)]
 pub struct Table1 {
+    /// The catch-ready configuration used.
     pub ready_pose: ReadyPose,
     /// Per row, in the rows' order.
     pub rows: Vec<PlannerSummary>,

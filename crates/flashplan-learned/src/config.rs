@@ -18,6 +18,7 @@ pub const MAX_DETOURS: usize = 1024;
 pub struct NetworkConfig {
     /// Rows of the context tensor (2 + max boxes) and its width (7).
     pub context_rows: usize,
+    /// Columns of the context tensor (the 7 joints).
     pub context_cols: usize,
     /// Side of the square occupancy grid.
     pub grid: usize,
@@ -25,6 +26,7 @@ pub struct NetworkConfig {
     pub n_points: usize,
     /// Channels of the context network (stem and residual blocks, 3x3, padding 1).
     pub context_channels: usize,
+    /// Residual blocks of the context network.
     pub residual_blocks: usize,
     /// Output channels of the map network's conv blocks; each halves the resolution (3x3,
     /// stride 2, padding 1).
@@ -127,6 +129,7 @@ pub enum PathTargets {
 }
 
 impl PathTargets {
+    /// The targets called `name` (`padded`, `subdivided`).
     pub fn parse(name: &str) -> Result<PathTargets, NetworkError> {
         match name {
             "padded" => Ok(PathTargets::Padded),
@@ -139,14 +142,20 @@ impl PathTargets {
 /// Output widths of the heads (see [`NetworkConfig::head_outputs`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct HeadOutputs {
+    /// The feasibility logit (1).
     pub feasibility: usize,
+    /// The time head (N).
     pub s: usize,
+    /// The path head (K x N x 7).
     pub q: usize,
+    /// The choice head (one logit per candidate; 0 with one candidate).
     pub choice: usize,
+    /// The detour head (one logit per library row, or its hidden layer's width).
     pub detour: usize,
 }
 
 impl HeadOutputs {
+    /// All heads stacked.
     pub fn total(&self) -> usize {
         self.feasibility + self.s + self.q + self.choice + self.detour
     }
@@ -290,10 +299,12 @@ impl NetworkConfig {
         self.map_channels.iter().fold(self.grid, |side, _| side.div_ceil(2))
     }
 
+    /// Features of the context network (channels x rows x columns).
     pub fn context_features(&self) -> usize {
         self.context_channels * self.context_rows * self.context_cols
     }
 
+    /// Features of the map network after pooling.
     pub fn map_features(&self) -> usize {
         self.map_channels[self.map_channels.len() - 1] * self.map_pool * self.map_pool
     }

@@ -27,6 +27,7 @@ pub fn line_point(init: &[f32; DOF], goal: &[f32; DOF], f: f32) -> [f32; DOF] {
     std::array::from_fn(|j| init[j] + (goal[j] - init[j]) * f)
 }
 
+/// How far along the path point `i` of N is (i / (N - 1)).
 pub fn fraction(i: usize) -> f32 {
     i as f32 / (N_POINTS - 1) as f32
 }

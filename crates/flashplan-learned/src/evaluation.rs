@@ -14,8 +14,11 @@ use crate::{Candidate, CandidatePath, Candidates, LearnedPlanner, NetworkError};
 /// One evaluated query.
 #[derive(Debug, Clone)]
 pub struct EvalCase {
+    /// The query's obstacles.
     pub scene: Scene,
+    /// Start configuration.
     pub q_init: JointVector,
+    /// Goal configuration.
     pub q_goal: JointVector,
     /// The label: does the query have a solution.
     pub feasible: bool,
@@ -51,10 +54,14 @@ pub fn label_queries(
 /// The feasibility head's confusion counts (feasible = positive).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Confusion {
+    /// Feasible queries predicted feasible.
     pub tp: usize,
+    /// Infeasible queries predicted feasible.
     pub fp: usize,
+    /// Infeasible queries predicted infeasible.
     pub tn: usize,
     #[serde(rename = "fn")]
+    /// Feasible queries predicted infeasible (`fn` in JSON).
     pub fn_: usize,
 }
 
@@ -64,40 +71,61 @@ pub struct Confusion {
 pub struct Evaluation {
     /// The model evaluated, and on what.
     pub model: String,
+    /// The queries (a file or a dataset split).
     pub evaluated_on: String,
+    /// Queries evaluated.
     pub n: usize,
+    /// Of those, labelled feasible.
     pub feasible_labels: usize,
+    /// Of those, labelled infeasible.
     pub infeasible_labels: usize,
     /// Feasibility head (score >= 0.5 means feasible) against the labels.
     pub feasibility_accuracy: f64,
+    /// Of the predicted feasible, labelled feasible.
     pub precision: Option<f64>,
+    /// Of the labelled feasible, predicted feasible.
     pub recall: Option<f64>,
+    /// Of the labelled infeasible, predicted infeasible.
     pub infeasible_recall: Option<f64>,
+    /// The counts behind the three rates.
     pub confusion: Confusion,
     /// Mean squared error of the path points against the expert's (rad^2; datasets only).
     pub path_point_mse_rad2: Option<f64>,
     /// Distance of the raw (not yet pinned) last point from q_goal, mean and median (rad).
     pub raw_goal_error_rad: f64,
+    /// The median of that distance (rad).
     pub raw_goal_error_median_rad: f64,
     /// The executed prediction densely collision-free; and also within the joint limits.
     pub collision_free_rate: Option<f64>,
+    /// Collision-free and within the joint limits.
     pub valid_rate: Option<f64>,
     /// Collision-free and within the limits over the queries also predicted feasible.
     pub valid_rate_when_predicted_feasible: Option<f64>,
+    /// The straight line q_init -> q_goal valid (the baseline the network must beat).
     pub reference_straight_line_valid_rate: Option<f64>,
+    /// Valid where the straight line is blocked.
     pub valid_rate_when_straight_line_blocked: Option<f64>,
+    /// Valid where the straight line is free.
     pub valid_rate_when_straight_line_clear: Option<f64>,
+    /// The choice head picked the straight line.
     pub straight_line_chosen_rate: Option<f64>,
+    /// It picked the straight line where the line is blocked.
     pub straight_line_chosen_when_blocked_rate: Option<f64>,
     /// Some candidate (chosen or alternative) valid: what a verifying planner can reach.
     pub any_candidate_valid_rate: Option<f64>,
+    /// The choice picked a detour of the library.
     pub detour_chosen_rate: Option<f64>,
+    /// Valid where a detour was picked.
     pub valid_rate_when_detour_chosen: Option<f64>,
+    /// The best-scored detour valid where the straight line is blocked.
     pub best_detour_valid_rate_when_straight_line_blocked: Option<f64>,
     /// The expert's own labels executed the same way (datasets only).
     pub reference_expert_labels_valid_rate: Option<f64>,
+    /// The straight-line threshold used.
     pub straight_line_threshold: f64,
+    /// The detour threshold used.
     pub detour_threshold: f64,
+    /// How predictions were executed and checked.
     pub executed_curve: String,
 }
 

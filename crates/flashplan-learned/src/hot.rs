@@ -18,6 +18,7 @@ const BN_EPSILON: f32 = 1e-5;
 /// Raw outputs of one forward pass (before post-processing).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RawOutput {
+    /// Logit of the feasibility head.
     pub feasibility_logit: f32,
     /// Sigmoid of the time head, N values.
     pub s: Vec<f32>,
@@ -37,6 +38,7 @@ pub struct WeightFile {
 }
 
 impl WeightFile {
+    /// Parses safetensors bytes (`origin` names them in errors).
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<WeightFile, NetworkError> {
         let st = SafeTensors::deserialize(bytes)
             .map_err(|e| NetworkError::Weights(format!("{origin}: not a safetensors file: {e}")))?;
@@ -590,6 +592,7 @@ impl Workspace {
 }
 
 impl HotNetwork {
+    /// The network from a configuration and its weights (BatchNorm folded into the convolutions).
     pub fn from_weights(config: &NetworkConfig, w: &WeightFile) -> Result<HotNetwork, NetworkError> {
         config.validate()?;
         let c = config.context_channels;
@@ -652,10 +655,12 @@ impl HotNetwork {
         })
     }
 
+    /// The configuration the network was built from.
     pub fn config(&self) -> &NetworkConfig {
         &self.config
     }
 
+    /// Buffers for one forward pass at a time.
     pub fn workspace(&self) -> Workspace {
         let ctx = self.context_stem.padded_out_len();
         let map_max = self.map.iter().map(Conv::padded_out_len).max().unwrap_or(0);
@@ -850,6 +855,7 @@ fn adaptive_average_pool(input: &[f32], channels: usize, (h, w): (usize, usize),
 }
 
 impl RawOutput {
+    /// Empty outputs (filled by the first forward).
     pub fn new() -> RawOutput {
         RawOutput { feasibility_logit: 0.0, s: Vec::new(), q: Vec::new(), choice: Vec::new(), detour: Vec::new() }
     }

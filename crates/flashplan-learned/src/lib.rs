@@ -14,6 +14,8 @@
 //! Training (the burn model, losses, the training loop, building the detour library) lives in
 //! `flashplan-train`.
 
+#![warn(missing_docs)]
+
 pub mod config;
 pub mod detours;
 pub mod evaluation;
@@ -37,13 +39,23 @@ pub use verified::VerifiedPlanner;
 #[derive(Debug, Error)]
 pub enum NetworkError {
     #[error("network configuration: {0}")]
+    /// A malformed or inconsistent network configuration.
     Config(String),
     #[error("model weights: {0}")]
+    /// Weights missing, misshaped or unreadable.
     Weights(String),
     #[error("model directory {path}: {problem}")]
-    ModelDir { path: String, problem: String },
+    /// A model directory that cannot be used.
+    ModelDir {
+        /// The directory (or the embedded model's description).
+        path: String,
+        /// What is wrong with it.
+        problem: String,
+    },
     #[error("dataset: {0}")]
+    /// A dataset that cannot be used.
     Dataset(String),
     #[error("query: {0}")]
+    /// A query the network cannot take (e.g. more boxes than it encodes).
     Query(String),
 }

@@ -37,8 +37,11 @@ pub struct Trajectory {
 /// One candidate of a prediction, post-processed like [`Trajectory::q`] and [`Trajectory::s`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct CandidatePath {
+    /// Which candidate this is.
     pub candidate: Candidate,
+    /// Times of the points, 0 to 1.
     pub s: Vec<f64>,
+    /// The points, q_init first and q_goal last.
     pub q: Vec<JointVector>,
 }
 
@@ -80,8 +83,11 @@ pub const MAX_DETOUR_CANDIDATES: usize = 16;
 /// and the detour library with its threshold (empty without a detour head).
 #[derive(Debug, Clone, Copy)]
 pub struct Choice<'a> {
+    /// Choice-head probability from which the straight line is executed.
     pub line_threshold: f64,
+    /// The detour library's rows.
     pub detours: &'a [Vec<f32>],
+    /// Score from which the best detour is executed.
     pub detour_threshold: f64,
 }
 
@@ -292,8 +298,10 @@ pub enum ProbeSchedule {
 }
 
 impl ProbeSchedule {
+    /// The names, in the order of the variants.
     pub const NAMES: [&'static str; 2] = ["when-needed", "every-query"];
 
+    /// The CLI's name for the schedule.
     pub fn name(self) -> &'static str {
         match self {
             ProbeSchedule::WhenNeeded => Self::NAMES[0],
@@ -301,6 +309,7 @@ impl ProbeSchedule {
         }
     }
 
+    /// The schedule called `name`.
     pub fn parse(name: &str) -> Result<ProbeSchedule, NetworkError> {
         match name {
             "when-needed" => Ok(ProbeSchedule::WhenNeeded),
@@ -393,11 +402,11 @@ impl LearnedPlanner {
         })
     }
 
+    /// The model's card (config.json).
     pub fn card(&self) -> &ModelCard {
         &self.card
     }
 
-    /// Overrides the model's straight-line threshold (for tuning it on a validation split).
     /// The choice-head probability from which the straight line is executed.
     pub fn straight_line_threshold(&self) -> f64 {
         self.line_threshold
@@ -408,6 +417,7 @@ impl LearnedPlanner {
         self.detour_threshold
     }
 
+    /// Overrides the model's straight-line threshold (for tuning it on a validation split).
     pub fn set_straight_line_threshold(&mut self, threshold: f64) -> Result<(), NetworkError> {
         if !(threshold > 0.0 && threshold <= 1.0) {
             return Err(NetworkError::Config(format!("straight-line threshold {threshold} must be in (0, 1]")));
@@ -435,6 +445,7 @@ impl LearnedPlanner {
         self.probe_schedule = schedule;
     }
 
+    /// When a `Chosen` prediction runs the detour probe.
     pub fn probe_schedule(&self) -> ProbeSchedule {
         self.probe_schedule
     }
@@ -447,6 +458,7 @@ impl LearnedPlanner {
         self.probe_floor = score;
     }
 
+    /// The loaded network.
     pub fn network(&self) -> &HotNetwork {
         &self.net
     }
@@ -725,6 +737,7 @@ pub fn planner_names() -> Vec<&'static str> {
 /// What the learned planners are built from.
 #[derive(Debug, Clone)]
 pub struct LearnedOptions {
+    /// The model to load.
     pub model: ModelSource,
     /// Deadline of `flashplan-verified` (s).
     pub deadline_s: f64,
@@ -733,12 +746,14 @@ pub struct LearnedOptions {
     /// `flashplan-verified`'s early "predicted infeasible": feasibility score below which the
     /// fallback gets at most `infeasible_budget_s` (0 = off).
     pub infeasible_score: f64,
+    /// The fallback's budget below that score (s).
     pub infeasible_budget_s: f64,
     /// How long `flashplan-verified` runs RRT-Connect before the network (s; 0 = not at all).
     pub search_first_s: f64,
     /// Share of `flashplan-verified`'s fallback samples drawn near the network's path (0 = off)
     /// and how near (rad per joint).
     pub guide_bias: f64,
+    /// How near, rad per joint.
     pub guide_radius: f64,
     /// When `flashplan` runs the detour probe.
     pub probe_schedule: ProbeSchedule,

@@ -11,26 +11,34 @@ use crate::config::NetworkConfig;
 use crate::hot::{HotNetwork, WeightFile};
 use crate::NetworkError;
 
+/// The `format` of every model card this crate reads.
 pub const FORMAT: &str = "flashplan-model-v1";
+/// The model card's file name in a model directory.
 pub const CONFIG_FILE: &str = "config.json";
+/// The weights' file name in a model directory.
 pub const WEIGHTS_FILE: &str = "model.safetensors";
 
 /// What `config.json` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelCard {
+    /// [`FORMAT`].
     pub format: String,
+    /// The network's sizes and its post-processing settings.
     pub network: NetworkConfig,
     /// End effector and limit profile of the training data (joint normalization uses the
     /// limits, so a model only fits the robot it was trained for).
     pub end_effector: String,
+    /// Limit profile of the training data.
     pub limits: String,
 }
 
 impl ModelCard {
+    /// A card for a network trained for `end_effector` and `limits`.
     pub fn new(network: NetworkConfig, end_effector: &str, limits: &str) -> ModelCard {
         ModelCard { format: FORMAT.into(), network, end_effector: end_effector.into(), limits: limits.into() }
     }
 
+    /// Parses and validates config.json (`origin` names it in errors).
     pub fn parse(text: &str, origin: &str) -> Result<ModelCard, NetworkError> {
         let err = |problem: String| NetworkError::ModelDir { path: origin.into(), problem };
         let card: ModelCard = serde_json::from_str(text).map_err(|e| err(format!("{CONFIG_FILE}: {e}")))?;
@@ -51,14 +59,17 @@ const EMBEDDED_METRICS: &str = include_str!("../../../models/default/metrics.csv
 pub enum ModelSource {
     /// The default model shipped in the repository (models/default), embedded at build time.
     Embedded,
+    /// A model directory (config.json, model.safetensors, metrics.csv).
     Dir(PathBuf),
 }
 
 impl ModelSource {
+    /// `dir`, or the embedded model without one.
     pub fn from_option(dir: Option<&Path>) -> ModelSource {
         dir.map_or(ModelSource::Embedded, |d| ModelSource::Dir(d.to_path_buf()))
     }
 
+    /// Where the model comes from, in words.
     pub fn describe(&self) -> String {
         match self {
             ModelSource::Embedded => "the embedded default model (models/default)".into(),

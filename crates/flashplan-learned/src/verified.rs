@@ -62,6 +62,7 @@ pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
 /// the guide off), and how near (rad per joint). Tuned on the feasible queries RRT-Connect finds
 /// hard (docs/decisions.md): 93.0 % solved within 1.9 ms against 87.4 % uniform.
 pub const GUIDE_BIAS: f64 = 0.5;
+/// See [`GUIDE_BIAS`].
 pub const GUIDE_RADIUS: f64 = 0.8;
 
 /// Default feasibility score below which the fallback is cut short (0 would turn it off).
@@ -105,7 +106,9 @@ pub const STAGES: [&str; 5] = ["straight_line", "search_first", "network", "loca
 /// samples drawn near the path and how near (rad, per joint).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GuideSettings {
+    /// Share of the fallback's samples drawn near the path.
     pub bias: f64,
+    /// How near (rad, per joint).
     pub radius: f64,
 }
 
@@ -118,6 +121,7 @@ pub struct InfeasibleCutoff {
     pub budget: Duration,
 }
 
+/// Verified FlashPlan (see the module doc): the network's candidates checked, then local repair and RRT-Connect within one deadline.
 pub struct VerifiedPlanner {
     learned: LearnedPlanner,
     /// Wall-clock deadline of the whole answer.
@@ -160,6 +164,7 @@ enum StageSet {
 pub const NETWORK_GOALS: usize = 3;
 
 impl VerifiedPlanner {
+    /// The planner with the model of `source` and a deadline of `deadline_s` seconds.
     pub fn new(source: &ModelSource, robot: &RobotModel, deadline_s: f64) -> Result<VerifiedPlanner, NetworkError> {
         VerifiedPlanner::from_learned(LearnedPlanner::new(source, robot)?, deadline_s)
     }
@@ -260,6 +265,7 @@ impl VerifiedPlanner {
         Ok(())
     }
 
+    /// How long RRT-Connect searches before the network.
     pub fn search_first(&self) -> Duration {
         self.search_first
     }

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 /// Weight and shape of the collision term. `weight` 0 turns it off (the paper's loss).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CollisionLoss {
+    /// Weight of the term in the loss (0 = off).
     pub weight: f64,
     /// Distance (m) below which a sphere is penalized: a little clearance makes the dense check
     /// at the motion resolution pass.
@@ -37,8 +38,11 @@ impl Default for CollisionLoss {
 /// The scene and fixed endpoints of one sample, for the collision term.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleScene {
+    /// The sample's obstacles.
     pub boxes: Vec<AlignedBox>,
+    /// Start configuration.
     pub q_init: JointVector,
+    /// Goal configuration.
     pub q_goal: JointVector,
     /// Infeasible samples have no path to keep out of collision.
     pub feasible: bool,

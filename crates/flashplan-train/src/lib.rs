@@ -7,6 +7,8 @@
 //!
 //! The weights it writes are planned with by `flashplan-learned`, which does not depend on burn.
 
+#![warn(missing_docs)]
+
 pub mod checkpoint;
 pub mod collision_loss;
 pub mod detour_library;

@@ -27,11 +27,17 @@ use serde::{Deserialize, Serialize};
 use crate::model::Prediction;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Weights of the loss terms (the module doc's w_f, w_s, w_q, w_g, w_qd).
 pub struct LossWeights {
+    /// Feasibility BCE L_f.
     pub feasibility: f64,
+    /// Time MSE L_s.
     pub times: f64,
+    /// Path-point MSE L_q.
     pub points: f64,
+    /// Goal term L_g (the last point at q_goal).
     pub goal: f64,
+    /// Smoothness term L_qd (differences of consecutive points).
     pub differences: f64,
     /// Weight of an infeasible sample in L_f relative to a feasible one. The expert finds
     /// ~98 % of random-boxes-v1 queries feasible; without a class weight the head learns to
@@ -76,6 +82,7 @@ impl Default for LossWeights {
 pub struct Targets {
     /// 1 feasible, 0 infeasible, [B, 1].
     pub feasible: Tensor<2>,
+    /// Normalized times of the path points, [B, N].
     pub s: Tensor<2>,
     /// Normalized path points, [B, N, 7].
     pub q: Tensor<3>,
@@ -90,17 +97,24 @@ pub struct Targets {
 /// winner-weighted ones, `choice` is 0 with a single candidate.
 #[derive(Debug, Clone)]
 pub struct LossTerms {
+    /// Feasibility BCE.
     pub feasibility: Tensor<1>,
+    /// Time MSE.
     pub times: Tensor<1>,
+    /// Path-point MSE.
     pub points: Tensor<1>,
+    /// Goal term.
     pub goal: Tensor<1>,
+    /// Smoothness term.
     pub differences: Tensor<1>,
+    /// Choice-head cross-entropy.
     pub choice: Tensor<1>,
     /// Mean BCE of the detour head over the batch and the library (0 without one).
     pub detour: Tensor<1>,
     /// Mean -log of the detour softmax's mass on the valid rows, over the feasible samples
     /// whose label detours and which some row clears (0 without a library or such samples).
     pub detour_rank: Tensor<1>,
+    /// The weighted sum.
     pub total: Tensor<1>,
     /// Each sample's choice target (index into the choice logits' candidates).
     pub winners: Vec<usize>,
@@ -173,6 +187,7 @@ fn straight_labels(q: &Tensor<3>) -> Vec<bool> {
         .collect()
 }
 
+/// The loss of a batch (no collision term).
 pub fn loss(pred: &Prediction, target: &Targets, w: &LossWeights) -> LossTerms {
     loss_with(pred, target, w, None)
 }

@@ -16,7 +16,9 @@ use flashplan_learned::config::NetworkConfig;
 /// Conv2D -> BatchNorm -> ReLU.
 #[derive(Module, Debug)]
 pub struct ConvBlock {
+    /// The convolution.
     pub conv: Conv2d,
+    /// Its batch normalization.
     pub bn: BatchNorm,
 }
 
@@ -40,8 +42,11 @@ impl ConvBlock {
 /// identity skip (He et al.).
 #[derive(Module, Debug)]
 pub struct ResidualBlock {
+    /// First block.
     pub first: ConvBlock,
+    /// Second block.
     pub second: ConvBlock,
+    /// Dropout on the residual branch.
     pub dropout: Dropout,
 }
 
@@ -69,25 +74,40 @@ pub struct Prediction {
 }
 
 #[derive(Module, Debug)]
+/// The FlashPlan network (SPEC 4) for training: context network, map network, shared MLP, heads.
 pub struct FlashPlanNet {
+    /// First conv block of the context network.
     pub context_stem: ConvBlock,
+    /// Its residual blocks.
     pub residual: Vec<ResidualBlock>,
+    /// The map network's stride-2 conv blocks.
     pub map: Vec<ConvBlock>,
+    /// Pooling of the last map activation.
     pub pool: AdaptiveAvgPool2d,
+    /// The shared MLP's layers.
     pub mlp: Vec<Linear>,
+    /// Dropout after each MLP layer.
     pub mlp_dropout: Dropout,
+    /// Feasibility head.
     pub head_feasibility: Linear,
+    /// Time head.
     pub head_s: Linear,
+    /// Path head (offsets from the straight line).
     pub head_q: Linear,
+    /// Choice head (with several candidates).
     pub head_choice: Option<Linear>,
+    /// Detour head (with a detour library).
     pub head_detour: Option<Linear>,
     /// The detour head's own hidden layer (`detour_hidden` > 0), before `head_detour`.
     pub head_detour_hidden: Option<Linear>,
     /// The detour probe's weights into the detour hidden layer (`detour_probe`), [rows, hidden],
     /// no bias; zeros when new, so a model that gains the probe starts as it was.
     pub head_detour_probe: Option<Linear>,
+    /// Path points N.
     pub n_points: usize,
+    /// Path hypotheses K.
     pub hypotheses: usize,
+    /// Joints (7).
     pub dof: usize,
     /// Channels of the map input.
     pub grid_channels: usize,

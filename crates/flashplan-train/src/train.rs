@@ -28,19 +28,28 @@ use flashplan_learned::config::{NetworkConfig, PathTargets};
 use flashplan_learned::store::ModelCard;
 
 #[derive(Debug, Clone)]
+/// What a training run does.
 pub struct TrainOptions {
+    /// The network's sizes.
     pub network: NetworkConfig,
+    /// Passes over the training set.
     pub epochs: usize,
+    /// Samples per step.
     pub batch: usize,
+    /// Adam's learning rate (the start of the schedule).
     pub learning_rate: f64,
+    /// The learning-rate schedule.
     pub lr_schedule: LrSchedule,
+    /// Seed of the initialization and the batch order.
     pub seed: u64,
+    /// The loss terms' weights.
     pub weights: LossWeights,
     /// The collision term (off with weight 0).
     pub collision: CollisionLoss,
     /// A model directory whose weights training starts from (fine-tuning; its network config
     /// must be `network`), instead of a fresh initialization.
     pub init: Option<std::path::PathBuf>,
+    /// Draw progress bars.
     pub progress: bool,
 }
 
@@ -60,6 +69,7 @@ pub enum LrSchedule {
 pub const COSINE_FLOOR: f64 = 0.02;
 
 impl LrSchedule {
+    /// The schedule called `name`.
     pub fn parse(name: &str) -> Result<LrSchedule, NetworkError> {
         match name {
             "constant" => Ok(LrSchedule::Constant),
@@ -85,23 +95,31 @@ impl LrSchedule {
 /// Network inputs and targets of a set of samples, flattened (one row per sample).
 #[derive(Debug, Clone, Default)]
 pub struct Tensors {
+    /// Samples.
     pub n: usize,
+    /// Context tensors, CONTEXT_ROWS x 7 per sample.
     pub context: Vec<f32>,
     /// Map inputs, `grid_channels` x GRID x GRID per sample, one byte per cell: every channel
     /// is 0 or 1 (occupancy, line sweep, line contacts); in f32 the map input was 48 KB per
     /// sample, 7.7 GB of the 160,000 training samples of a 200,000-sample dataset.
     pub grid: Vec<u8>,
+    /// Channels of the map input.
     pub grid_channels: usize,
+    /// 1 feasible, 0 not.
     pub feasible: Vec<f32>,
+    /// Times of the path points.
     pub s: Vec<f32>,
     /// Normalized path points.
     pub q: Vec<f32>,
+    /// Normalized goal configurations.
     pub q_goal: Vec<f32>,
     /// Scenes and endpoints, for the collision term.
     pub scenes: Vec<SampleScene>,
+    /// The floor height of every scene (m).
     pub floor_z: f64,
     /// Each detour library row's verdict per sample (samples x rows; empty without a library).
     pub detour_valid: Vec<f32>,
+    /// Rows of the detour library.
     pub detour_rows: usize,
     /// Each row's detour probe per sample (an input, samples x rows; empty without `detour_probe`).
     pub detour_probe: Vec<f32>,
@@ -240,11 +258,17 @@ pub fn path_targets(sample: &Sample, targets: PathTargets) -> ([f32; N_POINTS], 
 /// Running sums of the loss terms and the feasibility confusion counts.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Metrics {
+    /// The weighted loss.
     pub loss: f64,
+    /// Feasibility BCE.
     pub feasibility: f64,
+    /// Time MSE.
     pub times: f64,
+    /// Path-point MSE.
     pub points: f64,
+    /// Goal term.
     pub goal: f64,
+    /// Smoothness term.
     pub differences: f64,
     /// Mean penetration cost of the collision term (unweighted; 0 when it is off).
     pub collision: f64,
@@ -254,6 +278,7 @@ pub struct Metrics {
     pub detour: f64,
     /// Ranking term of the detour head (0 without a library).
     pub detour_rank: f64,
+    /// Feasibility-head accuracy.
     pub accuracy: f64,
     #[serde(skip)]
     samples: usize,
@@ -310,15 +335,21 @@ impl Metrics {
 /// One row of metrics.csv.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct EpochRow {
+    /// The epoch (1-based).
     pub epoch: usize,
+    /// Training-set metrics.
     pub train: Metrics,
+    /// Validation-set metrics.
     pub val: Metrics,
+    /// Wall time of the epoch (s).
     pub seconds: f64,
 }
 
+/// The header of metrics.csv.
 pub const METRICS_HEADER: &str = "epoch,train_loss,train_feasibility_loss,train_times_loss,train_points_loss,train_goal_loss,train_differences_loss,train_collision_loss,train_choice_loss,train_detour_loss,train_detour_rank_loss,train_accuracy,val_loss,val_feasibility_loss,val_times_loss,val_points_loss,val_goal_loss,val_differences_loss,val_collision_loss,val_choice_loss,val_detour_loss,val_detour_rank_loss,val_accuracy,seconds";
 
 impl EpochRow {
+    /// The row as a metrics.csv line.
     pub fn csv(&self) -> String {
         let m = |m: &Metrics| {
             format!(
@@ -341,17 +372,27 @@ impl EpochRow {
 }
 
 #[derive(Debug, Clone, Serialize)]
+/// What a training run reports (training.json).
 pub struct TrainReport {
+    /// Every epoch's metrics.
     pub epochs: Vec<EpochRow>,
     /// Where the training steps' time went, over all epochs.
     pub time_split: TimeSplit,
+    /// The epoch with the lowest validation loss (its weights are kept).
     pub best_epoch: usize,
+    /// That loss.
     pub best_val_loss: f64,
+    /// Wall time of the run (s).
     pub seconds: f64,
+    /// Trainable parameters.
     pub parameters: usize,
+    /// Training samples.
     pub train_samples: usize,
+    /// Validation samples.
     pub val_samples: usize,
+    /// The loss weights used.
     pub weights: LossWeights,
+    /// The collision term used.
     pub collision: CollisionLoss,
 }
 

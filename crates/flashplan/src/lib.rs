@@ -16,6 +16,8 @@
 //! assert!(plan.success && plan.executed()?.is_valid(&checker) && profile.duration() > 0.0);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+#![warn(missing_docs)]
+
 pub use flashplan_control as control;
 pub use flashplan_experiments as experiments;
 pub use flashplan_learned as learned;
