@@ -1,5 +1,6 @@
 //! `flashplan bench robot|collision`: timing loops over fixed inputs, printed as JSON, so peer
 //! scripts (bench/peers/) can time other libraries on the same inputs in the same run.
+use crate::error::CliResult;
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -83,7 +84,7 @@ pub struct CollisionBenchArgs {
     robot: RobotArgs,
 }
 
-pub fn run(cmd: BenchCommand) -> Result<(), String> {
+pub fn run(cmd: BenchCommand) -> CliResult<()> {
     match cmd {
         BenchCommand::Robot(a) => robot(a),
         BenchCommand::Collision(a) => collision(a),
@@ -130,17 +131,17 @@ struct State {
     tau: JointVector,
 }
 
-fn robot(args: RobotBenchArgs) -> Result<(), String> {
+fn robot(args: RobotBenchArgs) -> CliResult<()> {
     let model = args.robot.load()?;
     let states: Vec<State> = match &args.states {
         Some(p) => {
             let v: Value =
                 serde_json::from_str(&read_text(p)?).map_err(|e| format!("{}: malformed JSON: {e}", p.display()))?;
             let list = v.as_array().ok_or("states: expected a JSON list")?;
-            let get = |s: &Value, i: usize, k: &str| -> Result<JointVector, String> {
+            let get = |s: &Value, i: usize, k: &str| -> CliResult<JointVector> {
                 let nums: Vec<f64> =
                     s[k].as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
-                joint_vector(&format!("states[{i}].{k}"), &nums).map_err(|e| e.to_string())
+                Ok(joint_vector(&format!("states[{i}].{k}"), &nums)?)
             };
             list.iter()
                 .enumerate()
@@ -152,7 +153,7 @@ fn robot(args: RobotBenchArgs) -> Result<(), String> {
                         tau: get(s, i, "tau")?,
                     })
                 })
-                .collect::<Result<_, String>>()?
+                .collect::<CliResult<_>>()?
         }
         None => {
             let mut rng = ChaCha8Rng::seed_from_u64(1);
@@ -231,11 +232,11 @@ fn robot(args: RobotBenchArgs) -> Result<(), String> {
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }
 
-fn collision(args: CollisionBenchArgs) -> Result<(), String> {
+fn collision(args: CollisionBenchArgs) -> CliResult<()> {
     let model = args.robot.load()?;
-    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
+    let file = QueryFile::from_path(&args.queries)?;
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let mut checker = CollisionChecker::new(&model, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let mut checker = CollisionChecker::new(&model, &Scene::empty(file.floor_z))?;
     let (mut valid_times, mut invalid_times, mut motion_valid, mut motion_invalid) = (vec![], vec![], vec![], vec![]);
     // Batches of LANES collision-free configurations (a batch that finds nothing runs every
     // test): the batch check, and is_valid on the same LANES configurations.
@@ -310,22 +311,21 @@ struct VerifiedSummary<'a> {
     note: &'static str,
 }
 
-fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
+fn verified(args: VerifiedBenchArgs) -> CliResult<()> {
     use std::fmt::Write as _;
 
     if args.rounds == 0 {
         return Err("--rounds must be at least 1".into());
     }
     let robot = args.robot.load()?;
-    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
+    let file = QueryFile::from_path(&args.queries)?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let mut planners = [
         crate::plan_cmd::make_planner("flashplan-verified", &args.learned, &robot)?,
         crate::plan_cmd::make_planner("rrtconnect", &args.learned, &robot)?,
     ];
     let options = DeadlineOptions { deadline_s: args.learned.deadline, rounds: args.rounds, seed: args.seed };
-    let bench = run_deadline_bench(&robot, &file, &mut planners, &options, &mut crate::scene_cmd::Bars::default())
-        .map_err(|e| e.to_string())?;
+    let bench = run_deadline_bench(&robot, &file, &mut planners, &options, &mut crate::scene_cmd::Bars::default())?;
     let mut csv = String::from("round,id,planner,success,status,stage,answer_us,plan_valid,feasibility,stage_us\n");
     for a in &bench.answers {
         let stage_us: Vec<String> = a.stage_us.iter().map(|(s, us)| format!("{s}:{us:.1}")).collect();
@@ -355,9 +355,9 @@ fn verified(args: VerifiedBenchArgs) -> Result<(), String> {
         end_effector: robot.end_effector.name(),
         note: "solved, answer_latency(_solved), verified_stage_share: the first round; answer_latency: over the queries with valid start and goal (failures count at their deadline); answer_latency_best_of_rounds: each such query's fastest answer over the rounds (the planner's own cost without the VM's preemptions); solved_by_one_only: per round; RRT-Connect's times exclude its curve certification",
     };
-    std::fs::write(args.out.join("summary.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
-        .map_err(|e| e.to_string())?;
-    std::fs::write(args.out.join("answers.csv"), csv).map_err(|e| e.to_string())?;
+    let text = serde_json::to_string_pretty(&summary).expect("json") + "\n";
+    crate::plan_cmd::write_file(&args.out.join("summary.json"), &text)?;
+    crate::plan_cmd::write_file(&args.out.join("answers.csv"), &csv)?;
     let groups: Vec<(String, Vec<f64>)> =
         bench.planners.iter().map(|p| p.planner.clone()).zip(bench.first_round_times.iter().cloned()).collect();
     let title = format!("Whole-answer latency, {} queries, deadline {} ms", bench.queries, args.learned.deadline * 1e3);

@@ -1,5 +1,6 @@
 //! `flashplan bench network` (the `train` feature): the hot path's forward and the learned
 //! planner beside burn's own forward on the same weights, and a paper-sized network.
+use crate::error::CliResult;
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -72,7 +73,7 @@ impl ScheduleTimes {
     }
 }
 
-pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
+pub fn network(args: NetworkBenchArgs) -> CliResult<()> {
     use flashplan_learned::{encode_query, LearnedPlanner, ModelSource, NetworkConfig, ProbeSchedule};
     use flashplan_planning::{PlanRequest, QueryPlanner};
     use flashplan_scene::generator::{generate_queries, RandomBoxesV1};
@@ -82,11 +83,10 @@ pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
         return Err("--queries must be at least 1".into());
     }
     let source = ModelSource::from_option(args.model.as_deref());
-    let (card, _) = source.read().map_err(|e| e.to_string())?;
+    let (card, _) = source.read()?;
     let robot = crate::network_cmd::dataset_robot(&card.end_effector, &card.limits)?;
     let file =
-        generate_queries(&RandomBoxesV1::default(), &robot, robot.default_floor_z, args.queries, args.seed, &|| {})
-            .map_err(|e| e.to_string())?;
+        generate_queries(&RandomBoxesV1::default(), &robot, robot.default_floor_z, args.queries, args.seed, &|| {})?;
     let checkers = crate::plan_cmd::checkers_per_query(&robot, &file)?;
     // Everything below on this thread only.
     // The planner (every query, when needed, then the same two best of the rounds), forward,
@@ -96,11 +96,11 @@ pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
         return Err("--rounds must be at least 1".into());
     }
     let rounds = args.rounds;
-    let one_thread = |planner: &mut LearnedPlanner| -> Result<Timings, String> {
+    let one_thread = |planner: &mut LearnedPlanner| -> CliResult<Timings> {
         let mut forward = Vec::new();
         let req = PlanRequest::default();
         for (q, c) in file.queries.iter().zip(&checkers) {
-            planner.plan(c, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+            planner.plan(c, &q.q_init, &q.q_goal, &req)?;
             // warm-up
         }
         let net = planner.network().clone();
@@ -111,8 +111,7 @@ pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
         // (no memory traffic, no branches that depend on data) sized to the forward's median.
         let mut warm = Vec::new();
         for (q, c) in file.queries.iter().zip(&checkers).take(200) {
-            let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
-                .map_err(|e| e.to_string())?;
+            let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))?;
             let t = Instant::now();
             net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
             warm.push(t.elapsed().as_secs_f64());
@@ -136,7 +135,7 @@ pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
                 let i = (k + pass) % 2;
                 planner.set_probe_schedule(schedules[i]);
                 let t = Instant::now();
-                let prediction = planner.predict(c, &q.q_init, &q.q_goal).map_err(|e| e.to_string())?;
+                let prediction = planner.predict(c, &q.q_init, &q.q_goal)?;
                 let us = t.elapsed().as_secs_f64() * 1e6;
                 line_chosen[k] = prediction.candidate == flashplan_learned::Candidate::StraightLine;
                 best[i][k] = best[i][k].min(us);
@@ -145,8 +144,7 @@ pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
                 }
                 timed[i].push(us, line_chosen[k]);
                 let t = Instant::now();
-                let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
-                    .map_err(|e| e.to_string())?;
+                let ctx = encode_query(&robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))?;
                 let encoded = t.elapsed().as_secs_f64() * 1e6;
                 let t = Instant::now();
                 net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
@@ -162,8 +160,7 @@ pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
         }
         // The first query's inputs, repeated: what is left of the spread is the machine's.
         let (q0, c0) = (&file.queries[0], &checkers[0]);
-        let ctx = encode_query(&robot, net.config(), c0, &q0.q_init, &q0.q_goal, (&mut grid, &mut probe))
-            .map_err(|e| e.to_string())?;
+        let ctx = encode_query(&robot, net.config(), c0, &q0.q_init, &q0.q_goal, (&mut grid, &mut probe))?;
         let mut same = Vec::new();
         for _ in 0..file.queries.len() {
             let t = Instant::now();
@@ -202,12 +199,11 @@ pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
         dump_inputs(path, &source, &robot, &file, &checkers)?;
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().map_err(|e| e.to_string())?;
-    let report = pool.install(|| -> Result<Value, String> {
-        let mut shipped = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
+    let report = pool.install(|| -> CliResult<Value> {
+        let mut shipped = LearnedPlanner::new(&source, &robot)?;
         let ([whole, whole_when_needed, best, best_when_needed], forward, same, encode, floor) =
             one_thread(&mut shipped)?;
-        let (burn_model, _) =
-            flashplan_train::checkpoint::load_burn(&source, &flashplan_train::device()).map_err(|e| e.to_string())?;
+        let (burn_model, _) = flashplan_train::checkpoint::load_burn(&source, &flashplan_train::device())?;
         let burn_shipped = burn_forward(&burn_model, &card.network);
         // Paper-sized: freshly initialized weights (latency does not depend on their values).
         let paper_cfg = NetworkConfig::paper();
@@ -217,9 +213,8 @@ pub fn network(args: NetworkBenchArgs) -> Result<(), String> {
             &dir,
             &paper_model,
             &flashplan_learned::ModelCard::new(paper_cfg.clone(), &card.end_effector, &card.limits),
-        )
-        .map_err(|e| e.to_string())?;
-        let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot).map_err(|e| e.to_string())?;
+        )?;
+        let mut paper = LearnedPlanner::new(&ModelSource::Dir(dir.clone()), &robot)?;
         let ([paper_whole, ..], paper_forward, _, _, _) = one_thread(&mut paper)?;
         let burn_paper = burn_forward(&paper_model, &paper_cfg);
         let _ = std::fs::remove_dir_all(&dir);
@@ -288,18 +283,17 @@ fn dump_inputs(
     robot: &RobotModel,
     file: &QueryFile,
     checkers: &[CollisionChecker],
-) -> Result<(), String> {
+) -> CliResult<()> {
     use flashplan_learned::encode_query;
     use safetensors::tensor::{serialize_to_file, Dtype, TensorView};
-    let (net, _) = source.load_hot().map_err(|e| e.to_string())?;
+    let (net, _) = source.load_hot()?;
     let mut grid = vec![0.0f32; net.config().grid_len()];
     let mut probe = vec![0.0f32; net.probe_len()];
     let (mut ws, mut raw) = (net.workspace(), flashplan_learned::RawOutput::new());
     let (mut ctx_all, mut grid_all, mut logit, mut s_all, mut q_all) = (vec![], vec![], vec![], vec![], vec![]);
     let (mut choice_all, mut detour_all, mut probe_all) = (vec![], vec![], vec![]);
     for (q, c) in file.queries.iter().zip(checkers) {
-        let ctx = encode_query(robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))
-            .map_err(|e| e.to_string())?;
+        let ctx = encode_query(robot, net.config(), c, &q.q_init, &q.q_goal, (&mut grid, &mut probe))?;
         net.forward(ctx.as_flattened(), &grid, &probe, &mut ws, &mut raw);
         ctx_all.extend_from_slice(ctx.as_flattened());
         grid_all.extend_from_slice(&grid);
@@ -333,5 +327,5 @@ fn dump_inputs(
         .iter()
         .map(|(name, shape, data)| (name.to_string(), TensorView::new(Dtype::F32, shape.clone(), data).expect("shape")))
         .collect();
-    serialize_to_file(views, None, path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    Ok(serialize_to_file(views, None, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?)
 }

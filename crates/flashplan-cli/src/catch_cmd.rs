@@ -1,5 +1,6 @@
 //! `flashplan catch`: ball-catching episodes for several rows (planner x latency source x
 //! timing) on the same throws, Table I.
+use crate::error::CliResult;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -88,16 +89,16 @@ pub struct CatchArgs {
     robot: RobotArgs,
 }
 
-fn pair(s: &str) -> Result<(f64, f64), String> {
+fn pair(s: &str) -> CliResult<(f64, f64)> {
     let v: Vec<f64> =
         s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| e.to_string())?;
     match v[..] {
         [a, b] if a.is_finite() && b.is_finite() => Ok((a, b)),
-        _ => Err(format!("expected two finite numbers `a,b`, got `{s}`")),
+        _ => Err(format!("expected two finite numbers `a,b`, got `{s}`").into()),
     }
 }
 
-fn read_latencies(file: &str) -> Result<Vec<f64>, String> {
+fn read_latencies(file: &str) -> CliResult<Vec<f64>> {
     let text = crate::read_text(std::path::Path::new(file))?;
     let v: Vec<f64> = text
         .lines()
@@ -113,7 +114,7 @@ fn read_latencies(file: &str) -> Result<Vec<f64>, String> {
         })
         .collect::<Result<_, _>>()?;
     if v.is_empty() {
-        return Err(format!("{file}: no latencies"));
+        return Err(format!("{file}: no latencies").into());
     }
     Ok(v)
 }
@@ -140,7 +141,7 @@ fn csv_row(e: &Episode, index: usize, set: &str, label: &str) -> String {
     .replace("NaN", "")
 }
 
-fn setup_from(args: &CatchArgs) -> Result<CatchSetup, String> {
+fn setup_from(args: &CatchArgs) -> CliResult<CatchSetup> {
     let setup = CatchSetup {
         plane_x: args.plane_x,
         disk_center: [args.plane_x, args.disk_center.0, args.disk_center.1],
@@ -152,17 +153,13 @@ fn setup_from(args: &CatchArgs) -> Result<CatchSetup, String> {
         torque_margin: args.torque_margin,
         ..CatchSetup::default()
     };
-    setup.validate().map_err(|e| e.to_string())?;
+    setup.validate()?;
     Ok(setup)
 }
 
-fn rows(args: &CatchArgs, robot: &flashplan_robot::RobotModel) -> Result<Vec<Row>, String> {
-    let timings: Vec<CatchTiming> = args
-        .timing
-        .split(',')
-        .map(|t| CatchTiming::parse(t.trim()))
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
+fn rows(args: &CatchArgs, robot: &flashplan_robot::RobotModel) -> CliResult<Vec<Row>> {
+    let timings: Vec<CatchTiming> =
+        args.timing.split(',').map(|t| CatchTiming::parse(t.trim())).collect::<Result<_, _>>()?;
     let mut specs: Vec<(String, String, Latency)> = Vec::new();
     for name in args.planners.split(',').map(str::trim).filter(|n| !n.is_empty()) {
         check_planner(name)?;
@@ -198,7 +195,7 @@ fn rows(args: &CatchArgs, robot: &flashplan_robot::RobotModel) -> Result<Vec<Row
     Ok(out)
 }
 
-pub fn run(args: CatchArgs) -> Result<(), String> {
+pub fn run(args: CatchArgs) -> CliResult<()> {
     if args.episodes == 0 {
         return Err("--episodes must be at least 1".into());
     }
@@ -206,7 +203,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
         return Err("--sweep-min must be > 0 and <= --sweep-max".into());
     }
     if let Some(n) = args.view_episode.filter(|n| *n >= args.episodes) {
-        return Err(format!("--view-episode {n}: the run has episodes 0..{}", args.episodes));
+        return Err(format!("--view-episode {n}: the run has episodes 0..{}", args.episodes).into());
     }
     let setup = setup_from(&args)?;
     let robot = args.robot.load()?;
@@ -242,7 +239,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
         let row = &mut rows[0];
         let latency = row.latency.at(n);
         let (e, rec) = task.episode_recorded(&throw, &scene, row.planner.as_mut(), row.timing, n as u64, latency, 10);
-        let checker = CollisionChecker::new(&robot, &scene).map_err(|e| e.to_string())?;
+        let checker = CollisionChecker::new(&robot, &scene)?;
         let label = format!(
             "episode {n}, {}: |v_x| {:.2} m/s, {:?}, t_plan {:.2} ms, T* {:.3} s, miss {:.1} mm",
             row.label,
@@ -262,7 +259,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
         let mut queries = Vec::new();
         for k in 0..args.episodes {
             let (throw, scene) = baseline_throw(&task, args.seed, k);
-            let checker = CollisionChecker::new(&robot, &scene).map_err(|e| e.to_string())?;
+            let checker = CollisionChecker::new(&robot, &scene)?;
             if let Some(goal) = catch_goals(&task, &catch_pose(&setup, &throw), &checker).first() {
                 queries.push(Query { id: k as u64, boxes: scene.boxes.clone(), q_init: task.q_ready, q_goal: *goal });
             }
@@ -275,7 +272,7 @@ pub fn run(args: CatchArgs) -> Result<(), String> {
             joint_limits: (0..7).map(|i| [robot.lower_limits()[i], robot.upper_limits()[i]]).collect(),
             queries,
         };
-        file.write(path).map_err(|e| e.to_string())?;
+        file.write(path)?;
     }
 
     let header = "set,index,row,timing,speed_x,intercept_y,intercept_z,outcome,t_arr_s,t_plan_s,t_goals_s,t_control_s,t_star_s,goals,distance_m,angle_deg,tracking_error_rad,boxes\n";

@@ -1,4 +1,5 @@
 //! `flashplan dataset generate|merge`.
+use crate::error::{CliError, CliResult};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -50,26 +51,26 @@ pub struct MergeArgs {
     shards: Vec<PathBuf>,
 }
 
-pub fn run(cmd: DatasetCommand) -> Result<(), String> {
+pub fn run(cmd: DatasetCommand) -> CliResult<()> {
     match cmd {
         DatasetCommand::Generate(a) => run_generate(a),
         DatasetCommand::Merge(a) => run_merge(a),
     }
 }
 
-fn parse_shard(s: &str) -> Result<(usize, usize), String> {
-    let (i, n) = s.split_once('/').ok_or_else(|| format!("--shard `{s}`: expected i/n"))?;
+fn parse_shard(s: &str) -> CliResult<(usize, usize)> {
+    let (i, n) = s.split_once('/').ok_or_else(|| CliError::from(format!("--shard `{s}`: expected i/n")))?;
     let (i, n): (usize, usize) = (
         i.trim().parse().map_err(|_| format!("--shard `{s}`: bad i"))?,
         n.trim().parse().map_err(|_| format!("--shard `{s}`: bad n"))?,
     );
     if n == 0 || i >= n {
-        return Err(format!("--shard `{s}`: need 0 <= i < n"));
+        return Err(format!("--shard `{s}`: need 0 <= i < n").into());
     }
     Ok((i, n))
 }
 
-fn run_generate(args: GenerateArgs) -> Result<(), String> {
+fn run_generate(args: GenerateArgs) -> CliResult<()> {
     if args.samples == 0 {
         return Err("--samples must be at least 1".into());
     }
@@ -87,8 +88,7 @@ fn run_generate(args: GenerateArgs) -> Result<(), String> {
     let expected = (0..args.samples).filter(|id| id % shard.1 == shard.0).count();
     let bar = progress_bar(expected as u64, "labelling");
     let (samples, counts) =
-        generate(&robot, robot.default_floor_z, args.samples, args.seed, shard, &expert, &|| bar.inc(1))
-            .map_err(|e| e.to_string())?;
+        generate(&robot, robot.default_floor_z, args.samples, args.seed, shard, &expert, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let mut times: Vec<f64> = samples.iter().map(|s| s.expert_us).collect();
     times.sort_by(f64::total_cmp);
@@ -105,7 +105,7 @@ fn run_generate(args: GenerateArgs) -> Result<(), String> {
         seconds: t0.elapsed().as_secs_f64(),
         expert_median_us: times.get(times.len() / 2).copied().unwrap_or(0.0),
     };
-    write(&args.out, &samples, &meta).map_err(|e| e.to_string())?;
+    write(&args.out, &samples, &meta)?;
     eprintln!(
         "{} samples ({} feasible, {} infeasible, {} dropped; train/val/test {}/{}/{}) in {:.1} s -> {}",
         counts.samples,
@@ -121,11 +121,11 @@ fn run_generate(args: GenerateArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn run_merge(args: MergeArgs) -> Result<(), String> {
+fn run_merge(args: MergeArgs) -> CliResult<()> {
     let mut all = Vec::new();
     let mut metas = Vec::new();
     for dir in &args.shards {
-        let (s, m) = read(dir).map_err(|e| e.to_string())?;
+        let (s, m) = read(dir)?;
         all.extend(s);
         metas.push(m);
     }
@@ -157,7 +157,7 @@ fn run_merge(args: MergeArgs) -> Result<(), String> {
         expert_median_us: first.expert_median_us,
         ..first
     };
-    write(&args.out, &all, &meta).map_err(|e| e.to_string())?;
+    write(&args.out, &all, &meta)?;
     eprintln!("merged {} shards: {} samples -> {}", metas.len(), counts.samples, args.out.display());
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `flashplan figures trajectory|paths|spatial`: Figs. 5-7 of the paper for a classical planner
 //! (the learned planner joins when it exists).
+use crate::error::CliResult;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
@@ -69,7 +70,7 @@ pub struct SpatialArgs {
     runs: usize,
 }
 
-pub fn run(cmd: FiguresCommand) -> Result<(), String> {
+pub fn run(cmd: FiguresCommand) -> CliResult<()> {
     match cmd {
         FiguresCommand::Trajectory(a) => trajectory(&a),
         FiguresCommand::Paths(a) => paths(&a),
@@ -78,7 +79,7 @@ pub fn run(cmd: FiguresCommand) -> Result<(), String> {
     }
 }
 
-fn planners(list: &str) -> Result<Vec<String>, String> {
+fn planners(list: &str) -> CliResult<Vec<String>> {
     let v: Vec<String> = list.split(',').map(|s| s.trim().to_string()).collect();
     for p in &v {
         crate::plan_cmd::check_planner(p)?;
@@ -86,8 +87,8 @@ fn planners(list: &str) -> Result<Vec<String>, String> {
     Ok(v)
 }
 
-fn mkdir(p: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))
+fn mkdir(p: &Path) -> CliResult<()> {
+    Ok(std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))?)
 }
 
 /// The catch goal (the fastest IK solution) for an intercept point, with the ball thrown at `speed` from the launch
@@ -99,32 +100,30 @@ fn catch_goal(task: &CatchTask, checker: &CollisionChecker, intercept: [f64; 3],
     catch_goals(task, &catch_pose(&task.setup, &throw), checker).first().copied()
 }
 
-fn trajectory(args: &FigureArgs) -> Result<(), String> {
+fn trajectory(args: &FigureArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
     let task = CatchTask::new(robot.clone(), CatchSetup::default()).ok_or("no catch-ready configuration")?;
-    let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z)).map_err(|e| e.to_string())?;
+    let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z))?;
     mkdir(&args.out)?;
     let intercept = [task.setup.plane_x, 0.15, 0.45];
     let goal = catch_goal(&task, &checker, intercept, 8.0).ok_or("no IK solution for the figure's catch pose")?;
     for name in planners(&args.planners)? {
         let mut planner = make_planner(&name, &args.learned, &robot)?;
         let req = PlanRequest { termination: Termination::time_limit_s(1.0), seed: args.seed, simplify: true };
-        let r = planner.plan(&checker, &task.q_ready, &goal, &req).map_err(|e| e.to_string())?;
+        let r = planner.plan(&checker, &task.q_ready, &goal, &req)?;
         if !r.success {
             eprintln!("warning: {name} found no path for the figure's query (no trajectory figure)");
             continue;
         }
         // A classical path is certified (spline or polyline); the learned one runs as predicted.
         let curve = match r.times {
-            Some(_) => r.executed().map_err(|e| e.to_string())?,
-            None => {
-                ExecutedCurve::through(certify_executed_curve(&checker, &r.path), &r.path).map_err(|e| e.to_string())?
-            }
+            Some(_) => r.executed()?,
+            None => ExecutedCurve::through(certify_executed_curve(&checker, &r.path), &r.path)?,
         };
         let kind = curve.kind;
         let mut ws = DynamicsWorkspace::default();
-        let samples = TimingSamples::new(&robot, &curve, DEFAULT_SAMPLES, &mut ws).map_err(|e| e.to_string())?;
-        let scaled = samples.solve(&robot, 1.0).map_err(|e| e.to_string())?;
+        let samples = TimingSamples::new(&robot, &curve, DEFAULT_SAMPLES, &mut ws)?;
+        let scaled = samples.solve(&robot, 1.0)?;
         let t = scaled.t_star.max(1e-9);
         let joints: Vec<(String, Vec<(f64, f64)>)> = (0..7)
             .map(|i| {
@@ -165,9 +164,9 @@ fn trajectory(args: &FigureArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn paths(args: &FigureArgs) -> Result<(), String> {
+fn paths(args: &FigureArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
-    let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).map_err(|e| e.to_string())?;
+    let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json"))?;
     mkdir(&args.out)?;
     let names = planners(&args.planners)?;
     let mut objects = names.iter().map(|n| make_planner(n, &args.learned, &robot)).collect::<Result<Vec<_>, _>>()?;
@@ -177,7 +176,7 @@ fn paths(args: &FigureArgs) -> Result<(), String> {
         if drawn == 3 {
             break;
         }
-        let checker = CollisionChecker::new(&robot, &q.scene(dev.floor_z)).map_err(|e| e.to_string())?;
+        let checker = CollisionChecker::new(&robot, &q.scene(dev.floor_z))?;
         if !checker.is_valid(&q.q_init) || !checker.is_valid(&q.q_goal) || checker.is_motion_valid(&q.q_init, &q.q_goal)
         {
             continue; // three scenes where the straight line is blocked
@@ -185,11 +184,11 @@ fn paths(args: &FigureArgs) -> Result<(), String> {
         let mut drawn_paths = Vec::new();
         for (name, planner) in names.iter().zip(objects.iter_mut()) {
             let req = PlanRequest { termination: Termination::time_limit_s(2.0), seed: args.seed, simplify: true };
-            let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+            let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req)?;
             if !r.success {
                 continue;
             }
-            let curve = r.executed().map_err(|e| e.to_string())?;
+            let curve = r.executed()?;
             let pts: Vec<[f64; 3]> = (0..=200)
                 .map(|k| {
                     forward_kinematics(&robot, &curve.position(k as f64 / 200.0), &mut poses);
@@ -213,11 +212,11 @@ fn paths(args: &FigureArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn spatial(args: &SpatialArgs) -> Result<(), String> {
+fn spatial(args: &SpatialArgs) -> CliResult<()> {
     let a = &args.common;
     let robot = a.robot.load()?;
     let task = CatchTask::new(robot.clone(), CatchSetup::default()).ok_or("no catch-ready configuration")?;
-    let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z)).map_err(|e| e.to_string())?;
+    let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z))?;
     mkdir(&a.out)?;
     let n = args.grid.max(2);
     let (c, r) = (task.setup.disk_center, task.setup.disk_radius);
@@ -266,15 +265,15 @@ fn spatial(args: &SpatialArgs) -> Result<(), String> {
             (c[2] - r, c[2] + r),
             &grid,
         )?;
-        std::fs::write(a.out.join(format!("spatial_{name}.csv")), csv).map_err(|e| e.to_string())?;
+        crate::plan_cmd::write_file(&a.out.join(format!("spatial_{name}.csv")), &csv)?;
         eprintln!("wrote {}", file.display());
     }
     Ok(())
 }
 
-fn training(args: &TrainingFigureArgs) -> Result<(), String> {
+fn training(args: &TrainingFigureArgs) -> CliResult<()> {
     let source = flashplan_learned::ModelSource::from_option(args.model.as_deref());
-    let csv = source.metrics_csv().map_err(|e| e.to_string())?;
+    let csv = source.metrics_csv()?;
     let rows =
         crate::network_cmd::parse_metrics(&csv).map_err(|e| format!("{}: metrics.csv: {e}", source.describe()))?;
     mkdir(&args.out)?;

@@ -1,4 +1,5 @@
 //! `flashplan ik`: one pose (`--pose x y z roll pitch yaw`) or a file of poses (`--poses`).
+use crate::error::{CliError, CliResult};
 use std::path::PathBuf;
 
 use clap::Args;
@@ -41,45 +42,47 @@ pub struct IkArgs {
     robot: RobotArgs,
 }
 
-fn parse_pose(v: &Value, path: &str) -> Result<Pose, String> {
-    let nums = |name: &str, n: usize| -> Result<Vec<f64>, String> {
+fn parse_pose(v: &Value, path: &str) -> CliResult<Pose> {
+    let nums = |name: &str, n: usize| -> CliResult<Vec<f64>> {
         let arr = v
             .get(name)
             .and_then(|x| x.as_array())
-            .ok_or_else(|| format!("{path}.{name}: expected a list of {n} numbers"))?;
+            .ok_or_else(|| CliError::from(format!("{path}.{name}: expected a list of {n} numbers")))?;
         if arr.len() != n {
-            return Err(format!("{path}.{name}: expected {n} numbers, got {}", arr.len()));
+            return Err(format!("{path}.{name}: expected {n} numbers, got {}", arr.len()).into());
         }
         arr.iter()
             .enumerate()
             .map(|(k, x)| {
                 x.as_f64()
                     .filter(|f| f.is_finite())
-                    .ok_or_else(|| format!("{path}.{name}[{k}]: expected a finite number"))
+                    .ok_or_else(|| CliError::from(format!("{path}.{name}[{k}]: expected a finite number")))
             })
             .collect()
     };
     if !v.is_object() {
-        return Err(format!("{path}: expected an object"));
+        return Err(format!("{path}: expected an object").into());
     }
     let p = nums("position", 3)?;
     let rotation = if v.get("rotation").is_some() {
-        let rows =
-            v.get("rotation").and_then(|x| x.as_array()).ok_or_else(|| format!("{path}.rotation: expected 3 rows"))?;
+        let rows = v
+            .get("rotation")
+            .and_then(|x| x.as_array())
+            .ok_or_else(|| CliError::from(format!("{path}.rotation: expected 3 rows")))?;
         if rows.len() != 3 {
-            return Err(format!("{path}.rotation: expected 3 rows, got {}", rows.len()));
+            return Err(format!("{path}.rotation: expected 3 rows, got {}", rows.len()).into());
         }
         let mut m = Matrix3::zeros();
         for (r, row) in rows.iter().enumerate() {
             let vals = row
                 .as_array()
                 .filter(|a| a.len() == 3)
-                .ok_or_else(|| format!("{path}.rotation[{r}]: expected 3 numbers"))?;
+                .ok_or_else(|| CliError::from(format!("{path}.rotation[{r}]: expected 3 numbers")))?;
             for (c, x) in vals.iter().enumerate() {
                 m[(r, c)] = x
                     .as_f64()
                     .filter(|f| f.is_finite())
-                    .ok_or_else(|| format!("{path}.rotation[{r}][{c}]: expected a finite number"))?;
+                    .ok_or_else(|| CliError::from(format!("{path}.rotation[{r}][{c}]: expected a finite number")))?;
             }
         }
         m
@@ -87,7 +90,7 @@ fn parse_pose(v: &Value, path: &str) -> Result<Pose, String> {
         let rpy = nums("rpy", 3)?;
         flashplan_robot::spatial::rpy_to_matrix([rpy[0], rpy[1], rpy[2]])
     } else {
-        return Err(format!("{path}: needs `rpy` or `rotation`"));
+        return Err(format!("{path}: needs `rpy` or `rotation`").into());
     };
     Ok(Pose { rotation, position: nalgebra::Vector3::new(p[0], p[1], p[2]) })
 }
@@ -100,7 +103,7 @@ fn solve_one(
     seed: &JointVector,
     options: &IkOptions,
     path: &str,
-) -> Result<Value, String> {
+) -> CliResult<Value> {
     let result = solve_ik(robot, target, seed, options, |q| checker.is_none_or(|c| c.is_valid(q)))
         .map_err(|e| format!("{path}: {e}"))?;
     Ok(match result {
@@ -124,22 +127,19 @@ fn solve_one(
     })
 }
 
-pub fn run(args: IkArgs) -> Result<(), String> {
+pub fn run(args: IkArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
     if args.solutions == 0 {
         return Err("--solutions must be at least 1".into());
     }
     let seed = match &args.seed_q {
-        Some(v) => joint_vector("--seed-q", v).map_err(|e| e.to_string())?,
+        Some(v) => joint_vector("--seed-q", v)?,
         None => robot.ready_configuration,
     };
-    robot.check_configuration("--seed-q", &seed).map_err(|e| e.to_string())?;
+    robot.check_configuration("--seed-q", &seed)?;
     let floor_z = args.floor_z.unwrap_or(robot.default_floor_z);
-    let checker = if args.ignore_collisions {
-        None
-    } else {
-        Some(CollisionChecker::new(&robot, &Scene::empty(floor_z)).map_err(|e| e.to_string())?)
-    };
+    let checker =
+        if args.ignore_collisions { None } else { Some(CollisionChecker::new(&robot, &Scene::empty(floor_z))?) };
     let options = IkOptions { solutions: args.solutions, ..IkOptions::default() };
     let text = if let Some(p) = &args.pose {
         let target = Pose::from_xyz_rpy([p[0], p[1], p[2]], [p[3], p[4], p[5]]);
@@ -151,9 +151,10 @@ pub fn run(args: IkArgs) -> Result<(), String> {
         let path = args.poses.as_ref().expect("clap requires --pose or --poses");
         let text = read_text(path)?;
         let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
-        let list = v.as_array().ok_or_else(|| format!("{}: expected a JSON list of poses", path.display()))?;
+        let list =
+            v.as_array().ok_or_else(|| CliError::from(format!("{}: expected a JSON list of poses", path.display())))?;
         if list.is_empty() {
-            return Err(format!("{}: the list of poses is empty", path.display()));
+            return Err(format!("{}: the list of poses is empty", path.display()).into());
         }
         let mut out = Vec::with_capacity(list.len());
         for (i, item) in list.iter().enumerate() {

@@ -3,6 +3,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
+use error::CliResult;
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 
 mod bench_cmd;
@@ -10,6 +11,7 @@ mod bench_cmd;
 mod bench_network_cmd;
 mod catch_cmd;
 mod dataset_cmd;
+mod error;
 mod figures_cmd;
 mod ik_cmd;
 mod network_cmd;
@@ -45,6 +47,7 @@ pub struct RobotArgs {
     pub robot_dir: Option<PathBuf>,
 }
 
+/// clap's parser for `--end-effector` (its errors are clap's usage messages).
 fn parse_end_effector(s: &str) -> Result<EndEffector, String> {
     s.parse()
 }
@@ -56,6 +59,7 @@ pub fn print_warnings(model: &RobotModel) {
     }
 }
 
+/// clap's parser for `--limits`.
 fn parse_limits(s: &str) -> Result<LimitProfile, String> {
     s.parse()
 }
@@ -63,12 +67,11 @@ fn parse_limits(s: &str) -> Result<LimitProfile, String> {
 impl RobotArgs {
     /// Loads the model. A description given with --robot-dir reports its warnings on stderr;
     /// the shipped one's are known and listed by `robot info`.
-    pub fn load(&self) -> Result<RobotModel, String> {
+    pub fn load(&self) -> CliResult<RobotModel> {
         let model = match &self.robot_dir {
             Some(dir) => RobotModel::from_files(dir, self.end_effector, self.limits),
             None => RobotModel::panda(self.end_effector, self.limits),
-        }
-        .map_err(|e| e.to_string())?;
+        }?;
         if self.robot_dir.is_some() {
             print_warnings(&model);
         }
@@ -154,18 +157,18 @@ fn main() -> ExitCode {
 }
 
 /// Reads a whole file with an error naming it.
-pub fn read_text(path: &std::path::Path) -> Result<String, String> {
+pub fn read_text(path: &std::path::Path) -> CliResult<String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     if text.trim().is_empty() {
-        return Err(format!("{}: the file is empty", path.display()));
+        return Err(format!("{}: the file is empty", path.display()).into());
     }
     Ok(text)
 }
 
 /// Writes `text` to `out`, or stdout when `out` is None.
-pub fn write_output(out: &Option<PathBuf>, text: &str) -> Result<(), String> {
+pub fn write_output(out: &Option<PathBuf>, text: &str) -> CliResult<()> {
     match out {
-        Some(p) => std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display())),
+        Some(p) => Ok(std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?),
         None => {
             println!("{text}");
             Ok(())

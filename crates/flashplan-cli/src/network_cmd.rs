@@ -1,4 +1,5 @@
 //! `flashplan tune` and `flashplan eval`: the FlashPlan network's thresholds and evaluation.
+use crate::error::{CliError, CliResult};
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -27,8 +28,8 @@ pub struct TuneArgs {
 
 /// `flashplan tune`: the threshold search of `train`, for a model directory (e.g. a training
 /// stopped early, whose best checkpoint is kept).
-pub fn run_tune(args: TuneArgs) -> Result<(), String> {
-    let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
+pub fn run_tune(args: TuneArgs) -> CliResult<()> {
+    let (samples, meta) = read(&args.data)?;
     let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
     let tuned = tune_thresholds(&args.model, &robot, &split(&samples, Split::Val), meta.floor_z)?;
     println!("{}", serde_json::to_string_pretty(&tuned).expect("json"));
@@ -45,14 +46,9 @@ const DETOUR_THRESHOLDS: [f64; 7] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.7, 0.9];
 /// most valid executed predictions on the feasible validation samples (the first tried on
 /// ties) and writes them into the model's config.json. Returns the pairs tried with their
 /// valid rates, the chosen first; nothing with a model that has no straight-line candidate.
-pub fn tune_thresholds(
-    dir: &Path,
-    robot: &RobotModel,
-    val: &[&Sample],
-    floor_z: f64,
-) -> Result<serde_json::Value, String> {
+pub fn tune_thresholds(dir: &Path, robot: &RobotModel, val: &[&Sample], floor_z: f64) -> CliResult<serde_json::Value> {
     let source = ModelSource::Dir(dir.to_path_buf());
-    let mut planner = LearnedPlanner::new(&source, robot).map_err(|e| e.to_string())?;
+    let mut planner = LearnedPlanner::new(&source, robot)?;
     let mut card = planner.card().clone();
     if !card.network.straight_line_candidate {
         return Ok(serde_json::Value::Null);
@@ -60,14 +56,13 @@ pub fn tune_thresholds(
     let detour_thresholds: &[f64] =
         if card.network.detours.is_empty() { &[card.network.detour_threshold] } else { &DETOUR_THRESHOLDS };
     let feasible: Vec<&&Sample> = val.iter().filter(|s| s.feasible).collect();
-    let mut checker = CollisionChecker::new(robot, &Scene::empty(floor_z)).map_err(|e| e.to_string())?;
+    let mut checker = CollisionChecker::new(robot, &Scene::empty(floor_z))?;
     let pairs: Vec<(f64, f64)> =
         LINE_THRESHOLDS.iter().flat_map(|&line| detour_thresholds.iter().map(move |&detour| (line, detour))).collect();
     let mut valid = vec![0usize; pairs.len()];
     for s in &feasible {
-        checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| e.to_string())?);
-        let predictions =
-            planner.predict_with_thresholds(&checker, &s.q_init, &s.q_goal, &pairs).map_err(|e| e.to_string())?;
+        checker.set_scene(&Scene::new(s.boxes.clone(), floor_z)?);
+        let predictions = planner.predict_with_thresholds(&checker, &s.q_init, &s.q_goal, &pairs)?;
         // Most pairs pick the same candidate: check each distinct one once.
         let mut verdicts: Vec<(Candidate, bool)> = Vec::new();
         for (count, p) in valid.iter_mut().zip(&predictions) {
@@ -101,10 +96,10 @@ pub fn tune_thresholds(
 }
 
 /// The robot a dataset or model was made for, from its end-effector and limit names.
-pub fn dataset_robot(end_effector: &str, limits: &str) -> Result<RobotModel, String> {
+pub fn dataset_robot(end_effector: &str, limits: &str) -> CliResult<RobotModel> {
     let ee: EndEffector = end_effector.parse()?;
     let lp: LimitProfile = limits.parse()?;
-    RobotModel::panda(ee, lp).map_err(|e| e.to_string())
+    Ok(RobotModel::panda(ee, lp)?)
 }
 
 pub fn split(samples: &[Sample], which: Split) -> Vec<&Sample> {
@@ -112,7 +107,7 @@ pub fn split(samples: &[Sample], which: Split) -> Vec<&Sample> {
 }
 
 /// (epoch, train accuracy, validation accuracy) rows of a metrics.csv.
-pub fn parse_metrics(csv: &str) -> Result<Vec<(f64, f64, f64)>, String> {
+pub fn parse_metrics(csv: &str) -> CliResult<Vec<(f64, f64, f64)>> {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().ok_or("empty file")?.split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("no `{name}` column"));
@@ -122,8 +117,10 @@ pub fn parse_metrics(csv: &str) -> Result<Vec<(f64, f64, f64)>, String> {
         .enumerate()
         .map(|(i, l)| {
             let f: Vec<&str> = l.split(',').collect();
-            let num = |k: usize| -> Result<f64, String> {
-                f.get(k).and_then(|v| v.trim().parse().ok()).ok_or(format!("line {}: bad number", i + 2))
+            let num = |k: usize| -> CliResult<f64> {
+                f.get(k)
+                    .and_then(|v| v.trim().parse().ok())
+                    .ok_or_else(|| CliError::from(format!("line {}: bad number", i + 2)))
             };
             Ok((num(e)?, num(tr)?, num(va)?))
         })
@@ -131,7 +128,7 @@ pub fn parse_metrics(csv: &str) -> Result<Vec<(f64, f64, f64)>, String> {
 }
 
 /// Fig. 8: training and validation accuracy of the feasibility head per epoch.
-pub fn plot_feasibility_accuracy(path: &Path, rows: &[(f64, f64, f64)]) -> Result<(), String> {
+pub fn plot_feasibility_accuracy(path: &Path, rows: &[(f64, f64, f64)]) -> CliResult<()> {
     let series = |f: fn(&(f64, f64, f64)) -> f64| rows.iter().map(|r| (r.0, 100.0 * f(r))).collect::<Vec<_>>();
     line_panels(
         path,
@@ -183,34 +180,34 @@ pub struct EvalArgs {
     robot: crate::RobotArgs,
 }
 
-pub fn run_eval(args: EvalArgs) -> Result<(), String> {
+pub fn run_eval(args: EvalArgs) -> CliResult<()> {
     let source = ModelSource::from_option(args.model.as_deref());
     let mut bars = Bars::default();
     let (cases, robot, label) = match (&args.data, &args.queries) {
         (Some(dir), None) => {
             let which = Split::parse(&args.split)
                 .map_err(|_| format!("--split `{}`: expected train, val or test", args.split))?;
-            let (samples, meta) = read(dir).map_err(|e| e.to_string())?;
+            let (samples, meta) = read(dir)?;
             let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
             let cases: Vec<EvalCase> = samples
                 .iter()
                 .filter(|s| s.split == which)
                 .map(|s| {
                     Ok(EvalCase {
-                        scene: Scene::new(s.boxes.clone(), meta.floor_z).map_err(|e| e.to_string())?,
+                        scene: Scene::new(s.boxes.clone(), meta.floor_z)?,
                         q_init: s.q_init,
                         q_goal: s.q_goal,
                         feasible: s.feasible,
                         expert: Some((s.s.iter().map(|&v| v as f64).collect(), s.q.to_vec())),
                     })
                 })
-                .collect::<Result<_, String>>()?;
+                .collect::<CliResult<_>>()?;
             (cases, robot, format!("dataset {} split {}", dir.display(), args.split))
         }
         (None, Some(file)) => {
             let robot = args.robot.load()?;
-            let qf = QueryFile::from_path(file).map_err(|e| e.to_string())?;
-            let cases = label_queries(&robot, &qf, args.label_time_limit, &mut bars).map_err(|e| e.to_string())?;
+            let qf = QueryFile::from_path(file)?;
+            let cases = label_queries(&robot, &qf, args.label_time_limit, &mut bars)?;
             let label = format!(
                 "queries {} labelled by RRT-Connect ({} s or 100,000 iterations)",
                 file.display(),
@@ -220,16 +217,15 @@ pub fn run_eval(args: EvalArgs) -> Result<(), String> {
         }
         _ => return Err("give --data DIR (with --split) or --queries FILE".into()),
     };
-    let kind = args.curve.as_deref().map_or(Ok(EXECUTED_CURVE), CurveKind::parse).map_err(|e| e.to_string())?;
-    let mut planner = LearnedPlanner::new(&source, &robot).map_err(|e| e.to_string())?;
+    let kind = args.curve.as_deref().map_or(Ok(EXECUTED_CURVE), CurveKind::parse)?;
+    let mut planner = LearnedPlanner::new(&source, &robot)?;
     if let Some(t) = args.detour_threshold {
-        planner.set_detour_threshold(t).map_err(|e| e.to_string())?;
+        planner.set_detour_threshold(t)?;
     }
     if let Some(t) = args.straight_line_threshold {
-        planner.set_straight_line_threshold(t).map_err(|e| e.to_string())?;
+        planner.set_straight_line_threshold(t)?;
     }
-    let e = evaluate(&mut planner, &robot, &cases, kind, (&source.describe(), &label), &mut bars)
-        .map_err(|e| e.to_string())?;
+    let e = evaluate(&mut planner, &robot, &cases, kind, (&source.describe(), &label), &mut bars)?;
     crate::write_output(&args.out, &serde_json::to_string_pretty(&e).expect("json"))?;
     let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
     eprintln!(

@@ -1,4 +1,5 @@
 //! `flashplan plan`, `flashplan validate --results` (in scene_cmd) and `flashplan bench planners`.
+use crate::error::CliResult;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -49,9 +50,9 @@ pub struct PlanArgs {
     robot: RobotArgs,
 }
 
-pub fn check_planner(name: &str) -> Result<(), String> {
+pub fn check_planner(name: &str) -> CliResult<()> {
     if !planner_names().contains(&name) {
-        return Err(format!("unknown planner `{name}` (valid: {})", planner_names().join(", ")));
+        return Err(format!("unknown planner `{name}` (valid: {})", planner_names().join(", ")).into());
     }
     Ok(())
 }
@@ -112,14 +113,14 @@ impl LearnedArgs {
 }
 
 /// A planner object by name; the learned planners load their model once.
-pub fn make_planner(name: &str, learned: &LearnedArgs, robot: &RobotModel) -> Result<Box<dyn QueryPlanner>, String> {
+pub fn make_planner(name: &str, learned: &LearnedArgs, robot: &RobotModel) -> CliResult<Box<dyn QueryPlanner>> {
     check_planner(name)?;
-    flashplan_learned::planner_by_name(name, &learned.options(), robot).map_err(|e| e.to_string())
+    Ok(flashplan_learned::planner_by_name(name, &learned.options(), robot)?)
 }
 
-pub fn termination(time_limit: f64, max_iterations: Option<u64>) -> Result<Termination, String> {
+pub fn termination(time_limit: f64, max_iterations: Option<u64>) -> CliResult<Termination> {
     if !(time_limit.is_finite() && time_limit > 0.0) {
-        return Err(format!("--time-limit must be finite and > 0, got {time_limit}"));
+        return Err(format!("--time-limit must be finite and > 0, got {time_limit}").into());
     }
     Ok(match max_iterations {
         Some(n) => Termination::either(time_limit, n),
@@ -138,11 +139,8 @@ pub fn result_json(id: u64, r: &PlanResult) -> Value {
 }
 
 /// One collision checker per query of `file` (its scene), built once before any timing.
-pub fn checkers_per_query(robot: &RobotModel, file: &QueryFile) -> Result<Vec<CollisionChecker>, String> {
-    file.queries
-        .iter()
-        .map(|q| CollisionChecker::new(robot, &q.scene(file.floor_z)).map_err(|e| e.to_string()))
-        .collect()
+pub fn checkers_per_query(robot: &RobotModel, file: &QueryFile) -> CliResult<Vec<CollisionChecker>> {
+    file.queries.iter().map(|q| Ok(CollisionChecker::new(robot, &q.scene(file.floor_z))?)).collect()
 }
 
 /// Median, p90, p99, max of `v`; zeros when empty.
@@ -151,19 +149,19 @@ pub fn percentiles(v: &[f64]) -> [f64; 4] {
     [d.median_us, d.p90_us, d.p99_us, d.max_us]
 }
 
-pub fn run_plan(args: PlanArgs) -> Result<(), String> {
+pub fn run_plan(args: PlanArgs) -> CliResult<()> {
     let term = termination(args.time_limit, args.max_iterations)?;
     let robot = args.robot.load()?;
     let name = match (args.planner.as_str(), args.verify) {
         ("flashplan", true) => "flashplan-verified".to_string(),
         (other, true) if other != "flashplan-verified" => {
-            return Err(format!("--verify applies to the learned planner, not `{other}`"))
+            return Err(format!("--verify applies to the learned planner, not `{other}`").into())
         }
         (other, _) => other.to_string(),
     };
     let mut planner = make_planner(&name, &args.learned, &robot)?;
-    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
-    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let file = QueryFile::from_path(&args.queries)?;
+    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z))?;
     let bar = progress_bar(file.queries.len() as u64, &args.planner);
     let mut rows = Vec::new();
     let mut times = Vec::new();
@@ -218,7 +216,7 @@ pub struct BenchPlannersArgs {
     robot: RobotArgs,
 }
 
-pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
+pub fn run_bench(args: BenchPlannersArgs) -> CliResult<()> {
     let all = args.planners == "all";
     let names: Vec<String> = if all {
         PAPER_PLANNERS.iter().chain(&["flashplan"]).map(|s| s.to_string()).collect()
@@ -240,7 +238,7 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
             Err(e) => return Err(e),
         }
     }
-    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
+    let file = QueryFile::from_path(&args.queries)?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let checkers = checkers_per_query(&robot, &file)?;
     let mut latency = String::from("planner,id,success,planning_time_us,path_length,validity_checks\n");
@@ -251,7 +249,7 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
         let mut times = Vec::new();
         for (k, (q, checker)) in file.queries.iter().zip(&checkers).enumerate() {
             let req = PlanRequest { termination: term.clone(), seed: args.seed + k as u64, simplify: false };
-            let r = planner.plan(checker, &q.q_init, &q.q_goal, &req).map_err(|e| e.to_string())?;
+            let r = planner.plan(checker, &q.q_init, &q.q_goal, &req)?;
             let _ = writeln!(
                 latency,
                 "{name},{},{},{:.3},{:.6},{}",
@@ -282,6 +280,6 @@ pub fn run_bench(args: BenchPlannersArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn write_file(path: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+pub fn write_file(path: &Path, text: &str) -> CliResult<()> {
+    Ok(std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?)
 }

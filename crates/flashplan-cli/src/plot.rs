@@ -1,5 +1,6 @@
 //! PNG figures with plotters; text uses the DejaVu Sans font shipped in assets/fonts (no
 //! system font lookup, so plots render on a bare machine).
+use crate::error::CliResult;
 use std::ops::Range;
 use std::path::Path;
 use std::sync::Once;
@@ -50,7 +51,7 @@ impl LogBox {
 type LatencyGroup = (String, Vec<f64>);
 
 /// The groups with latencies to plot, and the smallest and largest latency over them.
-fn latency_groups(groups: &[LatencyGroup]) -> Result<(Vec<&LatencyGroup>, f64, f64), String> {
+fn latency_groups(groups: &[LatencyGroup]) -> CliResult<(Vec<&LatencyGroup>, f64, f64)> {
     let groups: Vec<&LatencyGroup> = groups.iter().filter(|(_, v)| !v.is_empty()).collect();
     if groups.is_empty() {
         return Err("no latencies to plot".into());
@@ -62,7 +63,7 @@ fn latency_groups(groups: &[LatencyGroup]) -> Result<(Vec<&LatencyGroup>, f64, f
 
 /// A log-scale box plot of latencies (us) per named group, like the paper's Fig. 4: box =
 /// quartiles, whiskers = the most extreme answers within 1.5 IQR, red tick = p99, cross = max.
-pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> Result<(), String> {
+pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> CliResult<()> {
     register_font();
     let (groups, lo, hi) = latency_groups(groups)?;
     let (lo, hi) = ((lo * 0.5).max(1e-3).log10().floor() as f32, (hi * 2.0).log10().ceil() as f32);
@@ -123,7 +124,7 @@ pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) 
 /// The share of answers slower than t against t (both log scale), one line per named group:
 /// where two latency distributions differ in their tails (the p99 is where a line crosses the
 /// dashed 1 % line).
-pub fn latency_tail(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> Result<(), String> {
+pub fn latency_tail(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> CliResult<()> {
     register_font();
     let (groups, lo, hi) = latency_groups(groups)?;
     let (lo, hi) = (10f64.powf((lo.max(1e-3)).log10().floor()), 10f64.powf((hi * 1.5).log10().ceil()));
@@ -192,7 +193,7 @@ pub struct Panel<'a> {
 }
 
 /// Panels stacked vertically in one PNG.
-pub fn line_panels(path: &Path, panels: &[Panel]) -> Result<(), String> {
+pub fn line_panels(path: &Path, panels: &[Panel]) -> CliResult<()> {
     register_font();
     let root = BitMapBackend::new(path, (900, 380 * panels.len() as u32)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
@@ -250,7 +251,7 @@ pub fn heat_map(
     x_range: (f64, f64),
     y_range: (f64, f64),
     grid: &[Vec<Option<f64>>],
-) -> Result<(), String> {
+) -> CliResult<()> {
     register_font();
     let values: Vec<f64> = grid.iter().flatten().flatten().copied().collect();
     if values.is_empty() {
@@ -303,7 +304,7 @@ pub fn path_projections(
     title: &str,
     boxes: &[([f64; 3], [f64; 3])],
     paths: &[(String, Vec<[f64; 3]>)],
-) -> Result<(), String> {
+) -> CliResult<()> {
     register_font();
     let root = BitMapBackend::new(path, (1100, 520)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());

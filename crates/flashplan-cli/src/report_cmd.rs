@@ -2,6 +2,7 @@
 //! Table I on the shipped model and default settings into DIR with an index.md.
 //! Each part runs as this same binary with the documented command, so the report is exactly
 //! what a user gets by running them one by one.
+use crate::error::CliResult;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
@@ -20,22 +21,21 @@ pub struct ReportArgs {
     seed: u64,
 }
 
-pub fn run(args: ReportArgs) -> Result<(), String> {
+pub fn run(args: ReportArgs) -> CliResult<()> {
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let dir = |name: &str| args.out.join(name).display().to_string();
     let seed = args.seed.to_string();
     let queries = if args.quick {
-        let dev = flashplan_scene::QueryFile::from_json(include_str!("../../../data/queries-dev.json"))
-            .map_err(|e| e.to_string())?;
+        let dev = flashplan_scene::QueryFile::from_json(include_str!("../../../data/queries-dev.json"))?;
         let mut sub = dev.clone();
         sub.queries.truncate(30);
         let p = args.out.join("queries-dev-30.json");
-        sub.write(&p).map_err(|e| e.to_string())?;
+        sub.write(&p)?;
         p.display().to_string()
     } else {
         let p = args.out.join("queries-dev.json");
-        std::fs::write(&p, include_str!("../../../data/queries-dev.json")).map_err(|e| e.to_string())?;
+        crate::plan_cmd::write_file(&p, include_str!("../../../data/queries-dev.json"))?;
         p.display().to_string()
     };
     let (episodes, sweep, grid) = if args.quick { ("50", "5", "7") } else { ("1000", "100", "15") };
@@ -97,7 +97,7 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
         let t = Instant::now();
         let status = Command::new(&exe).args(cmd).status().map_err(|e| format!("{what}: {e}"))?;
         if !status.success() {
-            return Err(format!("{what} failed ({status})"));
+            return Err(format!("{what} failed ({status})").into());
         }
         timings.push((what.to_string(), cmd.join(" "), t.elapsed().as_secs_f64()));
     }
@@ -152,7 +152,7 @@ pub fn run(args: ReportArgs) -> Result<(), String> {
     for (what, cmd, s) in &timings {
         md.push_str(&format!("| {what} | `flashplan {cmd}` | {s:.1} |\n"));
     }
-    std::fs::write(args.out.join("index.md"), md).map_err(|e| e.to_string())?;
+    crate::plan_cmd::write_file(&args.out.join("index.md"), &md)?;
     eprintln!("wrote {}/index.md", args.out.display());
     Ok(())
 }

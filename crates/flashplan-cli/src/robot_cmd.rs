@@ -1,4 +1,5 @@
 //! `flashplan robot eval` and `flashplan robot info`.
+use crate::error::{CliError, CliResult};
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
@@ -37,23 +38,23 @@ pub struct InfoArgs {
     robot: RobotArgs,
 }
 
-pub fn run(cmd: RobotCommand) -> Result<(), String> {
+pub fn run(cmd: RobotCommand) -> CliResult<()> {
     match cmd {
         RobotCommand::Eval(a) => eval(a),
         RobotCommand::Info(a) => info(a),
     }
 }
 
-fn field(state: &Value, index: usize, name: &str) -> Result<flashplan_robot::JointVector, String> {
+fn field(state: &Value, index: usize, name: &str) -> CliResult<flashplan_robot::JointVector> {
     let path = format!("states[{index}].{name}");
-    let v = state.get(name).ok_or_else(|| format!("{path}: missing"))?;
-    let arr = v.as_array().ok_or_else(|| format!("{path}: expected a list of 7 numbers"))?;
+    let v = state.get(name).ok_or_else(|| CliError::from(format!("{path}: missing")))?;
+    let arr = v.as_array().ok_or_else(|| CliError::from(format!("{path}: expected a list of 7 numbers")))?;
     let nums = arr
         .iter()
         .enumerate()
-        .map(|(k, x)| x.as_f64().ok_or_else(|| format!("{path}[{k}]: expected a number, got {x}")))
-        .collect::<Result<Vec<f64>, String>>()?;
-    joint_vector(&path, &nums).map_err(|e| e.to_string())
+        .map(|(k, x)| x.as_f64().ok_or_else(|| CliError::from(format!("{path}[{k}]: expected a number, got {x}"))))
+        .collect::<CliResult<Vec<f64>>>()?;
+    Ok(joint_vector(&path, &nums)?)
 }
 
 /// A matrix as a JSON list of rows.
@@ -61,24 +62,26 @@ fn rows(n_rows: usize, n_cols: usize, at: impl Fn(usize, usize) -> f64) -> Value
     json!((0..n_rows).map(|r| (0..n_cols).map(|c| at(r, c)).collect::<Vec<f64>>()).collect::<Vec<_>>())
 }
 
-fn eval(args: EvalArgs) -> Result<(), String> {
+fn eval(args: EvalArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
     let text = read_text(&args.states)?;
     let parsed: Value =
         serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", args.states.display()))?;
-    let list = parsed.as_array().ok_or_else(|| format!("{}: expected a JSON list of states", args.states.display()))?;
+    let list = parsed
+        .as_array()
+        .ok_or_else(|| CliError::from(format!("{}: expected a JSON list of states", args.states.display())))?;
     if list.is_empty() {
-        return Err(format!("{}: the list of states is empty", args.states.display()));
+        return Err(format!("{}: the list of states is empty", args.states.display()).into());
     }
     let mut ws = DynamicsWorkspace::default();
     let mut poses = FramePoses::default();
     let mut out = Vec::with_capacity(list.len());
     for (i, s) in list.iter().enumerate() {
         if !s.is_object() {
-            return Err(format!("states[{i}]: expected an object"));
+            return Err(format!("states[{i}]: expected an object").into());
         }
         let q = field(s, i, "q")?;
-        robot.check_configuration(&format!("states[{i}].q"), &q).map_err(|e| e.to_string())?;
+        robot.check_configuration(&format!("states[{i}].q"), &q)?;
         let qd = field(s, i, "qd")?;
         let qdd = field(s, i, "qdd")?;
         let tau = field(s, i, "tau")?;
@@ -106,7 +109,7 @@ fn eval(args: EvalArgs) -> Result<(), String> {
     write_output(&args.out, &serde_json::to_string_pretty(&out).expect("json"))
 }
 
-fn info(args: InfoArgs) -> Result<(), String> {
+fn info(args: InfoArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
     if args.robot.robot_dir.is_none() {
         crate::print_warnings(&robot);

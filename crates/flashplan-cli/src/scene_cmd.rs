@@ -1,4 +1,5 @@
 //! `flashplan scenes` and `flashplan validate`.
+use crate::error::{CliError, CliResult};
 use std::path::PathBuf;
 
 use clap::Args;
@@ -60,7 +61,7 @@ impl flashplan_planning::progress::Progress for Bars {
     }
 }
 
-pub fn scenes(args: ScenesArgs) -> Result<(), String> {
+pub fn scenes(args: ScenesArgs) -> CliResult<()> {
     if args.count == 0 {
         return Err("--count must be at least 1".into());
     }
@@ -70,10 +71,9 @@ pub fn scenes(args: ScenesArgs) -> Result<(), String> {
         return Err("--floor-z must be finite".into());
     }
     let bar = progress_bar(args.count as u64, "scenes");
-    let file = generate_queries(&RandomBoxesV1::default(), &robot, floor_z, args.count, args.seed, &|| bar.inc(1))
-        .map_err(|e| e.to_string())?;
+    let file = generate_queries(&RandomBoxesV1::default(), &robot, floor_z, args.count, args.seed, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    file.write(&args.out).map_err(|e| e.to_string())?;
+    file.write(&args.out)?;
     eprintln!(
         "wrote {} random-boxes-v1 queries (seed {}, end effector {}, floor_z {:.4}) to {}",
         args.count,
@@ -98,10 +98,10 @@ pub struct ValidateArgs {
     robot: RobotArgs,
 }
 
-pub fn validate(args: ValidateArgs) -> Result<(), String> {
+pub fn validate(args: ValidateArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
-    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
-    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).map_err(|e| e.to_string())?;
+    let file = QueryFile::from_path(&args.queries)?;
+    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z))?;
     if let Some(results) = &args.results {
         return validate_results(&file, &mut checker, results);
     }
@@ -169,17 +169,16 @@ impl ResultEntry {
     }
 }
 
-pub fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String> {
+pub fn parse_results(path: &std::path::Path) -> CliResult<Vec<ResultEntry>> {
     let text = crate::read_text(path)?;
     let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
     let planner = v.get("planner").and_then(|p| p.as_str()).unwrap_or_default().to_string();
     let list = match &v {
         Value::Array(a) => a,
-        Value::Object(o) => o
-            .get("results")
-            .and_then(|r| r.as_array())
-            .ok_or_else(|| format!("{}: expected a list of results or an object with `results`", path.display()))?,
-        _ => return Err(format!("{}: expected a list of results", path.display())),
+        Value::Object(o) => o.get("results").and_then(|r| r.as_array()).ok_or_else(|| {
+            CliError::from(format!("{}: expected a list of results or an object with `results`", path.display()))
+        })?,
+        _ => return Err(format!("{}: expected a list of results", path.display()).into()),
     };
     list.iter()
         .enumerate()
@@ -188,7 +187,7 @@ pub fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String>
             let id = r
                 .get("id")
                 .and_then(|x| x.as_u64())
-                .ok_or_else(|| format!("{at}.id: expected a non-negative integer"))?;
+                .ok_or_else(|| CliError::from(format!("{at}.id: expected a non-negative integer")))?;
             let at = format!("{at} (id {id})");
             let points = match r.get("path") {
                 None | Some(Value::Null) => Vec::new(),
@@ -198,14 +197,16 @@ pub fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String>
                     .map(|(k, p)| {
                         let nums: Vec<f64> = p
                             .as_array()
-                            .ok_or_else(|| format!("{at}.path[{k}]: expected 7 numbers"))?
+                            .ok_or_else(|| CliError::from(format!("{at}.path[{k}]: expected 7 numbers")))?
                             .iter()
-                            .map(|x| x.as_f64().ok_or_else(|| format!("{at}.path[{k}]: expected numbers")))
+                            .map(|x| {
+                                x.as_f64().ok_or_else(|| CliError::from(format!("{at}.path[{k}]: expected numbers")))
+                            })
                             .collect::<Result<_, _>>()?;
-                        joint_vector(&format!("{at}.path[{k}]"), &nums).map_err(|e| e.to_string())
+                        Ok(joint_vector(&format!("{at}.path[{k}]"), &nums)?)
                     })
-                    .collect::<Result<Vec<_>, String>>()?,
-                Some(_) => return Err(format!("{at}.path: expected a list of configurations")),
+                    .collect::<CliResult<Vec<_>>>()?,
+                Some(_) => return Err(format!("{at}.path: expected a list of configurations").into()),
             };
             let success = r.get("success").and_then(|x| x.as_bool()).unwrap_or(!points.is_empty());
             let curve = match r.get("executed_curve").and_then(|x| x.as_str()) {
@@ -217,14 +218,18 @@ pub fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String>
                 Some(Value::Array(a)) => Some(
                     a.iter()
                         .map(|x| {
-                            x.as_f64().filter(|v| v.is_finite()).ok_or_else(|| format!("{at}.times: expected numbers"))
+                            x.as_f64()
+                                .filter(|v| v.is_finite())
+                                .ok_or_else(|| CliError::from(format!("{at}.times: expected numbers")))
                         })
-                        .collect::<Result<Vec<f64>, String>>()?,
+                        .collect::<CliResult<Vec<f64>>>()?,
                 ),
-                Some(_) => return Err(format!("{at}.times: expected a list of numbers")),
+                Some(_) => return Err(format!("{at}.times: expected a list of numbers").into()),
             };
             if times.as_ref().is_some_and(|t| t.len() != points.len()) {
-                return Err(format!("{at}.times: {} times for {} path points", times.unwrap().len(), points.len()));
+                return Err(
+                    format!("{at}.times: {} times for {} path points", times.unwrap().len(), points.len()).into()
+                );
             }
             let status = r.get("status").and_then(|x| x.as_str()).unwrap_or_default().to_string();
             let stage = r.get("stage").and_then(|x| x.as_str()).map(str::to_string);
@@ -233,14 +238,15 @@ pub fn parse_results(path: &std::path::Path) -> Result<Vec<ResultEntry>, String>
         .collect()
 }
 
-fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &std::path::Path) -> Result<(), String> {
+fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &std::path::Path) -> CliResult<()> {
     let entries = parse_results(results)?;
     let by_id: std::collections::HashMap<u64, &flashplan_scene::Query> =
         file.queries.iter().map(|q| (q.id, q)).collect();
     let close = |a: &JointVector, b: &JointVector| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-6);
     let (mut n_success, mut n_path, mut n_curve, mut n_ends) = (0, 0, 0, 0);
     for e in &entries {
-        let q = by_id.get(&e.id).ok_or_else(|| format!("results: id {} is not in the query file", e.id))?;
+        let q =
+            by_id.get(&e.id).ok_or_else(|| CliError::from(format!("results: id {} is not in the query file", e.id)))?;
         checker.set_scene(&q.scene(file.floor_z));
         let has_path = e.success && !e.path.is_empty();
         let path_valid = has_path && path::is_polyline_valid(checker, &e.path);

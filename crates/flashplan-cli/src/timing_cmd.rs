@@ -1,6 +1,7 @@
 //! `flashplan timing --results R.json [--method uniform|topp]`: the duration of the executed
 //! curve of every successful path, by the paper's uniform torque-constrained scaling (T*) or the
 //! time-optimal parametrization (TOPP-RA); `--trajectory-out` writes the sampled trajectories.
+use crate::error::{CliError, CliResult};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -48,16 +49,16 @@ pub struct TimingArgs {
     robot: RobotArgs,
 }
 
-pub fn run(args: TimingArgs) -> Result<(), String> {
+pub fn run(args: TimingArgs) -> CliResult<()> {
     let model = args.robot.load()?;
     let kind = CurveKind::parse(&args.curve).map_err(|e| format!("--curve: {e}"))?;
     let use_topp = match args.method.as_str() {
         "uniform" => false,
         "topp" => true,
-        other => return Err(format!("--method: expected uniform or topp, got `{other}`")),
+        other => return Err(format!("--method: expected uniform or topp, got `{other}`").into()),
     };
     if args.trajectory_samples < 100 {
-        return Err(format!("--trajectory-samples must be at least 100, got {}", args.trajectory_samples));
+        return Err(format!("--trajectory-samples must be at least 100, got {}", args.trajectory_samples).into());
     }
     let limits = ToppLimits { torque_fraction: args.alpha, grid: args.grid, ..ToppLimits::default() };
     let text = read_text(&args.results)?;
@@ -67,12 +68,15 @@ pub fn run(args: TimingArgs) -> Result<(), String> {
         .get("results")
         .and_then(|r| r.as_array())
         .or_else(|| v.as_array())
-        .ok_or_else(|| format!("{}: expected a results list", args.results.display()))?;
+        .ok_or_else(|| CliError::from(format!("{}: expected a results list", args.results.display())))?;
     let mut ws = DynamicsWorkspace::default();
     let mut out = Vec::new();
     let mut trajectories = Vec::new();
     for (i, r) in list.iter().enumerate() {
-        let id = r.get("id").and_then(|x| x.as_u64()).ok_or_else(|| format!("results[{i}].id: expected an integer"))?;
+        let id = r
+            .get("id")
+            .and_then(|x| x.as_u64())
+            .ok_or_else(|| CliError::from(format!("results[{i}].id: expected an integer")))?;
         if r.get("success") != Some(&Value::Bool(true)) {
             continue;
         }

@@ -1,4 +1,5 @@
 //! `flashplan train`: the FlashPlan network's training (the `train` feature: burn).
+use crate::error::CliResult;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -112,10 +113,10 @@ pub struct TrainArgs {
     init: Option<PathBuf>,
 }
 
-pub fn run_train(args: TrainArgs) -> Result<(), String> {
-    let (samples, meta) = read(&args.data).map_err(|e| e.to_string())?;
+pub fn run_train(args: TrainArgs) -> CliResult<()> {
+    let (samples, meta) = read(&args.data)?;
     let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
-    let lr_schedule = LrSchedule::parse(&args.lr_schedule).map_err(|e| e.to_string())?;
+    let lr_schedule = LrSchedule::parse(&args.lr_schedule)?;
     let (train_set, val_set) = (split(&samples, Split::Train), split(&samples, Split::Val));
     let network = match &args.init {
         Some(dir) => initial_network(dir, &args, &meta.end_effector, &meta.limits)?,
@@ -125,12 +126,12 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
     let infeasible = train_set.len() - feasible;
     let infeasible_class = match args.infeasible_weight {
         Some(w) if w.is_finite() && w > 0.0 => w,
-        Some(w) => return Err(format!("--infeasible-weight must be finite and > 0, got {w}")),
+        Some(w) => return Err(format!("--infeasible-weight must be finite and > 0, got {w}").into()),
         None if infeasible > 0 => (feasible as f64 / infeasible as f64).sqrt(),
         None => 1.0,
     };
     if !(args.detour_rank_weight.is_finite() && args.detour_rank_weight >= 0.0) {
-        return Err(format!("--detour-rank-weight must be finite and >= 0, got {}", args.detour_rank_weight));
+        return Err(format!("--detour-rank-weight must be finite and >= 0, got {}", args.detour_rank_weight).into());
     }
     let weights = LossWeights { infeasible_class, detour_rank: args.detour_rank_weight, ..LossWeights::default() };
     eprintln!(
@@ -157,16 +158,15 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
         progress: true,
     };
     let setup = std::time::Instant::now();
-    let train_t = Tensors::from_samples(&robot, &train_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
-    let val_t = Tensors::from_samples(&robot, &val_set, &opts.network, meta.floor_z).map_err(|e| e.to_string())?;
+    let train_t = Tensors::from_samples(&robot, &train_set, &opts.network, meta.floor_z)?;
+    let val_t = Tensors::from_samples(&robot, &val_set, &opts.network, meta.floor_z)?;
     let setup_seconds = setup.elapsed().as_secs_f64();
     let report = train(&robot, &train_t, &val_t, &opts, &args.out, |row: &EpochRow| {
         eprintln!(
             "epoch {:>3}: train loss {:.4} acc {:.3} | val loss {:.4} acc {:.3} | {:.1} s",
             row.epoch, row.train.loss, row.train.accuracy, row.val.loss, row.val.accuracy, row.seconds
         );
-    })
-    .map_err(|e| e.to_string())?;
+    })?;
     let tuning = std::time::Instant::now();
     let tuned = tune_thresholds(&args.out, &robot, &val_set, meta.floor_z)?;
     let tuning_seconds = tuning.elapsed().as_secs_f64();
@@ -208,7 +208,7 @@ pub fn run_train(args: TrainArgs) -> Result<(), String> {
 
 /// The network config of the model `dir` that training starts from (`--init`), checked against
 /// the dataset's robot and the flags.
-fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &str) -> Result<NetworkConfig, String> {
+fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &str) -> CliResult<NetworkConfig> {
     let sized = args.mlp_hidden.is_some()
         || args.context_channels.is_some()
         || args.residual_blocks.is_some()
@@ -224,27 +224,28 @@ fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &st
     if sized {
         return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --context-channels, --residual-blocks, --map-channels, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples, --detours and --probe-points".into());
     }
-    let (card, _) = ModelSource::Dir(dir.to_path_buf()).read().map_err(|e| e.to_string())?;
+    let (card, _) = ModelSource::Dir(dir.to_path_buf()).read()?;
     if card.end_effector != end_effector || card.limits != limits {
         return Err(format!(
             "--init {}: trained for end effector `{}` / limits `{}`, the dataset is for `{end_effector}` / `{limits}`",
             dir.display(),
             card.end_effector,
             card.limits
-        ));
+        )
+        .into());
     }
     let mut network = card.network;
     network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
     network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
-    network.validate().map_err(|e| e.to_string())?;
+    network.validate()?;
     Ok(network)
 }
 
 /// The network config the flags describe, with its detour library computed on `train_set`.
-fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) -> Result<NetworkConfig, String> {
-    let mut network = NetworkConfig::preset(&args.preset).map_err(|e| e.to_string())?;
+fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) -> CliResult<NetworkConfig> {
+    let mut network = NetworkConfig::preset(&args.preset)?;
     if let Some(targets) = &args.targets {
-        network.path_targets = PathTargets::parse(targets).map_err(|e| e.to_string())?;
+        network.path_targets = PathTargets::parse(targets)?;
     }
     network.hypotheses = args.hypotheses.unwrap_or(network.hypotheses);
     network.straight_line_candidate = args.straight_line_candidate.unwrap_or(network.straight_line_candidate);
@@ -258,10 +259,9 @@ fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) ->
     if let Some(channels) = &args.map_channels {
         network.map_channels.clone_from(channels);
     }
-    network.validate().map_err(|e| e.to_string())?;
+    network.validate()?;
     if args.detours > 0 {
-        network.detours =
-            flashplan_train::detour_library::library(robot, train_set, args.detours).map_err(|e| e.to_string())?;
+        network.detours = flashplan_train::detour_library::library(robot, train_set, args.detours)?;
     }
     network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
     network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
@@ -271,6 +271,6 @@ fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) ->
         }
         network.probe_points.clone_from(points);
     }
-    network.validate().map_err(|e| e.to_string())?;
+    network.validate()?;
     Ok(network)
 }

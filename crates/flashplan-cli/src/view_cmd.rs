@@ -1,6 +1,7 @@
 //! `flashplan view`: one query's plan as a self-contained HTML page (`viewer.html`: plain
 //! JavaScript on a canvas, no download) that plays the executed curve with the robot's collision
 //! spheres, the boxes and the end-effector path, and marks every frame where the robot collides.
+use crate::error::{CliError, CliResult};
 use std::path::PathBuf;
 
 use clap::Args;
@@ -54,12 +55,12 @@ pub struct Shown {
     pub curve: Option<ExecutedCurve>,
 }
 
-pub fn run(args: ViewArgs) -> Result<(), String> {
+pub fn run(args: ViewArgs) -> CliResult<()> {
     if args.frames < 2 {
         return Err("--frames must be at least 2".into());
     }
     let robot = args.robot.load()?;
-    let file = QueryFile::from_path(&args.queries).map_err(|e| e.to_string())?;
+    let file = QueryFile::from_path(&args.queries)?;
     let results = args.results.as_ref().map(|p| parse_results(p)).transpose()?;
     let id = match (args.id, &results) {
         (Some(id), _) => id,
@@ -75,29 +76,28 @@ pub fn run(args: ViewArgs) -> Result<(), String> {
         .queries
         .iter()
         .find(|q| q.id == id)
-        .ok_or_else(|| format!("query id {id} is not in {}", args.queries.display()))?;
-    let checker = CollisionChecker::new(&robot, &query.scene(file.floor_z)).map_err(|e| e.to_string())?;
+        .ok_or_else(|| CliError::from(format!("query id {id} is not in {}", args.queries.display())))?;
+    let checker = CollisionChecker::new(&robot, &query.scene(file.floor_z))?;
     let shown = if let Some(entries) = &results {
         let e = entries
             .iter()
             .find(|e| e.id == id)
-            .ok_or_else(|| format!("query id {id} has no result in the results file"))?;
+            .ok_or_else(|| CliError::from(format!("query id {id} has no result in the results file")))?;
         // A path without success (the learned planner's "predicted infeasible") is shown too.
-        let curve = (!e.path.is_empty()).then(|| e.executed()).transpose().map_err(|e| e.to_string())?;
+        let curve = (!e.path.is_empty()).then(|| e.executed()).transpose()?;
         let planner = if e.planner.is_empty() { "results" } else { &e.planner };
         let status = if e.status.is_empty() { "?" } else { &e.status };
         Shown { label: format!("{planner}: {status}{}", by_stage(e.stage.as_deref())), curve }
     } else if let Some(name) = &args.planner {
         let mut planner = make_planner(name, &args.learned, &robot)?;
         let req = PlanRequest { termination: termination(args.time_limit, None)?, seed: args.seed, simplify: false };
-        let r = planner.plan(&checker, &query.q_init, &query.q_goal, &req).map_err(|e| e.to_string())?;
+        let r = planner.plan(&checker, &query.q_init, &query.q_goal, &req)?;
         let status = json!(r.status);
         let (status, stage) = (status.as_str().unwrap_or("?"), by_stage(r.stage.map(Stage::name)));
         let label = format!("{name}: {status}{stage} in {:.0} us", r.planning_time_us);
-        Shown { label, curve: (!r.path.is_empty()).then(|| r.executed()).transpose().map_err(|e| e.to_string())? }
+        Shown { label, curve: (!r.path.is_empty()).then(|| r.executed()).transpose()? }
     } else {
-        let line =
-            ExecutedCurve::through(CurveKind::Polyline, &[query.q_init, query.q_goal]).map_err(|e| e.to_string())?;
+        let line = ExecutedCurve::through(CurveKind::Polyline, &[query.q_init, query.q_goal])?;
         Shown { label: "the straight line q_init -> q_goal".into(), curve: Some(line) }
     };
     let data = view_data(&checker, query, &shown, args.frames);
