@@ -1,23 +1,17 @@
 //! `flashplan bench robot|collision`: timing loops over fixed inputs, printed as JSON, so peer
 //! scripts (bench/peers/) can time other libraries on the same inputs in the same run.
 use crate::error::CliResult;
-use std::hint::black_box;
 use std::path::PathBuf;
-use std::time::Instant;
 
 use clap::{Args, Subcommand};
 use flashplan_experiments::deadline::{run_deadline_bench, DeadlineBench, DeadlineOptions};
+use flashplan_experiments::timing_loops::{random_states, time_collision, time_robot, RobotState};
 use flashplan_planning::Stage;
-use flashplan_robot::dynamics::{aba, crba, gravity, rnea, DynamicsWorkspace};
-use flashplan_robot::ik::{solve_ik, IkOptions};
-use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::model::joint_vector;
 use flashplan_robot::JointVector;
-use flashplan_scene::{CollisionChecker, QueryFile, Scene, LANES};
-use rand_chacha::rand_core::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use flashplan_scene::QueryFile;
 use serde::Serialize;
-use serde_json::{json, Value};
+use serde_json::Value;
 
 use crate::{read_text, write_output, RobotArgs};
 
@@ -95,45 +89,9 @@ pub fn run(cmd: BenchCommand) -> CliResult<()> {
     }
 }
 
-/// Distribution over inputs of the time per call (ns): each input is timed over `reps`
-/// back-to-back calls, in `ROUNDS` rounds, keeping its fastest round (filters VM noise).
-fn time_per_input<T>(inputs: &[T], reps: usize, f: impl FnMut(&T)) -> Value {
-    summarize(per_input_ns(inputs, reps, f))
-}
-
-const ROUNDS: usize = 5;
-
-fn per_input_ns<T>(inputs: &[T], reps: usize, mut f: impl FnMut(&T)) -> Vec<f64> {
-    let mut best = vec![f64::INFINITY; inputs.len()];
-    inputs.iter().for_each(&mut f); // warm-up
-    for _ in 0..ROUNDS {
-        for (x, b) in inputs.iter().zip(best.iter_mut()) {
-            let t = Instant::now();
-            for _ in 0..reps {
-                f(x);
-            }
-            *b = b.min(t.elapsed().as_nanos() as f64 / reps as f64);
-        }
-    }
-    best
-}
-
-fn summarize(mut v: Vec<f64>) -> Value {
-    v.sort_by(f64::total_cmp);
-    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-    json!({"median_ns": q(0.5), "p90_ns": q(0.9), "p99_ns": q(0.99), "max_ns": q(1.0), "samples": v.len()})
-}
-
-struct State {
-    q: JointVector,
-    qd: JointVector,
-    qdd: JointVector,
-    tau: JointVector,
-}
-
 fn robot(args: RobotBenchArgs) -> CliResult<()> {
     let model = args.robot.load()?;
-    let states: Vec<State> = match &args.states {
+    let states: Vec<RobotState> = match &args.states {
         Some(p) => {
             let v: Value =
                 serde_json::from_str(&read_text(p)?).map_err(|e| format!("{}: malformed JSON: {e}", p.display()))?;
@@ -146,7 +104,7 @@ fn robot(args: RobotBenchArgs) -> CliResult<()> {
             list.iter()
                 .enumerate()
                 .map(|(i, s)| {
-                    Ok(State {
+                    Ok(RobotState {
                         q: get(s, i, "q")?,
                         qd: get(s, i, "qd")?,
                         qdd: get(s, i, "qdd")?,
@@ -155,144 +113,15 @@ fn robot(args: RobotBenchArgs) -> CliResult<()> {
                 })
                 .collect::<CliResult<_>>()?
         }
-        None => {
-            let mut rng = ChaCha8Rng::seed_from_u64(1);
-            let mut u = |lo: f64, hi: f64| lo + (hi - lo) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64);
-            (0..64)
-                .map(|_| State {
-                    q: std::array::from_fn(|i| u(model.joints[i].lower, model.joints[i].upper)),
-                    qd: std::array::from_fn(|_| u(-2.0, 2.0)),
-                    qdd: std::array::from_fn(|_| u(-5.0, 5.0)),
-                    tau: std::array::from_fn(|i| u(-model.effort_limits[i], model.effort_limits[i])),
-                })
-                .collect()
-        }
+        None => random_states(&model, 64),
     };
-    if states.is_empty() {
-        return Err("no states to time".into());
-    }
-    let mut ws = DynamicsWorkspace::default();
-    let mut poses = FramePoses::default();
-    let reps = 2000;
-    let mut results = serde_json::Map::new();
-    results.insert(
-        "fk".into(),
-        time_per_input(&states, reps, |s| {
-            forward_kinematics(&model, black_box(&s.q), &mut poses);
-            black_box(end_effector_pose(&model, &poses));
-        }),
-    );
-    results.insert(
-        "fk_jacobian".into(),
-        time_per_input(&states, reps, |s| {
-            forward_kinematics(&model, black_box(&s.q), &mut poses);
-            black_box(end_effector_jacobian(&model, &poses));
-        }),
-    );
-    results.insert(
-        "rnea".into(),
-        time_per_input(&states, reps, |s| {
-            black_box(rnea(&model, &mut ws, black_box(&s.q), &s.qd, &s.qdd));
-        }),
-    );
-    results.insert(
-        "crba".into(),
-        time_per_input(&states, reps, |s| {
-            black_box(crba(&model, &mut ws, black_box(&s.q)));
-        }),
-    );
-    results.insert(
-        "gravity".into(),
-        time_per_input(&states, reps, |s| {
-            black_box(gravity(&model, &mut ws, black_box(&s.q)));
-        }),
-    );
-    results.insert(
-        "aba".into(),
-        time_per_input(&states, reps, |s| {
-            black_box(aba(&model, &mut ws, black_box(&s.q), &s.qd, &s.tau).ok());
-        }),
-    );
-    // IK: targets from FK of the states, seeded at the ready configuration; one call per sample.
-    let targets: Vec<_> = states
-        .iter()
-        .map(|s| {
-            forward_kinematics(&model, &s.q, &mut poses);
-            end_effector_pose(&model, &poses)
-        })
-        .collect();
-    let options = IkOptions::default();
-    results.insert(
-        "ik".into(),
-        time_per_input(&targets, 20, |t| {
-            black_box(solve_ik(&model, t, &model.ready_configuration, &options, |_| true).ok());
-        }),
-    );
-    let report = json!({"end_effector": model.end_effector.name(), "states": states.len(), "results": results});
+    let report = time_robot(&model, &states, 2000, 20).ok_or("no states to time")?;
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }
 
 fn collision(args: CollisionBenchArgs) -> CliResult<()> {
     let model = args.robot.load()?;
-    let file = QueryFile::from_path(&args.queries)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let mut checker = CollisionChecker::new(&model, &Scene::empty(file.floor_z))?;
-    let (mut valid_times, mut invalid_times, mut motion_valid, mut motion_invalid) = (vec![], vec![], vec![], vec![]);
-    // Batches of LANES collision-free configurations (a batch that finds nothing runs every
-    // test): the batch check, and is_valid on the same LANES configurations.
-    let (mut batch_times, mut scalar_times) = (vec![], vec![]);
-    for q in &file.queries {
-        checker.set_scene(&q.scene(file.floor_z));
-        let mut configs = vec![q.q_init, q.q_goal];
-        for _ in 0..30 {
-            configs.push(std::array::from_fn(|i| {
-                let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-                model.joints[i].lower + (model.joints[i].upper - model.joints[i].lower) * u
-            }));
-        }
-        let times = per_input_ns(&configs, 50, |c| {
-            black_box(checker.is_valid(black_box(c)));
-        });
-        for (c, t) in configs.iter().zip(times) {
-            if checker.is_valid(c) {
-                valid_times.push(t)
-            } else {
-                invalid_times.push(t)
-            }
-        }
-        let free: Vec<JointVector> = configs.iter().copied().filter(|c| checker.is_valid(c)).collect();
-        let batches: Vec<[JointVector; LANES]> =
-            free.chunks_exact(LANES).map(|c| std::array::from_fn(|l| c[l])).collect();
-        batch_times.extend(per_input_ns(&batches, 20, |b| {
-            black_box(checker.any_collision(black_box(b)));
-        }));
-        scalar_times.extend(per_input_ns(&batches, 20, |b| {
-            black_box(b.iter().all(|c| checker.is_valid(black_box(c))));
-        }));
-        let line = [(q.q_init, q.q_goal)];
-        let t = per_input_ns(&line, 2, |(a, b)| {
-            black_box(checker.is_motion_valid(black_box(a), b));
-        })[0];
-        if checker.is_motion_valid(&q.q_init, &q.q_goal) {
-            motion_valid.push(t)
-        } else {
-            motion_invalid.push(t)
-        }
-    }
-    let mut all = valid_times.clone();
-    all.extend(&invalid_times);
-    let report = json!({
-        "end_effector": model.end_effector.name(),
-        "queries": file.queries.len(),
-        "is_valid_all": summarize(all),
-        "is_valid_valid_configs": summarize(valid_times),
-        "is_valid_invalid_configs": summarize(invalid_times),
-        "is_motion_valid_valid_lines": summarize(motion_valid),
-        "is_motion_valid_invalid_lines": summarize(motion_invalid),
-        "batch_lanes": LANES,
-        "any_collision_free_batch": summarize(batch_times),
-        "is_valid_on_the_same_batch": summarize(scalar_times),
-    });
+    let report = time_collision(&model, &QueryFile::from_path(&args.queries)?)?;
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }
 

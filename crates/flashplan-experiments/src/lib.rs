@@ -1,9 +1,10 @@
 //! The experiments of SPEC 6/7: ball catching ([`catching`]: throws, the catch-ready pose, goal
-//! sets, episodes) Table I over many planners ([`table1`]), and two planners against one deadline
-//! ([`deadline`]).
+//! sets, episodes) Table I over many planners ([`table1`]), two planners against one deadline
+//! ([`deadline`]), and the timing loops of the robot and collision hot paths ([`timing_loops`]).
 #![warn(missing_docs)]
 
 pub mod catching;
 pub mod deadline;
 pub use flashplan_planning::progress;
 pub mod table1;
+pub mod timing_loops;
