@@ -1,16 +1,13 @@
 //! `flashplan catch`: ball-catching episodes for several rows (planner x latency source x
 //! timing) on the same throws, Table I.
-use crate::error::CliResult;
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_experiments::catching::{
-    catch_goals, catch_pose, CatchSetup, CatchTask, CatchTiming, Episode, PlannerSummary,
-};
-use flashplan_experiments::table1::{baseline_throw, run_table1, Latency, Row, Table1Options};
-use flashplan_scene::{CollisionChecker, Query, QueryFile};
+use flashplan_experiments::catching::{CatchSetup, CatchTask, CatchTiming};
+use flashplan_experiments::table1::{baseline_throw, catch_queries, run_table1, Latency, Row, Table1Options};
+use flashplan_scene::CollisionChecker;
 
+use crate::error::CliResult;
 use crate::plan_cmd::{check_planner, make_planner};
 use crate::scene_cmd::Bars;
 use crate::RobotArgs;
@@ -119,28 +116,6 @@ fn read_latencies(file: &str) -> CliResult<Vec<f64>> {
     Ok(v)
 }
 
-fn csv_row(e: &Episode, index: usize, set: &str, label: &str) -> String {
-    format!(
-        "{set},{index},{label},{},{:.3},{:.4},{:.4},{:?},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.5},{:.3},{:.5},{}\n",
-        e.timing.name(),
-        e.speed_x,
-        e.intercept[1],
-        e.intercept[2],
-        e.outcome,
-        e.t_arr,
-        e.t_plan,
-        e.t_goals,
-        e.t_control,
-        e.t_star,
-        e.goals,
-        e.distance,
-        e.angle_deg,
-        e.tracking_error,
-        e.boxes
-    )
-    .replace("NaN", "")
-}
-
 fn setup_from(args: &CatchArgs) -> CliResult<CatchSetup> {
     let setup = CatchSetup {
         plane_x: args.plane_x,
@@ -212,18 +187,7 @@ pub fn run(args: CatchArgs) -> CliResult<()> {
     eprintln!("choosing the catch-ready configuration (SPEC 6)...");
     let task =
         CatchTask::new(robot.clone(), setup).ok_or("no catch-ready configuration (IK failed at the disk centre)")?;
-    let ready = &task.ready;
-    let ready_line = format!(
-        "Catch-ready configuration q = [{}]: of {} collision-free IK solutions of the disk-centre catch pose, the one with the lowest p90 time to the fastest IK solution of {} catch poses over the disk ({} reachable): p90 {:.3} s, median {:.3} s, max {:.3} s (uniform scaling of the straight line).",
-        task.q_ready.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(", "),
-        ready.candidates,
-        ready.sample_poses,
-        ready.reachable_poses,
-        ready.p90_s,
-        ready.median_s,
-        ready.max_s
-    );
-    eprintln!("{ready_line}");
+    eprintln!("{}", task.ready.describe());
 
     let options = Table1Options {
         episodes: args.episodes,
@@ -256,126 +220,19 @@ pub fn run(args: CatchArgs) -> CliResult<()> {
         eprintln!("wrote {}", file.display());
     }
     if let Some(path) = &args.queries_out {
-        let mut queries = Vec::new();
-        for k in 0..args.episodes {
-            let (throw, scene) = baseline_throw(&task, args.seed, k);
-            let checker = CollisionChecker::new(&robot, &scene)?;
-            if let Some(goal) = catch_goals(&task, &catch_pose(&setup, &throw), &checker).first() {
-                queries.push(Query { id: k as u64, boxes: scene.boxes.clone(), q_init: task.q_ready, q_goal: *goal });
-            }
-        }
-        let file = QueryFile {
-            name: format!("catch-seed{}", args.seed),
-            seed: args.seed,
-            robot: "panda".into(),
-            floor_z: robot.default_floor_z,
-            joint_limits: (0..7).map(|i| [robot.lower_limits()[i], robot.upper_limits()[i]]).collect(),
-            queries,
-        };
-        file.write(path)?;
+        catch_queries(&task, args.seed, args.episodes)
+            .ok_or("the robot's collision model was rejected")?
+            .write(path)?;
     }
 
-    let header = "set,index,row,timing,speed_x,intercept_y,intercept_z,outcome,t_arr_s,t_plan_s,t_goals_s,t_control_s,t_star_s,goals,distance_m,angle_deg,tracking_error_rad,boxes\n";
-    let mut episodes_csv = String::from(header);
-    for k in 0..args.episodes {
-        for (p, row) in rows.iter().enumerate() {
-            episodes_csv.push_str(&csv_row(&table.baseline[p][k], k, "baseline", &row.label));
-        }
-    }
-    for (p, index, e) in &table.sweep_episodes {
-        episodes_csv.push_str(&csv_row(e, *index as usize, "sweep", &rows[*p].label));
-    }
-    let mut sweep_csv = String::from("row,speed_x,throws,caught,success_rate\n");
-    let steps = table.sweep.first().map_or(0, Vec::len);
-    for step in 0..steps {
-        for (p, row) in rows.iter().enumerate() {
-            let s = &table.sweep[p][step];
-            let _ =
-                writeln!(sweep_csv, "{},{:.2},{},{},{:.4}", row.label, s.speed_x, s.throws, s.caught, s.success_rate);
-        }
-    }
-    let summaries = &table.rows;
-    let md = table_markdown(&args, &setup, &robot, &ready_line, summaries);
-    let mut csv = String::from(
-        "planner,timing,latency,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,p99_t_plan_ms,median_t_star_s,median_tracking_error_rad,vx75,vx50,no_ik\n",
-    );
-    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
-    for s in summaries {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{:.4},{:.2},{:.3},{:.3},{:.4},{:.5},{},{},{}",
-            s.planner,
-            s.timing.name(),
-            s.latency,
-            s.episodes,
-            s.success_rate,
-            s.avg_t_control_ms,
-            s.avg_t_plan_ms,
-            s.p99_t_plan_ms,
-            s.median_t_star_s,
-            s.median_tracking_error_rad,
-            fmt(s.vx75),
-            fmt(s.vx50),
-            s.no_ik
-        );
-    }
+    let md = table.markdown(&task, &options);
     let json = serde_json::to_string_pretty(&table).expect("json");
-    let write = |name: &str, text: &str| {
-        std::fs::write(args.out.join(name), text).map_err(|e| format!("cannot write {name}: {e}"))
-    };
+    let write = |name: &str, text: &str| crate::plan_cmd::write_file(&args.out.join(name), text);
     write("table1.md", &md)?;
-    write("table1.csv", &csv)?;
+    write("table1.csv", &table.summary_csv())?;
     write("table1.json", &json)?;
-    write("episodes.csv", &episodes_csv)?;
-    write("sweep.csv", &sweep_csv)?;
+    write("episodes.csv", &table.episodes_csv())?;
+    write("sweep.csv", &table.sweep_csv())?;
     print!("{md}");
     Ok(())
-}
-
-fn table_markdown(
-    args: &CatchArgs,
-    setup: &CatchSetup,
-    robot: &flashplan_robot::RobotModel,
-    ready_line: &str,
-    summaries: &[PlannerSummary],
-) -> String {
-    let mut md = format!(
-        "# Table I: ball catching\n\n{} episodes on |v_x| ~ U[{}, {}] m/s, seed {}, end effector {}, limits {}; \
-         plane x = {} m, disk radius {} m around (y, z) = ({}, {}) m, launch x = {} m; torque margin {}.\n\
-         Success rate over episodes with an IK solution (those without are counted apart). t_plan covers IK, the \
-         goal ranking, planning and the time parametrization.\n\n{ready_line}\n\n\
-         | row | episodes | success_rate | avg_t_control_ms | avg_t_plan_ms | p99_t_plan_ms | median T* (s) | vx75 | vx50 | no IK |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
-        args.episodes,
-        setup.speed.0,
-        setup.speed.1,
-        args.seed,
-        robot.end_effector,
-        robot.limit_profile,
-        setup.plane_x,
-        setup.disk_radius,
-        setup.disk_center[1],
-        setup.disk_center[2],
-        setup.launch_x,
-        setup.torque_margin
-    );
-    let fmt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
-    for s in summaries {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {:.1} % | {:.1} | {:.2} | {:.2} | {:.3} | {} | {} | {} |",
-            s.planner,
-            s.episodes,
-            100.0 * s.success_rate,
-            s.avg_t_control_ms,
-            s.avg_t_plan_ms,
-            s.p99_t_plan_ms,
-            s.median_t_star_s,
-            fmt(s.vx75),
-            fmt(s.vx50),
-            s.no_ik
-        );
-    }
-    md.push_str("\nFailure reasons per episode: episodes.csv (outcome column). Sweep: sweep.csv.\n");
-    md
 }

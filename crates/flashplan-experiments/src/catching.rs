@@ -391,6 +391,22 @@ pub struct ReadyPose {
     pub table: Vec<(Pose, Vec<JointVector>)>,
 }
 
+impl ReadyPose {
+    /// The configuration and how it was chosen, in one sentence (table1.md, `flashplan catch`).
+    pub fn describe(&self) -> String {
+        format!(
+            "Catch-ready configuration q = [{}]: of {} collision-free IK solutions of the disk-centre catch pose, the one with the lowest p90 time to the fastest IK solution of {} catch poses over the disk ({} reachable): p90 {:.3} s, median {:.3} s, max {:.3} s (uniform scaling of the straight line).",
+            self.q.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(", "),
+            self.candidates,
+            self.sample_poses,
+            self.reachable_poses,
+            self.p90_s,
+            self.median_s,
+            self.max_s
+        )
+    }
+}
+
 /// Chooses the catch-ready configuration (SPEC 6): among up to 32 distinct collision-free IK
 /// solutions of the disk-centre catch pose (the middle throw's direction, roll free), the one
 /// that minimises the p90 over [`disk_sample_poses`] of the time to reach the pose's fastest IK

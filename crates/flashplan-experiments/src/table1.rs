@@ -1,10 +1,14 @@
 //! Table I (SPEC 7): every row (a planner, where its t_plan comes from, a timing) catches the
 //! same baseline throws, then a |v_x| sweep in 0.25 m/s steps until every row is below 50 %.
+use std::fmt::Write as _;
+
 use flashplan_planning::QueryPlanner;
+use flashplan_scene::{CollisionChecker, Query, QueryFile};
 use serde::Serialize;
 
 use crate::catching::{
-    episode_rng, summarize, CatchTask, CatchTiming, Episode, Outcome, PlannerSummary, ReadyPose, Throw,
+    catch_goals, catch_pose, episode_rng, summarize, CatchTask, CatchTiming, Episode, Outcome, PlannerSummary,
+    ReadyPose, Throw,
 };
 use crate::progress::Progress;
 
@@ -169,4 +173,162 @@ pub fn run_table1(task: &CatchTask, rows: &mut [Row], options: &Table1Options, p
         })
         .collect();
     Table1 { ready_pose: task.ready.clone(), rows: summaries, baseline, sweep, sweep_episodes }
+}
+
+/// The header of [`Table1::episodes_csv`].
+pub const EPISODES_CSV_HEADER: &str = "set,index,row,timing,speed_x,intercept_y,intercept_z,outcome,t_arr_s,t_plan_s,t_goals_s,t_control_s,t_star_s,goals,distance_m,angle_deg,tracking_error_rad,boxes";
+
+/// The header of [`Table1::summary_csv`].
+pub const SUMMARY_CSV_HEADER: &str = "planner,timing,latency,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,p99_t_plan_ms,median_t_star_s,median_tracking_error_rad,vx75,vx50,no_ik";
+
+/// One episodes.csv line (values that were not measured, NaN, are left empty).
+fn episode_line(e: &Episode, index: usize, set: &str, label: &str) -> String {
+    format!(
+        "{set},{index},{label},{},{:.3},{:.4},{:.4},{:?},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.5},{:.3},{:.5},{}\n",
+        e.timing.name(),
+        e.speed_x,
+        e.intercept[1],
+        e.intercept[2],
+        e.outcome,
+        e.t_arr,
+        e.t_plan,
+        e.t_goals,
+        e.t_control,
+        e.t_star,
+        e.goals,
+        e.distance,
+        e.angle_deg,
+        e.tracking_error,
+        e.boxes
+    )
+    .replace("NaN", "")
+}
+
+fn speed(v: Option<f64>) -> String {
+    v.map_or("-".to_string(), |x| format!("{x:.2}"))
+}
+
+impl Table1 {
+    /// episodes.csv: every baseline episode of every row (set `baseline`, episode by episode),
+    /// then the kept sweep episodes (set `sweep`).
+    pub fn episodes_csv(&self) -> String {
+        let mut csv = format!("{EPISODES_CSV_HEADER}\n");
+        let episodes = self.baseline.first().map_or(0, Vec::len);
+        for k in 0..episodes {
+            for (p, row) in self.rows.iter().enumerate() {
+                csv.push_str(&episode_line(&self.baseline[p][k], k, "baseline", &row.planner));
+            }
+        }
+        for (p, index, e) in &self.sweep_episodes {
+            csv.push_str(&episode_line(e, *index as usize, "sweep", &self.rows[*p].planner));
+        }
+        csv
+    }
+
+    /// sweep.csv: per sweep step and row, the throws with an IK solution, the catches and
+    /// their rate.
+    pub fn sweep_csv(&self) -> String {
+        let mut csv = String::from("row,speed_x,throws,caught,success_rate\n");
+        let steps = self.sweep.first().map_or(0, Vec::len);
+        for step in 0..steps {
+            for (p, row) in self.rows.iter().enumerate() {
+                let s = &self.sweep[p][step];
+                let _ =
+                    writeln!(csv, "{},{:.2},{},{},{:.4}", row.planner, s.speed_x, s.throws, s.caught, s.success_rate);
+            }
+        }
+        csv
+    }
+
+    /// table1.csv: one line per row.
+    pub fn summary_csv(&self) -> String {
+        let mut csv = format!("{SUMMARY_CSV_HEADER}\n");
+        for s in &self.rows {
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{:.4},{:.2},{:.3},{:.3},{:.4},{:.5},{},{},{}",
+                s.planner,
+                s.timing.name(),
+                s.latency,
+                s.episodes,
+                s.success_rate,
+                s.avg_t_control_ms,
+                s.avg_t_plan_ms,
+                s.p99_t_plan_ms,
+                s.median_t_star_s,
+                s.median_tracking_error_rad,
+                speed(s.vx75),
+                speed(s.vx50),
+                s.no_ik
+            );
+        }
+        csv
+    }
+
+    /// table1.md: the set-up (geometry, throws, robot, ready pose) and the table.
+    pub fn markdown(&self, task: &CatchTask, options: &Table1Options) -> String {
+        let (setup, robot) = (&task.setup, &task.robot);
+        let mut md = format!(
+            "# Table I: ball catching\n\n{} episodes on |v_x| ~ U[{}, {}] m/s, seed {}, end effector {}, limits {}; \
+             plane x = {} m, disk radius {} m around (y, z) = ({}, {}) m, launch x = {} m; torque margin {}.\n\
+             Success rate over episodes with an IK solution (those without are counted apart). t_plan covers IK, the \
+             goal ranking, planning and the time parametrization.\n\n{}\n\n\
+             | row | episodes | success_rate | avg_t_control_ms | avg_t_plan_ms | p99_t_plan_ms | median T* (s) | vx75 | vx50 | no IK |\n\
+             |---|---|---|---|---|---|---|---|---|---|\n",
+            options.episodes,
+            setup.speed.0,
+            setup.speed.1,
+            options.seed,
+            robot.end_effector,
+            robot.limit_profile,
+            setup.plane_x,
+            setup.disk_radius,
+            setup.disk_center[1],
+            setup.disk_center[2],
+            setup.launch_x,
+            setup.torque_margin,
+            task.ready.describe()
+        );
+        for s in &self.rows {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.1} % | {:.1} | {:.2} | {:.2} | {:.3} | {} | {} | {} |",
+                s.planner,
+                s.episodes,
+                100.0 * s.success_rate,
+                s.avg_t_control_ms,
+                s.avg_t_plan_ms,
+                s.p99_t_plan_ms,
+                s.median_t_star_s,
+                speed(s.vx75),
+                speed(s.vx50),
+                s.no_ik
+            );
+        }
+        md.push_str("\nFailure reasons per episode: episodes.csv (outcome column). Sweep: sweep.csv.\n");
+        md
+    }
+}
+
+/// The first `episodes` baseline throws of `seed` as planning queries (id k: the ready pose
+/// to the fastest goal of throw k, in its scene), for the peers' latency scripts; throws
+/// without a goal are left out. None when the robot's collision model is rejected.
+pub fn catch_queries(task: &CatchTask, seed: u64, episodes: usize) -> Option<QueryFile> {
+    let robot = &task.robot;
+    let mut queries = Vec::new();
+    for k in 0..episodes {
+        let (throw, scene) = baseline_throw(task, seed, k);
+        let checker = CollisionChecker::new(robot, &scene).ok()?;
+        if let Some(goal) = catch_goals(task, &catch_pose(&task.setup, &throw), &checker).first() {
+            queries.push(Query { id: k as u64, boxes: scene.boxes.clone(), q_init: task.q_ready, q_goal: *goal });
+        }
+    }
+    Some(QueryFile {
+        name: format!("catch-seed{seed}"),
+        seed,
+        robot: "panda".into(),
+        floor_z: robot.default_floor_z,
+        joint_limits: (0..7).map(|i| [robot.lower_limits()[i], robot.upper_limits()[i]]).collect(),
+        queries,
+    })
 }

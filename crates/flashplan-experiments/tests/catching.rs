@@ -226,7 +226,7 @@ impl flashplan_experiments::progress::Progress for Counted {
 
 #[test]
 fn table_one_runs_every_row_on_the_same_throws_and_reports_its_progress() {
-    use flashplan_experiments::table1::{run_table1, Latency, Row, Table1Options};
+    use flashplan_experiments::table1::{self, run_table1, Latency, Row, Table1Options};
     let task = task();
     let row = |label: &str, latency| Row {
         label: label.into(),
@@ -263,4 +263,22 @@ fn table_one_runs_every_row_on_the_same_throws_and_reports_its_progress() {
     assert_eq!(progress.0[0], ("catch".to_string(), 4, 4));
     assert_eq!(progress.0[1].0, "sweep");
     assert_eq!(progress.0[1].2, 2 * steps as u64);
+    // The files: a header, then one line per episode / row / step.
+    let episodes = table.episodes_csv();
+    assert_eq!(episodes.lines().count(), 1 + 3 * 4 + 3 * 2 * steps);
+    assert_eq!(episodes.lines().filter(|l| l.starts_with("baseline,")).count(), 3 * 4);
+    let columns = table1::EPISODES_CSV_HEADER.split(',').count();
+    assert!(episodes.lines().all(|l| l.split(',').count() == columns));
+    let summary = table.summary_csv();
+    assert_eq!(summary.lines().count(), 1 + 3);
+    assert!(summary.lines().nth(3).unwrap().starts_with("slow,topp,replay,4,"));
+    assert_eq!(table.sweep_csv().lines().count(), 1 + 3 * steps);
+    let md = table.markdown(&task, &options);
+    assert!(["| live |", "| zero |", "| slow |"].iter().all(|r| md.contains(r)), "{md}");
+    assert!(md.contains(&task.ready.describe()));
+    // The same throws as planning queries: the ready pose to each throw's fastest goal.
+    let queries = table1::catch_queries(&task, options.seed, 4).unwrap();
+    assert!(!queries.queries.is_empty() && queries.queries.len() <= 4);
+    assert!(queries.queries.windows(2).all(|w| w[0].id < w[1].id));
+    assert!(queries.queries.iter().all(|q| q.q_init == task.q_ready));
 }
