@@ -5,13 +5,12 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use flashplan_dataset::generate::{Sample, Split};
 use flashplan_dataset::store::read;
-use flashplan_learned::evaluation::{evaluate, executes_validly, label_queries, EvalCase};
-use flashplan_learned::planner::{CANDIDATE_CURVE, EXECUTED_CURVE};
-use flashplan_learned::{Candidate, LearnedPlanner, ModelSource};
+use flashplan_learned::evaluation::{evaluate, label_queries, tune_model_thresholds, EvalCase, ThresholdTuning};
+use flashplan_learned::planner::EXECUTED_CURVE;
+use flashplan_learned::{LearnedPlanner, ModelSource};
 use flashplan_planning::path::CurveKind;
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
-use flashplan_scene::{CollisionChecker, QueryFile, Scene};
-use serde_json::json;
+use flashplan_scene::{QueryFile, Scene};
 
 use crate::plot::{line_panels, Panel};
 use crate::scene_cmd::Bars;
@@ -36,63 +35,22 @@ pub fn run_tune(args: TuneArgs) -> CliResult<()> {
     Ok(())
 }
 
-/// Thresholds tried for the straight-line candidate.
-const LINE_THRESHOLDS: [f64; 5] = [0.5, 0.6, 0.7, 0.8, 0.9];
-
-/// Thresholds tried for the best detour (with a detour library).
-const DETOUR_THRESHOLDS: [f64; 7] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.7, 0.9];
-
-/// Picks the straight-line threshold (and with a detour library the detour threshold) with the
-/// most valid executed predictions on the feasible validation samples (the first tried on
-/// ties) and writes them into the model's config.json. Returns the pairs tried with their
-/// valid rates, the chosen first; nothing with a model that has no straight-line candidate.
-pub fn tune_thresholds(dir: &Path, robot: &RobotModel, val: &[&Sample], floor_z: f64) -> CliResult<serde_json::Value> {
-    let source = ModelSource::Dir(dir.to_path_buf());
-    let mut planner = LearnedPlanner::new(&source, robot)?;
-    let mut card = planner.card().clone();
-    if !card.network.straight_line_candidate {
-        return Ok(serde_json::Value::Null);
+/// The thresholds tuned on `val` written into the model directory `dir`'s config.json, and
+/// what was tried (JSON null for a model without a straight-line candidate).
+pub fn tune_thresholds(
+    dir: &Path,
+    robot: &RobotModel,
+    val: &[&Sample],
+    floor_z: f64,
+) -> CliResult<Option<ThresholdTuning>> {
+    let tuned = tune_model_thresholds(dir, robot, val, floor_z)?;
+    if let Some(t) = &tuned {
+        eprintln!(
+            "straight-line threshold {}, detour threshold {} (valid rate on the validation split {:.3}; tried {:?})",
+            t.chosen, t.detour_threshold, t.valid_rate, t.valid_rate_by_thresholds
+        );
     }
-    let detour_thresholds: &[f64] =
-        if card.network.detours.is_empty() { &[card.network.detour_threshold] } else { &DETOUR_THRESHOLDS };
-    let feasible: Vec<&&Sample> = val.iter().filter(|s| s.feasible).collect();
-    let mut checker = CollisionChecker::new(robot, &Scene::empty(floor_z))?;
-    let pairs: Vec<(f64, f64)> =
-        LINE_THRESHOLDS.iter().flat_map(|&line| detour_thresholds.iter().map(move |&detour| (line, detour))).collect();
-    let mut valid = vec![0usize; pairs.len()];
-    for s in &feasible {
-        checker.set_scene(&Scene::new(s.boxes.clone(), floor_z)?);
-        let predictions = planner.predict_with_thresholds(&checker, &s.q_init, &s.q_goal, &pairs)?;
-        // Most pairs pick the same candidate: check each distinct one once.
-        let mut verdicts: Vec<(Candidate, bool)> = Vec::new();
-        for (count, p) in valid.iter_mut().zip(&predictions) {
-            let verdict = match verdicts.iter().find(|(c, _)| *c == p.candidate) {
-                Some(&(_, v)) => v,
-                None => {
-                    let v = executes_validly(CANDIDATE_CURVE, &p.s, &p.q, &checker);
-                    verdicts.push((p.candidate, v));
-                    v
-                }
-            };
-            *count += verdict as usize;
-        }
-    }
-    let rates: Vec<(f64, f64, f64)> = pairs
-        .iter()
-        .zip(&valid)
-        .map(|(&(line, detour), &v)| (line, detour, v as f64 / feasible.len().max(1) as f64))
-        .collect();
-    let best = rates.iter().copied().fold(rates[0], |b, r| if r.2 > b.2 { r } else { b });
-    card.network.straight_line_threshold = best.0;
-    card.network.detour_threshold = best.1;
-    let text = serde_json::to_string_pretty(&card).expect("card serializes");
-    std::fs::write(dir.join(flashplan_learned::store::CONFIG_FILE), text + "\n")
-        .map_err(|e| format!("cannot write {}: {e}", dir.display()))?;
-    eprintln!(
-        "straight-line threshold {}, detour threshold {} (valid rate on the validation split {:.3}; tried {rates:?})",
-        best.0, best.1, best.2
-    );
-    Ok(json!({"chosen": best.0, "detour_threshold": best.1, "valid_rate_by_thresholds": rates}))
+    Ok(tuned)
 }
 
 /// The robot a dataset or model was made for, from its end-effector and limit names.

@@ -1,6 +1,5 @@
 //! `flashplan plan`, `flashplan validate --results` (in scene_cmd) and `flashplan bench planners`.
 use crate::error::CliResult;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -11,8 +10,9 @@ use flashplan_robot::RobotModel;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 use serde_json::{json, Value};
 
-use crate::scene_cmd::progress_bar;
+use crate::scene_cmd::{progress_bar, Bars};
 use crate::{write_output, RobotArgs};
+use flashplan_experiments::planners_bench::run_planners_bench;
 
 #[derive(Args)]
 pub struct PlanArgs {
@@ -241,39 +241,18 @@ pub fn run_bench(args: BenchPlannersArgs) -> CliResult<()> {
     let file = QueryFile::from_path(&args.queries)?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let checkers = checkers_per_query(&robot, &file)?;
-    let mut latency = String::from("planner,id,success,planning_time_us,path_length,validity_checks\n");
-    let mut groups = Vec::new();
-    let mut summary = String::from("planner,queries,solved,success_rate,median_us,p90_us,p99_us,max_us\n");
-    for (name, planner) in &mut planners {
-        let bar = progress_bar(file.queries.len() as u64, name);
-        let mut times = Vec::new();
-        for (k, (q, checker)) in file.queries.iter().zip(&checkers).enumerate() {
-            let req = PlanRequest { termination: term.clone(), seed: args.seed + k as u64, simplify: false };
-            let r = planner.plan(checker, &q.q_init, &q.q_goal, &req)?;
-            let _ = writeln!(
-                latency,
-                "{name},{},{},{:.3},{:.6},{}",
-                q.id, r.success, r.planning_time_us, r.path_length, r.validity_checks
-            );
-            if r.success {
-                times.push(r.planning_time_us);
-            }
-            bar.inc(1);
-        }
-        bar.finish_and_clear();
-        let solved = times.len();
-        let [median, p90, p99, max] = percentiles(&times);
-        let n = file.queries.len();
-        let _ = writeln!(
-            summary,
-            "{name},{n},{solved},{:.4},{median:.1},{p90:.1},{p99:.1},{max:.1}",
-            solved as f64 / n as f64
+    let bench = run_planners_bench(&mut planners, &file, &checkers, &term, args.seed, &mut Bars::default())?;
+    for p in &bench.planners {
+        let d = &p.latency;
+        eprintln!(
+            "{:>12}: {}/{} solved, median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}",
+            p.planner, p.solved, p.queries, d.median_us, d.p90_us, d.p99_us, d.max_us
         );
-        eprintln!("{name:>12}: {solved}/{n} solved, median {median:.0} us, p90 {p90:.0}, p99 {p99:.0}, max {max:.0}");
-        groups.push((name.clone(), times));
     }
-    write_file(&args.out.join("latency.csv"), &latency)?;
-    write_file(&args.out.join("summary.csv"), &summary)?;
+    let groups: Vec<(String, Vec<f64>)> =
+        bench.planners.iter().map(|p| (p.planner.clone(), p.solved_times_us.clone())).collect();
+    write_file(&args.out.join("latency.csv"), &bench.latency_csv())?;
+    write_file(&args.out.join("summary.csv"), &bench.summary_csv())?;
     let title = format!("Planning time on {} ({} queries, solved only)", file.name, file.queries.len());
     crate::plot::latency_boxplot(&args.out.join("latency.png"), &title, &groups)?;
     eprintln!("wrote {0}/latency.csv, {0}/summary.csv, {0}/latency.png", args.out.display());

@@ -261,3 +261,86 @@ pub fn evaluate(
         ),
     })
 }
+
+/// Straight-line thresholds [`tune_model_thresholds`] tries.
+pub const LINE_THRESHOLDS: [f64; 5] = [0.5, 0.6, 0.7, 0.8, 0.9];
+
+/// Detour thresholds it tries (with a detour library).
+pub const DETOUR_THRESHOLDS: [f64; 7] = [0.1, 0.2, 0.3, 0.4, 0.5, 0.7, 0.9];
+
+/// What the threshold search chose and tried (`flashplan tune`'s JSON).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ThresholdTuning {
+    /// The chosen straight-line threshold.
+    pub chosen: f64,
+    /// The chosen detour threshold (the model's own without a library).
+    pub detour_threshold: f64,
+    /// The chosen pair's valid rate on the feasible validation samples.
+    #[serde(skip)]
+    pub valid_rate: f64,
+    /// Every pair tried: (straight-line threshold, detour threshold, valid rate).
+    pub valid_rate_by_thresholds: Vec<(f64, f64, f64)>,
+}
+
+/// Picks the straight-line threshold (and with a detour library the detour threshold) with the
+/// most valid executed predictions on the feasible samples of `val` (the first tried on ties)
+/// and writes them into the config.json of the model directory `dir`. None (nothing written)
+/// for a model without a straight-line candidate.
+pub fn tune_model_thresholds(
+    dir: &std::path::Path,
+    robot: &RobotModel,
+    val: &[&flashplan_dataset::generate::Sample],
+    floor_z: f64,
+) -> Result<Option<ThresholdTuning>, NetworkError> {
+    let source = crate::ModelSource::Dir(dir.to_path_buf());
+    let mut planner = LearnedPlanner::new(&source, robot)?;
+    let mut card = planner.card().clone();
+    if !card.network.straight_line_candidate {
+        return Ok(None);
+    }
+    let detour_thresholds: &[f64] =
+        if card.network.detours.is_empty() { &[card.network.detour_threshold] } else { &DETOUR_THRESHOLDS };
+    let feasible: Vec<_> = val.iter().filter(|s| s.feasible).collect();
+    let query = |e: String| NetworkError::Query(e);
+    let mut checker = CollisionChecker::new(robot, &Scene::empty(floor_z)).map_err(|e| query(e.to_string()))?;
+    let pairs: Vec<(f64, f64)> =
+        LINE_THRESHOLDS.iter().flat_map(|&line| detour_thresholds.iter().map(move |&detour| (line, detour))).collect();
+    let mut valid = vec![0usize; pairs.len()];
+    for s in &feasible {
+        checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| query(e.to_string()))?);
+        let predictions = planner.predict_with_thresholds(&checker, &s.q_init, &s.q_goal, &pairs)?;
+        // Most pairs pick the same candidate: check each distinct one once.
+        let mut verdicts: Vec<(Candidate, bool)> = Vec::new();
+        for (count, p) in valid.iter_mut().zip(&predictions) {
+            let verdict = match verdicts.iter().find(|(c, _)| *c == p.candidate) {
+                Some(&(_, v)) => v,
+                None => {
+                    let v = executes_validly(crate::planner::CANDIDATE_CURVE, &p.s, &p.q, &checker);
+                    verdicts.push((p.candidate, v));
+                    v
+                }
+            };
+            *count += verdict as usize;
+        }
+    }
+    let rates: Vec<(f64, f64, f64)> = pairs
+        .iter()
+        .zip(&valid)
+        .map(|(&(line, detour), &v)| (line, detour, v as f64 / feasible.len().max(1) as f64))
+        .collect();
+    let best = rates.iter().copied().fold(rates[0], |b, r| if r.2 > b.2 { r } else { b });
+    card.network.straight_line_threshold = best.0;
+    card.network.detour_threshold = best.1;
+    let text = serde_json::to_string_pretty(&card).expect("card serializes");
+    let path = dir.join(crate::store::CONFIG_FILE);
+    std::fs::write(&path, text + "\n").map_err(|e| NetworkError::ModelDir {
+        path: dir.display().to_string(),
+        problem: format!("cannot write {}: {e}", path.display()),
+    })?;
+    Ok(Some(ThresholdTuning {
+        chosen: best.0,
+        detour_threshold: best.1,
+        valid_rate: best.2,
+        valid_rate_by_thresholds: rates,
+    }))
+}
