@@ -23,6 +23,8 @@ pub enum CliError {
     #[error(transparent)]
     Curve(#[from] flashplan_planning::path::CurveError),
     #[error(transparent)]
+    Results(#[from] flashplan_planning::results::ResultsError),
+    #[error(transparent)]
     Timing(#[from] flashplan_control::timing::TimingError),
     #[error(transparent)]
     Topp(#[from] flashplan_control::topp::ToppError),

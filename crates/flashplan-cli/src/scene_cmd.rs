@@ -3,12 +3,12 @@ use crate::error::{CliError, CliResult};
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_planning::path::{self, CurveError, CurveKind, ExecutedCurve};
-use flashplan_robot::model::joint_vector;
+use flashplan_planning::path;
+use flashplan_planning::results::{read_results, ResultEntry};
 use flashplan_robot::JointVector;
 use flashplan_scene::{generate_queries, CollisionChecker, QueryFile, RandomBoxesV1, Scene};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde_json::{json, Value};
+use serde_json::json;
 
 use crate::RobotArgs;
 
@@ -143,99 +143,9 @@ pub fn validate(args: ValidateArgs) -> CliResult<()> {
     Ok(())
 }
 
-/// One entry of a results file, as far as validation and the viewer need it.
-pub struct ResultEntry {
-    pub id: u64,
-    /// The file's `planner` ("" where it names none).
-    pub planner: String,
-    pub success: bool,
-    /// The entry's `status` ("" where it has none).
-    pub status: String,
-    /// The verified planner's `stage` that produced the plan (None for the others).
-    pub stage: Option<String>,
-    pub path: Vec<JointVector>,
-    curve: CurveKind,
-    /// The planner's own path-point times (the learned planner), else arc length.
-    times: Option<Vec<f64>>,
-}
-
-impl ResultEntry {
-    /// The curve the planner executes through the path (its own times where it gave them).
-    pub fn executed(&self) -> Result<ExecutedCurve, CurveError> {
-        match &self.times {
-            Some(s) => ExecutedCurve::from_predicted(self.curve, s, &self.path),
-            None => ExecutedCurve::through(self.curve, &self.path),
-        }
-    }
-}
-
+/// The entries of a results file.
 pub fn parse_results(path: &std::path::Path) -> CliResult<Vec<ResultEntry>> {
-    let text = crate::read_text(path)?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
-    let planner = v.get("planner").and_then(|p| p.as_str()).unwrap_or_default().to_string();
-    let list = match &v {
-        Value::Array(a) => a,
-        Value::Object(o) => o.get("results").and_then(|r| r.as_array()).ok_or_else(|| {
-            CliError::from(format!("{}: expected a list of results or an object with `results`", path.display()))
-        })?,
-        _ => return Err(format!("{}: expected a list of results", path.display()).into()),
-    };
-    list.iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let at = format!("results[{i}]");
-            let id = r
-                .get("id")
-                .and_then(|x| x.as_u64())
-                .ok_or_else(|| CliError::from(format!("{at}.id: expected a non-negative integer")))?;
-            let at = format!("{at} (id {id})");
-            let points = match r.get("path") {
-                None | Some(Value::Null) => Vec::new(),
-                Some(Value::Array(a)) => a
-                    .iter()
-                    .enumerate()
-                    .map(|(k, p)| {
-                        let nums: Vec<f64> = p
-                            .as_array()
-                            .ok_or_else(|| CliError::from(format!("{at}.path[{k}]: expected 7 numbers")))?
-                            .iter()
-                            .map(|x| {
-                                x.as_f64().ok_or_else(|| CliError::from(format!("{at}.path[{k}]: expected numbers")))
-                            })
-                            .collect::<Result<_, _>>()?;
-                        Ok(joint_vector(&format!("{at}.path[{k}]"), &nums)?)
-                    })
-                    .collect::<CliResult<Vec<_>>>()?,
-                Some(_) => return Err(format!("{at}.path: expected a list of configurations").into()),
-            };
-            let success = r.get("success").and_then(|x| x.as_bool()).unwrap_or(!points.is_empty());
-            let curve = match r.get("executed_curve").and_then(|x| x.as_str()) {
-                None => CurveKind::Spline,
-                Some(name) => CurveKind::parse(name).map_err(|e| format!("{at}.executed_curve: {e}"))?,
-            };
-            let times = match r.get("times") {
-                None | Some(Value::Null) => None,
-                Some(Value::Array(a)) => Some(
-                    a.iter()
-                        .map(|x| {
-                            x.as_f64()
-                                .filter(|v| v.is_finite())
-                                .ok_or_else(|| CliError::from(format!("{at}.times: expected numbers")))
-                        })
-                        .collect::<CliResult<Vec<f64>>>()?,
-                ),
-                Some(_) => return Err(format!("{at}.times: expected a list of numbers").into()),
-            };
-            if times.as_ref().is_some_and(|t| t.len() != points.len()) {
-                return Err(
-                    format!("{at}.times: {} times for {} path points", times.unwrap().len(), points.len()).into()
-                );
-            }
-            let status = r.get("status").and_then(|x| x.as_str()).unwrap_or_default().to_string();
-            let stage = r.get("stage").and_then(|x| x.as_str()).map(str::to_string);
-            Ok(ResultEntry { id, planner: planner.clone(), success, status, stage, path: points, curve, times })
-        })
-        .collect()
+    Ok(read_results(path)?)
 }
 
 fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &std::path::Path) -> CliResult<()> {

@@ -23,6 +23,7 @@ pub mod context;
 pub mod path;
 pub mod planners;
 pub mod progress;
+pub mod results;
 pub mod space;
 pub mod termination;
 pub mod tree;

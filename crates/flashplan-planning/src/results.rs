@@ -1,0 +1,157 @@
+//! Results files: what `flashplan plan` writes (an object with `planner` and `results`, or a
+//! bare list), read back as far as validation, timing and the viewer need: per entry its id,
+//! success, status, stage, path, executed curve and the planner's own times.
+use std::path::Path;
+
+use flashplan_robot::model::joint_vector;
+use flashplan_robot::JointVector;
+use serde_json::Value;
+use thiserror::Error;
+
+use crate::path::{CurveError, CurveKind, ExecutedCurve};
+
+/// Why a results file cannot be read.
+#[derive(Debug, Error, PartialEq)]
+pub enum ResultsError {
+    /// The file cannot be read.
+    #[error("cannot read {path}: {problem}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        problem: String,
+    },
+    /// The file holds nothing.
+    #[error("{0}: the file is empty")]
+    Empty(String),
+    /// Not JSON.
+    #[error("{path}: malformed JSON: {problem}")]
+    Json {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        problem: String,
+    },
+    /// JSON of another shape.
+    #[error("{path}: expected a list of results or an object with `results`")]
+    Shape {
+        /// The file.
+        path: String,
+    },
+    /// An entry's field is missing or invalid.
+    #[error("{at}: {problem}")]
+    Field {
+        /// Where (e.g. `results[3] (id 7).path[2]`).
+        at: String,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// One entry of a results file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResultEntry {
+    /// The query's id.
+    pub id: u64,
+    /// The file's `planner` ("" where it names none).
+    pub planner: String,
+    /// The entry's `success` (without one: it has a path).
+    pub success: bool,
+    /// The entry's `status` ("" where it has none).
+    pub status: String,
+    /// The verified planner's `stage` that produced the plan (None for the others).
+    pub stage: Option<String>,
+    /// The waypoints.
+    pub path: Vec<JointVector>,
+    /// The executed curve's kind (spline unless the entry says otherwise).
+    pub curve: CurveKind,
+    /// The planner's own path-point times (the learned planner), else None (arc length).
+    pub times: Option<Vec<f64>>,
+}
+
+impl ResultEntry {
+    /// The curve the planner executes through the path (its own times where it gave them).
+    pub fn executed(&self) -> Result<ExecutedCurve, CurveError> {
+        match &self.times {
+            Some(s) => ExecutedCurve::from_predicted(self.curve, s, &self.path),
+            None => ExecutedCurve::through(self.curve, &self.path),
+        }
+    }
+}
+
+fn field(at: &str, problem: impl Into<String>) -> ResultsError {
+    ResultsError::Field { at: at.to_string(), problem: problem.into() }
+}
+
+/// Reads and checks a results file (every field it reads named in the error).
+pub fn read_results(path: &Path) -> Result<Vec<ResultEntry>, ResultsError> {
+    let name = path.display().to_string();
+    let text =
+        std::fs::read_to_string(path).map_err(|e| ResultsError::Io { path: name.clone(), problem: e.to_string() })?;
+    if text.trim().is_empty() {
+        return Err(ResultsError::Empty(name));
+    }
+    let v: Value =
+        serde_json::from_str(&text).map_err(|e| ResultsError::Json { path: name.clone(), problem: e.to_string() })?;
+    let planner = v.get("planner").and_then(|p| p.as_str()).unwrap_or_default().to_string();
+    let list = match &v {
+        Value::Array(a) => a,
+        Value::Object(o) => o.get("results").and_then(|r| r.as_array()).ok_or(ResultsError::Shape { path: name })?,
+        _ => return Err(ResultsError::Shape { path: name }),
+    };
+    list.iter().enumerate().map(|(i, r)| entry(i, r, &planner)).collect()
+}
+
+fn entry(i: usize, r: &Value, planner: &str) -> Result<ResultEntry, ResultsError> {
+    let at = format!("results[{i}]");
+    let id = r
+        .get("id")
+        .and_then(|x| x.as_u64())
+        .ok_or_else(|| field(&format!("{at}.id"), "expected a non-negative integer"))?;
+    let at = format!("{at} (id {id})");
+    let path = match r.get("path") {
+        None | Some(Value::Null) => Vec::new(),
+        Some(Value::Array(a)) => a
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let here = format!("{at}.path[{k}]");
+                let nums: Vec<f64> = p
+                    .as_array()
+                    .ok_or_else(|| field(&here, "expected 7 numbers"))?
+                    .iter()
+                    .map(|x| x.as_f64().ok_or_else(|| field(&here, "expected numbers")))
+                    .collect::<Result<_, _>>()?;
+                joint_vector(&here, &nums).map_err(|e| match e {
+                    flashplan_robot::RobotError::InvalidInput { field: f, problem } => field(&f, problem),
+                    other => field(&here, other.to_string()),
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        Some(_) => return Err(field(&format!("{at}.path"), "expected a list of configurations")),
+    };
+    let success = r.get("success").and_then(|x| x.as_bool()).unwrap_or(!path.is_empty());
+    let curve = match r.get("executed_curve").and_then(|x| x.as_str()) {
+        None => CurveKind::Spline,
+        Some(name) => CurveKind::parse(name).map_err(|e| field(&format!("{at}.executed_curve"), e.to_string()))?,
+    };
+    let times = match r.get("times") {
+        None | Some(Value::Null) => None,
+        Some(Value::Array(a)) => Some(
+            a.iter()
+                .map(|x| {
+                    x.as_f64()
+                        .filter(|v| v.is_finite())
+                        .ok_or_else(|| field(&format!("{at}.times"), "expected numbers"))
+                })
+                .collect::<Result<Vec<f64>, _>>()?,
+        ),
+        Some(_) => return Err(field(&format!("{at}.times"), "expected a list of numbers")),
+    };
+    if let Some(t) = times.as_ref().filter(|t| t.len() != path.len()) {
+        return Err(field(&format!("{at}.times"), format!("{} times for {} path points", t.len(), path.len())));
+    }
+    let status = r.get("status").and_then(|x| x.as_str()).unwrap_or_default().to_string();
+    let stage = r.get("stage").and_then(|x| x.as_str()).map(str::to_string);
+    Ok(ResultEntry { id, planner: planner.to_string(), success, status, stage, path, curve, times })
+}

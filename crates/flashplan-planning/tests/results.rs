@@ -1,0 +1,55 @@
+//! Results files read back: both shapes, every field, and an error naming the field for each
+//! kind of bad input.
+use flashplan_planning::path::CurveKind;
+use flashplan_planning::results::{read_results, ResultsError};
+
+fn file(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("flashplan-results-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const Q: &str = "[0.1, 0.2, 0.3, -1.5, 0.0, 1.5, 0.7]";
+
+#[test]
+fn both_shapes_read_with_every_field() {
+    let text = format!(
+        r#"{{"planner": "flashplan", "results": [
+            {{"id": 3, "success": true, "status": "solved", "stage": "network", "path": [{Q}, {Q}],
+              "times": [0.0, 1.0], "executed_curve": "polyline"}},
+            {{"id": 4, "path": null}}]}}"#
+    );
+    let entries = read_results(&file("object.json", &text)).unwrap();
+    assert_eq!(entries.len(), 2);
+    let e = &entries[0];
+    assert_eq!((e.id, e.planner.as_str(), e.success, e.status.as_str()), (3, "flashplan", true, "solved"));
+    assert_eq!(e.stage.as_deref(), Some("network"));
+    assert_eq!((e.path.len(), e.curve, e.times.as_deref()), (2, CurveKind::Polyline, Some(&[0.0, 1.0][..])));
+    assert!(e.executed().is_ok());
+    let none = &entries[1];
+    assert!(!none.success && none.path.is_empty() && none.times.is_none(), "no path, no success");
+    assert_eq!(none.curve, CurveKind::Spline);
+    let bare = read_results(&file("list.json", &format!(r#"[{{"id": 0, "path": [{Q}]}}]"#))).unwrap();
+    assert!(bare[0].success && bare[0].planner.is_empty(), "a path without `success` counts as one");
+}
+
+#[test]
+fn bad_input_names_the_field() {
+    let err = |name: &str, text: &str| read_results(&file(name, text)).unwrap_err().to_string();
+    assert!(err("id.json", r#"[{"path": []}]"#).starts_with("results[0].id: expected a non-negative integer"));
+    let short = err("short.json", r#"[{"id": 0, "path": [[1, 2, 3, 4, 5, 6]]}]"#);
+    assert!(short.contains("results[0] (id 0).path[0]") && short.contains("expected 7 values"), "{short}");
+    let nan = err("strings.json", r#"[{"id": 0, "path": [["a"]]}]"#);
+    assert_eq!(nan, "results[0] (id 0).path[0]: expected numbers");
+    let times = err("times.json", &format!(r#"[{{"id": 1, "path": [{Q}], "times": [0.0, 1.0]}}]"#));
+    assert_eq!(times, "results[0] (id 1).times: 2 times for 1 path points");
+    let curve = err("curve.json", &format!(r#"[{{"id": 1, "path": [{Q}], "executed_curve": "bezier"}}]"#));
+    assert!(curve.starts_with("results[0] (id 1).executed_curve: unknown curve `bezier`"), "{curve}");
+    assert!(err("json.json", "{nope").contains("malformed JSON"));
+    assert!(err("empty.json", "  \n").ends_with("the file is empty"));
+    assert!(err("shape.json", r#"{"queries": []}"#).contains("expected a list of results or an object with `results`"));
+    let missing = read_results(std::path::Path::new("/nonexistent/results.json")).unwrap_err();
+    assert!(matches!(missing, ResultsError::Io { .. }));
+}
