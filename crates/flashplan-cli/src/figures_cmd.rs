@@ -5,18 +5,17 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 use flashplan_control::timing::{TimingSamples, DEFAULT_SAMPLES};
-use flashplan_experiments::catching::{catch_goals, catch_pose, CatchSetup, CatchTask, Throw};
+use flashplan_experiments::catching::{CatchSetup, CatchTask};
+use flashplan_experiments::spatial::{catch_goal, spatial_grid, SPATIAL_SPEED};
 use flashplan_planning::path::{certify_executed_curve, ExecutedCurve};
 use flashplan_planning::{PlanRequest, Termination};
 use flashplan_robot::dynamics::DynamicsWorkspace;
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
-use flashplan_robot::JointVector;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
-use flashplan_sim::Ball;
 
 use crate::plan_cmd::make_planner;
 use crate::plot::{heat_map, line_panels, path_projections, Panel};
-use crate::scene_cmd::progress_bar;
+use crate::scene_cmd::Bars;
 use crate::RobotArgs;
 
 #[derive(Subcommand)]
@@ -91,22 +90,14 @@ fn mkdir(p: &Path) -> CliResult<()> {
     Ok(std::fs::create_dir_all(p).map_err(|e| format!("cannot create {}: {e}", p.display()))?)
 }
 
-/// The catch goal (the fastest IK solution) for an intercept point, with the ball thrown at `speed` from the launch
-/// point straight in front of it at 1.1 m.
-fn catch_goal(task: &CatchTask, checker: &CollisionChecker, intercept: [f64; 3], speed: f64) -> Option<JointVector> {
-    let launch = [task.setup.launch_x, intercept[1], 1.1];
-    let (v0, t) = Ball::launch_velocity(launch, intercept, -speed, task.setup.gravity)?;
-    let throw = Throw { launch, velocity: v0, intercept, speed_x: speed, flight_time: t };
-    catch_goals(task, &catch_pose(&task.setup, &throw), checker).first().copied()
-}
-
 fn trajectory(args: &FigureArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
     let task = CatchTask::new(robot.clone(), CatchSetup::default()).ok_or("no catch-ready configuration")?;
     let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z))?;
     mkdir(&args.out)?;
     let intercept = [task.setup.plane_x, 0.15, 0.45];
-    let goal = catch_goal(&task, &checker, intercept, 8.0).ok_or("no IK solution for the figure's catch pose")?;
+    let goal =
+        catch_goal(&task, &checker, intercept, SPATIAL_SPEED).ok_or("no IK solution for the figure's catch pose")?;
     for name in planners(&args.planners)? {
         let mut planner = make_planner(&name, &args.learned, &robot)?;
         let req = PlanRequest { termination: Termination::time_limit_s(1.0), seed: args.seed, simplify: true };
@@ -216,56 +207,15 @@ fn spatial(args: &SpatialArgs) -> CliResult<()> {
     let a = &args.common;
     let robot = a.robot.load()?;
     let task = CatchTask::new(robot.clone(), CatchSetup::default()).ok_or("no catch-ready configuration")?;
-    let checker = CollisionChecker::new(&robot, &Scene::empty(robot.default_floor_z))?;
     mkdir(&a.out)?;
-    let n = args.grid.max(2);
-    let (c, r) = (task.setup.disk_center, task.setup.disk_radius);
     for name in planners(&a.planners)? {
         let mut planner = make_planner(&name, &a.learned, &robot)?;
-        let bar = progress_bar((n * n) as u64, &name);
-        let mut grid = vec![vec![None; n]; n];
-        let mut csv = String::from("y,z,median_planning_time_us\n");
-        for (j, row) in grid.iter_mut().enumerate() {
-            for (i, cell) in row.iter_mut().enumerate() {
-                bar.inc(1);
-                let y = c[1] - r + 2.0 * r * (i as f64 + 0.5) / n as f64;
-                let z = c[2] - r + 2.0 * r * (j as f64 + 0.5) / n as f64;
-                if (y - c[1]).powi(2) + (z - c[2]).powi(2) > r * r {
-                    continue;
-                }
-                let Some(goal) = catch_goal(&task, &checker, [task.setup.plane_x, y, z], 8.0) else { continue };
-                let mut times: Vec<f64> = (0..args.runs.max(1))
-                    .filter_map(|k| {
-                        let req = PlanRequest {
-                            termination: Termination::time_limit_s(1.0),
-                            seed: a.seed + k as u64,
-                            simplify: false,
-                        };
-                        let r = planner.plan(&checker, &task.q_ready, &goal, &req).ok()?;
-                        r.success.then_some(r.planning_time_us)
-                    })
-                    .collect();
-                if times.is_empty() {
-                    continue;
-                }
-                times.sort_by(f64::total_cmp);
-                let median = times[times.len() / 2];
-                *cell = Some(median);
-                csv.push_str(&format!("{y:.4},{z:.4},{median:.1}\n"));
-            }
-        }
-        bar.finish_and_clear();
+        let grid = spatial_grid(&task, planner.as_mut(), args.grid, args.runs, a.seed, &mut Bars::default())
+            .ok_or("the robot's collision model was rejected")?;
         let file = a.out.join(format!("spatial_{name}.png"));
-        heat_map(
-            &file,
-            &format!("{name}: median planning time (us) over intercept points"),
-            "y (m)",
-            "z (m)",
-            (c[1] - r, c[1] + r),
-            (c[2] - r, c[2] + r),
-            &grid,
-        )?;
-        crate::plan_cmd::write_file(&a.out.join(format!("spatial_{name}.csv")), &csv)?;
+        let title = format!("{name}: median planning time (us) over intercept points");
+        heat_map(&file, &title, "y (m)", "z (m)", grid.y, grid.z, &grid.cells)?;
+        crate::plan_cmd::write_file(&a.out.join(format!("spatial_{name}.csv")), &grid.csv())?;
         eprintln!("wrote {}", file.display());
     }
     Ok(())

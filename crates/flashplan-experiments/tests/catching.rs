@@ -282,3 +282,25 @@ fn table_one_runs_every_row_on_the_same_throws_and_reports_its_progress() {
     assert!(queries.queries.windows(2).all(|w| w[0].id < w[1].id));
     assert!(queries.queries.iter().all(|q| q.q_init == task.q_ready));
 }
+
+#[test]
+fn the_spatial_grid_times_the_cells_inside_the_disk() {
+    use flashplan_experiments::spatial::spatial_grid;
+    let task = task();
+    let mut planner = rrtc();
+    let mut progress = Counted::default();
+    let grid = spatial_grid(&task, &mut planner, 4, 1, 0, &mut progress).unwrap();
+    assert_eq!(grid.cells.len(), 4);
+    // The corner cells' centres lie outside the disk (1.06 r from its centre); the inner ones
+    // are reached from the ready pose.
+    for (i, j) in [(0, 0), (0, 3), (3, 0), (3, 3)] {
+        assert!(grid.cells[j][i].is_none(), "corner ({i}, {j})");
+    }
+    assert!([(1, 1), (1, 2), (2, 1), (2, 2)].iter().all(|&(i, j)| grid.cells[j][i].is_some_and(|t| t > 0.0)));
+    let timed = grid.cells.iter().flatten().filter(|c| c.is_some()).count();
+    assert_eq!(grid.csv().lines().count(), 1 + timed);
+    let (y, z) = grid.centre(0, 0);
+    let (c, r) = (task.setup.disk_center, task.setup.disk_radius);
+    assert!((y - (c[1] - 0.75 * r)).abs() < 1e-12 && (z - (c[2] - 0.75 * r)).abs() < 1e-12);
+    assert_eq!(progress.0[0].1, 16, "one step per cell");
+}
