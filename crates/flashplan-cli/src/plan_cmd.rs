@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use flashplan_learned::{planner_names, LearnedOptions, ModelSource};
 use flashplan_planning::planners::PAPER_PLANNERS;
-use flashplan_planning::{PlanRequest, PlanResult, QueryPlanner, Termination};
+use flashplan_planning::results::{ResultRecord, ResultsFile, RunSummary};
+use flashplan_planning::{PlanRequest, QueryPlanner, Termination};
 use flashplan_robot::RobotModel;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
-use serde_json::{json, Value};
 
 use crate::scene_cmd::{progress_bar, Bars};
 use crate::{write_output, RobotArgs};
@@ -128,16 +128,6 @@ pub fn termination(time_limit: f64, max_iterations: Option<u64>) -> CliResult<Te
     })
 }
 
-pub fn result_json(id: u64, r: &PlanResult) -> Value {
-    json!({
-        "id": id, "success": r.success, "status": r.status, "planning_time_us": r.planning_time_us,
-        "path": r.path, "path_length": r.path_length, "validity_checks": r.validity_checks,
-        "motion_checks": r.motion_checks, "iterations": r.iterations,
-        "executed_curve": r.executed_curve, "times": r.times, "feasibility": r.feasibility,
-        "stage": r.stage, "stage_us": r.stage_us,
-    })
-}
-
 /// One collision checker per query of `file` (its scene), built once before any timing.
 pub fn checkers_per_query(robot: &RobotModel, file: &QueryFile) -> CliResult<Vec<CollisionChecker>> {
     file.queries.iter().map(|q| Ok(CollisionChecker::new(robot, &q.scene(file.floor_z))?)).collect()
@@ -163,7 +153,7 @@ pub fn run_plan(args: PlanArgs) -> CliResult<()> {
     let file = QueryFile::from_path(&args.queries)?;
     let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z))?;
     let bar = progress_bar(file.queries.len() as u64, &args.planner);
-    let mut rows = Vec::new();
+    let mut results = Vec::new();
     let mut times = Vec::new();
     for (k, q) in file.queries.iter().enumerate() {
         checker.set_scene(&q.scene(file.floor_z));
@@ -172,17 +162,32 @@ pub fn run_plan(args: PlanArgs) -> CliResult<()> {
         if r.success {
             times.push(r.planning_time_us);
         }
-        rows.push(result_json(q.id, &r));
+        results.push((q.id, r));
         bar.inc(1);
     }
     bar.finish_and_clear();
     let solved = times.len();
     let [median, p90, p99, max] = percentiles(&times);
-    let summary = json!({"planner": args.planner, "queries": rows.len(), "solved": solved,
-        "median_us": median, "p90_us": p90, "p99_us": p99, "max_us": max,
-        "time_limit_s": args.time_limit, "seed": args.seed, "simplify": args.simplify,
-        "end_effector": robot.end_effector.name(), "limits": robot.limit_profile.name()});
-    let out = json!({"planner": args.planner, "queries": args.queries.display().to_string(), "summary": summary, "results": rows});
+    let summary = RunSummary {
+        planner: args.planner.clone(),
+        queries: results.len(),
+        solved,
+        median_us: median,
+        p90_us: p90,
+        p99_us: p99,
+        max_us: max,
+        time_limit_s: args.time_limit,
+        seed: args.seed,
+        simplify: args.simplify,
+        end_effector: robot.end_effector.name().into(),
+        limits: robot.limit_profile.name().into(),
+    };
+    let out = ResultsFile {
+        planner: args.planner.clone(),
+        queries: args.queries.display().to_string(),
+        summary,
+        results: results.iter().map(|(id, r)| ResultRecord::of(*id, r)).collect(),
+    };
     write_output(&args.out, &serde_json::to_string_pretty(&out).expect("json"))?;
     eprintln!(
         "{}: solved {solved}/{} queries; planning time over solved: median {median:.0} us, p90 {p90:.0}, p99 {p99:.0}, max {max:.0}",

@@ -1,14 +1,17 @@
-//! Results files: what `flashplan plan` writes (an object with `planner` and `results`, or a
-//! bare list), read back as far as validation, timing and the viewer need: per entry its id,
-//! success, status, stage, path, executed curve and the planner's own times.
+//! Results files: what `flashplan plan` writes ([`ResultsFile`]: an object with `planner`,
+//! `summary` and `results`), and read back from that or a bare list as far as validation,
+//! timing and the viewer need: per entry its id, success, status, stage, path, executed curve
+//! and the planner's own times.
 use std::path::Path;
 
 use flashplan_robot::model::joint_vector;
 use flashplan_robot::JointVector;
+use serde::Serialize;
 use serde_json::Value;
 use thiserror::Error;
 
 use crate::path::{CurveError, CurveKind, ExecutedCurve};
+use crate::{PlanResult, PlanStatus, Stage};
 
 /// Why a results file cannot be read.
 #[derive(Debug, Error, PartialEq)]
@@ -154,4 +157,101 @@ fn entry(i: usize, r: &Value, planner: &str) -> Result<ResultEntry, ResultsError
     let status = r.get("status").and_then(|x| x.as_str()).unwrap_or_default().to_string();
     let stage = r.get("stage").and_then(|x| x.as_str()).map(str::to_string);
     Ok(ResultEntry { id, planner: planner.to_string(), success, status, stage, path, curve, times })
+}
+
+/// One entry as `flashplan plan` writes it: the query's id and what its planner returned.
+#[derive(Debug, Clone, Serialize)]
+pub struct ResultRecord<'a> {
+    /// The query's id.
+    pub id: u64,
+    /// A path was found (for `flashplan`: predicted feasible).
+    pub success: bool,
+    /// How the call ended.
+    pub status: PlanStatus,
+    /// The planner's time (us).
+    pub planning_time_us: f64,
+    /// The waypoints, q_init to q_goal (empty without a plan).
+    pub path: &'a [JointVector],
+    /// Joint-space length of the path (rad).
+    pub path_length: f64,
+    /// Configurations checked.
+    pub validity_checks: u64,
+    /// Motions checked.
+    pub motion_checks: u64,
+    /// The planner's iterations.
+    pub iterations: u64,
+    /// The curve the path is certified for.
+    pub executed_curve: Option<CurveKind>,
+    /// The planner's own path-point times (the learned planner).
+    pub times: Option<&'a [f64]>,
+    /// The feasibility score (the learned planners).
+    pub feasibility: Option<f64>,
+    /// The stage that answered (the verified planner).
+    pub stage: Option<Stage>,
+    /// Each stage's time (us).
+    pub stage_us: &'a [(Stage, f64)],
+}
+
+impl<'a> ResultRecord<'a> {
+    /// The record of query `id`'s result `r`.
+    pub fn of(id: u64, r: &'a PlanResult) -> ResultRecord<'a> {
+        ResultRecord {
+            id,
+            success: r.success,
+            status: r.status,
+            planning_time_us: r.planning_time_us,
+            path: &r.path,
+            path_length: r.path_length,
+            validity_checks: r.validity_checks,
+            motion_checks: r.motion_checks,
+            iterations: r.iterations,
+            executed_curve: r.executed_curve,
+            times: r.times.as_deref(),
+            feasibility: r.feasibility,
+            stage: r.stage,
+            stage_us: &r.stage_us,
+        }
+    }
+}
+
+/// The run's summary in a results file.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// The planner.
+    pub planner: String,
+    /// Queries planned.
+    pub queries: usize,
+    /// Of those, solved.
+    pub solved: usize,
+    /// Planning time over the solved queries: median (us).
+    pub median_us: f64,
+    /// 90th percentile (us).
+    pub p90_us: f64,
+    /// 99th percentile (us).
+    pub p99_us: f64,
+    /// Maximum (us).
+    pub max_us: f64,
+    /// The time limit per query (s).
+    pub time_limit_s: f64,
+    /// Query k planned with seed + k.
+    pub seed: u64,
+    /// Solutions were shortcut.
+    pub simplify: bool,
+    /// The robot's end effector.
+    pub end_effector: String,
+    /// Its limit profile.
+    pub limits: String,
+}
+
+/// A results file as `flashplan plan` writes it (and [`read_results`] reads back).
+#[derive(Debug, Clone, Serialize)]
+pub struct ResultsFile<'a> {
+    /// The planner.
+    pub planner: String,
+    /// The query file planned.
+    pub queries: String,
+    /// The run's summary.
+    pub summary: RunSummary,
+    /// One record per query, in the file's order.
+    pub results: Vec<ResultRecord<'a>>,
 }

@@ -53,3 +53,58 @@ fn bad_input_names_the_field() {
     let missing = read_results(std::path::Path::new("/nonexistent/results.json")).unwrap_err();
     assert!(matches!(missing, ResultsError::Io { .. }));
 }
+
+#[test]
+fn a_written_results_file_reads_back_the_same_plans() {
+    use flashplan_planning::results::{ResultRecord, ResultsFile, RunSummary};
+    use flashplan_planning::{plan, PlanRequest, Termination};
+    use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
+    use flashplan_scene::{CollisionChecker, QueryFile};
+    let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/queries-dev.json");
+    let queries = QueryFile::from_path(std::path::Path::new(path)).unwrap();
+    let results: Vec<_> = queries.queries[..4]
+        .iter()
+        .map(|q| {
+            let checker = CollisionChecker::new(&robot, &q.scene(queries.floor_z)).unwrap();
+            let req = PlanRequest { termination: Termination::iterations(20_000), seed: 1, simplify: false };
+            (q.id, plan("rrtconnect", &checker, &q.q_init, &q.q_goal, &req).unwrap())
+        })
+        .collect();
+    let summary = RunSummary {
+        planner: "rrtconnect".into(),
+        queries: 4,
+        solved: results.iter().filter(|(_, r)| r.success).count(),
+        median_us: 0.0,
+        p90_us: 0.0,
+        p99_us: 0.0,
+        max_us: 0.0,
+        time_limit_s: 1.0,
+        seed: 1,
+        simplify: false,
+        end_effector: "hand".into(),
+        limits: "paper".into(),
+    };
+    let out = ResultsFile {
+        planner: "rrtconnect".into(),
+        queries: path.into(),
+        summary,
+        results: results.iter().map(|(id, r)| ResultRecord::of(*id, r)).collect(),
+    };
+    let text = serde_json::to_string_pretty(&out).unwrap();
+    let back = read_results(&file("written.json", &text)).unwrap();
+    assert_eq!(back.len(), 4);
+    for (e, (id, r)) in back.iter().zip(&results) {
+        assert_eq!((e.id, e.success, e.planner.as_str()), (*id, r.success, "rrtconnect"));
+        assert_eq!(e.status, serde_json::to_value(r.status).unwrap().as_str().unwrap());
+        // serde_json's default float parsing may differ from the written value in the last bit.
+        assert_eq!(e.path.len(), r.path.len());
+        assert!(e
+            .path
+            .iter()
+            .flatten()
+            .zip(r.path.iter().flatten())
+            .all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs().max(1.0)));
+        assert_eq!(Some(e.curve), r.executed_curve.or(Some(CurveKind::Spline)));
+    }
+}
