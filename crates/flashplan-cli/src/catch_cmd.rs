@@ -213,8 +213,8 @@ pub fn run(args: CatchArgs) -> CliResult<()> {
             e.t_star,
             e.distance * 1e3
         );
-        let data = crate::view_cmd::catch_view_data(&checker, &task.q_ready, &rec, throw.intercept, &label);
-        let page = crate::view_cmd::viewer_page("FlashPlan catch", &data);
+        let data = flashplan::view::catch_view_data(&checker, &task.q_ready, &rec, throw.intercept, &label);
+        let page = flashplan::view::viewer_page("FlashPlan catch", &data);
         let file = args.out.join(format!("episode-{n}.html"));
         std::fs::write(&file, page).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
         eprintln!("wrote {}", file.display());

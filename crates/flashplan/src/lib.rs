@@ -26,6 +26,8 @@ pub use flashplan_robot as robot;
 pub use flashplan_scene as scene;
 pub use flashplan_sim as sim;
 
+pub mod view;
+
 /// What planning, timing and simulating a query needs.
 pub mod prelude {
     pub use flashplan_control::controller::{ControlMode, Controller, Gains};
