@@ -9,8 +9,7 @@ use flashplan_learned::{ModelSource, NetworkConfig, PathTargets};
 use flashplan_robot::RobotModel;
 use flashplan_train::collision_loss::CollisionLoss;
 use flashplan_train::loss::LossWeights;
-use flashplan_train::train::{train, EpochRow, LrSchedule, Tensors, TrainOptions};
-use serde_json::json;
+use flashplan_train::train::{train, EpochRow, LrSchedule, RunTimes, Tensors, TrainOptions, TrainingSummary};
 
 use crate::network_cmd::{dataset_robot, plot_feasibility_accuracy, split, tune_thresholds};
 
@@ -173,28 +172,11 @@ pub fn run_train(args: TrainArgs) -> CliResult<()> {
     let rows: Vec<(f64, f64, f64)> =
         report.epochs.iter().map(|r| (r.epoch as f64, r.train.accuracy, r.val.accuracy)).collect();
     plot_feasibility_accuracy(&args.out.join("fig8_feasibility_accuracy.png"), &rows)?;
-    let summary = json!({
-        "dataset": args.data.display().to_string(), "dataset_seed": meta.seed, "preset": args.preset,
-        "epochs": args.epochs, "batch": args.batch, "learning_rate": args.lr, "lr_schedule": lr_schedule, "seed": args.seed,
-        "mlp_hidden": opts.network.mlp_hidden, "context_channels": opts.network.context_channels,
-        "residual_blocks": opts.network.residual_blocks, "map_channels": opts.network.map_channels,
-        "parameters": report.parameters, "multiply_adds": opts.network.multiply_adds(),
-        "loss_weights": report.weights, "collision_loss": report.collision, "path_targets": opts.network.path_targets,
-        "hypotheses": opts.network.hypotheses, "straight_line_candidate": opts.network.straight_line_candidate,
-        "line_channels": opts.network.line_channels, "line_samples": opts.network.line_samples,
-        "detours": opts.network.detours.len(), "detour_hidden": opts.network.detour_hidden,
-        "detour_probe": opts.network.detour_probe,
-        "probe_points": opts.network.probe_points,
-        "init": args.init.as_ref().map(|p| p.display().to_string()),
-        "best_epoch": report.best_epoch, "best_val_loss": report.best_val_loss,
-        "straight_line_threshold": tuned,
-        "train_samples": report.train_samples, "val_samples": report.val_samples, "seconds": report.seconds,
-        "time_split_s": {"setup": setup_seconds, "steps": report.time_split,
-                         "threshold_tuning": tuning_seconds},
-        "threads": rayon::current_num_threads(),
-    });
-    std::fs::write(args.out.join("training.json"), serde_json::to_string_pretty(&summary).expect("json") + "\n")
-        .map_err(|e| format!("cannot write training.json: {e}"))?;
+    let times = RunTimes { setup: setup_seconds, steps: report.time_split, threshold_tuning: tuning_seconds };
+    let data = (args.data.display().to_string(), meta.seed, args.preset.clone());
+    let summary = TrainingSummary::of(data, &opts, &report, tuned, times);
+    let text = serde_json::to_string_pretty(&summary).expect("json") + "\n";
+    crate::plan_cmd::write_file(&args.out.join("training.json"), &text)?;
     eprintln!(
         "best epoch {} (val loss {:.4}); {} parameters; {:.0} s -> {}",
         report.best_epoch,

@@ -619,3 +619,138 @@ mod tests {
         assert!(ones > 100, "only {ones} occupied cells");
     }
 }
+
+/// Where a run's time went besides the training steps (s).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RunTimes {
+    /// Encoding the samples into tensors.
+    pub setup: f64,
+    /// The training steps, by part.
+    pub steps: TimeSplit,
+    /// The threshold search on the validation split.
+    pub threshold_tuning: f64,
+}
+
+/// What `flashplan train` writes to training.json: the data, the settings, the network's
+/// sizes, the outcome and where the time went.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainingSummary {
+    /// The dataset directory.
+    pub dataset: String,
+    /// Its random-boxes-v1 seed.
+    pub dataset_seed: u64,
+    /// The network preset trained.
+    pub preset: String,
+    /// Passes over the training split.
+    pub epochs: usize,
+    /// Samples per step.
+    pub batch: usize,
+    /// Adam's initial learning rate.
+    pub learning_rate: f64,
+    /// The learning-rate schedule.
+    pub lr_schedule: LrSchedule,
+    /// Seed of the initialization and the batch order.
+    pub seed: u64,
+    /// The shared MLP's widths.
+    pub mlp_hidden: Vec<usize>,
+    /// Channels of the context network.
+    pub context_channels: usize,
+    /// Its residual blocks.
+    pub residual_blocks: usize,
+    /// Channels of the map network's blocks.
+    pub map_channels: Vec<usize>,
+    /// Trainable parameters.
+    pub parameters: usize,
+    /// Multiply-adds of one forward pass.
+    pub multiply_adds: usize,
+    /// The loss weights.
+    pub loss_weights: LossWeights,
+    /// The collision term.
+    pub collision_loss: CollisionLoss,
+    /// How path labels are shaped.
+    pub path_targets: flashplan_learned::PathTargets,
+    /// Path hypotheses K.
+    pub hypotheses: usize,
+    /// The straight line is a candidate.
+    pub straight_line_candidate: bool,
+    /// The map input has the straight line's channels.
+    pub line_channels: bool,
+    /// Samples along the line for those channels.
+    pub line_samples: usize,
+    /// Rows of the detour library.
+    pub detours: usize,
+    /// Width of the detour head's hidden layer (0: none).
+    pub detour_hidden: usize,
+    /// The detour probe is an input.
+    pub detour_probe: bool,
+    /// The probe's points along each detour.
+    pub probe_points: Vec<usize>,
+    /// The model directory training started from, if any.
+    pub init: Option<String>,
+    /// The epoch whose weights were kept.
+    pub best_epoch: usize,
+    /// Its validation loss.
+    pub best_val_loss: f64,
+    /// The tuned thresholds (null for a model without a straight-line candidate).
+    pub straight_line_threshold: Option<flashplan_learned::evaluation::ThresholdTuning>,
+    /// Training samples.
+    pub train_samples: usize,
+    /// Validation samples.
+    pub val_samples: usize,
+    /// Wall time of the training steps and validation (s).
+    pub seconds: f64,
+    /// Where the run's time went (s).
+    pub time_split_s: RunTimes,
+    /// Threads of the run's pool.
+    pub threads: usize,
+}
+
+impl TrainingSummary {
+    /// The summary of a run on `dataset` (its directory and seed) with the network `preset`,
+    /// from its options, its report, the tuned thresholds and where its time went.
+    pub fn of(
+        (dataset, dataset_seed, preset): (String, u64, String),
+        opts: &TrainOptions,
+        report: &TrainReport,
+        straight_line_threshold: Option<flashplan_learned::evaluation::ThresholdTuning>,
+        time_split_s: RunTimes,
+    ) -> TrainingSummary {
+        let n = &opts.network;
+        TrainingSummary {
+            dataset,
+            dataset_seed,
+            preset,
+            epochs: opts.epochs,
+            batch: opts.batch,
+            learning_rate: opts.learning_rate,
+            lr_schedule: opts.lr_schedule,
+            seed: opts.seed,
+            mlp_hidden: n.mlp_hidden.clone(),
+            context_channels: n.context_channels,
+            residual_blocks: n.residual_blocks,
+            map_channels: n.map_channels.clone(),
+            parameters: report.parameters,
+            multiply_adds: n.multiply_adds(),
+            loss_weights: report.weights,
+            collision_loss: report.collision,
+            path_targets: n.path_targets,
+            hypotheses: n.hypotheses,
+            straight_line_candidate: n.straight_line_candidate,
+            line_channels: n.line_channels,
+            line_samples: n.line_samples,
+            detours: n.detours.len(),
+            detour_hidden: n.detour_hidden,
+            detour_probe: n.detour_probe,
+            probe_points: n.probe_points.clone(),
+            init: opts.init.as_ref().map(|p| p.display().to_string()),
+            best_epoch: report.best_epoch,
+            best_val_loss: report.best_val_loss,
+            straight_line_threshold,
+            train_samples: report.train_samples,
+            val_samples: report.val_samples,
+            seconds: report.seconds,
+            time_split_s,
+            threads: rayon::current_num_threads(),
+        }
+    }
+}
