@@ -1,11 +1,10 @@
 //! `flashplan scenes` and `flashplan validate`.
-use crate::error::{CliError, CliResult};
+use crate::error::CliResult;
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_planning::path;
-use flashplan_planning::results::{read_results, ResultEntry};
-use flashplan_robot::JointVector;
+use flashplan_planning::results::{read_results, result_verdicts, ResultEntry, ResultVerdict};
+use flashplan_scene::query::{query_verdicts, QueryVerdict};
 use flashplan_scene::{generate_queries, CollisionChecker, QueryFile, RandomBoxesV1, Scene};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
@@ -105,27 +104,13 @@ pub fn validate(args: ValidateArgs) -> CliResult<()> {
     if let Some(results) = &args.results {
         return validate_results(&file, &mut checker, results);
     }
-    let (mut init_ok, mut goal_ok, mut line_ok) = (0, 0, 0);
-    for q in &file.queries {
-        checker.set_scene(&q.scene(file.floor_z));
-        let mut errors = Vec::new();
-        for (field, v) in [("q_init", &q.q_init), ("q_goal", &q.q_goal)] {
-            if let Err(e) = robot.check_configuration(field, v) {
-                errors.push(format!("query {}: {e}", q.id));
-            }
-        }
-        let init = checker.is_valid(&q.q_init);
-        let goal = checker.is_valid(&q.q_goal);
-        let line = init && goal && checker.is_interior_valid(&q.q_init, &q.q_goal);
-        init_ok += init as usize;
-        goal_ok += goal as usize;
-        line_ok += line as usize;
-        let mut row = json!({"id": q.id, "q_init_valid": init, "q_goal_valid": goal, "straight_line_valid": line});
-        if !errors.is_empty() {
-            row["errors"] = json!(errors);
-        }
-        println!("{row}");
+    let verdicts = query_verdicts(&file, &mut checker);
+    for v in &verdicts {
+        println!("{}", serde_json::to_string(v).expect("json"));
     }
+    let count = |f: fn(&QueryVerdict) -> bool| verdicts.iter().filter(|v| f(v)).count();
+    let (init_ok, goal_ok, line_ok) =
+        (count(|v| v.q_init_valid), count(|v| v.q_goal_valid), count(|v| v.straight_line_valid));
     let n = file.queries.len();
     println!(
         "{}",
@@ -149,38 +134,22 @@ pub fn parse_results(path: &std::path::Path) -> CliResult<Vec<ResultEntry>> {
 }
 
 fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &std::path::Path) -> CliResult<()> {
-    let entries = parse_results(results)?;
-    let by_id: std::collections::HashMap<u64, &flashplan_scene::Query> =
-        file.queries.iter().map(|q| (q.id, q)).collect();
-    let close = |a: &JointVector, b: &JointVector| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-6);
-    let (mut n_success, mut n_path, mut n_curve, mut n_ends) = (0, 0, 0, 0);
-    for e in &entries {
-        let q =
-            by_id.get(&e.id).ok_or_else(|| CliError::from(format!("results: id {} is not in the query file", e.id)))?;
-        checker.set_scene(&q.scene(file.floor_z));
-        let has_path = e.success && !e.path.is_empty();
-        let path_valid = has_path && path::is_polyline_valid(checker, &e.path);
-        let curve_valid = has_path && e.executed().map(|c| c.is_valid(checker)).unwrap_or(false);
-        let starts = has_path && close(&e.path[0], &q.q_init);
-        let ends = has_path && close(&e.path[e.path.len() - 1], &q.q_goal);
-        n_success += e.success as usize;
-        n_path += path_valid as usize;
-        n_curve += curve_valid as usize;
-        n_ends += (starts && ends) as usize;
-        println!(
-            "{}",
-            json!({"id": e.id, "success": e.success, "path_valid": path_valid, "executed_curve_valid": curve_valid,
-                   "starts_at_q_init": starts, "ends_at_q_goal": ends})
-        );
+    let verdicts = result_verdicts(file, checker, &parse_results(results)?)?;
+    for v in &verdicts {
+        println!("{}", serde_json::to_string(v).expect("json"));
     }
+    let count = |f: fn(&ResultVerdict) -> bool| verdicts.iter().filter(|v| f(v)).count();
+    let (n_success, n_path, n_curve) =
+        (count(|v| v.success), count(|v| v.path_valid), count(|v| v.executed_curve_valid));
+    let n_ends = count(|v| v.starts_at_q_init && v.ends_at_q_goal);
     println!(
         "{}",
-        json!({"summary": {"results": entries.len(), "success": n_success, "path_valid": n_path,
+        json!({"summary": {"results": verdicts.len(), "success": n_success, "path_valid": n_path,
                "executed_curve_valid": n_curve, "starts_and_ends_right": n_ends}})
     );
     eprintln!(
         "{} results: {n_success} claim success, {n_path} paths valid, {n_curve} executed curves valid, {n_ends} start and end right",
-        entries.len()
+        verdicts.len()
     );
     Ok(())
 }

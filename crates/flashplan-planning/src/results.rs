@@ -255,3 +255,49 @@ pub struct ResultsFile<'a> {
     /// One record per query, in the file's order.
     pub results: Vec<ResultRecord<'a>>,
 }
+
+/// One result checked against its query (a line of `flashplan validate --results`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ResultVerdict {
+    /// The query.
+    pub id: u64,
+    /// The result claims success.
+    pub success: bool,
+    /// Its waypoints and straight segments are valid at the checker's resolution.
+    pub path_valid: bool,
+    /// Its executed curve is valid (dense check, limits included).
+    pub executed_curve_valid: bool,
+    /// The path starts at q_init (within 1e-6 rad).
+    pub starts_at_q_init: bool,
+    /// It ends at q_goal (within 1e-6 rad).
+    pub ends_at_q_goal: bool,
+}
+
+/// Checks every result of `entries` against its query of `file` in the query's scene (set on
+/// `checker`); an id the file does not hold is an error naming it.
+pub fn result_verdicts(
+    file: &flashplan_scene::QueryFile,
+    checker: &mut flashplan_scene::CollisionChecker,
+    entries: &[ResultEntry],
+) -> Result<Vec<ResultVerdict>, ResultsError> {
+    let by_id: std::collections::HashMap<u64, &flashplan_scene::Query> =
+        file.queries.iter().map(|q| (q.id, q)).collect();
+    let close = |a: &JointVector, b: &JointVector| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-6);
+    entries
+        .iter()
+        .map(|e| {
+            let q =
+                by_id.get(&e.id).ok_or_else(|| field("results", format!("id {} is not in the query file", e.id)))?;
+            checker.set_scene(&q.scene(file.floor_z));
+            let has_path = e.success && !e.path.is_empty();
+            Ok(ResultVerdict {
+                id: e.id,
+                success: e.success,
+                path_valid: has_path && crate::path::is_polyline_valid(checker, &e.path),
+                executed_curve_valid: has_path && e.executed().map(|c| c.is_valid(checker)).unwrap_or(false),
+                starts_at_q_init: has_path && close(&e.path[0], &q.q_init),
+                ends_at_q_goal: has_path && close(&e.path[e.path.len() - 1], &q.q_goal),
+            })
+        })
+        .collect()
+}

@@ -108,3 +108,48 @@ fn a_written_results_file_reads_back_the_same_plans() {
         assert_eq!(Some(e.curve), r.executed_curve.or(Some(CurveKind::Spline)));
     }
 }
+
+#[test]
+fn result_verdicts_check_each_plan_against_its_query() {
+    use flashplan_planning::results::{result_verdicts, ResultEntry};
+    use flashplan_planning::{plan, PlanRequest, Termination};
+    use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
+    use flashplan_scene::{CollisionChecker, QueryFile, Scene};
+    let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/queries-dev.json");
+    let mut file = QueryFile::from_path(std::path::Path::new(path)).unwrap();
+    file.queries.truncate(8);
+    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z)).unwrap();
+    let q = file
+        .queries
+        .iter()
+        .find(|q| {
+            checker.set_scene(&q.scene(file.floor_z));
+            checker.is_valid(&q.q_init) && checker.is_valid(&q.q_goal)
+        })
+        .unwrap()
+        .clone();
+    checker.set_scene(&q.scene(file.floor_z));
+    let req = PlanRequest { termination: Termination::iterations(50_000), seed: 0, simplify: false };
+    let r = plan("rrtconnect", &checker, &q.q_init, &q.q_goal, &req).unwrap();
+    assert!(r.success);
+    let entry = |path: Vec<_>| ResultEntry {
+        id: q.id,
+        planner: "rrtconnect".into(),
+        success: true,
+        status: "solved".into(),
+        stage: None,
+        path,
+        curve: r.executed_curve.unwrap_or(CurveKind::Spline),
+        times: None,
+    };
+    let mut short = r.path.clone();
+    short.pop();
+    let v = result_verdicts(&file, &mut checker, &[entry(r.path.clone()), entry(short)]).unwrap();
+    assert!(v[0].path_valid && v[0].executed_curve_valid && v[0].starts_at_q_init && v[0].ends_at_q_goal);
+    assert!(v[1].starts_at_q_init && !v[1].ends_at_q_goal, "a path cut short misses its goal");
+    let mut stranger = entry(r.path.clone());
+    stranger.id = 999_999;
+    let err = result_verdicts(&file, &mut checker, &[stranger]).unwrap_err();
+    assert_eq!(err.to_string(), "results: id 999999 is not in the query file");
+}

@@ -275,3 +275,40 @@ mod tests {
         assert!(err_of(empty).contains("empty"));
     }
 }
+
+/// One query's verdicts (a line of `flashplan validate`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct QueryVerdict {
+    /// The query.
+    pub id: u64,
+    /// q_init is collision-free and within the limits.
+    pub q_init_valid: bool,
+    /// q_goal is.
+    pub q_goal_valid: bool,
+    /// Both are, and so is the straight line between them.
+    pub straight_line_valid: bool,
+    /// Configurations outside the limits, named (none for a valid query).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub errors: Vec<String>,
+}
+
+/// Every query of `file` checked with `checker` (its scene set per query): the two ends and
+/// the straight line at the checker's resolution.
+pub fn query_verdicts(file: &QueryFile, checker: &mut crate::CollisionChecker) -> Vec<QueryVerdict> {
+    let robot = checker.robot().clone();
+    file.queries
+        .iter()
+        .map(|q| {
+            checker.set_scene(&q.scene(file.floor_z));
+            let errors = [("q_init", &q.q_init), ("q_goal", &q.q_goal)]
+                .iter()
+                .filter_map(|(field, v)| {
+                    robot.check_configuration(field, v).err().map(|e| format!("query {}: {e}", q.id))
+                })
+                .collect();
+            let (init, goal) = (checker.is_valid(&q.q_init), checker.is_valid(&q.q_goal));
+            let line = init && goal && checker.is_interior_valid(&q.q_init, &q.q_goal);
+            QueryVerdict { id: q.id, q_init_valid: init, q_goal_valid: goal, straight_line_valid: line, errors }
+        })
+        .collect()
+}

@@ -382,3 +382,39 @@ fn scenes_without_valid_configurations_are_redrawn_or_reported() {
     assert!(errors.iter().all(|e| matches!(e, flashplan_scene::GeneratorError::NoValidConfiguration { .. })));
     assert!(errors[0].to_string().contains("no valid"), "{}", errors[0]);
 }
+
+#[test]
+fn query_verdicts_check_both_ends_and_the_line_and_name_out_of_limit_ends() {
+    use flashplan_scene::query::query_verdicts;
+    use flashplan_scene::{Query, QueryFile};
+    let model = robot(EndEffector::Catcher);
+    let free = model.ready_configuration;
+    let mut far = free;
+    far[0] += 1.5;
+    let mut out = free;
+    out[3] = model.joints[3].upper + 0.2;
+    let q = |id, boxes: Vec<AlignedBox>, q_init, q_goal| Query { id, boxes, q_init, q_goal };
+    let wall = cube(ee_position(&model, &midpoint(&free, &far)), 0.08);
+    let file = QueryFile {
+        name: "t".into(),
+        seed: 0,
+        robot: "panda".into(),
+        floor_z: model.default_floor_z,
+        joint_limits: Vec::new(),
+        queries: vec![q(0, vec![], free, far), q(1, vec![wall], free, far), q(2, vec![], free, out)],
+    };
+    let mut checker = CollisionChecker::new(&model, &Scene::empty(file.floor_z)).unwrap();
+    let v = query_verdicts(&file, &mut checker);
+    assert_eq!(v.len(), 3);
+    assert!(v[0].q_init_valid && v[0].q_goal_valid && v[0].straight_line_valid && v[0].errors.is_empty());
+    assert!(v[1].q_init_valid && v[1].q_goal_valid && !v[1].straight_line_valid, "the box blocks the middle");
+    assert!(!v[2].q_goal_valid && !v[2].straight_line_valid);
+    assert!(v[2].errors.len() == 1 && v[2].errors[0].starts_with("query 2: q_goal"), "{:?}", v[2].errors);
+    let line = serde_json::to_string(&v[0]).unwrap();
+    assert!(!line.contains("errors"), "no errors key for a valid query: {line}");
+}
+
+/// The configuration halfway between a and b.
+fn midpoint(a: &JointVector, b: &JointVector) -> JointVector {
+    std::array::from_fn(|i| 0.5 * (a[i] + b[i]))
+}
