@@ -6,11 +6,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args;
-use flashplan_control::timing::{TimingSamples, DEFAULT_SAMPLES};
-use flashplan_control::topp::{topp, ToppLimits, TrajectorySample, DEFAULT_GRID};
+use flashplan_control::timing::{PathTiming, TimingReport, TimingSamples, TrajectoryFile, DEFAULT_SAMPLES};
+use flashplan_control::topp::{topp, SampledTrajectory, ToppLimits, TrajectorySample, DEFAULT_GRID};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_robot::dynamics::DynamicsWorkspace;
-use serde_json::{json, Value};
+use serde_json::Value;
 
 use crate::{read_text, write_output, RobotArgs};
 
@@ -87,17 +87,15 @@ pub fn run(args: TimingArgs) -> CliResult<()> {
         let scaled = TimingSamples::new(&model, &curve, args.samples, &mut ws)
             .and_then(|s| s.solve(&model, args.alpha))
             .map_err(|e| format!("results[{i}] (id {id}): {e}"))?;
-        let mut us = t0.elapsed().as_secs_f64() * 1e6;
-        let mut row = json!({"id": id, "t_star": scaled.t_star, "binding_joint": scaled.binding_joint,
-                        "binding": scaled.binding, "t_torque": scaled.t_torque, "t_velocity": scaled.t_velocity,
-                        "knots_s": curve.s, "knots_q": curve.q, "duration_s": scaled.t_star});
+        let us = t0.elapsed().as_secs_f64() * 1e6;
+        let mut row = PathTiming::uniform(id, &curve, &scaled, us);
         let samples: Vec<TrajectorySample> = if use_topp {
             let t0 = Instant::now();
             let profile =
                 topp(&model, &curve, &limits, 0.0, &mut ws).map_err(|e| format!("results[{i}] (id {id}): {e}"))?;
-            us = t0.elapsed().as_secs_f64() * 1e6;
-            row["t_topp"] = json!(profile.duration());
-            row["duration_s"] = json!(profile.duration());
+            row.time_us = t0.elapsed().as_secs_f64() * 1e6;
+            row.t_topp = Some(profile.duration());
+            row.duration_s = profile.duration();
             profile.sample(&curve, args.trajectory_samples)
         } else {
             let n = args.trajectory_samples;
@@ -110,17 +108,14 @@ pub fn run(args: TimingArgs) -> CliResult<()> {
                 })
                 .collect()
         };
-        row["time_us"] = json!(us);
         if args.trajectory_out.is_some() {
-            let col = |f: &dyn Fn(&TrajectorySample) -> Value| samples.iter().map(f).collect::<Vec<_>>();
-            trajectories.push(json!({"id": id, "duration_s": row["duration_s"], "t": col(&|x| json!(x.0)),
-                "q": col(&|x| json!(x.1)), "qd": col(&|x| json!(x.2)), "qdd": col(&|x| json!(x.3))}));
+            trajectories.push(SampledTrajectory::new(id, row.duration_s, &samples));
         }
         out.push(row);
     }
     if let Some(path) = &args.trajectory_out {
-        let text = serde_json::to_string(&json!({"method": args.method, "trajectories": trajectories})).expect("json");
-        write_output(&Some(path.clone()), &text)?;
+        let file = TrajectoryFile { method: args.method.clone(), trajectories };
+        write_output(&Some(path.clone()), &serde_json::to_string(&file).expect("json"))?;
     }
     eprintln!(
         "time-scaled {} paths ({}, end effector {}, limits {}, alpha {})",
@@ -130,12 +125,14 @@ pub fn run(args: TimingArgs) -> CliResult<()> {
         model.limit_profile,
         args.alpha
     );
-    write_output(
-        &args.out,
-        &serde_json::to_string_pretty(
-            &json!({"curve": args.curve, "method": args.method, "grid": args.grid, "alpha": args.alpha,
-        "limits": model.limit_profile.name(), "end_effector": model.end_effector.name(), "paths": out}),
-        )
-        .expect("json"),
-    )
+    let report = TimingReport {
+        curve: args.curve.clone(),
+        method: args.method.clone(),
+        grid: args.grid,
+        alpha: args.alpha,
+        limits: model.limit_profile.name().into(),
+        end_effector: model.end_effector.name().into(),
+        paths: out,
+    };
+    write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }

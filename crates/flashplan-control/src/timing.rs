@@ -213,3 +213,78 @@ pub fn time_scale_bisection(
     }
     Ok(hi.max(t_velocity))
 }
+
+/// One path's timing (an entry of `flashplan timing`'s report).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PathTiming {
+    /// The query's id.
+    pub id: u64,
+    /// The uniform scaling's duration T* (s).
+    pub t_star: f64,
+    /// The joint (1-based) that binds at T*.
+    pub binding_joint: usize,
+    /// Which of its limits binds.
+    pub binding: Binding,
+    /// The torque-only bound (s).
+    pub t_torque: f64,
+    /// The velocity-only bound (s).
+    pub t_velocity: f64,
+    /// The executed curve's knot times, 0 to 1.
+    pub knots_s: Vec<f64>,
+    /// Its knots.
+    pub knots_q: Vec<JointVector>,
+    /// The duration of the chosen method's timing (s).
+    pub duration_s: f64,
+    /// TOPP-RA's duration (s), when it ran.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_topp: Option<f64>,
+    /// The chosen method's computing time (us).
+    pub time_us: f64,
+}
+
+impl PathTiming {
+    /// The record of query `id`'s curve with its uniform scaling (TOPP's fields unset).
+    pub fn uniform(id: u64, curve: &ExecutedCurve, scaled: &TimeScaling, time_us: f64) -> PathTiming {
+        PathTiming {
+            id,
+            t_star: scaled.t_star,
+            binding_joint: scaled.binding_joint,
+            binding: scaled.binding,
+            t_torque: scaled.t_torque,
+            t_velocity: scaled.t_velocity,
+            knots_s: curve.s.clone(),
+            knots_q: curve.q.clone(),
+            duration_s: scaled.t_star,
+            t_topp: None,
+            time_us,
+        }
+    }
+}
+
+/// `flashplan timing`'s report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimingReport {
+    /// The executed curve's kind.
+    pub curve: String,
+    /// `uniform` or `topp`.
+    pub method: String,
+    /// TOPP-RA's grid intervals.
+    pub grid: usize,
+    /// The fraction of the torque limits used.
+    pub alpha: f64,
+    /// The limit profile.
+    pub limits: String,
+    /// The end effector.
+    pub end_effector: String,
+    /// One entry per successful path.
+    pub paths: Vec<PathTiming>,
+}
+
+/// The file `flashplan timing --trajectory-out` writes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrajectoryFile {
+    /// `uniform` or `topp`.
+    pub method: String,
+    /// One trajectory per successful path.
+    pub trajectories: Vec<crate::topp::SampledTrajectory>,
+}

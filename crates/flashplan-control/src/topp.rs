@@ -467,3 +467,34 @@ mod tests {
         assert!(both > 300 && neither > 300, "both {both}, neither {neither}");
     }
 }
+
+/// A trajectory sampled in time (`flashplan timing --trajectory-out`'s entries).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SampledTrajectory {
+    /// The query's id.
+    pub id: u64,
+    /// Its duration (s).
+    pub duration_s: f64,
+    /// The sample times (s), uniform from 0 to the duration.
+    pub t: Vec<f64>,
+    /// Joint positions at each (rad).
+    pub q: Vec<JointVector>,
+    /// Joint velocities (rad/s).
+    pub qd: Vec<JointVector>,
+    /// Joint accelerations (rad/s^2).
+    pub qdd: Vec<JointVector>,
+}
+
+impl SampledTrajectory {
+    /// The trajectory of query `id` from its samples.
+    pub fn new(id: u64, duration_s: f64, samples: &[TrajectorySample]) -> SampledTrajectory {
+        SampledTrajectory {
+            id,
+            duration_s,
+            t: samples.iter().map(|s| s.0).collect(),
+            q: samples.iter().map(|s| s.1).collect(),
+            qd: samples.iter().map(|s| s.2).collect(),
+            qdd: samples.iter().map(|s| s.3).collect(),
+        }
+    }
+}

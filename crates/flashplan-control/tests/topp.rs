@@ -180,3 +180,24 @@ fn starts_at_the_given_velocity_and_refuses_one_too_fast() {
     let bad = ToppLimits { grid: 1, ..ToppLimits::default() };
     assert!(matches!(topp(&m, &curve, &bad, 0.0, &mut ws), Err(ToppError::TooFewGridPoints(1))));
 }
+
+#[test]
+fn the_reported_records_hold_the_profile_and_its_samples() {
+    use flashplan_control::timing::PathTiming;
+    use flashplan_control::topp::SampledTrajectory;
+    let m = model();
+    let mut ws = DynamicsWorkspace::default();
+    let curve = ExecutedCurve::through(CurveKind::Spline, &[A, C, B]).unwrap();
+    let scaled = time_scale(&m, &curve, 1.0, &mut ws).unwrap();
+    let row = PathTiming::uniform(7, &curve, &scaled, 12.0);
+    assert_eq!((row.id, row.duration_s, row.t_topp, row.time_us), (7, scaled.t_star, None, 12.0));
+    assert_eq!((row.knots_s.clone(), row.knots_q.clone()), (curve.s.clone(), curve.q.clone()));
+    let json = serde_json::to_value(&row).unwrap();
+    assert!(json.get("t_topp").is_none() && json["binding"].is_string(), "{json}");
+    let profile = topp(&m, &curve, &ToppLimits::default(), 0.0, &mut ws).unwrap();
+    let samples = profile.sample(&curve, 120);
+    let t = SampledTrajectory::new(7, profile.duration(), &samples);
+    assert_eq!((t.t.len(), t.q.len(), t.qd.len(), t.qdd.len()), (120, 120, 120, 120));
+    assert!((t.t[119] - profile.duration()).abs() < 1e-9 && t.t[0] == 0.0);
+    assert_eq!((t.q[0], t.q[119]), (samples[0].1, samples[119].1));
+}
