@@ -17,6 +17,8 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::deadline::Distribution;
+
 /// Rounds per input; the fastest is kept.
 pub const ROUNDS: usize = 5;
 
@@ -36,14 +38,17 @@ pub struct NsDistribution {
 }
 
 impl NsDistribution {
-    /// The distribution of `v` (all zeros for an empty set).
-    pub fn of(mut v: Vec<f64>) -> NsDistribution {
-        if v.is_empty() {
-            return NsDistribution { median_ns: 0.0, p90_ns: 0.0, p99_ns: 0.0, max_ns: 0.0, samples: 0 };
+    /// The distribution of `v` (all zeros for an empty set): [`Distribution::of`]'s
+    /// percentiles, in ns.
+    pub fn of(v: Vec<f64>) -> NsDistribution {
+        let d = Distribution::of(&v);
+        NsDistribution {
+            median_ns: d.median_us,
+            p90_ns: d.p90_us,
+            p99_ns: d.p99_us,
+            max_ns: d.max_us,
+            samples: v.len(),
         }
-        v.sort_by(f64::total_cmp);
-        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-        NsDistribution { median_ns: q(0.5), p90_ns: q(0.9), p99_ns: q(0.99), max_ns: q(1.0), samples: v.len() }
     }
 }
 
