@@ -58,4 +58,7 @@ pub enum NetworkError {
     #[error("query: {0}")]
     /// A query the network cannot take (e.g. more boxes than it encodes).
     Query(String),
+    #[error("planning: {0}")]
+    /// A planning call or a verified-planner setting that failed.
+    Plan(#[from] flashplan_planning::PlanError),
 }

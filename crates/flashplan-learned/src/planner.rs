@@ -5,6 +5,7 @@ use std::time::Instant;
 use flashplan_dataset::encoding::{denormalize, encode_context, encode_map_into, Context};
 use flashplan_planning::path::{length, CurveKind};
 use flashplan_planning::space::StateSpace;
+use flashplan_planning::verified::invalid_endpoint;
 use flashplan_planning::{PlanError, PlanRequest, PlanResult, PlanStatus, QueryPlanner};
 use flashplan_robot::{JointVector, RobotModel, DOF};
 use flashplan_scene::CollisionChecker;
@@ -73,7 +74,7 @@ pub const EXECUTED_CURVE: CurveKind = CurveKind::Spline;
 /// stays on its segments inside the (convex) limit box and its check is the cheaper one (points
 /// first, then the segments' bisection levels, batched). Kept apart from [`EXECUTED_CURVE`] so
 /// that the shipped model's recipe trains the same model.
-pub const CANDIDATE_CURVE: CurveKind = CurveKind::Polyline;
+pub const CANDIDATE_CURVE: CurveKind = flashplan_planning::verified::CANDIDATE_CURVE;
 
 /// Detours a prediction keeps as candidates at most (best-scored first): a colliding one is
 /// rejected in a few microseconds, but the verified planner checks them in turn.
@@ -631,21 +632,6 @@ fn predict_with(
         net.detour_scores(probe, ws, raw);
     }
     Ok(post_process_candidates(robot, raw, q_init, q_goal, choice, candidates))
-}
-
-/// `InvalidStart` or `InvalidGoal` when that end of the query is out of limits or in collision.
-pub(crate) fn invalid_endpoint(
-    checker: &CollisionChecker,
-    q_init: &JointVector,
-    q_goal: &JointVector,
-) -> Option<PlanStatus> {
-    if !checker.is_valid(q_init) {
-        Some(PlanStatus::InvalidStart)
-    } else if !checker.is_valid(q_goal) {
-        Some(PlanStatus::InvalidGoal)
-    } else {
-        None
-    }
 }
 
 /// The network's inputs for one query in the scene of `checker`: the context tensor, the map

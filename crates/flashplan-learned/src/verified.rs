@@ -1,167 +1,27 @@
-//! Verified FlashPlan: the network's plan, densely validated, repaired when needed, within a
-//! deadline, and never returned invalid.
-//!
-//! Stages, in order of cost (each runs only if the previous did not give a valid plan):
-//! 0. `straight_line`: the segment q_init -> q_goal, densely checked: the shortest plan there
-//!    is, rejected in microseconds, and valid for most random queries. Optionally
-//!    `search_first` ([`SEARCH_FIRST_S`], 0 by default): RRT-Connect for that long; the
-//!    fallback resumes its search ([`RrtConnectSearch`]).
-//! 1. `network`: the prediction on the rest-to-rest polyline through the predicted points,
-//!    densely validated with the joint limits whatever the feasibility head says; then the
-//!    other hypotheses in the choice head's order (`network_alternative`) and the best-scored
-//!    library detours (`network_detour`, in the order of
-//!    [`crate::planner::post_process_with`]).
-//! 2. `local_repair`: RRT-Connect between the prediction's valid prefix and suffix, for at most
-//!    `repair_budget` ([`LOCAL_REPAIR_BUDGET_S`], 0 by default: skipped).
-//! 3. `fallback`: RRT-Connect (or the search-first one resumed) for the time that is left,
-//!    half its samples near the candidates that failed ([`Guide`], [`GUIDE_BIAS`],
-//!    [`GUIDE_RADIUS`]). Below the feasibility score [`INFEASIBLE_SCORE`] the candidates are
-//!    skipped and the fallback gets at most [`INFEASIBLE_BUDGET_S`], then the answer is
-//!    "predicted infeasible" (no plan).
-//!
-//! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
-//! certified spline when that is valid, as the classical planners' plans are. A goal set
-//! ([`QueryPlanner::plan_goals`]) checks every goal's line, predicts for the best
-//! [`NETWORK_GOALS`] valid goals in one batched forward, checks their candidates goal by goal
-//! and runs the fallback towards all of them.
-//!
-//! Invariants: the deadline covers the whole answer; when it passes the result is "no plan
-//! within the deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped when
-//! less time is left than [`NETWORK_HEADROOM`] times the running estimate of its duration (an
-//! outlier counts at most twice; an estimate older than [`ESTIMATE_LIFETIME`] is re-measured).
-//! Why each default is what it is, with its number: docs/decisions.md.
-use std::time::{Duration, Instant};
+//! Verified FlashPlan: the network as the [`Proposer`] of
+//! [`flashplan_planning::verified::Verified`], which checks its candidates, repairs and
+//! searches within a deadline and never returns an invalid plan (stages and defaults there).
+use std::ops::{Deref, DerefMut};
 
-use flashplan_planning::path::{CurveKind, ExecutedCurve};
-use flashplan_planning::planners::rrt_connect::{Guide, RrtConnect, RrtConnectSearch};
-use flashplan_planning::{
-    plan_uncertified, PlanError, PlanRequest, PlanResult, PlanStatus, PlanningContext, QueryPlanner, Stage, Termination,
-};
+use flashplan_planning::verified::{Proposal, ProposedPath, Proposer, Verified};
+use flashplan_planning::{PlanError, PlanRequest, PlanResult, QueryPlanner};
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::CollisionChecker;
-use rand_chacha::rand_core::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
-use crate::planner::{invalid_endpoint, Candidate, CandidatePath, LearnedPlanner, Trajectory, CANDIDATE_CURVE};
+pub use flashplan_planning::verified::{
+    updated_estimate, GuideSettings, InfeasibleCutoff, DEFAULT_DEADLINE_S, ESTIMATE_LIFETIME, GUIDE_BIAS, GUIDE_RADIUS,
+    INFEASIBLE_BUDGET_S, INFEASIBLE_SCORE, LOCAL_REPAIR_BUDGET_S, NETWORK_GOALS, NETWORK_HEADROOM, SEARCH_FIRST_S,
+    STAGES,
+};
+
+use crate::planner::{Candidate, Candidates, LearnedPlanner, Trajectory};
 use crate::store::ModelSource;
 use crate::NetworkError;
 
-/// The network stage runs only while at least this many times its estimated duration is left,
-/// i.e. the fallback keeps twice what the stage takes (see the module docs).
-pub const NETWORK_HEADROOM: u32 = 3;
-
-/// Default deadline of the whole answer (s).
-pub const DEFAULT_DEADLINE_S: f64 = 2e-3;
-
-/// Default longest local repair before the fallback takes over (s): none. Measured on 10,000
-/// fresh queries (docs/decisions.md): budgets of 0.15 and 0.5 ms and no cap all solved fewer
-/// queries and had a longer tail than a fresh search right after the network.
-pub const LOCAL_REPAIR_BUDGET_S: f64 = 0.0;
-
-/// Default share of the fallback's samples drawn near the network's candidates (0 would turn
-/// the guide off), and how near (rad per joint). Tuned on the feasible queries RRT-Connect finds
-/// hard (docs/decisions.md): 93.0 % solved within 1.9 ms against 87.4 % uniform.
-pub const GUIDE_BIAS: f64 = 0.5;
-/// See [`GUIDE_BIAS`].
-pub const GUIDE_RADIUS: f64 = 0.8;
-
-/// Default feasibility score below which the fallback is cut short (0 would turn it off).
-/// With RRT-Connect's balanced trees, four alternating runs on two fresh 10k sets
-/// (docs/decisions.md): the same success as without it (within 1 query of RRT-Connect's either
-/// way), and the whole-answer p99 ~0.5 ms instead of the 2 ms deadline (0.32-0.5 ms with the
-/// batched extension checks since), as ~85 % of the queries no planner solves score below it.
-pub const INFEASIBLE_SCORE: f64 = 0.1;
-/// Default longest fallback for a query below [`INFEASIBLE_SCORE`] (s). With the candidates
-/// skipped it starts ~60 us into the answer, so such answers end near 0.4 ms; 0.2 ms gave the
-/// same success in alternating runs, and the extra 0.1 ms covers slow phases of the machine
-/// (docs/decisions.md).
-pub const INFEASIBLE_BUDGET_S: f64 = 3e-4;
-
-/// The running estimate after a network stage that took `took`: 1/8 weight per answer, one
-/// answer counting at most twice the estimate (a thread preempted once, a page fault) so that a
-/// single outlier cannot push the estimate past the deadline's share.
-pub fn updated_estimate(estimate: Duration, took: Duration) -> Duration {
-    if estimate.is_zero() {
-        return took;
-    }
-    (estimate * 7 + took.min(estimate * 2)) / 8
-}
-
-/// How long an estimate that keeps the network stage skipped stays trusted: after that the next
-/// query runs the stage anyway and its duration replaces the estimate. Without it, an estimate
-/// learned in a slow phase of the machine (or from a slow first answer) skipped the stage for
-/// the planner's lifetime (seen once in a bench run: 39 % fallback answers instead of 7 %); a
-/// per-skip decay instead retried it every few queries where it genuinely does not fit (at a
-/// 0.5 ms deadline: 110 fewer solved of 10,000). One retry per second costs nothing measurable.
-pub const ESTIMATE_LIFETIME: Duration = Duration::from_secs(1);
-
-/// Default time RRT-Connect searches before the network stage (s): none, the issue's order,
-/// which has the lower p99 (see the module docs).
-pub const SEARCH_FIRST_S: f64 = 0.0;
-
-/// Stage names, in the order they run.
-pub const STAGES: [&str; 5] = ["straight_line", "search_first", "network", "local_repair", "fallback"];
-
-/// How the fallback's RRT-Connect leans on the network's path ([`Guide`]): the share of its
-/// samples drawn near the path and how near (rad, per joint).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GuideSettings {
-    /// Share of the fallback's samples drawn near the path.
-    pub bias: f64,
-    /// How near (rad, per joint).
-    pub radius: f64,
-}
-
-/// When to give up early on a query the feasibility head calls infeasible.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct InfeasibleCutoff {
-    /// Feasibility score below which the query is treated as infeasible.
-    pub score: f64,
-    /// Longest fallback search for such a query.
-    pub budget: Duration,
-}
-
-/// Verified FlashPlan (see the module doc): the network's candidates checked, then local repair and RRT-Connect within one deadline.
-pub struct VerifiedPlanner {
-    learned: LearnedPlanner,
-    /// Wall-clock deadline of the whole answer.
-    pub deadline: Duration,
-    /// Time the local repair may take before the fallback starts.
-    pub repair_budget: Duration,
-    /// Time RRT-Connect searches before the network stage; the fallback goes on with that
-    /// search rather than starting again.
-    search_first: Duration,
-    /// Early "predicted infeasible" answers (None: every query gets the whole deadline).
-    infeasible_cutoff: Option<InfeasibleCutoff>,
-    /// The fallback's samples biased towards the network's candidates (None: uniform).
-    fallback_guide: Option<GuideSettings>,
-    /// Running mean of the network stage's duration (start/goal checks, encoding, forward,
-    /// post-processing, candidate checks; [`updated_estimate`]), zero until the first prediction.
-    inference_estimate: Duration,
-    /// When the estimate last learned from a network stage ([`ESTIMATE_LIFETIME`]).
-    estimated_at: Option<Instant>,
-    estimate_lifetime: Duration,
-    /// Goals besides q_goal that the searches may reach too (set by `plan_goals` for one answer).
-    other_goals: Vec<JointVector>,
-    /// The network's prediction for the next `plan` call's query, made in `plan_goals`' batch
-    /// (and its index there, for the probe).
-    pending: Option<(Trajectory, usize)>,
-    /// Which stages after the straight line run (`plan_goals` splits one answer by goal).
-    stages: StageSet,
-}
-
-/// The stages after the straight line that one `plan` call runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum StageSet {
-    All,
-    /// The network and its candidates only (no plan when they all fail).
-    NetworkOnly,
-    /// Straight to the fallback search.
-    FallbackOnly,
-}
-
-/// Goals whose network candidates `plan_goals` checks, best first.
-pub const NETWORK_GOALS: usize = 3;
+/// `flashplan-verified`: [`Verified`] around the learned planner, which scores every candidate
+/// (the alternatives and detours are checked in turn when the chosen one is invalid). Its
+/// settings are [`Verified`]'s, reached through `Deref`.
+pub struct VerifiedPlanner(Verified<LearnedPlanner>);
 
 impl VerifiedPlanner {
     /// The planner with the model of `source` and a deadline of `deadline_s` seconds.
@@ -169,253 +29,31 @@ impl VerifiedPlanner {
         VerifiedPlanner::from_learned(LearnedPlanner::new(source, robot)?, deadline_s)
     }
 
-    /// Wraps an already loaded learned planner (which then scores every candidate: the
-    /// alternatives are checked in turn when the chosen one is invalid).
+    /// Wraps an already loaded learned planner.
     pub fn from_learned(mut learned: LearnedPlanner, deadline_s: f64) -> Result<VerifiedPlanner, NetworkError> {
-        if !(deadline_s.is_finite() && deadline_s > 0.0) {
-            return Err(NetworkError::Query(format!("the deadline must be finite and > 0 s, got {deadline_s}")));
-        }
-        learned.set_candidates(crate::planner::Candidates::All);
-        let mut planner = VerifiedPlanner {
-            learned,
-            deadline: Duration::from_secs_f64(deadline_s),
-            repair_budget: Duration::from_secs_f64(LOCAL_REPAIR_BUDGET_S),
-            search_first: Duration::from_secs_f64(SEARCH_FIRST_S),
-            infeasible_cutoff: None,
-            fallback_guide: None,
-            inference_estimate: Duration::ZERO,
-            estimated_at: None,
-            estimate_lifetime: ESTIMATE_LIFETIME,
-            other_goals: Vec::new(),
-            pending: None,
-            stages: StageSet::All,
-        };
-        planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
-        planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS)?;
-        Ok(planner)
-    }
-
-    /// The fallback's sampling prior (None: uniform, RRT-Connect's own).
-    pub fn fallback_guide(&self) -> Option<GuideSettings> {
-        self.fallback_guide
-    }
-
-    /// Draws `bias` of the fallback's samples near the network's candidates, every one of
-    /// which failed its check, within `radius` rad per joint ([`Guide`]); `bias` 0 turns it
-    /// off. A query below the infeasible cut-off has no candidates and searches uniformly.
-    pub fn set_fallback_guide(&mut self, bias: f64, radius: f64) -> Result<(), NetworkError> {
-        if !(0.0..=1.0).contains(&bias) {
-            return Err(NetworkError::Query(format!("the guide bias must be in [0, 1], got {bias}")));
-        }
-        if !(radius.is_finite() && radius > 0.0) {
-            return Err(NetworkError::Query(format!("the guide radius must be finite and > 0 rad, got {radius}")));
-        }
-        self.fallback_guide = (bias > 0.0).then_some(GuideSettings { bias, radius });
-        Ok(())
-    }
-
-    /// The planner's estimate of its network stage's duration, inference and candidate checks
-    /// (learned from its answers).
-    pub fn inference_estimate(&self) -> Duration {
-        self.inference_estimate
-    }
-
-    /// Overrides that estimate (e.g. with a benchmark's figure before the first query); the
-    /// planner goes on updating it.
-    pub fn set_inference_estimate(&mut self, estimate: Duration) {
-        self.estimated_at = Some(Instant::now());
-        self.inference_estimate = estimate;
-    }
-
-    /// Overrides [`ESTIMATE_LIFETIME`] (zero: a skip-worthy estimate is always re-measured).
-    pub fn set_estimate_lifetime(&mut self, lifetime: Duration) {
-        self.estimate_lifetime = lifetime;
-    }
-
-    /// The early "predicted infeasible" rule (None: off).
-    pub fn infeasible_cutoff(&self) -> Option<InfeasibleCutoff> {
-        self.infeasible_cutoff
-    }
-
-    /// Gives the fallback at most `budget_s` on queries whose feasibility score is below
-    /// `score`, then answers "predicted infeasible"; `score` 0 turns it off.
-    pub fn set_infeasible_cutoff(&mut self, score: f64, budget_s: f64) -> Result<(), NetworkError> {
-        if !(0.0..=1.0).contains(&score) {
-            return Err(NetworkError::Query(format!("the infeasible cut-off score must be in [0, 1], got {score}")));
-        }
-        if !(budget_s.is_finite() && budget_s >= 0.0) {
-            return Err(NetworkError::Query(format!(
-                "the infeasible search budget must be finite and >= 0 s, got {budget_s}"
-            )));
-        }
-        self.infeasible_cutoff =
-            (score > 0.0).then(|| InfeasibleCutoff { score, budget: Duration::from_secs_f64(budget_s) });
-        // Such a query's candidates are not checked: the probe that orders them is not needed.
-        self.learned.set_probe_floor(score);
-        Ok(())
-    }
-
-    /// Sets how long RRT-Connect searches before the network stage (s; 0, the default: not
-    /// at all). The search stops between iterations; the fallback resumes it.
-    pub fn set_search_first(&mut self, seconds: f64) -> Result<(), NetworkError> {
-        if !(seconds.is_finite() && seconds >= 0.0) {
-            return Err(NetworkError::Query(format!("the search-first time must be finite and >= 0 s, got {seconds}")));
-        }
-        self.search_first = Duration::from_secs_f64(seconds);
-        Ok(())
-    }
-
-    /// How long RRT-Connect searches before the network.
-    pub fn search_first(&self) -> Duration {
-        self.search_first
-    }
-
-    /// Sets the longest local repair (s; 0 goes straight from the network to the fallback).
-    pub fn set_repair_budget(&mut self, seconds: f64) -> Result<(), NetworkError> {
-        if !(seconds.is_finite() && seconds >= 0.0) {
-            return Err(NetworkError::Query(format!("the repair budget must be finite and >= 0 s, got {seconds}")));
-        }
-        self.repair_budget = Duration::from_secs_f64(seconds);
-        Ok(())
+        learned.set_candidates(Candidates::All);
+        Ok(VerifiedPlanner(Verified::new("flashplan-verified", learned, deadline_s)?))
     }
 }
 
-/// Clock and per-stage bookkeeping of one answer.
-struct Stages {
-    start: Instant,
-    deadline: Duration,
-    last: Instant,
-    times: Vec<(Stage, f64)>,
-}
-
-impl Stages {
-    fn lap(&mut self, stage: Stage) {
-        let now = Instant::now();
-        self.times.push((stage, (now - self.last).as_secs_f64() * 1e6));
-        self.last = now;
-    }
-
-    fn remaining(&self) -> Option<Duration> {
-        self.deadline.checked_sub(self.start.elapsed()).filter(|d| !d.is_zero())
+impl Deref for VerifiedPlanner {
+    type Target = Verified<LearnedPlanner>;
+    fn deref(&self) -> &Self::Target {
+        &self.0
     }
 }
 
-/// A search stage's limit: `time`, and the request's iteration limit if it has one (the tests'
-/// machine-independent budgets).
-fn stage_termination(time: Duration, request: &PlanRequest) -> Termination {
-    match request.termination.max_iterations {
-        Some(n) => Termination::either(time.as_secs_f64(), n),
-        None => Termination::time_limit_s(time.as_secs_f64()),
+impl DerefMut for VerifiedPlanner {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.0
     }
-}
-
-/// RRT-Connect between two valid configurations, its trees started from `chains` (see
-/// [`RrtConnect::start_chain`]), for at most `time` (and the request's iteration budget, if
-/// any), segments checked, no certification.
-fn rrt_connect(
-    checker: &CollisionChecker,
-    a: &JointVector,
-    b: &JointVector,
-    chains: (Vec<JointVector>, Vec<JointVector>),
-    time: Duration,
-    request: &PlanRequest,
-) -> Option<Vec<JointVector>> {
-    let req = PlanRequest { termination: stage_termination(time, request), seed: request.seed, simplify: false };
-    // The straight line was the first stage.
-    let mut planner =
-        RrtConnect { check_direct: false, start_chain: chains.0, goal_chain: chains.1, ..Default::default() };
-    let r = plan_uncertified(&mut planner, checker, a, b, &req).ok()?;
-    r.success.then_some(r.path)
-}
-
-/// The answer's own RRT-Connect search (the search-first slice and the fallback): its context,
-/// random stream (`request.seed`, as RRT-Connect alone seeds it) and deadline last for the whole
-/// answer, so the fallback goes on where the slice stopped.
-struct Search<'c> {
-    ctx: PlanningContext<'c>,
-    rng: ChaCha8Rng,
-    deadline: Termination,
-    search: RrtConnectSearch,
-    /// Time searched so far.
-    searched: Duration,
-}
-
-impl<'c> Search<'c> {
-    /// A search that stops `time_left` from now (and at the request's iteration limit, if any),
-    /// its goal tree rooted at `q_goal` and every one of `other_goals`.
-    fn new(
-        checker: &'c CollisionChecker,
-        q_init: &JointVector,
-        q_goal: &JointVector,
-        other_goals: &[JointVector],
-        time_left: Duration,
-        request: &PlanRequest,
-    ) -> Search<'c> {
-        let ctx = PlanningContext::new(checker);
-        let mut deadline = stage_termination(time_left, request);
-        deadline.start();
-        // The straight line was the first stage.
-        let search = if other_goals.is_empty() {
-            RrtConnectSearch::new(&RrtConnect::default(), &ctx, q_init, q_goal)
-        } else {
-            let goals: Vec<JointVector> = std::iter::once(*q_goal).chain(other_goals.iter().copied()).collect();
-            RrtConnectSearch::with_goals(&RrtConnect::default(), &ctx, q_init, &goals)
-        };
-        Search { ctx, rng: ChaCha8Rng::seed_from_u64(request.seed), deadline, search, searched: Duration::ZERO }
-    }
-
-    /// Searches for at most `budget` more (None: until the deadline), stopping between
-    /// iterations; a found path is valid by construction ([`planned`]).
-    fn run(&mut self, budget: Option<Duration>) -> Option<Vec<JointVector>> {
-        let mut slice = budget.map_or_else(Termination::unlimited, |b| Termination::time_limit_s(b.as_secs_f64()));
-        slice.start();
-        let started = Instant::now();
-        let path = self.search.run(&mut self.ctx, &slice, &self.deadline, &mut self.rng);
-        self.searched += started.elapsed();
-        path.map(|p| planned(self.ctx.checker, p))
-    }
-}
-
-/// A planned path is valid as a polyline by construction: every node passed `is_valid` and
-/// every edge `is_interior_valid`, which is what the polyline check runs, and a motion samples
-/// the same configurations in either direction (so goal-tree edges walked backwards keep their
-/// verdicts). Re-checking it whole cost ~100 us per answer; debug builds (the tests) still do,
-/// and `flashplan bench verified` checks every returned plan densely.
-fn planned(checker: &CollisionChecker, path: Vec<JointVector>) -> Vec<JointVector> {
-    debug_assert!(
-        ExecutedCurve::through(CurveKind::Polyline, &path).is_ok_and(|c| c.is_valid(checker)),
-        "a planned path failed the polyline check"
-    );
-    path
-}
-
-/// The valid prefix and suffix of `points` (start and goal valid): the interior points
-/// reached from the start through valid segments before the first bad one, and those reached
-/// back from the goal, in path order.
-fn valid_chains(checker: &CollisionChecker, points: &[JointVector]) -> (Vec<JointVector>, Vec<JointVector>) {
-    let last = points.len() - 1;
-    let step_ok =
-        |a: usize, b: usize| checker.is_valid(&points[b]) && checker.is_interior_valid(&points[a], &points[b]);
-    let mut head = 0;
-    while head < last && step_ok(head, head + 1) {
-        head += 1;
-    }
-    let mut tail = last;
-    while tail > head + 1 && step_ok(tail, tail - 1) {
-        tail -= 1;
-    }
-    // An all-valid path never gets here (the network stage returned it).
-    let head = head.min(last - 1);
-    (points[1..=head].to_vec(), points[tail.max(head + 1)..last].to_vec())
 }
 
 impl QueryPlanner for VerifiedPlanner {
     fn name(&self) -> &str {
-        "flashplan-verified"
+        self.0.name()
     }
 
-    /// `request.termination`'s iteration limit (if any) bounds each RRT-Connect stage, its time
-    /// limit the whole answer when shorter than the deadline; `request.seed` seeds them.
     fn plan(
         &mut self,
         checker: &CollisionChecker,
@@ -423,190 +61,9 @@ impl QueryPlanner for VerifiedPlanner {
         q_goal: &JointVector,
         request: &PlanRequest,
     ) -> Result<PlanResult, PlanError> {
-        flashplan_planning::check_finite(q_init, q_goal)?;
-        let other_goals = std::mem::take(&mut self.other_goals);
-        let other_goals = other_goals.as_slice();
-        let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
-        let now = Instant::now();
-        let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
-        // 0. The straight line (`is_motion_valid` checks start and goal first; the learned
-        //    planner reports which one is invalid below).
-        let line_ok = checker.is_motion_valid(q_init, q_goal);
-        stages.lap(Stage::StraightLine);
-        if line_ok {
-            let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
-            let path = vec![*q_init, *q_goal];
-            return Ok(finish_planned(result, stages, Stage::StraightLine, path, checker, request));
-        }
-        // RRT-Connect first, for `search_first` (the fallback resumes this search).
-        let mut search = None;
-        if !self.search_first.is_zero() {
-            if let Some(status) = invalid_endpoint(checker, q_init, q_goal) {
-                stages.lap(Stage::SearchFirst);
-                return Ok(invalid_query(PlanResult::empty("flashplan-verified", status), stages));
-            }
-            if let Some(left) = stages.remaining() {
-                let mut first = Search::new(checker, q_init, q_goal, other_goals, left, request);
-                let path = first.run(Some(self.search_first));
-                stages.lap(Stage::SearchFirst);
-                if let Some(path) = path {
-                    let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
-                    return Ok(finish_planned(result, stages, Stage::SearchFirst, path, checker, request));
-                }
-                search = Some(first);
-            }
-        }
-        let pending = self.pending.take();
-        let stale = self.estimated_at.is_some_and(|at| at.elapsed() > self.estimate_lifetime);
-        let fits = stages.remaining().is_some_and(|t| t >= self.inference_estimate * NETWORK_HEADROOM);
-        let run_network = self.stages != StageSet::FallbackOnly
-            && (pending.is_some() || fits || (stale && stages.remaining().is_some()));
-        if !run_network {
-            if self.stages == StageSet::NetworkOnly {
-                return Ok(no_plan(PlanResult::empty("flashplan-verified", PlanStatus::Timeout), stages));
-            }
-            // Too late for the network stage to leave the fallback its share: the fallback
-            // gets the time.
-            let invalid = invalid_endpoint(checker, q_init, q_goal);
-            let result = PlanResult::empty("flashplan-verified", invalid.unwrap_or(PlanStatus::Timeout));
-            if self.stages != StageSet::FallbackOnly {
-                stages.lap(Stage::NetworkSkipped);
-            }
-            if invalid.is_some() {
-                return Ok(invalid_query(result, stages));
-            }
-            return Ok(fallback_only(result, stages, search, checker, (q_init, q_goal, other_goals), request));
-        }
-        // Start/goal checks and the network's prediction (the learned planner does both). A
-        // scene the network cannot encode (more than 6 boxes) goes straight to the fallback.
-        self.learned.last = None;
-        let inference_start = Instant::now();
-        let batch_index = pending.as_ref().map(|(_, k)| *k);
-        let mut result = match pending {
-            // Predicted in `plan_goals`' batch: the ends are checked as the learned planner would.
-            Some((t, _)) => match invalid_endpoint(checker, q_init, q_goal) {
-                Some(status) => PlanResult::empty("flashplan-verified", status),
-                None => self.learned.answer(t, inference_start),
-            },
-            None => self
-                .learned
-                .plan(checker, q_init, q_goal, request)
-                .unwrap_or_else(|_| PlanResult::empty("flashplan-verified", PlanStatus::Timeout)),
-        };
-        result.planner = "flashplan-verified".into();
-        stages.lap(Stage::Network);
-        if matches!(result.status, PlanStatus::InvalidStart | PlanStatus::InvalidGoal) {
-            return Ok(invalid_query(result, stages));
-        }
-        // Taken, not cloned: nothing reads it after this (a clone copied ~20 candidate paths).
-        let predicted = match self.learned.last.take() {
-            Some(p) => p,
-            // No prediction: only the fallback can answer.
-            None if self.stages == StageSet::NetworkOnly => return Ok(no_plan(result, stages)),
-            None => return Ok(fallback_only(result, stages, search, checker, (q_init, q_goal, other_goals), request)),
-        };
-        // 1. The prediction on the rest-to-rest polyline through its points (CANDIDATE_CURVE,
-        //    the issue's stage (a)), densely validated with the limits. `flashplan` executes
-        //    the spline through the predicted times, which is as often valid with the shipped
-        //    model, but checking it first made this planner slower (p90 198 vs 161-167 us on
-        //    fresh 10k, two alternating runs: its samples are evaluated and checked without the
-        //    polyline's points-first batching), and the polyline never leaves the limits box;
-        //    `request.simplify` upgrades a valid plan to the certified spline afterwards.
-        //    With several candidates, the others follow in the choice head's order (the
-        //    straight line was stage 0); a colliding one is rejected in a few microseconds.
-        //    Detours the probe marks (a middle point collides or leaves the limits) are invalid
-        //    and skipped unchecked (they could only be valid where the executed curve drops
-        //    that point as padding near q_goal: a rare plan given up for ~3 us per row).
-        //    A query below the infeasible cut-off skips this stage (and the learned planner
-        //    skipped the probe): the network solved ~0.1 % of all queries there, each of which
-        //    RRT-Connect solves in under 0.1 ms, and the fallback's budget starts earlier.
-        let cut_off = self.infeasible_cutoff.filter(|c| predicted.feasibility < c.score);
-        let chosen = CandidatePath { candidate: predicted.candidate, s: predicted.s, q: predicted.q };
-        let probe = batch_index.map_or(self.learned.last_probe(), |k| self.learned.batch_probe(k));
-        let blocked = |c: &CandidatePath| matches!(c.candidate, Candidate::Detour(k) if probe.get(k) == Some(&1.0));
-        // Ranked as the choice head ordered them (0: the chosen one); the blocked detours stay
-        // in the list for the fallback's guide but are not checked.
-        let mut candidates: Vec<(usize, CandidatePath)> = std::iter::once(chosen)
-            .chain(predicted.alternatives)
-            .filter(|c| c.candidate != Candidate::StraightLine && cut_off.is_none())
-            .enumerate()
-            .collect();
-        // The first candidate to check: the local repair's seeds.
-        let knots = candidates.iter().find(|(_, c)| !blocked(c)).map(|(_, c)| c.q.clone());
-        // Up to ~20 candidates with a detour library: the deadline is checked before each.
-        let valid = candidates.iter().position(|(_, c)| {
-            !blocked(c)
-                && stages.remaining().is_some()
-                && ExecutedCurve::from_predicted(CANDIDATE_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
-        });
-        stages.lap(Stage::NetworkCheck);
-        let took = inference_start.elapsed();
-        // A stale estimate that would have skipped the stage is replaced by what it took (a
-        // batched prediction was timed by `plan_goals`).
-        if batch_index.is_none() {
-            self.inference_estimate = if fits { updated_estimate(self.inference_estimate, took) } else { took };
-            self.estimated_at = Some(Instant::now());
-        }
-        if let Some((rank, c)) = valid.map(|i| candidates.swap_remove(i)) {
-            let stage = match (rank, c.candidate) {
-                (0, _) => Stage::Network,
-                (_, Candidate::Detour(_)) => Stage::NetworkDetour,
-                _ => Stage::NetworkAlternative,
-            };
-            return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), CANDIDATE_CURVE, checker, request));
-        }
-        if self.stages == StageSet::NetworkOnly {
-            return Ok(no_plan(result, stages));
-        }
-        // 2. Local repair, 3. fallback, while time is left; a query below the infeasible
-        // cut-off gets only the cut-off's budget of fallback search.
-        // Planned paths are valid by construction (`planned`).
-        if stages.remaining().is_some() && !self.repair_budget.is_zero() && cut_off.is_none() {
-            let chains = valid_chains(checker, knots.as_deref().unwrap_or(&[*q_init, *q_goal]));
-            let repaired = stages
-                .remaining()
-                .and_then(|t| rrt_connect(checker, q_init, q_goal, chains, t.min(self.repair_budget), request))
-                .map(|p| planned(checker, p));
-            stages.lap(Stage::LocalRepair);
-            if let Some(path) = repaired {
-                return Ok(finish_planned(result, stages, Stage::LocalRepair, path, checker, request));
-            }
-        }
-        if let Some(time) = stages.remaining() {
-            // Below the cut-off the search-first slice counts against the budget.
-            let searched = search.as_ref().map_or(Duration::ZERO, |s| s.searched);
-            let budget = cut_off.map(|c| c.budget.saturating_sub(searched));
-            // Every candidate the network proposed, all of which failed: near one of them
-            // there is often a way through (their mixture guided best, docs/decisions.md).
-            let guide = self.fallback_guide.filter(|_| !candidates.is_empty()).map(|g| Guide {
-                paths: candidates.into_iter().map(|(_, c)| c.q).collect(),
-                bias: g.bias,
-                radius: g.radius,
-            });
-            let path = if budget.is_some_and(|b| b.is_zero()) {
-                None
-            } else {
-                let search =
-                    search.get_or_insert_with(|| Search::new(checker, q_init, q_goal, other_goals, time, request));
-                search.search.set_guide(guide);
-                search.run(budget)
-            };
-            stages.lap(Stage::Fallback);
-            if let Some(path) = path {
-                return Ok(finish_planned(result, stages, Stage::Fallback, path, checker, request));
-            }
-        }
-        let mut result = no_plan(result, stages);
-        if cut_off.is_some() {
-            result.status = PlanStatus::PredictedInfeasible;
-        }
-        Ok(result)
+        self.0.plan(checker, q_init, q_goal, request)
     }
 
-    /// A goal set (best first): the straight line to each goal in turn (stage 0), then one
-    /// batched forward for the best [`NETWORK_GOALS`] goals and their candidates goal by goal,
-    /// then the fallback's RRT-Connect with its goal tree grown from every goal. The deadline
-    /// covers it all.
     fn plan_goals(
         &mut self,
         checker: &CollisionChecker,
@@ -614,186 +71,47 @@ impl QueryPlanner for VerifiedPlanner {
         goals: &[JointVector],
         request: &PlanRequest,
     ) -> Result<PlanResult, PlanError> {
-        let first = goals.first().ok_or_else(|| PlanError::InvalidInput("the goal set is empty".into()))?;
-        for g in goals {
-            flashplan_planning::check_finite(q_init, g)?;
-        }
-        let now = Instant::now();
-        let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
-        let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
-        if let Some(g) = goals.iter().find(|g| checker.is_motion_valid(q_init, g)) {
-            stages.lap(Stage::StraightLine);
-            let result = PlanResult::empty("flashplan-verified", PlanStatus::Solved);
-            return Ok(finish_planned(result, stages, Stage::StraightLine, vec![*q_init, *g], checker, request));
-        }
-        let valid: Vec<JointVector> = goals.iter().copied().filter(|g| checker.is_valid(g)).collect();
-        if valid.len() <= 1 {
-            // One goal left (or none: the first goal's own InvalidGoal answer).
-            return self.plan(checker, q_init, valid.first().unwrap_or(first), request);
-        }
-        // Each stage's call gets what is left of the answer's deadline.
-        let left = |stages: &Stages| {
-            let mut r = request.clone();
-            r.termination.time_limit = Some(stages.remaining().unwrap_or(Duration::ZERO).max(Duration::from_nanos(1)));
-            r
-        };
-        stages.lap(Stage::StraightLine);
-        // One batched forward for the best goals (when it fits the deadline; otherwise each
-        // call predicts for itself as time allows), then their candidates goal by goal.
-        let batch = &valid[..valid.len().min(NETWORK_GOALS)];
-        let fits =
-            stages.remaining().is_some_and(|t| t >= self.inference_estimate * batch.len() as u32 * NETWORK_HEADROOM);
-        let mut predictions = Vec::new().into_iter();
-        if fits && checker.is_valid(q_init) {
-            if let Ok(p) = self.learned.predict_goals(checker, q_init, batch) {
-                predictions = p.into_iter();
-            }
-            stages.lap(Stage::NetworkBatch);
-        }
-        // Every call's stages, in order, are the answer's (each call's own line is in them).
-        let mut times = std::mem::take(&mut stages.times);
-        let mut result = None;
-        for (k, g) in batch.iter().enumerate() {
-            if stages.remaining().is_none() {
-                break;
-            }
-            self.pending = predictions.next().map(|t| (t, k));
-            self.stages = StageSet::NetworkOnly;
-            let r = self.plan(checker, q_init, g, &left(&stages));
-            self.stages = StageSet::All;
-            let r = r?;
-            times.extend(r.stage_us.iter().cloned());
-            if r.success {
-                result = Some(r);
-                break;
-            }
-        }
-        self.pending = None;
-        let mut result = match result {
-            Some(r) => r,
-            None => {
-                self.other_goals = valid[1..].to_vec();
-                self.stages = StageSet::FallbackOnly;
-                let r = self.plan(checker, q_init, &valid[0], &left(&stages));
-                self.stages = StageSet::All;
-                let r = r?;
-                times.extend(r.stage_us.iter().cloned());
-                r
-            }
-        };
-        result.stage_us = times;
-        result.planning_time_us = now.elapsed().as_secs_f64() * 1e6;
-        Ok(result)
+        self.0.plan_goals(checker, q_init, goals, request)
     }
 }
 
-/// RRT-Connect for the time that is left (the search-first one resumed, if any), the only
-/// stage after the straight line.
-/// `ends`: q_init, q_goal and the other goals.
-fn fallback_only(
-    result: PlanResult,
-    mut stages: Stages,
-    search: Option<Search>,
-    checker: &CollisionChecker,
-    ends: (&JointVector, &JointVector, &[JointVector]),
-    request: &PlanRequest,
-) -> PlanResult {
-    let Some(time) = stages.remaining() else {
-        return no_plan(result, stages);
-    };
-    let (q_init, q_goal, other_goals) = ends;
-    let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, other_goals, time, request)).run(None);
-    stages.lap(Stage::Fallback);
-    match path {
-        Some(path) => finish_planned(result, stages, Stage::Fallback, path, checker, request),
-        None => no_plan(result, stages),
+/// The network's prediction as candidates: the chosen one first, then the others in the
+/// choice head's order, without the straight line (the verified planner checks it first);
+/// detours the probe marks as blocked (`probe[k] == 1`) are flagged.
+fn proposal(t: Trajectory, probe: &[f32]) -> Proposal {
+    let chosen = crate::planner::CandidatePath { candidate: t.candidate, s: t.s, q: t.q };
+    let candidates = std::iter::once(chosen)
+        .chain(t.alternatives)
+        .filter(|c| c.candidate != Candidate::StraightLine)
+        .map(|c| ProposedPath {
+            detour: matches!(c.candidate, Candidate::Detour(_)),
+            blocked: matches!(c.candidate, Candidate::Detour(k) if probe.get(k) == Some(&1.0)),
+            s: c.s,
+            q: c.q,
+        })
+        .collect();
+    Proposal { feasibility: t.feasibility, candidates }
+}
+
+impl Proposer for LearnedPlanner {
+    fn propose(&mut self, checker: &CollisionChecker, q_init: &JointVector, q_goal: &JointVector) -> Option<Proposal> {
+        let t = self.predict(checker, q_init, q_goal).ok()?;
+        Some(proposal(t, self.last_probe()))
     }
-}
 
-/// For execution quality (`request.simplify`, as ball catching asks): the valid path is
-/// shortcut (every shortcut motion checked) and executed on the spline re-timed by arc length
-/// when that is densely valid, else on the polyline, as for the classical planners.
-fn simplified(
-    checker: &CollisionChecker,
-    path: &[JointVector],
-    request: &PlanRequest,
-) -> (Vec<JointVector>, CurveKind) {
-    use rand_chacha::rand_core::SeedableRng;
-    let mut ctx = flashplan_planning::PlanningContext::new(checker);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(request.seed);
-    let p = flashplan_planning::path::shortcut(&mut ctx, path, 100, &mut rng);
-    let kind = flashplan_planning::path::certify_executed_curve(checker, &p);
-    (p, kind)
-}
+    /// One batched forward for all goals ([`LearnedPlanner::predict_goals`]).
+    fn propose_goals(
+        &mut self,
+        checker: &CollisionChecker,
+        q_init: &JointVector,
+        goals: &[JointVector],
+    ) -> Option<Vec<Proposal>> {
+        let ts = self.predict_goals(checker, q_init, goals).ok()?;
+        Some(ts.into_iter().enumerate().map(|(k, t)| proposal(t, self.batch_probe(k))).collect())
+    }
 
-/// [`finish_solved`] for a searched path: a polyline with no predicted times.
-fn finish_planned(
-    result: PlanResult,
-    stages: Stages,
-    stage: Stage,
-    path: Vec<JointVector>,
-    checker: &CollisionChecker,
-    request: &PlanRequest,
-) -> PlanResult {
-    finish_solved(result, stages, stage, path, None, CurveKind::Polyline, checker, request)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn finish_solved(
-    mut result: PlanResult,
-    mut stages: Stages,
-    stage: Stage,
-    path: Vec<JointVector>,
-    times: Option<Vec<f64>>,
-    kind: CurveKind,
-    checker: &CollisionChecker,
-    request: &PlanRequest,
-) -> PlanResult {
-    let (path, times, kind) = if request.simplify {
-        // Shortcutting keeps the path's own segments where it does not shortcut them, and the
-        // network stage validated a spline, not those segments: the result is checked whole
-        // and kept only if valid.
-        let (p, k) = simplified(checker, &path, request);
-        let ok = ExecutedCurve::through(k, &p).is_ok_and(|c| c.is_valid(checker));
-        stages.lap(Stage::Simplify);
-        if ok {
-            (p, None, k)
-        } else {
-            (path, times, kind)
-        }
-    } else {
-        (path, times, kind)
-    };
-    result.success = true;
-    result.status = PlanStatus::Solved;
-    result.path_length = flashplan_planning::path::length(&path);
-    result.path = path;
-    result.times = times;
-    result.executed_curve = Some(kind);
-    result.stage = Some(stage);
-    result.planning_time_us = stages.start.elapsed().as_secs_f64() * 1e6;
-    result.stage_us = stages.times;
-    result
-}
-
-/// An invalid start or goal: the status says which, the time is the whole answer's (the
-/// straight line's check included).
-fn invalid_query(mut result: PlanResult, stages: Stages) -> PlanResult {
-    result.planning_time_us = stages.start.elapsed().as_secs_f64() * 1e6;
-    result.stage_us = stages.times;
-    result
-}
-
-/// No plan within the deadline: reported as such, never the unchecked prediction.
-fn no_plan(mut result: PlanResult, stages: Stages) -> PlanResult {
-    result.success = false;
-    result.status = PlanStatus::Timeout;
-    result.path = Vec::new();
-    result.path_length = 0.0;
-    result.times = None;
-    result.executed_curve = None;
-    result.stage = None;
-    result.planning_time_us = stages.start.elapsed().as_secs_f64() * 1e6;
-    result.stage_us = stages.times;
-    result
+    /// The probe that orders the candidates is skipped below `score`.
+    fn set_unchecked_below(&mut self, score: f64) {
+        self.set_probe_floor(score);
+    }
 }

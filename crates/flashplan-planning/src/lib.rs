@@ -2,7 +2,9 @@
 //! [`context::PlanningContext`] that validates states and motions (and counts the checks),
 //! [`termination::Termination`] conditions, one module per planner behind the
 //! [`planners::Planner`] trait, and [`path`] tools (length, shortcutting, RDP, arc-length
-//! re-timing and the executed curve of SPEC 5).
+//! re-timing and the executed curve of SPEC 5). [`verified::Verified`] wraps whatever proposes
+//! candidate paths ([`verified::Proposer`], in FlashPlan the network) into a planner that
+//! checks them, repairs and searches within a deadline, and never returns an invalid plan.
 //!
 //! ```
 //! use flashplan_planning::{plan, PlanRequest, termination::Termination};
@@ -27,6 +29,7 @@ pub mod results;
 pub mod space;
 pub mod termination;
 pub mod tree;
+pub mod verified;
 
 use std::time::Instant;
 

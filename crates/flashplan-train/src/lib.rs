@@ -3,12 +3,14 @@
 //! - [`loss`] and [`collision_loss`]: the weighted multi-task loss and its collision term;
 //! - [`train`]: the training loop (Adam, metrics, best checkpoint by validation loss);
 //! - [`detour_library`]: the detour library (k-means of the training labels) and its row labels;
-//! - [`checkpoint`]: saving and loading the burn model as a model directory.
+//! - [`checkpoint`]: saving and loading the burn model as a model directory;
+//! - [`bench`]: the learned planner's latency beside burn's forward (`flashplan bench network`).
 //!
 //! The weights it writes are planned with by `flashplan-learned`, which does not depend on burn.
 
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod checkpoint;
 pub mod collision_loss;
 pub mod detour_library;
