@@ -7,11 +7,9 @@ use clap::{Args, Subcommand};
 use flashplan_experiments::deadline::{run_deadline_bench, DeadlineBench, DeadlineOptions};
 use flashplan_experiments::timing_loops::{random_states, time_collision, time_robot, RobotState};
 use flashplan_planning::Stage;
-use flashplan_robot::model::joint_vector;
-use flashplan_robot::JointVector;
+use flashplan_robot::state::states_from_json;
 use flashplan_scene::QueryFile;
 use serde::Serialize;
-use serde_json::Value;
 
 use crate::{read_text, write_output, RobotArgs};
 
@@ -22,7 +20,7 @@ pub enum BenchCommand {
     /// is_valid and is_motion_valid on the configurations and straight lines of a query file.
     Collision(CollisionBenchArgs),
     /// Every planner on every query, single-threaded: latency.csv, summary.csv, latency.png.
-    Planners(crate::plan_cmd::BenchPlannersArgs),
+    Planners(crate::bench_planners_cmd::BenchPlannersArgs),
     /// The learned planner's single-query latency (encode + forward + post-process), one
     /// thread, for the shipped model and the paper-sized configuration, beside burn's forward.
     #[cfg(feature = "train")]
@@ -82,7 +80,7 @@ pub fn run(cmd: BenchCommand) -> CliResult<()> {
     match cmd {
         BenchCommand::Robot(a) => robot(a),
         BenchCommand::Collision(a) => collision(a),
-        BenchCommand::Planners(a) => crate::plan_cmd::run_bench(a),
+        BenchCommand::Planners(a) => crate::bench_planners_cmd::run_bench(a),
         #[cfg(feature = "train")]
         BenchCommand::Network(a) => crate::bench_network_cmd::network(a),
         BenchCommand::Verified(a) => verified(a),
@@ -92,27 +90,7 @@ pub fn run(cmd: BenchCommand) -> CliResult<()> {
 fn robot(args: RobotBenchArgs) -> CliResult<()> {
     let model = args.robot.load()?;
     let states: Vec<RobotState> = match &args.states {
-        Some(p) => {
-            let v: Value =
-                serde_json::from_str(&read_text(p)?).map_err(|e| format!("{}: malformed JSON: {e}", p.display()))?;
-            let list = v.as_array().ok_or("states: expected a JSON list")?;
-            let get = |s: &Value, i: usize, k: &str| -> CliResult<JointVector> {
-                let nums: Vec<f64> =
-                    s[k].as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
-                Ok(joint_vector(&format!("states[{i}].{k}"), &nums)?)
-            };
-            list.iter()
-                .enumerate()
-                .map(|(i, s)| {
-                    Ok(RobotState {
-                        q: get(s, i, "q")?,
-                        qd: get(s, i, "qd")?,
-                        qdd: get(s, i, "qdd")?,
-                        tau: get(s, i, "tau")?,
-                    })
-                })
-                .collect::<CliResult<_>>()?
-        }
+        Some(p) => states_from_json(&read_text(p)?).map_err(|e| format!("{}: {e}", p.display()))?,
         None => random_states(&model, 64),
     };
     let report = time_robot(&model, &states, 2000, 20).ok_or("no states to time")?;

@@ -4,8 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use flashplan_experiments::catching::{CatchSetup, CatchTask, CatchTiming};
-use flashplan_experiments::table1::{baseline_throw, catch_queries, run_table1, Latency, Row, Table1Options};
-use flashplan_scene::CollisionChecker;
+use flashplan_experiments::table1::{catch_queries, run_table1, Latency, Row, Table1Options};
 
 use crate::error::CliResult;
 use crate::plan_cmd::{check_planner, make_planner};
@@ -95,27 +94,6 @@ fn pair(s: &str) -> CliResult<(f64, f64)> {
     }
 }
 
-fn read_latencies(file: &str) -> CliResult<Vec<f64>> {
-    let text = crate::read_text(std::path::Path::new(file))?;
-    let v: Vec<f64> = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty())
-        .map(|(i, l)| {
-            l.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite() && *x >= 0.0)
-                .map(|ms| ms / 1000.0)
-                .ok_or(format!("{file}:{}: not a latency in ms", i + 1))
-        })
-        .collect::<Result<_, _>>()?;
-    if v.is_empty() {
-        return Err(format!("{file}: no latencies").into());
-    }
-    Ok(v)
-}
-
 fn setup_from(args: &CatchArgs) -> CliResult<CatchSetup> {
     let setup = CatchSetup {
         plane_x: args.plane_x,
@@ -143,7 +121,8 @@ fn rows(args: &CatchArgs, robot: &flashplan_robot::RobotModel) -> CliResult<Vec<
     for r in &args.replay {
         let (name, file) = r.split_once('=').ok_or(format!("--replay: expected NAME=FILE, got `{r}`"))?;
         check_planner(name)?;
-        specs.push((format!("{name} replayed"), name.to_string(), Latency::Replay(read_latencies(file)?)));
+        let latency = Latency::replay_ms(&crate::read_text(std::path::Path::new(file))?, file)?;
+        specs.push((format!("{name} replayed"), name.to_string(), latency));
     }
     if args.zero_latency {
         specs.push(("zero latency".into(), "rrtconnect".into(), Latency::Zero));
@@ -199,22 +178,7 @@ pub fn run(args: CatchArgs) -> CliResult<()> {
     };
     let table = run_table1(&task, &mut rows, &options, &mut Bars::default());
     if let Some(n) = args.view_episode {
-        let (throw, scene) = baseline_throw(&task, args.seed, n);
-        let row = &mut rows[0];
-        let latency = row.latency.at(n);
-        let (e, rec) = task.episode_recorded(&throw, &scene, row.planner.as_mut(), row.timing, n as u64, latency, 10);
-        let checker = CollisionChecker::new(&robot, &scene)?;
-        let label = format!(
-            "episode {n}, {}: |v_x| {:.2} m/s, {:?}, t_plan {:.2} ms, T* {:.3} s, miss {:.1} mm",
-            row.label,
-            e.speed_x,
-            e.outcome,
-            e.t_plan * 1e3,
-            e.t_star,
-            e.distance * 1e3
-        );
-        let data = flashplan::view::catch_view_data(&checker, &task.q_ready, &rec, throw.intercept, &label);
-        let page = flashplan::view::viewer_page("FlashPlan catch", &data);
+        let page = flashplan::view::catch_episode_page(&task, &mut rows[0], args.seed, n)?;
         let file = args.out.join(format!("episode-{n}.html"));
         std::fs::write(&file, page).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
         eprintln!("wrote {}", file.display());

@@ -25,6 +25,8 @@ pub enum CliError {
     #[error(transparent)]
     Results(#[from] flashplan_planning::results::ResultsError),
     #[error(transparent)]
+    PlanFile(#[from] flashplan_planning::results::PlanFileError),
+    #[error(transparent)]
     Timing(#[from] flashplan_control::timing::TimingError),
     #[error(transparent)]
     Topp(#[from] flashplan_control::topp::ToppError),
@@ -40,6 +42,8 @@ pub enum CliError {
     Network(#[from] flashplan_learned::NetworkError),
     #[error(transparent)]
     Catch(#[from] flashplan_experiments::catching::CatchError),
+    #[error(transparent)]
+    Figure(#[from] flashplan_experiments::figures::FigureError),
 }
 
 impl From<String> for CliError {

@@ -4,13 +4,9 @@ use crate::error::CliResult;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
-use flashplan_control::timing::{TimingSamples, DEFAULT_SAMPLES};
 use flashplan_experiments::catching::{CatchSetup, CatchTask};
+use flashplan_experiments::figures::{end_effector_paths, trajectory_figure};
 use flashplan_experiments::spatial::{catch_goal, spatial_grid, SPATIAL_SPEED};
-use flashplan_planning::path::{certify_executed_curve, ExecutedCurve};
-use flashplan_planning::{PlanRequest, Termination};
-use flashplan_robot::dynamics::DynamicsWorkspace;
-use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 
 use crate::plan_cmd::make_planner;
@@ -100,53 +96,21 @@ fn trajectory(args: &FigureArgs) -> CliResult<()> {
         catch_goal(&task, &checker, intercept, SPATIAL_SPEED).ok_or("no IK solution for the figure's catch pose")?;
     for name in planners(&args.planners)? {
         let mut planner = make_planner(&name, &args.learned, &robot)?;
-        let req = PlanRequest { termination: Termination::time_limit_s(1.0), seed: args.seed, simplify: true };
-        let r = planner.plan(&checker, &task.q_ready, &goal, &req)?;
-        if !r.success {
+        let Some(f) = trajectory_figure(&robot, &checker, planner.as_mut(), (&task.q_ready, &goal), args.seed)? else {
             eprintln!("warning: {name} found no path for the figure's query (no trajectory figure)");
             continue;
-        }
-        // A classical path is certified (spline or polyline); the learned one runs as predicted.
-        let curve = match r.times {
-            Some(_) => r.executed()?,
-            None => ExecutedCurve::through(certify_executed_curve(&checker, &r.path), &r.path)?,
         };
-        let kind = curve.kind;
-        let mut ws = DynamicsWorkspace::default();
-        let samples = TimingSamples::new(&robot, &curve, DEFAULT_SAMPLES, &mut ws)?;
-        let scaled = samples.solve(&robot, 1.0)?;
-        let t = scaled.t_star.max(1e-9);
-        let joints: Vec<(String, Vec<(f64, f64)>)> = (0..7)
-            .map(|i| {
-                (
-                    format!("q{}", i + 1),
-                    (0..=200).map(|k| (k as f64 / 200.0, curve.position(k as f64 / 200.0)[i])).collect(),
-                )
-            })
-            .collect();
-        let torques: Vec<(String, Vec<(f64, f64)>)> = (0..7)
-            .map(|i| {
-                let pts = samples.s.iter().zip(samples.a.iter().zip(&samples.g));
-                (
-                    format!("tau{} / max", i + 1),
-                    pts.map(|(s, (a, g))| (s * t, (a[i] / (t * t) + g[i]) / robot.effort_limits[i])).collect(),
-                )
-            })
-            .collect();
-        let title_q = format!("{name}: time-normalized joint trajectory ({kind:?} curve), goal marked");
-        let title_t = format!(
-            "joint torques after time scaling: T* = {:.3} s ({:?}-bound, joint {})",
-            scaled.t_star, scaled.binding, scaled.binding_joint
-        );
+        let title_q = format!("{name}: time-normalized joint trajectory ({:?} curve), goal marked", f.kind);
+        let title_t = format!("joint torques after time scaling: T* = {:.3} s ({})", f.t_star, f.binding);
         let panels = [
             Panel {
                 title: &title_q,
                 x_label: "s",
                 y_label: "q (rad)",
-                series: joints,
+                series: f.joints,
                 markers: goal.iter().map(|&g| (1.0, g)).collect(),
             },
-            Panel { title: &title_t, x_label: "t (s)", y_label: "tau / tau_max", series: torques, markers: vec![] },
+            Panel { title: &title_t, x_label: "t (s)", y_label: "tau / tau_max", series: f.torques, markers: vec![] },
         ];
         let file = args.out.join(format!("trajectory_{name}.png"));
         line_panels(&file, &panels)?;
@@ -159,46 +123,17 @@ fn paths(args: &FigureArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
     let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json"))?;
     mkdir(&args.out)?;
-    let names = planners(&args.planners)?;
-    let mut objects = names.iter().map(|n| make_planner(n, &args.learned, &robot)).collect::<Result<Vec<_>, _>>()?;
-    let mut poses = FramePoses::default();
-    let mut drawn = 0;
-    for q in &dev.queries {
-        if drawn == 3 {
-            break;
-        }
-        let checker = CollisionChecker::new(&robot, &q.scene(dev.floor_z))?;
-        if !checker.is_valid(&q.q_init) || !checker.is_valid(&q.q_goal) || checker.is_motion_valid(&q.q_init, &q.q_goal)
-        {
-            continue; // three scenes where the straight line is blocked
-        }
-        let mut drawn_paths = Vec::new();
-        for (name, planner) in names.iter().zip(objects.iter_mut()) {
-            let req = PlanRequest { termination: Termination::time_limit_s(2.0), seed: args.seed, simplify: true };
-            let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req)?;
-            if !r.success {
-                continue;
-            }
-            let curve = r.executed()?;
-            let pts: Vec<[f64; 3]> = (0..=200)
-                .map(|k| {
-                    forward_kinematics(&robot, &curve.position(k as f64 / 200.0), &mut poses);
-                    let p = end_effector_pose(&robot, &poses).position;
-                    [p.x, p.y, p.z]
-                })
-                .collect();
-            drawn_paths.push((name.clone(), pts));
-        }
+    let mut planners = planners(&args.planners)?
+        .into_iter()
+        .map(|n| Ok((n.clone(), make_planner(&n, &args.learned, &robot)?)))
+        .collect::<CliResult<Vec<_>>>()?;
+    // Three scenes where the straight line is blocked.
+    for (q, drawn) in end_effector_paths(&robot, &dev, &mut planners, 3, args.seed)? {
         let boxes: Vec<([f64; 3], [f64; 3])> = q.boxes.iter().map(|b| (b.min(), b.max())).collect();
         let file = args.out.join(format!("paths_query{}.png", q.id));
-        path_projections(
-            &file,
-            &format!("end-effector paths, dev query {} ({} boxes)", q.id, q.boxes.len()),
-            &boxes,
-            &drawn_paths,
-        )?;
+        let title = format!("end-effector paths, dev query {} ({} boxes)", q.id, q.boxes.len());
+        path_projections(&file, &title, &boxes, &drawn)?;
         eprintln!("wrote {}", file.display());
-        drawn += 1;
     }
     Ok(())
 }

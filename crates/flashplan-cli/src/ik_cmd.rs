@@ -3,14 +3,13 @@ use crate::error::{CliError, CliResult};
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_robot::ik::{solve_ik, IkOptions};
-use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
+use flashplan_robot::ik::{solve_ik, IkAnswer, IkOptions};
 use flashplan_robot::model::joint_vector;
-use flashplan_robot::spatial::{rotation_error, Pose};
+use flashplan_robot::spatial::Pose;
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::{CollisionChecker, Scene};
 use nalgebra::Matrix3;
-use serde_json::{json, Value};
+use serde_json::Value;
 
 use crate::{read_text, write_output, RobotArgs};
 
@@ -103,28 +102,10 @@ fn solve_one(
     seed: &JointVector,
     options: &IkOptions,
     path: &str,
-) -> CliResult<Value> {
+) -> CliResult<IkAnswer> {
     let result = solve_ik(robot, target, seed, options, |q| checker.is_none_or(|c| c.is_valid(q)))
         .map_err(|e| format!("{path}: {e}"))?;
-    Ok(match result {
-        Ok(solutions) => {
-            let mut poses = FramePoses::default();
-            let report = |q: &JointVector, poses: &mut FramePoses| {
-                forward_kinematics(robot, q, poses);
-                let ee = end_effector_pose(robot, poses);
-                ((target.position - ee.position).norm(), rotation_error(&target.rotation, &ee.rotation).norm())
-            };
-            let (pe, oe) = report(&solutions[0].q, &mut poses);
-            let mut row =
-                json!({"success": true, "q": solutions[0].q, "position_error_m": pe, "orientation_error_rad": oe});
-            if options.solutions > 1 {
-                row["solutions"] = json!(solutions.iter().map(|s| s.q).collect::<Vec<_>>());
-            }
-            row
-        }
-        Err(failure) => json!({"success": false, "q": null, "position_error_m": null,
-                               "orientation_error_rad": null, "reason": failure.to_string()}),
-    })
+    Ok(IkAnswer::of(robot, target, &result, options.solutions > 1))
 }
 
 pub fn run(args: IkArgs) -> CliResult<()> {
@@ -162,7 +143,7 @@ pub fn run(args: IkArgs) -> CliResult<()> {
             let target = parse_pose(item, &at)?;
             out.push(solve_one(&robot, checker.as_ref(), &target, &seed, &options, &at)?);
         }
-        let ok = out.iter().filter(|r| r["success"] == json!(true)).count();
+        let ok = out.iter().filter(|r| r.success).count();
         eprintln!("{ok}/{} poses solved", out.len());
         serde_json::to_string_pretty(&out)
     }

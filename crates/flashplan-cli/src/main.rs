@@ -9,6 +9,7 @@ use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 mod bench_cmd;
 #[cfg(feature = "train")]
 mod bench_network_cmd;
+mod bench_planners_cmd;
 mod catch_cmd;
 mod dataset_cmd;
 mod error;

@@ -1,18 +1,16 @@
-//! `flashplan plan`, `flashplan validate --results` (in scene_cmd) and `flashplan bench planners`.
+//! `flashplan plan`, and what the commands that plan share (planner names, learned options).
 use crate::error::CliResult;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use flashplan_learned::{planner_names, LearnedOptions, ModelSource};
-use flashplan_planning::planners::PAPER_PLANNERS;
-use flashplan_planning::results::{ResultRecord, ResultsFile, RunSummary};
+use flashplan_planning::results::{plan_queries, ResultRecord, ResultsFile, RunSummary};
 use flashplan_planning::{PlanRequest, QueryPlanner, Termination};
 use flashplan_robot::RobotModel;
-use flashplan_scene::{CollisionChecker, QueryFile, Scene};
+use flashplan_scene::{CollisionChecker, QueryFile};
 
-use crate::scene_cmd::{progress_bar, Bars};
+use crate::scene_cmd::Bars;
 use crate::{write_output, RobotArgs};
-use flashplan_experiments::planners_bench::run_planners_bench;
 
 #[derive(Args)]
 pub struct PlanArgs {
@@ -133,12 +131,6 @@ pub fn checkers_per_query(robot: &RobotModel, file: &QueryFile) -> CliResult<Vec
     file.queries.iter().map(|q| Ok(CollisionChecker::new(robot, &q.scene(file.floor_z))?)).collect()
 }
 
-/// Median, p90, p99, max of `v`; zeros when empty.
-pub fn percentiles(v: &[f64]) -> [f64; 4] {
-    let d = flashplan_experiments::deadline::Distribution::of(v);
-    [d.median_us, d.p90_us, d.p99_us, d.max_us]
-}
-
 pub fn run_plan(args: PlanArgs) -> CliResult<()> {
     let term = termination(args.time_limit, args.max_iterations)?;
     let robot = args.robot.load()?;
@@ -151,37 +143,11 @@ pub fn run_plan(args: PlanArgs) -> CliResult<()> {
     };
     let mut planner = make_planner(&name, &args.learned, &robot)?;
     let file = QueryFile::from_path(&args.queries)?;
-    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z))?;
-    let bar = progress_bar(file.queries.len() as u64, &args.planner);
-    let mut results = Vec::new();
-    let mut times = Vec::new();
-    for (k, q) in file.queries.iter().enumerate() {
-        checker.set_scene(&q.scene(file.floor_z));
-        let req = PlanRequest { termination: term.clone(), seed: args.seed + k as u64, simplify: args.simplify };
-        let r = planner.plan(&checker, &q.q_init, &q.q_goal, &req).map_err(|e| format!("query {}: {e}", q.id))?;
-        if r.success {
-            times.push(r.planning_time_us);
-        }
-        results.push((q.id, r));
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let solved = times.len();
-    let [median, p90, p99, max] = percentiles(&times);
-    let summary = RunSummary {
-        planner: args.planner.clone(),
-        queries: results.len(),
-        solved,
-        median_us: median,
-        p90_us: p90,
-        p99_us: p99,
-        max_us: max,
-        time_limit_s: args.time_limit,
-        seed: args.seed,
-        simplify: args.simplify,
-        end_effector: robot.end_effector.name().into(),
-        limits: robot.limit_profile.name().into(),
-    };
+    let request = PlanRequest { termination: term, seed: args.seed, simplify: args.simplify };
+    let results = plan_queries(planner.as_mut(), &robot, &file, &request, &mut Bars::default())?;
+    let summary = RunSummary::of(&args.planner, &results, args.time_limit, args.seed, args.simplify, &robot);
+    let (solved, median, p90, p99, max) =
+        (summary.solved, summary.median_us, summary.p90_us, summary.p99_us, summary.max_us);
     let out = ResultsFile {
         planner: args.planner.clone(),
         queries: args.queries.display().to_string(),
@@ -194,73 +160,6 @@ pub fn run_plan(args: PlanArgs) -> CliResult<()> {
         args.planner,
         file.queries.len()
     );
-    Ok(())
-}
-
-#[derive(Args)]
-pub struct BenchPlannersArgs {
-    /// Query file.
-    #[arg(long)]
-    queries: PathBuf,
-    /// Comma-separated planner names, or `all` (the paper's eight and flashplan; its
-    /// "solved" is "predicted feasible").
-    #[arg(long, default_value = "all")]
-    planners: String,
-    /// Time limit per query (s).
-    #[arg(long, default_value_t = 2.0)]
-    time_limit: f64,
-    /// Seed; query k plans with seed + k.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Output directory: latency.csv, summary.csv, latency.png.
-    #[arg(long)]
-    out: PathBuf,
-    #[command(flatten)]
-    learned: LearnedArgs,
-    #[command(flatten)]
-    robot: RobotArgs,
-}
-
-pub fn run_bench(args: BenchPlannersArgs) -> CliResult<()> {
-    let all = args.planners == "all";
-    let names: Vec<String> = if all {
-        PAPER_PLANNERS.iter().chain(&["flashplan"]).map(|s| s.to_string()).collect()
-    } else {
-        args.planners.split(',').map(|s| s.trim().to_string()).collect()
-    };
-    for n in &names {
-        check_planner(n)?;
-    }
-    let term = termination(args.time_limit, None)?;
-    let robot = args.robot.load()?;
-    // Every planner is built before any runs, so a model that does not fit the robot is
-    // reported at once, not after the others' minutes of work. `all` leaves such a model out.
-    let mut planners = Vec::new();
-    for name in names {
-        match make_planner(&name, &args.learned, &robot) {
-            Ok(planner) => planners.push((name, planner)),
-            Err(e) if all && name == "flashplan" => eprintln!("note: `all` runs without flashplan here: {e}"),
-            Err(e) => return Err(e),
-        }
-    }
-    let file = QueryFile::from_path(&args.queries)?;
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
-    let checkers = checkers_per_query(&robot, &file)?;
-    let bench = run_planners_bench(&mut planners, &file, &checkers, &term, args.seed, &mut Bars::default())?;
-    for p in &bench.planners {
-        let d = &p.latency;
-        eprintln!(
-            "{:>12}: {}/{} solved, median {:.0} us, p90 {:.0}, p99 {:.0}, max {:.0}",
-            p.planner, p.solved, p.queries, d.median_us, d.p90_us, d.p99_us, d.max_us
-        );
-    }
-    let groups: Vec<(String, Vec<f64>)> =
-        bench.planners.iter().map(|p| (p.planner.clone(), p.solved_times_us.clone())).collect();
-    write_file(&args.out.join("latency.csv"), &bench.latency_csv())?;
-    write_file(&args.out.join("summary.csv"), &bench.summary_csv())?;
-    let title = format!("Planning time on {} ({} queries, solved only)", file.name, file.queries.len());
-    crate::plot::latency_boxplot(&args.out.join("latency.png"), &title, &groups)?;
-    eprintln!("wrote {0}/latency.csv, {0}/summary.csv, {0}/latency.png", args.out.display());
     Ok(())
 }
 

@@ -3,11 +3,10 @@ use crate::error::CliResult;
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_planning::results::{read_results, result_verdicts, ResultEntry, ResultVerdict};
-use flashplan_scene::query::{query_verdicts, QueryVerdict};
+use flashplan_planning::results::{read_results, result_verdicts, ResultEntry, ResultsSummary};
+use flashplan_scene::query::{query_verdicts, VerdictSummary};
 use flashplan_scene::{generate_queries, CollisionChecker, QueryFile, RandomBoxesV1, Scene};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde_json::json;
 
 use crate::RobotArgs;
 
@@ -108,24 +107,19 @@ pub fn validate(args: ValidateArgs) -> CliResult<()> {
     for v in &verdicts {
         println!("{}", serde_json::to_string(v).expect("json"));
     }
-    let count = |f: fn(&QueryVerdict) -> bool| verdicts.iter().filter(|v| f(v)).count();
-    let (init_ok, goal_ok, line_ok) =
-        (count(|v| v.q_init_valid), count(|v| v.q_goal_valid), count(|v| v.straight_line_valid));
-    let n = file.queries.len();
-    println!(
-        "{}",
-        json!({"summary": {"queries": n, "q_init_valid": init_ok, "q_goal_valid": goal_ok,
-               "straight_line_valid": line_ok, "end_effector": robot.end_effector.name(),
-               "limits": robot.limit_profile.name(), "floor_z": file.floor_z,
-               "motion_resolution_rad": checker.resolution()}})
-    );
+    let s = VerdictSummary::of(&verdicts, &checker, file.floor_z);
+    println!("{}", serde_json::to_string(&Summary { summary: &s }).expect("json"));
     eprintln!(
-        "{n} queries: q_init valid {init_ok}, q_goal valid {goal_ok}, straight line valid {line_ok} \
-         (end effector {}, resolution {} rad max-norm)",
-        robot.end_effector,
-        checker.resolution()
+        "{} queries: q_init valid {}, q_goal valid {}, straight line valid {} (end effector {}, resolution {} rad max-norm)",
+        s.queries, s.q_init_valid, s.q_goal_valid, s.straight_line_valid, robot.end_effector, s.motion_resolution_rad
     );
     Ok(())
+}
+
+/// A summary line: `{"summary": {...}}`.
+#[derive(serde::Serialize)]
+struct Summary<'a, T> {
+    summary: &'a T,
 }
 
 /// The entries of a results file.
@@ -138,18 +132,11 @@ fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &
     for v in &verdicts {
         println!("{}", serde_json::to_string(v).expect("json"));
     }
-    let count = |f: fn(&ResultVerdict) -> bool| verdicts.iter().filter(|v| f(v)).count();
-    let (n_success, n_path, n_curve) =
-        (count(|v| v.success), count(|v| v.path_valid), count(|v| v.executed_curve_valid));
-    let n_ends = count(|v| v.starts_at_q_init && v.ends_at_q_goal);
-    println!(
-        "{}",
-        json!({"summary": {"results": verdicts.len(), "success": n_success, "path_valid": n_path,
-               "executed_curve_valid": n_curve, "starts_and_ends_right": n_ends}})
-    );
+    let s = ResultsSummary::of(&verdicts);
+    println!("{}", serde_json::to_string(&Summary { summary: &s }).expect("json"));
     eprintln!(
-        "{} results: {n_success} claim success, {n_path} paths valid, {n_curve} executed curves valid, {n_ends} start and end right",
-        verdicts.len()
+        "{} results: {} claim success, {} paths valid, {} executed curves valid, {} start and end right",
+        s.results, s.success, s.path_valid, s.executed_curve_valid, s.starts_and_ends_right
     );
     Ok(())
 }

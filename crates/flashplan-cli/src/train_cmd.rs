@@ -1,15 +1,16 @@
 //! `flashplan train`: the FlashPlan network's training (the `train` feature: burn).
 use crate::error::CliResult;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_dataset::generate::{Sample, Split};
+use flashplan_dataset::generate::Split;
 use flashplan_dataset::store::read;
-use flashplan_learned::{ModelSource, NetworkConfig, PathTargets};
-use flashplan_robot::RobotModel;
+use flashplan_learned::{ModelSource, PathTargets};
 use flashplan_train::collision_loss::CollisionLoss;
 use flashplan_train::loss::LossWeights;
-use flashplan_train::train::{train, EpochRow, LrSchedule, RunTimes, Tensors, TrainOptions, TrainingSummary};
+use flashplan_train::train::{
+    train, EpochRow, LrSchedule, NetworkSizes, RunTimes, Tensors, TrainOptions, TrainingSummary,
+};
 
 use crate::network_cmd::{dataset_robot, plot_feasibility_accuracy, split, tune_thresholds};
 
@@ -117,9 +118,10 @@ pub fn run_train(args: TrainArgs) -> CliResult<()> {
     let robot = dataset_robot(&meta.end_effector, &meta.limits)?;
     let lr_schedule = LrSchedule::parse(&args.lr_schedule)?;
     let (train_set, val_set) = (split(&samples, Split::Train), split(&samples, Split::Val));
+    let sizes = sizes(&args)?;
     let network = match &args.init {
-        Some(dir) => initial_network(dir, &args, &meta.end_effector, &meta.limits)?,
-        None => fresh_network(&args, &robot, &train_set)?,
+        Some(dir) => sizes.starting_from(&ModelSource::Dir(dir.clone()), &meta.end_effector, &meta.limits)?,
+        None => sizes.fresh(&robot, &train_set)?,
     };
     let feasible = train_set.iter().filter(|s| s.feasible).count();
     let infeasible = train_set.len() - feasible;
@@ -154,13 +156,13 @@ pub fn run_train(args: TrainArgs) -> CliResult<()> {
             ..CollisionLoss::default()
         },
         init: args.init.clone(),
-        progress: true,
     };
     let setup = std::time::Instant::now();
-    let train_t = Tensors::from_samples(&robot, &train_set, &opts.network, meta.floor_z)?;
-    let val_t = Tensors::from_samples(&robot, &val_set, &opts.network, meta.floor_z)?;
+    let bars = &mut crate::scene_cmd::Bars::default();
+    let train_t = Tensors::from_samples_with(&robot, &train_set, &opts.network, meta.floor_z, bars)?;
+    let val_t = Tensors::from_samples_with(&robot, &val_set, &opts.network, meta.floor_z, bars)?;
     let setup_seconds = setup.elapsed().as_secs_f64();
-    let report = train(&robot, &train_t, &val_t, &opts, &args.out, |row: &EpochRow| {
+    let report = train(&robot, &train_t, &val_t, &opts, &args.out, bars, |row: &EpochRow| {
         eprintln!(
             "epoch {:>3}: train loss {:.4} acc {:.3} | val loss {:.4} acc {:.3} | {:.1} s",
             row.epoch, row.train.loss, row.train.accuracy, row.val.loss, row.val.accuracy, row.seconds
@@ -188,71 +190,22 @@ pub fn run_train(args: TrainArgs) -> CliResult<()> {
     Ok(())
 }
 
-/// The network config of the model `dir` that training starts from (`--init`), checked against
-/// the dataset's robot and the flags.
-fn initial_network(dir: &Path, args: &TrainArgs, end_effector: &str, limits: &str) -> CliResult<NetworkConfig> {
-    let sized = args.mlp_hidden.is_some()
-        || args.context_channels.is_some()
-        || args.residual_blocks.is_some()
-        || args.map_channels.is_some()
-        || args.preset != "default"
-        || args.targets.is_some()
-        || args.hypotheses.is_some()
-        || args.straight_line_candidate.is_some()
-        || args.line_channels.is_some()
-        || args.line_samples.is_some()
-        || args.detours > 0
-        || args.probe_points.is_some();
-    if sized {
-        return Err("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --context-channels, --residual-blocks, --map-channels, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples, --detours and --probe-points".into());
-    }
-    let (card, _) = ModelSource::Dir(dir.to_path_buf()).read()?;
-    if card.end_effector != end_effector || card.limits != limits {
-        return Err(format!(
-            "--init {}: trained for end effector `{}` / limits `{}`, the dataset is for `{end_effector}` / `{limits}`",
-            dir.display(),
-            card.end_effector,
-            card.limits
-        )
-        .into());
-    }
-    let mut network = card.network;
-    network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
-    network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
-    network.validate()?;
-    Ok(network)
-}
-
-/// The network config the flags describe, with its detour library computed on `train_set`.
-fn fresh_network(args: &TrainArgs, robot: &RobotModel, train_set: &[&Sample]) -> CliResult<NetworkConfig> {
-    let mut network = NetworkConfig::preset(&args.preset)?;
-    if let Some(targets) = &args.targets {
-        network.path_targets = PathTargets::parse(targets)?;
-    }
-    network.hypotheses = args.hypotheses.unwrap_or(network.hypotheses);
-    network.straight_line_candidate = args.straight_line_candidate.unwrap_or(network.straight_line_candidate);
-    network.line_channels = args.line_channels.unwrap_or(network.line_channels);
-    network.line_samples = args.line_samples.unwrap_or(network.line_samples);
-    if let Some(widths) = &args.mlp_hidden {
-        network.mlp_hidden.clone_from(widths);
-    }
-    network.context_channels = args.context_channels.unwrap_or(network.context_channels);
-    network.residual_blocks = args.residual_blocks.unwrap_or(network.residual_blocks);
-    if let Some(channels) = &args.map_channels {
-        network.map_channels.clone_from(channels);
-    }
-    network.validate()?;
-    if args.detours > 0 {
-        network.detours = flashplan_train::detour_library::library(robot, train_set, args.detours)?;
-    }
-    network.detour_hidden = args.detour_hidden.unwrap_or(network.detour_hidden);
-    network.detour_probe = args.detour_probe.unwrap_or(network.detour_probe);
-    if let Some(points) = &args.probe_points {
-        if !network.detour_probe {
-            return Err("--probe-points sets the detour probe's points: it needs --detour-probe true".into());
-        }
-        network.probe_points.clone_from(points);
-    }
-    network.validate()?;
-    Ok(network)
+/// The flags that size the network (None: the preset's, or with --init the model's).
+fn sizes(args: &TrainArgs) -> CliResult<NetworkSizes> {
+    Ok(NetworkSizes {
+        preset: args.preset.clone(),
+        mlp_hidden: args.mlp_hidden.clone(),
+        context_channels: args.context_channels,
+        residual_blocks: args.residual_blocks,
+        map_channels: args.map_channels.clone(),
+        path_targets: args.targets.as_deref().map(PathTargets::parse).transpose()?,
+        hypotheses: args.hypotheses,
+        straight_line_candidate: args.straight_line_candidate,
+        line_channels: args.line_channels,
+        line_samples: args.line_samples,
+        detours: args.detours,
+        detour_hidden: args.detour_hidden,
+        detour_probe: args.detour_probe,
+        probe_points: args.probe_points.clone(),
+    })
 }

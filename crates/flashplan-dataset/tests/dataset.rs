@@ -63,7 +63,7 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
     let m = robot();
     let floor = m.default_floor_z;
     let ready = m.ready_configuration;
-    let empty = Scene { boxes: vec![], floor_z: floor };
+    let empty = Scene { boxes: vec![], obstacles: Vec::new(), floor_z: floor };
     let checker = CollisionChecker::new(&m, &empty).unwrap();
     let mut out = vec![0.0f32; 2 * GRID * GRID];
     // A line of zero length: the sweep is the cells under the checker's own world spheres.
@@ -96,7 +96,8 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
     a[0] -= 0.8;
     z[0] += 0.8;
     let blocker = AlignedBox { center: tip, size: [0.1, 0.1, 0.1] };
-    let blocked = CollisionChecker::new(&m, &Scene { boxes: vec![blocker], floor_z: floor }).unwrap();
+    let blocked =
+        CollisionChecker::new(&m, &Scene { boxes: vec![blocker], obstacles: Vec::new(), floor_z: floor }).unwrap();
     assert!(blocked.is_valid(&a) && blocked.is_valid(&z) && !blocked.is_motion_valid(&a, &z));
     encode_line_channels_into(&m, &[blocker], floor, &a, &z, LINE_SAMPLES, &mut out);
     assert!(!marked(&out[GRID * GRID..]).is_empty(), "the blocked middle is marked");
@@ -154,7 +155,11 @@ fn labels_follow_spec_4() {
         assert_eq!(s.s[0], 0.0);
         assert!(s.s.windows(2).all(|w| w[1] >= w[0]), "s non-decreasing");
         assert_eq!(s.q[0], s.q_init);
-        let checker = CollisionChecker::new(&m, &Scene { boxes: s.boxes.clone(), floor_z: m.default_floor_z }).unwrap();
+        let checker = CollisionChecker::new(
+            &m,
+            &Scene { boxes: s.boxes.clone(), obstacles: Vec::new(), floor_z: m.default_floor_z },
+        )
+        .unwrap();
         if s.feasible {
             assert_eq!(s.s[N_POINTS - 1], 1.0);
             assert_eq!(s.q[N_POINTS - 1], s.q_goal);
@@ -253,7 +258,11 @@ fn expert_restarts_label_detours_with_the_shortest_run() {
     let (mut detours, mut changed, mut single_length, mut best_length) = (0, 0, 0.0, 0.0);
     for (a, b) in single.iter().zip(&best) {
         assert_eq!((a.id, a.feasible), (b.id, b.feasible), "restarts never change the feasibility label");
-        let checker = CollisionChecker::new(&m, &Scene { boxes: b.boxes.clone(), floor_z: m.default_floor_z }).unwrap();
+        let checker = CollisionChecker::new(
+            &m,
+            &Scene { boxes: b.boxes.clone(), obstacles: Vec::new(), floor_z: m.default_floor_z },
+        )
+        .unwrap();
         assert!(is_polyline_valid(&checker, &b.q), "label {} invalid", b.id);
         let straight = a.q[1..].iter().all(|q| *q == a.q_goal);
         if straight {

@@ -284,12 +284,12 @@ impl CatchSetup {
             }
             let mut trial = boxes.clone();
             trial.push(b);
-            let scene = Scene { boxes: trial, floor_z: robot.default_floor_z };
+            let scene = Scene { boxes: trial, obstacles: Vec::new(), floor_z: robot.default_floor_z };
             if CollisionChecker::new(robot, &scene).map(|c| c.is_valid(q_ready)).unwrap_or(false) {
                 boxes.push(b);
             }
         }
-        Scene { boxes, floor_z: robot.default_floor_z }
+        Scene { boxes, obstacles: Vec::new(), floor_z: robot.default_floor_z }
     }
 }
 

@@ -10,31 +10,7 @@ use flashplan_scene::collision::CollisionError;
 use flashplan_scene::{CollisionChecker, QueryFile, Scene};
 use serde::Serialize;
 
-/// Median, p90, p99 and max of a set of times (us); zeros for an empty set.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct Distribution {
-    /// Median (us).
-    pub median_us: f64,
-    /// 90th percentile (us).
-    pub p90_us: f64,
-    /// 99th percentile (us).
-    pub p99_us: f64,
-    /// Maximum (us).
-    pub max_us: f64,
-}
-
-impl Distribution {
-    /// Nearest-rank percentiles of `v`.
-    pub fn of(v: &[f64]) -> Distribution {
-        if v.is_empty() {
-            return Distribution::default();
-        }
-        let mut v = v.to_vec();
-        v.sort_by(f64::total_cmp);
-        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-        Distribution { median_us: q(0.5), p90_us: q(0.9), p99_us: q(0.99), max_us: q(1.0) }
-    }
-}
+pub use flashplan_planning::results::Distribution;
 
 /// One round of one planner.
 #[derive(Debug, Clone, Serialize)]

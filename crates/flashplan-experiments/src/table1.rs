@@ -24,6 +24,28 @@ pub enum Latency {
 }
 
 impl Latency {
+    /// Replayed latencies from `text`, one per line in milliseconds (blank lines skipped), as
+    /// OMPL's peer script writes them; `name` (the file) is named in the errors.
+    pub fn replay_ms(text: &str, name: &str) -> Result<Latency, String> {
+        let v: Vec<f64> = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .map(|(i, l)| {
+                l.trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite() && *x >= 0.0)
+                    .map(|ms| ms / 1000.0)
+                    .ok_or(format!("{name}:{}: not a latency in ms", i + 1))
+            })
+            .collect::<Result<_, _>>()?;
+        if v.is_empty() {
+            return Err(format!("{name}: no latencies"));
+        }
+        Ok(Latency::Replay(v))
+    }
+
     /// The name in table1.csv: live, replay or zero.
     pub fn name(&self) -> &'static str {
         match self {
@@ -320,7 +342,13 @@ pub fn catch_queries(task: &CatchTask, seed: u64, episodes: usize) -> Option<Que
         let (throw, scene) = baseline_throw(task, seed, k);
         let checker = CollisionChecker::new(robot, &scene).ok()?;
         if let Some(goal) = catch_goals(task, &catch_pose(&task.setup, &throw), &checker).first() {
-            queries.push(Query { id: k as u64, boxes: scene.boxes.clone(), q_init: task.q_ready, q_goal: *goal });
+            queries.push(Query {
+                id: k as u64,
+                boxes: scene.boxes.clone(),
+                obstacles: scene.obstacles.clone(),
+                q_init: task.q_ready,
+                q_goal: *goal,
+            });
         }
     }
     Some(QueryFile {

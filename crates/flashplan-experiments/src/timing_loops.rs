@@ -70,18 +70,7 @@ pub fn per_input_ns<T>(inputs: &[T], reps: usize, mut f: impl FnMut(&T)) -> Vec<
     best
 }
 
-/// One dynamics input: a state and a torque.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RobotState {
-    /// Joint positions (rad).
-    pub q: JointVector,
-    /// Joint velocities (rad/s).
-    pub qd: JointVector,
-    /// Joint accelerations (rad/s^2), RNEA's input.
-    pub qdd: JointVector,
-    /// Joint torques (Nm), ABA's input.
-    pub tau: JointVector,
-}
+pub use flashplan_robot::state::RobotState;
 
 /// `n` states uniform in the limits (velocities in +-2 rad/s, accelerations in +-5 rad/s^2,
 /// torques within the limits), deterministic.

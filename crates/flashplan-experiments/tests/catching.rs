@@ -304,3 +304,13 @@ fn the_spatial_grid_times_the_cells_inside_the_disk() {
     assert!((y - (c[1] - 0.75 * r)).abs() < 1e-12 && (z - (c[2] - 0.75 * r)).abs() < 1e-12);
     assert_eq!(progress.0[0].1, 16, "one step per cell");
 }
+
+#[test]
+fn replayed_latencies_are_read_in_ms_and_bad_lines_named() {
+    use flashplan_experiments::table1::Latency;
+    assert_eq!(Latency::replay_ms("1.5\n\n 2 \n", "f.txt").unwrap(), Latency::Replay(vec![1.5e-3, 2e-3]));
+    for (text, want) in [("1\nx\n", "f.txt:2"), ("-1\n", "f.txt:1"), ("\n\n", "no latencies"), ("inf", "f.txt:1")] {
+        let err = Latency::replay_ms(text, "f.txt").unwrap_err();
+        assert!(err.contains(want), "{text:?}: {err}");
+    }
+}

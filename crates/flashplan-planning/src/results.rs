@@ -243,6 +243,110 @@ pub struct RunSummary {
     pub limits: String,
 }
 
+/// Median, p90, p99 and max of a set of times (us); zeros for an empty set.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Distribution {
+    /// Median (us).
+    pub median_us: f64,
+    /// 90th percentile (us).
+    pub p90_us: f64,
+    /// 99th percentile (us).
+    pub p99_us: f64,
+    /// Maximum (us).
+    pub max_us: f64,
+}
+
+impl Distribution {
+    /// Nearest-rank percentiles of `v`.
+    pub fn of(v: &[f64]) -> Distribution {
+        if v.is_empty() {
+            return Distribution::default();
+        }
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        Distribution { median_us: q(0.5), p90_us: q(0.9), p99_us: q(0.99), max_us: q(1.0) }
+    }
+}
+
+impl RunSummary {
+    /// The summary of `results` (planning times over the solved ones) planned by `planner`
+    /// for `robot` with a time limit of `time_limit_s`, query k with seed `seed + k`.
+    pub fn of(
+        planner: &str,
+        results: &[(u64, PlanResult)],
+        time_limit_s: f64,
+        seed: u64,
+        simplify: bool,
+        robot: &flashplan_robot::RobotModel,
+    ) -> RunSummary {
+        let times: Vec<f64> = results.iter().filter(|(_, r)| r.success).map(|(_, r)| r.planning_time_us).collect();
+        let d = Distribution::of(&times);
+        RunSummary {
+            planner: planner.into(),
+            queries: results.len(),
+            solved: times.len(),
+            median_us: d.median_us,
+            p90_us: d.p90_us,
+            p99_us: d.p99_us,
+            max_us: d.max_us,
+            time_limit_s,
+            seed,
+            simplify,
+            end_effector: robot.end_effector.name().into(),
+            limits: robot.limit_profile.name().into(),
+        }
+    }
+}
+
+/// Why planning a query file stopped.
+#[derive(Debug, Error)]
+pub enum PlanFileError {
+    /// A query's scene cannot be checked.
+    #[error("query {id}: {source}")]
+    Scene {
+        /// The query.
+        id: u64,
+        /// What is wrong with its scene.
+        source: flashplan_scene::collision::CollisionError,
+    },
+    /// The planner refused a query.
+    #[error("query {id}: {source}")]
+    Plan {
+        /// The query.
+        id: u64,
+        /// The planner's error.
+        source: crate::PlanError,
+    },
+}
+
+/// Plans every query of `file` in turn with `planner` (query k with `request.seed + k`), each
+/// in its own scene; `progress` advances once per query.
+pub fn plan_queries(
+    planner: &mut dyn crate::QueryPlanner,
+    robot: &flashplan_robot::RobotModel,
+    file: &flashplan_scene::QueryFile,
+    request: &crate::PlanRequest,
+    progress: &mut dyn crate::progress::Progress,
+) -> Result<Vec<(u64, PlanResult)>, PlanFileError> {
+    let empty = flashplan_scene::Scene::empty(file.floor_z);
+    let mut checker = flashplan_scene::CollisionChecker::new(robot, &empty)
+        .map_err(|source| PlanFileError::Scene { id: file.queries.first().map_or(0, |q| q.id), source })?;
+    progress.start(planner.name(), file.queries.len() as u64);
+    let mut results = Vec::with_capacity(file.queries.len());
+    for (k, q) in file.queries.iter().enumerate() {
+        checker.set_scene(&q.scene(file.floor_z));
+        let req = crate::PlanRequest { seed: request.seed + k as u64, ..request.clone() };
+        let r = planner
+            .plan(&checker, &q.q_init, &q.q_goal, &req)
+            .map_err(|source| PlanFileError::Plan { id: q.id, source })?;
+        results.push((q.id, r));
+        progress.advance(1);
+    }
+    progress.finish();
+    Ok(results)
+}
+
 /// A results file as `flashplan plan` writes it (and [`read_results`] reads back).
 #[derive(Debug, Clone, Serialize)]
 pub struct ResultsFile<'a> {
@@ -271,6 +375,35 @@ pub struct ResultVerdict {
     pub starts_at_q_init: bool,
     /// It ends at q_goal (within 1e-6 rad).
     pub ends_at_q_goal: bool,
+}
+
+/// The `summary` line of `flashplan validate --results`: how many of the verdicts hold.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ResultsSummary {
+    /// Results checked.
+    pub results: usize,
+    /// Of those, claiming success.
+    pub success: usize,
+    /// With a valid path.
+    pub path_valid: usize,
+    /// With a valid executed curve.
+    pub executed_curve_valid: usize,
+    /// Starting at q_init and ending at q_goal.
+    pub starts_and_ends_right: usize,
+}
+
+impl ResultsSummary {
+    /// The counts of `verdicts`.
+    pub fn of(verdicts: &[ResultVerdict]) -> ResultsSummary {
+        let count = |f: fn(&ResultVerdict) -> bool| verdicts.iter().filter(|v| f(v)).count();
+        ResultsSummary {
+            results: verdicts.len(),
+            success: count(|v| v.success),
+            path_valid: count(|v| v.path_valid),
+            executed_curve_valid: count(|v| v.executed_curve_valid),
+            starts_and_ends_right: count(|v| v.starts_at_q_init && v.ends_at_q_goal),
+        }
+    }
 }
 
 /// Checks every result of `entries` against its query of `file` in the query's scene (set on

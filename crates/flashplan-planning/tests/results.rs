@@ -153,3 +153,30 @@ fn result_verdicts_check_each_plan_against_its_query() {
     let err = result_verdicts(&file, &mut checker, &[stranger]).unwrap_err();
     assert_eq!(err.to_string(), "results: id 999999 is not in the query file");
 }
+
+#[test]
+fn a_query_file_is_planned_query_by_query_and_summarized() {
+    use flashplan_planning::progress::Silent;
+    use flashplan_planning::results::{plan_queries, RunSummary};
+    use flashplan_planning::{Classical, PlanRequest, QueryPlanner};
+    use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
+    use flashplan_scene::QueryFile;
+    let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+    let mut file = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).unwrap();
+    file.queries.truncate(6);
+    let mut planner = Classical::by_name("rrtconnect").unwrap();
+    let request = PlanRequest { seed: 5, ..PlanRequest::default() };
+    let results = plan_queries(&mut planner, &robot, &file, &request, &mut Silent).unwrap();
+    let ids: Vec<u64> = results.iter().map(|(id, _)| *id).collect();
+    assert_eq!(ids, file.queries.iter().map(|q| q.id).collect::<Vec<_>>());
+    // Query k plans with seed + k: the third query's answer is a plain plan with seed 7.
+    let q = &file.queries[2];
+    let checker = flashplan_scene::CollisionChecker::new(&robot, &q.scene(file.floor_z)).unwrap();
+    let alone = planner.plan(&checker, &q.q_init, &q.q_goal, &PlanRequest { seed: 7, ..request.clone() }).unwrap();
+    assert_eq!(alone.path, results[2].1.path);
+    let s = RunSummary::of("rrtconnect", &results, 2.0, 5, false, &robot);
+    assert_eq!(s.queries, 6);
+    assert_eq!(s.solved, results.iter().filter(|(_, r)| r.success).count());
+    assert!(s.median_us <= s.p90_us && s.p90_us <= s.max_us);
+    assert_eq!(s.end_effector, "catcher");
+}

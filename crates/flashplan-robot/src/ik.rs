@@ -348,3 +348,58 @@ fn dls_step(
         Some(j.transpose() * jjt.cholesky()?.solve(&e))
     }
 }
+
+/// One pose's answer as `flashplan ik` writes it: the first solution and its errors, measured
+/// again by forward kinematics (all solutions when more were asked for), or why there is none.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct IkAnswer {
+    /// A solution was found.
+    pub success: bool,
+    /// The first solution (null on failure).
+    pub q: Option<JointVector>,
+    /// Its end-effector position error (m).
+    pub position_error_m: Option<f64>,
+    /// Its orientation error (rad, full rotation).
+    pub orientation_error_rad: Option<f64>,
+    /// Every solution, when more than one was asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solutions: Option<Vec<JointVector>>,
+    /// Why there is no solution.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+impl IkAnswer {
+    /// The answer for `target` from [`solve_ik`]'s result; `all` lists every solution.
+    pub fn of(model: &RobotModel, target: &Pose, result: &Result<Vec<IkSolution>, IkFailure>, all: bool) -> IkAnswer {
+        match result {
+            Ok(solutions) if !solutions.is_empty() => {
+                let mut poses = FramePoses::default();
+                let q = solutions[0].q;
+                forward_kinematics(model, &q, &mut poses);
+                let ee = end_effector_pose(model, &poses);
+                let pe = (target.position - ee.position).norm();
+                let oe = rotation_error(&target.rotation, &ee.rotation).norm();
+                IkAnswer {
+                    success: true,
+                    q: Some(q),
+                    position_error_m: Some(pe),
+                    orientation_error_rad: Some(oe),
+                    solutions: all.then(|| solutions.iter().map(|s| s.q).collect()),
+                    reason: None,
+                }
+            }
+            other => IkAnswer {
+                success: false,
+                q: None,
+                position_error_m: None,
+                orientation_error_rad: None,
+                solutions: None,
+                reason: Some(match other {
+                    Err(failure) => failure.to_string(),
+                    Ok(_) => "no solution".into(),
+                }),
+            },
+        }
+    }
+}

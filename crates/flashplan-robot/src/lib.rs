@@ -1,7 +1,7 @@
 //! The Franka Emika Panda as a constant [`RobotModel`] plus reusable workspaces, in the style of
 //! Pinocchio: forward kinematics and the geometric Jacobian ([`kinematics`]), rigid-body dynamics
 //! ([`dynamics`]: RNEA, CRBA, gravity, nonlinear effects, forward dynamics) and inverse
-//! kinematics ([`ik`]). The model is loaded from the project's own URDF and configuration files
+//! kinematics ([`ik`]); [`state`] reads dynamics inputs and evaluates the model at them. The model is loaded from the project's own URDF and configuration files
 //! (embedded by default, see [`description`]); no robot-specific number lives in code.
 //!
 //! ```
@@ -23,6 +23,7 @@ pub mod kinematics;
 pub mod model;
 pub mod separation;
 pub mod spatial;
+pub mod state;
 
 pub use description::{EndEffector, LimitProfile};
 pub use error::RobotError;

@@ -177,3 +177,91 @@ pub fn joint_vector(field: &str, v: &[f64]) -> Result<JointVector, RobotError> {
     check_finite_vector(field, &q)?;
     Ok(q)
 }
+
+/// One body's mass properties in [`RobotInfo`].
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BodyInfo {
+    /// The joint that moves it.
+    pub joint: String,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Centre of mass in the body frame (m).
+    pub com: [f64; 3],
+}
+
+/// A self-collision pair that never touches within the position limits (verdicts skip it).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SeparatedPair {
+    /// The two collision groups.
+    pub pair: [String; 2],
+    /// Their smallest clearance over the limits box (m).
+    pub min_clearance_m: f64,
+}
+
+/// The model's summary (`flashplan robot info`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RobotInfo {
+    /// The robot's name.
+    pub name: String,
+    /// The end effector.
+    pub end_effector: &'static str,
+    /// The limit profile.
+    pub limits: &'static str,
+    /// Mass of the moving bodies (kg).
+    pub moving_mass_kg: f64,
+    /// Each body's mass properties.
+    pub bodies: Vec<BodyInfo>,
+    /// Position limits per joint, [lower, upper] (rad).
+    pub position_limits: Vec<[f64; 2]>,
+    /// Velocity limits (rad/s).
+    pub velocity_limits: JointVector,
+    /// Effort limits (Nm).
+    pub effort_limits: JointVector,
+    /// Collision spheres.
+    pub collision_spheres: usize,
+    /// The collision groups.
+    pub collision_groups: Vec<String>,
+    /// Self-collision pairs checked.
+    pub self_collision_pairs: usize,
+    /// Pairs proved never to touch.
+    pub separated_self_pairs: Vec<SeparatedPair>,
+    /// The floor's height by default (m).
+    pub default_floor_z: f64,
+    /// The ready configuration (rad).
+    pub ready_configuration: JointVector,
+    /// What the model's files left questionable.
+    pub warnings: Vec<String>,
+}
+
+impl RobotModel {
+    /// The model's summary.
+    pub fn info(&self) -> RobotInfo {
+        let group = |k: usize| self.collision_groups[k].clone();
+        RobotInfo {
+            name: self.name.clone(),
+            end_effector: self.end_effector.name(),
+            limits: self.limit_profile.name(),
+            moving_mass_kg: self.total_mass(),
+            bodies: self
+                .bodies
+                .iter()
+                .zip(&self.joints)
+                .map(|(b, j)| BodyInfo { joint: j.name.clone(), mass: b.mass, com: [b.com.x, b.com.y, b.com.z] })
+                .collect(),
+            position_limits: self.joints.iter().map(|j| [j.lower, j.upper]).collect(),
+            velocity_limits: self.velocity_limits,
+            effort_limits: self.effort_limits,
+            collision_spheres: self.spheres.len(),
+            collision_groups: self.collision_groups.clone(),
+            self_collision_pairs: self.self_collision_pairs.len(),
+            separated_self_pairs: self
+                .separated_self_pairs
+                .iter()
+                .map(|&((a, b), clearance)| SeparatedPair { pair: [group(a), group(b)], min_clearance_m: clearance })
+                .collect(),
+            default_floor_z: self.default_floor_z,
+            ready_configuration: self.ready_configuration,
+            warnings: self.warnings.clone(),
+        }
+    }
+}

@@ -134,7 +134,7 @@ impl RandomBoxesV1 {
         let mut redraws = 0;
         loop {
             match self.configurations(robot, floor_z, &boxes, &mut rng, id) {
-                Ok((q_init, q_goal)) => return Ok(Query { id, boxes, q_init, q_goal }),
+                Ok((q_init, q_goal)) => return Ok(Query { id, boxes, obstacles: Vec::new(), q_init, q_goal }),
                 Err(GeneratorError::NoValidConfiguration { .. }) if redraws < self.max_redraws => {
                     redraws += 1;
                     boxes = self.draw_boxes(&mut rng);
@@ -152,7 +152,7 @@ impl RandomBoxesV1 {
         rng: &mut ChaCha8Rng,
         id: u64,
     ) -> Result<(JointVector, JointVector), GeneratorError> {
-        let scene = Scene { boxes: boxes.to_vec(), floor_z };
+        let scene = Scene { boxes: boxes.to_vec(), obstacles: Vec::new(), floor_z };
         let checker = CollisionChecker::new(robot, &scene).map_err(|e| GeneratorError::Collision(e.to_string()))?;
         let lower = robot.lower_limits();
         let upper = robot.upper_limits();

@@ -1,6 +1,7 @@
 //! The query file format of SPEC 2, used by every command that takes queries:
 //! `{"name", "seed", "robot": "panda", "floor_z", "joint_limits": [[lo, hi] x 7],
-//!   "queries": [{"id", "boxes": [{"center", "size"}], "q_init", "q_goal"}]}`.
+//!   "queries": [{"id", "boxes": [{"center", "size"}], "obstacles": [...], "q_init", "q_goal"}]}`;
+//! `floor_z` may be `null` (no floor) and `obstacles` (format v2, [`crate::obstacle`]) left out.
 //! Unknown fields are ignored; malformed files get an error naming the query and field.
 use std::collections::HashSet;
 use std::path::Path;
@@ -10,15 +11,19 @@ use serde::Serialize;
 use serde_json::Value;
 use thiserror::Error;
 
-use crate::scene::{AlignedBox, Scene};
+use crate::obstacle::Obstacle;
+use crate::scene::{AlignedBox, Scene, NO_FLOOR};
 
 /// One planning query: a scene's boxes plus start and goal.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Query {
     /// The query's id (unique in its file).
     pub id: u64,
-    /// The scene's obstacles.
+    /// The scene's axis-aligned boxes.
     pub boxes: Vec<AlignedBox>,
+    /// Its other obstacles (format v2).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Obstacle>,
     /// Start configuration.
     pub q_init: JointVector,
     /// Goal configuration.
@@ -28,7 +33,7 @@ pub struct Query {
 impl Query {
     /// The query's scene with the file's floor.
     pub fn scene(&self, floor_z: f64) -> Scene {
-        Scene { boxes: self.boxes.clone(), floor_z }
+        Scene { boxes: self.boxes.clone(), obstacles: self.obstacles.clone(), floor_z }
     }
 }
 
@@ -41,7 +46,8 @@ pub struct QueryFile {
     pub seed: u64,
     /// The robot the queries are for (e.g. `panda`).
     pub robot: String,
-    /// Height of the floor's top face (m), shared by every query.
+    /// Height of the floor's top face (m), shared by every query; [`NO_FLOOR`] (written
+    /// `null`) without a floor.
     pub floor_z: f64,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     /// The joint limits the configurations were drawn in (lower, upper; empty: the robot's).
@@ -112,6 +118,17 @@ pub fn parse_box(v: &Value, path: &str) -> Result<AlignedBox, QueryFileError> {
     Ok(b)
 }
 
+/// Parses one obstacle of format v2 (`type` box, cylinder, capsule or sphere), naming `path`
+/// and the field in errors.
+pub fn parse_obstacle(v: &Value, path: &str) -> Result<Obstacle, QueryFileError> {
+    if !v.is_object() {
+        return Err(field_err(path, "expected an object with a type"));
+    }
+    let o: Obstacle = serde_json::from_value(v.clone()).map_err(|e| field_err(path, e.to_string()))?;
+    o.check().map_err(|p| field_err(path, p))?;
+    Ok(o)
+}
+
 impl QueryFile {
     /// Reads and validates a query file (every field checked, errors name the JSON path).
     pub fn from_path(path: &Path) -> Result<QueryFile, QueryFileError> {
@@ -144,6 +161,7 @@ impl QueryFile {
         }
         let floor_z = match obj.get("floor_z") {
             None => return Err(field_err("floor_z", "missing")),
+            Some(Value::Null) => NO_FLOOR,
             Some(v) => number(v, "floor_z")?,
         };
         let joint_limits = match obj.get("joint_limits") {
@@ -199,9 +217,20 @@ impl QueryFile {
                         .collect::<Result<Vec<_>, _>>()?
                 }
             };
+            let obstacles = match q.get("obstacles") {
+                None | Some(Value::Null) => Vec::new(),
+                Some(v) => {
+                    let arr = v.as_array().ok_or_else(|| field_err(format!("{at}.obstacles"), "expected a list"))?;
+                    arr.iter()
+                        .enumerate()
+                        .map(|(k, o)| parse_obstacle(o, &format!("{at}.obstacles[{k}]")))
+                        .collect::<Result<Vec<_>, _>>()?
+                }
+            };
             queries.push(Query {
                 id,
                 boxes,
+                obstacles,
                 q_init: numbers::<DOF>(q.get("q_init"), &format!("{at}.q_init"))?,
                 q_goal: numbers::<DOF>(q.get("q_goal"), &format!("{at}.q_goal"))?,
             });
@@ -311,4 +340,42 @@ pub fn query_verdicts(file: &QueryFile, checker: &mut crate::CollisionChecker) -
             QueryVerdict { id: q.id, q_init_valid: init, q_goal_valid: goal, straight_line_valid: line, errors }
         })
         .collect()
+}
+
+/// The `summary` line of `flashplan validate`: how many of the verdicts hold.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct VerdictSummary {
+    /// Queries checked.
+    pub queries: usize,
+    /// Of those, with a valid start.
+    pub q_init_valid: usize,
+    /// With a valid goal.
+    pub q_goal_valid: usize,
+    /// With a valid straight line.
+    pub straight_line_valid: usize,
+    /// The robot's end effector.
+    pub end_effector: &'static str,
+    /// Its limit profile.
+    pub limits: &'static str,
+    /// The floor's height (m).
+    pub floor_z: f64,
+    /// The motion checks' resolution (rad).
+    pub motion_resolution_rad: f64,
+}
+
+impl VerdictSummary {
+    /// The counts of `verdicts`, checked with `checker` on a file with floor `floor_z`.
+    pub fn of(verdicts: &[QueryVerdict], checker: &crate::CollisionChecker, floor_z: f64) -> VerdictSummary {
+        let count = |f: fn(&QueryVerdict) -> bool| verdicts.iter().filter(|v| f(v)).count();
+        VerdictSummary {
+            queries: verdicts.len(),
+            q_init_valid: count(|v| v.q_init_valid),
+            q_goal_valid: count(|v| v.q_goal_valid),
+            straight_line_valid: count(|v| v.straight_line_valid),
+            end_effector: checker.robot().end_effector.name(),
+            limits: checker.robot().limit_profile.name(),
+            floor_z,
+            motion_resolution_rad: checker.resolution(),
+        }
+    }
 }

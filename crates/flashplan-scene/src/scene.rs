@@ -1,6 +1,9 @@
-//! Obstacles: axis-aligned boxes (centre + full side lengths) and the floor.
+//! Scenes: axis-aligned boxes (centre + full side lengths), the other obstacles of query format
+//! v2 ([`crate::obstacle`]) and the floor (optional: [`NO_FLOOR`]).
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+use crate::obstacle::Obstacle;
 
 /// An axis-aligned box given by its centre and FULL side lengths (SPEC 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -37,12 +40,20 @@ impl AlignedBox {
     }
 }
 
-/// A scene: boxes and the floor (top face at `floor_z`, always an obstacle).
+/// `floor_z` of a scene without a floor (`"floor_z": null` in a query file): no sphere is
+/// ever below it.
+pub const NO_FLOOR: f64 = f64::NEG_INFINITY;
+
+/// A scene: axis-aligned boxes, other obstacles and the floor (top face at `floor_z`; none at
+/// [`NO_FLOOR`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
-    /// The obstacles.
+    /// The axis-aligned boxes (the fast path).
     pub boxes: Vec<AlignedBox>,
-    /// Height of the floor's top face (m).
+    /// Rotated boxes, cylinders, capsules and spheres.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Obstacle>,
+    /// Height of the floor's top face (m), or [`NO_FLOOR`].
     pub floor_z: f64,
 }
 
@@ -57,25 +68,41 @@ pub enum SceneError {
         /// What is wrong with it.
         problem: String,
     },
-    #[error("floor_z must be finite, got {0}")]
-    /// A non-finite floor height.
+    /// An obstacle with a non-finite value, a bad size or rotation.
+    #[error("obstacles[{index}]: {problem}")]
+    InvalidObstacle {
+        /// The obstacle's index in the scene.
+        index: usize,
+        /// What is wrong with it.
+        problem: String,
+    },
+    #[error("floor_z must be finite (or no floor), got {0}")]
+    /// A NaN or +infinite floor height.
     InvalidFloor(f64),
 }
 
 impl Scene {
-    /// A validated scene.
+    /// A validated scene of axis-aligned boxes.
     pub fn new(boxes: Vec<AlignedBox>, floor_z: f64) -> Result<Scene, SceneError> {
-        if !floor_z.is_finite() {
+        Scene::with_obstacles(boxes, Vec::new(), floor_z)
+    }
+
+    /// A validated scene with any obstacles (`floor_z` may be [`NO_FLOOR`]).
+    pub fn with_obstacles(boxes: Vec<AlignedBox>, obstacles: Vec<Obstacle>, floor_z: f64) -> Result<Scene, SceneError> {
+        if !(floor_z.is_finite() || floor_z == NO_FLOOR) {
             return Err(SceneError::InvalidFloor(floor_z));
         }
         for (index, b) in boxes.iter().enumerate() {
             b.check().map_err(|problem| SceneError::InvalidBox { index, problem })?;
         }
-        Ok(Scene { boxes, floor_z })
+        for (index, o) in obstacles.iter().enumerate() {
+            o.check().map_err(|problem| SceneError::InvalidObstacle { index, problem })?;
+        }
+        Ok(Scene { boxes, obstacles, floor_z })
     }
 
     /// Only the floor.
     pub fn empty(floor_z: f64) -> Scene {
-        Scene { boxes: Vec::new(), floor_z }
+        Scene { boxes: Vec::new(), obstacles: Vec::new(), floor_z }
     }
 }

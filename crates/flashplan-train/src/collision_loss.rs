@@ -86,7 +86,7 @@ pub fn collision_costs(
     let rows = scenes.len();
     let n = q.len() / (rows.max(1) * DOF);
     let half_range: [f64; DOF] = std::array::from_fn(|i| 0.5 * (robot.joints[i].upper - robot.joints[i].lower));
-    let empty = Scene { boxes: Vec::new(), floor_z };
+    let empty = Scene { boxes: Vec::new(), obstacles: Vec::new(), floor_z };
     let base = CollisionChecker::new(robot, &empty).expect("the robot model builds a checker");
     let per_sample: Vec<(f64, bool, Vec<f32>)> = scenes
         .par_iter()
@@ -98,7 +98,7 @@ pub fn collision_costs(
                 if !scene.feasible || n < 2 {
                     return (0.0, false, grad);
                 }
-                checker.set_scene(&Scene { boxes: scene.boxes.clone(), floor_z });
+                checker.set_scene(&Scene { boxes: scene.boxes.clone(), obstacles: Vec::new(), floor_z });
                 let points: Vec<JointVector> = (0..n)
                     .map(|k| match k {
                         0 => scene.q_init,

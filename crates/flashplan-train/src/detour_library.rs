@@ -6,9 +6,9 @@ use flashplan_dataset::generate::Sample;
 use flashplan_dataset::N_POINTS;
 use flashplan_learned::detours::{fraction, is_valid, line_point, probe_into, ROW_LEN};
 use flashplan_learned::PathTargets;
+use flashplan_planning::progress::Progress;
 use flashplan_robot::{RobotModel, DOF};
 use flashplan_scene::{CollisionChecker, Scene};
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::train::path_targets;
@@ -85,49 +85,53 @@ pub fn library(robot: &RobotModel, samples: &[&Sample], rows: usize) -> Result<V
     Ok(order.into_iter().map(|k| centres[k].clone()).collect())
 }
 
+/// Samples labelled between two progress reports.
+const LABEL_CHUNK: usize = 512;
+
 /// Row verdicts and probe values, of one sample or (row-major) of many (see [`row_labels`]).
 type RowValues = (Vec<f32>, Vec<f32>);
 
 /// Per sample and library row, row-major (samples x rows): the row's verdict ([`is_valid`], 1
 /// or 0: the detour head's targets) and, with `probe_points`, its probe at those points ([`probe_into`]: an input;
-/// else empty). On all cores, with a progress bar.
+/// else empty). On all cores, `progress` advanced chunk by chunk (one step per sample).
 pub fn row_labels(
     robot: &RobotModel,
     floor_z: f64,
     samples: &[&Sample],
     library: &[Vec<f32>],
     probe_points: Option<&[usize]>,
+    progress: &mut dyn Progress,
 ) -> Result<RowValues, NetworkError> {
-    let bar = ProgressBar::new(samples.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("detour labels [{bar:30}] {pos}/{len} queries {per_sec} ETA {eta}")
-            .expect("template")
-            .progress_chars("=> "),
-    );
+    progress.start("detour labels", samples.len() as u64);
     let empty = CollisionChecker::new(robot, &Scene::empty(floor_z))
         .map_err(|e| NetworkError::Dataset(format!("collision model: {e}")))?;
-    let rows: Result<Vec<RowValues>, NetworkError> = samples
-        .par_iter()
-        .map_init(
-            || empty.clone(),
-            |checker, s| {
-                let scene = Scene::new(s.boxes.clone(), floor_z)
-                    .map_err(|e| NetworkError::Dataset(format!("sample {}: {e}", s.id)))?;
-                checker.set_scene(&scene);
-                bar.inc(1);
-                let valid = library
-                    .iter()
-                    .map(|row| is_valid(robot, checker, &s.q_init, &s.q_goal, row) as u8 as f32)
-                    .collect();
-                let mut probe = vec![0.0; if probe_points.is_some() { library.len() } else { 0 }];
-                if let Some(points) = probe_points {
-                    probe_into(robot, checker, &s.q_init, &s.q_goal, library, points, &mut probe);
-                }
-                Ok((valid, probe))
-            },
-        )
-        .collect();
-    bar.finish_and_clear();
-    let (valid, probe): (Vec<Vec<f32>>, Vec<Vec<f32>>) = rows?.into_iter().unzip();
+    // Chunks of samples in parallel: the progress is advanced between them, on this thread.
+    let mut rows: Vec<RowValues> = Vec::with_capacity(samples.len());
+    for chunk in samples.chunks(LABEL_CHUNK) {
+        let done: Result<Vec<RowValues>, NetworkError> = chunk
+            .par_iter()
+            .map_init(
+                || empty.clone(),
+                |checker, s| {
+                    let scene = Scene::new(s.boxes.clone(), floor_z)
+                        .map_err(|e| NetworkError::Dataset(format!("sample {}: {e}", s.id)))?;
+                    checker.set_scene(&scene);
+                    let valid = library
+                        .iter()
+                        .map(|row| is_valid(robot, checker, &s.q_init, &s.q_goal, row) as u8 as f32)
+                        .collect();
+                    let mut probe = vec![0.0; if probe_points.is_some() { library.len() } else { 0 }];
+                    if let Some(points) = probe_points {
+                        probe_into(robot, checker, &s.q_init, &s.q_goal, library, points, &mut probe);
+                    }
+                    Ok((valid, probe))
+                },
+            )
+            .collect();
+        rows.extend(done?);
+        progress.advance(chunk.len() as u64);
+    }
+    progress.finish();
+    let (valid, probe): (Vec<Vec<f32>>, Vec<Vec<f32>>) = rows.into_iter().unzip();
     Ok((valid.concat(), probe.concat()))
 }

@@ -13,8 +13,8 @@ use flashplan_dataset::encoding::{encode_map_into, normalize};
 use flashplan_dataset::generate::Sample;
 use flashplan_dataset::N_POINTS;
 use flashplan_planning::path;
+use flashplan_planning::progress::Progress;
 use flashplan_robot::{JointVector, RobotModel, DOF};
-use indicatif::{ProgressBar, ProgressStyle};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -49,8 +49,6 @@ pub struct TrainOptions {
     /// A model directory whose weights training starts from (fine-tuning; its network config
     /// must be `network`), instead of a fresh initialization.
     pub init: Option<std::path::PathBuf>,
-    /// Draw progress bars.
-    pub progress: bool,
 }
 
 /// How the learning rate moves over the training steps.
@@ -138,6 +136,18 @@ impl Tensors {
         config: &NetworkConfig,
         floor_z: f64,
     ) -> Result<Tensors, NetworkError> {
+        Tensors::from_samples_with(robot, samples, config, floor_z, &mut flashplan_planning::progress::Silent)
+    }
+
+    /// [`Self::from_samples`], the detour rows' checks reported to `progress` (one step per
+    /// sample).
+    pub fn from_samples_with(
+        robot: &RobotModel,
+        samples: &[&Sample],
+        config: &NetworkConfig,
+        floor_z: f64,
+        progress: &mut dyn Progress,
+    ) -> Result<Tensors, NetworkError> {
         let targets = config.path_targets;
         let grid_channels = config.grid_channels();
         let mut t = Tensors { n: samples.len(), floor_z, grid_channels, ..Default::default() };
@@ -172,6 +182,7 @@ impl Tensors {
                 samples,
                 &config.detours,
                 config.detour_probe.then_some(&config.probe_points[..]),
+                progress,
             )?;
             t.detour_rows = config.detours.len();
         }
@@ -447,13 +458,15 @@ pub fn evaluate(
 }
 
 /// Trains on `train`, selects by loss on `val`, and writes the best checkpoint (and
-/// metrics.csv after every epoch) into `out`. `on_epoch` sees each row as it is done.
+/// metrics.csv after every epoch) into `out`. `progress` advances once per optimizer step;
+/// `on_epoch` sees each row as it is done.
 pub fn train(
     robot: &RobotModel,
     train: &Tensors,
     val: &Tensors,
     opts: &TrainOptions,
     out: &Path,
+    progress: &mut dyn Progress,
     mut on_epoch: impl FnMut(&EpochRow),
 ) -> Result<TrainReport, NetworkError> {
     opts.network.validate()?;
@@ -510,12 +523,7 @@ pub fn train(
     let mut rows: Vec<EpochRow> = Vec::new();
     let (mut best_epoch, mut best_val) = (0, f64::INFINITY);
     let steps = train.n.div_ceil(opts.batch);
-    let bar = if opts.progress { ProgressBar::new((opts.epochs * steps) as u64) } else { ProgressBar::hidden() };
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps {per_sec} ETA {eta}")
-            .expect("template")
-            .progress_chars("=> "),
-    );
+    progress.start("training steps", (opts.epochs * steps) as u64);
     std::fs::create_dir_all(out)
         .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
     let mut step = 0;
@@ -551,8 +559,7 @@ pub fn train(
             model = optim.step(opts.lr_schedule.rate(opts.learning_rate, step, opts.epochs * steps), model, grads);
             lap(&mut last, &mut split.optimizer);
             step += 1;
-            bar.set_message(format!("epoch {epoch}/{}", opts.epochs));
-            bar.inc(1);
+            progress.advance(1);
         }
         let mut last = Instant::now();
         let eval_model = model.valid();
@@ -573,7 +580,7 @@ pub fn train(
         std::fs::write(out.join("metrics.csv"), csv + "\n")
             .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
     }
-    bar.finish_and_clear();
+    progress.finish();
     Ok(TrainReport {
         epochs: rows,
         time_split: split,
@@ -752,5 +759,118 @@ impl TrainingSummary {
             time_split_s,
             threads: rayon::current_num_threads(),
         }
+    }
+}
+
+/// The network a training run starts from, as its flags size it: a preset with overrides, or
+/// (with `--init`) a model's own config, whose sizes must then not be overridden.
+#[derive(Debug, Clone, Default)]
+pub struct NetworkSizes {
+    /// `default` (the shipped model's sizes) or `paper`.
+    pub preset: String,
+    /// Widths of the shared MLP's hidden layers.
+    pub mlp_hidden: Option<Vec<usize>>,
+    /// Channels of the context network.
+    pub context_channels: Option<usize>,
+    /// Residual blocks of the context network.
+    pub residual_blocks: Option<usize>,
+    /// Output channels of the map network's conv blocks.
+    pub map_channels: Option<Vec<usize>>,
+    /// How labels are laid on the N points.
+    pub path_targets: Option<PathTargets>,
+    /// Path hypotheses of the q head.
+    pub hypotheses: Option<usize>,
+    /// Whether the straight line is a candidate of the choice head.
+    pub straight_line_candidate: Option<bool>,
+    /// Whether the map input carries the straight-line channels.
+    pub line_channels: Option<bool>,
+    /// Configurations the line channels sample.
+    pub line_samples: Option<usize>,
+    /// Rows of the detour library computed on the training split (0: none).
+    pub detours: usize,
+    /// Width of the detour head's own hidden layer.
+    pub detour_hidden: Option<usize>,
+    /// Whether the detour head sees each row's probe.
+    pub detour_probe: Option<bool>,
+    /// The path points the probe tests.
+    pub probe_points: Option<Vec<usize>>,
+}
+
+impl NetworkSizes {
+    /// Whether any size besides the detour head's width and probe is set.
+    fn sizes_set(&self) -> bool {
+        self.mlp_hidden.is_some()
+            || self.context_channels.is_some()
+            || self.residual_blocks.is_some()
+            || self.map_channels.is_some()
+            || self.preset != "default"
+            || self.path_targets.is_some()
+            || self.hypotheses.is_some()
+            || self.straight_line_candidate.is_some()
+            || self.line_channels.is_some()
+            || self.line_samples.is_some()
+            || self.detours > 0
+            || self.probe_points.is_some()
+    }
+
+    /// The config of the model of `source` (trained for `end_effector` / `limits`, or an
+    /// error), with the detour head's width and probe overridden.
+    pub fn starting_from(
+        &self,
+        source: &flashplan_learned::ModelSource,
+        end_effector: &str,
+        limits: &str,
+    ) -> Result<NetworkConfig, NetworkError> {
+        if self.sizes_set() {
+            return Err(NetworkError::Config("--init takes the network sizes from the model it starts from (all but --detour-hidden and --detour-probe): leave out --preset, --mlp-hidden, --context-channels, --residual-blocks, --map-channels, --targets, --hypotheses, --straight-line-candidate, --line-channels, --line-samples, --detours and --probe-points".into()));
+        }
+        let (card, _) = source.read()?;
+        if card.end_effector != end_effector || card.limits != limits {
+            return Err(NetworkError::Config(format!(
+                "--init {}: trained for end effector `{}` / limits `{}`, the dataset is for `{end_effector}` / `{limits}`",
+                source.describe(),
+                card.end_effector,
+                card.limits
+            )));
+        }
+        let mut network = card.network;
+        network.detour_hidden = self.detour_hidden.unwrap_or(network.detour_hidden);
+        network.detour_probe = self.detour_probe.unwrap_or(network.detour_probe);
+        network.validate()?;
+        Ok(network)
+    }
+
+    /// The preset with these sizes, its detour library computed on `train_set`.
+    pub fn fresh(&self, robot: &RobotModel, train_set: &[&Sample]) -> Result<NetworkConfig, NetworkError> {
+        let mut network = NetworkConfig::preset(&self.preset)?;
+        network.path_targets = self.path_targets.unwrap_or(network.path_targets);
+        network.hypotheses = self.hypotheses.unwrap_or(network.hypotheses);
+        network.straight_line_candidate = self.straight_line_candidate.unwrap_or(network.straight_line_candidate);
+        network.line_channels = self.line_channels.unwrap_or(network.line_channels);
+        network.line_samples = self.line_samples.unwrap_or(network.line_samples);
+        if let Some(widths) = &self.mlp_hidden {
+            network.mlp_hidden.clone_from(widths);
+        }
+        network.context_channels = self.context_channels.unwrap_or(network.context_channels);
+        network.residual_blocks = self.residual_blocks.unwrap_or(network.residual_blocks);
+        if let Some(channels) = &self.map_channels {
+            network.map_channels.clone_from(channels);
+        }
+        network.validate()?;
+        if self.detours > 0 {
+            network.detours = crate::detour_library::library(robot, train_set, self.detours)?;
+        }
+        network.detour_hidden = self.detour_hidden.unwrap_or(network.detour_hidden);
+        network.detour_probe = self.detour_probe.unwrap_or(network.detour_probe);
+        if let Some(points) = &self.probe_points {
+            if !network.detour_probe {
+                return Err(NetworkError::Config(
+                    "--probe-points sets the detour probe's points: it needs --detour-probe true".into(),
+                ));
+            }
+            network.probe_points.clone_from(points);
+        }
+        network.validate()?;
+        Ok(network)
     }
 }

@@ -6,6 +6,7 @@ use flashplan_dataset::generate::{generate, ExpertConfig, Sample};
 use flashplan_learned::hot::{HotNetwork, RawOutput, WeightFile};
 use flashplan_learned::store::ModelCard;
 use flashplan_learned::{post_process, LearnedPlanner, ModelSource, NetworkConfig, NetworkError, PathTargets};
+use flashplan_planning::progress::Silent;
 use flashplan_planning::{PlanRequest, QueryPlanner};
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 use flashplan_scene::{AlignedBox, CollisionChecker, Scene};
@@ -85,9 +86,8 @@ fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
         weights: LossWeights::default(),
         collision: CollisionLoss::default(),
         init: None,
-        progress: false,
     };
-    train(&r, &t, &t, &opts, &dir, |_| {}).unwrap();
+    train(&r, &t, &t, &opts, &dir, &mut Silent, |_| {}).unwrap();
     load_burn(&ModelSource::Dir(dir), &flashplan_train::device()).unwrap().0
 }
 
@@ -334,9 +334,8 @@ fn a_tiny_training_run_overfits_16_samples() {
         weights: LossWeights::default(),
         collision: CollisionLoss::default(),
         init: None,
-        progress: false,
     };
-    let report = train(&r, &t, &t, &opts, &dir, |_| {}).unwrap();
+    let report = train(&r, &t, &t, &opts, &dir, &mut Silent, |_| {}).unwrap();
     let first = report.epochs[0].train.loss;
     let last = report.epochs.last().unwrap().train.loss;
     assert!(last * 10.0 <= first, "loss fell only from {first} to {last}");
@@ -718,9 +717,8 @@ fn path_targets_and_the_collision_term_are_checked_and_backward_compatible() {
         weights: LossWeights::default(),
         collision: CollisionLoss { weight: f64::NAN, ..CollisionLoss::default() },
         init: None,
-        progress: false,
     };
-    let err = train(&r, &t, &t, &opts, &tempdir("badcollision"), |_| {}).unwrap_err();
+    let err = train(&r, &t, &t, &opts, &tempdir("badcollision"), &mut Silent, |_| {}).unwrap_err();
     assert!(matches!(err, NetworkError::Config(_)), "{err}");
 }
 

@@ -4,6 +4,7 @@
 //! interleave their draws.
 use flashplan_dataset::generate::{generate, ExpertConfig, Sample};
 use flashplan_learned::NetworkConfig;
+use flashplan_planning::progress::Silent;
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 use flashplan_train::collision_loss::CollisionLoss;
 use flashplan_train::loss::LossWeights;
@@ -31,10 +32,9 @@ fn training_is_identical_on_one_and_two_threads() {
             weights: LossWeights::default(),
             collision: CollisionLoss { weight: 300.0, ..CollisionLoss::default() },
             init: None,
-            progress: false,
         };
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| train(&r, &t, &t, &opts, &dir, |_| {})).unwrap();
+        pool.install(|| train(&r, &t, &t, &opts, &dir, &mut Silent, |_| {})).unwrap();
         let weights = std::fs::read(dir.join("model.safetensors")).unwrap();
         // Losses and accuracies per epoch (the last column, seconds, differs).
         let metrics: String = std::fs::read_to_string(dir.join("metrics.csv"))

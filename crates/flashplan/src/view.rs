@@ -89,6 +89,7 @@ fn pose(checker: &CollisionChecker, q: &JointVector, poses: &mut FramePoses, lin
             ContactKind::JointLimit { joint } => (format!("joint {joint} outside its limits"), true, vec![]),
             ContactKind::Floor => (format!("{} - the floor", c.link), false, vec![c.link.as_str()]),
             ContactKind::Box { index } => (format!("{} - box {index}", c.link), false, vec![c.link.as_str()]),
+            ContactKind::Obstacle { index } => (format!("{} - obstacle {index}", c.link), false, vec![c.link.as_str()]),
             ContactKind::SelfCollision { other } => {
                 (format!("{} - {other}", c.link), false, vec![c.link.as_str(), other.as_str()])
             }
@@ -178,7 +179,13 @@ pub fn catch_view_data(
     label: &str,
 ) -> ViewData {
     let goal = rec.goal.unwrap_or(*q_ready);
-    let query = Query { id: 0, boxes: checker.boxes().to_vec(), q_init: *q_ready, q_goal: goal };
+    let query = Query {
+        id: 0,
+        boxes: checker.boxes().to_vec(),
+        obstacles: checker.obstacles().to_vec(),
+        q_init: *q_ready,
+        q_goal: goal,
+    };
     let mut data = view_data(checker, &query, &Shown { label: label.to_string(), curve: None }, 2);
     let mut poses = FramePoses::default();
     let last = rec.t.last().copied().unwrap_or(1.0).max(1e-9);
@@ -197,6 +204,31 @@ pub fn catch_view_data(
     data.intercept = Some(intercept.map(mm));
     data.curve_valid = Some(data.frames.iter().all(|f| f.valid));
     data
+}
+
+/// The viewer page of baseline episode `n` of a Table I run with `seed`, replayed with `row`
+/// (the throw, the scene and the recording at 10 ms; the label gives the outcome).
+pub fn catch_episode_page(
+    task: &flashplan_experiments::catching::CatchTask,
+    row: &mut flashplan_experiments::table1::Row,
+    seed: u64,
+    n: usize,
+) -> Result<String, flashplan_scene::collision::CollisionError> {
+    let (throw, scene) = flashplan_experiments::table1::baseline_throw(task, seed, n);
+    let latency = row.latency.at(n);
+    let (e, rec) = task.episode_recorded(&throw, &scene, row.planner.as_mut(), row.timing, n as u64, latency, 10);
+    let checker = CollisionChecker::new(&task.robot, &scene)?;
+    let label = format!(
+        "episode {n}, {}: |v_x| {:.2} m/s, {:?}, t_plan {:.2} ms, T* {:.3} s, miss {:.1} mm",
+        row.label,
+        e.speed_x,
+        e.outcome,
+        e.t_plan * 1e3,
+        e.t_star,
+        e.distance * 1e3
+    );
+    let data = catch_view_data(&checker, &task.q_ready, &rec, throw.intercept, &label);
+    Ok(viewer_page("FlashPlan catch", &data))
 }
 
 /// `viewer.html` with the title and the data filled in (the JSON inside a script element,

@@ -12,7 +12,7 @@ fn query(boxes: Vec<AlignedBox>) -> (CollisionChecker, Query) {
     let q_init = robot.ready_configuration;
     let mut q_goal = q_init;
     q_goal[0] += 1.2;
-    let query = Query { id: 3, boxes, q_init, q_goal };
+    let query = Query { id: 3, boxes, obstacles: vec![], q_init, q_goal };
     let checker = CollisionChecker::new(&robot, &query.scene(robot.default_floor_z)).unwrap();
     (checker, query)
 }

@@ -1,4 +1,5 @@
-//! The configuration check: a configuration against the floor, the boxes and the robot itself,
+//! The configuration check: a configuration against the floor, the boxes, the other obstacles
+//! and the robot itself,
 //! through link, cluster and sphere bounds with early exit.
 use super::*;
 
@@ -69,6 +70,27 @@ impl CollisionChecker {
                         let r = self.sr[k];
                         let [x, y, z] = cache.sphere(k);
                         if self.box_distance_squared(b, x, y, z) < r * r {
+                            return false;
+                        }
+                    }
+                }
+            }
+            // The other obstacles: the same hierarchy, each bound widened by the inflation.
+            for core in &self.cores {
+                let reach = br + core.inflation;
+                if core.distance_squared([cx, cy, cz]) >= reach * reach {
+                    continue;
+                }
+                self.fill_clusters(poses, g, &mut cache);
+                for c in group.clusters.0..group.clusters.1 {
+                    let cl = &self.clusters[c];
+                    let reach = cl.radius + core.inflation;
+                    if core.distance_squared(cache.cluster(c)) >= reach * reach {
+                        continue;
+                    }
+                    self.fill_spheres(poses, g, c, &mut cache);
+                    for k in cl.start..cl.end {
+                        if core.hits(cache.sphere(k), self.sr[k]) {
                             return false;
                         }
                     }

@@ -27,6 +27,12 @@ impl CollisionChecker {
                         out.push(Contact { link: name(g), kind: ContactKind::Box { index: b }, depth: r - d2.sqrt() });
                     }
                 }
+                for (index, core) in self.cores.iter().enumerate() {
+                    let clearance = core.clearance([x, y, z], r);
+                    if core.hits([x, y, z], r) {
+                        out.push(Contact { link: name(g), kind: ContactKind::Obstacle { index }, depth: -clearance });
+                    }
+                }
             }
         }
         for &(a, b) in &self.self_pairs {
@@ -62,6 +68,9 @@ impl CollisionChecker {
                 }
                 for b in 0..self.box_min[0].len() {
                     best = best.min(self.box_distance_squared(b, x, y, z).sqrt() - r);
+                }
+                for core in &self.cores {
+                    best = best.min(core.clearance([x, y, z], r));
                 }
             }
         }

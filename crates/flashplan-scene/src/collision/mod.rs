@@ -83,6 +83,11 @@ pub enum ContactKind {
         /// The box's index in the scene.
         index: usize,
     },
+    /// Obstacle `index` of the scene's `obstacles`.
+    Obstacle {
+        /// The obstacle's index in the scene.
+        index: usize,
+    },
     /// Another link of the robot (its collision group's name).
     SelfCollision {
         /// The other link's collision group.
@@ -126,6 +131,9 @@ pub struct CollisionChecker {
     resolution: f64,
     /// The scene's boxes as given (the learned planner encodes them).
     boxes: Vec<crate::scene::AlignedBox>,
+    /// The other obstacles as given, and prepared for distance queries.
+    obstacles: Vec<crate::obstacle::Obstacle>,
+    cores: Vec<crate::obstacle::Core>,
     /// The same tables in f32 for the batch check.
     wide: WideTables,
 }
@@ -278,6 +286,8 @@ impl CollisionChecker {
             box_max: Default::default(),
             floor_z: scene.floor_z,
             boxes: Vec::new(),
+            obstacles: Vec::new(),
+            cores: Vec::new(),
             resolution: DEFAULT_MOTION_RESOLUTION,
             wide: WideTables::default(),
         };
@@ -339,12 +349,20 @@ impl CollisionChecker {
         }
         self.floor_z = scene.floor_z;
         self.boxes.clone_from(&scene.boxes);
-        self.wide.set_obstacles(&self.box_min, &self.box_max, self.floor_z);
+        self.obstacles.clone_from(&scene.obstacles);
+        self.cores.clear();
+        self.cores.extend(scene.obstacles.iter().map(|o| o.core()));
+        self.wide.set_obstacles(&self.box_min, &self.box_max, self.floor_z, &self.cores);
     }
 
-    /// The obstacles of the current scene.
+    /// The axis-aligned boxes of the current scene.
     pub fn boxes(&self) -> &[crate::scene::AlignedBox] {
         &self.boxes
+    }
+
+    /// The other obstacles of the current scene (rotated boxes, cylinders, capsules, spheres).
+    pub fn obstacles(&self) -> &[crate::obstacle::Obstacle] {
+        &self.obstacles
     }
 
     /// Sets the motion-check resolution (max-norm, rad).
@@ -366,7 +384,7 @@ impl CollisionChecker {
         &self.robot
     }
 
-    /// Height of the floor's top face (m).
+    /// Height of the floor's top face (m; [`crate::NO_FLOOR`] without a floor).
     pub fn floor_z(&self) -> f64 {
         self.floor_z
     }

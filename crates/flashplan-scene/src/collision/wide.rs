@@ -42,6 +42,9 @@ pub(super) struct WideTables {
     group_radius: Vec<f32>,
     box_min: [Vec<f32>; 3],
     box_max: [Vec<f32>; 3],
+    /// Bounding spheres (centre, radius) of the other obstacles: a lane whose link bound comes
+    /// near one is decided by the exact f64 check.
+    obstacle_bounds: Vec<([f32; 3], f32)>,
     floor_z: f32,
 }
 
@@ -68,12 +71,21 @@ impl WideTables {
             group_radius: c.groups.iter().map(|g| g.bound_radius as f32).collect(),
             box_min: std::array::from_fn(|a| f32s(&c.box_min[a])),
             box_max: std::array::from_fn(|a| f32s(&c.box_max[a])),
+            obstacle_bounds: c.cores.iter().map(|k| (f32x3(k.center), k.bounding_radius() as f32)).collect(),
             floor_z: c.floor_z as f32,
         }
     }
 
     /// The obstacles of a new scene (the robot's tables stay).
-    pub(super) fn set_obstacles(&mut self, box_min: &[Vec<f64>; 3], box_max: &[Vec<f64>; 3], floor_z: f64) {
+    pub(super) fn set_obstacles(
+        &mut self,
+        box_min: &[Vec<f64>; 3],
+        box_max: &[Vec<f64>; 3],
+        floor_z: f64,
+        cores: &[crate::obstacle::Core],
+    ) {
+        self.obstacle_bounds.clear();
+        self.obstacle_bounds.extend(cores.iter().map(|c| (f32x3(c.center), c.bounding_radius() as f32)));
         for axis in 0..3 {
             self.box_min[axis].clear();
             self.box_min[axis].extend(box_min[axis].iter().map(|&v| v as f32));
@@ -272,6 +284,11 @@ impl CollisionChecker {
                         unsure |= lanes_below!(m, |l| z[l] - w.r_near[k], floor);
                     }
                 }
+            }
+            for &(centre, radius) in &w.obstacle_bounds {
+                let reach = near + radius;
+                let d2 = dist2_lanes(bound(g), &[[centre[0]; LANES], [centre[1]; LANES], [centre[2]; LANES]]);
+                unsure |= m.below(&d2, reach * reach);
             }
             let near2 = near * near;
             for b in 0..n_boxes {
