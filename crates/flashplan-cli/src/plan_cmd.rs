@@ -128,7 +128,8 @@ pub fn termination(time_limit: f64, max_iterations: Option<u64>) -> CliResult<Te
 
 /// One collision checker per query of `file` (its scene), built once before any timing.
 pub fn checkers_per_query(robot: &RobotModel, file: &QueryFile) -> CliResult<Vec<CollisionChecker>> {
-    file.queries.iter().map(|q| Ok(CollisionChecker::new(robot, &q.scene(file.floor_z))?)).collect()
+    let robot = file.robot_for(robot)?;
+    file.queries.iter().map(|q| Ok(CollisionChecker::new(&robot, &q.scene(file.floor_z))?)).collect()
 }
 
 pub fn run_plan(args: PlanArgs) -> CliResult<()> {

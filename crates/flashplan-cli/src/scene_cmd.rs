@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use flashplan_planning::results::{read_results, result_verdicts, ResultEntry, ResultsSummary};
 use flashplan_scene::query::{query_verdicts, VerdictSummary};
-use flashplan_scene::{generate_queries, CollisionChecker, QueryFile, RandomBoxesV1, Scene};
+use flashplan_scene::{generate_queries, CollisionChecker, QueryFile, RandomBoxesV1};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::RobotArgs;
@@ -99,7 +99,7 @@ pub struct ValidateArgs {
 pub fn validate(args: ValidateArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries)?;
-    let mut checker = CollisionChecker::new(&robot, &Scene::empty(file.floor_z))?;
+    let mut checker = CollisionChecker::for_file(&robot, &file)?;
     if let Some(results) = &args.results {
         return validate_results(&file, &mut checker, results);
     }

@@ -69,7 +69,7 @@ pub fn run(args: ViewArgs) -> CliResult<()> {
         .iter()
         .find(|q| q.id == id)
         .ok_or_else(|| CliError::from(format!("query id {id} is not in {}", args.queries.display())))?;
-    let checker = CollisionChecker::new(&robot, &query.scene(file.floor_z))?;
+    let checker = CollisionChecker::new(&file.robot_for(&robot)?, &query.scene(file.floor_z))?;
     let shown = if let Some(entries) = &results {
         let e = entries
             .iter()

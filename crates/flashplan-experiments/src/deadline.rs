@@ -7,7 +7,7 @@ use flashplan_planning::progress::Progress;
 use flashplan_planning::{PlanError, PlanRequest, PlanStatus, QueryPlanner, Stage, Termination};
 use flashplan_robot::RobotModel;
 use flashplan_scene::collision::CollisionError;
-use flashplan_scene::{CollisionChecker, QueryFile, Scene};
+use flashplan_scene::{CollisionChecker, QueryFile};
 use serde::Serialize;
 
 pub use flashplan_planning::results::Distribution;
@@ -176,7 +176,7 @@ pub fn run_deadline_bench(
     progress: &mut dyn Progress,
 ) -> Result<DeadlineBench, PlanError> {
     let collision = |e: CollisionError| PlanError::InvalidInput(format!("collision model: {e}"));
-    let mut checker = CollisionChecker::new(robot, &Scene::empty(file.floor_z)).map_err(collision)?;
+    let mut checker = CollisionChecker::for_file(robot, file).map_err(collision)?;
     let n = file.queries.len();
     let names = [planners[0].name().to_string(), planners[1].name().to_string()];
     let mut rounds: Vec<[Tally; 2]> = Vec::new();

@@ -12,7 +12,7 @@ use flashplan_robot::ik::{solve_ik, IkOptions};
 use flashplan_robot::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::collision::CollisionError;
-use flashplan_scene::{CollisionChecker, QueryFile, Scene, LANES};
+use flashplan_scene::{CollisionChecker, QueryFile, LANES};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -176,7 +176,7 @@ pub struct CollisionTimings {
 /// the same, and `is_motion_valid` on the straight line.
 pub fn time_collision(model: &RobotModel, file: &QueryFile) -> Result<CollisionTimings, CollisionError> {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let mut checker = CollisionChecker::new(model, &Scene::empty(file.floor_z))?;
+    let mut checker = CollisionChecker::for_file(model, file)?;
     let (mut valid, mut invalid, mut line_valid, mut line_invalid) = (vec![], vec![], vec![], vec![]);
     let (mut batch, mut scalar) = (vec![], vec![]);
     for q in &file.queries {

@@ -329,8 +329,7 @@ pub fn plan_queries(
     request: &crate::PlanRequest,
     progress: &mut dyn crate::progress::Progress,
 ) -> Result<Vec<(u64, PlanResult)>, PlanFileError> {
-    let empty = flashplan_scene::Scene::empty(file.floor_z);
-    let mut checker = flashplan_scene::CollisionChecker::new(robot, &empty)
+    let mut checker = flashplan_scene::CollisionChecker::for_file(robot, file)
         .map_err(|source| PlanFileError::Scene { id: file.queries.first().map_or(0, |q| q.id), source })?;
     progress.start(planner.name(), file.queries.len() as u64);
     let mut results = Vec::with_capacity(file.queries.len());

@@ -265,3 +265,30 @@ impl RobotModel {
         }
     }
 }
+
+impl RobotModel {
+    /// The model with other position limits (e.g. a query file's `joint_limits`), each
+    /// `[lower, upper]` finite with lower < upper; the self-collision pairs proved apart are
+    /// proved again within them (wider limits may let a pair touch).
+    pub fn with_position_limits(&self, limits: &[[f64; 2]]) -> Result<RobotModel, RobotError> {
+        if limits.len() != DOF {
+            return Err(RobotError::InvalidInput {
+                field: "joint_limits".into(),
+                problem: format!("expected {DOF} [lower, upper] pairs, got {}", limits.len()),
+            });
+        }
+        let mut out = self.clone();
+        for (i, (j, &[lo, hi])) in out.joints.iter_mut().zip(limits).enumerate() {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(RobotError::InvalidInput {
+                    field: format!("joint_limits[{i}]"),
+                    problem: format!("expected finite lower < upper, got [{lo}, {hi}]"),
+                });
+            }
+            (j.lower, j.upper) = (lo, hi);
+        }
+        out.separated_self_pairs =
+            crate::separation::separated_pairs(&out.joints, &out.spheres, &out.self_collision_pairs);
+        Ok(out)
+    }
+}

@@ -238,6 +238,18 @@ impl QueryFile {
         Ok(QueryFile { name, seed, robot, floor_z, joint_limits, queries })
     }
 
+    /// `robot` with the file's `joint_limits` (the robot itself when the file gives none):
+    /// the limits its configurations were drawn in, which the checker and the planners honour.
+    pub fn robot_for(
+        &self,
+        robot: &flashplan_robot::RobotModel,
+    ) -> Result<flashplan_robot::RobotModel, flashplan_robot::RobotError> {
+        if self.joint_limits.is_empty() {
+            return Ok(robot.clone());
+        }
+        robot.with_position_limits(&self.joint_limits)
+    }
+
     /// The file as pretty-printed JSON.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("query files always serialize")

@@ -75,27 +75,11 @@ impl CollisionChecker {
                     }
                 }
             }
-            // The other obstacles: the same hierarchy, each bound widened by the inflation.
-            for core in &self.cores {
-                let reach = br + core.inflation;
-                if core.distance_squared([cx, cy, cz]) >= reach * reach {
-                    continue;
-                }
-                self.fill_clusters(poses, g, &mut cache);
-                for c in group.clusters.0..group.clusters.1 {
-                    let cl = &self.clusters[c];
-                    let reach = cl.radius + core.inflation;
-                    if core.distance_squared(cache.cluster(c)) >= reach * reach {
-                        continue;
-                    }
-                    self.fill_spheres(poses, g, c, &mut cache);
-                    for k in cl.start..cl.end {
-                        if core.hits(cache.sphere(k), self.sr[k]) {
-                            return false;
-                        }
-                    }
-                }
-            }
+        }
+        // The other obstacles after the boxes, in a loop of their own, so that a scene of
+        // axis-aligned boxes runs the loop above unchanged (one inside it cost ~3 %).
+        if !self.cores.is_empty() && self.env_order.iter().any(|&g| !self.cores_free(poses, g, bounds[g], &mut cache)) {
+            return false;
         }
         for &(a, b) in pairs {
             let rr = self.groups[a].bound_radius + self.groups[b].bound_radius;
@@ -122,6 +106,37 @@ impl CollisionChecker {
                                 return false;
                             }
                         }
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// The other obstacles against group `g` (link bound at `bound`): the box path's hierarchy,
+    /// each bound widened by the inflation. Kept out of line so that a scene of axis-aligned
+    /// boxes runs the same code as without it.
+    #[inline(never)]
+    fn cores_free(&self, poses: &FramePoses, g: usize, bound: [f64; 3], cache: &mut SphereCache) -> bool {
+        let group = &self.groups[g];
+        let [cx, cy, cz] = bound;
+        let br = group.bound_radius;
+        for core in &self.cores {
+            let reach = br + core.inflation;
+            if core.distance_squared([cx, cy, cz]) >= reach * reach {
+                continue;
+            }
+            self.fill_clusters(poses, g, cache);
+            for c in group.clusters.0..group.clusters.1 {
+                let cl = &self.clusters[c];
+                let reach = cl.radius + core.inflation;
+                if core.distance_squared(cache.cluster(c)) >= reach * reach {
+                    continue;
+                }
+                self.fill_spheres(poses, g, c, cache);
+                for k in cl.start..cl.end {
+                    if core.hits(cache.sphere(k), self.sr[k]) {
+                        return false;
                     }
                 }
             }

@@ -45,6 +45,9 @@ pub enum CollisionError {
     #[error("motion resolution must be finite and > 0, got {0}")]
     /// A motion-check resolution that is not finite and positive.
     InvalidResolution(f64),
+    /// A query file's joint limits that the robot cannot take (the robot's error, as text).
+    #[error("the query file's joint limits: {0}")]
+    Limits(String),
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -336,6 +339,14 @@ impl CollisionChecker {
         c.wide = WideTables::new(&c);
         c.set_scene(scene);
         Ok(c)
+    }
+
+    /// A checker for the queries of `file`: `robot` with the file's joint limits
+    /// ([`crate::QueryFile::robot_for`]) and the file's floor; each query's scene is then set
+    /// with [`Self::set_scene`].
+    pub fn for_file(robot: &RobotModel, file: &crate::QueryFile) -> Result<CollisionChecker, CollisionError> {
+        let robot = file.robot_for(robot).map_err(|e| CollisionError::Limits(e.to_string()))?;
+        CollisionChecker::new(&robot, &Scene::empty(file.floor_z))
     }
 
     /// Replaces the obstacles (keeps the robot tables).

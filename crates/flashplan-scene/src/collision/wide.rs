@@ -42,9 +42,8 @@ pub(super) struct WideTables {
     group_radius: Vec<f32>,
     box_min: [Vec<f32>; 3],
     box_max: [Vec<f32>; 3],
-    /// Bounding spheres (centre, radius) of the other obstacles: a lane whose link bound comes
-    /// near one is decided by the exact f64 check.
-    obstacle_bounds: Vec<([f32; 3], f32)>,
+    /// The other obstacles' cores ([`crate::obstacle::Core`]) in f32.
+    cores: Vec<CoreF32>,
     floor_z: f32,
 }
 
@@ -54,6 +53,45 @@ fn f32s(v: &[f64]) -> Vec<f32> {
 
 fn f32x3(p: [f64; 3]) -> [f32; 3] {
     p.map(|x| x as f32)
+}
+
+/// An obstacle's core in f32: rotations and centres are off by ~1e-7 m, far inside [`BAND`].
+#[derive(Debug, Clone, Copy, Default)]
+struct CoreF32 {
+    center: [f32; 3],
+    axes: [[f32; 3]; 3],
+    half: [f32; 3],
+    inflation: f32,
+    cylinder: bool,
+}
+
+impl CoreF32 {
+    fn of(c: &crate::obstacle::Core) -> CoreF32 {
+        CoreF32 {
+            center: f32x3(c.center),
+            axes: c.axes.map(f32x3),
+            half: f32x3(c.half),
+            inflation: c.inflation as f32,
+            cylinder: c.cylinder,
+        }
+    }
+
+    /// [`crate::obstacle::Core::distance_squared`] in f32.
+    #[inline(always)]
+    fn distance_squared(&self, x: f32, y: f32, z: f32) -> f32 {
+        let d = [x - self.center[0], y - self.center[1], z - self.center[2]];
+        let l = |a: [f32; 3]| a[0] * d[0] + a[1] * d[1] + a[2] * d[2];
+        let (lx, ly, lz) = (l(self.axes[0]), l(self.axes[1]), l(self.axes[2]));
+        let dz = (lz.abs() - self.half[2]).max(0.0);
+        if self.cylinder {
+            let dr = ((lx * lx + ly * ly).sqrt() - self.half[0]).max(0.0);
+            dr * dr + dz * dz
+        } else {
+            let dx = (lx.abs() - self.half[0]).max(0.0);
+            let dy = (ly.abs() - self.half[1]).max(0.0);
+            dx * dx + dy * dy + dz * dz
+        }
+    }
 }
 
 impl WideTables {
@@ -71,7 +109,7 @@ impl WideTables {
             group_radius: c.groups.iter().map(|g| g.bound_radius as f32).collect(),
             box_min: std::array::from_fn(|a| f32s(&c.box_min[a])),
             box_max: std::array::from_fn(|a| f32s(&c.box_max[a])),
-            obstacle_bounds: c.cores.iter().map(|k| (f32x3(k.center), k.bounding_radius() as f32)).collect(),
+            cores: c.cores.iter().map(CoreF32::of).collect(),
             floor_z: c.floor_z as f32,
         }
     }
@@ -84,8 +122,8 @@ impl WideTables {
         floor_z: f64,
         cores: &[crate::obstacle::Core],
     ) {
-        self.obstacle_bounds.clear();
-        self.obstacle_bounds.extend(cores.iter().map(|c| (f32x3(c.center), c.bounding_radius() as f32)));
+        self.cores.clear();
+        self.cores.extend(cores.iter().map(CoreF32::of));
         for axis in 0..3 {
             self.box_min[axis].clear();
             self.box_min[axis].extend(box_min[axis].iter().map(|&v| v as f32));
@@ -285,11 +323,6 @@ impl CollisionChecker {
                     }
                 }
             }
-            for &(centre, radius) in &w.obstacle_bounds {
-                let reach = near + radius;
-                let d2 = dist2_lanes(bound(g), &[[centre[0]; LANES], [centre[1]; LANES], [centre[2]; LANES]]);
-                unsure |= m.below(&d2, reach * reach);
-            }
             let near2 = near * near;
             for b in 0..n_boxes {
                 if lanes_below!(m, |l| w.box_distance_squared(b, cx[l], cy[l], cz[l]), near2) == 0 {
@@ -316,6 +349,46 @@ impl CollisionChecker {
                             return (found, 0);
                         }
                         unsure |= near;
+                    }
+                }
+            }
+        }
+        // The other obstacles, in a loop of their own so that a scene of axis-aligned boxes
+        // runs the loop above unchanged (one inside it cost ~6 % of a batch): the same
+        // hierarchy, thresholds widened by the inflation.
+        if !w.cores.is_empty() {
+            for &g in &self.env_order {
+                let group = &self.groups[g];
+                let [cx, cy, cz] = bound(g);
+                let near = w.group_radius[g] + BAND as f32;
+                for core in &w.cores {
+                    let reach = near + core.inflation;
+                    if lanes_below!(m, |l| core.distance_squared(cx[l], cy[l], cz[l]), reach * reach) == 0 {
+                        continue;
+                    }
+                    self.fill_clusters_wide(poses, g, cache);
+                    for c in group.clusters.0..group.clusters.1 {
+                        let cl = &self.clusters[c];
+                        let [x, y, z] = cache.cluster(c);
+                        let reach = cl.radius as f32 + BAND as f32 + core.inflation;
+                        if lanes_below!(m, |l| core.distance_squared(x[l], y[l], z[l]), reach * reach) == 0 {
+                            continue;
+                        }
+                        self.fill_spheres_wide(poses, g, c, cache);
+                        for k in cl.start..cl.end {
+                            let [x, y, z] = cache.sphere(k);
+                            let mut d2 = [0.0; LANES];
+                            for l in 0..LANES {
+                                d2[l] = core.distance_squared(x[l], y[l], z[l]);
+                            }
+                            let (hit, near) =
+                                classify(m, &d2, w.r_hit[k] + core.inflation, w.r_near[k] + core.inflation);
+                            found |= hit;
+                            if hit != 0 && done(found) {
+                                return (found, 0);
+                            }
+                            unsure |= near;
+                        }
                     }
                 }
             }
