@@ -28,6 +28,9 @@ pub enum BenchCommand {
     /// flashplan-verified beside RRT-Connect at the same deadline, same queries, same run:
     /// stage shares, whole-answer latency, dense validation of every returned plan.
     Verified(VerifiedBenchArgs),
+    /// Planners on the seven MotionBenchMaker families beside VAMP's recorded figures:
+    /// summary.json, mbm.csv, latency.png (one panel per family).
+    Mbm(crate::bench_mbm_cmd::MbmBenchArgs),
 }
 
 #[derive(Args)]
@@ -84,6 +87,7 @@ pub fn run(cmd: BenchCommand) -> CliResult<()> {
         #[cfg(feature = "train")]
         BenchCommand::Network(a) => crate::bench_network_cmd::network(a),
         BenchCommand::Verified(a) => verified(a),
+        BenchCommand::Mbm(a) => crate::bench_mbm_cmd::run(a),
     }
 }
 

@@ -44,6 +44,8 @@ pub enum CliError {
     Catch(#[from] flashplan_experiments::catching::CatchError),
     #[error(transparent)]
     Figure(#[from] flashplan_experiments::figures::FigureError),
+    #[error(transparent)]
+    Mbm(#[from] flashplan_experiments::mbm::MbmError),
 }
 
 impl From<String> for CliError {

@@ -7,6 +7,7 @@ use error::CliResult;
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
 
 mod bench_cmd;
+mod bench_mbm_cmd;
 #[cfg(feature = "train")]
 mod bench_network_cmd;
 mod bench_planners_cmd;

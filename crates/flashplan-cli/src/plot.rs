@@ -5,6 +5,7 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 static FONT: Once = Once::new();
@@ -48,7 +49,8 @@ impl LogBox {
 }
 
 /// A named group of latencies (us).
-type LatencyGroup = (String, Vec<f64>);
+/// A named set of latencies (us).
+pub type LatencyGroup = (String, Vec<f64>);
 
 /// The groups with latencies to plot, and the smallest and largest latency over them.
 fn latency_groups(groups: &[LatencyGroup]) -> CliResult<(Vec<&LatencyGroup>, f64, f64)> {
@@ -64,14 +66,44 @@ fn latency_groups(groups: &[LatencyGroup]) -> CliResult<(Vec<&LatencyGroup>, f64
 /// A log-scale box plot of latencies (us) per named group, like the paper's Fig. 4: box =
 /// quartiles, whiskers = the most extreme answers within 1.5 IQR, red tick = p99, cross = max.
 pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> CliResult<()> {
+    let width = (220 + 110 * groups.len() as u32).max(720);
+    latency_boxplot_panels(path, &[(title.to_string(), groups.to_vec())], (width, 620), 1)
+}
+
+/// [`latency_boxplot`] for several named sets of groups, one panel each, `columns` panels to a
+/// row, each `panel` pixels (e.g. one panel per MotionBenchMaker family).
+pub fn latency_boxplot_panels(
+    path: &Path,
+    panels: &[(String, Vec<LatencyGroup>)],
+    panel: (u32, u32),
+    columns: usize,
+) -> CliResult<()> {
     register_font();
+    let rows = panels.len().div_ceil(columns.max(1));
+    let size = (panel.0 * columns.min(panels.len()).max(1) as u32, panel.1 * rows.max(1) as u32);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
+    root.fill(&WHITE).map_err(err)?;
+    let areas = root.split_evenly((rows.max(1), columns.min(panels.len()).max(1)));
+    for ((title, groups), area) in panels.iter().zip(&areas) {
+        boxplot_panel(&root, area, title, groups).map_err(|e| format!("plot {}: {e}", path.display()))?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// One box-plot panel drawn in `area` (the marks in `root`'s pixels, where the chart puts them).
+fn boxplot_panel(
+    root: &DrawingArea<BitMapBackend, Shift>,
+    area: &DrawingArea<BitMapBackend, Shift>,
+    title: &str,
+    groups: &[(String, Vec<f64>)],
+) -> CliResult<()> {
     let (groups, lo, hi) = latency_groups(groups)?;
     let (lo, hi) = ((lo * 0.5).max(1e-3).log10().floor() as f32, (hi * 2.0).log10().ceil() as f32);
     let names: Vec<String> = groups.iter().map(|(n, _)| n.clone()).collect();
-    let root = BitMapBackend::new(path, ((220 + 110 * names.len() as u32).max(720), 620)).into_drawing_area();
-    let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
-    root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
+    let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 18))
         .margin(15)
         .x_label_area_size(50)
@@ -111,13 +143,12 @@ pub fn latency_boxplot(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) 
         line(vec![(x - half - 6, y(b.p99)), (x + half + 6, y(b.p99))], RED, 2).map_err(err)?;
         root.draw(&Cross::new((x, y(b.max)), 5, BLACK.stroke_width(2))).map_err(err)?;
     }
-    root.draw(&Text::new(
+    area.draw(&Text::new(
         "box: quartiles; whiskers: 1.5 IQR; red: p99; x: max",
         (110, 46),
         ("sans-serif", 13).into_font().color(&BLACK),
     ))
     .map_err(err)?;
-    root.present().map_err(err)?;
     Ok(())
 }
 

@@ -661,6 +661,14 @@ fn encode_inputs(
     q_goal: &JointVector,
     grid: &mut [f32],
 ) -> Result<Context, NetworkError> {
+    // The shipped models were trained on axis-aligned boxes: a scene with other obstacles is
+    // refused rather than encoded without them (the verified planner then searches alone).
+    if !checker.obstacles().is_empty() {
+        return Err(NetworkError::Query(format!(
+            "the network encodes axis-aligned boxes only; this scene has {} other obstacles",
+            checker.obstacles().len()
+        )));
+    }
     let context =
         encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
     encode_map_into(robot, checker.boxes(), checker.floor_z(), q_init, q_goal, config.line_channel_samples(), grid);
