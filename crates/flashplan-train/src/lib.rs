@@ -4,7 +4,7 @@
 //! - [`train`]: the training loop (Adam, metrics, best checkpoint by validation loss);
 //! - [`detour_library`]: the detour library (k-means of the training labels) and its row labels;
 //! - [`checkpoint`]: saving and loading the burn model as a model directory;
-//! - [`bench`]: the learned planner's latency beside burn's forward (`flashplan bench network`).
+//! - [`bench`](mod@bench): the learned planner's latency beside burn's forward (`flashplan bench network`).
 //!
 //! The weights it writes are planned with by `flashplan-learned`, which does not depend on burn.
 
