@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use clap::Args;
 use flashplan_planning::results::{read_results, result_verdicts, ResultEntry, ResultsSummary};
 use flashplan_scene::query::{query_verdicts, VerdictSummary};
-use flashplan_scene::{generate_queries, CollisionChecker, QueryFile, RandomBoxesV1};
+use flashplan_scene::{
+    generate_queries, CollisionChecker, QueryFile, RandomBoxesV1, RandomPrimitivesV1, SceneGenerator,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::RobotArgs;
@@ -24,6 +26,10 @@ pub struct ScenesArgs {
     /// Floor height (default: just below the robot's base sphere).
     #[arg(long)]
     floor_z: Option<f64>,
+    /// random-boxes-v1 (axis-aligned boxes) or random-primitives-v1 (rotated boxes, cylinders,
+    /// capsules, spheres; the same placement).
+    #[arg(long, default_value = "random-boxes-v1", value_parser = ["random-boxes-v1", "random-primitives-v1"])]
+    generator: String,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -69,12 +75,17 @@ pub fn scenes(args: ScenesArgs) -> CliResult<()> {
         return Err("--floor-z must be finite".into());
     }
     let bar = progress_bar(args.count as u64, "scenes");
-    let file = generate_queries(&RandomBoxesV1::default(), &robot, floor_z, args.count, args.seed, &|| bar.inc(1))?;
+    let generator: &dyn SceneGenerator = match args.generator.as_str() {
+        "random-primitives-v1" => &RandomPrimitivesV1::default(),
+        _ => &RandomBoxesV1::default(),
+    };
+    let file = generate_queries(generator, &robot, floor_z, args.count, args.seed, &|| bar.inc(1))?;
     bar.finish_and_clear();
     file.write(&args.out)?;
     eprintln!(
-        "wrote {} random-boxes-v1 queries (seed {}, end effector {}, floor_z {:.4}) to {}",
+        "wrote {} {} queries (seed {}, end effector {}, floor_z {:.4}) to {}",
         args.count,
+        generator.name(),
         args.seed,
         robot.end_effector,
         floor_z,

@@ -5,7 +5,7 @@ use flashplan_planning::planners::{PAPER_PLANNERS, PLANNER_NAMES};
 use flashplan_planning::{plan, PlanRequest, PlanStatus, Termination};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
-use flashplan_scene::{AlignedBox, CollisionChecker, QueryFile, Scene};
+use flashplan_scene::{AlignedBox, CollisionChecker, Obstacle, QueryFile, Scene};
 
 fn robot() -> RobotModel {
     RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap()
@@ -45,6 +45,22 @@ fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
     let narrow = CollisionChecker::new(&m, &Scene::new(boxes, floor).unwrap()).unwrap();
     assert!(narrow.is_valid(&A) && narrow.is_valid(&B) && !narrow.is_motion_valid(&A, &B));
     out.push(("narrow".to_string(), narrow, A, B));
+    // A shelf turned 30 degrees about z and tilted 20 degrees, and a capsule post beside it.
+    let c = ee(&m, &MID);
+    // q_z(30 deg) * q_x(20 deg), from the half angles.
+    let (sz, cz, sx, cx) =
+        (15f64.to_radians().sin(), 15f64.to_radians().cos(), 10f64.to_radians().sin(), 10f64.to_radians().cos());
+    let shelf =
+        Obstacle::Box { center: c, size: [0.3, 0.12, 0.12], quaternion_xyzw: [cz * sx, sz * sx, sz * cx, cz * cx] };
+    let post = Obstacle::Capsule {
+        center: [c[0], c[1] + 0.35, c[2]],
+        radius: 0.04,
+        length: 0.4,
+        quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
+    };
+    let rotated = CollisionChecker::new(&m, &Scene::with_obstacles(vec![], vec![shelf, post], floor).unwrap()).unwrap();
+    assert!(rotated.is_valid(&A) && rotated.is_valid(&B) && !rotated.is_motion_valid(&A, &B));
+    out.push(("rotated shelf".to_string(), rotated, A, B));
     // Dev-set queries whose straight line is blocked (VAMP's verdict), with the catcher.
     let dev = QueryFile::from_json(include_str!("../../../data/queries-dev.json")).unwrap();
     for q in dev.queries.iter().take(40) {
@@ -52,11 +68,11 @@ fn scenes() -> Vec<(String, CollisionChecker, JointVector, JointVector)> {
         if c.is_valid(&q.q_init) && c.is_valid(&q.q_goal) && !c.is_motion_valid(&q.q_init, &q.q_goal) {
             out.push((format!("dev{}", q.id), c, q.q_init, q.q_goal));
         }
-        if out.len() >= 5 {
+        if out.len() >= 6 {
             break;
         }
     }
-    assert!(out.len() >= 5, "{}", out.len());
+    assert!(out.len() >= 6, "{}", out.len());
     out
 }
 

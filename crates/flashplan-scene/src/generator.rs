@@ -1,5 +1,6 @@
-//! The `random-boxes-v1` scene generator (SPEC 2), deterministic from one seed on every machine
-//! and thread count: query `id` draws from its own ChaCha8 stream (seed, stream = id), uniform
+//! The scene generators: `random-boxes-v1` (SPEC 2) and `random-primitives-v1` (its placement
+//! rules, each obstacle a rotated box, a cylinder, a capsule or a sphere), deterministic from
+//! one seed on every machine and thread count: query `id` draws from its own ChaCha8 stream (seed, stream = id), uniform
 //! numbers are built from raw 64-bit words (no version-dependent sampling code) and angles use
 //! `libm`'s portable sin/cos.
 use flashplan_robot::{JointVector, RobotModel, DOF};
@@ -9,8 +10,17 @@ use rayon::prelude::*;
 use thiserror::Error;
 
 use crate::collision::CollisionChecker;
+use crate::obstacle::Obstacle;
 use crate::query::{Query, QueryFile};
 use crate::scene::{AlignedBox, Scene};
+
+/// A scene generator: query `id` of a seed, the same on every machine.
+pub trait SceneGenerator: Sync {
+    /// The generator's name (the query file's `name` starts with it).
+    fn name(&self) -> &'static str;
+    /// Query `id`: a scene plus valid q_init and q_goal.
+    fn query(&self, robot: &RobotModel, floor_z: f64, seed: u64, id: u64) -> Result<Query, GeneratorError>;
+}
 
 /// Parameters of random-boxes-v1; [`Default`] is the specification.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -130,14 +140,32 @@ impl RandomBoxesV1 {
     /// A scene that leaves no valid configuration to draw (rare: 1 of the first 52,000 ids of
     /// seed 1, boxes around the arm) is redrawn from the same stream, up to `max_redraws` times.
     pub fn query(&self, robot: &RobotModel, floor_z: f64, seed: u64, id: u64) -> Result<Query, GeneratorError> {
-        let (mut boxes, mut rng) = self.scene(seed, id);
+        let (boxes, rng) = self.scene(seed, id);
+        let mut draw = |rng: &mut ChaCha8Rng| (self.draw_boxes(rng), Vec::new());
+        self.query_with(robot, floor_z, (boxes, Vec::new()), rng, id, &mut draw)
+    }
+
+    /// A query from the first scene drawn and the stream after it, redrawing with `redraw`.
+    #[allow(clippy::type_complexity)]
+    fn query_with(
+        &self,
+        robot: &RobotModel,
+        floor_z: f64,
+        (mut boxes, mut obstacles): (Vec<AlignedBox>, Vec<Obstacle>),
+        mut rng: ChaCha8Rng,
+        id: u64,
+        redraw: &mut dyn FnMut(&mut ChaCha8Rng) -> (Vec<AlignedBox>, Vec<Obstacle>),
+    ) -> Result<Query, GeneratorError> {
         let mut redraws = 0;
         loop {
-            match self.configurations(robot, floor_z, &boxes, &mut rng, id) {
-                Ok((q_init, q_goal)) => return Ok(Query { id, boxes, obstacles: Vec::new(), q_init, q_goal }),
+            let scene = Scene { boxes, obstacles, floor_z };
+            match self.configurations(robot, &scene, &mut rng, id) {
+                Ok((q_init, q_goal)) => {
+                    return Ok(Query { id, boxes: scene.boxes, obstacles: scene.obstacles, q_init, q_goal })
+                }
                 Err(GeneratorError::NoValidConfiguration { .. }) if redraws < self.max_redraws => {
                     redraws += 1;
-                    boxes = self.draw_boxes(&mut rng);
+                    (boxes, obstacles) = redraw(&mut rng);
                 }
                 Err(e) => return Err(e),
             }
@@ -147,13 +175,11 @@ impl RandomBoxesV1 {
     fn configurations(
         &self,
         robot: &RobotModel,
-        floor_z: f64,
-        boxes: &[AlignedBox],
+        scene: &Scene,
         rng: &mut ChaCha8Rng,
         id: u64,
     ) -> Result<(JointVector, JointVector), GeneratorError> {
-        let scene = Scene { boxes: boxes.to_vec(), obstacles: Vec::new(), floor_z };
-        let checker = CollisionChecker::new(robot, &scene).map_err(|e| GeneratorError::Collision(e.to_string()))?;
+        let checker = CollisionChecker::new(robot, scene).map_err(|e| GeneratorError::Collision(e.to_string()))?;
         let lower = robot.lower_limits();
         let upper = robot.upper_limits();
         let mut draw = |what: &'static str| -> Result<JointVector, GeneratorError> {
@@ -171,10 +197,82 @@ impl RandomBoxesV1 {
     }
 }
 
-/// `count` queries (ids 0..count) of random-boxes-v1 on all cores; identical for any thread
+impl SceneGenerator for RandomBoxesV1 {
+    fn name(&self) -> &'static str {
+        "random-boxes-v1"
+    }
+    fn query(&self, robot: &RobotModel, floor_z: f64, seed: u64, id: u64) -> Result<Query, GeneratorError> {
+        RandomBoxesV1::query(self, robot, floor_z, seed, id)
+    }
+}
+
+/// random-primitives-v1: random-boxes-v1's placement rules and counts, each obstacle drawn as
+/// a rotated box (three sides in the box side range), a cylinder or a capsule (radius half a
+/// side, length a side), or a sphere (radius half a side), in equal shares, with a uniform
+/// random rotation; obstacles whose bounding sphere reaches the base cylinder are redrawn.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RandomPrimitivesV1 {
+    /// The placement rules (random-boxes-v1's by default).
+    pub placement: RandomBoxesV1,
+}
+
+impl RandomPrimitivesV1 {
+    fn draw_obstacle(&self, rng: &mut ChaCha8Rng, obstructor: bool) -> Obstacle {
+        let p = &self.placement;
+        loop {
+            let (radius, z) = if obstructor {
+                (uniform(rng, p.obstructor_radius), uniform(rng, p.obstructor_height))
+            } else {
+                (uniform(rng, p.radius), uniform(rng, p.height))
+            };
+            let angle = uniform(rng, (0.0, std::f64::consts::TAU));
+            let center = [radius * libm::cos(angle), radius * libm::sin(angle), z];
+            // A uniform rotation (Shoemake's subgroup algorithm).
+            let (u1, u2, u3) = (uniform(rng, (0.0, 1.0)), uniform(rng, (0.0, 1.0)), uniform(rng, (0.0, 1.0)));
+            let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+            let (t2, t3) = (std::f64::consts::TAU * u2, std::f64::consts::TAU * u3);
+            let quaternion_xyzw = [a * libm::sin(t2), a * libm::cos(t2), b * libm::sin(t3), b * libm::cos(t3)];
+            let side = |rng: &mut ChaCha8Rng| uniform(rng, p.side);
+            let o = match (uniform(rng, (0.0, 4.0)) as usize).min(3) {
+                0 => Obstacle::Box { center, size: [side(rng), side(rng), side(rng)], quaternion_xyzw },
+                1 => Obstacle::Cylinder { center, radius: 0.5 * side(rng), length: side(rng), quaternion_xyzw },
+                2 => Obstacle::Capsule { center, radius: 0.5 * side(rng), length: side(rng), quaternion_xyzw },
+                _ => Obstacle::Sphere { center, radius: 0.5 * side(rng) },
+            };
+            let reach = o.core().bounding_radius();
+            let xy = (center[0] * center[0] + center[1] * center[1]).sqrt();
+            if !(xy - reach < p.base_radius && z - reach < p.base_height) {
+                return o;
+            }
+        }
+    }
+
+    fn draw_obstacles(&self, rng: &mut ChaCha8Rng) -> Vec<Obstacle> {
+        let p = &self.placement;
+        let span = (p.max_boxes - p.min_boxes + 1) as f64;
+        let k = p.min_boxes + ((uniform(rng, (0.0, span)) as usize).min(p.max_boxes - p.min_boxes));
+        let obstructor = uniform(rng, (0.0, 1.0)) < p.obstructor_probability;
+        (0..k).map(|i| self.draw_obstacle(rng, obstructor && i == 0)).collect()
+    }
+}
+
+impl SceneGenerator for RandomPrimitivesV1 {
+    fn name(&self) -> &'static str {
+        "random-primitives-v1"
+    }
+    fn query(&self, robot: &RobotModel, floor_z: f64, seed: u64, id: u64) -> Result<Query, GeneratorError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(id);
+        let obstacles = self.draw_obstacles(&mut rng);
+        let mut draw = |rng: &mut ChaCha8Rng| (Vec::new(), self.draw_obstacles(rng));
+        self.placement.query_with(robot, floor_z, (Vec::new(), obstacles), rng, id, &mut draw)
+    }
+}
+
+/// `count` queries (ids 0..count) of `generator` on all cores; identical for any thread
 /// count. `progress` is called once per finished query.
 pub fn generate_queries(
-    generator: &RandomBoxesV1,
+    generator: &dyn SceneGenerator,
     robot: &RobotModel,
     floor_z: f64,
     count: usize,
@@ -190,7 +288,7 @@ pub fn generate_queries(
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(QueryFile {
-        name: format!("random-boxes-v1-seed{seed}"),
+        name: format!("{}-seed{seed}", generator.name()),
         seed,
         robot: "panda".into(),
         floor_z,

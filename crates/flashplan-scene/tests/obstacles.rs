@@ -203,3 +203,33 @@ fn a_files_own_limits_keep_the_pairs_proved_apart() {
     let same = dev.robot_for(&r).unwrap();
     assert_eq!(same.separated_self_pairs.len(), r.separated_self_pairs.len());
 }
+
+#[test]
+fn random_primitives_v1_draws_every_shape_deterministically_with_valid_ends() {
+    use flashplan_scene::RandomPrimitivesV1;
+    let r = robot();
+    let g = RandomPrimitivesV1::default();
+    let a = generate_queries(&g, &r, r.default_floor_z, 40, 8, &|| {}).unwrap();
+    let b = generate_queries(&g, &r, r.default_floor_z, 40, 8, &|| {}).unwrap();
+    assert_eq!(a, b, "the same seed gives the same file");
+    assert!(a.name.starts_with("random-primitives-v1"));
+    let mut kinds = [0usize; 4];
+    for q in &a.queries {
+        assert!(q.boxes.is_empty() && (1..=6).contains(&q.obstacles.len()), "query {}", q.id);
+        let checker = CollisionChecker::new(&r, &q.scene(a.floor_z)).unwrap();
+        assert!(checker.is_valid(&q.q_init) && checker.is_valid(&q.q_goal), "query {}", q.id);
+        for o in &q.obstacles {
+            o.check().unwrap();
+            kinds[match o {
+                Obstacle::Box { .. } => 0,
+                Obstacle::Cylinder { .. } => 1,
+                Obstacle::Capsule { .. } => 2,
+                Obstacle::Sphere { .. } => 3,
+            }] += 1;
+        }
+    }
+    assert!(kinds.iter().all(|&k| k >= 10), "every shape is drawn: {kinds:?}");
+    // random-boxes-v1 is unchanged by the generator trait: its first query's boxes.
+    let boxes = generate_queries(&RandomBoxesV1::default(), &r, r.default_floor_z, 1, 8, &|| {}).unwrap();
+    assert_eq!(boxes.queries[0].boxes, RandomBoxesV1::default().scene(8, 0).0);
+}
