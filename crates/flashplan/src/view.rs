@@ -8,7 +8,7 @@ use flashplan_experiments::catching::Recording;
 use flashplan_planning::path::ExecutedCurve;
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::JointVector;
-use flashplan_scene::{CollisionChecker, ContactKind, Query};
+use flashplan_scene::{CollisionChecker, ContactKind, Obstacle, Query};
 use serde::Serialize;
 
 /// What the page shows: the curve to play (None: no plan, only the two ends) and its caption.
@@ -52,6 +52,10 @@ pub struct ViewData {
     pub floor_z: f64,
     /// Each box as its min and max corners (m).
     pub boxes: Vec<[f64; 6]>,
+    /// The other obstacles (rotated boxes, cylinders, capsules, spheres), each as the quads of
+    /// its surface: 4 corners of 3 coordinates (m) per quad.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Vec<[f64; 12]>>,
     /// The sphere model's links, in order.
     pub links: Vec<String>,
     /// Each sphere's link (an index into `links`).
@@ -70,6 +74,66 @@ pub struct ViewData {
     /// Where the ball crosses the interception plane (m), for a catch episode.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub intercept: Option<[f64; 3]>,
+}
+
+/// Quads covering an obstacle's surface (16 segments around, 8 along a sphere or a cap).
+fn obstacle_quads(o: &Obstacle) -> Vec<[f64; 12]> {
+    use std::f64::consts::{FRAC_PI_2, PI, TAU};
+    let r = o.rotation();
+    let c = o.center();
+    let world = |l: [f64; 3]| {
+        std::array::from_fn::<f64, 3, _>(|i| r[(i, 0)] * l[0] + r[(i, 1)] * l[1] + r[(i, 2)] * l[2] + c[i]).map(mm)
+    };
+    let quad = |p: [[f64; 3]; 4]| {
+        let mut q = [0.0; 12];
+        for (i, v) in p.iter().enumerate() {
+            q[3 * i..3 * i + 3].copy_from_slice(&world(*v));
+        }
+        q
+    };
+    // A surface of revolution about the local z axis: (radius, z) at `n + 1` profile points.
+    let revolve = |profile: &[(f64, f64)]| {
+        let mut out = Vec::new();
+        for i in 0..16 {
+            let (a, b) = (TAU * i as f64 / 16.0, TAU * (i + 1) as f64 / 16.0);
+            for w in profile.windows(2) {
+                let ((r0, z0), (r1, z1)) = (w[0], w[1]);
+                let at = |r: f64, z: f64, t: f64| [r * t.cos(), r * t.sin(), z];
+                out.push(quad([at(r0, z0, a), at(r0, z0, b), at(r1, z1, b), at(r1, z1, a)]));
+            }
+        }
+        out
+    };
+    match *o {
+        Obstacle::Box { size, .. } => {
+            let h = size.map(|s| 0.5 * s);
+            let v = |i: usize| [[-h[0], h[0]][i & 1], [-h[1], h[1]][(i >> 1) & 1], [-h[2], h[2]][(i >> 2) & 1]];
+            [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+                .iter()
+                .map(|f| quad(f.map(v)))
+                .collect()
+        }
+        Obstacle::Cylinder { radius, length, .. } => {
+            let h = 0.5 * length;
+            revolve(&[(0.0, -h), (radius, -h), (radius, h), (0.0, h)])
+        }
+        Obstacle::Capsule { radius, length, .. } => {
+            let h = 0.5 * length;
+            let cap = |sign: f64| {
+                (0..=8).map(move |k| {
+                    let t = FRAC_PI_2 * k as f64 / 8.0;
+                    (radius * t.sin(), sign * (h + radius * t.cos()))
+                })
+            };
+            let profile: Vec<(f64, f64)> = cap(-1.0).chain(cap(1.0).collect::<Vec<_>>().into_iter().rev()).collect();
+            revolve(&profile)
+        }
+        Obstacle::Sphere { radius, .. } => {
+            let profile: Vec<(f64, f64)> =
+                (0..=8).map(|k| PI * k as f64 / 8.0).map(|t| (radius * t.sin(), -radius * t.cos())).collect();
+            revolve(&profile)
+        }
+    }
 }
 
 fn mm(v: f64) -> f64 {
@@ -157,6 +221,7 @@ pub fn view_data(checker: &CollisionChecker, query: &Query, shown: &Shown, frame
         label: shown.label.clone(),
         floor_z: checker.floor_z(),
         boxes,
+        obstacles: checker.obstacles().iter().map(obstacle_quads).collect(),
         sphere_link,
         radii,
         start: pose(checker, &query.q_init, &mut poses, &links),

@@ -73,3 +73,38 @@ fn the_page_embeds_the_data_so_that_no_string_can_end_its_script() {
     assert_eq!(parsed, data);
     assert!(page.contains("a &lt;b&gt; &amp; c") && !page.contains("{{"));
 }
+
+#[test]
+fn other_obstacles_are_drawn_as_quads_on_their_surfaces_and_no_floor_is_null() {
+    use flashplan_scene::{Obstacle, Scene, NO_FLOOR};
+    let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
+    let quaternion_xyzw = [0.2, -0.1, 0.3, (1.0f64 - 0.14).sqrt()];
+    let obstacles = vec![
+        Obstacle::Box { center: [0.5, 0.2, 0.3], size: [0.1, 0.2, 0.3], quaternion_xyzw },
+        Obstacle::Cylinder { center: [0.5, -0.3, 0.3], radius: 0.05, length: 0.3, quaternion_xyzw },
+        Obstacle::Capsule { center: [0.3, 0.5, 0.6], radius: 0.04, length: 0.2, quaternion_xyzw },
+        Obstacle::Sphere { center: [0.2, -0.5, 0.8], radius: 0.1 },
+    ];
+    let checker =
+        CollisionChecker::new(&robot, &Scene::with_obstacles(vec![], obstacles.clone(), NO_FLOOR).unwrap()).unwrap();
+    let q = Query {
+        id: 1,
+        boxes: vec![],
+        obstacles: obstacles.clone(),
+        q_init: robot.ready_configuration,
+        q_goal: robot.ready_configuration,
+    };
+    let data = view_data(&checker, &q, &Shown { label: "shapes".into(), curve: None }, 2);
+    assert_eq!(data.obstacles.len(), 4);
+    for (o, quads) in obstacles.iter().zip(&data.obstacles) {
+        assert!(quads.len() >= 6, "{o:?}");
+        let core = o.core();
+        for corner in quads.iter().flat_map(|q| q.chunks(3)) {
+            let d = core.clearance([corner[0], corner[1], corner[2]], 0.0);
+            assert!(d.abs() < 1e-3, "{o:?}: a corner {d} m off the surface");
+        }
+    }
+    let page: Value = serde_json::to_value(&data).unwrap();
+    assert_eq!(page["floor_z"], Value::Null, "no floor is written as null");
+    assert!(viewer_page("t", &data).contains("obstacleFaces"));
+}
