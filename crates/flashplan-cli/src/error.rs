@@ -46,6 +46,8 @@ pub enum CliError {
     Figure(#[from] flashplan_experiments::figures::FigureError),
     #[error(transparent)]
     Mbm(#[from] flashplan_experiments::mbm::MbmError),
+    #[error(transparent)]
+    Import(#[from] flashplan_experiments::mbm::ImportError),
 }
 
 impl From<String> for CliError {

@@ -16,6 +16,7 @@ mod dataset_cmd;
 mod error;
 mod figures_cmd;
 mod ik_cmd;
+mod import_cmd;
 mod network_cmd;
 mod plan_cmd;
 mod plot;
@@ -83,7 +84,7 @@ impl RobotArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Generate random-boxes-v1 queries (SPEC 2) into a query file.
+    /// Generate random-boxes-v1 (SPEC 2) or random-primitives-v1 queries into a query file.
     Scenes(scene_cmd::ScenesArgs),
     /// Check the start, goal and straight segment of every query in a query file.
     Validate(scene_cmd::ValidateArgs),
@@ -127,6 +128,11 @@ enum Command {
         #[command(subcommand)]
         command: bench_cmd::BenchCommand,
     },
+    /// Convert another benchmark's problems to query files (MotionBenchMaker).
+    Import {
+        #[command(subcommand)]
+        command: import_cmd::ImportCommand,
+    },
 }
 
 fn main() -> ExitCode {
@@ -148,6 +154,7 @@ fn main() -> ExitCode {
         Command::Figures { command } => figures_cmd::run(command),
         Command::View(a) => view_cmd::run(a),
         Command::Bench { command } => bench_cmd::run(command),
+        Command::Import { command } => import_cmd::run(command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -254,3 +254,212 @@ impl MbmBench {
         out
     }
 }
+
+/// The joint limits of MotionBenchMaker's problems: the Panda's published hard limits (its
+/// URDF's, to 4 decimals), slightly wider than the parameter sheet's on joint 4 and 6. Joint
+/// 4's lower limit is -3.1416 as the files write it, not pi.
+#[allow(clippy::approx_constant)]
+pub const MBM_JOINT_LIMITS: [[f64; 2]; 7] = [
+    [-2.9671, 2.9671],
+    [-1.8326, 1.8326],
+    [-2.9671, 2.9671],
+    [-3.1416, 0.0873],
+    [-2.9671, 2.9671],
+    [-0.0873, 3.8223],
+    [-2.9671, 2.9671],
+];
+
+/// Why a MotionBenchMaker problem cannot be imported.
+#[derive(Debug, Error)]
+pub enum ImportError {
+    /// A file cannot be read.
+    #[error("cannot read {path}: {problem}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The operating system's error.
+        problem: String,
+    },
+    /// A file that is not the YAML MotionBenchMaker writes, or lacks a field.
+    #[error("{path}: {problem}")]
+    Format {
+        /// The file.
+        path: String,
+        /// What is wrong (the field named).
+        problem: String,
+    },
+    /// The robot's collision model was rejected.
+    #[error("collision model: {0}")]
+    Collision(String),
+}
+
+fn read_yaml(path: &Path) -> Result<yaml_rust2::Yaml, ImportError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ImportError::Io { path: path.display().to_string(), problem: e.to_string() })?;
+    let format = |problem: String| ImportError::Format { path: path.display().to_string(), problem };
+    let mut docs = yaml_rust2::YamlLoader::load_from_str(&text).map_err(|e| format(e.to_string()))?;
+    if docs.is_empty() {
+        return Err(format("no YAML document".into()));
+    }
+    Ok(docs.swap_remove(0))
+}
+
+/// A number of the YAML (integers included: MoveIt writes `0` for 0.0).
+fn number(y: &yaml_rust2::Yaml) -> Option<f64> {
+    y.as_f64().or_else(|| y.as_i64().map(|i| i as f64))
+}
+
+fn numbers<const N: usize>(y: &yaml_rust2::Yaml, what: &str, path: &Path) -> Result<[f64; N], ImportError> {
+    let bad =
+        || ImportError::Format { path: path.display().to_string(), problem: format!("{what}: expected {N} numbers") };
+    let v = y.as_vec().ok_or_else(bad)?;
+    let nums: Vec<f64> = v.iter().map(number).collect::<Option<_>>().ok_or_else(bad)?;
+    nums.try_into().map_err(|_| bad())
+}
+
+/// The obstacles of a MoveIt planning-scene file, as VAMP's evaluation checks them: boxes as
+/// boxes, cylinders as capsules (radius r, segment length = the cylinder's length), except in
+/// the `box` family, where a cylinder is the box (2r, 2r, length); spheres as spheres.
+/// Quaternions keep MoveIt's values, their sign flipped where w < 0. In VAMP's order: the
+/// cylinders' shapes first, then the boxes, then the spheres, each in the file's order.
+pub fn scene_obstacles(path: &Path, family: &str) -> Result<Vec<flashplan_scene::Obstacle>, ImportError> {
+    use flashplan_scene::Obstacle;
+    let doc = read_yaml(path)?;
+    let format = |problem: String| ImportError::Format { path: path.display().to_string(), problem };
+    let objects =
+        doc["world"]["collision_objects"].as_vec().ok_or_else(|| format("world.collision_objects: missing".into()))?;
+    let (mut cylinders, mut boxes, mut spheres) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, object) in objects.iter().enumerate() {
+        let at = format!("world.collision_objects[{i}]");
+        let primitives = object["primitives"].as_vec().ok_or_else(|| format(format!("{at}.primitives: missing")))?;
+        let poses =
+            object["primitive_poses"].as_vec().ok_or_else(|| format(format!("{at}.primitive_poses: missing")))?;
+        if primitives.len() != poses.len() {
+            return Err(format(format!("{at}: {} primitives but {} poses", primitives.len(), poses.len())));
+        }
+        for (k, (p, pose)) in primitives.iter().zip(poses).enumerate() {
+            let at = format!("{at}.primitives[{k}]");
+            let center: [f64; 3] = numbers(&pose["position"], &format!("{at} position"), path)?;
+            let mut q: [f64; 4] = numbers(&pose["orientation"], &format!("{at} orientation"), path)?;
+            if q[3] < 0.0 {
+                q = q.map(|v| if v == 0.0 { 0.0 } else { -v });
+            }
+            let dims = p["dimensions"].as_vec().ok_or_else(|| format(format!("{at}.dimensions: missing")))?;
+            let dims: Vec<f64> = dims
+                .iter()
+                .map(number)
+                .collect::<Option<_>>()
+                .ok_or_else(|| format(format!("{at}.dimensions: not numbers")))?;
+            let (o, list) = match (p["type"].as_str(), dims.as_slice()) {
+                (Some("box"), &[x, y, z]) => {
+                    (Obstacle::Box { center, size: [x, y, z], quaternion_xyzw: q }, &mut boxes)
+                }
+                (Some("cylinder"), &[length, radius]) if family == "box" => {
+                    let size = [2.0 * radius, 2.0 * radius, length];
+                    (Obstacle::Box { center, size, quaternion_xyzw: q }, &mut cylinders)
+                }
+                (Some("cylinder"), &[length, radius]) => {
+                    (Obstacle::Capsule { center, radius, length, quaternion_xyzw: q }, &mut cylinders)
+                }
+                (Some("sphere"), &[radius]) => (Obstacle::Sphere { center, radius }, &mut spheres),
+                (t, d) => return Err(format(format!("{at}: unsupported primitive {t:?} with {} dimensions", d.len()))),
+            };
+            o.check().map_err(|problem| format(format!("{at}: {problem}")))?;
+            list.push(o);
+        }
+    }
+    Ok(cylinders.into_iter().chain(boxes).chain(spheres).collect())
+}
+
+/// q_init and q_goal of a MoveIt motion-plan request file: the start state's and the first
+/// goal's joint constraints, by joint name (panda_joint1..7).
+pub fn request_configurations(
+    path: &Path,
+) -> Result<(flashplan_robot::JointVector, flashplan_robot::JointVector), ImportError> {
+    let doc = read_yaml(path)?;
+    let format = |problem: String| ImportError::Format { path: path.display().to_string(), problem };
+    let joint = |i: usize| format!("panda_joint{}", i + 1);
+    let names = doc["start_state"]["joint_state"]["name"]
+        .as_vec()
+        .ok_or_else(|| format("start_state.joint_state.name: missing".into()))?;
+    let positions = doc["start_state"]["joint_state"]["position"]
+        .as_vec()
+        .ok_or_else(|| format("start_state.joint_state.position: missing".into()))?;
+    let mut q_init = [f64::NAN; 7];
+    for (n, p) in names.iter().zip(positions) {
+        if let Some(i) = (0..7).find(|&i| n.as_str() == Some(joint(i).as_str())) {
+            q_init[i] = number(p).ok_or_else(|| format(format!("start_state: {} is not a number", joint(i))))?;
+        }
+    }
+    let constraints = doc["goal_constraints"][0]["joint_constraints"]
+        .as_vec()
+        .ok_or_else(|| format("goal_constraints[0].joint_constraints: missing".into()))?;
+    let mut q_goal = [f64::NAN; 7];
+    for c in constraints {
+        if let Some(i) = (0..7).find(|&i| c["joint_name"].as_str() == Some(joint(i).as_str())) {
+            q_goal[i] = number(&c["position"]).ok_or_else(|| format(format!("goal: {} is not a number", joint(i))))?;
+        }
+    }
+    for (what, q) in [("start_state", &q_init), ("goal_constraints", &q_goal)] {
+        if let Some(i) = q.iter().position(|v| !v.is_finite()) {
+            return Err(format(format!("{what}: {} missing", joint(i))));
+        }
+    }
+    Ok((q_init, q_goal))
+}
+
+/// VAMP's straight-line pre-check, which MotionBenchMaker's `straight_line_valid` records: the
+/// states t = j / (8n), j = 1..8n, n = ceil(32 d / 8) for joint-space length d.
+pub fn vamp_straight_line_valid(
+    checker: &flashplan_scene::CollisionChecker,
+    a: &flashplan_robot::JointVector,
+    b: &flashplan_robot::JointVector,
+) -> bool {
+    let d = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+    let n = 8 * ((32.0 * d / 8.0).ceil() as usize).max(1);
+    (1..=n).all(|k| {
+        let t = k as f64 / n as f64;
+        checker.is_valid(&std::array::from_fn(|i| a[i] + (b[i] - a[i]) * t))
+    })
+}
+
+/// One family of the unpacked problems archive (`<problems>/<family>_panda/scene%04d.yaml` and
+/// `request%04d.yaml`) as a v2 query file: ids are the problem numbers; problems whose start or
+/// goal collides with the hand (`robot`) are left out, as VAMP's evaluation leaves them out.
+pub fn import_family(problems: &Path, family: &str, robot: &RobotModel) -> Result<QueryFile, ImportError> {
+    let dir = problems.join(format!("{family}_panda"));
+    let robot = robot.with_position_limits(&MBM_JOINT_LIMITS).map_err(|e| ImportError::Collision(e.to_string()))?;
+    let mut ids: Vec<u64> = std::fs::read_dir(&dir)
+        .map_err(|e| ImportError::Io { path: dir.display().to_string(), problem: e.to_string() })?
+        .filter_map(|e| e.ok()?.file_name().to_str()?.strip_prefix("scene")?.strip_suffix(".yaml")?.parse().ok())
+        .collect();
+    ids.sort_unstable();
+    let mut queries = Vec::new();
+    for id in ids {
+        let obstacles = scene_obstacles(&dir.join(format!("scene{id:04}.yaml")), family)?;
+        let (q_init, q_goal) = request_configurations(&dir.join(format!("request{id:04}.yaml")))?;
+        let scene = flashplan_scene::Scene { boxes: vec![], obstacles, floor_z: flashplan_scene::NO_FLOOR };
+        let checker = flashplan_scene::CollisionChecker::new(&robot, &scene)
+            .map_err(|e| ImportError::Collision(e.to_string()))?;
+        if !(checker.is_valid(&q_init) && checker.is_valid(&q_goal)) {
+            continue;
+        }
+        let straight_line_valid = Some(vamp_straight_line_valid(&checker, &q_init, &q_goal));
+        queries.push(flashplan_scene::Query {
+            id,
+            boxes: vec![],
+            obstacles: scene.obstacles,
+            q_init,
+            q_goal,
+            straight_line_valid,
+        });
+    }
+    Ok(QueryFile {
+        name: format!("mbm-{family}"),
+        seed: 0,
+        robot: "panda".into(),
+        floor_z: flashplan_scene::NO_FLOOR,
+        joint_limits: MBM_JOINT_LIMITS.to_vec(),
+        queries,
+    })
+}

@@ -348,6 +348,7 @@ pub fn catch_queries(task: &CatchTask, seed: u64, episodes: usize) -> Option<Que
                 obstacles: scene.obstacles.clone(),
                 q_init: task.q_ready,
                 q_goal: *goal,
+                straight_line_valid: None,
             });
         }
     }

@@ -79,3 +79,148 @@ fn every_family_is_planned_beside_vamps_figures() {
     let err = run_mbm_bench(&dir, &mut planners, &robot, &PlanRequest::default(), &mut Silent).unwrap_err();
     assert!(err.to_string().contains("cage"), "{err}");
 }
+
+/// The reference directory (another project's data, never copied into the repository).
+fn reference_dir() -> std::path::PathBuf {
+    std::env::var_os("FLASHPLAN_MBM")
+        .map(Into::into)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/mbm"))
+}
+
+#[test]
+#[ignore = "reads ../shared/reference/mbm (not in the repository) and unpacks its archive with tar"]
+fn importing_the_raw_problems_gives_the_reference_query_files() {
+    use flashplan_experiments::mbm::import_family;
+    let dir = reference_dir();
+    let unpacked = std::env::temp_dir().join(format!("flashplan-mbm-raw-{}", std::process::id()));
+    std::fs::create_dir_all(&unpacked).unwrap();
+    let status = std::process::Command::new("tar")
+        .args(["xjf", dir.join("raw/problems.tar.bz2").to_str().unwrap(), "-C", unpacked.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
+    let mut total = 0;
+    for family in FAMILIES {
+        let ours = import_family(&unpacked.join("problems"), family, &robot).unwrap();
+        let reference = flashplan_scene::QueryFile::from_path(&dir.join(format!("{family}.json"))).unwrap();
+        assert_eq!(ours.queries.len(), reference.queries.len(), "{family}");
+        // Equal but for the last bit: VAMP's loader composes each primitive's pose with the
+        // object's identity pose and converts the joint values, which rounds some by 1 ulp.
+        for (a, b) in ours.queries.iter().zip(&reference.queries) {
+            assert_eq!((a.id, a.straight_line_valid), (b.id, b.straight_line_valid), "{family}");
+            let close = |u: &[f64; 7], w: &[f64; 7]| u.iter().zip(w).all(|(p, q)| (p - q).abs() <= 1e-12);
+            assert!(close(&a.q_init, &b.q_init) && close(&a.q_goal, &b.q_goal), "{family} problem {}", b.id);
+            assert_eq!(a.obstacles.len(), b.obstacles.len(), "{family} problem {}", b.id);
+            for (x, y) in a.obstacles.iter().zip(&b.obstacles) {
+                let (jx, jy) = (serde_json::to_value(x).unwrap(), serde_json::to_value(y).unwrap());
+                assert_eq!(jx["type"], jy["type"], "{family} problem {}", b.id);
+                for field in ["center", "size", "radius", "length", "quaternion_xyzw"] {
+                    let flat = |v: &serde_json::Value| -> Vec<f64> {
+                        v.as_array().map_or_else(
+                            || v.as_f64().into_iter().collect(),
+                            |a| a.iter().map(|x| x.as_f64().unwrap()).collect(),
+                        )
+                    };
+                    let (u, w) = (flat(&jx[field]), flat(&jy[field]));
+                    assert_eq!(u.len(), w.len(), "{family} {} {field}", b.id);
+                    assert!(
+                        u.iter().zip(&w).all(|(p, q)| (p - q).abs() <= 1e-12),
+                        "{family} {} {field}: {u:?} vs {w:?}",
+                        b.id
+                    );
+                }
+            }
+        }
+        assert_eq!(
+            (&ours.name, ours.floor_z, &ours.joint_limits),
+            (&reference.name, reference.floor_z, &reference.joint_limits)
+        );
+        let back = flashplan_scene::QueryFile::from_json(&ours.to_json()).unwrap();
+        assert_eq!((back.queries.len(), back.floor_z), (ours.queries.len(), ours.floor_z), "written and read back");
+        total += ours.queries.len();
+    }
+    assert_eq!(total, 699);
+    let _ = std::fs::remove_dir_all(&unpacked);
+}
+
+const SCENE: &str = r#"world:
+  collision_objects:
+    - id: shelf
+      primitive_poses:
+        - position: [0.6, 0, 0.3]
+          orientation: [0, 0, -0.3826834, -0.9238795]
+      primitives:
+        - type: box
+          dimensions: [0.3, 0.6, 0.02]
+    - id: can
+      primitives:
+        - type: cylinder
+          dimensions: [0.14, 0.03]
+      primitive_poses:
+        - orientation: [0, 0, 0, 1]
+          position: [0.5, 0.2, 0.4]
+"#;
+
+const REQUEST: &str = r#"goal_constraints:
+  - joint_constraints:
+      - joint_name: panda_joint1
+        position: 0.5
+      - position: -0.785
+        joint_name: panda_joint2
+      - joint_name: panda_joint3
+        position: 0
+      - joint_name: panda_joint4
+        position: -2.356
+      - joint_name: panda_joint5
+        position: 0
+      - joint_name: panda_joint6
+        position: 1.571
+      - joint_name: panda_joint7
+        position: 0.785
+start_state:
+  joint_state:
+    position: [0, -0.785, 0, -2.356, 0, 1.571, 0.785, 0.035, 0.035]
+    name: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7, panda_finger_joint1, panda_finger_joint2]
+"#;
+
+#[test]
+fn moveit_problems_become_v2_queries_with_vamps_shapes() {
+    use flashplan_experiments::mbm::{import_family, request_configurations, scene_obstacles, MBM_JOINT_LIMITS};
+    use flashplan_scene::{Obstacle, NO_FLOOR};
+    let dir = std::env::temp_dir().join(format!("flashplan-mbm-yaml-{}", std::process::id()));
+    for family in ["box", "cage"] {
+        let d = dir.join(format!("{family}_panda"));
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("scene0003.yaml"), SCENE).unwrap();
+        std::fs::write(d.join("request0003.yaml"), REQUEST).unwrap();
+    }
+    let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
+    let cage = import_family(&dir, "cage", &robot).unwrap();
+    assert_eq!(
+        (cage.name.as_str(), cage.floor_z, cage.joint_limits.as_slice()),
+        ("mbm-cage", NO_FLOOR, &MBM_JOINT_LIMITS[..])
+    );
+    let q = &cage.queries[0];
+    assert_eq!(q.id, 3);
+    assert_eq!(q.q_init, [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785], "the fingers are not arm joints");
+    assert_eq!(q.q_goal[0], 0.5);
+    // The cylinder first, as a capsule; the box's quaternion with w >= 0.
+    assert!(matches!(q.obstacles[0], Obstacle::Capsule { radius, length, .. } if radius == 0.03 && length == 0.14));
+    assert!(
+        matches!(q.obstacles[1], Obstacle::Box { quaternion_xyzw, .. } if quaternion_xyzw == [0.0, 0.0, 0.3826834, 0.9238795])
+    );
+    assert!(q.straight_line_valid.is_some());
+    // In the box family a cylinder is its bounding box.
+    let boxed = scene_obstacles(&dir.join("box_panda/scene0003.yaml"), "box").unwrap();
+    assert!(matches!(boxed[0], Obstacle::Box { size, .. } if size == [0.06, 0.06, 0.14]));
+    // Bad input is named: a missing joint, an unknown primitive, not YAML.
+    let bad = dir.join("bad.yaml");
+    std::fs::write(&bad, REQUEST.replace("panda_joint5", "other_joint")).unwrap();
+    assert!(request_configurations(&bad).unwrap_err().to_string().contains("panda_joint5 missing"));
+    std::fs::write(&bad, SCENE.replace("type: box", "type: mesh")).unwrap();
+    assert!(scene_obstacles(&bad, "cage").unwrap_err().to_string().contains("unsupported primitive"));
+    std::fs::write(&bad, "world: [unclosed").unwrap();
+    assert!(scene_obstacles(&bad, "cage").is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -161,7 +161,14 @@ impl RandomBoxesV1 {
             let scene = Scene { boxes, obstacles, floor_z };
             match self.configurations(robot, &scene, &mut rng, id) {
                 Ok((q_init, q_goal)) => {
-                    return Ok(Query { id, boxes: scene.boxes, obstacles: scene.obstacles, q_init, q_goal })
+                    return Ok(Query {
+                        id,
+                        boxes: scene.boxes,
+                        obstacles: scene.obstacles,
+                        q_init,
+                        q_goal,
+                        straight_line_valid: None,
+                    })
                 }
                 Err(GeneratorError::NoValidConfiguration { .. }) if redraws < self.max_redraws => {
                     redraws += 1;

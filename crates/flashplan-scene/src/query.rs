@@ -28,6 +28,10 @@ pub struct Query {
     pub q_init: JointVector,
     /// Goal configuration.
     pub q_goal: JointVector,
+    /// A reference checker's verdict on the straight line q_init -> q_goal, where the file
+    /// records one (VAMP's, in the dev set and MotionBenchMaker's files).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub straight_line_valid: Option<bool>,
 }
 
 impl Query {
@@ -233,6 +237,13 @@ impl QueryFile {
                 obstacles,
                 q_init: numbers::<DOF>(q.get("q_init"), &format!("{at}.q_init"))?,
                 q_goal: numbers::<DOF>(q.get("q_goal"), &format!("{at}.q_goal"))?,
+                straight_line_valid: match q.get("straight_line_valid") {
+                    None | Some(Value::Null) => None,
+                    Some(v) => Some(
+                        v.as_bool()
+                            .ok_or_else(|| field_err(format!("{at}.straight_line_valid"), "expected true or false"))?,
+                    ),
+                },
             });
         }
         Ok(QueryFile { name, seed, robot, floor_z, joint_limits, queries })

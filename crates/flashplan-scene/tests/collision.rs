@@ -393,7 +393,14 @@ fn query_verdicts_check_both_ends_and_the_line_and_name_out_of_limit_ends() {
     far[0] += 1.5;
     let mut out = free;
     out[3] = model.joints[3].upper + 0.2;
-    let q = |id, boxes: Vec<AlignedBox>, q_init, q_goal| Query { id, boxes, obstacles: vec![], q_init, q_goal };
+    let q = |id, boxes: Vec<AlignedBox>, q_init, q_goal| Query {
+        id,
+        boxes,
+        obstacles: vec![],
+        q_init,
+        q_goal,
+        straight_line_valid: None,
+    };
     let wall = cube(ee_position(&model, &midpoint(&free, &far)), 0.08);
     let file = QueryFile {
         name: "t".into(),

@@ -250,6 +250,7 @@ pub fn catch_view_data(
         obstacles: checker.obstacles().to_vec(),
         q_init: *q_ready,
         q_goal: goal,
+        straight_line_valid: None,
     };
     let mut data = view_data(checker, &query, &Shown { label: label.to_string(), curve: None }, 2);
     let mut poses = FramePoses::default();

@@ -12,7 +12,7 @@ fn query(boxes: Vec<AlignedBox>) -> (CollisionChecker, Query) {
     let q_init = robot.ready_configuration;
     let mut q_goal = q_init;
     q_goal[0] += 1.2;
-    let query = Query { id: 3, boxes, obstacles: vec![], q_init, q_goal };
+    let query = Query { id: 3, boxes, obstacles: vec![], q_init, q_goal, straight_line_valid: None };
     let checker = CollisionChecker::new(&robot, &query.scene(robot.default_floor_z)).unwrap();
     (checker, query)
 }
@@ -93,6 +93,7 @@ fn other_obstacles_are_drawn_as_quads_on_their_surfaces_and_no_floor_is_null() {
         obstacles: obstacles.clone(),
         q_init: robot.ready_configuration,
         q_goal: robot.ready_configuration,
+        straight_line_valid: None,
     };
     let data = view_data(&checker, &q, &Shown { label: "shapes".into(), curve: None }, 2);
     assert_eq!(data.obstacles.len(), 4);
