@@ -1035,3 +1035,40 @@ fn the_shipped_models_inertia_warning_is_printed_by_robot_info_only() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(!String::from_utf8_lossy(&out.stderr).contains("warning:"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn primitive_scenes_go_through_every_command() {
+    let queries = tmp("prim.json");
+    let q = queries.to_str().unwrap();
+    let out = flashplan(&["scenes", "--count", "12", "--seed", "3", "--generator", "random-primitives-v1", "--out", q]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let file: Value = serde_json::from_str(&std::fs::read_to_string(&queries).unwrap()).unwrap();
+    assert!(file["queries"].as_array().unwrap().iter().all(|q| !q["obstacles"].as_array().unwrap().is_empty()));
+    let out = flashplan(&["validate", "--queries", q]);
+    assert!(out.status.success());
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(summary.contains(r#""q_init_valid":12"#) && summary.contains(r#""q_goal_valid":12"#), "{summary}");
+    for planner in ["rrtconnect", "prm", "flashplan-verified"] {
+        let results = tmp(&format!("prim_{planner}.json"));
+        let out = flashplan(&["plan", "--planner", planner, "--queries", q, "--out", results.to_str().unwrap()]);
+        assert!(out.status.success(), "{planner}: {}", String::from_utf8_lossy(&out.stderr));
+        let out = flashplan(&["validate", "--queries", q, "--results", results.to_str().unwrap()]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        let last: Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+        let s = &last["summary"];
+        assert_eq!(s["success"], s["executed_curve_valid"], "{planner}: every claimed plan valid: {s}");
+        assert!(s["success"].as_u64().unwrap() >= 10, "{planner}: {s}");
+    }
+    // The plain network refuses scenes it cannot encode, by name.
+    assert_clear_error(&flashplan(&["plan", "--planner", "flashplan", "--queries", q]), &["axis-aligned boxes only"]);
+    let page = tmp("prim.html");
+    let out = flashplan(&["view", "--queries", q, "--planner", "rrtconnect", "--out", page.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(&page).unwrap().contains(r#""obstacles":[["#));
+    let out = flashplan(&["bench", "collision", "--queries", q]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_clear_error(
+        &flashplan(&["import", "mbm", "/nonexistent-mbm", "--out", tmp("mbm").to_str().unwrap()]),
+        &["cannot read"],
+    );
+}
