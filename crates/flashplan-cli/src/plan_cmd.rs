@@ -15,7 +15,8 @@ use crate::{write_output, RobotArgs};
 #[derive(Args)]
 pub struct PlanArgs {
     /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect (balanced trees, as VAMP's),
-    /// rrtconnect-alternating (OMPL's; the dataset's expert), trrt, bitrrt, pdst, est,
+    /// rrtconnect-alternating (OMPL's; the dataset's expert), rrtconnect-vamp (range 1 and
+    /// dynamic-domain sampling, VAMP's other settings), trrt, bitrrt, pdst, est,
     /// flashplan (the learned planner: success = predicted feasible, path and times = the
     /// network's trajectory as predicted) or flashplan-verified (validated and repaired within
     /// --deadline; never an invalid plan).

@@ -525,3 +525,27 @@ fn stages_serialize_as_their_names() {
     }
     assert_eq!(Stage::NetworkDetour.name(), "network_detour");
 }
+
+#[test]
+fn dynamic_domain_sampling_changes_the_search_and_keeps_it_valid() {
+    use flashplan_planning::plan_uncertified;
+    use flashplan_planning::planners::rrt_connect::{DynamicDomain, RrtConnect};
+    let (_, narrow, a, b) = scenes().swap_remove(2);
+    let req = |seed| PlanRequest { termination: Termination::iterations(50_000), seed, simplify: false };
+    let (mut plain, mut domain) = (0u64, 0u64);
+    for seed in 0..12 {
+        let mut without = RrtConnect { range: 1.0, ..Default::default() };
+        let mut with = RrtConnect::vamp();
+        assert_eq!(with.dynamic_domain, Some(DynamicDomain::default()));
+        let (r0, r1) = (
+            plan_uncertified(&mut without, &narrow, &a, &b, &req(seed)).unwrap(),
+            plan_uncertified(&mut with, &narrow, &a, &b, &req(seed)).unwrap(),
+        );
+        assert!(r1.success && path::is_polyline_valid(&narrow, &r1.path), "seed {seed}");
+        assert_eq!(r1.planner, "rrtconnect-vamp");
+        plain += r0.iterations;
+        domain += r1.iterations;
+    }
+    eprintln!("iterations over 12 seeds, range 1 without / with dynamic domain: {plain} / {domain}");
+    assert_ne!(plain, domain, "skipped samples change the search");
+}

@@ -60,14 +60,16 @@ pub trait Planner: Send {
 /// Names accepted by [`planner_by_name`] (`rrtstar` stops at the first solution;
 /// `rrtstar-anytime` keeps improving until the termination condition; `rrtconnect` balances
 /// its trees as VAMP does, `rrtconnect-alternating` swaps them every iteration as OMPL does and
-/// is the dataset's expert).
-pub const PLANNER_NAMES: [&str; 10] = [
+/// is the dataset's expert, `rrtconnect-vamp` has VAMP's other settings too: range 1 rad and
+/// dynamic-domain sampling).
+pub const PLANNER_NAMES: [&str; 11] = [
     "rrt",
     "prm",
     "rrtstar",
     "rrtstar-anytime",
     "rrtconnect",
     "rrtconnect-alternating",
+    "rrtconnect-vamp",
     "trrt",
     "bitrrt",
     "pdst",
@@ -86,6 +88,7 @@ pub fn planner_by_name(name: &str) -> Option<Box<dyn Planner>> {
         "rrtstar-anytime" => Box::new(rrt_star::RrtStar { anytime: true, ..Default::default() }),
         "rrtconnect" => Box::new(rrt_connect::RrtConnect::default()),
         "rrtconnect-alternating" => Box::new(rrt_connect::RrtConnect { balance: false, ..Default::default() }),
+        "rrtconnect-vamp" => Box::new(rrt_connect::RrtConnect::vamp()),
         "trrt" => Box::new(trrt::Trrt::default()),
         "bitrrt" => Box::new(bitrrt::BiTrrt::default()),
         "pdst" => Box::new(pdst::Pdst::default()),

@@ -47,6 +47,37 @@ pub struct RrtConnect {
     pub balance: bool,
     /// Samples drawn near these polylines with its probability (None: uniform samples only).
     pub guide: Option<Guide>,
+    /// Dynamic-domain sampling of the extending tree (None: every sample extends).
+    pub dynamic_domain: Option<DynamicDomain>,
+}
+
+/// Dynamic-domain sampling (Yershova et al. 2005, as VAMP's RRT-Connect has it): a node whose
+/// extension collided gets a domain of `radius`, and a sample farther than that from its
+/// nearest node is skipped; the domain shrinks by `alpha` on each further collision (down to
+/// `min_radius`) and grows by `alpha` on each success, so boundary nodes stop absorbing
+/// samples that lead into obstacles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DynamicDomain {
+    /// Domain of a node after its first failed extension (rad, L2).
+    pub radius: f64,
+    /// Smallest domain (rad).
+    pub min_radius: f64,
+    /// Relative growth / shrinkage per extension.
+    pub alpha: f64,
+}
+
+impl Default for DynamicDomain {
+    /// VAMP's defaults.
+    fn default() -> Self {
+        DynamicDomain { radius: 4.0, min_radius: 1.0, alpha: 1e-4 }
+    }
+}
+
+impl RrtConnect {
+    /// VAMP's RRT-Connect settings: balanced trees, range 1 rad, dynamic-domain sampling.
+    pub fn vamp() -> RrtConnect {
+        RrtConnect { range: 1.0, dynamic_domain: Some(DynamicDomain::default()), ..Default::default() }
+    }
 }
 
 impl Default for RrtConnect {
@@ -58,6 +89,7 @@ impl Default for RrtConnect {
             goal_chain: Vec::new(),
             balance: true,
             guide: None,
+            dynamic_domain: None,
         }
     }
 }
@@ -124,6 +156,35 @@ fn extend(ctx: &mut PlanningContext, tree: &mut Tree, target: &JointVector, rang
     }
 }
 
+/// [`extend`] with dynamic-domain sampling: a sample outside its nearest node's domain is
+/// skipped, and the node's domain is set, shrunk or grown by the extension's outcome.
+fn extend_in_domain(
+    ctx: &mut PlanningContext,
+    tree: &mut Tree,
+    target: &JointVector,
+    range: f64,
+    dd: DynamicDomain,
+    domains: &mut Vec<f64>,
+) -> Option<usize> {
+    domains.resize(tree.len(), f64::INFINITY);
+    let near = tree.nearest(target);
+    if StateSpace::distance(tree.state(near), target) > domains[near] {
+        return None;
+    }
+    let q = StateSpace::steer(tree.state(near), target, range);
+    if !ctx.is_extension_valid(tree.state(near), &q) {
+        domains[near] =
+            if domains[near].is_infinite() { dd.radius } else { (domains[near] * (1.0 - dd.alpha)).max(dd.min_radius) };
+        return None;
+    }
+    if domains[near].is_finite() {
+        domains[near] *= 1.0 + dd.alpha;
+    }
+    let id = tree.add(q, near);
+    domains.push(f64::INFINITY);
+    Some(id)
+}
+
 /// An RRT-Connect search that can stop and go on later where it stopped: the trees, the side
 /// that extends next and the iteration count are kept between [`RrtConnectSearch::run`]s. Run
 /// with the same random stream, searching in slices gives the same iterations as one
@@ -138,6 +199,9 @@ pub struct RrtConnectSearch {
     range: f64,
     balance: bool,
     guide: Option<Guide>,
+    dynamic_domain: Option<DynamicDomain>,
+    /// Each node's domain per tree (start, goal), infinite until its first failed extension.
+    domains: [Vec<f64>; 2],
 }
 
 impl RrtConnectSearch {
@@ -152,6 +216,8 @@ impl RrtConnectSearch {
             range: resolve_range(params.range, ctx),
             balance: params.balance,
             guide: params.guide.clone(),
+            dynamic_domain: params.dynamic_domain,
+            domains: [Vec::new(), Vec::new()],
         }
     }
 
@@ -170,6 +236,8 @@ impl RrtConnectSearch {
             range: resolve_range(params.range, ctx),
             balance: params.balance,
             guide: params.guide.clone(),
+            dynamic_domain: params.dynamic_domain,
+            domains: [Vec::new(), Vec::new()],
         }
     }
 
@@ -208,9 +276,15 @@ impl RrtConnectSearch {
             } else {
                 (&mut self.goal_tree, &mut self.start_tree)
             };
-            let new_a = match extend(ctx, a, &q_rand, self.range) {
-                Extend::Trapped => None,
-                Extend::Advanced(id) | Extend::Reached(id) => Some(id),
+            let new_a = match self.dynamic_domain {
+                None => match extend(ctx, a, &q_rand, self.range) {
+                    Extend::Trapped => None,
+                    Extend::Advanced(id) | Extend::Reached(id) => Some(id),
+                },
+                Some(dd) => {
+                    let domains = &mut self.domains[usize::from(!from_start)];
+                    extend_in_domain(ctx, a, &q_rand, self.range, dd, domains)
+                }
             };
             if let Some(new_a) = new_a {
                 let target = *a.state(new_a);
@@ -234,10 +308,10 @@ impl RrtConnectSearch {
 
 impl Planner for RrtConnect {
     fn name(&self) -> &'static str {
-        if self.balance {
-            "rrtconnect"
-        } else {
-            "rrtconnect-alternating"
+        match (self.balance, self.dynamic_domain) {
+            (_, Some(_)) => "rrtconnect-vamp",
+            (true, None) => "rrtconnect",
+            (false, None) => "rrtconnect-alternating",
         }
     }
 
