@@ -76,22 +76,39 @@ impl CoreF32 {
         }
     }
 
-    /// [`crate::obstacle::Core::distance_squared`] in f32.
+    /// [`crate::obstacle::Core::distance_squared`] in f32 for every lane, the shape's branch
+    /// taken once so that the lane loop is branch-free (and vectorizes as the box loop does).
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
-    fn distance_squared(&self, x: f32, y: f32, z: f32) -> f32 {
-        let d = [x - self.center[0], y - self.center[1], z - self.center[2]];
-        let l = |a: [f32; 3]| a[0] * d[0] + a[1] * d[1] + a[2] * d[2];
-        let (lx, ly, lz) = (l(self.axes[0]), l(self.axes[1]), l(self.axes[2]));
-        let dz = (lz.abs() - self.half[2]).max(0.0);
+    fn lanes_distance_squared(&self, x: &Lanes, y: &Lanes, z: &Lanes) -> Lanes {
+        let mut out = [0.0; LANES];
+        let [a0, a1, a2] = self.axes;
+        let c = self.center;
         if self.cylinder {
-            let dr = ((lx * lx + ly * ly).sqrt() - self.half[0]).max(0.0);
-            dr * dr + dz * dz
+            for l in 0..LANES {
+                let d = [x[l] - c[0], y[l] - c[1], z[l] - c[2]];
+                let (lx, ly, lz) = (dot3(a0, d), dot3(a1, d), dot3(a2, d));
+                let dz = (lz.abs() - self.half[2]).max(0.0);
+                let dr = ((lx * lx + ly * ly).sqrt() - self.half[0]).max(0.0);
+                out[l] = dr * dr + dz * dz;
+            }
         } else {
-            let dx = (lx.abs() - self.half[0]).max(0.0);
-            let dy = (ly.abs() - self.half[1]).max(0.0);
-            dx * dx + dy * dy + dz * dz
+            for l in 0..LANES {
+                let d = [x[l] - c[0], y[l] - c[1], z[l] - c[2]];
+                let (lx, ly, lz) = (dot3(a0, d), dot3(a1, d), dot3(a2, d));
+                let dx = (lx.abs() - self.half[0]).max(0.0);
+                let dy = (ly.abs() - self.half[1]).max(0.0);
+                let dz = (lz.abs() - self.half[2]).max(0.0);
+                out[l] = dx * dx + dy * dy + dz * dz;
+            }
         }
+        out
     }
+}
+
+#[inline(always)]
+fn dot3(a: [f32; 3], d: [f32; 3]) -> f32 {
+    a[0] * d[0] + a[1] * d[1] + a[2] * d[2]
 }
 
 impl WideTables {
@@ -363,7 +380,7 @@ impl CollisionChecker {
                 let near = w.group_radius[g] + BAND as f32;
                 for core in &w.cores {
                     let reach = near + core.inflation;
-                    if lanes_below!(m, |l| core.distance_squared(cx[l], cy[l], cz[l]), reach * reach) == 0 {
+                    if m.below(&core.lanes_distance_squared(cx, cy, cz), reach * reach) == 0 {
                         continue;
                     }
                     self.fill_clusters_wide(poses, g, cache);
@@ -371,16 +388,13 @@ impl CollisionChecker {
                         let cl = &self.clusters[c];
                         let [x, y, z] = cache.cluster(c);
                         let reach = cl.radius as f32 + BAND as f32 + core.inflation;
-                        if lanes_below!(m, |l| core.distance_squared(x[l], y[l], z[l]), reach * reach) == 0 {
+                        if m.below(&core.lanes_distance_squared(&x, &y, &z), reach * reach) == 0 {
                             continue;
                         }
                         self.fill_spheres_wide(poses, g, c, cache);
                         for k in cl.start..cl.end {
                             let [x, y, z] = cache.sphere(k);
-                            let mut d2 = [0.0; LANES];
-                            for l in 0..LANES {
-                                d2[l] = core.distance_squared(x[l], y[l], z[l]);
-                            }
+                            let d2 = core.lanes_distance_squared(&x, &y, &z);
                             let (hit, near) =
                                 classify(m, &d2, w.r_hit[k] + core.inflation, w.r_near[k] + core.inflation);
                             found |= hit;
