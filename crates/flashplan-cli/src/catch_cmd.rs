@@ -180,7 +180,8 @@ pub fn run(args: CatchArgs) -> CliResult<()> {
     if let Some(n) = args.view_episode {
         let page = flashplan::view::catch_episode_page(&task, &mut rows[0], args.seed, n)?;
         let file = args.out.join(format!("episode-{n}.html"));
-        std::fs::write(&file, page).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
+        flashplan_scene::io::write_atomic(&file, page.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", file.display()))?;
         eprintln!("wrote {}", file.display());
     }
     if let Some(path) = &args.queries_out {

@@ -177,7 +177,8 @@ pub fn read_text(path: &std::path::Path) -> CliResult<String> {
 /// Writes `text` to `out`, or stdout when `out` is None.
 pub fn write_output(out: &Option<PathBuf>, text: &str) -> CliResult<()> {
     match out {
-        Some(p) => Ok(std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?),
+        Some(p) => Ok(flashplan_scene::io::write_atomic(p, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", p.display()))?),
         None => {
             println!("{text}");
             Ok(())

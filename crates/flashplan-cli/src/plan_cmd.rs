@@ -166,5 +166,6 @@ pub fn run_plan(args: PlanArgs) -> CliResult<()> {
 }
 
 pub fn write_file(path: &Path, text: &str) -> CliResult<()> {
-    Ok(std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?)
+    Ok(flashplan_scene::io::write_atomic(path, text.as_bytes())
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?)
 }

@@ -53,7 +53,8 @@ pub fn run(args: ReportArgs) -> CliResult<()> {
         ("est", include_str!("../../../bench/results/catch/ompl_est_latency_ms.txt")),
     ] {
         let file = args.out.join(format!("ompl_{name}_latency_ms.txt"));
-        std::fs::write(&file, text).map_err(|e| format!("cannot write {}: {e}", file.display()))?;
+        flashplan_scene::io::write_atomic(&file, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", file.display()))?;
         replays.push(format!("{name}={}", file.display()));
     }
     let steps: Vec<(&str, Vec<&str>)> = vec![

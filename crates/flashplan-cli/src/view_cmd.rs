@@ -94,7 +94,7 @@ pub fn run(args: ViewArgs) -> CliResult<()> {
     };
     let data = view_data(&checker, query, &shown, args.frames);
     let title = format!("query {id} of {}", args.queries.display());
-    std::fs::write(&args.out, viewer_page(&title, &data))
+    flashplan_scene::io::write_atomic(&args.out, viewer_page(&title, &data).as_bytes())
         .map_err(|e| format!("cannot write {}: {e}", args.out.display()))?;
     let verdict = match data.curve_valid {
         Some(true) => "valid",

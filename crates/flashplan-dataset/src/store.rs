@@ -130,11 +130,12 @@ pub fn write(dir: &Path, samples: &[Sample], meta: &Meta) -> Result<(), StoreErr
         .collect();
     let info: HashMap<String, String> = [("generator".to_string(), GENERATOR_VERSION.to_string())].into();
     let path = dir.join("dataset.safetensors");
-    safetensors::tensor::serialize_to_file(views, Some(info), &path)
+    let bytes = safetensors::tensor::serialize(views, Some(info))
         .map_err(|e| StoreError::Io { path: path.display().to_string(), problem: e.to_string() })?;
+    flashplan_scene::io::write_atomic(&path, &bytes).map_err(|e| io(&path, e))?;
     let meta_path = dir.join("meta.json");
-    std::fs::write(&meta_path, serde_json::to_string_pretty(meta).expect("meta serializes") + "\n")
-        .map_err(|e| io(&meta_path, e))
+    let meta_text = serde_json::to_string_pretty(meta).expect("meta serializes") + "\n";
+    flashplan_scene::io::write_atomic(&meta_path, meta_text.as_bytes()).map_err(|e| io(&meta_path, e))
 }
 
 fn tensor<'a>(

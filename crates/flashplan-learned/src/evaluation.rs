@@ -333,7 +333,7 @@ pub fn tune_model_thresholds(
     card.network.detour_threshold = best.1;
     let text = serde_json::to_string_pretty(&card).expect("card serializes");
     let path = dir.join(crate::store::CONFIG_FILE);
-    std::fs::write(&path, text + "\n").map_err(|e| NetworkError::ModelDir {
+    flashplan_scene::io::write_atomic(&path, (text + "\n").as_bytes()).map_err(|e| NetworkError::ModelDir {
         path: dir.display().to_string(),
         problem: format!("cannot write {}: {e}", path.display()),
     })?;

@@ -1,12 +1,13 @@
 //! Scenes and collision checking for the Panda: axis-aligned boxes, rotated boxes, cylinders,
 //! capsules and spheres ([`obstacle`]) and an optional floor ([`scene`]), a data-oriented sphere collision checker with motion validation
 //! ([`collision`]), the `random-boxes-v1` scene generator ([`generator`]) and the query file
-//! format shared by every command ([`query`]).
+//! format shared by every command ([`query`]); [`io`] writes files whole or not at all.
 
 #![warn(missing_docs)]
 
 pub mod collision;
 pub mod generator;
+pub mod io;
 pub mod obstacle;
 pub mod query;
 pub mod scene;

@@ -266,9 +266,9 @@ impl QueryFile {
         serde_json::to_string_pretty(self).expect("query files always serialize")
     }
 
-    /// Writes the file as JSON.
+    /// Writes the file as JSON (whole or not at all).
     pub fn write(&self, path: &Path) -> Result<(), QueryFileError> {
-        std::fs::write(path, self.to_json())
+        crate::io::write_atomic(path, self.to_json().as_bytes())
             .map_err(|e| QueryFileError::Io { path: path.display().to_string(), problem: e.to_string() })
     }
 }

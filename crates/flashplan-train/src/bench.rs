@@ -397,7 +397,7 @@ fn floor_chain_length(seconds: f64) -> u64 {
 /// safetensors at `path` (context, grid, logit, s, q, and choice, detour, probe where the
 /// model has them): what `bench/peers/onnxruntime.py` compares onnxruntime against.
 pub fn dump_io(path: &Path, source: &ModelSource, robot: &RobotModel, n: usize, seed: u64) -> Result<(), NetworkError> {
-    use safetensors::tensor::{serialize_to_file, Dtype, TensorView};
+    use safetensors::tensor::{serialize, Dtype, TensorView};
     let qs = fresh_queries(robot, n, seed)?;
     let (net, _) = source.load_hot()?;
     let mut grid = vec![0.0f32; net.config().grid_len()];
@@ -436,8 +436,7 @@ pub fn dump_io(path: &Path, source: &ModelSource, robot: &RobotModel, n: usize, 
         .iter()
         .map(|(name, shape, data)| (name.to_string(), TensorView::new(Dtype::F32, shape.clone(), data).expect("shape")))
         .collect();
-    serialize_to_file(views, None, path).map_err(|e| NetworkError::ModelDir {
-        path: path.display().to_string(),
-        problem: format!("cannot write the dump: {e}"),
-    })
+    let err = |problem: String| NetworkError::ModelDir { path: path.display().to_string(), problem };
+    let bytes = serialize(views, None).map_err(|e| err(format!("cannot write the dump: {e}")))?;
+    flashplan_scene::io::write_atomic(path, &bytes).map_err(|e| err(format!("cannot write the dump: {e}")))
 }

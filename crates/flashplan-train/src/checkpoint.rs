@@ -26,9 +26,12 @@ pub fn save(dir: &Path, model: &FlashPlanNet, card: &ModelCard) -> Result<(), Ne
     let err = |problem: String| NetworkError::ModelDir { path: dir.display().to_string(), problem };
     std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
     let text = serde_json::to_string_pretty(card).expect("card serializes");
-    std::fs::write(dir.join(CONFIG_FILE), text + "\n").map_err(|e| err(e.to_string()))?;
-    let mut store = SafetensorsStore::from_file(dir.join(WEIGHTS_FILE)).overwrite(true);
-    model.save_into(&mut store).map_err(|e| err(format!("{WEIGHTS_FILE}: {e}")))?;
+    // The weights first, then the config: a killed save leaves the old model whole.
+    let bytes = to_bytes(model)?;
+    flashplan_scene::io::write_atomic(&dir.join(WEIGHTS_FILE), &bytes)
+        .map_err(|e| err(format!("{WEIGHTS_FILE}: {e}")))?;
+    flashplan_scene::io::write_atomic(&dir.join(CONFIG_FILE), (text + "\n").as_bytes())
+        .map_err(|e| err(e.to_string()))?;
     Ok(())
 }
 

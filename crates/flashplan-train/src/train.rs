@@ -577,7 +577,7 @@ pub fn train(
             .chain(rows.iter().map(EpochRow::csv))
             .collect::<Vec<_>>()
             .join("\n");
-        std::fs::write(out.join("metrics.csv"), csv + "\n")
+        flashplan_scene::io::write_atomic(&out.join("metrics.csv"), (csv + "\n").as_bytes())
             .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
     }
     progress.finish();

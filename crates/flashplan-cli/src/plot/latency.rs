@@ -69,7 +69,8 @@ pub fn latency_boxplot_panels(
     register_font();
     let rows = panels.len().div_ceil(columns.max(1));
     let size = (panel.0 * columns.min(panels.len()).max(1) as u32, panel.1 * rows.max(1) as u32);
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let tmp = flashplan_scene::io::temporary_beside(path);
+    let root = BitMapBackend::new(&tmp, size).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(err)?;
     let areas = root.split_evenly((rows.max(1), columns.min(panels.len()).max(1)));
@@ -77,6 +78,8 @@ pub fn latency_boxplot_panels(
         boxplot_panel(&root, area, title, groups).map_err(|e| format!("plot {}: {e}", path.display()))?;
     }
     root.present().map_err(err)?;
+    drop(root);
+    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(())
 }
 
@@ -149,7 +152,8 @@ pub fn latency_tail(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> 
     let (lo, hi) = (10f64.powf((lo.max(1e-3)).log10().floor()), 10f64.powf((hi * 1.5).log10().ceil()));
     let n_max = groups.iter().map(|(_, v)| v.len()).max().unwrap_or(1);
     let share_lo = 10f64.powf((1.0 / n_max as f64).log10().floor());
-    let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
+    let tmp = flashplan_scene::io::temporary_beside(path);
+    let root = BitMapBackend::new(&tmp, (900, 620)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(&root)
@@ -198,6 +202,8 @@ pub fn latency_tail(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> 
         .draw()
         .map_err(err)?;
     root.present().map_err(err)?;
+    drop(root);
+    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(())
 }
 

@@ -35,7 +35,8 @@ pub struct Panel<'a> {
 /// Panels stacked vertically in one PNG.
 pub fn line_panels(path: &Path, panels: &[Panel]) -> CliResult<()> {
     register_font();
-    let root = BitMapBackend::new(path, (900, 380 * panels.len() as u32)).into_drawing_area();
+    let tmp = flashplan_scene::io::temporary_beside(path);
+    let root = BitMapBackend::new(&tmp, (900, 380 * panels.len() as u32)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(err)?;
     let areas = root.split_evenly((panels.len(), 1));
@@ -78,6 +79,8 @@ pub fn line_panels(path: &Path, panels: &[Panel]) -> CliResult<()> {
             .map_err(err)?;
     }
     root.present().map_err(err)?;
+    drop(root);
+    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(())
 }
 
@@ -98,7 +101,8 @@ pub fn heat_map(
         return Err("no values to plot".into());
     }
     let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-    let root = BitMapBackend::new(path, (760, 700)).into_drawing_area();
+    let tmp = flashplan_scene::io::temporary_beside(path);
+    let root = BitMapBackend::new(&tmp, (760, 700)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(err)?;
     let caption = format!("{title} (min {lo:.0}, max {hi:.0})");
@@ -135,6 +139,8 @@ pub fn heat_map(
         }))
         .map_err(err)?;
     root.present().map_err(err)?;
+    drop(root);
+    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(())
 }
 
@@ -146,7 +152,8 @@ pub fn path_projections(
     paths: &[(String, Vec<[f64; 3]>)],
 ) -> CliResult<()> {
     register_font();
-    let root = BitMapBackend::new(path, (1100, 520)).into_drawing_area();
+    let tmp = flashplan_scene::io::temporary_beside(path);
+    let root = BitMapBackend::new(&tmp, (1100, 520)).into_drawing_area();
     let err = |e: DrawingAreaErrorKind<_>| format!("plot {}: {e}", path.display());
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
@@ -195,6 +202,10 @@ pub fn path_projections(
             .draw()
             .map_err(err)?;
     }
+    root.present().map_err(err)?;
+    drop(halves);
+    drop(root);
+    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(())
 }
 
