@@ -408,21 +408,6 @@ pub fn request_configurations(
     Ok((q_init, q_goal))
 }
 
-/// VAMP's straight-line pre-check, which MotionBenchMaker's `straight_line_valid` records: the
-/// states t = j / (8n), j = 1..8n, n = ceil(32 d / 8) for joint-space length d.
-pub fn vamp_straight_line_valid(
-    checker: &flashplan_scene::CollisionChecker,
-    a: &flashplan_robot::JointVector,
-    b: &flashplan_robot::JointVector,
-) -> bool {
-    let d = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
-    let n = 8 * ((32.0 * d / 8.0).ceil() as usize).max(1);
-    (1..=n).all(|k| {
-        let t = k as f64 / n as f64;
-        checker.is_valid(&std::array::from_fn(|i| a[i] + (b[i] - a[i]) * t))
-    })
-}
-
 /// One family of the unpacked problems archive (`<problems>/<family>_panda/scene%04d.yaml` and
 /// `request%04d.yaml`) as a v2 query file: ids are the problem numbers; problems whose start or
 /// goal collides with the hand (`robot`) are left out, as VAMP's evaluation leaves them out.
@@ -444,7 +429,7 @@ pub fn import_family(problems: &Path, family: &str, robot: &RobotModel) -> Resul
         if !(checker.is_valid(&q_init) && checker.is_valid(&q_goal)) {
             continue;
         }
-        let straight_line_valid = Some(vamp_straight_line_valid(&checker, &q_init, &q_goal));
+        let straight_line_valid = Some(checker.is_motion_valid_at_vamp_resolution(&q_init, &q_goal));
         queries.push(flashplan_scene::Query {
             id,
             boxes: vec![],

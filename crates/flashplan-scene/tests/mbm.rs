@@ -31,16 +31,6 @@ fn mbm_dir() -> std::path::PathBuf {
         .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/mbm"))
 }
 
-/// VAMP's planner motion check: states t = j / (8n), j = 1..8n, n = ceil(32 d / 8).
-fn vamp_motion_valid(checker: &CollisionChecker, a: &JointVector, b: &JointVector) -> bool {
-    let d = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
-    let n = 8 * ((32.0 * d / 8.0).ceil() as usize).max(1);
-    (1..=n).all(|k| {
-        let t = k as f64 / n as f64;
-        checker.is_valid(&std::array::from_fn(|i| a[i] + (b[i] - a[i]) * t))
-    })
-}
-
 #[test]
 #[ignore = "reads ../shared/reference/mbm (not in the repository)"]
 fn mbm_verdicts_agree_with_vamp() {
@@ -74,11 +64,11 @@ fn mbm_verdicts_agree_with_vamp() {
             let ours = checker.is_motion_valid(&m[0], &m[1]);
             if ours == vamp {
                 motion_agree += 1;
-            } else if !ours && vamp && vamp_motion_valid(&checker, &m[0], &m[1]) {
+            } else if !ours && vamp && checker.is_motion_valid_at_vamp_resolution(&m[0], &m[1]) {
                 finer += 1; // our 0.02 rad max-norm sampling finds a contact between VAMP's
             } else if !ours && vamp {
                 motion_boundary += 1;
-            } else if !vamp_motion_valid(&checker, &m[0], &m[1]) {
+            } else if !checker.is_motion_valid_at_vamp_resolution(&m[0], &m[1]) {
                 // Our checker at VAMP's own states finds VAMP's contact: it lies between our
                 // 0.02 rad samples (a sampling difference, not a verdict difference).
                 between += 1;
@@ -123,7 +113,7 @@ fn all_699_problems_load_with_valid_ends_and_vamps_straight_line_verdicts() {
             assert!(checker.is_valid(&q.q_init) && checker.is_valid(&q.q_goal), "{family} {}", q.id);
             if let Some(vamp) = r["straight_line_valid"].as_bool() {
                 lines += 1;
-                line_agree += (vamp_motion_valid(&checker, &q.q_init, &q.q_goal) == vamp) as usize;
+                line_agree += (checker.is_motion_valid_at_vamp_resolution(&q.q_init, &q.q_goal) == vamp) as usize;
             }
         }
     }

@@ -27,17 +27,6 @@ fn load() -> Verdicts {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
-/// VAMP's planner motion check: a segment of L2 length d at 8 * ceil(32 d / 8) states.
-fn vamp_resolution_valid(checker: &CollisionChecker, a: &JointVector, b: &JointVector) -> bool {
-    let d = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
-    let n = 8 * ((32.0 * d / 8.0).ceil() as usize).max(1);
-    (0..=n).all(|k| {
-        let t = k as f64 / n as f64;
-        let q: JointVector = std::array::from_fn(|i| a[i] + (b[i] - a[i]) * t);
-        checker.is_valid(&q)
-    })
-}
-
 #[test]
 fn configuration_and_motion_verdicts_agree_with_vamp() {
     let verdicts = load();
@@ -76,7 +65,7 @@ fn configuration_and_motion_verdicts_agree_with_vamp() {
             let ours = checker.is_motion_valid(&m[0], &m[1]);
             if ours == vamp {
                 motion_agree += 1;
-            } else if !ours && vamp && vamp_resolution_valid(&checker, &m[0], &m[1]) {
+            } else if !ours && vamp && checker.is_motion_valid_at_vamp_resolution(&m[0], &m[1]) {
                 // Our 0.02 rad max-norm sampling is finer than VAMP's 1/32 (L2) and finds a
                 // collision between VAMP's samples.
                 finer_resolution += 1;

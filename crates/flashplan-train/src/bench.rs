@@ -8,6 +8,7 @@ use std::time::Instant;
 use flashplan_learned::{
     encode_query, Candidate, LearnedPlanner, ModelCard, ModelSource, NetworkConfig, ProbeSchedule,
 };
+use flashplan_planning::results::Distribution;
 use flashplan_planning::{PlanRequest, QueryPlanner};
 use flashplan_robot::RobotModel;
 use flashplan_scene::generator::{generate_queries, RandomBoxesV1};
@@ -48,16 +49,15 @@ pub struct Latency {
 }
 
 impl Latency {
-    /// The percentiles of `v` (nearest rank on the sorted times).
-    pub fn of(mut v: Vec<f64>) -> Latency {
-        v.sort_by(f64::total_cmp);
-        let q = |p: f64| v.get(((v.len().max(1) - 1) as f64 * p).round() as usize).copied().unwrap_or(0.0);
+    /// The percentiles of `v` ([`Distribution::of`]'s nearest ranks) and their spread.
+    pub fn of(v: Vec<f64>) -> Latency {
+        let d = Distribution::of(&v);
         Latency {
-            median_us: q(0.5),
-            p90_us: q(0.9),
-            p99_us: q(0.99),
-            max_us: q(1.0),
-            p99_over_median: q(0.99) / q(0.5),
+            median_us: d.median_us,
+            p90_us: d.p90_us,
+            p99_us: d.p99_us,
+            max_us: d.max_us,
+            p99_over_median: d.p99_us / d.median_us,
             samples: v.len(),
         }
     }

@@ -4,7 +4,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::register_font;
+use super::{finish, register_font};
 use crate::error::CliResult;
 
 /// Tukey's box of log10 of the data (latency distributions are roughly symmetric there): the
@@ -77,10 +77,7 @@ pub fn latency_boxplot_panels(
     for ((title, groups), area) in panels.iter().zip(&areas) {
         boxplot_panel(&root, area, title, groups).map_err(|e| format!("plot {}: {e}", path.display()))?;
     }
-    root.present().map_err(err)?;
-    drop(root);
-    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(())
+    finish(root, &tmp, path)
 }
 
 /// One box-plot panel drawn in `area` (the marks in `root`'s pixels, where the chart puts them).
@@ -201,10 +198,7 @@ pub fn latency_tail(path: &Path, title: &str, groups: &[(String, Vec<f64>)]) -> 
         .label_font(("sans-serif", 14))
         .draw()
         .map_err(err)?;
-    root.present().map_err(err)?;
-    drop(root);
-    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(())
+    finish(root, &tmp, path)
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 mod latency;
@@ -12,6 +13,14 @@ mod latency;
 pub use latency::{latency_boxplot, latency_boxplot_panels, latency_tail, LatencyGroup};
 
 static FONT: Once = Once::new();
+
+/// Writes the figure drawn into the temporary file `tmp` and renames it over `path`, so a
+/// killed run never leaves a truncated PNG.
+fn finish(root: DrawingArea<BitMapBackend, Shift>, tmp: &Path, path: &Path) -> CliResult<()> {
+    root.present().map_err(|e| format!("plot {}: {e}", path.display()))?;
+    drop(root);
+    Ok(flashplan_scene::io::commit(tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?)
+}
 
 /// Registers the shipped font with plotters once.
 fn register_font() {
@@ -78,10 +87,7 @@ pub fn line_panels(path: &Path, panels: &[Panel]) -> CliResult<()> {
             .draw()
             .map_err(err)?;
     }
-    root.present().map_err(err)?;
-    drop(root);
-    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(())
+    finish(root, &tmp, path)
 }
 
 /// A heat map of `values` on a regular grid (None = no value, drawn grey), with a colour bar
@@ -138,10 +144,7 @@ pub fn heat_map(
             })
         }))
         .map_err(err)?;
-    root.present().map_err(err)?;
-    drop(root);
-    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(())
+    finish(root, &tmp, path)
 }
 
 /// Paths drawn in two projections (top x-y, side x-z) with boxes as rectangles.
@@ -202,11 +205,8 @@ pub fn path_projections(
             .draw()
             .map_err(err)?;
     }
-    root.present().map_err(err)?;
     drop(halves);
-    drop(root);
-    flashplan_scene::io::commit(&tmp, path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-    Ok(())
+    finish(root, &tmp, path)
 }
 
 /// Ranges holding every point with a 5 % margin (at least 0.1 m across), the shorter side

@@ -137,4 +137,17 @@ impl CollisionChecker {
             !self.any_collision(&batch)
         })
     }
+
+    /// The straight-line check of VAMP's RRT-Connect (the reference verdicts and
+    /// MotionBenchMaker's `straight_line_valid`): the states t = j / (8n), j = 1..8n, with
+    /// n = ceil(32 d / 8) for the segment's joint-space length d; coarser than
+    /// [`Self::is_motion_valid`]'s 0.02 rad steps, so a contact between its states is missed.
+    pub fn is_motion_valid_at_vamp_resolution(&self, a: &JointVector, b: &JointVector) -> bool {
+        let d = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+        let n = 8 * ((32.0 * d / 8.0).ceil() as usize).max(1);
+        (1..=n).all(|k| {
+            let t = k as f64 / n as f64;
+            self.is_valid(&std::array::from_fn(|i| a[i] + (b[i] - a[i]) * t))
+        })
+    }
 }
