@@ -1059,8 +1059,13 @@ fn primitive_scenes_go_through_every_command() {
         assert_eq!(s["success"], s["executed_curve_valid"], "{planner}: every claimed plan valid: {s}");
         assert!(s["success"].as_u64().unwrap() >= 10, "{planner}: {s}");
     }
-    // The plain network refuses scenes it cannot encode, by name.
-    assert_clear_error(&flashplan(&["plan", "--planner", "flashplan", "--queries", q]), &["axis-aligned boxes only"]);
+    // The plain network encodes the primitives and predicts (its raw trajectories are not
+    // verified: validate reports how many hold).
+    let results = tmp("prim_flashplan.json");
+    let out = flashplan(&["plan", "--planner", "flashplan", "--queries", q, "--out", results.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = flashplan(&["validate", "--queries", q, "--results", results.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let page = tmp("prim.html");
     let out = flashplan(&["view", "--queries", q, "--planner", "rrtconnect", "--out", page.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

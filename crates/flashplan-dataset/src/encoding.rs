@@ -1,18 +1,21 @@
 //! Network inputs, one implementation for training and inference:
 //! - the context tensor, CONTEXT_ROWS x 7: row 0 q_init and row 1 q_goal normalized to [-1, 1]
-//!   by the joint limits, rows 2.. one box each as centre xyz, size xyz (m) and a presence flag
-//!   (zeros for absent boxes);
+//!   by the joint limits, rows 2.. one obstacle each as centre xyz, size xyz (m) and a presence
+//!   flag (zeros for absent ones): an axis-aligned box as it is, any other primitive as its
+//!   world-aligned bounding box (the seven numbers a row holds);
 //! - the top-down occupancy grid, GRID x GRID over [-1, 1] m in x (columns) and y (rows): a cell
-//!   is 1 when its centre lies inside a box's x-y footprint (any height), else 0;
+//!   is 1 when its centre lies inside an obstacle's exact x-y footprint (the vertical line
+//!   through it meets the obstacle at any height: [`Core::footprint_contains`]), else 0;
 //! - optionally two more channels of that grid about the straight line q_init -> q_goal
 //!   ([`encode_line_channels_into`]): where the robot's spheres pass along it (top-down), and
-//!   where they hit a box or the floor in 3D. The occupancy grid alone has no heights and the
+//!   where they hit an obstacle or the floor in 3D (exact distances). The occupancy grid alone has no heights and the
 //!   network would have to learn the kinematics to tell whether the line is clear; these say it.
 //!
-//! Scenes with more than MAX_BOXES boxes are rejected, never truncated.
+//! Scenes with more than MAX_BOXES obstacles are rejected, never truncated.
 use flashplan_robot::kinematics::forward_kinematics_lanes;
 use flashplan_robot::{JointVector, RobotModel, DOF};
-use flashplan_scene::AlignedBox;
+use flashplan_scene::obstacle::Core;
+use flashplan_scene::{AlignedBox, CollisionChecker};
 use thiserror::Error;
 
 use crate::{CONTEXT_ROWS, GRID, MAX_BOXES};
@@ -20,16 +23,60 @@ use crate::{CONTEXT_ROWS, GRID, MAX_BOXES};
 #[derive(Debug, Error, PartialEq)]
 /// Why a query cannot be encoded for the network.
 pub enum EncodeError {
-    #[error("the scene has {0} boxes; the network encodes at most {MAX_BOXES}")]
-    /// More boxes than the context tensor has rows for.
+    #[error("the scene has {0} obstacles; the network encodes at most {MAX_BOXES}")]
+    /// More obstacles than the context tensor has rows for.
     TooManyBoxes(usize),
     #[error("{0}: non-finite value")]
     /// A NaN or infinite input (the input's name).
     NonFinite(&'static str),
 }
 
-/// The context tensor (SPEC 4): q_init, q_goal and one row per box, normalized.
+/// The context tensor (SPEC 4): q_init, q_goal and one row per obstacle, normalized.
 pub type Context = [[f32; DOF]; CONTEXT_ROWS];
+
+/// The obstacles the network sees: axis-aligned boxes, then the other primitives as prepared
+/// by the checker ([`CollisionChecker::cores`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Shapes<'a> {
+    /// Axis-aligned boxes.
+    pub boxes: &'a [AlignedBox],
+    /// Rotated boxes, cylinders, capsules and spheres.
+    pub cores: &'a [Core],
+}
+
+impl<'a> Shapes<'a> {
+    /// A scene of axis-aligned boxes only.
+    pub fn boxes(boxes: &'a [AlignedBox]) -> Shapes<'a> {
+        Shapes { boxes, cores: &[] }
+    }
+
+    /// Every obstacle of the checker's scene.
+    pub fn of(checker: &'a CollisionChecker) -> Shapes<'a> {
+        Shapes { boxes: checker.boxes(), cores: checker.cores() }
+    }
+
+    /// How many obstacles.
+    pub fn len(&self) -> usize {
+        self.boxes.len() + self.cores.len()
+    }
+
+    /// No obstacles.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Obstacle k's axis-aligned bounding box as (min, max).
+    fn bounds(&self, k: usize) -> ([f64; 3], [f64; 3]) {
+        match self.boxes.get(k) {
+            Some(b) => (b.min(), b.max()),
+            None => {
+                let c = &self.cores[k - self.boxes.len()];
+                let h = c.aabb_half_extents();
+                (std::array::from_fn(|a| c.center[a] - h[a]), std::array::from_fn(|a| c.center[a] + h[a]))
+            }
+        }
+    }
+}
 
 /// q normalized to [-1, 1] by the joint limits.
 pub fn normalize(robot: &RobotModel, q: &JointVector) -> [f32; DOF] {
@@ -83,30 +130,31 @@ impl JointScale {
     }
 }
 
-/// The context tensor of a query: normalized q_init and q_goal, then the boxes (SPEC 4).
+/// The context tensor of a query: normalized q_init and q_goal, then the obstacles (SPEC 4).
 pub fn encode_context(
     robot: &RobotModel,
     q_init: &JointVector,
     q_goal: &JointVector,
-    boxes: &[AlignedBox],
+    shapes: Shapes,
 ) -> Result<Context, EncodeError> {
-    if boxes.len() > MAX_BOXES {
-        return Err(EncodeError::TooManyBoxes(boxes.len()));
+    if shapes.len() > MAX_BOXES {
+        return Err(EncodeError::TooManyBoxes(shapes.len()));
     }
     if q_init.iter().chain(q_goal).any(|v| !v.is_finite()) {
         return Err(EncodeError::NonFinite("q_init/q_goal"));
     }
-    if boxes.iter().any(|b| b.center.iter().chain(&b.size).any(|v| !v.is_finite())) {
-        return Err(EncodeError::NonFinite("boxes"));
-    }
     let mut c = [[0.0f32; DOF]; CONTEXT_ROWS];
     c[0] = normalize(robot, q_init);
     c[1] = normalize(robot, q_goal);
-    for (k, b) in boxes.iter().enumerate() {
+    for k in 0..shapes.len() {
+        let (lo, hi) = shapes.bounds(k);
+        if lo.iter().chain(&hi).any(|v| !v.is_finite()) {
+            return Err(EncodeError::NonFinite("obstacles"));
+        }
         let row = &mut c[2 + k];
         for a in 0..3 {
-            row[a] = b.center[a] as f32;
-            row[3 + a] = b.size[a] as f32;
+            row[a] = (0.5 * (lo[a] + hi[a])) as f32;
+            row[3 + a] = (hi[a] - lo[a]) as f32;
         }
         row[6] = 1.0;
     }
@@ -114,28 +162,40 @@ pub fn encode_context(
 }
 
 /// Occupancy grid, row-major: index = row (y) * GRID + column (x).
-pub fn encode_grid(boxes: &[AlignedBox]) -> Vec<f32> {
+pub fn encode_grid(shapes: Shapes) -> Vec<f32> {
     let mut g = vec![0.0f32; GRID * GRID];
-    encode_grid_into(boxes, &mut g);
+    encode_grid_into(shapes, &mut g);
     g
 }
 
 /// [`encode_grid`] into a reused buffer of GRID x GRID cells (the planning hot path).
-pub fn encode_grid_into(boxes: &[AlignedBox], g: &mut [f32]) {
+pub fn encode_grid_into(shapes: Shapes, g: &mut [f32]) {
     assert_eq!(g.len(), GRID * GRID, "grid buffer must hold {GRID} x {GRID} cells");
     g.fill(0.0);
     let cell = 2.0 / GRID as f64;
     let centre = |i: usize| -1.0 + (i as f64 + 0.5) * cell;
-    for b in boxes {
-        let (lo, hi) = (b.min(), b.max());
+    for k in 0..shapes.len() {
+        let (lo, hi) = shapes.bounds(k);
         // The columns whose centres lie in [lo x, hi x] (a contiguous range), found once per
-        // box; then every row whose centre lies in [lo y, hi y] gets them.
+        // obstacle; then every row whose centre lies in [lo y, hi y] gets them (a box fills
+        // them, another primitive the cells within its exact footprint).
         let Some(first) = (0..GRID).find(|&col| centre(col) >= lo[0] && centre(col) <= hi[0]) else {
             continue;
         };
         let end = (first..GRID).find(|&col| centre(col) > hi[0]).unwrap_or(GRID);
+        let core = k.checked_sub(shapes.boxes.len()).map(|i| &shapes.cores[i]);
         for row in (0..GRID).filter(|&row| centre(row) >= lo[1] && centre(row) <= hi[1]) {
-            g[row * GRID + first..row * GRID + end].fill(1.0);
+            let cells = &mut g[row * GRID + first..row * GRID + end];
+            match core {
+                None => cells.fill(1.0),
+                Some(core) => {
+                    for (col, v) in (first..end).zip(cells) {
+                        if core.footprint_contains(centre(col), centre(row)) {
+                            *v = 1.0;
+                        }
+                    }
+                }
+            }
         }
     }
 }
@@ -160,20 +220,20 @@ fn cell_of(x: f64, y: f64) -> Option<usize> {
 /// (2 x GRID x GRID): at `samples` (>= 2) configurations evenly along q_init -> q_goal in joint
 /// space (the network's config says how many; [`LINE_SAMPLES`] by default), channel 0 is 1 in
 /// the cell under every robot sphere's centre, channel 1 is 1 in the cell under every sphere
-/// that intersects a box or the floor (the base, which stands on the floor, is not tested
+/// that intersects an obstacle or the floor (the base, which stands on the floor, is not tested
 /// against it; self-collision is not included). Only the cells of sphere
-/// centres are marked (the convolutions spread them). At most 64 boxes (callers encode the
+/// centres are marked (the convolutions spread them). At most 64 obstacles (callers encode the
 /// context first, which refuses more than [`MAX_BOXES`]).
 pub fn encode_line_channels_into(
     robot: &RobotModel,
-    boxes: &[AlignedBox],
+    shapes: Shapes,
     floor_z: f64,
     q_init: &JointVector,
     q_goal: &JointVector,
     samples: usize,
     out: &mut [f32],
 ) {
-    let line = Line { robot, boxes, floor_z, q_init, q_goal, samples };
+    let line = Line { robot, shapes, floor_z, q_init, q_goal, samples };
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2.
@@ -186,7 +246,7 @@ pub fn encode_line_channels_into(
 #[derive(Clone, Copy)]
 struct Line<'a> {
     robot: &'a RobotModel,
-    boxes: &'a [AlignedBox],
+    shapes: Shapes<'a>,
     floor_z: f64,
     q_init: &'a JointVector,
     q_goal: &'a JointVector,
@@ -203,10 +263,11 @@ unsafe fn line_channels_avx2(line: &Line, out: &mut [f32]) {
 
 #[inline(always)]
 fn line_channels(line: &Line, out: &mut [f32]) {
-    let Line { robot, boxes, floor_z, q_init, q_goal, samples } = *line;
+    let Line { robot, shapes, floor_z, q_init, q_goal, samples } = *line;
+    let (boxes, cores) = (shapes.boxes, shapes.cores);
     assert!(samples >= 2, "the line channels need at least the two ends");
-    // The broad phase keeps a bit per box; the network encodes at most MAX_BOXES anyway.
-    assert!(boxes.len() <= 64, "the line channels take at most 64 boxes, got {}", boxes.len());
+    // The broad phase keeps a bit per obstacle; the network encodes at most MAX_BOXES anyway.
+    assert!(shapes.len() <= 64, "the line channels take at most 64 obstacles, got {}", shapes.len());
     assert_eq!(out.len(), 2 * GRID * GRID, "line channels buffer must hold 2 x {GRID} x {GRID} cells");
     out.fill(0.0);
     let (sweep, contact) = out.split_at_mut(GRID * GRID);
@@ -234,11 +295,15 @@ fn line_channels(line: &Line, out: &mut [f32]) {
     for (c, b) in corners.iter_mut().zip(boxes) {
         *c = (b.min(), b.max());
     }
-    let box_distance2 = |b: usize, x: f64, y: f64, z: f64| {
+    // Whether a sphere of radius r at (x, y, z) touches obstacle b (boxes first, then cores).
+    let hits = |b: usize, x: f64, y: f64, z: f64, r: f64| {
+        if b >= boxes.len() {
+            return cores[b - boxes.len()].hits([x, y, z], r);
+        }
         let (lo, hi) = &corners[b];
         let d = |a: usize, v: f64| (lo[a] - v).max(v - hi[a]).max(0.0);
         let (dx, dy, dz) = (d(0, x), d(1, y), d(2, z));
-        dx * dx + dy * dy + dz * dz
+        dx * dx + dy * dy + dz * dz < r * r
     };
     // LANES configurations at a time (the kinematics and sphere tests as loops over lanes);
     // the last chunk repeats the final sample, which marks the same cells again.
@@ -256,15 +321,14 @@ fn line_channels(line: &Line, out: &mut [f32]) {
                 })
             })
         };
-        // Boxes (bit b) and floor each frame's bound reaches in some lane.
+        // Obstacles (bit b) and floor each frame's bound reaches in some lane.
         let mut near_boxes = [0u64; DOF + 1];
         let mut near_floor = [false; DOF + 1];
         for f in (0..=DOF).filter(|&f| count[f] > 0) {
             let [x, y, z] = to_world(f, bound_center[f]);
-            let rr = bound_radius[f] * bound_radius[f];
             near_floor[f] = f != 0 && (0..LANES).any(|l| z[l] - bound_radius[f] < floor_z);
-            for b in 0..boxes.len() {
-                if (0..LANES).any(|l| box_distance2(b, x[l], y[l], z[l]) < rr) {
+            for b in 0..shapes.len() {
+                if (0..LANES).any(|l| hits(b, x[l], y[l], z[l], bound_radius[f])) {
                     near_boxes[f] |= 1 << b;
                 }
             }
@@ -272,14 +336,13 @@ fn line_channels(line: &Line, out: &mut [f32]) {
         for sphere in &robot.spheres {
             let f = sphere.frame;
             let [x, y, z] = to_world(f, [sphere.center.x, sphere.center.y, sphere.center.z]);
-            let r2 = sphere.radius * sphere.radius;
             let mut hit: [bool; LANES] = std::array::from_fn(|l| near_floor[f] && z[l] - sphere.radius < floor_z);
             let mut bits = near_boxes[f];
             while bits != 0 {
                 let b = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 for l in 0..LANES {
-                    hit[l] |= box_distance2(b, x[l], y[l], z[l]) < r2;
+                    hit[l] |= hits(b, x[l], y[l], z[l], sphere.radius);
                 }
             }
             for l in 0..LANES {
@@ -299,7 +362,7 @@ fn line_channels(line: &Line, out: &mut [f32]) {
 /// GRID x GRID, else GRID x GRID).
 pub fn encode_map_into(
     robot: &RobotModel,
-    boxes: &[AlignedBox],
+    shapes: Shapes,
     floor_z: f64,
     q_init: &JointVector,
     q_goal: &JointVector,
@@ -307,9 +370,9 @@ pub fn encode_map_into(
     out: &mut [f32],
 ) {
     let (occupancy, line) = out.split_at_mut(GRID * GRID);
-    encode_grid_into(boxes, occupancy);
+    encode_grid_into(shapes, occupancy);
     if let Some(samples) = line_samples {
-        encode_line_channels_into(robot, boxes, floor_z, q_init, q_goal, samples, line);
+        encode_line_channels_into(robot, shapes, floor_z, q_init, q_goal, samples, line);
     } else {
         assert!(line.is_empty(), "map buffer must hold {GRID} x {GRID} cells without the line channels");
     }
@@ -331,10 +394,18 @@ mod tests {
         let mut contacts = 0;
         for q in &file.queries {
             let boxes = q.scene(floor).boxes;
-            encode_line_channels_into(&robot, &boxes, floor, &q.q_init, &q.q_goal, LINE_SAMPLES, &mut dispatched);
+            encode_line_channels_into(
+                &robot,
+                Shapes::boxes(&boxes),
+                floor,
+                &q.q_init,
+                &q.q_goal,
+                LINE_SAMPLES,
+                &mut dispatched,
+            );
             let line = Line {
                 robot: &robot,
-                boxes: &boxes,
+                shapes: Shapes::boxes(&boxes),
                 floor_z: floor,
                 q_init: &q.q_init,
                 q_goal: &q.q_goal,

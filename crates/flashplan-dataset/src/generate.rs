@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::encoding::{encode_context, encode_grid, Context};
+use crate::encoding::{encode_context, encode_grid, Context, Shapes};
 use crate::N_POINTS;
 
 /// The expert planner: RRT-Connect swapping its trees every iteration, as OMPL does (and as
@@ -172,14 +172,14 @@ pub fn label(
         simplify: false,
     };
     let mut result = plan(EXPERT, &checker, &query.q_init, &query.q_goal, &req).expect("the expert exists");
-    let context =
-        encode_context(robot, &query.q_init, &query.q_goal, &query.boxes).expect("random-boxes-v1 has at most 6 boxes");
+    let context = encode_context(robot, &query.q_init, &query.q_goal, Shapes::boxes(&query.boxes))
+        .expect("random-boxes-v1 has at most 6 boxes");
     let mut sample = Sample {
         id,
         split: split_of(id),
         feasible: result.success,
         context,
-        grid: encode_grid(&query.boxes),
+        grid: encode_grid(Shapes::boxes(&query.boxes)),
         s: std::array::from_fn(|i| i as f32 / (N_POINTS - 1) as f32),
         q: [query.q_init; N_POINTS],
         q_init: query.q_init,

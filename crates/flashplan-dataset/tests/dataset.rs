@@ -2,7 +2,7 @@
 //! the same dataset; storage round trip.
 use flashplan_dataset::encoding::{
     denormalize, encode_context, encode_grid, encode_line_channels_into, encode_map_into, normalize, EncodeError,
-    LINE_GRID_CHANNELS, LINE_SAMPLES,
+    Shapes, LINE_GRID_CHANNELS, LINE_SAMPLES,
 };
 use flashplan_dataset::generate::{generate, split_of, ExpertConfig, Split, SplitError};
 use flashplan_dataset::store::{read, write, Meta, GENERATOR_VERSION};
@@ -22,7 +22,7 @@ fn context_and_grid_encode_hand_built_scenes() {
     let hi = m.upper_limits();
     let mid: [f64; 7] = std::array::from_fn(|i| 0.5 * (lo[i] + hi[i]));
     let b = AlignedBox { center: [0.5, -0.25, 0.3], size: [0.2, 0.1, 0.4] };
-    let c = encode_context(&m, &lo, &mid, &[b]).unwrap();
+    let c = encode_context(&m, &lo, &mid, Shapes::boxes(&[b])).unwrap();
     assert!(c[0].iter().all(|&v| (v + 1.0).abs() < 1e-6), "lower limits map to -1");
     assert!(c[1].iter().all(|&v| v.abs() < 1e-6), "mid-range maps to 0");
     assert_eq!(c[2], [0.5, -0.25, 0.3, 0.2, 0.1, 0.4, 1.0]);
@@ -30,7 +30,7 @@ fn context_and_grid_encode_hand_built_scenes() {
     let back = denormalize(&m, &normalize(&m, &mid));
     assert!(back.iter().zip(&mid).all(|(a, b)| (a - b).abs() < 1e-6));
 
-    let g = encode_grid(&[b]);
+    let g = encode_grid(Shapes::boxes(&[b]));
     // Cells of 1/32 m; centres inside x in [0.4, 0.6] are columns 45..50, y in [-0.3, -0.2] rows 22..25.
     let occupied: Vec<(usize, usize)> =
         (0..GRID * GRID).filter(|&k| g[k] == 1.0).map(|k| (k / GRID, k % GRID)).collect();
@@ -39,13 +39,13 @@ fn context_and_grid_encode_hand_built_scenes() {
     assert_eq!((*rows.iter().min().unwrap(), *rows.iter().max().unwrap()), (22, 25));
     assert_eq!((*cols.iter().min().unwrap(), *cols.iter().max().unwrap()), (45, 50));
     assert_eq!(occupied.len(), 4 * 6);
-    assert!(encode_grid(&[]).iter().all(|&v| v == 0.0));
+    assert!(encode_grid(Shapes::boxes(&[])).iter().all(|&v| v == 0.0));
 
     let seven = vec![b; 7];
-    assert_eq!(encode_context(&m, &lo, &mid, &seven), Err(EncodeError::TooManyBoxes(7)));
+    assert_eq!(encode_context(&m, &lo, &mid, Shapes::boxes(&seven)), Err(EncodeError::TooManyBoxes(7)));
     let mut nan = mid;
     nan[2] = f64::NAN;
-    assert!(encode_context(&m, &nan, &mid, &[]).is_err());
+    assert!(encode_context(&m, &nan, &mid, Shapes::boxes(&[])).is_err());
 }
 
 /// Cell of a world point, computed here independently of the encoder.
@@ -67,7 +67,7 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
     let checker = CollisionChecker::new(&m, &empty).unwrap();
     let mut out = vec![0.0f32; 2 * GRID * GRID];
     // A line of zero length: the sweep is the cells under the checker's own world spheres.
-    encode_line_channels_into(&m, &[], floor, &ready, &ready, LINE_SAMPLES, &mut out);
+    encode_line_channels_into(&m, Shapes::boxes(&[]), floor, &ready, &ready, LINE_SAMPLES, &mut out);
     let spheres = checker.spheres_at(&ready);
     let expected: std::collections::BTreeSet<usize> = spheres.iter().filter_map(|(c, _)| cell(c[0], c[1])).collect();
     assert_eq!(marked(&out[..GRID * GRID]), expected);
@@ -76,7 +76,7 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
     // A box around the last sphere: exactly the cells of the spheres it intersects are contacts.
     let (tip, _) = spheres[spheres.len() - 1];
     let b = AlignedBox { center: tip, size: [0.06, 0.06, 0.06] };
-    encode_line_channels_into(&m, &[b], floor, &ready, &ready, LINE_SAMPLES, &mut out);
+    encode_line_channels_into(&m, Shapes::boxes(&[b]), floor, &ready, &ready, LINE_SAMPLES, &mut out);
     let (lo, hi) = (b.min(), b.max());
     let hits: std::collections::BTreeSet<usize> = spheres
         .iter()
@@ -99,21 +99,21 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
     let blocked =
         CollisionChecker::new(&m, &Scene { boxes: vec![blocker], obstacles: Vec::new(), floor_z: floor }).unwrap();
     assert!(blocked.is_valid(&a) && blocked.is_valid(&z) && !blocked.is_motion_valid(&a, &z));
-    encode_line_channels_into(&m, &[blocker], floor, &a, &z, LINE_SAMPLES, &mut out);
+    encode_line_channels_into(&m, Shapes::boxes(&[blocker]), floor, &a, &z, LINE_SAMPLES, &mut out);
     assert!(!marked(&out[GRID * GRID..]).is_empty(), "the blocked middle is marked");
     let mut end_only = vec![0.0f32; 2 * GRID * GRID];
-    encode_line_channels_into(&m, &[blocker], floor, &a, &a, LINE_SAMPLES, &mut end_only);
+    encode_line_channels_into(&m, Shapes::boxes(&[blocker]), floor, &a, &a, LINE_SAMPLES, &mut end_only);
     assert!(marked(&end_only[GRID * GRID..]).is_empty());
     assert!(marked(&out[..GRID * GRID]).len() > marked(&end_only[..GRID * GRID]).len());
     // 31 samples include the 16 (t = k / 15 = 2k / 30): both channels can only grow.
     let mut finer = vec![0.0f32; 2 * GRID * GRID];
-    encode_line_channels_into(&m, &[blocker], floor, &a, &z, 2 * LINE_SAMPLES - 1, &mut finer);
+    encode_line_channels_into(&m, Shapes::boxes(&[blocker]), floor, &a, &z, 2 * LINE_SAMPLES - 1, &mut finer);
     assert!(marked(&finer[..GRID * GRID]).is_superset(&marked(&out[..GRID * GRID])));
     assert!(marked(&finer[GRID * GRID..]).is_superset(&marked(&out[GRID * GRID..])));
 
     // The floor: raised above the robot's lower links, they touch it (the base never does).
     // World spheres in the model's order, to know each one's frame.
-    encode_line_channels_into(&m, &[], 0.3, &ready, &ready, LINE_SAMPLES, &mut out);
+    encode_line_channels_into(&m, Shapes::boxes(&[]), 0.3, &ready, &ready, LINE_SAMPLES, &mut out);
     let mut poses = flashplan_robot::kinematics::FramePoses::default();
     m.forward_kinematics(&ready, &mut poses);
     let below: std::collections::BTreeSet<usize> = m
@@ -129,17 +129,17 @@ fn line_channels_mark_the_robots_sweep_and_its_contacts() {
 
     // The map input: occupancy first, then the line channels when asked for.
     let mut map = vec![0.0f32; LINE_GRID_CHANNELS * GRID * GRID];
-    encode_map_into(&m, &[blocker], floor, &a, &z, Some(LINE_SAMPLES), &mut map);
-    assert_eq!(map[..GRID * GRID], encode_grid(&[blocker])[..]);
+    encode_map_into(&m, Shapes::boxes(&[blocker]), floor, &a, &z, Some(LINE_SAMPLES), &mut map);
+    assert_eq!(map[..GRID * GRID], encode_grid(Shapes::boxes(&[blocker]))[..]);
     assert_eq!(map[GRID * GRID..], out_for(&m, blocker, floor, &a, &z)[..]);
     let mut single = vec![0.0f32; GRID * GRID];
-    encode_map_into(&m, &[blocker], floor, &a, &z, None, &mut single);
-    assert_eq!(single, encode_grid(&[blocker]));
+    encode_map_into(&m, Shapes::boxes(&[blocker]), floor, &a, &z, None, &mut single);
+    assert_eq!(single, encode_grid(Shapes::boxes(&[blocker])));
 }
 
 fn out_for(m: &RobotModel, b: AlignedBox, floor: f64, a: &[f64; 7], z: &[f64; 7]) -> Vec<f32> {
     let mut out = vec![0.0f32; 2 * GRID * GRID];
-    encode_line_channels_into(m, &[b], floor, a, z, LINE_SAMPLES, &mut out);
+    encode_line_channels_into(m, Shapes::boxes(&[b]), floor, a, z, LINE_SAMPLES, &mut out);
     out
 }
 
@@ -294,4 +294,70 @@ fn splits_are_80_10_10_by_id_and_keep_their_names_and_codes() {
     assert_eq!((Split::Train.code(), Split::Val.code(), Split::Test.code()), (0, 1, 2), "the stored codes");
     assert_eq!(Split::parse("validation"), Err(SplitError::Unknown("validation".into())));
     assert_eq!(Split::from_code(3), Err(SplitError::Code(3)));
+}
+
+/// The other primitives: an identity-rotated box encodes exactly as the same axis-aligned box;
+/// a rotated primitive's grid is its exact footprint (cell centres inside, not its bounding
+/// box), its context row its bounding box, and its line contacts the spheres it touches.
+#[test]
+fn primitives_encode_their_exact_footprint_and_contacts() {
+    use flashplan_scene::Obstacle;
+    let m = robot();
+    let floor = m.default_floor_z;
+    let mid: [f64; 7] = std::array::from_fn(|i| 0.5 * (m.lower_limits()[i] + m.upper_limits()[i]));
+    let b = AlignedBox { center: [0.5, -0.25, 0.3], size: [0.2, 0.1, 0.4] };
+    let same = Obstacle::Box { center: b.center, size: b.size, quaternion_xyzw: [0.0, 0.0, 0.0, 1.0] }.core();
+    let as_core = Shapes { boxes: &[], cores: &[same] };
+    assert_eq!(encode_grid(as_core), encode_grid(Shapes::boxes(&[b])));
+    assert_eq!(encode_context(&m, &mid, &mid, as_core), encode_context(&m, &mid, &mid, Shapes::boxes(&[b])));
+
+    // A long thin box turned 45 degrees about z: a diagonal band, far fewer cells than its
+    // bounding square.
+    let h = std::f64::consts::FRAC_PI_8;
+    let diagonal = Obstacle::Box {
+        center: [0.4, 0.2, 0.3],
+        size: [0.8, 0.06, 0.1],
+        quaternion_xyzw: [0.0, 0.0, h.sin(), h.cos()],
+    };
+    let core = diagonal.core();
+    let g = encode_grid(Shapes { boxes: &[], cores: &[core] });
+    let centre = |i: usize| -1.0 + (i as f64 + 0.5) * 2.0 / GRID as f64;
+    for (k, v) in g.iter().enumerate() {
+        assert_eq!(*v == 1.0, core.footprint_contains(centre(k % GRID), centre(k / GRID)), "cell {k}");
+    }
+    let c = encode_context(&m, &mid, &mid, Shapes { boxes: &[b], cores: &[core] }).unwrap();
+    let half = core.aabb_half_extents();
+    assert_eq!(c[3][..6], [0.4, 0.2, 0.3, 2.0 * half[0], 2.0 * half[1], 2.0 * half[2]].map(|v| v as f32));
+    assert_eq!(c[3][6], 1.0);
+    let square = (0..GRID * GRID)
+        .filter(|&k| (centre(k % GRID) - 0.4).abs() <= half[0] && (centre(k / GRID) - 0.2).abs() <= half[1])
+        .count();
+    let band = g.iter().filter(|&&v| v == 1.0).count();
+    assert!(band > 20 && 3 * band < square, "{band} cells of a {square}-cell bounding square");
+
+    // A sphere around the robot's last sphere: the contacts are the robot spheres it touches.
+    let ready = m.ready_configuration;
+    let checker = CollisionChecker::new(&m, &Scene { boxes: vec![], obstacles: Vec::new(), floor_z: floor }).unwrap();
+    let spheres = checker.spheres_at(&ready);
+    let (tip, _) = spheres[spheres.len() - 1];
+    let ball = Obstacle::Sphere { center: tip, radius: 0.04 };
+    let mut out = vec![0.0f32; 2 * GRID * GRID];
+    encode_line_channels_into(
+        &m,
+        Shapes { boxes: &[], cores: &[ball.core()] },
+        floor,
+        &ready,
+        &ready,
+        LINE_SAMPLES,
+        &mut out,
+    );
+    let hits: std::collections::BTreeSet<usize> = spheres
+        .iter()
+        .filter(|(c, r)| ((0..3).map(|a| (c[a] - tip[a]).powi(2)).sum::<f64>()).sqrt() < r + 0.04)
+        .filter_map(|(c, _)| cell(c[0], c[1]))
+        .collect();
+    assert!(!hits.is_empty());
+    assert_eq!(marked(&out[GRID * GRID..]), hits);
+    let seven = [core; 7];
+    assert_eq!(encode_context(&m, &mid, &mid, Shapes { boxes: &[], cores: &seven }), Err(EncodeError::TooManyBoxes(7)));
 }

@@ -2,7 +2,7 @@
 //! interface: a query in, one forward pass, a time-normalized trajectory out.
 use std::time::Instant;
 
-use flashplan_dataset::encoding::{denormalize, encode_context, encode_map_into, Context};
+use flashplan_dataset::encoding::{denormalize, encode_context, encode_map_into, Context, Shapes};
 use flashplan_planning::path::{length, CurveKind};
 use flashplan_planning::space::StateSpace;
 use flashplan_planning::verified::invalid_endpoint;
@@ -661,17 +661,9 @@ fn encode_inputs(
     q_goal: &JointVector,
     grid: &mut [f32],
 ) -> Result<Context, NetworkError> {
-    // The shipped models were trained on axis-aligned boxes: a scene with other obstacles is
-    // refused rather than encoded without them (the verified planner then searches alone).
-    if !checker.obstacles().is_empty() {
-        return Err(NetworkError::Query(format!(
-            "the network encodes axis-aligned boxes only; this scene has {} other obstacles",
-            checker.obstacles().len()
-        )));
-    }
-    let context =
-        encode_context(robot, q_init, q_goal, checker.boxes()).map_err(|e| NetworkError::Query(e.to_string()))?;
-    encode_map_into(robot, checker.boxes(), checker.floor_z(), q_init, q_goal, config.line_channel_samples(), grid);
+    let shapes = Shapes::of(checker);
+    let context = encode_context(robot, q_init, q_goal, shapes).map_err(|e| NetworkError::Query(e.to_string()))?;
+    encode_map_into(robot, shapes, checker.floor_z(), q_init, q_goal, config.line_channel_samples(), grid);
     Ok(context)
 }
 

@@ -113,6 +113,72 @@ impl Core {
         self.distance_squared(p).sqrt() - r - self.inflation
     }
 
+    /// Half side lengths of the world-axis-aligned box bounding the obstacle (centred at
+    /// `center`).
+    pub fn aabb_half_extents(&self) -> [f64; 3] {
+        std::array::from_fn(|i| {
+            // Column i of the world-to-local rotation: how each local axis projects on world axis i.
+            let a = self.axes.map(|axis| axis[i].abs());
+            self.inflation
+                + if self.cylinder {
+                    a[2] * self.half[2] + self.half[0] * (1.0 - a[2] * a[2]).max(0.0).sqrt()
+                } else {
+                    a[0] * self.half[0] + a[1] * self.half[1] + a[2] * self.half[2]
+                }
+        })
+    }
+
+    /// Whether the vertical line through (x, y) meets the obstacle (the solid with its
+    /// inflation, boundary included): the obstacle's exact top-down footprint, which the
+    /// network's occupancy grid marks.
+    pub fn footprint_contains(&self, x: f64, y: f64) -> bool {
+        let o = [x - self.center[0], y - self.center[1], -self.center[2]];
+        // The line o + t * z_world in local coordinates.
+        let lo = self.axes.map(|a| a[0] * o[0] + a[1] * o[1] + a[2] * o[2]);
+        let d = self.axes.map(|a| a[2]);
+        if self.inflation > 0.0 {
+            // Capsule or sphere: the distance from a point to a vertical line is horizontal, so
+            // the line meets it iff (x, y) lies within the radius of the segment's projection.
+            let axis = self.axes[2];
+            let (ax, ay) = (axis[0] * self.half[2], axis[1] * self.half[2]);
+            let (px, py) = (x - self.center[0], y - self.center[1]);
+            let len2 = 4.0 * (ax * ax + ay * ay);
+            let t = if len2 > 0.0 { ((px + ax) * 2.0 * ax + (py + ay) * 2.0 * ay) / len2 } else { 0.5 };
+            let t = t.clamp(0.0, 1.0);
+            let (qx, qy) = (-ax + 2.0 * ax * t, -ay + 2.0 * ay * t);
+            return (px - qx).powi(2) + (py - qy).powi(2) <= self.inflation * self.inflation;
+        }
+        // Parameters t where the line is inside the slab |l_k + t d_k| <= h_k.
+        let slab = |k: usize, (t0, t1): (f64, f64)| -> Option<(f64, f64)> {
+            if d[k].abs() < 1e-12 {
+                return (lo[k].abs() <= self.half[k]).then_some((t0, t1));
+            }
+            let (a, b) = ((-self.half[k] - lo[k]) / d[k], (self.half[k] - lo[k]) / d[k]);
+            let (a, b) = (a.min(b), a.max(b));
+            let (t0, t1) = (t0.max(a), t1.min(b));
+            (t0 <= t1).then_some((t0, t1))
+        };
+        let all = (f64::NEG_INFINITY, f64::INFINITY);
+        let Some(span) = slab(2, all) else { return false };
+        if !self.cylinder {
+            return slab(0, span).and_then(|s| slab(1, s)).is_some();
+        }
+        // Solid cylinder: |(lo + t d)_xy|^2 <= r^2 is a quadratic a t^2 + b t + c <= 0.
+        let r = self.half[0];
+        let a = d[0] * d[0] + d[1] * d[1];
+        let b = 2.0 * (lo[0] * d[0] + lo[1] * d[1]);
+        let c = lo[0] * lo[0] + lo[1] * lo[1] - r * r;
+        if a < 1e-12 {
+            return c <= 0.0;
+        }
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 {
+            return false;
+        }
+        let (r0, r1) = ((-b - disc.sqrt()) / (2.0 * a), (-b + disc.sqrt()) / (2.0 * a));
+        r0.max(span.0) <= r1.min(span.1)
+    }
+
     /// A sphere bounding the obstacle: centre and radius.
     pub fn bounding_radius(&self) -> f64 {
         let h = self.half;

@@ -233,3 +233,51 @@ fn random_primitives_v1_draws_every_shape_deterministically_with_valid_ends() {
     let boxes = generate_queries(&RandomBoxesV1::default(), &r, r.default_floor_z, 1, 8, &|| {}).unwrap();
     assert_eq!(boxes.queries[0].boxes, RandomBoxesV1::default().scene(8, 0).0);
 }
+
+/// The exact top-down footprint (what the network's occupancy grid marks) against a dense
+/// search along the vertical line, and the world bounding box against the surface samples.
+#[test]
+fn footprints_and_bounding_boxes_match_dense_sampling() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut inside = 0;
+    for _ in 0..5 {
+        for o in random_obstacles(&mut rng) {
+            let core = o.core();
+            let half = core.aabb_half_extents();
+            let surface = o.surface_points(60);
+            for a in 0..3 {
+                let reach = surface.iter().map(|s| (s[a] - o.center()[a]).abs()).fold(0.0, f64::max);
+                assert!(reach <= half[a] + 1e-9 && half[a] - reach < 0.01, "{o:?} axis {a}: {reach} vs {}", half[a]);
+            }
+            for _ in 0..400 {
+                let (x, y) =
+                    (o.center()[0] + uniform(&mut rng, -0.3, 0.3), o.center()[1] + uniform(&mut rng, -0.3, 0.3));
+                // The closest approach of the vertical line, sampled every 0.5 mm.
+                let closest = (0..4000)
+                    .map(|k| core.distance_squared([x, y, o.center()[2] - 1.0 + k as f64 * 5e-4]).sqrt())
+                    .fold(f64::INFINITY, f64::min)
+                    - core.inflation;
+                let exact = core.footprint_contains(x, y);
+                inside += exact as usize;
+                // Exact: inside when the sampled line passes within a hair, outside when it
+                // stays clear by more than the sampling step can hide.
+                if closest <= 1e-9 {
+                    assert!(exact, "{o:?}: ({x}, {y}) meets the obstacle");
+                } else if closest > 1e-3 {
+                    assert!(!exact, "{o:?}: ({x}, {y}) passes {closest} m away");
+                }
+            }
+        }
+    }
+    assert!(inside > 500, "only {inside} points inside a footprint");
+}
+
+#[test]
+fn an_identity_rotated_box_has_the_axis_aligned_footprint() {
+    let o = Obstacle::Box { center: [0.5, -0.25, 0.3], size: [0.2, 0.1, 0.4], quaternion_xyzw: [0.0, 0.0, 0.0, 1.0] };
+    let core = o.core();
+    assert_eq!(core.aabb_half_extents(), [0.1, 0.05, 0.2]);
+    for (x, y, expected) in [(0.5, -0.25, true), (0.6, -0.2, true), (0.61, -0.25, false), (0.5, -0.31, false)] {
+        assert_eq!(core.footprint_contains(x, y), expected, "({x}, {y})");
+    }
+}

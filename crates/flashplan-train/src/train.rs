@@ -9,7 +9,7 @@ use std::time::Instant;
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
-use flashplan_dataset::encoding::{encode_map_into, normalize};
+use flashplan_dataset::encoding::{encode_map_into, normalize, Shapes};
 use flashplan_dataset::generate::Sample;
 use flashplan_dataset::N_POINTS;
 use flashplan_planning::path;
@@ -156,7 +156,7 @@ impl Tensors {
         for s in samples {
             t.context.extend(s.context.iter().flatten());
             let line = config.line_channel_samples();
-            encode_map_into(robot, &s.boxes, floor_z, &s.q_init, &s.q_goal, line, &mut map);
+            encode_map_into(robot, Shapes::boxes(&s.boxes), floor_z, &s.q_init, &s.q_goal, line, &mut map);
             t.grid.extend(map.iter().map(|&v| {
                 assert!(v == 0.0 || v == 1.0, "map cells are 0 or 1, got {v}");
                 v as u8
@@ -619,7 +619,7 @@ mod tests {
         for (k, &i) in idx.iter().enumerate() {
             let s = refs[i];
             let line = config.line_channel_samples();
-            encode_map_into(&r, &s.boxes, r.default_floor_z, &s.q_init, &s.q_goal, line, &mut map);
+            encode_map_into(&r, Shapes::boxes(&s.boxes), r.default_floor_z, &s.q_init, &s.q_goal, line, &mut map);
             assert_eq!(got[k * map.len()..(k + 1) * map.len()], map[..], "sample {i}");
             ones += map.iter().filter(|&&v| v == 1.0).count();
         }

@@ -376,6 +376,11 @@ impl CollisionChecker {
         &self.obstacles
     }
 
+    /// The other obstacles prepared for distance queries, one per [`Self::obstacles`] entry.
+    pub fn cores(&self) -> &[crate::obstacle::Core] {
+        &self.cores
+    }
+
     /// Sets the motion-check resolution (max-norm, rad).
     pub fn with_resolution(mut self, resolution: f64) -> Result<Self, CollisionError> {
         if !(resolution.is_finite() && resolution > 0.0) {
