@@ -1077,3 +1077,26 @@ fn primitive_scenes_go_through_every_command() {
         &["cannot read"],
     );
 }
+
+/// Output piped into a reader that stops after one line (`| head -1`) ends the run without a
+/// panic message.
+#[test]
+fn a_closed_output_pipe_ends_the_run_quietly() {
+    use std::io::{BufRead, BufReader};
+    // More verdict lines than a pipe buffers (64 KiB), so writes go on after the reader is gone.
+    let queries = tmp("many.json");
+    let q = queries.to_str().unwrap();
+    assert!(flashplan(&["scenes", "--count", "3000", "--seed", "5", "--out", q]).status.success());
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flashplan"))
+        .args(["validate", "--queries", q])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("binary runs");
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    assert!(first.contains("\"id\":0"), "{first}");
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

@@ -17,7 +17,7 @@ use flashplan_control::topp::{topp, ToppLimits, ToppProfile};
 use flashplan_control::{ControlMode, Controller, Gains};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::{PlanRequest, QueryPlanner, Termination};
-use flashplan_robot::dynamics::DynamicsWorkspace;
+use flashplan_robot::dynamics::{gravity, DynamicsWorkspace};
 use flashplan_robot::ik::{solve_ik_seeded, IkOptions};
 use flashplan_robot::kinematics::{end_effector_pose, forward_kinematics, FramePoses};
 use flashplan_robot::{JointVector, Pose, RobotModel};
@@ -760,6 +760,9 @@ pub struct Recording {
     pub q: Vec<JointVector>,
     /// The ball's position at each (m).
     pub ball: Vec<[f64; 3]>,
+    /// The joint torques commanded then (Nm): gravity compensation while the arm waits for
+    /// the plan, the controller's command while it moves.
+    pub tau: Vec<JointVector>,
 }
 
 /// See [`CatchTask::episode`]; `record` collects the motion when given.
@@ -861,25 +864,27 @@ pub fn run_episode(
         rec.goal = result.path.last().copied();
     }
     // Times from perception: the arm waits for the plan, then moves.
-    let sample = |rec: Option<&mut Recording>, t: f64, q: &JointVector| {
+    let sample = |rec: Option<&mut Recording>, t: f64, q: &JointVector, tau: &JointVector| {
         if let Some(rec) = rec {
             rec.t.push(t);
             rec.q.push(*q);
             rec.ball.push(ball.state(setup.perception_latency + t).0);
+            rec.tau.push(*tau);
         }
     };
-    sample(record.as_deref_mut(), 0.0, q_ready);
+    let mut tau = gravity(robot, &mut DynamicsWorkspace::default(), q_ready);
+    sample(record.as_deref_mut(), 0.0, q_ready, &tau);
     for k in 0..steps {
-        if k % record.as_ref().map_or(usize::MAX, |r| r.every) == 0 && k > 0 {
-            sample(record.as_deref_mut(), t_plan + k as f64 * DEFAULT_DT, &sim.q);
-        }
         let (s, sd, sdd) = timed.at(k as f64 * DEFAULT_DT);
         let (q, dq, ddq) = curve.evaluate(s);
         q_d = q;
         let qd_d: JointVector = std::array::from_fn(|i| dq[i] * sd);
         let qdd_d: JointVector = std::array::from_fn(|i| dq[i] * sdd + ddq[i] * sd * sd);
         peak = peak.max(max_error(&sim.q, &q_d));
-        let tau = ctrl.torque(robot, &sim.q, &sim.qd, &q_d, &qd_d, &qdd_d);
+        tau = ctrl.torque(robot, &sim.q, &sim.qd, &q_d, &qd_d, &qdd_d);
+        if k % record.as_ref().map_or(usize::MAX, |r| r.every) == 0 && k > 0 {
+            sample(record.as_deref_mut(), t_plan + k as f64 * DEFAULT_DT, &sim.q, &tau);
+        }
         match sim.step(&tau, Some(&checker)) {
             Ok(StepEvent::Collision) | Err(_) => {
                 episode.outcome = Outcome::Collision;
@@ -890,7 +895,7 @@ pub fn run_episode(
     }
     episode.tracking_error = max_error(&sim.q, &q_d);
     episode.peak_tracking_error = peak.max(episode.tracking_error);
-    sample(record, t_arr, &sim.q);
+    sample(record, t_arr, &sim.q, &tau);
     let mut poses = FramePoses::default();
     forward_kinematics(robot, &sim.q, &mut poses);
     let ee = end_effector_pose(robot, &poses);
