@@ -113,8 +113,13 @@ class Checker:
         """Every contact at q: {"link", "kind" (joint_limit, floor, box, obstacle, self), "index" / "other" / "joint", "depth"}."""
     def clearance(self, q: ArrayLike) -> float:
         """Smallest signed distance to the obstacles or the robot itself (m; negative when penetrating)."""
-    def validate(self, plan: "Plan", q_init: Optional[ArrayLike] = None, q_goal: Optional[ArrayLike] = None) -> dict:
-        """As `flashplan validate --results`: {"path_valid", "executed_curve_valid", "starts_and_ends_right"}."""
+    def is_motion_certified(self, a: ArrayLike, b: ArrayLike) -> Union[bool, Bools]:
+        """The straight motion a -> b collision-free in continuous time (certified, not sampled)."""
+    def validate(
+        self, plan: "Plan", q_init: Optional[ArrayLike] = None, q_goal: Optional[ArrayLike] = None, certified: bool = False
+    ) -> dict:
+        """As `flashplan validate --results [--certified]`: {"path_valid", "executed_curve_valid",
+        "starts_and_ends_right"[, "executed_curve_certified"]}."""
 
 class Curve:
     """The executed curve of a plan over s in [0, 1]."""
@@ -128,6 +133,8 @@ class Curve:
     def knots(self) -> F64: ...
     def is_valid(self, checker: Checker) -> bool:
         """The whole curve collision-free and within the limits (checked densely)."""
+    def is_certified(self, checker: Checker) -> bool:
+        """The whole curve collision-free and within the limits in continuous time."""
 
 class Plan:
     """A planning call's answer."""

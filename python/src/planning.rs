@@ -193,6 +193,12 @@ impl Curve {
     fn is_valid(&self, py: Python<'_>, checker: &Checker) -> bool {
         py.detach(|| self.curve.is_valid(&checker.checker))
     }
+
+    /// Whether the whole curve is collision-free and within the limits in continuous time
+    /// (clearance bounds and bisection, not samples).
+    fn is_certified(&self, py: Python<'_>, checker: &Checker) -> bool {
+        py.detach(|| self.curve.is_certified(&checker.checker))
+    }
 }
 
 /// Which planner a `plan` call wants: name, robot (end effector, limit profile), deadline bits.

@@ -214,6 +214,26 @@ pub struct Checker {
     pub robot: Arc<RobotModel>,
 }
 
+impl Checker {
+    /// `verdict` on matching rows of a and b ((7,) each: a bool; (N, 7) each: a bool array).
+    fn motions<'py>(
+        &self,
+        py: Python<'py>,
+        a: &Bound<'py, PyAny>,
+        b: &Bound<'py, PyAny>,
+        verdict: fn(&CollisionChecker, &JointVector, &JointVector) -> bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (qa, single) = joint_rows(a, "a")?;
+        let (qb, sb) = joint_rows(b, "b")?;
+        if qa.len() != qb.len() || single != sb {
+            return Err(PyValueError::new_err("a and b must have the same shape"));
+        }
+        let checker = &*self.checker;
+        let verdicts = py.detach(|| qa.iter().zip(&qb).map(|(a, b)| verdict(checker, a, b)).collect());
+        bools_out(py, verdicts, single)
+    }
+}
+
 #[pymethods]
 impl Checker {
     /// `resolution`: the largest joint step (max-norm, rad) between checked configurations of
@@ -253,14 +273,7 @@ impl Checker {
         a: &Bound<'py, PyAny>,
         b: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (qa, single) = joint_rows(a, "a")?;
-        let (qb, sb) = joint_rows(b, "b")?;
-        if qa.len() != qb.len() || single != sb {
-            return Err(PyValueError::new_err("a and b must have the same shape"));
-        }
-        let checker = &*self.checker;
-        let verdicts = py.detach(|| qa.iter().zip(&qb).map(|(a, b)| checker.is_motion_valid(a, b)).collect());
-        bools_out(py, verdicts, single)
+        self.motions(py, a, b, CollisionChecker::is_motion_valid)
     }
 
     /// Every contact at q (7,): dicts with the link, what it touches (`kind`: joint_limit,
@@ -305,16 +318,28 @@ impl Checker {
         Ok(py.detach(|| self.checker.clearance(&q)))
     }
 
+    /// Whether the straight motion a -> b is collision-free in continuous time (clearance
+    /// bounds and bisection: certified, not sampled); a and b of shape (7,) or (N, 7).
+    fn is_motion_certified<'py>(
+        &self,
+        py: Python<'py>,
+        a: &Bound<'py, PyAny>,
+        b: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.motions(py, a, b, CollisionChecker::is_motion_certified)
+    }
+
     /// A plan checked as `flashplan validate --results` checks it: {"path_valid",
     /// "executed_curve_valid", "starts_and_ends_right"} (the last against q_init / q_goal when
-    /// given).
-    #[pyo3(signature = (plan, q_init = None, q_goal = None))]
+    /// given), and with `certified` "executed_curve_certified" (continuous time).
+    #[pyo3(signature = (plan, q_init = None, q_goal = None, certified = false))]
     fn validate<'py>(
         &self,
         py: Python<'py>,
         plan: &crate::planning::Plan,
         q_init: Option<&Bound<'py, PyAny>>,
         q_goal: Option<&Bound<'py, PyAny>>,
+        certified: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let ends: Option<(JointVector, JointVector)> = match (q_init, q_goal) {
             (Some(a), Some(b)) => Some((joint_one(a, "q_init")?, joint_one(b, "q_goal")?)),
@@ -323,10 +348,12 @@ impl Checker {
         };
         let path = &plan.result.path;
         let checker = &*self.checker;
-        let (path_valid, curve_valid) = py.detach(|| {
+        let (path_valid, curve_valid, curve_certified) = py.detach(|| {
             let path_valid = !path.is_empty() && flashplan::planning::path::is_polyline_valid(checker, path);
-            let curve_valid = path_valid && plan.result.executed().is_ok_and(|c| c.is_valid(checker));
-            (path_valid, curve_valid)
+            let curve = plan.result.executed();
+            let curve_valid = path_valid && curve.as_ref().is_ok_and(|c| c.is_valid(checker));
+            let certified = certified && !path.is_empty() && curve.is_ok_and(|c| c.is_certified(checker));
+            (path_valid, curve_valid, certified)
         });
         let ends_right = match (ends, path.first(), path.last()) {
             (Some((a, b)), Some(first), Some(last)) => close(first, &a) && close(last, &b),
@@ -337,6 +364,9 @@ impl Checker {
         d.set_item("path_valid", path_valid)?;
         d.set_item("executed_curve_valid", curve_valid)?;
         d.set_item("starts_and_ends_right", ends_right)?;
+        if certified {
+            d.set_item("executed_curve_certified", curve_certified)?;
+        }
         Ok(d)
     }
 

@@ -58,6 +58,7 @@ def test_every_planner_plans_and_its_plan_validates():
         assert p.success, name
         v = checker.validate(p, A, B)
         assert v == {"path_valid": True, "executed_curve_valid": True, "starts_and_ends_right": True}, name
+        assert checker.validate(p, A, B, certified=True)["executed_curve_certified"] == p.curve.is_certified(checker)
         assert p.planning_time_us > 0 and p.path.shape[1] == 7
         q, qd, qdd = p.curve(np.linspace(0, 1, 11))
         assert q.shape == (11, 7)

@@ -104,6 +104,10 @@ def test_batch_checks_equal_single_checks(robot):
     assert 0 < batch.sum() < 500
     motions = c.is_motion_valid(qs[:50], qs[50:100])
     assert list(motions) == [c.is_motion_valid(a, b) for a, b in zip(qs[:50], qs[50:100])]
+    # Certified motions are valid ones.
+    near = np.clip(qs[:50] + RNG.normal(0, 0.05, (50, 7)), robot.lower, robot.upper)
+    certified = c.is_motion_certified(qs[:50], near)
+    assert not np.any(certified & ~c.is_motion_valid(qs[:50], near)) and certified.sum() > 0
     # Contacts name what each colliding configuration touches.
     kinds = {d["kind"] for q in qs[~batch][:100] for d in c.contacts(q)}
     assert kinds & {"box", "obstacle", "floor", "self"}

@@ -19,6 +19,9 @@ pub enum BenchCommand {
     Robot(RobotBenchArgs),
     /// is_valid and is_motion_valid on the configurations and straight lines of a query file.
     Collision(CollisionBenchArgs),
+    /// The certified (continuous-time) check of executed curves against the sampled one on
+    /// the same curves, with a 1e-4 rad audit of each.
+    Certified(CertifiedBenchArgs),
     /// Every planner on every query, single-threaded: latency.csv, summary.csv, latency.png.
     Planners(crate::bench_planners_cmd::BenchPlannersArgs),
     /// The learned planner's single-query latency (encode + forward + post-process), one
@@ -79,10 +82,32 @@ pub struct CollisionBenchArgs {
     robot: RobotArgs,
 }
 
+#[derive(Args)]
+pub struct CertifiedBenchArgs {
+    /// Query file.
+    #[arg(long)]
+    queries: PathBuf,
+    /// Planner whose executed curves are checked: `flashplan` (the network's 8-point
+    /// trajectories, as predicted) or any classical planner (its paths on the spline).
+    #[arg(long, default_value = "flashplan")]
+    planner: String,
+    /// Time limit per query of a classical planner (s).
+    #[arg(long, default_value_t = 1.0)]
+    time_limit: f64,
+    /// Output file (default: stdout).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    robot: RobotArgs,
+    #[command(flatten)]
+    learned: crate::plan_cmd::LearnedArgs,
+}
+
 pub fn run(cmd: BenchCommand) -> CliResult<()> {
     match cmd {
         BenchCommand::Robot(a) => robot(a),
         BenchCommand::Collision(a) => collision(a),
+        BenchCommand::Certified(a) => certified(a),
         BenchCommand::Planners(a) => crate::bench_planners_cmd::run_bench(a),
         #[cfg(feature = "train")]
         BenchCommand::Network(a) => crate::bench_network_cmd::network(a),
@@ -104,6 +129,27 @@ fn robot(args: RobotBenchArgs) -> CliResult<()> {
 fn collision(args: CollisionBenchArgs) -> CliResult<()> {
     let model = args.robot.load()?;
     let report = time_collision(&model, &QueryFile::from_path(&args.queries)?)?;
+    write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
+}
+
+fn certified(args: CertifiedBenchArgs) -> CliResult<()> {
+    let model = args.robot.load()?;
+    let file = QueryFile::from_path(&args.queries)?;
+    let checkers = crate::plan_cmd::checkers_per_query(&model, &file)?;
+    let mut planner = crate::plan_cmd::make_planner(&args.planner, &args.learned, &model)?;
+    let request = flashplan_planning::PlanRequest {
+        termination: crate::plan_cmd::termination(args.time_limit, None)?,
+        seed: 0,
+        simplify: false,
+    };
+    let mut curves = Vec::new();
+    for (k, q) in file.queries.iter().enumerate() {
+        let r = planner.plan(&checkers[k], &q.q_init, &q.q_goal, &request)?;
+        if r.success {
+            curves.push((k, r.executed()?));
+        }
+    }
+    let report = flashplan_experiments::timing_loops::time_certified(&checkers, &curves);
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }
 

@@ -3,7 +3,7 @@ use crate::error::CliResult;
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_planning::results::{read_results, result_verdicts, ResultEntry, ResultsSummary};
+use flashplan_planning::results::{read_results, result_verdicts_with, ResultEntry, ResultsSummary};
 use flashplan_scene::query::{query_verdicts, VerdictSummary};
 use flashplan_scene::{
     generate_queries, CollisionChecker, QueryFile, RandomBoxesV1, RandomPrimitivesV1, SceneGenerator,
@@ -103,6 +103,13 @@ pub struct ValidateArgs {
     /// path_valid, executed_curve_valid, starts_at_q_init, ends_at_q_goal.
     #[arg(long)]
     results: Option<PathBuf>,
+    /// With --results: also certify each executed curve collision-free in continuous time
+    /// (clearance bounds and bisection, docs/COLLISION.md): executed_curve_certified.
+    #[arg(long)]
+    certified: bool,
+    /// Resolution of the sampled motion and curve checks (rad, max-norm).
+    #[arg(long, default_value_t = flashplan_scene::DEFAULT_MOTION_RESOLUTION)]
+    resolution: f64,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -110,9 +117,12 @@ pub struct ValidateArgs {
 pub fn validate(args: ValidateArgs) -> CliResult<()> {
     let robot = args.robot.load()?;
     let file = QueryFile::from_path(&args.queries)?;
-    let mut checker = CollisionChecker::for_file(&robot, &file)?;
+    let mut checker = CollisionChecker::for_file(&robot, &file)?.with_resolution(args.resolution)?;
     if let Some(results) = &args.results {
-        return validate_results(&file, &mut checker, results);
+        return validate_results(&file, &mut checker, results, args.certified);
+    }
+    if args.certified {
+        return Err("--certified applies to --results".into());
     }
     let verdicts = query_verdicts(&file, &mut checker);
     for v in &verdicts {
@@ -138,16 +148,26 @@ pub fn parse_results(path: &std::path::Path) -> CliResult<Vec<ResultEntry>> {
     Ok(read_results(path)?)
 }
 
-fn validate_results(file: &QueryFile, checker: &mut CollisionChecker, results: &std::path::Path) -> CliResult<()> {
-    let verdicts = result_verdicts(file, checker, &parse_results(results)?)?;
+fn validate_results(
+    file: &QueryFile,
+    checker: &mut CollisionChecker,
+    results: &std::path::Path,
+    certified: bool,
+) -> CliResult<()> {
+    let verdicts = result_verdicts_with(file, checker, &parse_results(results)?, certified)?;
     for v in &verdicts {
         println!("{}", serde_json::to_string(v).expect("json"));
     }
     let s = ResultsSummary::of(&verdicts);
     println!("{}", serde_json::to_string(&Summary { summary: &s }).expect("json"));
     eprintln!(
-        "{} results: {} claim success, {} paths valid, {} executed curves valid, {} start and end right",
-        s.results, s.success, s.path_valid, s.executed_curve_valid, s.starts_and_ends_right
+        "{} results: {} claim success, {} paths valid, {} executed curves valid, {} start and end right{}",
+        s.results,
+        s.success,
+        s.path_valid,
+        s.executed_curve_valid,
+        s.starts_and_ends_right,
+        s.executed_curve_certified.map_or(String::new(), |n| format!(", {n} executed curves certified"))
     );
     Ok(())
 }

@@ -1100,3 +1100,34 @@ fn a_closed_output_pipe_ends_the_run_quietly() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+/// `validate --results --certified` certifies each executed curve in continuous time beside the
+/// sampled verdicts; `--resolution` sets the sampled checks' step.
+#[test]
+fn validate_certifies_results_and_takes_a_resolution() {
+    let queries = dev_subset(20, "cert.json");
+    let results = tmp("cert_results.json");
+    let r = results.to_str().unwrap();
+    assert!(flashplan(&["plan", "--planner", "rrtconnect", "--queries", &queries, "--out", r]).status.success());
+    let out = flashplan(&["validate", "--queries", &queries, "--results", r, "--certified"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let last: Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+    let s = &last["summary"];
+    let (valid, certified) =
+        (s["executed_curve_valid"].as_u64().unwrap(), s["executed_curve_certified"].as_u64().unwrap());
+    assert!(valid >= 10 && certified <= valid && certified + 2 >= valid, "{s}");
+    let first: Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    assert!(first["executed_curve_certified"].is_boolean());
+    // Without --certified the field is absent.
+    let plain = flashplan(&["validate", "--queries", &queries, "--results", r]);
+    assert!(!String::from_utf8_lossy(&plain.stdout).contains("certified"));
+    let coarse = flashplan(&["validate", "--queries", &queries, "--resolution", "0.2"]);
+    assert!(coarse.status.success());
+    assert!(String::from_utf8_lossy(&coarse.stdout).contains(r#""motion_resolution_rad":0.2"#));
+    assert_clear_error(&flashplan(&["validate", "--queries", &queries, "--resolution", "0"]), &["resolution"]);
+    assert_clear_error(
+        &flashplan(&["validate", "--queries", &queries, "--certified"]),
+        &["--certified applies to --results"],
+    );
+}

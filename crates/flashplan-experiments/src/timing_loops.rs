@@ -231,3 +231,74 @@ pub fn time_collision(model: &RobotModel, file: &QueryFile) -> Result<CollisionT
         is_valid_on_the_same_batch: NsDistribution::of(scalar),
     })
 }
+
+/// The certified check against the sampled one on the same executed curves
+/// (`flashplan bench certified`).
+#[derive(Debug, Clone, Serialize)]
+pub struct CertifiedTimings {
+    /// Curves that pass the sampled check (the ones timed).
+    pub curves: usize,
+    /// `ExecutedCurve::is_valid` at the checker's resolution (0.02 rad).
+    pub sampled: NsDistribution,
+    /// `ExecutedCurve::is_certified` on the same curves.
+    pub certified: NsDistribution,
+    /// Median of the per-curve ratios certified / sampled.
+    pub median_ratio: f64,
+    /// Of the curves, those the certified check refuses.
+    pub not_certified: usize,
+    /// Of the curves, those with a colliding configuration at 1e-4 rad (the audit).
+    pub audit_failures: usize,
+    /// Of the certified curves, those the audit fails (must be 0).
+    pub certified_audit_failures: usize,
+    /// Configurations the certified check evaluated per curve (median), and the sampled
+    /// check's (median).
+    pub certified_configurations: f64,
+    /// See `certified_configurations`.
+    pub sampled_configurations: f64,
+}
+
+/// Times the sampled and the certified check of every curve `(query index, curve)` that the
+/// sampled check passes, in the scene of `checkers[query index]`, and audits each at 1e-4 rad.
+pub fn time_certified(
+    checkers: &[CollisionChecker],
+    curves: &[(usize, flashplan_planning::path::ExecutedCurve)],
+) -> CertifiedTimings {
+    let valid: Vec<&(usize, flashplan_planning::path::ExecutedCurve)> =
+        curves.iter().filter(|(k, c)| c.is_valid(&checkers[*k])).collect();
+    let sampled = per_input_ns(&valid, 5, |(k, c)| {
+        black_box(c.is_valid(black_box(&checkers[*k])));
+    });
+    let certified = per_input_ns(&valid, 5, |(k, c)| {
+        black_box(c.is_certified(black_box(&checkers[*k])));
+    });
+    let mut ratios: Vec<f64> = sampled.iter().zip(&certified).map(|(s, c)| c / s).collect();
+    ratios.sort_by(f64::total_cmp);
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let certified_configurations =
+        median(valid.iter().filter_map(|(k, c)| c.certify(&checkers[*k])).map(|n| n as f64).collect());
+    let sampled_configurations =
+        median(valid.iter().map(|(k, c)| c.dense_samples(checkers[*k].resolution()).len() as f64).collect());
+    let (mut not_certified, mut audit_failures, mut certified_audit_failures) = (0, 0, 0);
+    for (k, c) in &valid {
+        let checker = &checkers[*k];
+        let cert = c.is_certified(checker);
+        let audit = c.dense_samples(1e-4).into_iter().all(|s| checker.is_valid(&c.position(s)));
+        not_certified += !cert as usize;
+        audit_failures += !audit as usize;
+        certified_audit_failures += (cert && !audit) as usize;
+    }
+    CertifiedTimings {
+        curves: valid.len(),
+        sampled: NsDistribution::of(sampled),
+        certified: NsDistribution::of(certified),
+        median_ratio: ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN),
+        not_certified,
+        audit_failures,
+        certified_audit_failures,
+        certified_configurations,
+        sampled_configurations,
+    }
+}

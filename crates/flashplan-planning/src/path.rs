@@ -492,6 +492,124 @@ impl ExecutedCurve {
     pub fn first_invalid(&self, checker: &CollisionChecker) -> Option<f64> {
         self.dense_samples(checker.resolution()).into_iter().find(|&s| !checker.is_valid(&self.position(s)))
     }
+
+    /// Certified validation: the whole curve collision-free and within the joint limits in
+    /// continuous time, not only at samples (`flashplan_scene::collision::certified`). A
+    /// polyline's segments are straight, so each is a certified motion; a spline's limits are
+    /// checked at each segment's exact extrema, and its collisions certified with the joints'
+    /// variation bounded by the exact peak speed over each interval.
+    pub fn is_certified(&self, checker: &CollisionChecker) -> bool {
+        if self.q.len() == 1 {
+            return checker.is_valid(&self.q[0]);
+        }
+        match self.kind {
+            CurveKind::Polyline => self.q.windows(2).all(|w| checker.is_motion_certified(&w[0], &w[1])),
+            CurveKind::Spline => self.within_limits_exactly(checker.robot()) && checker.is_path_certified(self),
+        }
+    }
+
+    /// [`Self::is_certified`]'s configurations evaluated (None when not certified).
+    pub fn certify(&self, checker: &CollisionChecker) -> Option<usize> {
+        match self.kind {
+            CurveKind::Polyline => {
+                self.q.windows(2).try_fold(0, |n, w| Some(n + checker.certify_motion(&w[0], &w[1])?))
+            }
+            CurveKind::Spline => self.within_limits_exactly(checker.robot()).then(|| checker.certify(self))?,
+        }
+    }
+
+    /// Every joint within its limits at every s: the knots and each segment's stationary
+    /// points (q' is quadratic on a segment; its roots are the extrema).
+    fn within_limits_exactly(&self, robot: &flashplan_robot::RobotModel) -> bool {
+        let inside = |q: &JointVector| q.iter().all(|v| v.is_finite()) && robot.within_limits(q);
+        if !self.q.iter().all(inside) {
+            return false;
+        }
+        for i in 0..self.s.len() - 1 {
+            let (s0, s1) = (self.s[i], self.s[i + 1]);
+            let h = s1 - s0;
+            for j in 0..DOF {
+                let (ma, mb, a, b) = (self.m[i][j], self.m[i + 1][j], self.q[i][j], self.q[i + 1][j]);
+                // q'(s0 + t) = A t^2 + B t + C.
+                let (qa, qb, qc) = ((mb - ma) / (2.0 * h), ma, -ma * h / 2.0 + (b - a) / h - (mb - ma) * h / 6.0);
+                let roots: [Option<f64>; 2] = if qa.abs() < 1e-300 {
+                    [(qb != 0.0).then(|| -qc / qb), None]
+                } else {
+                    let disc = qb * qb - 4.0 * qa * qc;
+                    if disc < 0.0 {
+                        [None, None]
+                    } else {
+                        [Some((-qb - disc.sqrt()) / (2.0 * qa)), Some((-qb + disc.sqrt()) / (2.0 * qa))]
+                    }
+                };
+                for t in roots.into_iter().flatten().filter(|t| *t > 0.0 && *t < h) {
+                    let v = self.evaluate_in(i, s0 + t).0[j];
+                    if !(v >= robot.joints[j].lower && v <= robot.joints[j].upper) {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// Per joint, max |q_j'| over [u0, u1] within segment i: the ends and the root of q_j''
+    /// (a spline's q_j' is quadratic on a segment), or the quintic law's peak (a polyline).
+    fn peak_speeds(&self, i: usize, u0: f64, u1: f64) -> JointVector {
+        let (s0, s1) = (self.s[i], self.s[i + 1]);
+        let h = s1 - s0;
+        let (a, b) = (&self.q[i], &self.q[i + 1]);
+        if self.kind == CurveKind::Polyline {
+            // q_j' = (b_j - a_j) p'(u) / h, p' = 30 u^2 (1 - u)^2 peaks at u = 1/2 (15/8).
+            let peak = |u: f64| 30.0 * u * u * (1.0 - u) * (1.0 - u);
+            let (w0, w1) = ((u0 - s0) / h, (u1 - s0) / h);
+            let p = if w0 <= 0.5 && w1 >= 0.5 { 1.875 } else { peak(w0).max(peak(w1)) };
+            return std::array::from_fn(|j| (b[j] - a[j]).abs() * p / h);
+        }
+        let (ma, mb) = (&self.m[i], &self.m[i + 1]);
+        std::array::from_fn(|j| {
+            let c = (b[j] - a[j]) / h - (mb[j] - ma[j]) * h / 6.0;
+            let dq = |s: f64| {
+                let (t0, t1) = (s1 - s, s - s0);
+                (-ma[j] * t0 * t0 + mb[j] * t1 * t1) / (2.0 * h) + c
+            };
+            let mut peak = dq(u0).abs().max(dq(u1).abs());
+            if (mb[j] - ma[j]).abs() > 1e-15 {
+                let s = (ma[j] * s1 - mb[j] * s0) / (ma[j] - mb[j]);
+                if s > u0 && s < u1 {
+                    peak = peak.max(dq(s).abs());
+                }
+            }
+            peak
+        })
+    }
+}
+
+/// The spline as a path to certify: q(s), and each joint's variation over [s0, s1] bounded by
+/// its peak speed times the length, segment by segment.
+impl flashplan_scene::CertifiedPath for ExecutedCurve {
+    fn at(&self, s: f64) -> JointVector {
+        self.position(s)
+    }
+
+    fn variation(&self, s0: f64, s1: f64) -> JointVector {
+        let mut total = [0.0; DOF];
+        let mut i = self.segment(s0);
+        let mut u0 = s0;
+        loop {
+            let u1 = s1.min(self.s[i + 1]);
+            let peak = self.peak_speeds(i, u0, u1);
+            for j in 0..DOF {
+                total[j] += peak[j] * (u1 - u0);
+            }
+            if u1 >= s1 || i + 2 >= self.s.len() {
+                break;
+            }
+            i += 1;
+            u0 = u1;
+        }
+        total
+    }
 }
 
 /// The curve a valid polyline path will be executed on: the spline when its dense validation

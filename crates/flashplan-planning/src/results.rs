@@ -374,6 +374,10 @@ pub struct ResultVerdict {
     pub starts_at_q_init: bool,
     /// It ends at q_goal (within 1e-6 rad).
     pub ends_at_q_goal: bool,
+    /// Its executed curve is certified collision-free in continuous time
+    /// ([`ExecutedCurve::is_certified`]; only when asked for).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub executed_curve_certified: Option<bool>,
 }
 
 /// The `summary` line of `flashplan validate --results`: how many of the verdicts hold.
@@ -389,6 +393,9 @@ pub struct ResultsSummary {
     pub executed_curve_valid: usize,
     /// Starting at q_init and ending at q_goal.
     pub starts_and_ends_right: usize,
+    /// With a certified executed curve (only when asked for).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub executed_curve_certified: Option<usize>,
 }
 
 impl ResultsSummary {
@@ -401,6 +408,10 @@ impl ResultsSummary {
             path_valid: count(|v| v.path_valid),
             executed_curve_valid: count(|v| v.executed_curve_valid),
             starts_and_ends_right: count(|v| v.starts_at_q_init && v.ends_at_q_goal),
+            executed_curve_certified: verdicts
+                .first()
+                .and_then(|v| v.executed_curve_certified)
+                .map(|_| count(|v| v.executed_curve_certified == Some(true))),
         }
     }
 }
@@ -411,6 +422,17 @@ pub fn result_verdicts(
     file: &flashplan_scene::QueryFile,
     checker: &mut flashplan_scene::CollisionChecker,
     entries: &[ResultEntry],
+) -> Result<Vec<ResultVerdict>, ResultsError> {
+    result_verdicts_with(file, checker, entries, false)
+}
+
+/// [`result_verdicts`], with each executed curve also certified in continuous time when
+/// `certified`.
+pub fn result_verdicts_with(
+    file: &flashplan_scene::QueryFile,
+    checker: &mut flashplan_scene::CollisionChecker,
+    entries: &[ResultEntry],
+    certified: bool,
 ) -> Result<Vec<ResultVerdict>, ResultsError> {
     let by_id: std::collections::HashMap<u64, &flashplan_scene::Query> =
         file.queries.iter().map(|q| (q.id, q)).collect();
@@ -429,6 +451,8 @@ pub fn result_verdicts(
                 executed_curve_valid: has_path && e.executed().map(|c| c.is_valid(checker)).unwrap_or(false),
                 starts_at_q_init: has_path && close(&e.path[0], &q.q_init),
                 ends_at_q_goal: has_path && close(&e.path[e.path.len() - 1], &q.q_goal),
+                executed_curve_certified: certified
+                    .then(|| has_path && e.executed().is_ok_and(|c| c.is_certified(checker))),
             })
         })
         .collect()

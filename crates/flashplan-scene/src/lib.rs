@@ -12,7 +12,7 @@ pub mod obstacle;
 pub mod query;
 pub mod scene;
 
-pub use collision::{CollisionChecker, Contact, ContactKind, DEFAULT_MOTION_RESOLUTION, LANES};
+pub use collision::{CertifiedPath, CollisionChecker, Contact, ContactKind, DEFAULT_MOTION_RESOLUTION, LANES};
 pub use generator::{generate_queries, GeneratorError, RandomBoxesV1, RandomPrimitivesV1, SceneGenerator};
 pub use obstacle::Obstacle;
 pub use query::{Query, QueryFile, QueryFileError};

@@ -513,7 +513,7 @@ fn the_embedded_default_model_plans_behind_the_planning_interface() {
         (0..7).map(|i| AlignedBox { center: [0.6, -0.6 + 0.2 * i as f64, 0.1], size: [0.05; 3] }).collect();
     let crowded = CollisionChecker::new(&r, &Scene::new(many, r.default_floor_z).unwrap()).unwrap();
     let e = planner.plan(&crowded, &q_init, &q_goal, &PlanRequest::default()).unwrap_err().to_string();
-    assert!(e.contains("7 boxes"), "{e}");
+    assert!(e.contains("7 obstacles"), "{e}");
 }
 
 #[test]

@@ -16,11 +16,13 @@ use thiserror::Error;
 
 use crate::scene::Scene;
 
+mod certified;
 mod configuration;
 mod contacts;
 mod motion;
 mod penetration;
 mod wide;
+pub use certified::CertifiedPath;
 use wide::WideTables;
 pub use wide::LANES;
 
@@ -139,6 +141,8 @@ pub struct CollisionChecker {
     cores: Vec<crate::obstacle::Core>,
     /// The same tables in f32 for the batch check.
     wide: WideTables,
+    /// How far each sphere can move per radian of each joint (the certified check).
+    reach: certified::Reach,
 }
 
 /// World positions of cluster centres (filled per group) and robot spheres (filled per
@@ -293,6 +297,7 @@ impl CollisionChecker {
             cores: Vec::new(),
             resolution: DEFAULT_MOTION_RESOLUTION,
             wide: WideTables::default(),
+            reach: certified::Reach::default(),
         };
         // Group index in the model -> index in `groups` (only groups that own spheres exist).
         let mut group_index = vec![usize::MAX; robot.collision_groups.len()];
@@ -337,6 +342,7 @@ impl CollisionChecker {
             .filter_map(groups_of)
             .collect();
         c.wide = WideTables::new(&c);
+        c.reach = certified::Reach::new(robot, &c.groups, (&c.sx, &c.sy, &c.sz));
         c.set_scene(scene);
         Ok(c)
     }
