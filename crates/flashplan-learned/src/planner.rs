@@ -743,6 +743,9 @@ pub struct LearnedOptions {
     pub guide_radius: f64,
     /// When `flashplan` runs the detour probe.
     pub probe_schedule: ProbeSchedule,
+    /// `flashplan-verified` certifies its plans in continuous time (true) or checks them at
+    /// the resolution only (false, the default).
+    pub certified: bool,
 }
 
 impl Default for LearnedOptions {
@@ -757,6 +760,7 @@ impl Default for LearnedOptions {
             guide_bias: crate::verified::GUIDE_BIAS,
             guide_radius: crate::verified::GUIDE_RADIUS,
             probe_schedule: ProbeSchedule::default(),
+            certified: false,
         }
     }
 }
@@ -780,6 +784,7 @@ pub fn planner_by_name(
             planner.set_infeasible_cutoff(options.infeasible_score, options.infeasible_budget_s)?;
             planner.set_search_first(options.search_first_s)?;
             planner.set_fallback_guide(options.guide_bias, options.guide_radius)?;
+            planner.set_certified(options.certified);
             return Ok(Box::new(planner));
         }
         _ => {}

@@ -25,6 +25,18 @@
 //! [`NETWORK_GOALS`] valid goals at once ([`Proposer::propose_goals`]), checks their
 //! candidates goal by goal and runs the fallback towards all of them.
 //!
+//! Certified ([`Verified::set_certified`], off by default): every plan returned is proved
+//! collision-free in continuous time, not only at 0.02 rad samples
+//! (`flashplan_scene::collision::certified`): the straight line and the candidates must pass
+//! the certified check besides the sampled one, a searched path's segments are certified
+//! before it is returned (one that is not, a contact thinner than the samples, is not returned:
+//! the answer is "no plan"), and a simplified plan keeps its shortcuts only when their executed
+//! curve is certified. Off by default because it costs too much for the deadline: on 10,000
+//! fresh queries at 2 ms the answer's median went from 21 to 204 us and its p99 from 430 us to
+//! the deadline (certifying a long straight line takes ~10x its sampled check; one took 8 ms),
+//! with 31 fewer solved (docs/decisions.md); a certification runs to its end, so in this mode
+//! an answer can overrun the deadline.
+//!
 //! Invariants: the deadline covers the whole answer; when it passes the result is "no plan
 //! within the deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped when
 //! less time is left than [`NETWORK_HEADROOM`] times the running estimate of its duration (an
@@ -197,6 +209,8 @@ pub struct Verified<P> {
     pending: Option<Proposal>,
     /// Which stages after the straight line run (`plan_goals` splits one answer by goal).
     stages: StageSet,
+    /// Plans are certified in continuous time (the module doc).
+    certified: bool,
 }
 
 /// The stages after the straight line that one `plan` call runs.
@@ -233,6 +247,7 @@ impl<P: Proposer> Verified<P> {
             other_goals: Vec::new(),
             pending: None,
             stages: StageSet::All,
+            certified: false,
         };
         planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
         planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS)?;
@@ -320,6 +335,18 @@ impl<P: Proposer> Verified<P> {
     /// How long RRT-Connect searches before the network.
     pub fn search_first(&self) -> Duration {
         self.search_first
+    }
+
+    /// Whether plans are certified collision-free in continuous time (true) or checked at the
+    /// checker's resolution like the classical planners' (false, the default; the module doc
+    /// says why).
+    pub fn set_certified(&mut self, certified: bool) {
+        self.certified = certified;
+    }
+
+    /// See [`Self::set_certified`].
+    pub fn certified(&self) -> bool {
+        self.certified
     }
 
     /// Sets the longest local repair (s; 0 goes straight from the network to the fallback).
@@ -483,12 +510,13 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
         // 0. The straight line (`is_motion_valid` checks start and goal first; the learned
         //    planner reports which one is invalid below).
-        let line_ok = checker.is_motion_valid(q_init, q_goal);
+        let line_ok =
+            checker.is_motion_valid(q_init, q_goal) && (!self.certified || checker.is_motion_certified(q_init, q_goal));
         stages.lap(Stage::StraightLine);
         if line_ok {
             let result = PlanResult::empty(self.name, PlanStatus::Solved);
             let path = vec![*q_init, *q_goal];
-            return Ok(finish_planned(result, stages, Stage::StraightLine, path, checker, request));
+            return Ok(finish_planned(result, stages, Stage::StraightLine, path, checker, request, false));
         }
         // RRT-Connect first, for `search_first` (the fallback resumes this search).
         let mut search = None;
@@ -503,7 +531,8 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 stages.lap(Stage::SearchFirst);
                 if let Some(path) = path {
                     let result = PlanResult::empty(self.name, PlanStatus::Solved);
-                    return Ok(finish_planned(result, stages, Stage::SearchFirst, path, checker, request));
+                    let certify = self.certified;
+                    return Ok(finish_planned(result, stages, Stage::SearchFirst, path, checker, request, certify));
                 }
                 search = Some(first);
             }
@@ -527,7 +556,8 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             if invalid.is_some() {
                 return Ok(invalid_query(result, stages));
             }
-            return Ok(fallback_only(result, stages, search, checker, (q_init, q_goal, other_goals), request));
+            let ends = (q_init, q_goal, other_goals);
+            return Ok(fallback_only(result, stages, search, checker, ends, request, self.certified));
         }
         // Start/goal checks and the proposal (a network that cannot encode the scene, e.g.
         // more than 6 boxes, proposes nothing: straight to the fallback).
@@ -551,7 +581,10 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             Some(p) => p,
             // No proposal: only the fallback can answer.
             None if self.stages == StageSet::NetworkOnly => return Ok(no_plan(result, stages)),
-            None => return Ok(fallback_only(result, stages, search, checker, (q_init, q_goal, other_goals), request)),
+            None => {
+                let ends = (q_init, q_goal, other_goals);
+                return Ok(fallback_only(result, stages, search, checker, ends, request, self.certified));
+            }
         };
         result.feasibility = Some(proposal.feasibility);
         // 1. The candidates on the rest-to-rest polyline through their points (CANDIDATE_CURVE),
@@ -573,10 +606,12 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
         // The first candidate to check: the local repair's seeds.
         let knots = candidates.iter().find(|c| !c.blocked).map(|c| c.q.clone());
         // Up to ~20 candidates with a detour library: the deadline is checked before each.
+        let certified = self.certified;
         let valid = candidates.iter().position(|c| {
             !c.blocked
                 && stages.remaining().is_some()
-                && ExecutedCurve::from_predicted(CANDIDATE_CURVE, &c.s, &c.q).is_ok_and(|curve| curve.is_valid(checker))
+                && ExecutedCurve::from_predicted(CANDIDATE_CURVE, &c.s, &c.q)
+                    .is_ok_and(|curve| curve.is_valid(checker) && (!certified || curve.is_certified(checker)))
         });
         stages.lap(Stage::NetworkCheck);
         let took = inference_start.elapsed();
@@ -592,7 +627,8 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 (_, true) => Stage::NetworkDetour,
                 _ => Stage::NetworkAlternative,
             };
-            return Ok(finish_solved(result, stages, stage, c.q, Some(c.s), CANDIDATE_CURVE, checker, request));
+            let answer = (c.q, Some(c.s), CANDIDATE_CURVE);
+            return Ok(finish_solved(result, stages, stage, answer, checker, request, certified));
         }
         if self.stages == StageSet::NetworkOnly {
             return Ok(no_plan(result, stages));
@@ -608,7 +644,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 .map(|p| planned(checker, p));
             stages.lap(Stage::LocalRepair);
             if let Some(path) = repaired {
-                return Ok(finish_planned(result, stages, Stage::LocalRepair, path, checker, request));
+                return Ok(finish_planned(result, stages, Stage::LocalRepair, path, checker, request, certified));
             }
         }
         if let Some(time) = stages.remaining() {
@@ -632,7 +668,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             };
             stages.lap(Stage::Fallback);
             if let Some(path) = path {
-                return Ok(finish_planned(result, stages, Stage::Fallback, path, checker, request));
+                return Ok(finish_planned(result, stages, Stage::Fallback, path, checker, request, certified));
             }
         }
         let mut result = no_plan(result, stages);
@@ -660,10 +696,14 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
         let now = Instant::now();
         let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
-        if let Some(g) = goals.iter().find(|g| checker.is_motion_valid(q_init, g)) {
+        let certified = self.certified;
+        if let Some(g) = goals
+            .iter()
+            .find(|g| checker.is_motion_valid(q_init, g) && (!certified || checker.is_motion_certified(q_init, g)))
+        {
             stages.lap(Stage::StraightLine);
             let result = PlanResult::empty(self.name, PlanStatus::Solved);
-            return Ok(finish_planned(result, stages, Stage::StraightLine, vec![*q_init, *g], checker, request));
+            return Ok(finish_planned(result, stages, Stage::StraightLine, vec![*q_init, *g], checker, request, false));
         }
         let valid: Vec<JointVector> = goals.iter().copied().filter(|g| checker.is_valid(g)).collect();
         if valid.len() <= 1 {
@@ -736,6 +776,7 @@ fn fallback_only(
     checker: &CollisionChecker,
     ends: (&JointVector, &JointVector, &[JointVector]),
     request: &PlanRequest,
+    certified: bool,
 ) -> PlanResult {
     let Some(time) = stages.remaining() else {
         return no_plan(result, stages);
@@ -744,7 +785,7 @@ fn fallback_only(
     let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, other_goals, time, request)).run(None);
     stages.lap(Stage::Fallback);
     match path {
-        Some(path) => finish_planned(result, stages, Stage::Fallback, path, checker, request),
+        Some(path) => finish_planned(result, stages, Stage::Fallback, path, checker, request, certified),
         None => no_plan(result, stages),
     }
 }
@@ -764,7 +805,10 @@ fn simplified(
     (p, kind)
 }
 
-/// [`finish_solved`] for a searched path: a polyline with no predicted times.
+/// [`finish_solved`] for a searched path: a polyline with no predicted times. With `certify`
+/// its segments are certified first; a path that is not (a contact between its samples) is not
+/// returned.
+#[allow(clippy::too_many_arguments)]
 fn finish_planned(
     result: PlanResult,
     stages: Stages,
@@ -772,27 +816,32 @@ fn finish_planned(
     path: Vec<JointVector>,
     checker: &CollisionChecker,
     request: &PlanRequest,
+    certify: bool,
 ) -> PlanResult {
-    finish_solved(result, stages, stage, path, None, CurveKind::Polyline, checker, request)
+    if certify && !path.windows(2).all(|w| checker.is_motion_certified(&w[0], &w[1])) {
+        return no_plan(result, stages);
+    }
+    finish_solved(result, stages, stage, (path, None, CurveKind::Polyline), checker, request, certify)
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The answer `(path, times, kind)`, simplified when the request asks (the shortcuts kept
+/// only if their executed curve is valid, and certified when `certified`).
 fn finish_solved(
     mut result: PlanResult,
     mut stages: Stages,
     stage: Stage,
-    path: Vec<JointVector>,
-    times: Option<Vec<f64>>,
-    kind: CurveKind,
+    (path, times, kind): (Vec<JointVector>, Option<Vec<f64>>, CurveKind),
     checker: &CollisionChecker,
     request: &PlanRequest,
+    certified: bool,
 ) -> PlanResult {
     let (path, times, kind) = if request.simplify {
         // Shortcutting keeps the path's own segments where it does not shortcut them, and the
         // network stage validated a spline, not those segments: the result is checked whole
         // and kept only if valid.
         let (p, k) = simplified(checker, &path, request);
-        let ok = ExecutedCurve::through(k, &p).is_ok_and(|c| c.is_valid(checker));
+        let ok =
+            ExecutedCurve::through(k, &p).is_ok_and(|c| c.is_valid(checker) && (!certified || c.is_certified(checker)));
         stages.lap(Stage::Simplify);
         if ok {
             (p, None, k)

@@ -233,3 +233,51 @@ fn a_goal_set_is_proposed_in_one_batch() {
     drop(c);
     assert!(planner.plan_goals(&checker, &A, &[], &request(10)).is_err());
 }
+
+/// A tiny box where the end effector passes between two 0.02 rad samples of A -> B: the
+/// sampled check passes the straight line, a 1e-4 rad check does not.
+fn thin_contact_scene() -> CollisionChecker {
+    let m = robot();
+    let free = CollisionChecker::new(&m, &Scene::new(vec![], m.default_floor_z).unwrap()).unwrap();
+    let n = free.motion_segments(&A, &B);
+    for k in 0..n {
+        let t = (k as f64 + 0.5) / n as f64;
+        let mid: JointVector = std::array::from_fn(|j| A[j] + (B[j] - A[j]) * t);
+        let spheres = free.spheres_at(&mid);
+        for &(c, r) in spheres.iter().rev().take(6) {
+            for dir in [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]] {
+                let at: [f64; 3] = std::array::from_fn(|i| c[i] + dir[i] * (r - 2e-4));
+                let tiny = AlignedBox { center: at, size: [1e-4; 3] };
+                let checker = CollisionChecker::new(&m, &Scene::new(vec![tiny], m.default_floor_z).unwrap()).unwrap();
+                let fine_ok = (0..=20_000).all(|i| {
+                    let u = i as f64 / 20_000.0;
+                    checker.is_valid(&std::array::from_fn(|j| A[j] + (B[j] - A[j]) * u))
+                });
+                if checker.is_motion_valid(&A, &B) && !fine_ok {
+                    return checker;
+                }
+            }
+        }
+    }
+    panic!("no thin contact found on A -> B");
+}
+
+#[test]
+fn certified_plans_refuse_contacts_between_samples_and_the_sampled_mode_does_not() {
+    let checker = thin_contact_scene();
+    assert!(!checker.is_motion_certified(&A, &B));
+    // The straight line, also proposed as the network's candidate: certified, both are
+    // refused and the fallback answers with a certified plan.
+    let (mut certified, _) = verified(proposal(0.9, vec![path(vec![A, B])]));
+    assert!(!certified.certified(), "sampled by default");
+    certified.set_certified(true);
+    let r = certified.plan(&checker, &A, &B, &request(100_000)).unwrap();
+    assert_valid(&r, &checker);
+    assert_eq!(r.stage, Some(Stage::Fallback));
+    assert!(r.executed().unwrap().is_certified(&checker));
+    // Sampled (the default, as the classical planners check): the straight line passes.
+    let (mut sampled, _) = verified(proposal(0.9, vec![path(vec![A, B])]));
+    let r = sampled.plan(&checker, &A, &B, &request(100_000)).unwrap();
+    assert_eq!(r.stage, Some(Stage::StraightLine));
+    assert!(!r.executed().unwrap().is_certified(&checker));
+}
