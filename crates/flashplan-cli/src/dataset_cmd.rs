@@ -30,6 +30,11 @@ pub struct GenerateArgs {
     /// `i/n`: only ids with id % n == i.
     #[arg(long)]
     shard: Option<String>,
+    /// Generate in N shards, each written to OUT/shards/i-of-N as it completes, then merged
+    /// into OUT: a killed run started again with the same arguments skips the shards already
+    /// written and ends with the same dataset.
+    #[arg(long, conflicts_with = "shard")]
+    resume_shards: Option<usize>,
     /// Expert budget (RRT-Connect iterations).
     #[arg(long, default_value_t = ExpertConfig::default().max_iterations)]
     expert_iterations: u64,
@@ -77,18 +82,56 @@ fn run_generate(args: GenerateArgs) -> CliResult<()> {
     if args.expert_restarts == 0 {
         return Err("--expert-restarts must be at least 1 (1 = a single expert run)".into());
     }
-    let shard = args.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
     let robot = args.robot.load()?;
     let expert = ExpertConfig {
         max_iterations: args.expert_iterations,
         restarts: args.expert_restarts,
         ..ExpertConfig::default()
     };
+    if let Some(n) = args.resume_shards {
+        if n == 0 {
+            return Err("--resume-shards must be at least 1".into());
+        }
+        let mut dirs = Vec::new();
+        for i in 0..n {
+            let dir = args.out.join("shards").join(format!("{i}-of-{n}"));
+            let name = format!("{i}/{n}");
+            // A shard counts as done when it reads back whole with this run's settings.
+            let done = read(&dir).is_ok_and(|(_, m)| {
+                m.seed == args.seed
+                    && m.expert == expert
+                    && m.shard.as_deref() == Some(name.as_str())
+                    && m.end_effector == robot.end_effector.name()
+                    && m.limits == robot.limit_profile.name()
+                    && m.counts.requested == (0..args.samples).filter(|id| id % n == i).count()
+            });
+            if done {
+                eprintln!("shard {name}: already written, skipped");
+            } else {
+                generate_shard(&args, &robot, &expert, (i, n), &dir)?;
+            }
+            dirs.push(dir);
+        }
+        return merge(&dirs, &args.out);
+    }
+    let shard = args.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
+    generate_shard(&args, &robot, &expert, shard, &args.out)
+}
+
+/// Labels shard `shard` of the run and writes it into `out`.
+fn generate_shard(
+    args: &GenerateArgs,
+    robot: &flashplan_robot::RobotModel,
+    expert: &ExpertConfig,
+    shard: (usize, usize),
+    out: &std::path::Path,
+) -> CliResult<()> {
+    let expert = *expert;
     let t0 = Instant::now();
     let expected = (0..args.samples).filter(|id| id % shard.1 == shard.0).count();
     let bar = progress_bar(expected as u64, "labelling");
     let (samples, counts) =
-        generate(&robot, robot.default_floor_z, args.samples, args.seed, shard, &expert, &|| bar.inc(1))?;
+        generate(robot, robot.default_floor_z, args.samples, args.seed, shard, &expert, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let mut times: Vec<f64> = samples.iter().map(|s| s.expert_us).collect();
     times.sort_by(f64::total_cmp);
@@ -101,11 +144,11 @@ fn run_generate(args: GenerateArgs) -> CliResult<()> {
         expert,
         feasible_fraction: counts.feasible as f64 / counts.samples.max(1) as f64,
         counts: counts.clone(),
-        shard: args.shard.clone(),
+        shard: (shard.1 > 1 || args.shard.is_some()).then(|| format!("{}/{}", shard.0, shard.1)),
         seconds: t0.elapsed().as_secs_f64(),
         expert_median_us: times.get(times.len() / 2).copied().unwrap_or(0.0),
     };
-    write(&args.out, &samples, &meta)?;
+    write(out, &samples, &meta)?;
     eprintln!(
         "{} samples ({} feasible, {} infeasible, {} dropped; train/val/test {}/{}/{}) in {:.1} s -> {}",
         counts.samples,
@@ -116,15 +159,20 @@ fn run_generate(args: GenerateArgs) -> CliResult<()> {
         counts.val,
         counts.test,
         meta.seconds,
-        args.out.display()
+        out.display()
     );
     Ok(())
 }
 
 fn run_merge(args: MergeArgs) -> CliResult<()> {
+    merge(&args.shards, &args.out)
+}
+
+/// Merges the shard directories `shards` into `out`.
+fn merge(shards: &[PathBuf], out: &std::path::Path) -> CliResult<()> {
     let mut all = Vec::new();
     let mut metas = Vec::new();
-    for dir in &args.shards {
+    for dir in shards {
         let (s, m) = read(dir)?;
         all.extend(s);
         metas.push(m);
@@ -157,7 +205,7 @@ fn run_merge(args: MergeArgs) -> CliResult<()> {
         expert_median_us: first.expert_median_us,
         ..first
     };
-    write(&args.out, &all, &meta)?;
-    eprintln!("merged {} shards: {} samples -> {}", metas.len(), counts.samples, args.out.display());
+    write(out, &all, &meta)?;
+    eprintln!("merged {} shards: {} samples -> {}", metas.len(), counts.samples, out.display());
     Ok(())
 }

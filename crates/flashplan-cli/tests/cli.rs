@@ -1131,3 +1131,52 @@ fn validate_certifies_results_and_takes_a_resolution() {
         &["--certified applies to --results"],
     );
 }
+
+/// `dataset generate --resume-shards`: a run killed after some shards are written, started
+/// again with the same arguments, skips them and ends with the dataset an uninterrupted
+/// (unsharded) run writes.
+#[test]
+fn a_killed_dataset_run_resumes_by_shard_to_the_same_dataset() {
+    let (killed, whole) = (tmp("ds_killed"), tmp("ds_whole"));
+    let _ = std::fs::remove_dir_all(&killed);
+    let args = |out: &std::path::Path| {
+        ["dataset", "generate", "--samples", "400", "--seed", "9", "--out", out.to_str().unwrap()]
+            .map(str::to_string)
+            .to_vec()
+    };
+    let mut resumable = args(&killed);
+    resumable.extend(["--resume-shards".to_string(), "8".to_string()]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flashplan"))
+        .args(&resumable)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("binary runs");
+    let first = killed.join("shards").join("0-of-8").join("meta.json");
+    while !first.exists() {
+        assert!(child.try_wait().unwrap().is_none() || first.exists(), "the run ended without shard 0");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = std::fs::metadata(&first).unwrap().modified().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_flashplan")).args(&resumable).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("shard 0/8: already written, skipped"));
+    assert_eq!(std::fs::metadata(&first).unwrap().modified().unwrap(), kept, "shard 0 was not rewritten");
+    assert!(flashplan(&args(&whole).iter().map(String::as_str).collect::<Vec<_>>()).status.success());
+    let bytes = |d: &std::path::Path| std::fs::read(d.join("dataset.safetensors")).unwrap();
+    assert!(bytes(&killed) == bytes(&whole), "the resumed dataset differs from an uninterrupted run's");
+    assert_clear_error(
+        &flashplan(&[
+            "dataset",
+            "generate",
+            "--samples",
+            "4",
+            "--out",
+            killed.to_str().unwrap(),
+            "--resume-shards",
+            "0",
+        ]),
+        &["--resume-shards must be at least 1"],
+    );
+}
