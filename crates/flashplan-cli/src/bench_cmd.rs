@@ -34,6 +34,9 @@ pub enum BenchCommand {
     /// Planners on the seven MotionBenchMaker families beside VAMP's recorded figures:
     /// summary.json, mbm.csv, latency.png (one panel per family).
     Mbm(crate::bench_mbm_cmd::MbmBenchArgs),
+    /// Fresh queries through every planner, each answer checked, certified and audited;
+    /// panics counted; resident memory at the start, the end and its peak.
+    Soak(crate::bench_soak_cmd::SoakArgs),
 }
 
 #[derive(Args)]
@@ -113,6 +116,7 @@ pub fn run(cmd: BenchCommand) -> CliResult<()> {
         BenchCommand::Network(a) => crate::bench_network_cmd::network(a),
         BenchCommand::Verified(a) => verified(a),
         BenchCommand::Mbm(a) => crate::bench_mbm_cmd::run(a),
+        BenchCommand::Soak(a) => crate::bench_soak_cmd::run(a),
     }
 }
 

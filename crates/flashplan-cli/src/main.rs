@@ -11,6 +11,7 @@ mod bench_mbm_cmd;
 #[cfg(feature = "train")]
 mod bench_network_cmd;
 mod bench_planners_cmd;
+mod bench_soak_cmd;
 mod catch_cmd;
 mod dataset_cmd;
 mod error;

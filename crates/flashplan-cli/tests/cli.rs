@@ -1180,3 +1180,39 @@ fn a_killed_dataset_run_resumes_by_shard_to_the_same_dataset() {
         &["--resume-shards must be at least 1"],
     );
 }
+
+/// `bench soak`: every answer checked, certified or audited, panics counted, memory reported.
+#[test]
+fn a_short_soak_checks_every_answer() {
+    let out = tmp("soak.json");
+    let run = flashplan(&[
+        "bench",
+        "soak",
+        "--queries",
+        "40",
+        "--verified-queries",
+        "60",
+        "--planners",
+        "rrtconnect,flashplan-verified",
+        "--chunk",
+        "25",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let rows = report.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (row, queries) in rows.iter().zip([40, 60]) {
+        assert_eq!(row["queries"], queries, "{row}");
+        assert!(row["solved"].as_u64().unwrap() * 10 >= queries * 8, "{row}");
+        for zero in ["invalid_sampled", "audit_failures", "errors", "panics"] {
+            assert_eq!(row[zero], 0, "{zero}: {row}");
+        }
+        assert!(
+            row["rss_start_mib"].as_f64().unwrap() > 0.0
+                && row["rss_peak_mib"].as_f64().unwrap() >= row["rss_start_mib"].as_f64().unwrap()
+        );
+    }
+    assert_clear_error(&flashplan(&["bench", "soak", "--chunk", "0"]), &["--chunk must be at least 1"]);
+}
