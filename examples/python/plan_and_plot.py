@@ -24,7 +24,8 @@ def main():
     scene.add_cylinder([0.3, -0.45, 0.3], radius=0.05, length=0.6)
     q_init = np.array([0.0, -0.8, 0.0, -2.4, 0.0, 1.6, 0.8])
     q_goal = np.array([1.2, 0.3, 0.0, -1.6, 0.0, 1.9, 0.8])
-    plan = flashplan.plan(q_init, q_goal, scene, planner="flashplan-verified", robot=robot)
+    # The default deadline is 2 ms; a loaded machine (a CI runner) gets 50 ms here.
+    plan = flashplan.plan(q_init, q_goal, scene, planner="flashplan-verified", robot=robot, deadline=0.05)
     print(plan, "stage", plan.stage)
     if not plan.success:
         raise SystemExit(f"no plan: {plan.status}")

@@ -138,13 +138,13 @@ pub struct Curve {
 fn sample_at<'py>(
     py: Python<'py>,
     s: &Bound<'py, PyAny>,
-    f: impl Fn(f64) -> (JointVector, JointVector, JointVector),
+    f: impl Fn(f64) -> (JointVector, JointVector, JointVector) + Send + Sync,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     if let Ok(x) = s.extract::<f64>() {
         if !x.is_finite() {
             return Err(PyValueError::new_err(format!("s must be finite, got {x}")));
         }
-        let (q, qd, qdd) = f(x);
+        let (q, qd, qdd) = py.detach(|| f(x));
         return Ok((joints_out(py, &[q], true), joints_out(py, &[qd], true), joints_out(py, &[qdd], true)));
     }
     let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> =
@@ -156,13 +156,16 @@ fn sample_at<'py>(
     if let Some(x) = values.iter().find(|x| !x.is_finite()) {
         return Err(PyValueError::new_err(format!("non-finite value {x}")));
     }
-    let (mut q, mut qd, mut qdd) = (Vec::new(), Vec::new(), Vec::new());
-    for x in values {
-        let (a, b, c) = f(x);
-        q.push(a);
-        qd.push(b);
-        qdd.push(c);
-    }
+    let (q, qd, qdd) = py.detach(|| {
+        let (mut q, mut qd, mut qdd) = (Vec::new(), Vec::new(), Vec::new());
+        for x in values {
+            let (a, b, c) = f(x);
+            q.push(a);
+            qd.push(b);
+            qdd.push(c);
+        }
+        (q, qd, qdd)
+    });
     Ok((joints_out(py, &q, false), joints_out(py, &qd, false), joints_out(py, &qdd, false)))
 }
 

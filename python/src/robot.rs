@@ -141,7 +141,8 @@ impl Robot {
     /// Whether q (7,) or each row of Q (N, 7) is within the position limits.
     fn within_limits<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let (rows, single) = joint_rows(q, "q")?;
-        bools_out(py, rows.iter().map(|q| self.model.within_limits(q)).collect(), single)
+        let model = &*self.model;
+        bools_out(py, py.detach(|| rows.iter().map(|q| model.within_limits(q)).collect()), single)
     }
 
     /// End-effector pose(s) as 4 x 4 homogeneous matrices: (4, 4) for q of shape (7,),
@@ -165,9 +166,12 @@ impl Robot {
     /// joint; the end effector is `fk(q)`.
     fn frames<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let q = joint_one(q, "q")?;
-        let mut poses = FramePoses::default();
-        forward_kinematics(&self.model, &q, &mut poses);
-        let flat: Vec<f64> = (0..=DOF).flat_map(|f| pose_flat(&poses.pose(f))).collect();
+        let model = &*self.model;
+        let flat: Vec<f64> = py.detach(|| {
+            let mut poses = FramePoses::default();
+            forward_kinematics(model, &q, &mut poses);
+            (0..=DOF).flat_map(|f| pose_flat(&poses.pose(f))).collect()
+        });
         Ok(crate::arrays::stack(py, DOF + 1, 4, 4, flat))
     }
 

@@ -257,11 +257,7 @@ impl Checker {
     fn is_valid<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let (rows, single) = joint_rows(q, "q")?;
         let checker = &*self.checker;
-        let verdicts = if single {
-            vec![checker.is_valid(&rows[0])]
-        } else {
-            py.detach(|| rows.iter().map(|q| checker.is_valid(q)).collect())
-        };
+        let verdicts = py.detach(|| rows.iter().map(|q| checker.is_valid(q)).collect());
         bools_out(py, verdicts, single)
     }
 
