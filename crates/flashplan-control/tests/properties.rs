@@ -1,7 +1,7 @@
 //! Property test: time scaling never exceeds a limit where it imposes them (uniform T* at its
 //! samples, with the torque margin; TOPP-RA at its grid points).
 #![allow(clippy::needless_range_loop)] // joint loops index several arrays at once
-use flashplan_control::timing::{time_scale, TimingSamples, DEFAULT_SAMPLES};
+use flashplan_control::timing::{time_scale, TimingError, TimingSamples, DEFAULT_SAMPLES};
 use flashplan_control::topp::{topp, ToppLimits};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_robot::dynamics::{rnea, DynamicsWorkspace};
@@ -16,8 +16,19 @@ fn config(robot: &RobotModel, u: &[f64]) -> JointVector {
     })
 }
 
+/// `cases` random cases from a fixed seed (the same inputs on every run; a failing case is
+/// reproduced by the seed, and shrunk, rather than stored).
+fn fixed_cases(cases: u32) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20261224),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, .. ProptestConfig::default() })]
+    #![proptest_config(fixed_cases(48))]
 
     #[test]
     fn scaled_and_time_optimal_trajectories_stay_within_the_limits(
@@ -30,7 +41,10 @@ proptest! {
         let kind = if spline { CurveKind::Spline } else { CurveKind::Polyline };
         let curve = ExecutedCurve::through(kind, &path).unwrap();
         let mut ws = DynamicsWorkspace::default();
-        let scaled = time_scale(&robot, &curve, alpha, &mut ws).unwrap();
+        // A curve whose gravity load alone exceeds alpha times a limit has no T* (an error).
+        let scaled = time_scale(&robot, &curve, alpha, &mut ws);
+        prop_assume!(!matches!(scaled, Err(TimingError::GravityExceedsLimit { .. })));
+        let scaled = scaled.unwrap();
         let samples = TimingSamples::new(&robot, &curve, DEFAULT_SAMPLES, &mut ws).unwrap();
         let t = scaled.t_star;
         prop_assume!(t > 0.0);
@@ -45,7 +59,9 @@ proptest! {
             }
         }
         let limits = ToppLimits { torque_fraction: alpha, ..ToppLimits::default() };
-        let profile = topp(&robot, &curve, &limits, 0.0, &mut ws).unwrap();
+        let profile = topp(&robot, &curve, &limits, 0.0, &mut ws);
+        prop_assert!(profile.is_ok(), "TOPP-RA fails where uniform scaling succeeds: {:?}", profile.err());
+        let profile = profile.unwrap();
         for (i, &s) in profile.s.iter().enumerate() {
             let sd = profile.x[i].max(0.0).sqrt();
             let (_, dq, _) = curve.evaluate(s);

@@ -5,8 +5,19 @@ use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_robot::JointVector;
 use proptest::prelude::*;
 
+/// `cases` random cases from a fixed seed (the same inputs on every run; a failing case is
+/// reproduced by the seed, and shrunk, rather than stored).
+fn fixed_cases(cases: u32) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20261224),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 256, .. ProptestConfig::default() })]
+    #![proptest_config(fixed_cases(256))]
 
     #[test]
     fn executed_curves_meet_their_endpoints_at_rest(

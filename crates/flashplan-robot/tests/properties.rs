@@ -12,8 +12,19 @@ fn pose(robot: &RobotModel, q: &JointVector) -> (nalgebra::Vector3<f64>, Matrix3
     (p.position, p.rotation)
 }
 
+/// `cases` random cases from a fixed seed (the same inputs on every run; a failing case is
+/// reproduced by the seed, and shrunk, rather than stored).
+fn fixed_cases(cases: u32) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20261224),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 128, .. ProptestConfig::default() })]
+    #![proptest_config(fixed_cases(128))]
 
     #[test]
     fn the_jacobian_is_the_derivative_of_forward_kinematics(u in prop::collection::vec(0.0..=1.0f64, 7)) {

@@ -28,8 +28,19 @@ fn placement() -> impl Strategy<Value = (f64, f64, f64, f64)> {
     (-0.8..0.8f64, -0.8..0.8f64, 0.0..1.0f64, 0.05..0.4f64)
 }
 
+/// `cases` random cases from a fixed seed (the same inputs on every run; a failing case is
+/// reproduced by the seed, and shrunk, rather than stored).
+fn fixed_cases(cases: u32) -> ProptestConfig {
+    ProptestConfig {
+        cases,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20261224),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+    #![proptest_config(fixed_cases(64))]
 
     #[test]
     fn the_batch_check_equals_the_scalar_check(
