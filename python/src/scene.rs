@@ -257,7 +257,13 @@ impl Checker {
     fn is_valid<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let (rows, single) = joint_rows(q, "q")?;
         let checker = &*self.checker;
-        let verdicts = py.detach(|| rows.iter().map(|q| checker.is_valid(q)).collect());
+        // One configuration (~0.3 us) is checked holding the GIL: releasing and re-taking it
+        // costs about as much as the check (0.5-1.0 us per call with, 0.4-0.75 us without).
+        let verdicts = if single {
+            vec![checker.is_valid(&rows[0])]
+        } else {
+            py.detach(|| rows.iter().map(|q| checker.is_valid(q)).collect())
+        };
         bools_out(py, verdicts, single)
     }
 
