@@ -16,8 +16,11 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("left valid: {}, right valid: {}", checker.is_valid(&q_left), checker.is_valid(&q_right));
     println!("straight line valid: {}", checker.is_motion_valid(&q_left, &q_right));
 
+    // Any planner by name; the verified one with a 50 ms deadline instead of 2 ms, so that a
+    // loaded machine (the tests run the examples side by side) still plans.
+    let options = flashplan::learned::LearnedOptions { deadline_s: 0.05, ..Default::default() };
     for name in ["rrtconnect", "flashplan-verified"] {
-        let mut planner = planner_by_name(name, &robot)?;
+        let mut planner = flashplan::learned::planner_by_name(name, &options, &robot)?;
         let plan =
             planner.plan(&checker, &q_left, &q_right, &PlanRequest { simplify: true, ..PlanRequest::default() })?;
         let valid = plan.success && plan.executed()?.is_valid(&checker);
