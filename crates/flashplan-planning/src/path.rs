@@ -499,17 +499,14 @@ impl ExecutedCurve {
     /// checked at each segment's exact extrema, and its collisions certified with the joints'
     /// variation bounded by the exact peak speed over each interval.
     pub fn is_certified(&self, checker: &CollisionChecker) -> bool {
-        if self.q.len() == 1 {
-            return checker.is_valid(&self.q[0]);
-        }
-        match self.kind {
-            CurveKind::Polyline => self.q.windows(2).all(|w| checker.is_motion_certified(&w[0], &w[1])),
-            CurveKind::Spline => self.within_limits_exactly(checker.robot()) && checker.is_path_certified(self),
-        }
+        self.certify(checker).is_some()
     }
 
     /// [`Self::is_certified`]'s configurations evaluated (None when not certified).
     pub fn certify(&self, checker: &CollisionChecker) -> Option<usize> {
+        if self.q.len() == 1 {
+            return checker.is_valid(&self.q[0]).then_some(1);
+        }
         match self.kind {
             CurveKind::Polyline => {
                 self.q.windows(2).try_fold(0, |n, w| Some(n + checker.certify_motion(&w[0], &w[1])?))

@@ -148,11 +148,15 @@ impl CollisionChecker {
 
     /// The record of a valid configuration, None when `q` is not valid.
     fn record(&self, q: &JointVector) -> Option<Record> {
-        if !self.is_valid(q) {
+        if !self.admissible(q) {
             return None;
         }
+        // One forward kinematics for the verdict and the record.
         let mut poses = FramePoses::default();
         forward_kinematics(&self.robot, q, &mut poses);
+        if !self.collision_free_with(&poses, &self.verdict_pairs) {
+            return None;
+        }
         let centres = (0..self.sr.len())
             .map(|k| {
                 let f = self.reach.frame[k];
