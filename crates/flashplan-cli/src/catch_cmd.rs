@@ -3,8 +3,11 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use flashplan_experiments::catching::{CatchSetup, CatchTask, CatchTiming};
-use flashplan_experiments::table1::{catch_queries, run_table1, Latency, Row, Table1Options};
+use flashplan_experiments::catching::{CatchSetup, CatchTask, CatchTiming, ReplanSettings};
+use flashplan_experiments::perception::PerceptionSettings;
+use flashplan_experiments::table1::{
+    catch_queries, noise_csv, run_noise_sweep, run_table1, Latency, Row, Table1Options,
+};
 
 use crate::error::CliResult;
 use crate::plan_cmd::{check_planner, make_planner};
@@ -68,12 +71,42 @@ pub struct CatchArgs {
     /// Fraction of the torque limits the timing leaves to the feedback.
     #[arg(long, default_value_t = 0.1)]
     torque_margin: f64,
+    /// Ball observations per second from launch (Hz).
+    #[arg(long, default_value_t = 200.0)]
+    observation_rate: f64,
+    /// Gaussian noise of each observed coordinate (m); 0 = the exact ball state at 100 ms.
+    #[arg(long, default_value_t = 0.0)]
+    perception_noise: f64,
+    /// Delay from an observation to the estimator (ms).
+    #[arg(long, default_value_t = 10.0)]
+    observation_delay_ms: f64,
+    /// Add a re-planning row beside every row: re-plan from the moving arm whenever the
+    /// predicted catch pose moves beyond the tolerance.
+    #[arg(long)]
+    replan: bool,
+    /// A re-plan starts this far ahead on the executing trajectory; a re-plan that takes
+    /// longer to plan and time is dropped (ms).
+    #[arg(long, default_value_t = 5.0)]
+    replan_lead_ms: f64,
+    /// Re-plan when the predicted catch point moves more than this (mm)...
+    #[arg(long, default_value_t = 5.0)]
+    replan_tolerance_mm: f64,
+    /// ...or the catch axis turns more than this (degrees).
+    #[arg(long, default_value_t = 2.0)]
+    replan_tolerance_deg: f64,
+    /// Comma-separated perception noises (m): every row, one-shot and re-planning (implies
+    /// --replan), on the first --episodes baseline throws at each; writes noise.csv and
+    /// noise.png.
+    #[arg(long, value_delimiter = ',')]
+    noise_sweep: Vec<f64>,
     /// Also write the baseline episodes' queries (ready pose -> fastest goal, the scene) as a
     /// query file, for the peer latency scripts (bench/peers/ompl_catch_latency.py).
     #[arg(long)]
     queries_out: Option<PathBuf>,
     /// Write baseline episode N of the first row as a 3D page (Fig. 9): the arm, the ball and
-    /// the intercept point, played in time (episode-N.html).
+    /// the intercept point, played in time (episode-N.html); with re-planning rows also the
+    /// first one's (episode-N-replan.html: the estimate and its uncertainty, the catch point
+    /// the executing plan aims at, the plan switches).
     #[arg(long)]
     view_episode: Option<usize>,
     /// Output directory: table1.md, table1.csv, table1.json, episodes.csv, sweep.csv.
@@ -104,8 +137,23 @@ fn setup_from(args: &CatchArgs) -> CliResult<CatchSetup> {
         launch_lateral: args.launch_lateral,
         speed: args.speed,
         torque_margin: args.torque_margin,
+        perception: PerceptionSettings {
+            rate_hz: args.observation_rate,
+            noise_m: args.perception_noise,
+            delay_s: args.observation_delay_ms / 1e3,
+        },
+        replan: ReplanSettings {
+            lead_s: args.replan_lead_ms / 1e3,
+            tolerance_m: args.replan_tolerance_mm / 1e3,
+            tolerance_deg: args.replan_tolerance_deg,
+        },
         ..CatchSetup::default()
     };
+    for &noise in &args.noise_sweep {
+        PerceptionSettings { noise_m: noise, ..setup.perception }
+            .validate()
+            .map_err(|e| format!("--noise-sweep: {e}"))?;
+    }
     setup.validate()?;
     Ok(setup)
 }
@@ -143,7 +191,24 @@ fn rows(args: &CatchArgs, robot: &flashplan_robot::RobotModel) -> CliResult<Vec<
             } else {
                 label.clone()
             };
-            out.push(Row { label, planner: make_planner(&name, &args.learned, robot)?, latency, timing });
+            let replan_too = args.replan || !args.noise_sweep.is_empty();
+            let twin = replan_too.then(|| (format!("{label} re-planning"), latency.clone()));
+            out.push(Row {
+                label,
+                planner: make_planner(&name, &args.learned, robot)?,
+                latency,
+                timing,
+                replan: false,
+            });
+            if let Some((label, latency)) = twin {
+                out.push(Row {
+                    label,
+                    planner: make_planner(&name, &args.learned, robot)?,
+                    latency,
+                    timing,
+                    replan: true,
+                });
+            }
         }
     }
     Ok(out)
@@ -177,12 +242,40 @@ pub fn run(args: CatchArgs) -> CliResult<()> {
         keep_sweep_episodes: args.sweep_episodes,
     };
     let table = run_table1(&task, &mut rows, &options, &mut Bars::default());
+    if !args.noise_sweep.is_empty() {
+        let points =
+            run_noise_sweep(&task, &mut rows, &args.noise_sweep, args.episodes, args.seed, &mut Bars::default());
+        crate::plan_cmd::write_file(&args.out.join("noise.csv"), &noise_csv(&points))?;
+        let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+        for p in &points {
+            let xy = (p.perception_noise_m * 1e3, 100.0 * p.summary.success_rate);
+            match series.iter_mut().find(|(name, _)| *name == p.row) {
+                Some((_, s)) => s.push(xy),
+                None => series.push((p.row.clone(), vec![xy])),
+            }
+        }
+        let panel = crate::plot::Panel {
+            title: "Catch success against perception noise (one-shot and re-planning)",
+            x_label: "perception noise per coordinate (mm)",
+            y_label: "success (%)",
+            series,
+            markers: Vec::new(),
+        };
+        crate::plot::line_panels(&args.out.join("noise.png"), &[panel])?;
+        eprintln!("wrote noise.csv and noise.png");
+    }
     if let Some(n) = args.view_episode {
-        let page = flashplan::view::catch_episode_page(&task, &mut rows[0], args.seed, n)?;
-        let file = args.out.join(format!("episode-{n}.html"));
-        flashplan_scene::io::write_atomic(&file, page.as_bytes())
-            .map_err(|e| format!("cannot write {}: {e}", file.display()))?;
-        eprintln!("wrote {}", file.display());
+        // The first row's episode, and the first re-planning row's beside it.
+        let replanning = rows.iter().position(|r| r.replan);
+        for (i, name) in std::iter::once((0, format!("episode-{n}.html")))
+            .chain(replanning.map(|i| (i, format!("episode-{n}-replan.html"))))
+        {
+            let page = flashplan::view::catch_episode_page(&task, &mut rows[i], args.seed, n)?;
+            let file = args.out.join(name);
+            flashplan_scene::io::write_atomic(&file, page.as_bytes())
+                .map_err(|e| format!("cannot write {}: {e}", file.display()))?;
+            eprintln!("wrote {}", file.display());
+        }
     }
     if let Some(path) = &args.queries_out {
         catch_queries(&task, args.seed, args.episodes)

@@ -1,15 +1,14 @@
 //! `flashplan ik`: one pose (`--pose x y z roll pitch yaw`) or a file of poses (`--poses`).
-use crate::error::{CliError, CliResult};
+use crate::error::CliResult;
 use std::path::PathBuf;
 
 use clap::Args;
 use flashplan_robot::ik::{solve_ik, IkAnswer, IkOptions};
 use flashplan_robot::model::joint_vector;
 use flashplan_robot::spatial::Pose;
+use flashplan_robot::state::poses_from_json;
 use flashplan_robot::{JointVector, RobotModel};
 use flashplan_scene::{CollisionChecker, Scene};
-use nalgebra::Matrix3;
-use serde_json::Value;
 
 use crate::{read_text, write_output, RobotArgs};
 
@@ -39,59 +38,6 @@ pub struct IkArgs {
     out: Option<PathBuf>,
     #[command(flatten)]
     robot: RobotArgs,
-}
-
-fn parse_pose(v: &Value, path: &str) -> CliResult<Pose> {
-    let nums = |name: &str, n: usize| -> CliResult<Vec<f64>> {
-        let arr = v
-            .get(name)
-            .and_then(|x| x.as_array())
-            .ok_or_else(|| CliError::from(format!("{path}.{name}: expected a list of {n} numbers")))?;
-        if arr.len() != n {
-            return Err(format!("{path}.{name}: expected {n} numbers, got {}", arr.len()).into());
-        }
-        arr.iter()
-            .enumerate()
-            .map(|(k, x)| {
-                x.as_f64()
-                    .filter(|f| f.is_finite())
-                    .ok_or_else(|| CliError::from(format!("{path}.{name}[{k}]: expected a finite number")))
-            })
-            .collect()
-    };
-    if !v.is_object() {
-        return Err(format!("{path}: expected an object").into());
-    }
-    let p = nums("position", 3)?;
-    let rotation = if v.get("rotation").is_some() {
-        let rows = v
-            .get("rotation")
-            .and_then(|x| x.as_array())
-            .ok_or_else(|| CliError::from(format!("{path}.rotation: expected 3 rows")))?;
-        if rows.len() != 3 {
-            return Err(format!("{path}.rotation: expected 3 rows, got {}", rows.len()).into());
-        }
-        let mut m = Matrix3::zeros();
-        for (r, row) in rows.iter().enumerate() {
-            let vals = row
-                .as_array()
-                .filter(|a| a.len() == 3)
-                .ok_or_else(|| CliError::from(format!("{path}.rotation[{r}]: expected 3 numbers")))?;
-            for (c, x) in vals.iter().enumerate() {
-                m[(r, c)] = x
-                    .as_f64()
-                    .filter(|f| f.is_finite())
-                    .ok_or_else(|| CliError::from(format!("{path}.rotation[{r}][{c}]: expected a finite number")))?;
-            }
-        }
-        m
-    } else if v.get("rpy").is_some() {
-        let rpy = nums("rpy", 3)?;
-        flashplan_robot::spatial::rpy_to_matrix([rpy[0], rpy[1], rpy[2]])
-    } else {
-        return Err(format!("{path}: needs `rpy` or `rotation`").into());
-    };
-    Ok(Pose { rotation, position: nalgebra::Vector3::new(p[0], p[1], p[2]) })
 }
 
 /// Solves one pose and returns the output object; input problems are errors naming `path`.
@@ -131,17 +77,10 @@ pub fn run(args: IkArgs) -> CliResult<()> {
     } else {
         let path = args.poses.as_ref().expect("clap requires --pose or --poses");
         let text = read_text(path)?;
-        let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: malformed JSON: {e}", path.display()))?;
-        let list =
-            v.as_array().ok_or_else(|| CliError::from(format!("{}: expected a JSON list of poses", path.display())))?;
-        if list.is_empty() {
-            return Err(format!("{}: the list of poses is empty", path.display()).into());
-        }
-        let mut out = Vec::with_capacity(list.len());
-        for (i, item) in list.iter().enumerate() {
-            let at = format!("poses[{i}]");
-            let target = parse_pose(item, &at)?;
-            out.push(solve_one(&robot, checker.as_ref(), &target, &seed, &options, &at)?);
+        let poses = poses_from_json(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut out = Vec::with_capacity(poses.len());
+        for (i, target) in poses.iter().enumerate() {
+            out.push(solve_one(&robot, checker.as_ref(), target, &seed, &options, &format!("poses[{i}]"))?);
         }
         let ok = out.iter().filter(|r| r.success).count();
         eprintln!("{ok}/{} poses solved", out.len());

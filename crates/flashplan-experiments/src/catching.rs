@@ -13,7 +13,7 @@
 use std::time::Instant;
 
 use flashplan_control::timing::{time_scale, TimingSamples};
-use flashplan_control::topp::{topp, ToppLimits, ToppProfile};
+use flashplan_control::topp::{topp, ToppError, ToppLimits, ToppProfile};
 use flashplan_control::{ControlMode, Controller, Gains};
 use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_planning::{PlanRequest, QueryPlanner, Termination};
@@ -27,6 +27,8 @@ use nalgebra::{Matrix3, Vector3};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+
+use crate::perception::{available, estimate, observe, PerceptionSettings, PredictedIntercept};
 
 /// Distinct IK solutions sought per catch pose; the fastest reachable one is the goal.
 pub const CATCH_IK_SOLUTIONS: usize = 16;
@@ -142,6 +144,29 @@ pub struct CatchSetup {
     /// Fraction of every torque limit the timing leaves to the feedback (0.1: the trajectory
     /// uses 90 %): a time-optimal trajectory rides its limits, and the controller saturates.
     pub torque_margin: f64,
+    /// How the ball is seen (noise 0: the exact state at `perception_latency`, the paper's).
+    pub perception: PerceptionSettings,
+    /// When and how a re-planning episode re-plans.
+    pub replan: ReplanSettings,
+}
+
+/// When a re-planning episode re-plans (SPEC 6, re-planning).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReplanSettings {
+    /// A re-plan starts this far (s) ahead on the executing trajectory; one that takes longer
+    /// to plan and time is late and dropped, so the motion never waits for the planner.
+    pub lead_s: f64,
+    /// Re-plan when the predicted catch point moves more than this (m) from the executing
+    /// plan's...
+    pub tolerance_m: f64,
+    /// ...or its catch axis turns more than this (degrees).
+    pub tolerance_deg: f64,
+}
+
+impl Default for ReplanSettings {
+    fn default() -> Self {
+        ReplanSettings { lead_s: 0.005, tolerance_m: 0.005, tolerance_deg: 2.0 }
+    }
 }
 
 impl Default for CatchSetup {
@@ -162,6 +187,8 @@ impl Default for CatchSetup {
             planning_time_limit: 1.0,
             bandwidth: 40.0,
             torque_margin: 0.1,
+            perception: PerceptionSettings::default(),
+            replan: ReplanSettings::default(),
         }
     }
 }
@@ -218,6 +245,21 @@ impl CatchSetup {
         }
         if !(0.0..1.0).contains(&self.torque_margin) {
             return invalid(format!("the torque margin must be in [0, 1), got {}", self.torque_margin));
+        }
+        self.perception.validate().map_err(CatchError::InvalidSetup)?;
+        let r = &self.replan;
+        if !(r.lead_s.is_finite() && r.lead_s >= DEFAULT_DT) {
+            return invalid(format!(
+                "the re-plan lead must be >= one simulator step ({DEFAULT_DT} s), got {}",
+                r.lead_s
+            ));
+        }
+        if !(r.tolerance_m.is_finite() && r.tolerance_m >= 0.0 && r.tolerance_deg.is_finite() && r.tolerance_deg >= 0.0)
+        {
+            return invalid(format!(
+                "the re-plan tolerances must be finite and >= 0, got {} m and {} degrees",
+                r.tolerance_m, r.tolerance_deg
+            ));
         }
         Ok(())
     }
@@ -566,6 +608,17 @@ pub struct Episode {
     pub peak_tracking_error: f64,
     /// Boxes in the scene.
     pub boxes: usize,
+    /// Standard deviation of the perception noise (m; 0: the exact state).
+    pub perception_noise_m: f64,
+    /// Whether the episode re-planned from the moving arm.
+    pub replan: bool,
+    /// Re-plans that took over the motion.
+    pub replans: usize,
+    /// Re-plans dropped: late (longer than the lead), failed, or arriving after the ball.
+    pub replans_dropped: usize,
+    /// Each re-plan's IK, goal ranking, planning and timing (s), measured or overridden.
+    #[serde(skip)]
+    pub replan_times: Vec<f64>,
 }
 
 /// What every episode shares: the robot, the task and the catch-ready configuration.
@@ -623,13 +676,26 @@ impl Timed {
 /// are none either, position-first descents within [`RIM_ANGLE_TOLERANCE`], then 16 random
 /// restarts.
 pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) -> Vec<JointVector> {
+    catch_goals_from(task, target, checker, &task.q_ready, None)
+}
+
+/// [`catch_goals`] for a motion from `from` (a re-plan from a moving arm): the goals are
+/// ranked by their straight-line time from `from`, and `previous` (the executing plan's goal,
+/// near the new pose) is the first warm start.
+pub fn catch_goals_from(
+    task: &CatchTask,
+    target: &Pose,
+    checker: &CollisionChecker,
+    from: &JointVector,
+    previous: Option<&JointVector>,
+) -> Vec<JointVector> {
     let (robot, setup) = (&task.robot, &task.setup);
     let gap = |p: &Pose| {
         (p.position - target.position).norm() + 0.3 * (p.rotation.column(2) - target.rotation.column(2)).norm()
     };
     let mut near: Vec<&(Pose, Vec<JointVector>)> = task.ready.table.iter().filter(|(_, s)| !s.is_empty()).collect();
     near.sort_by(|a, b| gap(&a.0).total_cmp(&gap(&b.0)));
-    let mut seeds = vec![task.q_ready];
+    let mut seeds: Vec<JointVector> = previous.into_iter().copied().chain([task.q_ready]).collect();
     for (_, sols) in near.iter().take(WARM_START_POSES) {
         seeds.extend(sols.iter().copied());
     }
@@ -669,13 +735,13 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
     let mut poses = FramePoses::default();
     let mut ws = DynamicsWorkspace::default();
     let alpha = 1.0 - setup.torque_margin;
-    let mut time = |g: &JointVector| straight_line_time(robot, &task.q_ready, g, alpha, &mut ws);
-    // Each goal as found or with its free roll turned toward the ready pose, whichever is faster.
+    let mut time = |g: &JointVector| straight_line_time(robot, from, g, alpha, &mut ws);
+    // Each goal as found or with its free roll turned toward the start, whichever is faster.
     let mut timed: Vec<(f64, JointVector)> = goals
         .into_iter()
         .map(|g| {
             let own = (time(&g), g);
-            let rolled = roll_toward(robot, &g, &task.q_ready, &mut poses).filter(|r| *r != g && checker.is_valid(r));
+            let rolled = roll_toward(robot, &g, from, &mut poses).filter(|r| *r != g && checker.is_valid(r));
             match rolled.map(|r| (time(&r), r)) {
                 Some(rolled) if rolled.0 < own.0 => rolled,
                 _ => own,
@@ -683,6 +749,12 @@ pub fn catch_goals(task: &CatchTask, target: &Pose, checker: &CollisionChecker) 
         })
         .collect();
     timed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if let Some(previous) = previous {
+        // A moving arm heads for the previous goal: the goal nearest it continues the motion
+        // (the straight-line time counts from rest and would turn the arm around).
+        let gap = |g: &JointVector| g.iter().zip(previous).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        timed.sort_by(|a, b| gap(&a.1).total_cmp(&gap(&b.1)));
+    }
     timed.into_iter().map(|(_, g)| g).collect()
 }
 
@@ -707,6 +779,27 @@ pub fn roll_toward(
     same.then_some(rolled)
 }
 
+/// How one episode runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeOptions {
+    /// How the first plan is timed (re-plans start moving, so they always use TOPP).
+    pub timing: CatchTiming,
+    /// The planner's seed (and, with the throw, the perception noise's).
+    pub seed: u64,
+    /// Replaces every measured plan-and-time step (the first plan and each re-plan) when given
+    /// (s): replayed latencies, or zero.
+    pub latency_override: Option<f64>,
+    /// Re-plan from the moving arm whenever the predicted catch pose moves (SPEC 6).
+    pub replan: bool,
+}
+
+impl EpisodeOptions {
+    /// One-shot planning with `timing`, the planner seeded with `seed`, measured latencies.
+    pub fn one_shot(timing: CatchTiming, seed: u64) -> EpisodeOptions {
+        EpisodeOptions { timing, seed, latency_override: None, replan: false }
+    }
+}
+
 impl CatchTask {
     /// The task with its optimised catch-ready configuration (None when the disk centre has no
     /// collision-free IK solution).
@@ -715,7 +808,15 @@ impl CatchTask {
         Some(CatchTask { robot, setup, q_ready: ready.q, ready })
     }
 
-    /// Runs one episode: t_plan measured live, or `latency_override` (replayed) in its place.
+    /// The same task seen through `perception` (the ready pose does not depend on it).
+    pub fn with_perception(&self, perception: PerceptionSettings) -> CatchTask {
+        let mut task = self.clone();
+        task.setup.perception = perception;
+        task
+    }
+
+    /// Runs one one-shot episode: t_plan measured live, or `latency_override` (replayed) in
+    /// its place.
     pub fn episode(
         &self,
         throw: &Throw,
@@ -725,7 +826,19 @@ impl CatchTask {
         seed: u64,
         latency_override: Option<f64>,
     ) -> Episode {
-        run_episode(self, throw, scene, planner, timing, seed, latency_override, None)
+        let options = EpisodeOptions { latency_override, ..EpisodeOptions::one_shot(timing, seed) };
+        run_episode(self, throw, scene, planner, &options, None)
+    }
+
+    /// Runs one episode as `options` say.
+    pub fn episode_with(
+        &self,
+        throw: &Throw,
+        scene: &Scene,
+        planner: &mut dyn QueryPlanner,
+        options: &EpisodeOptions,
+    ) -> Episode {
+        run_episode(self, throw, scene, planner, options, None)
     }
 
     /// [`CatchTask::episode`], recording the arm and the ball every `every` simulator steps
@@ -741,10 +854,36 @@ impl CatchTask {
         latency_override: Option<f64>,
         every: usize,
     ) -> (Episode, Recording) {
+        let options = EpisodeOptions { latency_override, ..EpisodeOptions::one_shot(timing, seed) };
+        self.episode_recorded_with(throw, scene, planner, &options, every)
+    }
+
+    /// [`CatchTask::episode_with`], recording as [`CatchTask::episode_recorded`] does.
+    pub fn episode_recorded_with(
+        &self,
+        throw: &Throw,
+        scene: &Scene,
+        planner: &mut dyn QueryPlanner,
+        options: &EpisodeOptions,
+        every: usize,
+    ) -> (Episode, Recording) {
         let mut rec = Recording { every: every.max(1), ..Recording::default() };
-        let e = run_episode(self, throw, scene, planner, timing, seed, latency_override, Some(&mut rec));
+        let e = run_episode(self, throw, scene, planner, options, Some(&mut rec));
         (e, rec)
     }
+}
+
+/// One estimate an episode acted on.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct EstimateSample {
+    /// When (from perception, s).
+    pub t: f64,
+    /// The predicted crossing point (m)...
+    pub point: [f64; 3],
+    /// ...the standard deviations of its y and z (m)...
+    pub point_std: [f64; 2],
+    /// ...and the predicted crossing time (from perception, s).
+    pub crossing: f64,
 }
 
 /// An episode as it ran: times from perception (s), the simulated arm and the ball.
@@ -752,7 +891,7 @@ impl CatchTask {
 pub struct Recording {
     /// Simulator steps between samples.
     pub every: usize,
-    /// The chosen goal (None: no plan).
+    /// The goal of the plan that ran last (None: no plan).
     pub goal: Option<JointVector>,
     /// Sample times from perception (s).
     pub t: Vec<f64>,
@@ -763,25 +902,183 @@ pub struct Recording {
     /// The joint torques commanded then (Nm): gravity compensation while the arm waits for
     /// the plan, the controller's command while it moves.
     pub tau: Vec<JointVector>,
+    /// The estimates the episode decided on (one per decision).
+    pub estimates: Vec<EstimateSample>,
+    /// Each plan that took over the motion: its start (from perception, s), its catch point
+    /// and its goal.
+    pub plans: Vec<(f64, [f64; 3], JointVector)>,
 }
 
-/// See [`CatchTask::episode`]; `record` collects the motion when given.
+/// A plan in time: from `start` (s from launch) the arm follows `curve` timed by `timed`.
+struct Plan {
+    start: f64,
+    curve: ExecutedCurve,
+    timed: Timed,
+    target: Pose,
+    goal: JointVector,
+}
+
+impl Plan {
+    /// (q, qd, qdd) `local` seconds after the plan's start.
+    fn state(&self, local: f64) -> (JointVector, JointVector, JointVector) {
+        let (s, sd, sdd) = self.timed.at(local.max(0.0));
+        let (q, dq, ddq) = self.curve.evaluate(s);
+        (q, std::array::from_fn(|i| dq[i] * sd), std::array::from_fn(|i| dq[i] * sdd + ddq[i] * sd * sd))
+    }
+
+    fn arrival(&self) -> f64 {
+        self.start + self.timed.duration()
+    }
+}
+
+/// The plan in force at `tau` (s from launch): the last one started by then (the first
+/// before it starts).
+fn plan_at(plans: &[Plan], tau: f64) -> &Plan {
+    let i = plans.partition_point(|p| p.start <= tau);
+    &plans[i.saturating_sub(1)]
+}
+
+/// What the episode knows of the ball: the exact state (noise 0, the paper's) or
+/// observations and their least-squares estimate.
+struct Sensing {
+    exact: Option<PredictedIntercept>,
+    observations: Vec<crate::perception::Observation>,
+    settings: PerceptionSettings,
+    gravity: f64,
+    plane_x: f64,
+}
+
+impl Sensing {
+    fn new(setup: &CatchSetup, throw: &Throw, ball: &Ball, seed: u64) -> Sensing {
+        let settings = setup.perception;
+        let (exact, observations) = if settings.noise_m == 0.0 {
+            let velocity = ball.state(throw.flight_time).1;
+            let exact = PredictedIntercept {
+                time: throw.flight_time,
+                point: throw.intercept,
+                velocity,
+                time_std: 0.0,
+                point_std: [0.0; 2],
+            };
+            (Some(exact), Vec::new())
+        } else {
+            // The noise stream is the episode's: its seed and its throw.
+            let mut rng = ChaCha8Rng::seed_from_u64(
+                seed ^ throw.launch[1].to_bits().rotate_left(17) ^ throw.launch[2].to_bits().rotate_left(41),
+            );
+            rng.set_stream(0x0b5e);
+            (None, observe(ball, &settings, throw.flight_time, &mut rng))
+        };
+        Sensing { exact, observations, settings, gravity: setup.gravity, plane_x: setup.plane_x }
+    }
+
+    /// The predicted crossing from what is known at `now` (s from launch).
+    fn predict(&self, now: f64) -> Option<PredictedIntercept> {
+        self.exact.or_else(|| {
+            estimate(available(&self.observations, self.settings.delay_s, now), self.gravity, self.settings.noise_m)?
+                .intercept(self.plane_x)
+        })
+    }
+
+    /// When each observation reaches the estimator (s from launch), in order.
+    fn arrivals(&self) -> impl Iterator<Item = f64> + '_ {
+        let (rate, delay) = (self.settings.rate_hz, self.settings.delay_s);
+        (0..).map(move |k| k as f64 / rate + delay)
+    }
+}
+
+/// The catch pose of a predicted crossing.
+fn aim(intercept: &PredictedIntercept) -> Pose {
+    Pose { rotation: catch_rotation(intercept.velocity, -Vector3::z()), position: Vector3::from(intercept.point) }
+}
+
+/// A re-plan may start this much (relative) slower than the arm moves, when the arm rides a
+/// velocity limit (see [`replan_motion`]).
+pub const START_SPEED_SLACK: f64 = 0.002;
+
+/// A re-planned catch motion: the curve from the moving arm and its time law.
+#[derive(Debug, Clone)]
+pub struct Replan {
+    /// The spline that leaves the start with the arm's velocity.
+    pub curve: ExecutedCurve,
+    /// Its time-optimal parametrization from that velocity to rest.
+    pub profile: ToppProfile,
+    /// The goal it reaches.
+    pub goal: JointVector,
+}
+
+impl Replan {
+    /// (q, qd, qdd) `t` seconds after the re-plan's start (at rest at the goal after it ends).
+    pub fn state(&self, t: f64) -> (JointVector, JointVector, JointVector) {
+        let (s, sd, sdd) = if t >= self.profile.duration() { (1.0, 0.0, 0.0) } else { self.profile.at(t.max(0.0)) };
+        let (q, dq, ddq) = self.curve.evaluate(s);
+        (q, std::array::from_fn(|i| dq[i] * sd), std::array::from_fn(|i| dq[i] * sdd + ddq[i] * sd * sd))
+    }
+}
+
+/// One re-plan from the moving arm at (q, qd): goals for `target` ranked from q (warm-started
+/// from `previous_goal`), a plan within `budget` seconds, the spline that leaves q with
+/// velocity qd ([`ExecutedCurve::through_with_start_velocity`], certified collision-free in
+/// continuous time), and its time-optimal parametrization from that velocity. None when any
+/// step fails.
 #[allow(clippy::too_many_arguments)]
+pub fn replan_motion(
+    task: &CatchTask,
+    checker: &CollisionChecker,
+    planner: &mut dyn QueryPlanner,
+    target: &Pose,
+    (q, qd): (&JointVector, &JointVector),
+    previous_goal: &JointVector,
+    seed: u64,
+    budget: f64,
+    ws: &mut DynamicsWorkspace,
+) -> Option<Replan> {
+    let goals = catch_goals_from(task, target, checker, q, Some(previous_goal));
+    if goals.is_empty() {
+        return None;
+    }
+    let request = PlanRequest { termination: Termination::time_limit_s(budget), seed, simplify: true };
+    let result = planner.plan_goals(checker, q, &goals, &request).ok().filter(|r| r.success)?;
+    let (curve, sd0) = ExecutedCurve::through_with_start_velocity(&result.path, qd).ok()?;
+    if !curve.is_certified(checker) {
+        return None;
+    }
+    let limits = ToppLimits { torque_fraction: 1.0 - task.setup.torque_margin, ..ToppLimits::default() };
+    let profile = match topp(&task.robot, &curve, &limits, sd0, ws) {
+        // An arm riding a velocity limit exceeds it between the executing profile's grid
+        // points by up to 0.1 %: the re-plan starts at the limit (a speed step under 0.2 %).
+        Err(ToppError::StartTooFast { max, .. }) if sd0 <= max * (1.0 + START_SPEED_SLACK) => {
+            topp(&task.robot, &curve, &limits, max, ws).ok()?
+        }
+        other => other.ok()?,
+    };
+    Some(Replan { curve, profile, goal: *result.path.last()? })
+}
+
+/// See [`CatchTask::episode_with`]; `record` collects the motion when given.
+///
+/// The first plan starts from rest at the ready pose on the estimate at `perception_latency`
+/// and moves once it is planned and timed (t_plan later). With `replan`, every observation
+/// that reaches the estimator once the planner is free is a decision: when the predicted catch
+/// point moved more than the tolerance from the executing plan's (or its axis turned, or the
+/// plan would arrive after the predicted crossing), a re-plan starts `lead_s` ahead on the
+/// executing trajectory, from its position and velocity there; it takes over only when its
+/// plan-and-time step (measured, or the override) fits in the lead and it arrives before the
+/// predicted crossing. Before any plan exists the arm waits at rest and each decision tries a
+/// first plan. The arm then runs in the simulator until the ball really crosses the plane.
 pub fn run_episode(
     task: &CatchTask,
     throw: &Throw,
     scene: &Scene,
     planner: &mut dyn QueryPlanner,
-    timing: CatchTiming,
-    seed: u64,
-    latency_override: Option<f64>,
+    options: &EpisodeOptions,
     mut record: Option<&mut Recording>,
 ) -> Episode {
     let (robot, setup, q_ready) = (&task.robot, &task.setup, &task.q_ready);
     let t_arr = throw.flight_time - setup.perception_latency;
     let mut episode = Episode {
         planner: planner.name().to_string(),
-        timing,
+        timing: options.timing,
         speed_x: throw.speed_x,
         intercept: throw.intercept,
         outcome: Outcome::PlanningFailed,
@@ -796,6 +1093,11 @@ pub fn run_episode(
         tracking_error: f64::NAN,
         peak_tracking_error: f64::NAN,
         boxes: scene.boxes.len(),
+        perception_noise_m: setup.perception.noise_m,
+        replan: options.replan,
+        replans: 0,
+        replans_dropped: 0,
+        replan_times: Vec::new(),
     };
     if t_arr <= 0.0 {
         // The ball arrives before it is even perceived.
@@ -806,49 +1108,129 @@ pub fn run_episode(
         Ok(c) => c,
         Err(_) => return episode,
     };
-    let target = catch_pose(setup, throw);
-
-    // Perception happened; the clock for t_plan starts with the catch pose's IK.
-    let t0 = Instant::now();
-    let goals = catch_goals(task, &target, &checker);
-    episode.t_goals = t0.elapsed().as_secs_f64();
-    episode.goals = goals.len();
-    if goals.is_empty() {
-        episode.outcome = Outcome::NoIkSolution;
-        return episode;
-    }
-    let request =
-        PlanRequest { termination: Termination::time_limit_s(setup.planning_time_limit), seed, simplify: true };
-    let result = match planner.plan_goals(&checker, q_ready, &goals, &request) {
-        Ok(r) if r.success => r,
-        _ => return episode,
-    };
-    // The planner's own times when it gives them (the learned planner), else arc length.
-    let Ok(curve) = result.executed() else {
-        return episode;
-    };
+    let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
+    let sensing = Sensing::new(setup, throw, &ball, options.seed);
     let mut ws = DynamicsWorkspace::default();
     let alpha = 1.0 - setup.torque_margin;
-    let timed = match timing {
-        CatchTiming::Uniform => time_scale(robot, &curve, alpha, &mut ws).ok().map(|t| Timed::Uniform(t.t_star)),
-        CatchTiming::Topp => {
-            let limits = ToppLimits { torque_fraction: alpha, ..ToppLimits::default() };
-            topp(robot, &curve, &limits, 0.0, &mut ws).ok().map(Timed::Topp)
+    let lead = setup.replan.lead_s;
+    let since = |t: f64| t - setup.perception_latency;
+
+    // Decisions: at perception, then (re-planning) at every observation's arrival.
+    let later = sensing.arrivals().filter(|&a| a > setup.perception_latency);
+    let decisions = std::iter::once(setup.perception_latency).chain(later.take_while(|_| options.replan));
+    let mut plans: Vec<Plan> = Vec::new();
+    let mut busy_until = f64::NEG_INFINITY;
+    for now in decisions {
+        if now >= throw.flight_time {
+            break;
         }
-    };
-    let measured = t0.elapsed().as_secs_f64();
-    let t_plan = latency_override.unwrap_or(measured);
-    episode.t_plan = t_plan;
-    episode.t_control = t_arr - t_plan;
-    let Some(timed) = timed else {
-        return episode;
-    };
-    episode.t_star = timed.duration();
-    if episode.t_star > episode.t_control {
-        episode.outcome = Outcome::TooLate;
-        return episode;
+        if now < busy_until {
+            continue;
+        }
+        let Some(predicted) = sensing.predict(now) else { continue };
+        if now >= predicted.time {
+            break;
+        }
+        let target = aim(&predicted);
+        if let Some(rec) = record.as_deref_mut() {
+            rec.estimates.push(EstimateSample {
+                t: since(now),
+                point: predicted.point,
+                point_std: predicted.point_std,
+                crossing: since(predicted.time),
+            });
+        }
+        let Some(executing) = plans.last() else {
+            // The first plan, from rest: the arm waits for it. The clock for t_plan starts
+            // with the catch pose's IK.
+            let t0 = Instant::now();
+            let goals = catch_goals(task, &target, &checker);
+            episode.t_goals = t0.elapsed().as_secs_f64();
+            episode.goals = goals.len();
+            let request = PlanRequest {
+                termination: Termination::time_limit_s(setup.planning_time_limit),
+                seed: options.seed,
+                simplify: true,
+            };
+            let planned = if goals.is_empty() {
+                Err(Outcome::NoIkSolution)
+            } else {
+                match planner.plan_goals(&checker, q_ready, &goals, &request) {
+                    // The planner's own times when it gives them (the learned planner), else
+                    // arc length.
+                    Ok(r) if r.success => {
+                        r.executed().map(|c| (c, r.path.last().copied())).map_err(|_| Outcome::PlanningFailed)
+                    }
+                    _ => Err(Outcome::PlanningFailed),
+                }
+            };
+            let timed = planned.and_then(|(curve, goal)| {
+                let timed = match options.timing {
+                    CatchTiming::Uniform => {
+                        time_scale(robot, &curve, alpha, &mut ws).ok().map(|t| Timed::Uniform(t.t_star))
+                    }
+                    CatchTiming::Topp => {
+                        let limits = ToppLimits { torque_fraction: alpha, ..ToppLimits::default() };
+                        topp(robot, &curve, &limits, 0.0, &mut ws).ok().map(Timed::Topp)
+                    }
+                };
+                timed.map(|t| (curve, t, goal.unwrap_or(*q_ready))).ok_or(Outcome::PlanningFailed)
+            });
+            let t_plan = options.latency_override.unwrap_or(t0.elapsed().as_secs_f64());
+            busy_until = now + t_plan;
+            if !goals.is_empty() {
+                episode.t_plan = t_plan;
+                episode.t_control = throw.flight_time - (now + t_plan);
+            }
+            match timed {
+                Ok((curve, timed, goal)) => {
+                    episode.t_star = timed.duration();
+                    if now + t_plan + timed.duration() > predicted.time {
+                        episode.outcome = Outcome::TooLate;
+                    } else {
+                        if let Some(rec) = record.as_deref_mut() {
+                            rec.plans.push((since(now + t_plan), predicted.point, goal));
+                        }
+                        plans.push(Plan { start: now + t_plan, curve, timed, target, goal });
+                    }
+                }
+                Err(outcome) => episode.outcome = outcome,
+            }
+            continue;
+        };
+        let axis_turn = executing.target.rotation.column(2).dot(&target.rotation.column(2)).clamp(-1.0, 1.0).acos();
+        let moved = (executing.target.position - target.position).norm() > setup.replan.tolerance_m
+            || axis_turn.to_degrees() > setup.replan.tolerance_deg
+            || executing.arrival() > predicted.time;
+        if !moved {
+            continue;
+        }
+        let start = now + lead;
+        let (q_s, qd_s, _) = plan_at(&plans, start).state(start - plan_at(&plans, start).start);
+        let previous_goal = executing.goal;
+        let t0 = Instant::now();
+        let motion =
+            replan_motion(task, &checker, planner, &target, (&q_s, &qd_s), &previous_goal, options.seed, lead, &mut ws);
+        let took = options.latency_override.unwrap_or(t0.elapsed().as_secs_f64());
+        busy_until = now + took;
+        episode.replan_times.push(took);
+        match motion {
+            Some(Replan { curve, profile, goal }) if took <= lead && start + profile.duration() <= predicted.time => {
+                if let Some(rec) = record.as_deref_mut() {
+                    rec.plans.push((since(start), predicted.point, goal));
+                }
+                plans.push(Plan { start, curve, timed: Timed::Topp(profile), target, goal });
+                episode.replans += 1;
+            }
+            _ => episode.replans_dropped += 1,
+        }
     }
-    // Execute from t_plan to the ball's arrival, then read the catch.
+    let Some(first) = plans.first() else {
+        return episode;
+    };
+    let start0 = first.start;
+
+    // Execute from the first plan's start to the ball's arrival, then read the catch.
     let Ok(mut sim) = ArmSimulator::new(robot.clone(), *q_ready, [0.0; 7], DEFAULT_DT) else {
         return episode;
     };
@@ -856,12 +1238,11 @@ pub fn run_episode(
         Gains::for_model(robot, setup.bandwidth),
         ControlMode::ComputedTorque { bandwidth: setup.bandwidth },
     );
-    let steps = (episode.t_control / DEFAULT_DT).round() as usize;
+    let steps = ((throw.flight_time - start0) / DEFAULT_DT).round() as usize;
     let mut peak: f64 = 0.0;
     let mut q_d = *q_ready;
-    let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
     if let Some(rec) = record.as_deref_mut() {
-        rec.goal = result.path.last().copied();
+        rec.goal = plans.last().map(|p| p.goal);
     }
     // Times from perception: the arm waits for the plan, then moves.
     let sample = |rec: Option<&mut Recording>, t: f64, q: &JointVector, tau: &JointVector| {
@@ -875,15 +1256,14 @@ pub fn run_episode(
     let mut tau = gravity(robot, &mut DynamicsWorkspace::default(), q_ready);
     sample(record.as_deref_mut(), 0.0, q_ready, &tau);
     for k in 0..steps {
-        let (s, sd, sdd) = timed.at(k as f64 * DEFAULT_DT);
-        let (q, dq, ddq) = curve.evaluate(s);
+        let elapsed = k as f64 * DEFAULT_DT;
+        let plan = plan_at(&plans, start0 + elapsed);
+        let (q, qd_d, qdd_d) = plan.state(elapsed - (plan.start - start0));
         q_d = q;
-        let qd_d: JointVector = std::array::from_fn(|i| dq[i] * sd);
-        let qdd_d: JointVector = std::array::from_fn(|i| dq[i] * sdd + ddq[i] * sd * sd);
         peak = peak.max(max_error(&sim.q, &q_d));
         tau = ctrl.torque(robot, &sim.q, &sim.qd, &q_d, &qd_d, &qdd_d);
         if k % record.as_ref().map_or(usize::MAX, |r| r.every) == 0 && k > 0 {
-            sample(record.as_deref_mut(), t_plan + k as f64 * DEFAULT_DT, &sim.q, &tau);
+            sample(record.as_deref_mut(), since(start0) + elapsed, &sim.q, &tau);
         }
         match sim.step(&tau, Some(&checker)) {
             Ok(StepEvent::Collision) | Err(_) => {
@@ -972,6 +1352,14 @@ pub struct PlannerSummary {
     pub vx75: Option<f64>,
     /// See `vx75`.
     pub vx50: Option<f64>,
+    /// The episodes' perception noise (m).
+    pub perception_noise_m: f64,
+    /// Whether the row re-plans.
+    pub replan: bool,
+    /// Mean re-plans that took over, per episode with an IK solution.
+    pub avg_replans: f64,
+    /// 99th percentile of one re-plan's IK, goals, planning and timing (ms; NaN: none).
+    pub p99_replan_ms: f64,
 }
 
 /// The row's summary over its baseline episodes and its sweep of (speed, success rate).
@@ -1009,6 +1397,14 @@ pub fn summarize(label: &str, latency: &str, episodes: &[Episode], sweep: &[(f64
         median_tracking_error_rad: quantile(with_ik.iter().map(|e| e.tracking_error).collect(), 0.5),
         vx75: highest_speed_at(sweep, 0.75),
         vx50: highest_speed_at(sweep, 0.5),
+        perception_noise_m: episodes.first().map_or(0.0, |e| e.perception_noise_m),
+        replan: episodes.first().is_some_and(|e| e.replan),
+        avg_replans: if with_ik.is_empty() {
+            0.0
+        } else {
+            with_ik.iter().map(|e| e.replans as f64).sum::<f64>() / with_ik.len() as f64
+        },
+        p99_replan_ms: quantile(episodes.iter().flat_map(|e| e.replan_times.iter().map(|t| t * 1e3)).collect(), 0.99),
     }
 }
 

@@ -9,6 +9,7 @@ pub mod catching;
 pub mod deadline;
 pub mod figures;
 pub mod mbm;
+pub mod perception;
 pub mod planners_bench;
 pub mod spatial;
 pub use flashplan_planning::progress;

@@ -7,9 +7,10 @@ use flashplan_scene::{CollisionChecker, Query, QueryFile};
 use serde::Serialize;
 
 use crate::catching::{
-    catch_goals, catch_pose, episode_rng, summarize, CatchTask, CatchTiming, Episode, Outcome, PlannerSummary,
-    ReadyPose, Throw,
+    catch_goals, catch_pose, episode_rng, summarize, CatchTask, CatchTiming, Episode, EpisodeOptions, Outcome,
+    PlannerSummary, ReadyPose, Throw,
 };
+use crate::perception::PerceptionSettings;
 use crate::progress::Progress;
 
 /// Where a row's t_plan comes from.
@@ -75,6 +76,15 @@ pub struct Row {
     pub latency: Latency,
     /// How its motions are timed.
     pub timing: CatchTiming,
+    /// Whether it re-plans from the moving arm (SPEC 6).
+    pub replan: bool,
+}
+
+impl Row {
+    /// How its episode `k` runs, seeded with `seed` (the planner's).
+    pub fn options(&self, k: usize, seed: u64) -> EpisodeOptions {
+        EpisodeOptions { timing: self.timing, seed, latency_override: self.latency.at(k), replan: self.replan }
+    }
 }
 
 /// The run's sizes.
@@ -140,7 +150,8 @@ pub fn run_table1(task: &CatchTask, rows: &mut [Row], options: &Table1Options, p
     for k in 0..options.episodes {
         let (throw, scene) = baseline_throw(task, options.seed, k);
         for (p, row) in rows.iter_mut().enumerate() {
-            let e = task.episode(&throw, &scene, row.planner.as_mut(), row.timing, k as u64, row.latency.at(k));
+            let options = row.options(k, k as u64);
+            let e = task.episode_with(&throw, &scene, row.planner.as_mut(), &options);
             baseline[p].push(e);
         }
         progress.advance(1);
@@ -163,7 +174,8 @@ pub fn run_table1(task: &CatchTask, rows: &mut [Row], options: &Table1Options, p
                 let throw = task.setup.throw(speed, &mut rng);
                 let scene = task.setup.scene(&task.robot, &throw, &task.q_ready, &mut rng);
                 for (p, row) in rows.iter_mut().enumerate() {
-                    let e = task.episode(&throw, &scene, row.planner.as_mut(), row.timing, index, row.latency.at(t));
+                    let episode = row.options(t, index);
+                    let e = task.episode_with(&throw, &scene, row.planner.as_mut(), &episode);
                     if e.outcome != Outcome::NoIkSolution {
                         valid[p] += 1;
                         caught[p] += (e.outcome == Outcome::Caught) as usize;
@@ -198,15 +210,15 @@ pub fn run_table1(task: &CatchTask, rows: &mut [Row], options: &Table1Options, p
 }
 
 /// The header of [`Table1::episodes_csv`].
-pub const EPISODES_CSV_HEADER: &str = "set,index,row,timing,speed_x,intercept_y,intercept_z,outcome,t_arr_s,t_plan_s,t_goals_s,t_control_s,t_star_s,goals,distance_m,angle_deg,tracking_error_rad,boxes";
+pub const EPISODES_CSV_HEADER: &str = "set,index,row,timing,speed_x,intercept_y,intercept_z,outcome,t_arr_s,t_plan_s,t_goals_s,t_control_s,t_star_s,goals,distance_m,angle_deg,tracking_error_rad,boxes,perception_noise_m,replan,replans,replans_dropped";
 
 /// The header of [`Table1::summary_csv`].
-pub const SUMMARY_CSV_HEADER: &str = "planner,timing,latency,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,p99_t_plan_ms,median_t_star_s,median_tracking_error_rad,vx75,vx50,no_ik";
+pub const SUMMARY_CSV_HEADER: &str = "planner,timing,latency,episodes,success_rate,avg_t_control_ms,avg_t_plan_ms,p99_t_plan_ms,median_t_star_s,median_tracking_error_rad,vx75,vx50,no_ik,perception_noise_m,replan,avg_replans,p99_replan_ms";
 
 /// One episodes.csv line (values that were not measured, NaN, are left empty).
 fn episode_line(e: &Episode, index: usize, set: &str, label: &str) -> String {
     format!(
-        "{set},{index},{label},{},{:.3},{:.4},{:.4},{:?},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.5},{:.3},{:.5},{}\n",
+        "{set},{index},{label},{},{:.3},{:.4},{:.4},{:?},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.5},{:.3},{:.5},{},{},{},{},{}\n",
         e.timing.name(),
         e.speed_x,
         e.intercept[1],
@@ -221,9 +233,21 @@ fn episode_line(e: &Episode, index: usize, set: &str, label: &str) -> String {
         e.distance,
         e.angle_deg,
         e.tracking_error,
-        e.boxes
+        e.boxes,
+        e.perception_noise_m,
+        e.replan,
+        e.replans,
+        e.replans_dropped
     )
     .replace("NaN", "")
+}
+
+fn ms(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.3}")
+    } else {
+        String::new()
+    }
 }
 
 fn speed(v: Option<f64>) -> String {
@@ -268,7 +292,7 @@ impl Table1 {
         for s in &self.rows {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{:.4},{:.2},{:.3},{:.3},{:.4},{:.5},{},{},{}",
+                "{},{},{},{},{:.4},{:.2},{:.3},{:.3},{:.4},{:.5},{},{},{},{},{},{:.2},{}",
                 s.planner,
                 s.timing.name(),
                 s.latency,
@@ -281,7 +305,11 @@ impl Table1 {
                 s.median_tracking_error_rad,
                 speed(s.vx75),
                 speed(s.vx50),
-                s.no_ik
+                s.no_ik,
+                s.perception_noise_m,
+                s.replan,
+                s.avg_replans,
+                ms(s.p99_replan_ms)
             );
         }
         csv
@@ -295,8 +323,9 @@ impl Table1 {
              plane x = {} m, disk radius {} m around (y, z) = ({}, {}) m, launch x = {} m; torque margin {}.\n\
              Success rate over episodes with an IK solution (those without are counted apart). t_plan covers IK, the \
              goal ranking, planning and the time parametrization.\n\n{}\n\n\
-             | row | episodes | success_rate | avg_t_control_ms | avg_t_plan_ms | p99_t_plan_ms | median T* (s) | vx75 | vx50 | no IK |\n\
-             |---|---|---|---|---|---|---|---|---|---|\n",
+             Perception: {}\n\n\
+             | row | episodes | success_rate | avg_t_control_ms | avg_t_plan_ms | p99_t_plan_ms | median T* (s) | vx75 | vx50 | no IK | re-plans | p99 re-plan (ms) |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|---|\n",
             options.episodes,
             setup.speed.0,
             setup.speed.1,
@@ -309,12 +338,13 @@ impl Table1 {
             setup.disk_center[2],
             setup.launch_x,
             setup.torque_margin,
-            task.ready.describe()
+            task.ready.describe(),
+            perception_line(&setup.perception)
         );
         for s in &self.rows {
             let _ = writeln!(
                 md,
-                "| {} | {} | {:.1} % | {:.1} | {:.2} | {:.2} | {:.3} | {} | {} | {} |",
+                "| {} | {} | {:.1} % | {:.1} | {:.2} | {:.2} | {:.3} | {} | {} | {} | {} | {} |",
                 s.planner,
                 s.episodes,
                 100.0 * s.success_rate,
@@ -324,12 +354,102 @@ impl Table1 {
                 s.median_t_star_s,
                 speed(s.vx75),
                 speed(s.vx50),
-                s.no_ik
+                s.no_ik,
+                if s.replan { format!("{:.1}", s.avg_replans) } else { "-".into() },
+                if s.replan { ms(s.p99_replan_ms) } else { "-".into() }
             );
         }
         md.push_str("\nFailure reasons per episode: episodes.csv (outcome column). Sweep: sweep.csv.\n");
         md
     }
+}
+
+/// The perception settings in one sentence (table1.md).
+pub fn perception_line(p: &PerceptionSettings) -> String {
+    if p.noise_m == 0.0 {
+        "the exact ball state at perception (noise 0).".into()
+    } else {
+        format!(
+            "ball positions at {} Hz with {} mm Gaussian noise per coordinate, each {} ms late; least-squares ballistic estimate.",
+            p.rate_hz,
+            p.noise_m * 1e3,
+            p.delay_s * 1e3
+        )
+    }
+}
+
+/// One point of the noise sweep: a row at one perception noise.
+#[derive(Debug, Clone, Serialize)]
+pub struct NoisePoint {
+    /// The row's label.
+    pub row: String,
+    /// Whether the row re-plans.
+    pub replan: bool,
+    /// The perception noise (m).
+    pub perception_noise_m: f64,
+    /// The row's summary at this noise.
+    pub summary: PlannerSummary,
+}
+
+/// Every row on the first `episodes` baseline throws of `seed` at each perception noise of
+/// `levels` (m): success against noise, one-shot and re-planning (noise.csv, noise.png).
+pub fn run_noise_sweep(
+    task: &CatchTask,
+    rows: &mut [Row],
+    levels: &[f64],
+    episodes: usize,
+    seed: u64,
+    progress: &mut dyn Progress,
+) -> Vec<NoisePoint> {
+    let mut points = Vec::new();
+    progress.start("noise sweep", (levels.len() * episodes) as u64);
+    for &noise in levels {
+        let noisy = task.with_perception(PerceptionSettings { noise_m: noise, ..task.setup.perception });
+        let mut runs: Vec<Vec<Episode>> = vec![Vec::new(); rows.len()];
+        for k in 0..episodes {
+            let (throw, scene) = baseline_throw(&noisy, seed, k);
+            for (p, row) in rows.iter_mut().enumerate() {
+                let options = row.options(k, k as u64);
+                runs[p].push(noisy.episode_with(&throw, &scene, row.planner.as_mut(), &options));
+            }
+            progress.advance(1);
+        }
+        for (p, row) in rows.iter().enumerate() {
+            points.push(NoisePoint {
+                row: row.label.clone(),
+                replan: row.replan,
+                perception_noise_m: noise,
+                summary: summarize(&row.label, row.latency.name(), &runs[p], &[]),
+            });
+        }
+    }
+    progress.finish();
+    points
+}
+
+/// noise.csv: one line per row and noise level.
+pub fn noise_csv(points: &[NoisePoint]) -> String {
+    let mut csv = String::from(
+        "row,replan,perception_noise_m,episodes,no_ik,success_rate,avg_t_plan_ms,p99_t_plan_ms,avg_replans,p99_replan_ms\n",
+    );
+    for n in points {
+        let s = &n.summary;
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{:.4},{:.3},{:.3},{:.2},{}",
+            n.row,
+            n.replan,
+            n.perception_noise_m,
+            s.episodes,
+            s.no_ik,
+            s.success_rate,
+            s.avg_t_plan_ms,
+            s.p99_t_plan_ms,
+            s.avg_replans,
+            ms(s.p99_replan_ms)
+        );
+    }
+    csv
 }
 
 /// The first `episodes` baseline throws of `seed` as planning queries (id k: the ready pose

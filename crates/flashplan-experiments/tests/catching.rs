@@ -1,28 +1,19 @@
 //! Ball catching: throws follow the ballistics, the success test on hand-built cases, the
 //! ready pose's optimisation, the fastest of many goals, whole episodes (a central throw is
 //! caught, a throw faster than perception is late) and determinism with replayed latencies.
-use std::sync::OnceLock;
+mod common;
+use common::{rrtc, task};
 
 use flashplan_experiments::catching::{
     catch_goals, catch_pose, catch_rotation, episode_rng, judge_catch, optimise_ready_pose, roll_toward,
-    straight_line_time, CatchSetup, CatchTask, CatchTiming, Outcome, Throw, CATCH_IK_SOLUTIONS,
+    straight_line_time, CatchSetup, CatchTiming, Outcome, Throw, CATCH_IK_SOLUTIONS,
 };
 use flashplan_robot::dynamics::DynamicsWorkspace;
 use flashplan_robot::ik::{solve_ik, IkOptions};
-use flashplan_robot::{EndEffector, LimitProfile, Pose, RobotModel};
+use flashplan_robot::Pose;
 use flashplan_scene::{CollisionChecker, Scene};
 use flashplan_sim::Ball;
 use nalgebra::Vector3;
-
-/// The task (its ready-pose optimisation takes a few seconds), shared by the tests.
-fn task() -> CatchTask {
-    static TASK: OnceLock<CatchTask> = OnceLock::new();
-    TASK.get_or_init(|| {
-        let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
-        CatchTask::new(robot, CatchSetup::default()).unwrap()
-    })
-    .clone()
-}
 
 #[test]
 fn throws_cross_the_plane_at_their_intercept_point() {
@@ -206,10 +197,6 @@ fn the_catchers_free_roll_turns_the_wrist_toward_the_ready_pose_and_keeps_the_ca
     );
 }
 
-fn rrtc() -> flashplan_planning::Classical {
-    flashplan_planning::Classical::by_name("rrtconnect").unwrap()
-}
-
 /// Counts what a run reports.
 #[derive(Default)]
 struct Counted(Vec<(String, u64, u64)>);
@@ -233,6 +220,7 @@ fn table_one_runs_every_row_on_the_same_throws_and_reports_its_progress() {
         planner: Box::new(rrtc()),
         latency,
         timing: CatchTiming::Topp,
+        replan: false,
     };
     let mut rows =
         vec![row("live", Latency::Live), row("zero", Latency::Zero), row("slow", Latency::Replay(vec![0.5]))];

@@ -303,7 +303,7 @@ impl ExecutedCurve {
             kq = vec![kq[0], kq[0]];
         }
         let m = match kind {
-            CurveKind::Spline => clamped_spline_moments(&ks, &kq),
+            CurveKind::Spline => clamped_spline_moments(&ks, &kq, &[0.0; DOF]),
             CurveKind::Polyline => Vec::new(),
         };
         Ok(ExecutedCurve { kind, s: ks, q: kq, m })
@@ -334,6 +334,30 @@ impl ExecutedCurve {
         ks.push(s[n - 1].max(ks[ks.len() - 1] + MIN_KNOT_GAP));
         kq.push(last);
         Self::new(kind, &ks, &kq)
+    }
+
+    /// The spline through `path` (re-timed by arc length) that leaves `path[0]` with the joint
+    /// velocity `qd` and ends at rest: q'(0) = qd / sd0, returned with sd0 = |qd| / L (L the
+    /// path's length), so a time law starting at s' = sd0 continues a motion that is at
+    /// `path[0]` with velocity `qd` (a re-plan from a moving arm). `qd = 0` gives
+    /// [`Self::through`]'s spline and sd0 = 0.
+    pub fn through_with_start_velocity(
+        path: &[JointVector],
+        qd: &JointVector,
+    ) -> Result<(ExecutedCurve, f64), CurveError> {
+        let mut curve = Self::through(CurveKind::Spline, path)?;
+        if qd.iter().any(|v| !v.is_finite()) {
+            return Err(CurveError::NonFinite);
+        }
+        let speed = qd.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let total = length(path);
+        if speed == 0.0 || total == 0.0 {
+            return Ok((curve, 0.0));
+        }
+        let sd0 = speed / total;
+        let d0: JointVector = std::array::from_fn(|j| qd[j] / sd0);
+        curve.m = clamped_spline_moments(&curve.s, &curve.q, &d0);
+        Ok((curve, sd0))
     }
 
     /// Curve through `path` re-timed by arc length.
@@ -627,12 +651,12 @@ fn quintic(u: f64) -> (f64, f64, f64) {
 
 /// Second derivatives of the clamped cubic spline (zero end slopes), per joint, by the
 /// tridiagonal (Thomas) algorithm.
-fn clamped_spline_moments(s: &[f64], q: &[JointVector]) -> Vec<JointVector> {
+fn clamped_spline_moments(s: &[f64], q: &[JointVector], start_derivative: &JointVector) -> Vec<JointVector> {
     let n = s.len();
     let h: Vec<f64> = (0..n - 1).map(|i| s[i + 1] - s[i]).collect();
     let mut m = vec![[0.0; DOF]; n];
     for j in 0..DOF {
-        // Rows: 2h0 m0 + h0 m1 = 6((q1-q0)/h0 - 0); h_{i-1} m_{i-1} + 2(h_{i-1}+h_i) m_i + h_i m_{i+1}
+        // Rows: 2h0 m0 + h0 m1 = 6((q1-q0)/h0 - q'(0)); h_{i-1} m_{i-1} + 2(h_{i-1}+h_i) m_i + h_i m_{i+1}
         // = 6(slope_i - slope_{i-1}); h_{n-2} m_{n-2} + 2h_{n-2} m_{n-1} = 6(0 - slope_{n-2}).
         let slope: Vec<f64> = (0..n - 1).map(|i| (q[i + 1][j] - q[i][j]) / h[i]).collect();
         let mut diag = vec![0.0; n];
@@ -641,7 +665,7 @@ fn clamped_spline_moments(s: &[f64], q: &[JointVector]) -> Vec<JointVector> {
         let mut rhs = vec![0.0; n];
         diag[0] = 2.0 * h[0];
         upper[0] = h[0];
-        rhs[0] = 6.0 * slope[0];
+        rhs[0] = 6.0 * (slope[0] - start_derivative[j]);
         for i in 1..n - 1 {
             lower[i] = h[i - 1];
             diag[i] = 2.0 * (h[i - 1] + h[i]);

@@ -91,11 +91,17 @@ pub fn read_results(path: &Path) -> Result<Vec<ResultEntry>, ResultsError> {
     let name = path.display().to_string();
     let text =
         std::fs::read_to_string(path).map_err(|e| ResultsError::Io { path: name.clone(), problem: e.to_string() })?;
+    parse_results(&text, &name)
+}
+
+/// Parses and checks results-file text; `name` is the file the errors name.
+pub fn parse_results(text: &str, name: &str) -> Result<Vec<ResultEntry>, ResultsError> {
+    let name = name.to_string();
     if text.trim().is_empty() {
         return Err(ResultsError::Empty(name));
     }
     let v: Value =
-        serde_json::from_str(&text).map_err(|e| ResultsError::Json { path: name.clone(), problem: e.to_string() })?;
+        serde_json::from_str(text).map_err(|e| ResultsError::Json { path: name.clone(), problem: e.to_string() })?;
     let planner = v.get("planner").and_then(|p| p.as_str()).unwrap_or_default().to_string();
     let list = match &v {
         Value::Array(a) => a,

@@ -7,7 +7,8 @@ use serde_json::Value;
 use crate::dynamics::{aba, crba, gravity, nonlinear_effects, rnea, DynamicsWorkspace};
 use crate::kinematics::{end_effector_jacobian, end_effector_pose, forward_kinematics, link_origins, FramePoses};
 use crate::model::joint_vector;
-use crate::{JointVector, RobotError, RobotModel};
+use crate::{JointVector, Pose, RobotError, RobotModel};
+use nalgebra::Matrix3;
 
 /// One dynamics input: a state and a torque.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -120,4 +121,60 @@ pub fn evaluate(
         ee_jacobian: rows(6, 7, |r, c| jac[(r, c)]),
         link_origins: link_origins(robot, poses).iter().map(|o| [o.x, o.y, o.z]).collect(),
     })
+}
+
+/// The poses of a JSON list (`[{"position": [3], "rpy": [3]} | {"position": [3], "rotation":
+/// [[3], [3], [3]]}, ...]`, what `flashplan ik --poses` reads); every field is named in its
+/// error (`poses[1].rpy[2]`), an empty list is an error.
+pub fn poses_from_json(text: &str) -> Result<Vec<Pose>, RobotError> {
+    let parsed: Value =
+        serde_json::from_str(text).map_err(|e| invalid("poses".into(), format!("malformed JSON: {e}")))?;
+    let list = parsed.as_array().ok_or_else(|| invalid("poses".into(), "expected a JSON list of poses"))?;
+    if list.is_empty() {
+        return Err(invalid("poses".into(), "the list of poses is empty"));
+    }
+    list.iter().enumerate().map(|(i, v)| pose(v, &format!("poses[{i}]"))).collect()
+}
+
+fn finite(x: &Value, at: String) -> Result<f64, RobotError> {
+    x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| invalid(at, "expected a finite number"))
+}
+
+fn pose(v: &Value, path: &str) -> Result<Pose, RobotError> {
+    let nums = |name: &str| -> Result<[f64; 3], RobotError> {
+        let at = format!("{path}.{name}");
+        let arr = v.get(name).and_then(|x| x.as_array()).ok_or_else(|| invalid(at.clone(), "expected 3 numbers"))?;
+        if arr.len() != 3 {
+            return Err(invalid(at, format!("expected 3 numbers, got {}", arr.len())));
+        }
+        let mut out = [0.0; 3];
+        for (k, x) in arr.iter().enumerate() {
+            out[k] = finite(x, format!("{at}[{k}]"))?;
+        }
+        Ok(out)
+    };
+    if !v.is_object() {
+        return Err(invalid(path.into(), "expected an object"));
+    }
+    let p = nums("position")?;
+    let rotation = if let Some(rows) = v.get("rotation") {
+        let at = format!("{path}.rotation");
+        let rows = rows.as_array().filter(|r| r.len() == 3).ok_or_else(|| invalid(at.clone(), "expected 3 rows"))?;
+        let mut m = Matrix3::zeros();
+        for (r, row) in rows.iter().enumerate() {
+            let vals = row
+                .as_array()
+                .filter(|a| a.len() == 3)
+                .ok_or_else(|| invalid(format!("{at}[{r}]"), "expected 3 numbers"))?;
+            for (c, x) in vals.iter().enumerate() {
+                m[(r, c)] = finite(x, format!("{at}[{r}][{c}]"))?;
+            }
+        }
+        m
+    } else if v.get("rpy").is_some() {
+        crate::spatial::rpy_to_matrix(nums("rpy")?)
+    } else {
+        return Err(invalid(path.into(), "needs `rpy` or `rotation`"));
+    };
+    Ok(Pose { rotation, position: nalgebra::Vector3::new(p[0], p[1], p[2]) })
 }

@@ -41,6 +41,18 @@ pub struct ViewPose {
     /// The ball's position (m), for a catch episode's frame.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ball: Option<[f64; 3]>,
+    /// The predicted crossing point the episode knows by then (m), with perception.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimate: Option<[f64; 3]>,
+    /// Its standard deviations in y and z (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimate_std: Option<[f64; 2]>,
+    /// The catch point the executing plan aims at (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub aim: Option<[f64; 3]>,
+    /// Which plan the arm executes (0: the first; each re-plan that took over adds one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plan: Option<usize>,
 }
 
 /// The page's data.
@@ -184,6 +196,10 @@ fn pose(checker: &CollisionChecker, q: &JointVector, poses: &mut FramePoses, lin
         s: None,
         t: None,
         ball: None,
+        estimate: None,
+        estimate_std: None,
+        aim: None,
+        plan: None,
     }
 }
 
@@ -260,11 +276,20 @@ pub fn catch_view_data(
         .iter()
         .zip(&rec.q)
         .zip(&rec.ball)
-        .map(|((t, q), b)| ViewPose {
-            s: Some(t / last),
-            t: Some(*t),
-            ball: Some(b.map(mm)),
-            ..pose(checker, q, &mut poses, &data.links)
+        .map(|((t, q), b)| {
+            // What the episode knew and executed at t: the latest estimate and plan by then.
+            let estimate = rec.estimates.iter().rev().find(|e| e.t <= *t + 1e-9);
+            let plan = rec.plans.iter().rposition(|p| p.0 <= *t + 1e-9);
+            ViewPose {
+                s: Some(t / last),
+                t: Some(*t),
+                ball: Some(b.map(mm)),
+                estimate: estimate.map(|e| e.point.map(mm)),
+                estimate_std: estimate.map(|e| e.point_std.map(mm)),
+                aim: plan.map(|i| rec.plans[i].1.map(mm)),
+                plan,
+                ..pose(checker, q, &mut poses, &data.links)
+            }
         })
         .collect();
     data.intercept = Some(intercept.map(mm));
@@ -281,10 +306,10 @@ pub fn catch_episode_page(
     n: usize,
 ) -> Result<String, flashplan_scene::collision::CollisionError> {
     let (throw, scene) = flashplan_experiments::table1::baseline_throw(task, seed, n);
-    let latency = row.latency.at(n);
-    let (e, rec) = task.episode_recorded(&throw, &scene, row.planner.as_mut(), row.timing, n as u64, latency, 10);
+    let options = row.options(n, n as u64);
+    let (e, rec) = task.episode_recorded_with(&throw, &scene, row.planner.as_mut(), &options, 10);
     let checker = CollisionChecker::new(&task.robot, &scene)?;
-    let label = format!(
+    let mut label = format!(
         "episode {n}, {}: |v_x| {:.2} m/s, {:?}, t_plan {:.2} ms, T* {:.3} s, miss {:.1} mm",
         row.label,
         e.speed_x,
@@ -293,6 +318,14 @@ pub fn catch_episode_page(
         e.t_star,
         e.distance * 1e3
     );
+    if e.perception_noise_m > 0.0 || e.replan {
+        label.push_str(&format!(
+            "; perception noise {:.1} mm, {} re-plans took over ({} dropped)",
+            e.perception_noise_m * 1e3,
+            e.replans,
+            e.replans_dropped
+        ));
+    }
     let data = catch_view_data(&checker, &task.q_ready, &rec, throw.intercept, &label);
     Ok(viewer_page("FlashPlan catch", &data))
 }
