@@ -40,6 +40,10 @@ pub struct SoakArgs {
     /// Output file (JSON; default: stdout).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The classical planners (and the verified planner's fallback) plan with the certified
+    /// motion validator (`plan --certified-motions`).
+    #[arg(long)]
+    certified_motions: bool,
     #[command(flatten)]
     robot: RobotArgs,
     #[command(flatten)]
@@ -119,10 +123,15 @@ fn soak(args: &SoakArgs, robot: &RobotModel, name: &str, count: usize) -> CliRes
                 }
                 None => checker.insert(CollisionChecker::new(robot, &scene)?),
             };
+            // The planner's motion validator as asked; the verdicts below sample and certify
+            // on their own.
+            checker.set_certified_motions(args.certified_motions);
             let req = PlanRequest { seed: args.seed + (first + k) as u64, ..request.clone() };
             let id = (first + k) as u64;
             s.queries += 1;
-            match catch_unwind(AssertUnwindSafe(|| planner.plan(checker, &q.q_init, &q.q_goal, &req))) {
+            let answer = catch_unwind(AssertUnwindSafe(|| planner.plan(checker, &q.q_init, &q.q_goal, &req)));
+            checker.set_certified_motions(false);
+            match answer {
                 Ok(Ok(r)) if r.success => {
                     s.solved += 1;
                     let Ok(curve) = r.executed() else {

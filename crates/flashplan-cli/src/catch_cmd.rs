@@ -246,22 +246,29 @@ pub fn run(args: CatchArgs) -> CliResult<()> {
         let points =
             run_noise_sweep(&task, &mut rows, &args.noise_sweep, args.episodes, args.seed, &mut Bars::default());
         crate::plan_cmd::write_file(&args.out.join("noise.csv"), &noise_csv(&points))?;
-        let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-        for p in &points {
-            let xy = (p.perception_noise_m * 1e3, 100.0 * p.summary.success_rate);
-            match series.iter_mut().find(|(name, _)| *name == p.row) {
-                Some((_, s)) => s.push(xy),
-                None => series.push((p.row.clone(), vec![xy])),
+        // One panel per mode, one line per row.
+        let panel = |replan: bool, title| {
+            let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+            for p in points.iter().filter(|p| p.replan == replan) {
+                let xy = (p.perception_noise_m * 1e3, 100.0 * p.summary.success_rate);
+                match series.iter_mut().find(|(name, _)| *name == p.row) {
+                    Some((_, s)) => s.push(xy),
+                    None => series.push((p.row.clone(), vec![xy])),
+                }
             }
-        }
-        let panel = crate::plot::Panel {
-            title: "Catch success against perception noise (one-shot and re-planning)",
-            x_label: "perception noise per coordinate (mm)",
-            y_label: "success (%)",
-            series,
-            markers: Vec::new(),
+            crate::plot::Panel {
+                title,
+                x_label: "perception noise per coordinate (mm)",
+                y_label: "success (%)",
+                series,
+                markers: Vec::new(),
+            }
         };
-        crate::plot::line_panels(&args.out.join("noise.png"), &[panel])?;
+        let panels = [
+            panel(false, "One-shot: plan once on the estimate at 100 ms"),
+            panel(true, "Re-planning from the moving arm as the estimate sharpens"),
+        ];
+        crate::plot::line_panels(&args.out.join("noise.png"), &panels)?;
         eprintln!("wrote noise.csv and noise.png");
     }
     if let Some(n) = args.view_episode {

@@ -45,6 +45,11 @@ pub struct PlanArgs {
     /// Shortcut the solution before returning it.
     #[arg(long)]
     simplify: bool,
+    /// Certify every motion the planner checks collision-free in continuous time (the motion
+    /// validator of every planner; about twice the sampled check's cost) instead of sampling
+    /// it every 0.02 rad.
+    #[arg(long)]
+    certified_motions: bool,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -151,7 +156,8 @@ pub fn run_plan(args: PlanArgs) -> CliResult<()> {
     let mut planner = make_planner(&name, &args.learned, &robot)?;
     let file = QueryFile::from_path(&args.queries)?;
     let request = PlanRequest { termination: term, seed: args.seed, simplify: args.simplify };
-    let results = plan_queries(planner.as_mut(), &robot, &file, &request, &mut Bars::default())?;
+    let results =
+        plan_queries(planner.as_mut(), &robot, &file, &request, args.certified_motions, &mut Bars::default())?;
     let summary = RunSummary::of(&args.planner, &results, args.time_limit, args.seed, args.simplify, &robot);
     let (solved, median, p90, p99, max) =
         (summary.solved, summary.median_us, summary.p90_us, summary.p99_us, summary.max_us);

@@ -111,6 +111,10 @@ pub struct TrainArgs {
     /// flags (--preset, --hypotheses, --detours, ...) must then be left out.
     #[arg(long)]
     init: Option<PathBuf>,
+    /// Continue the killed run in --out (every epoch writes its resume state there) with the
+    /// same arguments: it ends with the weights an uninterrupted run writes.
+    #[arg(long)]
+    resume: bool,
 }
 
 pub fn run_train(args: TrainArgs) -> CliResult<()> {
@@ -156,6 +160,7 @@ pub fn run_train(args: TrainArgs) -> CliResult<()> {
             ..CollisionLoss::default()
         },
         init: args.init.clone(),
+        resume: args.resume,
     };
     let setup = std::time::Instant::now();
     let bars = &mut crate::scene_cmd::Bars::default();

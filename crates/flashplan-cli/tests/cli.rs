@@ -1181,6 +1181,62 @@ fn a_killed_dataset_run_resumes_by_shard_to_the_same_dataset() {
     );
 }
 
+/// `train --resume`: a training killed (SIGKILL) after its first epoch, started again with
+/// `--resume` and the same arguments, ends with the weights and the tuned config of an
+/// uninterrupted run.
+#[test]
+fn a_killed_training_resumes_to_the_weights_of_an_uninterrupted_run() {
+    let data = tmp("resume_ds");
+    let out = flashplan(&["dataset", "generate", "--samples", "48", "--seed", "4", "--out", data.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (killed, whole) = (tmp("resume_killed"), tmp("resume_whole"));
+    let _ = std::fs::remove_dir_all(&killed);
+    let args = |out: &std::path::Path| {
+        let d = data.to_str().unwrap();
+        ["train", "--data", d, "--out", out.to_str().unwrap(), "--epochs", "6", "--batch", "8", "--seed", "2"]
+            .map(str::to_string)
+            .to_vec()
+    };
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flashplan"))
+        .args(args(&killed))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("binary runs");
+    let state = killed.join("resume.json");
+    while !state.exists() {
+        assert!(child.try_wait().unwrap().is_none() || state.exists(), "the run ended without a resume state");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let done: Value = serde_json::from_slice(&std::fs::read(&state).unwrap()).unwrap();
+    assert!(done["epoch"].as_u64().unwrap() < 6, "killed before the end: {}", done["epoch"]);
+    let mut resume = args(&killed);
+    resume.push("--resume".into());
+    let out = Command::new(env!("CARGO_BIN_EXE_flashplan")).args(&resume).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = flashplan(&args(&whole).iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let tensors = |d: &std::path::Path| {
+        let bytes = std::fs::read(d.join("model.safetensors")).unwrap();
+        let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+        let mut all: Vec<(String, Vec<u8>)> =
+            file.tensors().into_iter().map(|(name, view)| (name, view.data().to_vec())).collect();
+        all.sort();
+        all
+    };
+    assert!(tensors(&killed) == tensors(&whole), "the resumed weights differ from an uninterrupted run's");
+    let config = |d: &std::path::Path| std::fs::read_to_string(d.join("config.json")).unwrap();
+    assert_eq!(config(&killed), config(&whole), "config.json (the tuned thresholds)");
+    // Resuming where no run was is a clear error.
+    let mut nothing = args(&tmp("resume_nothing"));
+    nothing.push("--resume".into());
+    assert_clear_error(
+        &flashplan(&nothing.iter().map(String::as_str).collect::<Vec<_>>()),
+        &["--resume", "resume.json"],
+    );
+}
+
 /// `bench soak`: every answer checked, certified or audited, panics counted, memory reported.
 #[test]
 fn a_short_soak_checks_every_answer() {

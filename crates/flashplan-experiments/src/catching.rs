@@ -33,6 +33,10 @@ use crate::perception::{available, estimate, observe, PerceptionSettings, Predic
 /// Distinct IK solutions sought per catch pose; the fastest reachable one is the goal.
 pub const CATCH_IK_SOLUTIONS: usize = 16;
 
+/// Distinct IK solutions a re-plan seeks: the one nearest the previous goal continues the
+/// motion, so a few suffice.
+pub const REPLAN_IK_SOLUTIONS: usize = 4;
+
 /// Solutions closer than this (max-norm, rad) count as one goal.
 pub const DISTINCT_GOAL_RAD: f64 = 0.05;
 
@@ -703,7 +707,7 @@ pub fn catch_goals_from(
     // tolerances (TRAC-IK style bounds), from the same descents.
     let warm = IkOptions {
         max_attempts: seeds.len(),
-        solutions: CATCH_IK_SOLUTIONS,
+        solutions: if previous.is_some() { REPLAN_IK_SOLUTIONS } else { CATCH_IK_SOLUTIONS },
         free_roll: true,
         distinct: DISTINCT_GOAL_RAD,
         near_tolerance: Some((GOAL_POSITION_TOLERANCE, GOAL_ANGLE_TOLERANCE)),

@@ -202,7 +202,7 @@ pub fn run_mbm_bench(
         let file = QueryFile::from_path(&dir.join(format!("{family}.json")))
             .map_err(|source| MbmError::Queries { family: family.into(), source })?;
         for (name, planner) in planners.iter_mut() {
-            let answers = plan_queries(planner.as_mut(), robot, &file, request, progress)
+            let answers = plan_queries(planner.as_mut(), robot, &file, request, false, progress)
                 .map_err(|source| MbmError::Plan { family: family.into(), source })?;
             let times: Vec<f64> = answers.iter().filter(|(_, r)| r.success).map(|(_, r)| r.planning_time_us).collect();
             let latency = Distribution::of(&times);

@@ -475,6 +475,10 @@ impl ExecutedCurve {
         if self.kind == CurveKind::Polyline {
             return checker.is_polyline_valid(&self.q);
         }
+        if checker.certified_motions() {
+            // The checker certifies motions: the curve is valid when certified.
+            return self.is_certified(checker);
+        }
         let qs: Vec<JointVector> =
             self.dense_samples(checker.resolution()).into_iter().map(|s| self.position(s)).collect();
         let robot = checker.robot();

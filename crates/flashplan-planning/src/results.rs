@@ -327,16 +327,20 @@ pub enum PlanFileError {
 }
 
 /// Plans every query of `file` in turn with `planner` (query k with `request.seed + k`), each
-/// in its own scene; `progress` advances once per query.
+/// in its own scene; with `certified_motions` every motion the planner checks is certified in
+/// continuous time (`CollisionChecker::set_certified_motions`), else sampled at the
+/// resolution; `progress` advances once per query.
 pub fn plan_queries(
     planner: &mut dyn crate::QueryPlanner,
     robot: &flashplan_robot::RobotModel,
     file: &flashplan_scene::QueryFile,
     request: &crate::PlanRequest,
+    certified_motions: bool,
     progress: &mut dyn crate::progress::Progress,
 ) -> Result<Vec<(u64, PlanResult)>, PlanFileError> {
     let mut checker = flashplan_scene::CollisionChecker::for_file(robot, file)
         .map_err(|source| PlanFileError::Scene { id: file.queries.first().map_or(0, |q| q.id), source })?;
+    checker.set_certified_motions(certified_motions);
     progress.start(planner.name(), file.queries.len() as u64);
     let mut results = Vec::with_capacity(file.queries.len());
     for (k, q) in file.queries.iter().enumerate() {

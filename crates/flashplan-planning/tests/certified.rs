@@ -60,3 +60,63 @@ fn a_spline_that_leaves_the_limits_between_knots_is_not_certified() {
     let inside = ExecutedCurve::through(CurveKind::Polyline, &[a, mid, b]).unwrap();
     assert!(inside.is_certified(&checker));
 }
+
+/// `CollisionChecker::set_certified_motions`: every classical planner plans with the certified
+/// motion validator, and each answer's path and executed curve are certified (checked by a
+/// checker in the sampled mode) and pass the fine audit.
+#[test]
+fn classical_planners_with_the_certified_motion_validator_return_certified_plans() {
+    let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+    let floor = robot.default_floor_z;
+    let file = generate_queries(&RandomBoxesV1::default(), &robot, floor, 12, 29, &|| {}).unwrap();
+    let request = PlanRequest { termination: Termination::time_limit_s(1.0), seed: 3, simplify: true };
+    let mut solved = 0;
+    for name in ["rrtconnect", "rrt", "est", "prm"] {
+        for q in &file.queries {
+            let judge = CollisionChecker::new(&robot, &q.scene(floor)).unwrap();
+            let mut checker = judge.clone();
+            checker.set_certified_motions(true);
+            assert!(checker.certified_motions() && !judge.certified_motions());
+            let r = plan(name, &checker, &q.q_init, &q.q_goal, &request).unwrap();
+            if !r.success {
+                continue;
+            }
+            solved += 1;
+            for w in r.path.windows(2) {
+                assert!(judge.is_motion_certified(&w[0], &w[1]), "{name}, query {}: an uncertified edge", q.id);
+            }
+            let curve = r.executed().unwrap();
+            assert!(curve.is_certified(&judge), "{name}, query {}: the executed curve is not certified", q.id);
+            assert!(audit(&curve, &judge), "{name}, query {}: fails the audit", q.id);
+        }
+    }
+    assert!(solved >= 30, "{solved} of 48 solved");
+}
+
+/// In the certified mode the motion checks are the certified check, and on random motions
+/// they never pass a motion the sampled check refuses.
+#[test]
+fn the_certified_mode_checks_motions_by_certification() {
+    let robot = RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap();
+    let floor = robot.default_floor_z;
+    let file = generate_queries(&RandomBoxesV1::default(), &robot, floor, 30, 31, &|| {}).unwrap();
+    let (mut sampled_only, mut both) = (0, 0);
+    for q in &file.queries {
+        let sampled = CollisionChecker::new(&robot, &q.scene(floor)).unwrap();
+        let mut certified = sampled.clone();
+        certified.set_certified_motions(true);
+        let (a, b) = (q.q_init, q.q_goal);
+        let verdict = certified.is_motion_valid(&a, &b);
+        assert_eq!(verdict, sampled.is_motion_certified(&a, &b), "query {}", q.id);
+        assert_eq!(certified.is_interior_valid(&a, &b), sampled.is_motion_certified(&a, &b));
+        assert_eq!(certified.is_polyline_valid(&[a, b]), verdict);
+        if verdict {
+            assert!(sampled.is_motion_valid(&a, &b), "query {}: certified but refused when sampled", q.id);
+            both += 1;
+        } else {
+            sampled_only += sampled.is_motion_valid(&a, &b) as usize;
+        }
+    }
+    assert!(both > 0, "some straight lines are free");
+    assert!(sampled_only <= 3, "{sampled_only} lines pass the sampled check only");
+}

@@ -166,7 +166,7 @@ fn a_query_file_is_planned_query_by_query_and_summarized() {
     file.queries.truncate(6);
     let mut planner = Classical::by_name("rrtconnect").unwrap();
     let request = PlanRequest { seed: 5, ..PlanRequest::default() };
-    let results = plan_queries(&mut planner, &robot, &file, &request, &mut Silent).unwrap();
+    let results = plan_queries(&mut planner, &robot, &file, &request, false, &mut Silent).unwrap();
     let ids: Vec<u64> = results.iter().map(|(id, _)| *id).collect();
     assert_eq!(ids, file.queries.iter().map(|q| q.id).collect::<Vec<_>>());
     // Query k plans with seed + k: the third query's answer is a plain plan with seed 7.

@@ -19,7 +19,7 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::save;
+use crate::checkpoint::{load_resume, save, save_resume, ResumeState};
 use crate::collision_loss::{collision_costs, CollisionLoss, SampleScene};
 use crate::loss::{loss_with, LossTerms, LossWeights, Targets};
 use crate::model::FlashPlanNet;
@@ -49,6 +49,17 @@ pub struct TrainOptions {
     /// A model directory whose weights training starts from (fine-tuning; its network config
     /// must be `network`), instead of a fresh initialization.
     pub init: Option<std::path::PathBuf>,
+    /// Continue the run whose resume state is in the output directory (written after every
+    /// epoch, [`crate::checkpoint::ResumeState`]) with the same options: the final weights are
+    /// those of an uninterrupted run.
+    pub resume: bool,
+}
+
+impl TrainOptions {
+    /// What a resumed run must share with the run it continues (every option but `resume`).
+    pub fn fingerprint(&self) -> String {
+        format!("{:?}", TrainOptions { resume: false, ..self.clone() })
+    }
 }
 
 /// How the learning rate moves over the training steps.
@@ -267,7 +278,7 @@ pub fn path_targets(sample: &Sample, targets: PathTargets) -> ([f32; N_POINTS], 
 }
 
 /// Running sums of the loss terms and the feasibility confusion counts.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct Metrics {
     /// The weighted loss.
     pub loss: f64,
@@ -344,7 +355,7 @@ impl Metrics {
 }
 
 /// One row of metrics.csv.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct EpochRow {
     /// The epoch (1-based).
     pub epoch: usize,
@@ -516,17 +527,24 @@ pub fn train(
             }
         }
     };
-    let parameters = model.num_params();
     let mut optim = AdamConfig::new().init();
     let card = ModelCard::new(opts.network.clone(), robot.end_effector.name(), robot.limit_profile.name());
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let mut rows: Vec<EpochRow> = Vec::new();
     let (mut best_epoch, mut best_val) = (0, f64::INFINITY);
     let steps = train.n.div_ceil(opts.batch);
-    progress.start("training steps", (opts.epochs * steps) as u64);
     std::fs::create_dir_all(out)
         .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
     let mut step = 0;
+    let mut done = 0;
+    if opts.resume {
+        let (m, o, state) = load_resume(out, &opts.network, &opts.fingerprint(), &device)?;
+        (model, optim, step, done, rows) = (m, o, state.step, state.epoch, state.rows);
+        (best_epoch, best_val) = (state.best_epoch, state.best_val.unwrap_or(f64::INFINITY));
+    }
+    let parameters = model.num_params();
+    progress.start("training steps", (opts.epochs * steps) as u64);
+    progress.advance((done * steps) as u64);
     let mut split = TimeSplit::default();
     for epoch in 1..=opts.epochs {
         let t0 = Instant::now();
@@ -534,6 +552,13 @@ pub fn train(
         for i in (1..order.len()).rev() {
             order.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
         }
+        if epoch <= done {
+            // Done before the resume: its shuffle replayed, nothing else.
+            continue;
+        }
+        // Dropout's stream restarts at every epoch, so a resumed epoch draws what an
+        // uninterrupted one does.
+        plain.seed(opts.seed ^ (epoch as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
         let mut m = Metrics::default();
         for chunk in order.chunks(opts.batch) {
             if chunk.len() < 2 {
@@ -572,13 +597,25 @@ pub fn train(
             save(out, &eval_model, &card)?;
         }
         rows.push(row);
-        on_epoch(&row);
         let csv: String = std::iter::once(METRICS_HEADER.to_string())
             .chain(rows.iter().map(EpochRow::csv))
             .collect::<Vec<_>>()
             .join("\n");
         flashplan_scene::io::write_atomic(&out.join("metrics.csv"), (csv + "\n").as_bytes())
             .map_err(|e| NetworkError::ModelDir { path: out.display().to_string(), problem: e.to_string() })?;
+        let state = ResumeState {
+            options: opts.fingerprint(),
+            epoch,
+            step,
+            best_epoch,
+            best_val: best_val.is_finite().then_some(best_val),
+            rows: rows.clone(),
+            param_ids: Vec::new(),
+            weights_fnv: 0,
+            optimizer_fnv: 0,
+        };
+        save_resume(out, &model, &optim, state)?;
+        on_epoch(&row);
     }
     progress.finish();
     Ok(TrainReport {

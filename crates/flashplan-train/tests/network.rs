@@ -86,6 +86,7 @@ fn trained_model(cfg: &NetworkConfig, seed: u64) -> FlashPlanNet {
         weights: LossWeights::default(),
         collision: CollisionLoss::default(),
         init: None,
+        resume: false,
     };
     train(&r, &t, &t, &opts, &dir, &mut Silent, |_| {}).unwrap();
     load_burn(&ModelSource::Dir(dir), &flashplan_train::device()).unwrap().0
@@ -334,6 +335,7 @@ fn a_tiny_training_run_overfits_16_samples() {
         weights: LossWeights::default(),
         collision: CollisionLoss::default(),
         init: None,
+        resume: false,
     };
     let report = train(&r, &t, &t, &opts, &dir, &mut Silent, |_| {}).unwrap();
     let first = report.epochs[0].train.loss;
@@ -717,6 +719,7 @@ fn path_targets_and_the_collision_term_are_checked_and_backward_compatible() {
         weights: LossWeights::default(),
         collision: CollisionLoss { weight: f64::NAN, ..CollisionLoss::default() },
         init: None,
+        resume: false,
     };
     let err = train(&r, &t, &t, &opts, &tempdir("badcollision"), &mut Silent, |_| {}).unwrap_err();
     assert!(matches!(err, NetworkError::Config(_)), "{err}");

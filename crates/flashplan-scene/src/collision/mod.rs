@@ -134,6 +134,8 @@ pub struct CollisionChecker {
     box_max: [Vec<f64>; 3],
     floor_z: f64,
     resolution: f64,
+    /// Motions are certified in continuous time instead of sampled at `resolution`.
+    certified_motions: bool,
     /// The scene's boxes as given (the learned planner encodes them).
     boxes: Vec<crate::scene::AlignedBox>,
     /// The other obstacles as given, and prepared for distance queries.
@@ -296,6 +298,7 @@ impl CollisionChecker {
             obstacles: Vec::new(),
             cores: Vec::new(),
             resolution: DEFAULT_MOTION_RESOLUTION,
+            certified_motions: false,
             wide: WideTables::default(),
             reach: certified::Reach::default(),
         };
@@ -394,6 +397,20 @@ impl CollisionChecker {
         }
         self.resolution = resolution;
         Ok(self)
+    }
+
+    /// Makes every motion check (`is_motion_valid`, `is_interior_valid`, `is_extension_valid`
+    /// and the path checks built on them) certify the segment collision-free in continuous
+    /// time ([`Self::is_motion_certified`]) instead of sampling it at the resolution: the
+    /// motion validator of every planner that plans with this checker, at about twice the
+    /// sampled check's cost (docs/BENCHMARKS.md). Off by default.
+    pub fn set_certified_motions(&mut self, on: bool) {
+        self.certified_motions = on;
+    }
+
+    /// Whether motions are certified (see [`Self::set_certified_motions`]).
+    pub fn certified_motions(&self) -> bool {
+        self.certified_motions
     }
 
     /// The largest joint step (max-norm, rad) between two checked configurations of a motion.

@@ -38,6 +38,9 @@ impl CollisionChecker {
     /// limits, so valid iff collision-free; fewer than [`LANES`]) leading the first batch.
     pub(super) fn interior_valid_after(&self, qa: &JointVector, qb: &JointVector, first: &[JointVector]) -> bool {
         debug_assert!(first.len() < LANES, "the leading configurations fill less than one batch");
+        if self.certified_motions {
+            return self.is_motion_certified(qa, qb);
+        }
         let (qa, qb) = if qb < qa { (qb, qa) } else { (qa, qb) };
         let n = self.motion_segments(qa, qb);
         let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
@@ -77,6 +80,9 @@ impl CollisionChecker {
     pub fn is_polyline_valid(&self, points: &[JointVector]) -> bool {
         if points.is_empty() || !points.iter().all(|q| self.admissible(q)) {
             return false;
+        }
+        if self.certified_motions {
+            return self.is_valid(&points[0]) && points.windows(2).all(|w| self.is_motion_certified(&w[0], &w[1]));
         }
         let mut batch = [points[0]; LANES];
         let mut filled = 0;
