@@ -692,6 +692,51 @@ fn timing_and_catch_commands() {
     );
 }
 
+/// `catch` with perception: re-planning rows beside one-shot ones, the noise sweep's CSV and
+/// PNG, the re-planning episode's page, and bad perception settings as clear errors.
+#[test]
+fn catch_with_noisy_perception_replans_sweeps_the_noise_and_rejects_bad_settings() {
+    let dir = tmp("catch_perception");
+    let d = dir.to_str().unwrap();
+    let out = flashplan(&[
+        "catch",
+        "--planners",
+        "rrtconnect",
+        "--episodes",
+        "3",
+        "--sweep-throws",
+        "0",
+        "--perception-noise",
+        "0.005",
+        "--noise-sweep",
+        "0,0.01",
+        "--view-episode",
+        "0",
+        "--out",
+        d,
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = std::fs::read_to_string(dir.join("table1.csv")).unwrap();
+    assert!(table.lines().next().unwrap().ends_with(",perception_noise_m,replan,avg_replans,p99_replan_ms"));
+    assert!(table.contains("\nrrtconnect,topp,live,3,") && table.contains("\nrrtconnect re-planning,topp,live,3,"));
+    assert!(table.lines().filter(|l| l.contains(",0.005,")).count() == 2, "{table}");
+    let noise = std::fs::read_to_string(dir.join("noise.csv")).unwrap();
+    assert_eq!(noise.lines().count(), 1 + 2 * 2, "two rows at two noises:\n{noise}");
+    assert!(noise.contains("rrtconnect re-planning,true,0.01,3,"), "{noise}");
+    assert!(std::fs::metadata(dir.join("noise.png")).unwrap().len() > 1000);
+    let page = std::fs::read_to_string(dir.join("episode-0-replan.html")).unwrap();
+    assert!(page.contains("\"estimate\":[0.8,") && page.contains("\"estimate_std\":[") && page.contains("\"plan\":"));
+    for (flag, value, needle) in [
+        ("--perception-noise", "-0.001", "perception noise"),
+        ("--observation-rate", "0", "observation rate"),
+        ("--observation-delay-ms", "-5", "observation delay"),
+        ("--replan-lead-ms", "0", "re-plan lead"),
+        ("--noise-sweep", "0,-0.01", "--noise-sweep"),
+    ] {
+        assert_clear_error(&flashplan(&["catch", &format!("{flag}={value}"), "--out", d]), &[needle]);
+    }
+}
+
 #[test]
 fn quick_report_regenerates_figures_and_table() {
     let dir = tmp("report");

@@ -963,6 +963,7 @@ impl Sensing {
                 velocity,
                 time_std: 0.0,
                 point_std: [0.0; 2],
+                direction_std: 0.0,
             };
             (Some(exact), Vec::new())
         } else {

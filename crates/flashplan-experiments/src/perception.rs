@@ -2,7 +2,8 @@
 //! fixed rate with Gaussian noise, each available a fixed delay after it was taken, and the
 //! ballistic state estimated from the observations so far by least squares with gravity known.
 //! The estimate gives the predicted crossing of the interception plane (point, time, velocity)
-//! with its standard deviations. Noise 0 gives the exact state from the first observation on.
+//! with their standard deviations (the velocity's as the spread of its direction). Noise 0
+//! gives the exact state from the first observation on.
 use flashplan_sim::Ball;
 use rand_chacha::rand_core::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -103,6 +104,8 @@ pub struct PredictedIntercept {
     pub time_std: f64,
     /// Standard deviations of the crossing point's y and z (m).
     pub point_std: [f64; 2],
+    /// Standard deviation of the direction of the velocity there (rad): the catch axis'.
+    pub direction_std: f64,
 }
 
 impl BallEstimate {
@@ -124,12 +127,18 @@ impl BallEstimate {
         let var = |c: &[f64; 3], a: f64, b: f64| a * a * c[0] + 2.0 * a * b * c[1] + b * b * c[2];
         let var_t = var(&self.covariance[0], -1.0 / vx, -time / vx);
         let point_var = |axis: usize| var(&self.covariance[axis], 1.0, time) + velocity[axis].powi(2) * var_t;
+        // v_x and v_y are constant; v_z(t_c) = v0z - g t_c. The direction moves by the
+        // velocity's error across it over its length.
+        let speed2: f64 = velocity.iter().map(|v| v * v).sum();
+        let velocity_var =
+            self.covariance[0][2] + self.covariance[1][2] + self.covariance[2][2] + self.gravity * self.gravity * var_t;
         Some(PredictedIntercept {
             time,
             point,
             velocity,
             time_std: var_t.max(0.0).sqrt(),
             point_std: [point_var(1).max(0.0).sqrt(), point_var(2).max(0.0).sqrt()],
+            direction_std: (velocity_var.max(0.0) / speed2).sqrt(),
         })
     }
 }

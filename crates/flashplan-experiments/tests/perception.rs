@@ -33,7 +33,7 @@ fn noise_zero_gives_the_exact_state_and_crossing() {
         let c = e.intercept(setup.plane_x).unwrap();
         assert!((c.time - throw.flight_time).abs() < 1e-9);
         assert!((c.point[1] - throw.intercept[1]).abs() < 1e-9 && (c.point[2] - throw.intercept[2]).abs() < 1e-9);
-        assert_eq!(c.point_std, [0.0, 0.0]);
+        assert_eq!((c.point_std, c.time_std, c.direction_std), ([0.0, 0.0], 0.0, 0.0));
     }
 }
 
@@ -48,18 +48,25 @@ fn the_estimate_sharpens_as_observations_accumulate_and_its_spread_is_honest() {
         let throw = setup.baseline_throw(&mut rng);
         let ball = Ball { position: throw.launch, velocity: throw.velocity, gravity: setup.gravity };
         let obs = observe(&ball, &settings, throw.flight_time, &mut rng);
+        let true_v = ball.state(throw.flight_time).1;
         let error_at = |now: f64| {
             let e = estimate(available(&obs, settings.delay_s, now), setup.gravity, settings.noise_m).unwrap();
             let c = e.intercept(setup.plane_x).unwrap();
             let d = ((c.point[1] - throw.intercept[1]).powi(2) + (c.point[2] - throw.intercept[2]).powi(2)).sqrt();
-            (d, c.point_std)
+            let cos = c.velocity.iter().zip(&true_v).map(|(a, b)| a * b).sum::<f64>()
+                / (c.velocity.iter().map(|v| v * v).sum::<f64>() * true_v.iter().map(|v| v * v).sum::<f64>()).sqrt();
+            (d, (c.time - throw.flight_time).abs(), cos.clamp(-1.0, 1.0).acos(), c)
         };
-        let (d0, _) = error_at(setup.perception_latency);
-        let (d1, std) = error_at(throw.flight_time - 0.05);
+        let (d0, ..) = error_at(setup.perception_latency);
+        let (d1, dt, da, c) = error_at(throw.flight_time - 0.05);
         early += d0;
         late += d1;
-        // The error's components within 3 standard deviations (99.7 % each for a Gaussian).
-        within += (d1 <= 3.0 * (std[0].powi(2) + std[1].powi(2)).sqrt()) as usize;
+        // The errors within 3 standard deviations (99.7 % for a Gaussian, a little less for
+        // the distance of two components).
+        let std = c.point_std;
+        within += (d1 <= 3.0 * (std[0].powi(2) + std[1].powi(2)).sqrt()
+            && dt <= 3.0 * c.time_std
+            && da <= 3.0 * c.direction_std) as usize;
     }
     let (early, late) = (early / throws as f64, late / throws as f64);
     assert!(late < 0.3 * early, "mean crossing error {early:.4} m at perception, {late:.4} m 50 ms before the plane");
