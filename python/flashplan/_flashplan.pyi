@@ -263,6 +263,12 @@ class Episode:
     @property
     def angle_deg(self) -> float: ...
     @property
+    def replans(self) -> int: ...
+    @property
+    def replans_dropped(self) -> int: ...
+    @property
+    def perception_noise(self) -> float: ...
+    @property
     def t(self) -> F64:
         """Sample times from perception (s), (M,)."""
     @property
@@ -276,9 +282,17 @@ class Episode:
         """Ball positions (m), (M, 3)."""
 
 def catch_episode(
-    planner: str = "flashplan-verified", seed: int = 0, index: int = 0, timing: str = "topp", every: int = 10
+    planner: str = "flashplan-verified",
+    seed: int = 0,
+    index: int = 0,
+    timing: str = "topp",
+    every: int = 10,
+    perception_noise: float = 0.0,
+    replan: bool = False,
 ) -> Episode:
-    """Baseline throw `index` of `flashplan catch --seed SEED`, planned live."""
+    """Baseline throw `index` of `flashplan catch --seed SEED`, planned live; with
+    `perception_noise` (m) the ball is estimated from noisy 200 Hz observations, with `replan`
+    the arm re-plans from its moving state as the estimate moves."""
 
 class Query:
     id: int

@@ -1,7 +1,10 @@
 //! The simulator (`Simulator`) and one ball-catching episode (`catch_episode`).
 use std::sync::{Arc, Mutex, OnceLock};
 
-use flashplan::experiments::catching::{CatchSetup, CatchTask, CatchTiming, Episode as RustEpisode, Recording};
+use flashplan::experiments::catching::{
+    CatchSetup, CatchTask, CatchTiming, Episode as RustEpisode, EpisodeOptions, Recording,
+};
+use flashplan::experiments::perception::PerceptionSettings;
 use flashplan::experiments::table1::baseline_throw;
 use flashplan::learned::{planner_by_name, LearnedOptions};
 use flashplan::robot::{EndEffector, LimitProfile, RobotModel};
@@ -144,6 +147,24 @@ impl Episode {
         self.episode.distance
     }
 
+    /// Re-plans that took over the motion (0 without `replan`).
+    #[getter]
+    fn replans(&self) -> usize {
+        self.episode.replans
+    }
+
+    /// Re-plans dropped: late (longer than the 5 ms lead), failed, or arriving after the ball.
+    #[getter]
+    fn replans_dropped(&self) -> usize {
+        self.episode.replans_dropped
+    }
+
+    /// The perception noise (m; 0: the exact ball state).
+    #[getter]
+    fn perception_noise(&self) -> f64 {
+        self.episode.perception_noise_m
+    }
+
     /// Catcher axis to the reversed ball velocity then (degrees).
     #[getter]
     fn angle_deg(&self) -> f64 {
@@ -206,8 +227,12 @@ fn task() -> PyResult<Arc<CatchTask>> {
 /// Runs baseline throw `index` of the run seeded `seed` (the throw and the scene `flashplan
 /// catch --seed SEED` gives its episode `index`) with `planner`, timed by `timing` (topp or
 /// uniform), t_plan measured live; the motion is recorded every `every` simulator steps.
+/// With `perception_noise` (m) > 0 the ball is seen at 200 Hz with that Gaussian noise, 10 ms
+/// late, and estimated by least squares; with `replan` the arm re-plans from its moving state
+/// whenever the predicted catch point moves (`flashplan catch --perception-noise N --replan`).
 #[pyfunction]
-#[pyo3(signature = (planner = "flashplan-verified", seed = 0, index = 0, timing = "topp", every = 10))]
+#[pyo3(signature = (planner = "flashplan-verified", seed = 0, index = 0, timing = "topp", every = 10, perception_noise = 0.0, replan = false))]
+#[allow(clippy::too_many_arguments)]
 pub fn catch_episode(
     py: Python<'_>,
     planner: &str,
@@ -215,8 +240,12 @@ pub fn catch_episode(
     index: usize,
     timing: &str,
     every: usize,
+    perception_noise: f64,
+    replan: bool,
 ) -> PyResult<Episode> {
     let timing = CatchTiming::parse(timing).map_err(value_error)?;
+    let perception = PerceptionSettings { noise_m: perception_noise, ..PerceptionSettings::default() };
+    perception.validate().map_err(PyValueError::new_err)?;
     if !flashplan::learned::planner_names().contains(&planner) {
         return Err(PyValueError::new_err(format!(
             "unknown planner `{planner}` (valid: {})",
@@ -228,7 +257,9 @@ pub fn catch_episode(
         .detach(|| -> Result<_, String> {
             let mut p = planner_by_name(planner, &LearnedOptions::default(), &task.robot).map_err(|e| e.to_string())?;
             let (throw, scene) = baseline_throw(&task, seed, index);
-            Ok(task.episode_recorded(&throw, &scene, p.as_mut(), timing, index as u64, None, every))
+            let task = task.with_perception(perception);
+            let options = EpisodeOptions { replan, ..EpisodeOptions::one_shot(timing, index as u64) };
+            Ok(task.episode_recorded_with(&throw, &scene, p.as_mut(), &options, every))
         })
         .map_err(PyValueError::new_err)?;
     Ok(Episode { episode, recording })

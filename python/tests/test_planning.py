@@ -144,3 +144,17 @@ def test_planning_releases_the_gil(dev_queries):
     assert elapsed > 0.25, elapsed
     assert count > 0.3 * rate * elapsed, (count, rate, elapsed)
     assert all(p.planner == "rrtconnect" for p in results["p"])
+
+
+def test_catching_with_noisy_perception_replans_from_the_moving_arm():
+    # 5 mm of noise moves the estimate: a re-planning episode re-plans; one-shot never does.
+    replanned = [flashplan.catch_episode(planner="rrtconnect", index=k, perception_noise=0.005, replan=True) for k in range(3)]
+    assert all(e.perception_noise == 0.005 for e in replanned)
+    assert sum(e.replans for e in replanned) > 0
+    one_shot = flashplan.catch_episode(planner="rrtconnect", index=0, perception_noise=0.005)
+    assert one_shot.replans == 0 and one_shot.replans_dropped == 0
+    # Noise 0 is the exact state: re-planning has nothing to re-plan.
+    exact = flashplan.catch_episode(planner="rrtconnect", index=0, replan=True)
+    assert exact.replans == 0 and exact.perception_noise == 0.0
+    with pytest.raises(ValueError, match="perception noise"):
+        flashplan.catch_episode(perception_noise=-0.001)
