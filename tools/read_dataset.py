@@ -17,6 +17,8 @@ meta = json.loads((d / "meta.json").read_text())
 n = t["id"].shape[0]
 expected = {"context": (n, 8, 7), "grid": (n, 64, 64), "s": (n, 8), "q": (n, 8, 7), "feasible": (n,),
             "q_init": (n, 7), "q_goal": (n, 7), "boxes": (n, 6, 6), "box_count": (n,), "split": (n,)}
+if "obstacles" in t:  # rotated boxes, cylinders, capsules, spheres (random-primitives-v1)
+    expected.update({"obstacles": (n, 6, 11), "obstacle_count": (n,)})
 for k, shape in expected.items():
     assert t[k].shape == shape, (k, t[k].shape, shape)
 assert n == meta["counts"]["samples"]

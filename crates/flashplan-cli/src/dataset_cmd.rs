@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::{Args, Subcommand};
-use flashplan_dataset::generate::{generate, Counts, ExpertConfig};
+use flashplan_dataset::generate::{generate, Counts, ExpertConfig, Scenes};
 use flashplan_dataset::store::{read, write, Meta, GENERATOR_VERSION};
 
 use crate::scene_cmd::progress_bar;
@@ -12,7 +12,8 @@ use crate::RobotArgs;
 
 #[derive(Subcommand)]
 pub enum DatasetCommand {
-    /// Label random-boxes-v1 queries with the RRT-Connect expert (all cores).
+    /// Label random-boxes-v1 (or --generator random-primitives-v1) queries with the RRT-Connect
+    /// expert (all cores).
     Generate(GenerateArgs),
     /// Merge shards (from `--shard i/n`) into one dataset, identical to an unsharded run.
     Merge(MergeArgs),
@@ -42,6 +43,10 @@ pub struct GenerateArgs {
     /// shortest shortcut path is the label (1 = a single run).
     #[arg(long, default_value_t = ExpertConfig::default().restarts)]
     expert_restarts: usize,
+    /// The scenes: random-boxes-v1 (axis-aligned boxes, SPEC 2) or random-primitives-v1
+    /// (rotated boxes, cylinders, capsules, spheres; the same placement).
+    #[arg(long, default_value = "random-boxes-v1", value_parser = Scenes::NAMES)]
+    generator: String,
     #[command(flatten)]
     robot: RobotArgs,
 }
@@ -86,6 +91,7 @@ fn run_generate(args: GenerateArgs) -> CliResult<()> {
     let expert = ExpertConfig {
         max_iterations: args.expert_iterations,
         restarts: args.expert_restarts,
+        scenes: Scenes::parse(&args.generator)?,
         ..ExpertConfig::default()
     };
     if let Some(n) = args.resume_shards {

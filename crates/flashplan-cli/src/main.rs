@@ -101,7 +101,7 @@ enum Command {
     /// Torque-constrained time scaling (T*) of every path in a results file.
     Timing(timing_cmd::TimingArgs),
     /// Ball catching with several planners on the same throws: Table I (SPEC 6).
-    Catch(catch_cmd::CatchArgs),
+    Catch(Box<catch_cmd::CatchArgs>),
     /// Expert datasets for the FlashPlan network (SPEC 4).
     Dataset {
         #[command(subcommand)]
@@ -152,7 +152,7 @@ fn main() -> ExitCode {
         Command::Ik(a) => ik_cmd::run(a),
         Command::Plan(a) => plan_cmd::run_plan(a),
         Command::Timing(a) => timing_cmd::run(a),
-        Command::Catch(a) => catch_cmd::run(a),
+        Command::Catch(a) => catch_cmd::run(*a),
         Command::Dataset { command } => dataset_cmd::run(command),
         #[cfg(feature = "train")]
         Command::Train(a) => train_cmd::run_train(a),

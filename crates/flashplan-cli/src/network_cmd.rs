@@ -10,7 +10,7 @@ use flashplan_learned::planner::EXECUTED_CURVE;
 use flashplan_learned::{LearnedPlanner, ModelSource};
 use flashplan_planning::path::CurveKind;
 use flashplan_robot::{EndEffector, LimitProfile, RobotModel};
-use flashplan_scene::{QueryFile, Scene};
+use flashplan_scene::QueryFile;
 
 use crate::plot::{line_panels, Panel};
 use crate::scene_cmd::Bars;
@@ -152,7 +152,7 @@ pub fn run_eval(args: EvalArgs) -> CliResult<()> {
                 .filter(|s| s.split == which)
                 .map(|s| {
                     Ok(EvalCase {
-                        scene: Scene::new(s.boxes.clone(), meta.floor_z)?,
+                        scene: s.scene(meta.floor_z)?,
                         q_init: s.q_init,
                         q_goal: s.q_goal,
                         feasible: s.feasible,

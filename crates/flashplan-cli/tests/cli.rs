@@ -1226,14 +1226,19 @@ fn a_killed_dataset_run_resumes_by_shard_to_the_same_dataset() {
     );
 }
 
-/// `train --resume`: a training killed (SIGKILL) after its first epoch, started again with
-/// `--resume` and the same arguments, ends with the weights and the tuned config of an
-/// uninterrupted run.
+/// `train --resume`: a training (on a random-primitives-v1 dataset) killed (SIGKILL) after its
+/// first epoch, started again with `--resume` and the same arguments, ends with the weights
+/// and the tuned config of an uninterrupted run.
 #[test]
 fn a_killed_training_resumes_to_the_weights_of_an_uninterrupted_run() {
+    // On rotated boxes, cylinders, capsules and spheres: training encodes them too.
     let data = tmp("resume_ds");
-    let out = flashplan(&["dataset", "generate", "--samples", "48", "--seed", "4", "--out", data.to_str().unwrap()]);
+    let d = data.to_str().unwrap();
+    let generate = ["dataset", "generate", "--samples", "48", "--seed", "4", "--generator", "random-primitives-v1"];
+    let out = flashplan(&[&generate[..], &["--out", d]].concat());
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let meta: Value = serde_json::from_slice(&std::fs::read(data.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["expert"]["scenes"], "random-primitives-v1");
     let (killed, whole) = (tmp("resume_killed"), tmp("resume_whole"));
     let _ = std::fs::remove_dir_all(&killed);
     let args = |out: &std::path::Path| {

@@ -1,5 +1,6 @@
-//! Expert dataset generation (SPEC 4): random-boxes-v1 queries labelled by RRT-Connect with a
-//! fixed ITERATION budget (wall-clock budgets would make labels depend on the machine).
+//! Expert dataset generation (SPEC 4): random-boxes-v1 (or random-primitives-v1: rotated boxes,
+//! cylinders, capsules, spheres) queries labelled by RRT-Connect with a fixed ITERATION budget
+//! (wall-clock budgets would make labels depend on the machine).
 //! - failure: infeasible, all path points q_init, s_i = i / (N - 1);
 //! - success: shortcut, RDP (tolerance 0.05 rad), re-timed by normalized arc length; shorter
 //!   paths are padded by repeating the last point at s = 1, longer ones reduced to N by RDP with
@@ -11,7 +12,11 @@
 use flashplan_planning::path::{self, arc_length_times};
 use flashplan_planning::{plan, PlanRequest, Termination};
 use flashplan_robot::{JointVector, RobotModel};
-use flashplan_scene::{AlignedBox, CollisionChecker, GeneratorError, RandomBoxesV1};
+use flashplan_scene::obstacle::Core;
+use flashplan_scene::{
+    AlignedBox, CollisionChecker, GeneratorError, Obstacle, RandomBoxesV1, RandomPrimitivesV1, Scene, SceneError,
+    SceneGenerator,
+};
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -42,6 +47,9 @@ pub struct ExpertConfig {
     /// but no more collision-free predictions, docs/NETWORK.md).
     #[serde(default = "one")]
     pub restarts: usize,
+    /// The scenes the queries come from.
+    #[serde(default)]
+    pub scenes: Scenes,
 }
 
 fn one() -> usize {
@@ -50,7 +58,51 @@ fn one() -> usize {
 
 impl Default for ExpertConfig {
     fn default() -> Self {
-        ExpertConfig { max_iterations: 20_000, shortcut_attempts: 100, rdp_tolerance: 0.05, restarts: 1 }
+        ExpertConfig {
+            max_iterations: 20_000,
+            shortcut_attempts: 100,
+            rdp_tolerance: 0.05,
+            restarts: 1,
+            scenes: Scenes::RandomBoxesV1,
+        }
+    }
+}
+
+/// The scene generator a data set's queries come from (meta.json's `expert.scenes`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scenes {
+    /// Axis-aligned boxes (SPEC 2; the shipped model's data).
+    #[default]
+    RandomBoxesV1,
+    /// The same placement, each obstacle a rotated box, a cylinder, a capsule or a sphere.
+    RandomPrimitivesV1,
+}
+
+impl Scenes {
+    /// The names, in the order of the variants.
+    pub const NAMES: [&'static str; 2] = ["random-boxes-v1", "random-primitives-v1"];
+
+    /// The generator called `name`, with an error naming the valid ones.
+    pub fn parse(name: &str) -> Result<Scenes, String> {
+        match name {
+            "random-boxes-v1" => Ok(Scenes::RandomBoxesV1),
+            "random-primitives-v1" => Ok(Scenes::RandomPrimitivesV1),
+            other => Err(format!("unknown scene generator `{other}` (valid: {})", Self::NAMES.join(", "))),
+        }
+    }
+
+    fn query(
+        self,
+        robot: &RobotModel,
+        floor_z: f64,
+        seed: u64,
+        id: u64,
+    ) -> Result<flashplan_scene::Query, GeneratorError> {
+        match self {
+            Scenes::RandomBoxesV1 => RandomBoxesV1::default().query(robot, floor_z, seed, id),
+            Scenes::RandomPrimitivesV1 => RandomPrimitivesV1::default().query(robot, floor_z, seed, id),
+        }
     }
 }
 
@@ -119,7 +171,7 @@ pub fn split_of(id: u64) -> Split {
 /// One labelled sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
-    /// The query id in random-boxes-v1.
+    /// The query id in its scene generator.
     pub id: u64,
     /// Train, val or test (by id).
     pub split: Split,
@@ -139,6 +191,8 @@ pub struct Sample {
     pub q_goal: JointVector,
     /// The scene's boxes.
     pub boxes: Vec<AlignedBox>,
+    /// Its other obstacles (random-primitives-v1).
+    pub obstacles: Vec<Obstacle>,
     /// Expert planning time (us); not part of the stored tensors (machine-dependent).
     pub expert_us: f64,
 }
@@ -155,7 +209,21 @@ pub enum Labelled {
     },
 }
 
-/// Labels query `id` of random-boxes-v1 (seed).
+impl Sample {
+    /// The sample's scene (its boxes checked as [`Scene::new`] does, its obstacles as given).
+    pub fn scene(&self, floor_z: f64) -> Result<Scene, SceneError> {
+        let mut scene = Scene::new(self.boxes.clone(), floor_z)?;
+        scene.obstacles.clone_from(&self.obstacles);
+        Ok(scene)
+    }
+
+    /// The obstacles prepared for the encodings ([`Shapes`]'s cores).
+    pub fn cores(&self) -> Vec<Core> {
+        self.obstacles.iter().map(Obstacle::core).collect()
+    }
+}
+
+/// Labels query `id` (seed) of the expert configuration's scene generator.
 pub fn label(
     robot: &RobotModel,
     floor_z: f64,
@@ -163,28 +231,30 @@ pub fn label(
     id: u64,
     expert: &ExpertConfig,
 ) -> Result<Labelled, GeneratorError> {
-    let query = RandomBoxesV1::default().query(robot, floor_z, seed, id)?;
+    let query = expert.scenes.query(robot, floor_z, seed, id)?;
     let scene = query.scene(floor_z);
     let checker = CollisionChecker::new(robot, &scene).map_err(|e| GeneratorError::Collision(e.to_string()))?;
+    let shapes = Shapes::of(&checker);
     let req = PlanRequest {
         termination: Termination::iterations(expert.max_iterations),
         seed: seed ^ id.rotate_left(17),
         simplify: false,
     };
     let mut result = plan(EXPERT, &checker, &query.q_init, &query.q_goal, &req).expect("the expert exists");
-    let context = encode_context(robot, &query.q_init, &query.q_goal, Shapes::boxes(&query.boxes))
-        .expect("random-boxes-v1 has at most 6 boxes");
+    let context =
+        encode_context(robot, &query.q_init, &query.q_goal, shapes).expect("the generators place at most 6 obstacles");
     let mut sample = Sample {
         id,
         split: split_of(id),
         feasible: result.success,
         context,
-        grid: encode_grid(Shapes::boxes(&query.boxes)),
+        grid: encode_grid(shapes),
         s: std::array::from_fn(|i| i as f32 / (N_POINTS - 1) as f32),
         q: [query.q_init; N_POINTS],
         q_init: query.q_init,
         q_goal: query.q_goal,
         boxes: query.boxes.clone(),
+        obstacles: query.obstacles.clone(),
         expert_us: result.planning_time_us,
     };
     if !result.success {

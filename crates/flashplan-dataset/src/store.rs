@@ -12,6 +12,8 @@
 //! | q_init, q_goal | F64 | n x 7 (rad, exact, for re-checking) |
 //! | boxes | F64 | n x 6 x 6 (centre xyz, size xyz; zeros past box_count) |
 //! | box_count | U8 | n |
+//! | obstacles | F64 | n x 6 x 11 (kind: 0 box, 1 cylinder, 2 capsule, 3 sphere; centre xyz; box: size xyz, others: radius, length, 0; quaternion xyzw; zeros past obstacle_count) |
+//! | obstacle_count | U8 | n (files without these two have no obstacles) |
 //!
 //! Readable from Python: `safetensors.numpy.load_file("dataset.safetensors")`
 //! (tools/read_dataset.py).
@@ -19,7 +21,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use flashplan_robot::DOF;
-use flashplan_scene::AlignedBox;
+use flashplan_scene::{AlignedBox, Obstacle};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -28,7 +30,7 @@ use crate::generate::{Counts, ExpertConfig, Sample, Split};
 use crate::{CONTEXT_ROWS, GRID, MAX_BOXES, N_POINTS};
 
 /// The generator recorded in meta.json.
-pub const GENERATOR_VERSION: &str = "flashplan-dataset 1 (random-boxes-v1, rrtconnect expert)";
+pub const GENERATOR_VERSION: &str = "flashplan-dataset 1 (rrtconnect expert; the scene generator in expert.scenes)";
 
 #[derive(Debug, Error)]
 /// Why a data set cannot be read or written.
@@ -86,6 +88,41 @@ fn bytes_f64(v: impl Iterator<Item = f64>) -> Vec<u8> {
     v.flat_map(|x| x.to_le_bytes()).collect()
 }
 
+/// Width of one stored obstacle (the module doc's table).
+const OBSTACLE_ROW: usize = 11;
+
+fn obstacle_row(o: &Obstacle) -> [f64; OBSTACLE_ROW] {
+    let (kind, c, p, quat) = match *o {
+        Obstacle::Box { center, size, quaternion_xyzw } => (0.0, center, size, quaternion_xyzw),
+        Obstacle::Cylinder { center, radius, length, quaternion_xyzw } => {
+            (1.0, center, [radius, length, 0.0], quaternion_xyzw)
+        }
+        Obstacle::Capsule { center, radius, length, quaternion_xyzw } => {
+            (2.0, center, [radius, length, 0.0], quaternion_xyzw)
+        }
+        Obstacle::Sphere { center, radius } => (3.0, center, [radius, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
+    };
+    [kind, c[0], c[1], c[2], p[0], p[1], p[2], quat[0], quat[1], quat[2], quat[3]]
+}
+
+fn obstacle_of(r: &[f64]) -> Result<Obstacle, String> {
+    let (center, quaternion_xyzw) = ([r[1], r[2], r[3]], [r[7], r[8], r[9], r[10]]);
+    let kind = r[0];
+    let o = if kind == 0.0 {
+        Obstacle::Box { center, size: [r[4], r[5], r[6]], quaternion_xyzw }
+    } else if kind == 1.0 {
+        Obstacle::Cylinder { center, radius: r[4], length: r[5], quaternion_xyzw }
+    } else if kind == 2.0 {
+        Obstacle::Capsule { center, radius: r[4], length: r[5], quaternion_xyzw }
+    } else if kind == 3.0 {
+        Obstacle::Sphere { center, radius: r[4] }
+    } else {
+        return Err(format!("unknown obstacle kind {kind}"));
+    };
+    o.check()?;
+    Ok(o)
+}
+
 /// Writes samples.safetensors and meta.json into `dir` (created if missing).
 pub fn write(dir: &Path, samples: &[Sample], meta: &Meta) -> Result<(), StoreError> {
     let io = |p: &Path, e: std::io::Error| StoreError::Io { path: p.display().to_string(), problem: e.to_string() };
@@ -99,6 +136,15 @@ pub fn write(dir: &Path, samples: &[Sample], meta: &Meta) -> Result<(), StoreErr
             })
             .collect()
     };
+    let obstacles_of = |s: &Sample| -> Vec<f64> {
+        (0..MAX_BOXES).flat_map(|k| s.obstacles.get(k).map_or([0.0; OBSTACLE_ROW], obstacle_row)).collect()
+    };
+    if let Some(s) = samples.iter().find(|s| s.boxes.len() > MAX_BOXES || s.obstacles.len() > MAX_BOXES) {
+        return Err(StoreError::Format {
+            path: dir.display().to_string(),
+            problem: format!("sample {}: more than {MAX_BOXES} boxes or obstacles", s.id),
+        });
+    }
     let tensors: Vec<(&str, Dtype, Vec<usize>, Vec<u8>)> = vec![
         ("id", Dtype::U64, vec![n], samples.iter().flat_map(|s| s.id.to_le_bytes()).collect()),
         ("split", Dtype::U8, vec![n], samples.iter().map(|s| s.split.code()).collect()),
@@ -121,6 +167,8 @@ pub fn write(dir: &Path, samples: &[Sample], meta: &Meta) -> Result<(), StoreErr
         ("q_goal", Dtype::F64, vec![n, DOF], bytes_f64(samples.iter().flat_map(|s| s.q_goal.iter().copied()))),
         ("boxes", Dtype::F64, vec![n, MAX_BOXES, 6], bytes_f64(samples.iter().flat_map(boxes_of))),
         ("box_count", Dtype::U8, vec![n], samples.iter().map(|s| s.boxes.len() as u8).collect()),
+        ("obstacles", Dtype::F64, vec![n, MAX_BOXES, OBSTACLE_ROW], bytes_f64(samples.iter().flat_map(obstacles_of))),
+        ("obstacle_count", Dtype::U8, vec![n], samples.iter().map(|s| s.obstacles.len() as u8).collect()),
     ];
     let views: Vec<(String, TensorView)> = tensors
         .iter()
@@ -201,9 +249,34 @@ pub fn read(dir: &Path) -> Result<(Vec<Sample>, Meta), StoreError> {
     let q_goal = f64s(tensor(&st, "q_goal", Dtype::F64, &[n, DOF], &p)?.data());
     let boxes = f64s(tensor(&st, "boxes", Dtype::F64, &[n, MAX_BOXES, 6], &p)?.data());
     let box_count = tensor(&st, "box_count", Dtype::U8, &[n], &p)?.data().to_vec();
+    let format = |problem: String| StoreError::Format { path: p.clone(), problem };
+    // Datasets of random-boxes-v1 written before obstacles were stored have none.
+    let (obstacles, obstacle_count) = if st.names().contains(&"obstacles") {
+        (
+            f64s(tensor(&st, "obstacles", Dtype::F64, &[n, MAX_BOXES, OBSTACLE_ROW], &p)?.data()),
+            tensor(&st, "obstacle_count", Dtype::U8, &[n], &p)?.data().to_vec(),
+        )
+    } else {
+        (Vec::new(), vec![0; n])
+    };
+    if let Some(k) = (0..n).find(|&k| box_count[k] as usize > MAX_BOXES || obstacle_count[k] as usize > MAX_BOXES) {
+        return Err(format(format!("sample {k}: more than {MAX_BOXES} boxes or obstacles")));
+    }
+    let sample_obstacles = (0..n)
+        .map(|k| {
+            (0..obstacle_count[k] as usize)
+                .map(|i| {
+                    let o = (k * MAX_BOXES + i) * OBSTACLE_ROW;
+                    obstacle_of(&obstacles[o..o + OBSTACLE_ROW])
+                        .map_err(|e| format(format!("sample {k}, obstacle {i}: {e}")))
+                })
+                .collect::<Result<Vec<Obstacle>, StoreError>>()
+        })
+        .collect::<Result<Vec<_>, StoreError>>()?;
     let ctx_len = CONTEXT_ROWS * DOF;
     let samples = (0..n)
-        .map(|k| Sample {
+        .zip(sample_obstacles)
+        .map(|(k, obstacles)| Sample {
             id: ids[k],
             split: split[k],
             feasible: feasible[k] > 0.5,
@@ -223,6 +296,7 @@ pub fn read(dir: &Path) -> Result<(Vec<Sample>, Meta), StoreError> {
                     }
                 })
                 .collect(),
+            obstacles,
             expert_us: f64::NAN,
         })
         .collect();

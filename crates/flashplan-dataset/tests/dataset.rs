@@ -361,3 +361,50 @@ fn primitives_encode_their_exact_footprint_and_contacts() {
     let seven = [core; 7];
     assert_eq!(encode_context(&m, &mid, &mid, Shapes { boxes: &[], cores: &seven }), Err(EncodeError::TooManyBoxes(7)));
 }
+
+/// random-primitives-v1 datasets: every obstacle labelled around (the labels valid in the scene
+/// with its primitives), encoded into the grid, and stored and read back exactly; a stored
+/// obstacle of an unknown kind is an error naming the sample.
+#[test]
+fn primitive_scenes_are_labelled_encoded_and_stored() {
+    use flashplan_dataset::generate::Scenes;
+    let m = robot();
+    let floor = m.default_floor_z;
+    let expert = ExpertConfig { scenes: Scenes::RandomPrimitivesV1, ..ExpertConfig::default() };
+    let (samples, counts) = generate(&m, floor, 24, 6, (0, 1), &expert, &|| {}).unwrap();
+    assert!(samples.iter().all(|s| s.boxes.is_empty()) && samples.iter().any(|s| !s.obstacles.is_empty()));
+    assert!(counts.feasible > 12, "{counts:?}");
+    for s in &samples {
+        let checker = CollisionChecker::new(&m, &s.scene(floor).unwrap()).unwrap();
+        if s.feasible {
+            assert!(is_polyline_valid(&checker, &s.q), "labelled path {} invalid among its primitives", s.id);
+        }
+        // The grid is the primitives' (nothing but the floor in an empty scene's).
+        let cores = s.cores();
+        assert_eq!(s.grid, encode_grid(Shapes { boxes: &[], cores: &cores }));
+        if !s.obstacles.is_empty() {
+            assert_ne!(s.grid, encode_grid(Shapes::boxes(&[])), "sample {}: its primitives are in the grid", s.id);
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("flashplan-primitives-ds-{}", std::process::id()));
+    let meta = Meta { expert, ..meta(counts) };
+    write(&dir, &samples, &meta).unwrap();
+    let (back, meta_back) = read(&dir).unwrap();
+    assert_eq!(meta_back.expert.scenes, Scenes::RandomPrimitivesV1);
+    for (a, b) in samples.iter().zip(&back) {
+        assert_eq!((a.id, &a.obstacles, &a.boxes, &a.grid), (b.id, &b.obstacles, &b.boxes, &b.grid));
+    }
+    // Corrupt the first stored obstacle's kind.
+    let path = dir.join("dataset.safetensors");
+    let bytes = std::fs::read(&path).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let k = samples.iter().position(|s| !s.obstacles.is_empty()).unwrap();
+    let view = st.tensor("obstacles").unwrap();
+    let offset = view.data().as_ptr() as usize - bytes.as_ptr() as usize + k * 6 * 11 * 8;
+    let mut bad = bytes.clone();
+    bad[offset..offset + 8].copy_from_slice(&7.0f64.to_le_bytes());
+    std::fs::write(&path, &bad).unwrap();
+    let err = read(&dir).unwrap_err().to_string();
+    assert!(err.contains(&format!("sample {k}, obstacle 0")) && err.contains("unknown obstacle kind"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

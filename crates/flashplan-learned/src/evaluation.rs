@@ -307,7 +307,7 @@ pub fn tune_model_thresholds(
         LINE_THRESHOLDS.iter().flat_map(|&line| detour_thresholds.iter().map(move |&detour| (line, detour))).collect();
     let mut valid = vec![0usize; pairs.len()];
     for s in &feasible {
-        checker.set_scene(&Scene::new(s.boxes.clone(), floor_z).map_err(|e| query(e.to_string()))?);
+        checker.set_scene(&s.scene(floor_z).map_err(|e| query(e.to_string()))?);
         let predictions = planner.predict_with_thresholds(&checker, &s.q_init, &s.q_goal, &pairs)?;
         // Most pairs pick the same candidate: check each distinct one once.
         let mut verdicts: Vec<(Candidate, bool)> = Vec::new();

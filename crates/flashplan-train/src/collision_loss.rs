@@ -13,7 +13,7 @@
 use flashplan_dataset::encoding::denormalize;
 use flashplan_planning::space::StateSpace;
 use flashplan_robot::{JointVector, RobotModel, DOF};
-use flashplan_scene::{AlignedBox, CollisionChecker, Scene};
+use flashplan_scene::{AlignedBox, CollisionChecker, Obstacle, Scene};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -38,8 +38,11 @@ impl Default for CollisionLoss {
 /// The scene and fixed endpoints of one sample, for the collision term.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampleScene {
-    /// The sample's obstacles.
+    /// The sample's boxes.
     pub boxes: Vec<AlignedBox>,
+    /// Its other obstacles: in the validity verdict; the penetration cost is the boxes',
+    /// the floor's and the robot's own.
+    pub obstacles: Vec<Obstacle>,
     /// Start configuration.
     pub q_init: JointVector,
     /// Goal configuration.
@@ -98,7 +101,7 @@ pub fn collision_costs(
                 if !scene.feasible || n < 2 {
                     return (0.0, false, grad);
                 }
-                checker.set_scene(&Scene { boxes: scene.boxes.clone(), obstacles: Vec::new(), floor_z });
+                checker.set_scene(&Scene { boxes: scene.boxes.clone(), obstacles: scene.obstacles.clone(), floor_z });
                 let points: Vec<JointVector> = (0..n)
                     .map(|k| match k {
                         0 => scene.q_init,

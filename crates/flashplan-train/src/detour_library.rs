@@ -113,8 +113,7 @@ pub fn row_labels(
             .map_init(
                 || empty.clone(),
                 |checker, s| {
-                    let scene = Scene::new(s.boxes.clone(), floor_z)
-                        .map_err(|e| NetworkError::Dataset(format!("sample {}: {e}", s.id)))?;
+                    let scene = s.scene(floor_z).map_err(|e| NetworkError::Dataset(format!("sample {}: {e}", s.id)))?;
                     checker.set_scene(&scene);
                     let valid = library
                         .iter()

@@ -167,7 +167,9 @@ impl Tensors {
         for s in samples {
             t.context.extend(s.context.iter().flatten());
             let line = config.line_channel_samples();
-            encode_map_into(robot, Shapes::boxes(&s.boxes), floor_z, &s.q_init, &s.q_goal, line, &mut map);
+            let cores = s.cores();
+            let shapes = Shapes { boxes: &s.boxes, cores: &cores };
+            encode_map_into(robot, shapes, floor_z, &s.q_init, &s.q_goal, line, &mut map);
             t.grid.extend(map.iter().map(|&v| {
                 assert!(v == 0.0 || v == 1.0, "map cells are 0 or 1, got {v}");
                 v as u8
@@ -181,6 +183,7 @@ impl Tensors {
             t.q_goal.extend(normalize(robot, &s.q_goal));
             t.scenes.push(SampleScene {
                 boxes: s.boxes.clone(),
+                obstacles: s.obstacles.clone(),
                 q_init: s.q_init,
                 q_goal: s.q_goal,
                 feasible: s.feasible,

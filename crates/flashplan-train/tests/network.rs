@@ -637,6 +637,7 @@ fn the_collision_term_sees_obstacles_and_its_gradient_pushes_out_of_them() {
     let p = end_effector_pose(&r, &poses).position;
     let blocked = SampleScene {
         boxes: vec![AlignedBox { center: [p.x + 0.011, p.y - 0.007, p.z + 0.005], size: [0.1; 3] }],
+        obstacles: Vec::new(),
         q_init,
         q_goal,
         feasible: true,
