@@ -204,7 +204,13 @@ impl Planner for Pdst {
                 }
                 path.push(*q_goal);
                 path.dedup();
-                return Outcome { path: Some(path), iterations: it };
+                // A motion's start lies inside its parent's segment, so the path's segments are
+                // pieces of checked motions sampled afresh: at the resolution they can land on
+                // a thin contact the motion's own samples stepped over (25 in 100,000 soak
+                // answers). Such a path is not returned; the search goes on.
+                if path.windows(2).all(|w| ctx.is_motion_valid(&w[0], &w[1])) {
+                    return Outcome { path: Some(path), iterations: it };
+                }
             }
         }
         Outcome { path: None, iterations: it }
