@@ -49,13 +49,6 @@ fn training_is_identical_on_one_and_two_threads() {
     let (w1, m1) = run(1);
     let (w2, m2) = run(2);
     assert_eq!(m1, m2, "metrics differ between one and two threads");
-    let tensors = |bytes: &[u8]| {
-        let file = safetensors::SafeTensors::deserialize(bytes).unwrap();
-        let mut all: Vec<(String, Vec<u8>)> =
-            file.tensors().into_iter().map(|(name, view)| (name, view.data().to_vec())).collect();
-        all.sort();
-        all
-    };
     let (a, b) = (tensors(&w1), tensors(&w2));
     assert_eq!(a.len(), b.len());
     for ((name, x), (_, y)) in a.iter().zip(&b) {
@@ -66,10 +59,9 @@ fn training_is_identical_on_one_and_two_threads() {
 
 /// A run killed after an epoch (here: a panic right after the epoch's resume state is
 /// written) and continued with `resume` ends with the bytes of an uninterrupted run.
-/// Every tensor of a safetensors file, by name.
-fn tensors(path: &std::path::Path) -> Vec<(String, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+/// Every tensor of safetensors bytes, by name (the header lists them in no fixed order).
+fn tensors(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
+    let file = safetensors::SafeTensors::deserialize(bytes).unwrap();
     let mut all: Vec<(String, Vec<u8>)> =
         file.tensors().into_iter().map(|(name, view)| (name, view.data().to_vec())).collect();
     all.sort();
@@ -117,7 +109,8 @@ fn a_killed_training_resumes_to_bit_identical_weights() {
     // Every tensor bit for bit (the files' headers list them in no fixed order): the best
     // epoch's weights and the last epoch's.
     for file in ["model.safetensors", "resume-model.safetensors"] {
-        let (a, b) = (tensors(&whole.join(file)), tensors(&killed.join(file)));
+        let read = |d: &std::path::Path| std::fs::read(d.join(file)).unwrap();
+        let (a, b) = (tensors(&read(&whole)), tensors(&read(&killed)));
         assert_eq!(a.len(), b.len());
         for ((name, x), (_, y)) in a.iter().zip(&b) {
             assert!(x == y, "{file}: {name} differs between the uninterrupted and the resumed run");
