@@ -66,6 +66,8 @@ struct PlannerSoak {
     errors: usize,
     panics: usize,
     failing_ids: Vec<u64>,
+    /// The query ids (0-based over the run) of the first ten invalid answers at 0.02 rad.
+    invalid_ids: Vec<u64>,
     /// Resident memory (MiB) at the planner's start, at its end and at its peak between chunks.
     rss_start_mib: f64,
     rss_end_mib: f64,
@@ -134,13 +136,15 @@ fn soak(args: &SoakArgs, robot: &RobotModel, name: &str, count: usize) -> CliRes
             match answer {
                 Ok(Ok(r)) if r.success => {
                     s.solved += 1;
-                    let Ok(curve) = r.executed() else {
+                    let curve = r.executed().ok().filter(|c| c.is_valid(checker));
+                    let Some(curve) = curve else {
                         s.invalid_sampled += 1;
+                        if s.invalid_ids.len() < 10 {
+                            s.invalid_ids.push(id);
+                        }
                         continue;
                     };
-                    if !curve.is_valid(checker) {
-                        s.invalid_sampled += 1;
-                    } else if !curve.is_certified(checker) {
+                    if !curve.is_certified(checker) {
                         s.not_certified += 1;
                         let audit = curve.dense_samples(1e-4).into_iter().all(|t| checker.is_valid(&curve.position(t)));
                         s.audit_failures += !audit as usize;

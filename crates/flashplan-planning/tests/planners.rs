@@ -550,26 +550,30 @@ fn dynamic_domain_sampling_changes_the_search_and_keeps_it_valid() {
     assert_ne!(plain, domain, "skipped samples change the search");
 }
 
-/// PDST's path runs through each motion's start, which lies inside its parent's motion: the
-/// path's segments are pieces of checked motions, sampled afresh by every later check. Query
-/// 481 of random-boxes-v1 seed 2 once came back with a piece that grazes a box between the
-/// motion's own samples (the soak found 25 such answers in 100,000); every answer's segments
-/// must pass the motion check the validator runs.
+/// PDST's path runs through each motion's start, a point inside its parent's motion: the
+/// path's segments are pieces of checked motions, sampled afresh by every later check, and the
+/// start itself lies between the parent's samples. Query 481 of random-boxes-v1 seed 2 once came
+/// back with a piece that grazes a box between the motion's own samples, query 536 of seed 22
+/// with a waypoint in a contact (the soak found 25 such answers in 100,000); every waypoint and
+/// segment must pass the checks the validator runs.
 #[test]
 fn pdst_returns_only_paths_whose_segments_pass_the_motion_check() {
     use flashplan_scene::SceneGenerator;
     let m = robot();
     let floor = m.default_floor_z;
     let mut solved = 0;
-    for (seed, id) in [(2, 481), (2, 951), (4, 0), (4, 1), (4, 2), (4, 3)] {
+    // (scene seed, query, planner seed): the soak's failures, then others.
+    let cases = [(2, 481, 482), (2, 951, 952), (22, 536, 21_537), (4, 0, 7), (4, 1, 7), (4, 2, 7)];
+    for (seed, id, planner_seed) in cases {
         let q = flashplan_scene::RandomBoxesV1::default().query(&m, floor, seed, id).unwrap();
         let checker = CollisionChecker::new(&m, &q.scene(floor)).unwrap();
-        for planner_seed in [1 + id, 7] {
+        {
             let request =
                 PlanRequest { termination: Termination::iterations(2_000), seed: planner_seed, simplify: false };
             let r = plan("pdst", &checker, &q.q_init, &q.q_goal, &request).unwrap();
             if r.success {
                 solved += 1;
+                assert!(r.path.iter().all(|q| checker.is_valid(q)), "seed {seed} query {id}: an invalid waypoint");
                 assert!(
                     r.path.windows(2).all(|w| checker.is_motion_valid(&w[0], &w[1])),
                     "seed {seed} query {id}, planner seed {planner_seed}: a segment fails the motion check"
@@ -577,5 +581,5 @@ fn pdst_returns_only_paths_whose_segments_pass_the_motion_check() {
             }
         }
     }
-    assert!(solved >= 6, "{solved} of 12 solved");
+    assert!(solved >= 4, "{solved} of 6 solved");
 }

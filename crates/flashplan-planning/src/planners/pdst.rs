@@ -168,7 +168,9 @@ impl Planner for Pdst {
             // The selected motion's priority changed (and maybe its cell): one fresh entry.
             motions[sel].version += 1;
             push(&mut heap, sel, &motions, &cells);
-            if !ctx.is_extension_valid(&from, &q_new) {
+            // `from` lies between the parent motion's checked samples: it becomes a waypoint,
+            // so it is checked itself (a thin contact there once reached a returned path).
+            if !ctx.is_valid(&from) || !ctx.is_extension_valid(&from, &q_new) {
                 continue;
             }
             let p = project(&q_new);
@@ -206,8 +208,9 @@ impl Planner for Pdst {
                 path.dedup();
                 // A motion's start lies inside its parent's segment, so the path's segments are
                 // pieces of checked motions sampled afresh: at the resolution they can land on
-                // a thin contact the motion's own samples stepped over (25 in 100,000 soak
-                // answers). Such a path is not returned; the search goes on.
+                // a thin contact the motion's own samples stepped over (22 of 100,000 soak
+                // answers; 3 more had an unchecked start in a contact). Such a path is not
+                // returned; the search goes on.
                 if path.windows(2).all(|w| ctx.is_motion_valid(&w[0], &w[1])) {
                     return Outcome { path: Some(path), iterations: it };
                 }
