@@ -558,7 +558,6 @@ fn dynamic_domain_sampling_changes_the_search_and_keeps_it_valid() {
 /// segment must pass the checks the validator runs.
 #[test]
 fn pdst_returns_only_paths_whose_segments_pass_the_motion_check() {
-    use flashplan_scene::SceneGenerator;
     let m = robot();
     let floor = m.default_floor_z;
     let mut solved = 0;
