@@ -926,13 +926,18 @@ impl Plan {
     /// (q, qd, qdd) `local` seconds after the plan's start.
     fn state(&self, local: f64) -> (JointVector, JointVector, JointVector) {
         let (s, sd, sdd) = self.timed.at(local.max(0.0));
-        let (q, dq, ddq) = self.curve.evaluate(s);
-        (q, std::array::from_fn(|i| dq[i] * sd), std::array::from_fn(|i| dq[i] * sdd + ddq[i] * sd * sd))
+        curve_state(&self.curve, s, sd, sdd)
     }
 
     fn arrival(&self) -> f64 {
         self.start + self.timed.duration()
     }
+}
+
+/// The joint state on `curve` at s with s' = sd and s'' = sdd (the chain rule).
+fn curve_state(curve: &ExecutedCurve, s: f64, sd: f64, sdd: f64) -> (JointVector, JointVector, JointVector) {
+    let (q, dq, ddq) = curve.evaluate(s);
+    (q, std::array::from_fn(|i| dq[i] * sd), std::array::from_fn(|i| dq[i] * sdd + ddq[i] * sd * sd))
 }
 
 /// The plan in force at `tau` (s from launch): the last one started by then (the first
@@ -1016,8 +1021,7 @@ impl Replan {
     /// (q, qd, qdd) `t` seconds after the re-plan's start (at rest at the goal after it ends).
     pub fn state(&self, t: f64) -> (JointVector, JointVector, JointVector) {
         let (s, sd, sdd) = if t >= self.profile.duration() { (1.0, 0.0, 0.0) } else { self.profile.at(t.max(0.0)) };
-        let (q, dq, ddq) = self.curve.evaluate(s);
-        (q, std::array::from_fn(|i| dq[i] * sd), std::array::from_fn(|i| dq[i] * sdd + ddq[i] * sd * sd))
+        curve_state(&self.curve, s, sd, sdd)
     }
 }
 
@@ -1211,7 +1215,8 @@ pub fn run_episode(
             continue;
         }
         let start = now + lead;
-        let (q_s, qd_s, _) = plan_at(&plans, start).state(start - plan_at(&plans, start).start);
+        let current = plan_at(&plans, start);
+        let (q_s, qd_s, _) = current.state(start - current.start);
         let previous_goal = executing.goal;
         let t0 = Instant::now();
         let motion =
