@@ -153,7 +153,8 @@ fn certified(args: CertifiedBenchArgs) -> CliResult<()> {
             curves.push((k, r.executed()?));
         }
     }
-    let report = flashplan_experiments::timing_loops::time_certified(&checkers, &curves);
+    let lines: Vec<_> = file.queries.iter().enumerate().map(|(k, q)| (k, q.q_init, q.q_goal)).collect();
+    let report = flashplan_experiments::timing_loops::time_certified(&checkers, &curves, &lines);
     write_output(&args.out, &serde_json::to_string_pretty(&report).expect("json"))
 }
 

@@ -255,6 +255,53 @@ pub struct CertifiedTimings {
     pub certified_configurations: f64,
     /// See `certified_configurations`.
     pub sampled_configurations: f64,
+    /// The queries' straight lines start -> goal that the sampled check passes (most of the
+    /// verified planner's answers): `is_motion_valid` against `is_motion_certified`.
+    pub lines: LineTimings,
+}
+
+/// The sampled and the certified check of valid straight lines.
+#[derive(Debug, Clone, Serialize)]
+pub struct LineTimings {
+    /// Lines timed (valid at the resolution).
+    pub lines: usize,
+    /// `is_motion_valid` (0.02 rad).
+    pub sampled: NsDistribution,
+    /// `is_motion_certified` on the same lines.
+    pub certified: NsDistribution,
+    /// Median of the per-line ratios certified / sampled.
+    pub median_ratio: f64,
+    /// Configurations the certified check evaluated per line (median).
+    pub certified_configurations: f64,
+    /// Of the lines, those the certified check refuses.
+    pub not_certified: usize,
+}
+
+/// Times `is_motion_valid` and `is_motion_certified` on every line `(checker index, a, b)`
+/// the sampled check passes.
+pub fn time_certified_lines(checkers: &[CollisionChecker], lines: &[(usize, JointVector, JointVector)]) -> LineTimings {
+    let valid: Vec<&(usize, JointVector, JointVector)> =
+        lines.iter().filter(|(k, a, b)| checkers[*k].is_motion_valid(a, b)).collect();
+    let sampled = per_input_ns(&valid, 5, |(k, a, b)| {
+        black_box(black_box(&checkers[*k]).is_motion_valid(a, b));
+    });
+    let certified = per_input_ns(&valid, 5, |(k, a, b)| {
+        black_box(black_box(&checkers[*k]).is_motion_certified(a, b));
+    });
+    let counts: Vec<Option<usize>> = valid.iter().map(|(k, a, b)| checkers[*k].certify_motion(a, b)).collect();
+    LineTimings {
+        lines: valid.len(),
+        median_ratio: median_of(sampled.iter().zip(&certified).map(|(s, c)| c / s).collect()),
+        sampled: NsDistribution::of(sampled),
+        certified: NsDistribution::of(certified),
+        certified_configurations: median_of(counts.iter().flatten().map(|&n| n as f64).collect()),
+        not_certified: counts.iter().filter(|c| c.is_none()).count(),
+    }
+}
+
+fn median_of(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 /// Times the sampled and the certified check of every curve `(query index, curve)` that the
@@ -262,6 +309,7 @@ pub struct CertifiedTimings {
 pub fn time_certified(
     checkers: &[CollisionChecker],
     curves: &[(usize, flashplan_planning::path::ExecutedCurve)],
+    lines: &[(usize, JointVector, JointVector)],
 ) -> CertifiedTimings {
     let valid: Vec<&(usize, flashplan_planning::path::ExecutedCurve)> =
         curves.iter().filter(|(k, c)| c.is_valid(&checkers[*k])).collect();
@@ -271,12 +319,8 @@ pub fn time_certified(
     let certified = per_input_ns(&valid, 5, |(k, c)| {
         black_box(c.is_certified(black_box(&checkers[*k])));
     });
-    let mut ratios: Vec<f64> = sampled.iter().zip(&certified).map(|(s, c)| c / s).collect();
-    ratios.sort_by(f64::total_cmp);
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-    };
+    let ratios: Vec<f64> = sampled.iter().zip(&certified).map(|(s, c)| c / s).collect();
+    let median = median_of;
     let certified_configurations =
         median(valid.iter().filter_map(|(k, c)| c.certify(&checkers[*k])).map(|n| n as f64).collect());
     let sampled_configurations =
@@ -294,11 +338,12 @@ pub fn time_certified(
         curves: valid.len(),
         sampled: NsDistribution::of(sampled),
         certified: NsDistribution::of(certified),
-        median_ratio: ratios.get(ratios.len() / 2).copied().unwrap_or(f64::NAN),
+        median_ratio: median_of(ratios),
         not_certified,
         audit_failures,
         certified_audit_failures,
         certified_configurations,
         sampled_configurations,
+        lines: time_certified_lines(checkers, lines),
     }
 }

@@ -3,7 +3,7 @@
 //! EXECUTED curve of SPEC 5 with its dense validation. Anything that executes or validates a
 //! trajectory uses these.
 use flashplan_robot::{JointVector, DOF};
-use flashplan_scene::collision::LANES;
+use flashplan_scene::collision::{LANES, SCREEN_COARSENESS};
 use flashplan_scene::CollisionChecker;
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
@@ -536,10 +536,15 @@ impl ExecutedCurve {
             return checker.is_valid(&self.q[0]).then_some(1);
         }
         match self.kind {
-            CurveKind::Polyline => {
-                self.q.windows(2).try_fold(0, |n, w| Some(n + checker.certify_motion(&w[0], &w[1])?))
+            CurveKind::Polyline => checker.certify_polyline(&self.q),
+            CurveKind::Spline => {
+                // A coarse sampled pass first: it rejects most colliding curves in a few
+                // batches, and cannot change the verdict (it only finds real collisions).
+                let coarse = self.dense_samples(checker.resolution() * SCREEN_COARSENESS as f64);
+                let qs: Vec<JointVector> = coarse.into_iter().map(|s| self.position(s)).collect();
+                (self.within_limits_exactly(checker.robot()) && checker.all_valid(&qs))
+                    .then(|| checker.certify(self))?
             }
-            CurveKind::Spline => self.within_limits_exactly(checker.robot()).then(|| checker.certify(self))?,
         }
     }
 

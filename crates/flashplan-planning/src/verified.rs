@@ -818,7 +818,7 @@ fn finish_planned(
     request: &PlanRequest,
     certify: bool,
 ) -> PlanResult {
-    if certify && !path.windows(2).all(|w| checker.is_motion_certified(&w[0], &w[1])) {
+    if certify && !checker.is_polyline_certified(&path) {
         return no_plan(result, stages);
     }
     finish_solved(result, stages, stage, (path, None, CurveKind::Polyline), checker, request, certify)

@@ -143,3 +143,32 @@ fn thin_contacts_between_samples_are_not_certified() {
     }
     assert!(found >= 10, "only {found} thin contacts the sampled check misses");
 }
+
+#[test]
+fn a_polyline_certifies_as_its_segments_do_and_is_valid_under_very_fine_sampling() {
+    let robot = robot();
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let (mut certified, mut refused) = (0, 0);
+    for _ in 0..30 {
+        let checker = CollisionChecker::new(&robot, &scene(&mut rng, robot.default_floor_z)).unwrap();
+        for _ in 0..8 {
+            let mut path = vec![random_q(&mut rng, &robot)];
+            for _ in 0..3 {
+                let next = nearby(&mut rng, &robot, path.last().unwrap(), 0.3);
+                path.push(next);
+            }
+            let whole = checker.is_polyline_certified(&path);
+            let by_segment = path.windows(2).all(|w| checker.is_motion_certified(&w[0], &w[1]));
+            assert_eq!(whole, by_segment, "polyline and segment verdicts differ: {path:?}");
+            if whole {
+                assert!(path.windows(2).all(|w| finely_valid(&checker, &w[0], &w[1], 1e-4)));
+                // Shared node records: fewer configurations than the segments one by one.
+                let apart: usize = path.windows(2).map(|w| checker.certify_motion(&w[0], &w[1]).unwrap()).sum();
+                assert!(checker.certify_polyline(&path).unwrap() < apart);
+            }
+            certified += whole as usize;
+            refused += !whole as usize;
+        }
+    }
+    assert!(certified > 20 && refused > 20, "{certified} certified, {refused} refused");
+}

@@ -4,19 +4,31 @@
 //!
 //! The bound. Sphere k sits on frame f (the frame after joint f; the base is frame 0) at the
 //! constant offset c_k. When joint j turns by dθ, every point distal to it moves by at most
-//! dθ times its distance to joint j's axis. That distance is at most
-//! `R_kj = |c_k| + sum_{i=j+1..f} |o_i - o_(i-1)|` (the link offsets |o_i - o_(i-1)| are
-//! constants of the model: joint i's origin in frame i-1), and exactly `sqrt(c_x^2 + c_y^2)`
-//! for j = f (the axis is frame f's z). So along any path on which joint j varies by at most
-//! V_j in total, the centre travels at most `D_k = sum_{j<=f} V_j R_kj`, and its distance to
-//! an obstacle changes by at most the distance travelled. With clearances d(a), d(b) at the two
-//! ends, a point after travelling λ is at least max(d(a) - λ, d(b) - (D - λ)) away, which stays
+//! dθ times its distance ρ_kj to joint j's axis. Along any path on which joint j varies by at
+//! most V_j in total, the centre travels at most `D_k = sum_{j<=f} V_j ρ_kj`, with ρ_kj an
+//! upper bound on that distance over the path; its distance to an obstacle changes by at most
+//! the distance travelled. Two bounds on ρ_kj, the smaller is taken:
+//! - the model's: `R_kj = |c_k| + sum_{i=j+1..f} |o_i - o_(i-1)|` (the link offsets are
+//!   constants: joint i's origin in frame i-1), exactly `sqrt(c_x^2 + c_y^2)` for j = f (the
+//!   axis is frame f's z);
+//! - the configuration's: the distance at either end (measured for the link's bounding sphere
+//!   centre, plus the sphere's distance from that centre, a constant of the model), plus how
+//!   far the centre can move relative to joint j's frame over the path, which only joints
+//!   j+1..f do: `sum_{i=j+1..f} V_i ρ_ki`. Computed from the last joint inward, so each ρ
+//!   uses the ones after it. Where the arm is not stretched out
+//!   this is well below R (a hand sphere's distance to the base axis is ~0.5 m, R ~1.1 m).
+//!
+//! With clearances d(a), d(b) at the two ends, a point after travelling λ is at least max(d(a) - λ, d(b) - (D - λ)) away, which stays
 //! positive for every λ in [0, D] iff **d(a) + d(b) > D**. A self-collision pair (spheres on
 //! frames lo <= hi) changes its distance only through joints lo+1..hi (the joints below move
-//! both rigidly), so its D sums those joints only, with the distal sphere's R. A segment where
+//! both rigidly), so its D sums those joints only, with the distal sphere's ρ. A segment where
 //! every sphere and pair meets the condition is free; otherwise it is split at its midpoint
-//! (which must itself be valid) and both halves are certified, down to 1e-9 of the path's
-//! parameter, where a touching contact is reported as not certified. The joint limits are a
+//! (which must itself be valid) and both halves are certified, breadth first (a colliding
+//! path meets an invalid midpoint at a coarse level), down to 1e-9 of the path's parameter,
+//! where a touching contact is reported as not certified. The bounds are tested link first
+//! (bounding spheres), then cluster and sphere, each level only where the one above does not
+//! settle the segment. Motions are screened first by a sampling 8x coarser than the
+//! resolution, which rejects most colliding ones for a few batches and cannot change a verdict. The joint limits are a
 //! box: a straight segment between admissible ends stays inside; curved paths check their
 //! extrema themselves ([`CertifiedPath`]).
 use super::*;
@@ -27,6 +39,11 @@ use flashplan_robot::DOF;
 const MIN_INTERVAL: f64 = 1e-9;
 /// Most configurations one certification evaluates before it gives up (not certified).
 const MAX_EVALUATIONS: usize = 200_000;
+/// Most verdict pairs (every pair of groups).
+const MAX_PAIRS: usize = MAX_GROUPS * (MAX_GROUPS - 1) / 2;
+/// A bound must clear by this much to settle a configuration's verdict without the exact
+/// check (rounding in the bounds' square roots).
+const BOUND_SLACK: f64 = 1e-9;
 
 /// A path to certify over s in [0, 1]: its configuration at s, and for any [s0, s1] an upper
 /// bound on how much each joint varies over it (its total variation).
@@ -43,6 +60,45 @@ struct Segment<'a> {
     b: &'a JointVector,
 }
 
+/// A polyline through `q`, piece i over s in [i, i + 1] / (n - 1).
+struct Polyline<'a> {
+    q: &'a [JointVector],
+}
+
+impl Polyline<'_> {
+    fn pieces(&self) -> f64 {
+        (self.q.len() - 1) as f64
+    }
+}
+
+impl CertifiedPath for Polyline<'_> {
+    fn at(&self, s: f64) -> JointVector {
+        let x = s * self.pieces();
+        let node = x.round();
+        if (x - node).abs() < 1e-9 {
+            // The nodes themselves, not a rounding of them.
+            return self.q[node as usize];
+        }
+        let i = (x.floor() as usize).min(self.q.len() - 2);
+        let t = x - i as f64;
+        let (a, b) = (&self.q[i], &self.q[i + 1]);
+        std::array::from_fn(|j| a[j] + (b[j] - a[j]) * t)
+    }
+
+    fn variation(&self, s0: f64, s1: f64) -> JointVector {
+        let (x0, x1) = (s0 * self.pieces(), s1 * self.pieces());
+        let mut total = [0.0; DOF];
+        let last = self.q.len() - 2;
+        for i in (x0.floor() as usize).min(last)..=(x1.ceil() as usize).saturating_sub(1).min(last) {
+            let overlap = (x1.min(i as f64 + 1.0) - x0.max(i as f64)).max(0.0);
+            for j in 0..DOF {
+                total[j] += (self.q[i + 1][j] - self.q[i][j]).abs() * overlap;
+            }
+        }
+        total
+    }
+}
+
 impl CertifiedPath for Segment<'_> {
     fn at(&self, s: f64) -> JointVector {
         std::array::from_fn(|j| self.a[j] + (self.b[j] - self.a[j]) * s)
@@ -54,57 +110,120 @@ impl CertifiedPath for Segment<'_> {
 }
 
 /// How far each sphere's centre can move per radian of each joint (the module doc's R_kj; 0
-/// for the joints after the sphere's frame), and each sphere's frame.
-#[derive(Debug, Clone, Default)]
+/// for the joints after the sphere's frame), and the same for each group (the most of its
+/// spheres'). Joint-major, so that one pass over the joints computes every group's travel
+/// at once.
+#[derive(Debug, Clone)]
 pub(super) struct Reach {
-    per_joint: Vec<JointVector>,
-    frame: Vec<usize>,
-    cluster_frame: Vec<usize>,
+    per_sphere: [[f64; MAX_SPHERES]; DOF],
+    per_group: [[f64; MAX_GROUPS]; DOF],
+    /// Per sphere: its centre's distance from its group's bounding sphere centre; per group:
+    /// the most of its spheres'. A sphere's distance to an axis is at most the bounding centre's
+    /// plus its own spread.
+    sphere_spread: [f64; MAX_SPHERES],
+    centre_spread: [f64; MAX_GROUPS],
+}
+
+impl Default for Reach {
+    fn default() -> Reach {
+        Reach {
+            per_sphere: [[0.0; MAX_SPHERES]; DOF],
+            per_group: [[0.0; MAX_GROUPS]; DOF],
+            centre_spread: [0.0; MAX_GROUPS],
+            sphere_spread: [0.0; MAX_SPHERES],
+        }
+    }
 }
 
 impl Reach {
     pub(super) fn new(robot: &RobotModel, groups: &[Group], centres: (&[f64], &[f64], &[f64])) -> Reach {
         let link: Vec<f64> = robot.joints.iter().map(|j| j.origin.position.norm()).collect();
         let mut reach = Reach::default();
-        for g in groups {
-            for k in g.start..g.end {
+        for (g, group) in groups.iter().enumerate() {
+            let f = group.frame;
+            for k in group.start..group.end {
                 let (x, y, z) = (centres.0[k], centres.1[k], centres.2[k]);
-                let f = g.frame;
-                let r: JointVector = std::array::from_fn(|j| {
+                let spread = dist2([x, y, z], group.bound_center).sqrt();
+                reach.centre_spread[g] = reach.centre_spread[g].max(spread);
+                reach.sphere_spread[k] = spread;
+                for j in 0..f {
                     let joint = j + 1;
-                    if joint > f {
-                        0.0
-                    } else if joint == f {
+                    reach.per_sphere[j][k] = if joint == f {
                         (x * x + y * y).sqrt()
                     } else {
                         (x * x + y * y + z * z).sqrt() + link[joint..f].iter().sum::<f64>()
-                    }
-                });
-                reach.per_joint.push(r);
-                reach.frame.push(f);
+                    };
+                    reach.per_group[j][g] = reach.per_group[j][g].max(reach.per_sphere[j][k]);
+                }
             }
-            reach.cluster_frame.extend((g.clusters.0..g.clusters.1).map(|_| g.frame));
         }
         reach
     }
 }
 
+/// Per-segment travel tables: `group[lo][g]` bounds how far group g's spheres move relative
+/// to frame `lo` (joints lo+1..frame) over the segment; `sphere[lo][k]` the same for sphere k,
+/// filled per group on demand (`spheres_done`).
+struct Travel {
+    group: [[f64; MAX_GROUPS]; DOF],
+    sphere: [[f64; MAX_SPHERES]; DOF],
+    spheres_done: u32,
+}
+
 /// What the certification knows at one configuration: the frame poses, a lower bound on each
 /// link's clearance to the environment and on each verdict pair's distance (from the links'
-/// bounding spheres: cheap, and enough where the robot is far from everything), and the exact
-/// per-sphere clearances, computed only for the links and pairs whose bound does not settle a
-/// segment.
+/// bounding spheres: cheap, and enough where the robot is far from everything), the links'
+/// distances to the joint axes, and the sphere and cluster centres and exact clearances,
+/// computed per link only where a bound does not settle a segment.
 struct Record {
-    /// Every sphere's world centre.
-    centres: Vec<[f64; 3]>,
+    poses: FramePoses,
     /// Per group: the bounding sphere's clearance to the floor and every obstacle.
-    group_env: Vec<f64>,
+    group_env: [f64; MAX_GROUPS],
+    /// Per joint and group: an upper bound on the group's sphere centres' distance to the
+    /// joint's axis (0 for the joints after the group's frame, which do not move it).
+    axis: [[f64; MAX_GROUPS]; DOF],
     /// Per verdict pair: the bounding spheres' distance less their radii.
-    pair_bound: Vec<f64>,
-    /// Per sphere (NaN until computed, group by group).
-    sphere_env: Vec<f64>,
-    /// Every cluster's world centre (the pairs' second level of bounds).
-    cluster_centres: Vec<[f64; 3]>,
+    pair_bound: [f64; MAX_PAIRS],
+    /// Per sphere: world centre (for the groups in `centred`) and clearance (for the spheres
+    /// in `cleared`).
+    centres: [[f64; 3]; MAX_SPHERES],
+    sphere_env: [f64; MAX_SPHERES],
+    /// Per cluster: world centre (for the groups in `clustered`).
+    cluster_centres: [[f64; 3]; MAX_CLUSTERS],
+    centred: u32,
+    cleared: u64,
+    clustered: u32,
+}
+
+impl Record {
+    fn empty() -> Record {
+        Record {
+            poses: FramePoses::default(),
+            group_env: [0.0; MAX_GROUPS],
+            axis: [[0.0; MAX_GROUPS]; DOF],
+            pair_bound: [0.0; MAX_PAIRS],
+            centres: [[0.0; 3]; MAX_SPHERES],
+            sphere_env: [0.0; MAX_SPHERES],
+            cluster_centres: [[0.0; 3]; MAX_CLUSTERS],
+            centred: 0,
+            cleared: 0,
+            clustered: 0,
+        }
+    }
+}
+
+/// One certification's memory: its records, the current segment's travel tables and the
+/// segments left to prove (start, end, and their records).
+struct Workspace {
+    records: Vec<Record>,
+    travel: Box<Travel>,
+    queue: std::collections::VecDeque<(f64, f64, usize, usize)>,
+}
+
+thread_local! {
+    /// The records of one certification, kept between calls so that a certification allocates
+    /// nothing once its thread has run one of its size.
+    static WORKSPACE: std::cell::RefCell<Option<Workspace>> = const { std::cell::RefCell::new(None) };
 }
 
 impl CollisionChecker {
@@ -116,7 +235,32 @@ impl CollisionChecker {
 
     /// [`Self::is_motion_certified`]'s configurations evaluated, None when not certified.
     pub fn certify_motion(&self, a: &JointVector, b: &JointVector) -> Option<usize> {
-        (self.admissible(a) && self.admissible(b)).then(|| self.certify(&Segment { a, b }))?
+        (self.admissible(a) && self.admissible(b) && self.screen_motion(a, b))
+            .then(|| self.certify(&Segment { a, b }))?
+    }
+
+    /// True iff the polyline through `path` is collision-free and within the limits at every
+    /// point in continuous time: [`Self::is_motion_certified`] for each segment, the nodes'
+    /// records shared by the segments that meet there.
+    pub fn is_polyline_certified(&self, path: &[JointVector]) -> bool {
+        self.certify_polyline(path).is_some()
+    }
+
+    /// [`Self::is_polyline_certified`]'s configurations evaluated, None when not certified.
+    pub fn certify_polyline(&self, path: &[JointVector]) -> Option<usize> {
+        match path.len() {
+            0 => Some(0),
+            1 => self.is_valid(&path[0]).then_some(1),
+            n => {
+                if !path.iter().all(|q| self.admissible(q))
+                    || !path.windows(2).all(|w| self.screen_motion(&w[0], &w[1]))
+                {
+                    return None;
+                }
+                let knots: Vec<f64> = (0..n).map(|i| i as f64 / (n - 1) as f64).collect();
+                self.certify_from(&Polyline { q: path }, &knots)
+            }
+        }
     }
 
     /// True iff every configuration of `path` over [0, 1] is collision-free, proved by the
@@ -128,126 +272,228 @@ impl CollisionChecker {
 
     /// The number of configurations a certification evaluated, None when not certified.
     pub fn certify(&self, path: &impl CertifiedPath) -> Option<usize> {
-        let mut records = vec![self.record(&path.at(0.0))?, self.record(&path.at(1.0))?];
-        let mut stack: Vec<(f64, f64, usize, usize)> = vec![(0.0, 1.0, 0, 1)];
-        while let Some((s0, s1, i0, i1)) = stack.pop() {
-            if self.segment_free(&mut records, (i0, i1), &path.variation(s0, s1)) {
-                continue;
+        self.certify_from(path, &[0.0, 1.0])
+    }
+
+    /// [`Self::certify`] starting from the segments between `knots` (increasing, 0 to 1).
+    fn certify_from(&self, path: &impl CertifiedPath, knots: &[f64]) -> Option<usize> {
+        let mut workspace = WORKSPACE.with(|w| w.borrow_mut().take()).unwrap_or_else(|| Workspace {
+            records: Vec::new(),
+            travel: Box::new(Travel {
+                group: [[0.0; MAX_GROUPS]; DOF],
+                sphere: [[0.0; MAX_SPHERES]; DOF],
+                spheres_done: 0,
+            }),
+            queue: std::collections::VecDeque::new(),
+        });
+        let answer = self.certify_with(path, knots, &mut workspace);
+        WORKSPACE.with(|w| *w.borrow_mut() = Some(workspace));
+        answer
+    }
+
+    fn certify_with(
+        &self,
+        path: &impl CertifiedPath,
+        knots: &[f64],
+        Workspace { records, travel, queue }: &mut Workspace,
+    ) -> Option<usize> {
+        // Slots are reused: a record's every field is written before it is read (the lazy
+        // ones behind their bits), so a reused one needs no clearing.
+        let mut n = 0;
+        let evaluate = |records: &mut Vec<Record>, n: &mut usize, s: f64| {
+            if *n == records.len() {
+                records.push(Record::empty());
             }
-            if s1 - s0 < MIN_INTERVAL || records.len() >= MAX_EVALUATIONS {
+            *n += 1;
+            self.record(&path.at(s), &mut records[*n - 1]).then_some(*n - 1)
+        };
+        for &s in knots {
+            evaluate(records, &mut n, s)?;
+        }
+        // Breadth first, as the sampled check's bisection order: a colliding path meets an
+        // invalid midpoint at a coarse level, not after its first half is certified.
+        queue.clear();
+        queue.extend(knots.windows(2).enumerate().map(|(i, w)| (w[0], w[1], i, i + 1)));
+        while let Some((s0, s1, i0, i1)) = queue.pop_front() {
+            let Some(split) = self.segment_split(records, (i0, i1), &path.variation(s0, s1), travel) else {
+                continue;
+            };
+            if s1 - s0 < MIN_INTERVAL || n >= MAX_EVALUATIONS {
                 return None;
             }
-            let sm = 0.5 * (s0 + s1);
-            records.push(self.record(&path.at(sm))?);
-            let im = records.len() - 1;
-            stack.push((sm, s1, im, i1));
-            stack.push((s0, sm, i0, im));
+            let sm = s0 + split * (s1 - s0);
+            let im = evaluate(records, &mut n, sm)?;
+            queue.push_back((s0, sm, i0, im));
+            queue.push_back((sm, s1, im, i1));
         }
-        Some(records.len())
+        Some(n)
     }
 
-    /// The record of a valid configuration, None when `q` is not valid.
-    fn record(&self, q: &JointVector) -> Option<Record> {
+    /// Writes the record of `q` into `r`; false when `q` is not valid. Where every link bound
+    /// clears the environment, those bounds prove its part of the verdict, and only the pairs
+    /// whose bounds overlap go to the configuration check.
+    fn record(&self, q: &JointVector, r: &mut Record) -> bool {
         if !self.admissible(q) {
-            return None;
+            return false;
         }
-        // One forward kinematics for the verdict and the record.
-        let mut poses = FramePoses::default();
-        forward_kinematics(&self.robot, q, &mut poses);
-        if !self.collision_free_with(&poses, &self.verdict_pairs) {
-            return None;
+        r.centred = 0;
+        r.cleared = 0;
+        r.clustered = 0;
+        forward_kinematics(&self.robot, q, &mut r.poses);
+        let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
+        let mut settled = true;
+        for (g, group) in self.groups.iter().enumerate() {
+            let c = transform(&r.poses, group.frame, group.bound_center);
+            bounds[g] = c;
+            r.group_env[g] = self.environment_clearance(group.check_floor, c, group.bound_radius);
+            settled &= r.group_env[g] > BOUND_SLACK;
+            for j in 0..group.frame {
+                // Joint j + 1 turns about frame j + 1's z axis through its origin.
+                let (o, z) = (&r.poses.positions[j + 1], r.poses.rotations[j + 1].column(2));
+                let d = [c[0] - o.x, c[1] - o.y, c[2] - o.z];
+                let along = d[0] * z.x + d[1] * z.y + d[2] * z.z;
+                let off_axis = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - along * along).max(0.0).sqrt();
+                r.axis[j][g] = off_axis + self.reach.centre_spread[g];
+            }
         }
-        let centres = (0..self.sr.len())
-            .map(|k| {
-                let f = self.reach.frame[k];
-                let c = poses.rotations[f] * nalgebra::Vector3::new(self.sx[k], self.sy[k], self.sz[k])
-                    + poses.positions[f];
-                [c.x, c.y, c.z]
-            })
-            .collect();
-        let cluster_centres = self
-            .clusters
-            .iter()
-            .zip(&self.reach.cluster_frame)
-            .map(|(c, &f)| {
-                let w = poses.rotations[f] * nalgebra::Vector3::from(c.center) + poses.positions[f];
-                [w.x, w.y, w.z]
-            })
-            .collect();
-        let bound = |g: &Group| {
-            let c = poses.rotations[g.frame] * nalgebra::Vector3::from(g.bound_center) + poses.positions[g.frame];
-            ((c.x, c.y, c.z), g.bound_radius)
-        };
-        let group_env = self
-            .groups
-            .iter()
-            .map(|g| {
-                let ((x, y, z), r) = bound(g);
-                self.environment_clearance(g.check_floor, x, y, z, r)
-            })
-            .collect();
-        let pair_bound = self
-            .verdict_pairs
-            .iter()
-            .map(|&(a, b)| {
-                let ((pa, ra), (pb, rb)) = (bound(&self.groups[a]), bound(&self.groups[b]));
-                dist2([pa.0, pa.1, pa.2], [pb.0, pb.1, pb.2]).sqrt() - ra - rb
-            })
-            .collect();
-        Some(Record { centres, group_env, pair_bound, sphere_env: vec![f64::NAN; self.sr.len()], cluster_centres })
+        let mut overlapping = [(0, 0); MAX_PAIRS];
+        let mut n_overlapping = 0;
+        for (p, &(a, b)) in self.verdict_pairs.iter().enumerate() {
+            let gap = dist2(bounds[a], bounds[b]).sqrt() - self.groups[a].bound_radius - self.groups[b].bound_radius;
+            r.pair_bound[p] = gap;
+            if gap <= BOUND_SLACK {
+                overlapping[n_overlapping] = (a, b);
+                n_overlapping += 1;
+            }
+        }
+        let pairs = &overlapping[..n_overlapping];
+        if settled {
+            self.self_collision_free(&r.poses, pairs)
+        } else {
+            self.collision_free_with(&r.poses, pairs)
+        }
     }
 
-    /// The signed clearance of a sphere at (x, y, z) of radius r to the floor (when `floor`)
-    /// and every obstacle.
-    fn environment_clearance(&self, floor: bool, x: f64, y: f64, z: f64, r: f64) -> f64 {
-        let mut best = if floor { z - r - self.floor_z } else { f64::INFINITY };
+    /// The signed clearance of a sphere at `p` of radius r to the floor (when `floor`) and
+    /// every obstacle.
+    fn environment_clearance(&self, floor: bool, p: [f64; 3], r: f64) -> f64 {
+        let mut nearest_box = f64::INFINITY;
         for b in 0..self.box_min[0].len() {
-            best = best.min(self.box_distance_squared(b, x, y, z).sqrt() - r);
+            nearest_box = nearest_box.min(self.box_distance_squared(b, p[0], p[1], p[2]));
+        }
+        let mut best = nearest_box.sqrt() - r;
+        if floor {
+            best = best.min(p[2] - r - self.floor_z);
         }
         for core in &self.cores {
-            best = best.min(core.clearance([x, y, z], r));
+            best = best.min(core.clearance(p, r));
         }
         best
     }
 
-    /// Fills group g's exact sphere clearances in `record`.
-    fn fill_group(&self, record: &mut Record, g: usize) {
-        let group = &self.groups[g];
-        if !record.sphere_env[group.start].is_nan() {
+    /// Group g's sphere centres in `r`.
+    fn centre_group(&self, r: &mut Record, g: usize) {
+        if r.centred & (1 << g) != 0 {
             return;
         }
+        r.centred |= 1 << g;
+        let group = &self.groups[g];
         for k in group.start..group.end {
-            let [x, y, z] = record.centres[k];
-            record.sphere_env[k] = self.environment_clearance(group.check_floor, x, y, z, self.sr[k]);
+            r.centres[k] = transform(&r.poses, group.frame, [self.sx[k], self.sy[k], self.sz[k]]);
+        }
+    }
+
+    /// Sphere k's (of group g) exact clearance in `r`.
+    #[inline(always)]
+    fn sphere_clearance(&self, r: &mut Record, g: usize, k: usize) -> f64 {
+        if r.cleared & (1 << k) == 0 {
+            r.cleared |= 1 << k;
+            self.centre_group(r, g);
+            r.sphere_env[k] = self.environment_clearance(self.groups[g].check_floor, r.centres[k], self.sr[k]);
+        }
+        r.sphere_env[k]
+    }
+
+    /// Group g's sphere and cluster centres in `r`.
+    fn cluster_group(&self, r: &mut Record, g: usize) {
+        self.centre_group(r, g);
+        if r.clustered & (1 << g) != 0 {
+            return;
+        }
+        r.clustered |= 1 << g;
+        let group = &self.groups[g];
+        for c in group.clusters.0..group.clusters.1 {
+            r.cluster_centres[c] = transform(&r.poses, group.frame, self.clusters[c].center);
+        }
+    }
+
+    /// Fills `t.group` for the segment between records r0 and r1 with joint variations `v`:
+    /// from the last joint inward, each joint's ρ the smaller of the model's reach and the
+    /// ends' axis distance plus the travel from the joints after it (the module doc).
+    fn group_travel(&self, r0: &Record, r1: &Record, v: &JointVector, t: &mut Travel) {
+        let reach = &self.reach.per_group;
+        let mut moved = [0.0; MAX_GROUPS];
+        for j in (0..DOF).rev() {
+            for g in 0..MAX_GROUPS {
+                let axis = r0.axis[j][g].min(r1.axis[j][g]);
+                moved[g] += v[j] * reach[j][g].min(axis + moved[g]);
+            }
+            t.group[j] = moved;
+        }
+        t.spheres_done = 0;
+    }
+
+    /// Fills `t.sphere` for group g's spheres.
+    fn sphere_travel(&self, r0: &Record, r1: &Record, v: &JointVector, g: usize, t: &mut Travel) {
+        if t.spheres_done & (1 << g) != 0 {
+            return;
+        }
+        t.spheres_done |= 1 << g;
+        let group = &self.groups[g];
+        let (spheres, reach) = (group.start..group.end, &self.reach.per_sphere);
+        let mut moved = [0.0; MAX_SPHERES];
+        for j in (0..DOF).rev() {
+            // Beyond the group's frame its reach is 0: the rows stay 0 (no motion relative to
+            // its own frame).
+            let centre_axis = r0.axis[j][g].min(r1.axis[j][g]) - self.reach.centre_spread[g];
+            for k in spheres.clone() {
+                // The group centre's distance to the axis, plus this sphere's offset from it.
+                // (Past the group's frame the reach is 0 and so is the term.)
+                let axis = (centre_axis + self.reach.sphere_spread[k]).max(0.0);
+                moved[k] += v[j] * reach[j][k].min(axis + moved[k]);
+                t.sphere[j][k] = moved[k];
+            }
         }
     }
 
     /// The module doc's condition d(a) + d(b) > D for every sphere and pair between the
     /// configurations of records i0 and i1, with the joint variations `v` over the segment:
     /// first with the links' bounds, then exactly for the links and pairs they do not settle.
-    fn segment_free(&self, records: &mut [Record], (i0, i1): (usize, usize), v: &JointVector) -> bool {
-        let reach = &self.reach;
-        let n = self.sr.len();
-        // Suffix sums: travel[k][lo] = sum over joints lo+1..=frame of v_j R_kj.
-        let mut travel = [[0.0f64; DOF + 1]; MAX_SPHERES];
-        for k in 0..n {
-            let r = &reach.per_joint[k];
-            let mut sum = 0.0;
-            for lo in (0..DOF).rev() {
-                sum += v[lo] * r[lo];
-                travel[k][lo] = sum;
-            }
-        }
+    /// None when the segment is free, else where to split it (a fraction of it).
+    fn segment_split(
+        &self,
+        records: &mut [Record],
+        (i0, i1): (usize, usize),
+        v: &JointVector,
+        t: &mut Travel,
+    ) -> Option<f64> {
+        let (r0, r1) = if i0 < i1 {
+            let (lo, hi) = records.split_at_mut(i1);
+            (&mut lo[i0], &mut hi[0])
+        } else {
+            let (lo, hi) = records.split_at_mut(i0);
+            (&mut hi[0], &mut lo[i1])
+        };
+        self.group_travel(r0, r1, v, t);
         for (g, group) in self.groups.iter().enumerate() {
-            let most = (group.start..group.end).map(|k| travel[k][0]).fold(0.0, f64::max);
-            if records[i0].group_env[g] + records[i1].group_env[g] > most {
+            if r0.group_env[g] + r1.group_env[g] > t.group[0][g] {
                 continue;
             }
-            self.fill_group(&mut records[i0], g);
-            self.fill_group(&mut records[i1], g);
-            let (r0, r1) = (&records[i0], &records[i1]);
-            if (group.start..group.end).any(|k| r0.sphere_env[k] + r1.sphere_env[k] <= travel[k][0]) {
-                return false;
+            self.sphere_travel(r0, r1, v, g, t);
+            for k in group.start..group.end {
+                if self.sphere_clearance(r0, g, k) + self.sphere_clearance(r1, g, k) <= t.sphere[0][k] {
+                    return Some(0.5);
+                }
             }
         }
         for (p, &(a, b)) in self.verdict_pairs.iter().enumerate() {
@@ -256,14 +502,17 @@ impl CollisionChecker {
                 // One rigid body: the distances do not change along the path.
                 continue;
             }
-            let (lo, distal) = if ga.frame < gb.frame { (ga.frame, gb) } else { (gb.frame, ga) };
-            let most = (distal.start..distal.end).map(|k| travel[k][lo]).fold(0.0, f64::max);
-            if records[i0].pair_bound[p] + records[i1].pair_bound[p] > most {
+            let (lo, distal) = if ga.frame < gb.frame { (ga.frame, b) } else { (gb.frame, a) };
+            if r0.pair_bound[p] + r1.pair_bound[p] > t.group[lo][distal] {
                 continue;
             }
             // Cluster pairs next (bounding spheres of 4), then their spheres.
-            let (r0, r1) = (&records[i0], &records[i1]);
-            let lower = |r: &Record, ca: usize, cb: usize| {
+            for r in [&mut *r0, &mut *r1] {
+                self.cluster_group(r, a);
+                self.cluster_group(r, b);
+            }
+            self.sphere_travel(r0, r1, v, distal, t);
+            let cluster_gap = |r: &Record, ca: usize, cb: usize| {
                 dist2(r.cluster_centres[ca], r.cluster_centres[cb]).sqrt()
                     - self.clusters[ca].radius
                     - self.clusters[cb].radius
@@ -272,23 +521,97 @@ impl CollisionChecker {
                 |r: &Record, i: usize, j: usize| dist2(r.centres[i], r.centres[j]).sqrt() - self.sr[i] - self.sr[j];
             for ca in ga.clusters.0..ga.clusters.1 {
                 for cb in gb.clusters.0..gb.clusters.1 {
-                    let far = if ga.frame < gb.frame { &self.clusters[cb] } else { &self.clusters[ca] };
-                    let most = (far.start..far.end).map(|k| travel[k][lo]).fold(0.0, f64::max);
-                    if lower(r0, ca, cb) + lower(r1, ca, cb) > most {
+                    let far = if distal == b { &self.clusters[cb] } else { &self.clusters[ca] };
+                    let most = (far.start..far.end).map(|k| t.sphere[lo][k]).fold(0.0, f64::max);
+                    if cluster_gap(r0, ca, cb) + cluster_gap(r1, ca, cb) > most {
                         continue;
                     }
                     let (ka, kb) = (&self.clusters[ca], &self.clusters[cb]);
                     for i in ka.start..ka.end {
                         for j in kb.start..kb.end {
-                            let d = travel[if ga.frame < gb.frame { j } else { i }][lo];
+                            let d = t.sphere[lo][if distal == b { j } else { i }];
                             if gap(r0, i, j) + gap(r1, i, j) <= d {
-                                return false;
+                                return Some(0.5);
                             }
                         }
                     }
                 }
             }
         }
-        true
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flashplan_robot::{EndEffector, LimitProfile};
+    use rand_chacha::rand_core::{Rng, SeedableRng};
+
+    /// The travel tables against the spheres' sampled paths: over random straight segments,
+    /// the length of every sphere centre's path relative to every frame below it (sampled
+    /// at 2,000 points) stays within the sphere's and its group's bound.
+    #[test]
+    fn no_sphere_moves_farther_than_the_travel_tables_allow() {
+        let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
+        let checker =
+            CollisionChecker::new(&robot, &Scene::with_obstacles(vec![], vec![], f64::NEG_INFINITY).unwrap()).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut u = |lo: f64, hi: f64| lo + (hi - lo) * (rng.next_u64() as f64 / u64::MAX as f64);
+        let mut t = Travel { group: [[0.0; MAX_GROUPS]; DOF], sphere: [[0.0; MAX_SPHERES]; DOF], spheres_done: 0 };
+        let (mut r0, mut r1) = (Record::empty(), Record::empty());
+        let mut poses = FramePoses::default();
+        let mut tight = 0usize;
+        for _ in 0..40 {
+            let a: JointVector = std::array::from_fn(|j| u(robot.joints[j].lower, robot.joints[j].upper));
+            let step = u(0.05, 1.5);
+            let b: JointVector =
+                std::array::from_fn(|j| (a[j] + u(-step, step)).clamp(robot.joints[j].lower, robot.joints[j].upper));
+            // The records' bounds only; validity does not matter for the tables.
+            checker.record(&a, &mut r0);
+            checker.record(&b, &mut r1);
+            let v: JointVector = std::array::from_fn(|j| (b[j] - a[j]).abs());
+            checker.group_travel(&r0, &r1, &v, &mut t);
+            let mut moved = vec![[0.0f64; DOF]; checker.sr.len()];
+            let mut last: Option<Vec<[[f64; 3]; DOF]>> = None;
+            for s in 0..=2000 {
+                let q: JointVector = std::array::from_fn(|j| a[j] + (b[j] - a[j]) * s as f64 / 2000.0);
+                forward_kinematics(&robot, &q, &mut poses);
+                // Every sphere centre in every frame lo's coordinates.
+                let now: Vec<[[f64; 3]; DOF]> = (0..checker.sr.len())
+                    .map(|k| {
+                        let g = checker.groups.iter().position(|g| (g.start..g.end).contains(&k)).unwrap();
+                        let w =
+                            transform(&poses, checker.groups[g].frame, [checker.sx[k], checker.sy[k], checker.sz[k]]);
+                        std::array::from_fn(|lo| {
+                            let d = nalgebra::Vector3::from(w) - poses.positions[lo];
+                            let l = poses.rotations[lo].transpose() * d;
+                            [l.x, l.y, l.z]
+                        })
+                    })
+                    .collect();
+                if let Some(prev) = &last {
+                    for k in 0..now.len() {
+                        for lo in 0..DOF {
+                            moved[k][lo] += dist2(now[k][lo], prev[k][lo]).sqrt();
+                        }
+                    }
+                }
+                last = Some(now);
+            }
+            for (g, group) in checker.groups.iter().enumerate() {
+                checker.sphere_travel(&r0, &r1, &v, g, &mut t);
+                for k in group.start..group.end {
+                    for lo in 0..group.frame.min(DOF) {
+                        let (m, bound) = (moved[k][lo], t.sphere[lo][k]);
+                        assert!(m <= bound + 1e-9, "sphere {k} relative to frame {lo}: moved {m}, bound {bound}");
+                        assert!(bound <= t.group[lo][g] + 1e-12, "sphere {k}'s bound above its group's");
+                        tight += (bound < 2.0 * m) as usize;
+                    }
+                }
+            }
+        }
+        // The bound is not vacuous: within 2x of the sampled travel for a good share.
+        assert!(tight > 3000, "only {tight} sphere bounds within 2x of the travel");
     }
 }

@@ -81,13 +81,36 @@ impl CollisionChecker {
         if !self.cores.is_empty() && self.env_order.iter().any(|&g| !self.cores_free(poses, g, bounds[g], &mut cache)) {
             return false;
         }
+        self.pairs_free(poses, &bounds, pairs, &mut cache)
+    }
+
+    /// The self-collision `pairs` of [`Self::collision_free_with`] alone (the certified check
+    /// settles the environment with its own bounds).
+    pub(super) fn self_collision_free(&self, poses: &FramePoses, pairs: &[(usize, usize)]) -> bool {
+        let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
+        for &(a, b) in pairs {
+            bounds[a] = transform(poses, self.groups[a].frame, self.groups[a].bound_center);
+            bounds[b] = transform(poses, self.groups[b].frame, self.groups[b].bound_center);
+        }
+        self.pairs_free(poses, &bounds, pairs, &mut SphereCache::new())
+    }
+
+    /// The self-collision part of the check: link bounds, cluster bounds, spheres.
+    #[inline(always)]
+    fn pairs_free(
+        &self,
+        poses: &FramePoses,
+        bounds: &[[f64; 3]; MAX_GROUPS],
+        pairs: &[(usize, usize)],
+        cache: &mut SphereCache,
+    ) -> bool {
         for &(a, b) in pairs {
             let rr = self.groups[a].bound_radius + self.groups[b].bound_radius;
             if dist2(bounds[a], bounds[b]) >= rr * rr {
                 continue;
             }
-            self.fill_clusters(poses, a, &mut cache);
-            self.fill_clusters(poses, b, &mut cache);
+            self.fill_clusters(poses, a, cache);
+            self.fill_clusters(poses, b, cache);
             let (ga, gb) = (self.groups[a], self.groups[b]);
             for ca in ga.clusters.0..ga.clusters.1 {
                 for cb in gb.clusters.0..gb.clusters.1 {
@@ -96,8 +119,8 @@ impl CollisionChecker {
                     if dist2(cache.cluster(ca), cache.cluster(cb)) >= rr * rr {
                         continue;
                     }
-                    self.fill_spheres(poses, a, ca, &mut cache);
-                    self.fill_spheres(poses, b, cb, &mut cache);
+                    self.fill_spheres(poses, a, ca, cache);
+                    self.fill_spheres(poses, b, cb, cache);
                     for i in ka.start..ka.end {
                         for j in kb.start..kb.end {
                             let r = self.sr[i] + self.sr[j];

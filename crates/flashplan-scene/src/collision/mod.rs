@@ -23,6 +23,7 @@ mod motion;
 mod penetration;
 mod wide;
 pub use certified::CertifiedPath;
+pub use motion::SCREEN_COARSENESS;
 use wide::WideTables;
 pub use wide::LANES;
 

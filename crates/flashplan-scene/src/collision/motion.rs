@@ -2,6 +2,9 @@
 //! resolution, in batches of [`LANES`](super::LANES) configurations, bisection order.
 use super::*;
 
+/// How much coarser than the resolution [`CollisionChecker::screen_motion`] samples.
+pub const SCREEN_COARSENESS: usize = 8;
+
 impl CollisionChecker {
     /// Number of segments a straight motion is split into at this checker's resolution.
     pub fn motion_segments(&self, qa: &JointVector, qb: &JointVector) -> usize {
@@ -41,8 +44,21 @@ impl CollisionChecker {
         if self.certified_motions {
             return self.is_motion_certified(qa, qb);
         }
+        self.sampled_interior_valid(qa, qb, first, self.motion_segments(qa, qb))
+    }
+
+    /// True unless a sampling of qa -> qb at [`SCREEN_COARSENESS`] times the resolution finds
+    /// a collision: a few batches that reject most colliding motions before a certification
+    /// (whose verdict they cannot change: they only find real collisions).
+    pub(super) fn screen_motion(&self, qa: &JointVector, qb: &JointVector) -> bool {
+        let n = self.motion_segments(qa, qb).div_ceil(SCREEN_COARSENESS);
+        self.sampled_interior_valid(qa, qb, &[*qb, *qa], n)
+    }
+
+    /// The interior of qa -> qb split into `n` segments, sampled in bisection order after
+    /// `first`.
+    fn sampled_interior_valid(&self, qa: &JointVector, qb: &JointVector, first: &[JointVector], n: usize) -> bool {
         let (qa, qb) = if qb < qa { (qb, qa) } else { (qa, qb) };
-        let n = self.motion_segments(qa, qb);
         let delta: JointVector = std::array::from_fn(|i| qb[i] - qa[i]);
         let mut batch = [*first.first().unwrap_or(qa); LANES];
         batch[..first.len()].copy_from_slice(first);
@@ -82,7 +98,7 @@ impl CollisionChecker {
             return false;
         }
         if self.certified_motions {
-            return self.is_valid(&points[0]) && points.windows(2).all(|w| self.is_motion_certified(&w[0], &w[1]));
+            return self.is_polyline_certified(points);
         }
         let mut batch = [points[0]; LANES];
         let mut filled = 0;
