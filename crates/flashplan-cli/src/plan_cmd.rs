@@ -98,10 +98,10 @@ pub struct LearnedArgs {
     /// p99); the plans are the same.
     #[arg(long, default_value = "every-query", value_parser = flashplan_learned::ProbeSchedule::NAMES)]
     pub probe: String,
-    /// flashplan-verified: certify every plan collision-free in continuous time, not only at
-    /// the motion resolution (slower: docs/NETWORK.md).
+    /// flashplan-verified: check plans at the motion resolution only (0.02 rad samples)
+    /// instead of certifying them collision-free in continuous time (faster: docs/NETWORK.md)
     #[arg(long)]
-    pub certified: bool,
+    pub sampled: bool,
 }
 
 impl LearnedArgs {
@@ -116,7 +116,7 @@ impl LearnedArgs {
             search_first_s: self.search_first,
             guide_bias: self.guide_bias,
             guide_radius: self.guide_radius,
-            certified: self.certified,
+            certified: !self.sampled,
         }
     }
 }

@@ -70,6 +70,31 @@ pub fn per_input_ns<T>(inputs: &[T], reps: usize, mut f: impl FnMut(&T)) -> Vec<
     best
 }
 
+/// [`per_input_ns`] for two functions on the same inputs, interleaved input by input, so that
+/// a slow stretch of the machine slows both alike (their ratio is what is reported).
+pub fn paired_ns<T>(inputs: &[T], reps: usize, mut f: impl FnMut(&T), mut g: impl FnMut(&T)) -> (Vec<f64>, Vec<f64>) {
+    let reps = reps.max(1);
+    let (mut best_f, mut best_g) = (vec![f64::INFINITY; inputs.len()], vec![f64::INFINITY; inputs.len()]);
+    for x in inputs {
+        f(x);
+        g(x);
+    }
+    let time = |x: &T, h: &mut dyn FnMut(&T), best: &mut f64| {
+        let t = Instant::now();
+        for _ in 0..reps {
+            h(x);
+        }
+        *best = best.min(t.elapsed().as_nanos() as f64 / reps as f64);
+    };
+    for _ in 0..ROUNDS {
+        for (i, x) in inputs.iter().enumerate() {
+            time(x, &mut f, &mut best_f[i]);
+            time(x, &mut g, &mut best_g[i]);
+        }
+    }
+    (best_f, best_g)
+}
+
 pub use flashplan_robot::state::RobotState;
 
 /// `n` states uniform in the limits (velocities in +-2 rad/s, accelerations in +-5 rad/s^2,
@@ -282,12 +307,16 @@ pub struct LineTimings {
 pub fn time_certified_lines(checkers: &[CollisionChecker], lines: &[(usize, JointVector, JointVector)]) -> LineTimings {
     let valid: Vec<&(usize, JointVector, JointVector)> =
         lines.iter().filter(|(k, a, b)| checkers[*k].is_motion_valid(a, b)).collect();
-    let sampled = per_input_ns(&valid, 5, |(k, a, b)| {
-        black_box(black_box(&checkers[*k]).is_motion_valid(a, b));
-    });
-    let certified = per_input_ns(&valid, 5, |(k, a, b)| {
-        black_box(black_box(&checkers[*k]).is_motion_certified(a, b));
-    });
+    let (sampled, certified) = paired_ns(
+        &valid,
+        5,
+        |(k, a, b)| {
+            black_box(black_box(&checkers[*k]).is_motion_valid(a, b));
+        },
+        |(k, a, b)| {
+            black_box(black_box(&checkers[*k]).is_motion_certified(a, b));
+        },
+    );
     let counts: Vec<Option<usize>> = valid.iter().map(|(k, a, b)| checkers[*k].certify_motion(a, b)).collect();
     LineTimings {
         lines: valid.len(),
@@ -313,12 +342,16 @@ pub fn time_certified(
 ) -> CertifiedTimings {
     let valid: Vec<&(usize, flashplan_planning::path::ExecutedCurve)> =
         curves.iter().filter(|(k, c)| c.is_valid(&checkers[*k])).collect();
-    let sampled = per_input_ns(&valid, 5, |(k, c)| {
-        black_box(c.is_valid(black_box(&checkers[*k])));
-    });
-    let certified = per_input_ns(&valid, 5, |(k, c)| {
-        black_box(c.is_certified(black_box(&checkers[*k])));
-    });
+    let (sampled, certified) = paired_ns(
+        &valid,
+        5,
+        |(k, c)| {
+            black_box(c.is_valid(black_box(&checkers[*k])));
+        },
+        |(k, c)| {
+            black_box(c.is_certified(black_box(&checkers[*k])));
+        },
+    );
     let ratios: Vec<f64> = sampled.iter().zip(&certified).map(|(s, c)| c / s).collect();
     let median = median_of;
     let certified_configurations =

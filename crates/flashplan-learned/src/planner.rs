@@ -743,8 +743,8 @@ pub struct LearnedOptions {
     pub guide_radius: f64,
     /// When `flashplan` runs the detour probe.
     pub probe_schedule: ProbeSchedule,
-    /// `flashplan-verified` certifies its plans in continuous time (true) or checks them at
-    /// the resolution only (false, the default).
+    /// `flashplan-verified` certifies its plans in continuous time (true, the default) or
+    /// checks them at the resolution only (false).
     pub certified: bool,
 }
 
@@ -760,7 +760,7 @@ impl Default for LearnedOptions {
             guide_bias: crate::verified::GUIDE_BIAS,
             guide_radius: crate::verified::GUIDE_RADIUS,
             probe_schedule: ProbeSchedule::default(),
-            certified: false,
+            certified: true,
         }
     }
 }

@@ -82,6 +82,8 @@ pub enum Stage {
     Fallback,
     /// Shortcutting a valid plan.
     Simplify,
+    /// Certifying a searched path in continuous time (timed apart).
+    Certify,
 }
 
 impl Stage {
@@ -99,6 +101,7 @@ impl Stage {
             Stage::LocalRepair => "local_repair",
             Stage::Fallback => "fallback",
             Stage::Simplify => "simplify",
+            Stage::Certify => "certify",
         }
     }
 }

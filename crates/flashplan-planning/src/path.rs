@@ -532,18 +532,23 @@ impl ExecutedCurve {
 
     /// [`Self::is_certified`]'s configurations evaluated (None when not certified).
     pub fn certify(&self, checker: &CollisionChecker) -> Option<usize> {
+        self.certify_until(checker, None)
+    }
+
+    /// [`Self::certify`] that gives up (None: not certified) once `until` has passed.
+    pub fn certify_until(&self, checker: &CollisionChecker, until: Option<std::time::Instant>) -> Option<usize> {
         if self.q.len() == 1 {
             return checker.is_valid(&self.q[0]).then_some(1);
         }
         match self.kind {
-            CurveKind::Polyline => checker.certify_polyline(&self.q),
+            CurveKind::Polyline => checker.certify_polyline_until(&self.q, until),
             CurveKind::Spline => {
                 // A coarse sampled pass first: it rejects most colliding curves in a few
                 // batches, and cannot change the verdict (it only finds real collisions).
                 let coarse = self.dense_samples(checker.resolution() * SCREEN_COARSENESS as f64);
                 let qs: Vec<JointVector> = coarse.into_iter().map(|s| self.position(s)).collect();
                 (self.within_limits_exactly(checker.robot()) && checker.all_valid(&qs))
-                    .then(|| checker.certify(self))?
+                    .then(|| checker.certify_until(self, until))?
             }
         }
     }

@@ -247,7 +247,7 @@ impl<P: Proposer> Verified<P> {
             other_goals: Vec::new(),
             pending: None,
             stages: StageSet::All,
-            certified: false,
+            certified: true,
         };
         planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
         planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS)?;
@@ -455,6 +455,25 @@ impl<'c> Search<'c> {
     }
 }
 
+/// The straight motion a -> b passes: certified in continuous time (which implies every
+/// sample valid, and whose coarse screen rejects most colliding motions about as fast as the
+/// sampled check) until the answer's deadline `certify` (a certification still running then
+/// gives up: not certified), or, without one, sampled at the resolution.
+fn motion_passes(checker: &CollisionChecker, a: &JointVector, b: &JointVector, certify: Option<Instant>) -> bool {
+    match certify {
+        Some(deadline) => checker.certify_motion_until(a, b, Some(deadline)).is_some(),
+        None => checker.is_motion_valid(a, b),
+    }
+}
+
+/// [`motion_passes`] for an executed curve.
+fn curve_passes(checker: &CollisionChecker, curve: &ExecutedCurve, certify: Option<Instant>) -> bool {
+    match certify {
+        Some(deadline) => curve.certify_until(checker, Some(deadline)).is_some(),
+        None => curve.is_valid(checker),
+    }
+}
+
 /// A planned path is valid as a polyline by construction: every node passed `is_valid` and
 /// every edge `is_interior_valid`, which is what the polyline check runs, and a motion samples
 /// the same configurations in either direction (so goal-tree edges walked backwards keep their
@@ -508,15 +527,18 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
         let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
         let now = Instant::now();
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
+        // Certifications give up at the answer's deadline.
+        let certify = self.certified.then_some(now + deadline);
         // 0. The straight line (`is_motion_valid` checks start and goal first; the learned
         //    planner reports which one is invalid below).
-        let line_ok =
-            checker.is_motion_valid(q_init, q_goal) && (!self.certified || checker.is_motion_certified(q_init, q_goal));
+        let line_ok = motion_passes(checker, q_init, q_goal, certify);
         stages.lap(Stage::StraightLine);
         if line_ok {
             let result = PlanResult::empty(self.name, PlanStatus::Solved);
             let path = vec![*q_init, *q_goal];
-            return Ok(finish_planned(result, stages, Stage::StraightLine, path, checker, request, false));
+            // Proved by its own check: straight to the answer.
+            let answer = (path, None, CurveKind::Polyline);
+            return Ok(finish_solved(result, stages, Stage::StraightLine, answer, checker, request, certify));
         }
         // RRT-Connect first, for `search_first` (the fallback resumes this search).
         let mut search = None;
@@ -531,7 +553,6 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 stages.lap(Stage::SearchFirst);
                 if let Some(path) = path {
                     let result = PlanResult::empty(self.name, PlanStatus::Solved);
-                    let certify = self.certified;
                     return Ok(finish_planned(result, stages, Stage::SearchFirst, path, checker, request, certify));
                 }
                 search = Some(first);
@@ -557,7 +578,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 return Ok(invalid_query(result, stages));
             }
             let ends = (q_init, q_goal, other_goals);
-            return Ok(fallback_only(result, stages, search, checker, ends, request, self.certified));
+            return Ok(fallback_only(result, stages, search, checker, ends, request, certify));
         }
         // Start/goal checks and the proposal (a network that cannot encode the scene, e.g.
         // more than 6 boxes, proposes nothing: straight to the fallback).
@@ -583,7 +604,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             None if self.stages == StageSet::NetworkOnly => return Ok(no_plan(result, stages)),
             None => {
                 let ends = (q_init, q_goal, other_goals);
-                return Ok(fallback_only(result, stages, search, checker, ends, request, self.certified));
+                return Ok(fallback_only(result, stages, search, checker, ends, request, certify));
             }
         };
         result.feasibility = Some(proposal.feasibility);
@@ -606,12 +627,11 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
         // The first candidate to check: the local repair's seeds.
         let knots = candidates.iter().find(|c| !c.blocked).map(|c| c.q.clone());
         // Up to ~20 candidates with a detour library: the deadline is checked before each.
-        let certified = self.certified;
         let valid = candidates.iter().position(|c| {
             !c.blocked
                 && stages.remaining().is_some()
                 && ExecutedCurve::from_predicted(CANDIDATE_CURVE, &c.s, &c.q)
-                    .is_ok_and(|curve| curve.is_valid(checker) && (!certified || curve.is_certified(checker)))
+                    .is_ok_and(|curve| curve_passes(checker, &curve, certify))
         });
         stages.lap(Stage::NetworkCheck);
         let took = inference_start.elapsed();
@@ -628,7 +648,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 _ => Stage::NetworkAlternative,
             };
             let answer = (c.q, Some(c.s), CANDIDATE_CURVE);
-            return Ok(finish_solved(result, stages, stage, answer, checker, request, certified));
+            return Ok(finish_solved(result, stages, stage, answer, checker, request, certify));
         }
         if self.stages == StageSet::NetworkOnly {
             return Ok(no_plan(result, stages));
@@ -644,7 +664,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 .map(|p| planned(checker, p));
             stages.lap(Stage::LocalRepair);
             if let Some(path) = repaired {
-                return Ok(finish_planned(result, stages, Stage::LocalRepair, path, checker, request, certified));
+                return Ok(finish_planned(result, stages, Stage::LocalRepair, path, checker, request, certify));
             }
         }
         if let Some(time) = stages.remaining() {
@@ -668,7 +688,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             };
             stages.lap(Stage::Fallback);
             if let Some(path) = path {
-                return Ok(finish_planned(result, stages, Stage::Fallback, path, checker, request, certified));
+                return Ok(finish_planned(result, stages, Stage::Fallback, path, checker, request, certify));
             }
         }
         let mut result = no_plan(result, stages);
@@ -696,14 +716,12 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
         let now = Instant::now();
         let deadline = request.termination.time_limit.map_or(self.deadline, |t| t.min(self.deadline));
         let mut stages = Stages { start: now, deadline, last: now, times: Vec::new() };
-        let certified = self.certified;
-        if let Some(g) = goals
-            .iter()
-            .find(|g| checker.is_motion_valid(q_init, g) && (!certified || checker.is_motion_certified(q_init, g)))
-        {
+        let certify = self.certified.then_some(now + deadline);
+        if let Some(g) = goals.iter().find(|g| motion_passes(checker, q_init, g, certify)) {
             stages.lap(Stage::StraightLine);
             let result = PlanResult::empty(self.name, PlanStatus::Solved);
-            return Ok(finish_planned(result, stages, Stage::StraightLine, vec![*q_init, *g], checker, request, false));
+            let answer = (vec![*q_init, *g], None, CurveKind::Polyline);
+            return Ok(finish_solved(result, stages, Stage::StraightLine, answer, checker, request, certify));
         }
         let valid: Vec<JointVector> = goals.iter().copied().filter(|g| checker.is_valid(g)).collect();
         if valid.len() <= 1 {
@@ -776,7 +794,7 @@ fn fallback_only(
     checker: &CollisionChecker,
     ends: (&JointVector, &JointVector, &[JointVector]),
     request: &PlanRequest,
-    certified: bool,
+    certify: Option<Instant>,
 ) -> PlanResult {
     let Some(time) = stages.remaining() else {
         return no_plan(result, stages);
@@ -785,7 +803,7 @@ fn fallback_only(
     let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, other_goals, time, request)).run(None);
     stages.lap(Stage::Fallback);
     match path {
-        Some(path) => finish_planned(result, stages, Stage::Fallback, path, checker, request, certified),
+        Some(path) => finish_planned(result, stages, Stage::Fallback, path, checker, request, certify),
         None => no_plan(result, stages),
     }
 }
@@ -806,8 +824,8 @@ fn simplified(
 }
 
 /// [`finish_solved`] for a searched path: a polyline with no predicted times. With `certify`
-/// its segments are certified first; a path that is not (a contact between its samples) is not
-/// returned.
+/// (the answer's deadline) its segments are certified first; a path that is not (a contact
+/// between its samples, or not proved by the deadline) is not returned.
 #[allow(clippy::too_many_arguments)]
 fn finish_planned(
     result: PlanResult,
@@ -816,10 +834,15 @@ fn finish_planned(
     path: Vec<JointVector>,
     checker: &CollisionChecker,
     request: &PlanRequest,
-    certify: bool,
+    certify: Option<Instant>,
 ) -> PlanResult {
-    if certify && !checker.is_polyline_certified(&path) {
-        return no_plan(result, stages);
+    let mut stages = stages;
+    if certify.is_some() {
+        let proved = checker.certify_polyline_until(&path, certify).is_some();
+        stages.lap(Stage::Certify);
+        if !proved {
+            return no_plan(result, stages);
+        }
     }
     finish_solved(result, stages, stage, (path, None, CurveKind::Polyline), checker, request, certify)
 }
@@ -833,15 +856,14 @@ fn finish_solved(
     (path, times, kind): (Vec<JointVector>, Option<Vec<f64>>, CurveKind),
     checker: &CollisionChecker,
     request: &PlanRequest,
-    certified: bool,
+    certify: Option<Instant>,
 ) -> PlanResult {
     let (path, times, kind) = if request.simplify {
         // Shortcutting keeps the path's own segments where it does not shortcut them, and the
         // network stage validated a spline, not those segments: the result is checked whole
         // and kept only if valid.
         let (p, k) = simplified(checker, &path, request);
-        let ok =
-            ExecutedCurve::through(k, &p).is_ok_and(|c| c.is_valid(checker) && (!certified || c.is_certified(checker)));
+        let ok = ExecutedCurve::through(k, &p).is_ok_and(|c| curve_passes(checker, &c, certify));
         stages.lap(Stage::Simplify);
         if ok {
             (p, None, k)

@@ -517,6 +517,7 @@ fn stages_serialize_as_their_names() {
         Stage::LocalRepair,
         Stage::Fallback,
         Stage::Simplify,
+        Stage::Certify,
     ];
     for s in all {
         assert_eq!(serde_json::to_string(&s).unwrap(), format!("\"{}\"", s.name()));

@@ -269,14 +269,15 @@ fn certified_plans_refuse_contacts_between_samples_and_the_sampled_mode_does_not
     // The straight line, also proposed as the network's candidate: certified, both are
     // refused and the fallback answers with a certified plan.
     let (mut certified, _) = verified(proposal(0.9, vec![path(vec![A, B])]));
-    assert!(!certified.certified(), "sampled by default");
-    certified.set_certified(true);
+    assert!(certified.certified(), "certified by default");
     let r = certified.plan(&checker, &A, &B, &request(100_000)).unwrap();
     assert_valid(&r, &checker);
     assert_eq!(r.stage, Some(Stage::Fallback));
     assert!(r.executed().unwrap().is_certified(&checker));
-    // Sampled (the default, as the classical planners check): the straight line passes.
+    assert!(r.stage_us.iter().any(|(s, _)| *s == Stage::Certify), "the searched path's certification is timed");
+    // Sampled (as the classical planners check): the straight line passes.
     let (mut sampled, _) = verified(proposal(0.9, vec![path(vec![A, B])]));
+    sampled.set_certified(false);
     let r = sampled.plan(&checker, &A, &B, &request(100_000)).unwrap();
     assert_eq!(r.stage, Some(Stage::StraightLine));
     assert!(!r.executed().unwrap().is_certified(&checker));

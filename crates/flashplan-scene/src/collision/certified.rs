@@ -33,6 +33,7 @@
 //! extrema themselves ([`CertifiedPath`]).
 use super::*;
 use flashplan_robot::DOF;
+use std::time::Instant;
 
 /// Shortest parameter interval the bisection splits (a path that touches an obstacle, or
 /// passes closer than the bound can resolve, is not certified).
@@ -235,8 +236,13 @@ impl CollisionChecker {
 
     /// [`Self::is_motion_certified`]'s configurations evaluated, None when not certified.
     pub fn certify_motion(&self, a: &JointVector, b: &JointVector) -> Option<usize> {
+        self.certify_motion_until(a, b, None)
+    }
+
+    /// [`Self::certify_motion`] that gives up (None: not certified) once `until` has passed.
+    pub fn certify_motion_until(&self, a: &JointVector, b: &JointVector, until: Option<Instant>) -> Option<usize> {
         (self.admissible(a) && self.admissible(b) && self.screen_motion(a, b))
-            .then(|| self.certify(&Segment { a, b }))?
+            .then(|| self.certify_from(&Segment { a, b }, &[0.0, 1.0], until))?
     }
 
     /// True iff the polyline through `path` is collision-free and within the limits at every
@@ -248,6 +254,11 @@ impl CollisionChecker {
 
     /// [`Self::is_polyline_certified`]'s configurations evaluated, None when not certified.
     pub fn certify_polyline(&self, path: &[JointVector]) -> Option<usize> {
+        self.certify_polyline_until(path, None)
+    }
+
+    /// [`Self::certify_polyline`] that gives up (None: not certified) once `until` has passed.
+    pub fn certify_polyline_until(&self, path: &[JointVector], until: Option<Instant>) -> Option<usize> {
         match path.len() {
             0 => Some(0),
             1 => self.is_valid(&path[0]).then_some(1),
@@ -258,7 +269,7 @@ impl CollisionChecker {
                     return None;
                 }
                 let knots: Vec<f64> = (0..n).map(|i| i as f64 / (n - 1) as f64).collect();
-                self.certify_from(&Polyline { q: path }, &knots)
+                self.certify_from(&Polyline { q: path }, &knots, until)
             }
         }
     }
@@ -272,11 +283,18 @@ impl CollisionChecker {
 
     /// The number of configurations a certification evaluated, None when not certified.
     pub fn certify(&self, path: &impl CertifiedPath) -> Option<usize> {
-        self.certify_from(path, &[0.0, 1.0])
+        self.certify_until(path, None)
     }
 
-    /// [`Self::certify`] starting from the segments between `knots` (increasing, 0 to 1).
-    fn certify_from(&self, path: &impl CertifiedPath, knots: &[f64]) -> Option<usize> {
+    /// [`Self::certify`] that gives up (None: not certified) once `until` has passed: a
+    /// planner with a deadline cannot wait for a path that passes within a hair of an
+    /// obstacle, whose certification can take thousands of configurations.
+    pub fn certify_until(&self, path: &impl CertifiedPath, until: Option<Instant>) -> Option<usize> {
+        self.certify_from(path, &[0.0, 1.0], until)
+    }
+
+    /// [`Self::certify_until`] starting from the segments between `knots` (increasing, 0 to 1).
+    fn certify_from(&self, path: &impl CertifiedPath, knots: &[f64], until: Option<Instant>) -> Option<usize> {
         let mut workspace = WORKSPACE.with(|w| w.borrow_mut().take()).unwrap_or_else(|| Workspace {
             records: Vec::new(),
             travel: Box::new(Travel {
@@ -286,7 +304,7 @@ impl CollisionChecker {
             }),
             queue: std::collections::VecDeque::new(),
         });
-        let answer = self.certify_with(path, knots, &mut workspace);
+        let answer = self.certify_with(path, knots, until, &mut workspace);
         WORKSPACE.with(|w| *w.borrow_mut() = Some(workspace));
         answer
     }
@@ -295,6 +313,7 @@ impl CollisionChecker {
         &self,
         path: &impl CertifiedPath,
         knots: &[f64],
+        until: Option<Instant>,
         Workspace { records, travel, queue }: &mut Workspace,
     ) -> Option<usize> {
         // Slots are reused: a record's every field is written before it is read (the lazy
@@ -319,6 +338,10 @@ impl CollisionChecker {
                 continue;
             };
             if s1 - s0 < MIN_INTERVAL || n >= MAX_EVALUATIONS {
+                return None;
+            }
+            // The clock every 4 configurations (~10 us; reading it costs ~1 % of them).
+            if n % 4 == 0 && until.is_some_and(|t| Instant::now() >= t) {
                 return None;
             }
             let sm = s0 + split * (s1 - s0);

@@ -3,7 +3,7 @@
 use super::*;
 
 /// How much coarser than the resolution [`CollisionChecker::screen_motion`] samples.
-pub const SCREEN_COARSENESS: usize = 8;
+pub const SCREEN_COARSENESS: usize = 16;
 
 impl CollisionChecker {
     /// Number of segments a straight motion is split into at this checker's resolution.
