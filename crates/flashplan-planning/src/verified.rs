@@ -25,17 +25,16 @@
 //! [`NETWORK_GOALS`] valid goals at once ([`Proposer::propose_goals`]), checks their
 //! candidates goal by goal and runs the fallback towards all of them.
 //!
-//! Certified ([`Verified::set_certified`], off by default): every plan returned is proved
+//! Certified ([`Verified::set_certified`], on by default): every plan returned is proved
 //! collision-free in continuous time, not only at 0.02 rad samples
-//! (`flashplan_scene::collision::certified`): the straight line and the candidates must pass
-//! the certified check besides the sampled one, a searched path's segments are certified
-//! before it is returned (one that is not, a contact thinner than the samples, is not returned:
-//! the answer is "no plan"), and a simplified plan keeps its shortcuts only when their executed
-//! curve is certified. Off by default because it costs too much for the deadline: on 10,000
-//! fresh queries at 2 ms the answer's median went from 21 to 204 us and its p99 from 430 us to
-//! the deadline (certifying a long straight line takes ~10x its sampled check; one took 8 ms),
-//! with 31 fewer solved (docs/decisions.md); a certification runs to its end, so in this mode
-//! an answer can overrun the deadline.
+//! (`flashplan_scene::collision::certified`): the straight line and the candidates pass the
+//! certified check instead of the sampled one (it implies every sample valid, and its coarse
+//! screen rejects colliding motions about as fast), a searched path is certified before it is
+//! returned (stage `certify`; one that is not, a contact thinner than the samples, is not
+//! returned: the answer is "no plan"), and a simplified plan keeps its shortcuts only when
+//! their executed curve is certified. Every certification gives up at the answer's deadline.
+//! What it costs, against sampling only (`set_certified(false)`), on 10,000 fresh queries at
+//! 2 ms: docs/decisions.md.
 //!
 //! Invariants: the deadline covers the whole answer; when it passes the result is "no plan
 //! within the deadline" (status `timeout`), never an unchecked plan. Stage 1 is skipped when
@@ -337,9 +336,9 @@ impl<P: Proposer> Verified<P> {
         self.search_first
     }
 
-    /// Whether plans are certified collision-free in continuous time (true) or checked at the
-    /// checker's resolution like the classical planners' (false, the default; the module doc
-    /// says why).
+    /// Whether plans are certified collision-free in continuous time (true, the default) or
+    /// checked at the checker's resolution like the classical planners' (false: faster, the
+    /// module doc says by how much).
     pub fn set_certified(&mut self, certified: bool) {
         self.certified = certified;
     }
