@@ -180,7 +180,9 @@ def plan(
     simplify: bool = False,
 ) -> Plan:
     """Plans q_init -> q_goal with any planner `flashplan plan` accepts; `deadline` (s) is the verified
-    planner's deadline and the classical planners' time limit; same seed, same plan."""
+    planner's deadline and the classical planners' time limit; same seed, same plan. flashplan-verified's
+    plans are certified collision-free in continuous time; the classical planners' are checked every
+    0.02 rad (`Checker.validate(plan, certified=True)` certifies any plan)."""
 
 def plan_many(
     q_inits: ArrayLike,

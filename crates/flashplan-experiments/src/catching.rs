@@ -1167,12 +1167,12 @@ pub fn run_episode(
                 match planner.plan_goals(&checker, q_ready, &goals, &request) {
                     // The planner's own times when it gives them (the learned planner), else
                     // arc length. Executed only when certified collision-free in continuous
-                    // time (the classical planners sample their motions at 0.02 rad; the
-                    // time this takes counts in t_plan).
+                    // time: by the planner (verified FlashPlan) or here (the classical
+                    // planners sample their motions at 0.02 rad; the time counts in t_plan).
                     Ok(r) if r.success => r
                         .executed()
                         .ok()
-                        .filter(|c| c.is_certified(&checker))
+                        .filter(|c| r.certified || c.is_certified(&checker))
                         .map(|c| (c, r.path.last().copied()))
                         .ok_or(Outcome::PlanningFailed),
                     _ => Err(Outcome::PlanningFailed),

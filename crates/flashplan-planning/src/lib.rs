@@ -173,6 +173,10 @@ pub struct PlanResult {
     pub executed_curve: Option<path::CurveKind>,
     /// Time spent certifying the executed curve (not part of `planning_time_us`).
     pub curve_check_us: f64,
+    /// The planner proved the executed curve collision-free in continuous time (flashplan-
+    /// verified by default); false: checked at the resolution's samples.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub certified: bool,
     /// Normalized times s_i of the path points when the planner chose them (the learned
     /// planner); None means re-timing by arc length.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -203,6 +207,7 @@ impl PlanResult {
             iterations: 0,
             executed_curve: None,
             curve_check_us: 0.0,
+            certified: false,
             times: None,
             feasibility: None,
             stage: None,

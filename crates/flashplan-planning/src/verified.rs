@@ -874,6 +874,9 @@ fn finish_solved(
     };
     result.success = true;
     result.status = PlanStatus::Solved;
+    // Every path that reaches here passed the certified check when `certify` is set (a
+    // simplified one kept only if its curve did too).
+    result.certified = certify.is_some();
     result.path_length = crate::path::length(&path);
     result.path = path;
     result.times = times;

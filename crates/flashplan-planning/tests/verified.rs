@@ -275,10 +275,12 @@ fn certified_plans_refuse_contacts_between_samples_and_the_sampled_mode_does_not
     assert_eq!(r.stage, Some(Stage::Fallback));
     assert!(r.executed().unwrap().is_certified(&checker));
     assert!(r.stage_us.iter().any(|(s, _)| *s == Stage::Certify), "the searched path's certification is timed");
+    assert!(r.certified, "the result says it is certified");
     // Sampled (as the classical planners check): the straight line passes.
     let (mut sampled, _) = verified(proposal(0.9, vec![path(vec![A, B])]));
     sampled.set_certified(false);
     let r = sampled.plan(&checker, &A, &B, &request(100_000)).unwrap();
     assert_eq!(r.stage, Some(Stage::StraightLine));
     assert!(!r.executed().unwrap().is_certified(&checker));
+    assert!(!r.certified);
 }
