@@ -2,7 +2,8 @@
 //! resolution, in batches of [`LANES`](super::LANES) configurations, bisection order.
 use super::*;
 
-/// How much coarser than the resolution [`CollisionChecker::screen_motion`] samples.
+/// How much coarser than the resolution the screen before a certification samples (a motion
+/// or curve it finds colliding is rejected without certifying).
 pub const SCREEN_COARSENESS: usize = 16;
 
 impl CollisionChecker {
