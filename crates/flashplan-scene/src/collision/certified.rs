@@ -40,6 +40,8 @@ use std::time::Instant;
 const MIN_INTERVAL: f64 = 1e-9;
 /// Most configurations one certification evaluates before it gives up (not certified).
 const MAX_EVALUATIONS: usize = 200_000;
+/// Records a thread keeps between certifications (~1.5 MB; most certifications need < 100).
+const KEPT_RECORDS: usize = 256;
 /// Most verdict pairs (every pair of groups).
 const MAX_PAIRS: usize = MAX_GROUPS * (MAX_GROUPS - 1) / 2;
 /// A bound must clear by this much to settle a configuration's verdict without the exact
@@ -305,6 +307,13 @@ impl CollisionChecker {
             queue: std::collections::VecDeque::new(),
         });
         let answer = self.certify_with(path, knots, until, &mut workspace);
+        // A path that passes within a hair of an obstacle can take thousands of records
+        // (~6 KB each); keep a typical certification's worth, not the largest one's.
+        if workspace.records.len() > KEPT_RECORDS {
+            workspace.records.truncate(KEPT_RECORDS);
+            workspace.records.shrink_to(KEPT_RECORDS);
+            workspace.queue = std::collections::VecDeque::new();
+        }
         WORKSPACE.with(|w| *w.borrow_mut() = Some(workspace));
         answer
     }
