@@ -828,14 +828,13 @@ fn simplified(
 #[allow(clippy::too_many_arguments)]
 fn finish_planned(
     result: PlanResult,
-    stages: Stages,
+    mut stages: Stages,
     stage: Stage,
     path: Vec<JointVector>,
     checker: &CollisionChecker,
     request: &PlanRequest,
     certify: Option<Instant>,
 ) -> PlanResult {
-    let mut stages = stages;
     if certify.is_some() {
         let proved = checker.certify_polyline_until(&path, certify).is_some();
         stages.lap(Stage::Certify);

@@ -15,11 +15,12 @@
 //!   centre, plus the sphere's distance from that centre, a constant of the model), plus how
 //!   far the centre can move relative to joint j's frame over the path, which only joints
 //!   j+1..f do: `sum_{i=j+1..f} V_i ρ_ki`. Computed from the last joint inward, so each ρ
-//!   uses the ones after it. Where the arm is not stretched out
-//!   this is well below R (a hand sphere's distance to the base axis is ~0.5 m, R ~1.1 m).
+//!   uses the ones after it. Where the arm is not stretched out this is well below R (a hand
+//!   sphere's distance to the base axis is ~0.5 m, R ~1.1 m).
 //!
-//! With clearances d(a), d(b) at the two ends, a point after travelling λ is at least max(d(a) - λ, d(b) - (D - λ)) away, which stays
-//! positive for every λ in [0, D] iff **d(a) + d(b) > D**. A self-collision pair (spheres on
+//! With clearances d(a), d(b) at the two ends, a point after travelling λ is at least
+//! max(d(a) - λ, d(b) - (D - λ)) away, which stays positive for every λ in [0, D] iff
+//! **d(a) + d(b) > D**. A self-collision pair (spheres on
 //! frames lo <= hi) changes its distance only through joints lo+1..hi (the joints below move
 //! both rigidly), so its D sums those joints only, with the distal sphere's ρ. A segment where
 //! every sphere and pair meets the condition is free; otherwise it is split at its midpoint
@@ -27,10 +28,10 @@
 //! path meets an invalid midpoint at a coarse level), down to 1e-9 of the path's parameter,
 //! where a touching contact is reported as not certified. The bounds are tested link first
 //! (bounding spheres), then cluster and sphere, each level only where the one above does not
-//! settle the segment. Motions are screened first by a sampling 8x coarser than the
-//! resolution, which rejects most colliding ones for a few batches and cannot change a verdict. The joint limits are a
-//! box: a straight segment between admissible ends stays inside; curved paths check their
-//! extrema themselves ([`CertifiedPath`]).
+//! settle the segment. Motions are screened first by a sampling [`SCREEN_COARSENESS`] times
+//! coarser than the resolution, which rejects most colliding ones for a few batches and cannot
+//! change a verdict. The joint limits are a box: a straight segment between admissible ends
+//! stays inside; curved paths check their extrema themselves ([`CertifiedPath`]).
 use super::*;
 use flashplan_robot::DOF;
 use std::time::Instant;
@@ -343,9 +344,9 @@ impl CollisionChecker {
         queue.clear();
         queue.extend(knots.windows(2).enumerate().map(|(i, w)| (w[0], w[1], i, i + 1)));
         while let Some((s0, s1, i0, i1)) = queue.pop_front() {
-            let Some(split) = self.segment_split(records, (i0, i1), &path.variation(s0, s1), travel) else {
+            if self.segment_free(records, (i0, i1), &path.variation(s0, s1), travel) {
                 continue;
-            };
+            }
             if s1 - s0 < MIN_INTERVAL || n >= MAX_EVALUATIONS {
                 return None;
             }
@@ -353,7 +354,7 @@ impl CollisionChecker {
             if n % 4 == 0 && until.is_some_and(|t| Instant::now() >= t) {
                 return None;
             }
-            let sm = s0 + split * (s1 - s0);
+            let sm = 0.5 * (s0 + s1);
             let im = evaluate(records, &mut n, sm)?;
             queue.push_back((s0, sm, i0, im));
             queue.push_back((sm, s1, im, i1));
@@ -501,14 +502,7 @@ impl CollisionChecker {
     /// The module doc's condition d(a) + d(b) > D for every sphere and pair between the
     /// configurations of records i0 and i1, with the joint variations `v` over the segment:
     /// first with the links' bounds, then exactly for the links and pairs they do not settle.
-    /// None when the segment is free, else where to split it (a fraction of it).
-    fn segment_split(
-        &self,
-        records: &mut [Record],
-        (i0, i1): (usize, usize),
-        v: &JointVector,
-        t: &mut Travel,
-    ) -> Option<f64> {
+    fn segment_free(&self, records: &mut [Record], (i0, i1): (usize, usize), v: &JointVector, t: &mut Travel) -> bool {
         let (r0, r1) = if i0 < i1 {
             let (lo, hi) = records.split_at_mut(i1);
             (&mut lo[i0], &mut hi[0])
@@ -524,7 +518,7 @@ impl CollisionChecker {
             self.sphere_travel(r0, r1, v, g, t);
             for k in group.start..group.end {
                 if self.sphere_clearance(r0, g, k) + self.sphere_clearance(r1, g, k) <= t.sphere[0][k] {
-                    return Some(0.5);
+                    return false;
                 }
             }
         }
@@ -563,14 +557,14 @@ impl CollisionChecker {
                         for j in kb.start..kb.end {
                             let d = t.sphere[lo][if distal == b { j } else { i }];
                             if gap(r0, i, j) + gap(r1, i, j) <= d {
-                                return Some(0.5);
+                                return false;
                             }
                         }
                     }
                 }
             }
         }
-        None
+        true
     }
 }
 
