@@ -80,15 +80,40 @@ pub fn poses_file(data: &[u8]) {
     }
 }
 
+/// A MotionBenchMaker problem (`import mbm`): a MoveIt planning-scene YAML, a NUL byte, then
+/// a motion-plan request YAML; both read, then the start and the straight line checked in
+/// that scene with MotionBenchMaker's joint limits.
+pub fn mbm_problem(data: &[u8]) {
+    use flashplan_experiments::mbm::{request_configurations_from_yaml, scene_obstacles_from_yaml, MBM_JOINT_LIMITS};
+    static HAND: OnceLock<RobotModel> = OnceLock::new();
+    let Some(split) = data.iter().position(|&b| b == 0) else { return };
+    let (Some(scene), Some(request)) = (text(&data[..split]), text(&data[split + 1..])) else { return };
+    // The box family reads cylinders as boxes, the others as capsules.
+    let _ = scene_obstacles_from_yaml(scene, "scene.yaml", "box");
+    let Ok(obstacles) = scene_obstacles_from_yaml(scene, "scene.yaml", "cage") else { return };
+    let Ok((q_init, q_goal)) = request_configurations_from_yaml(request, "request.yaml") else { return };
+    let robot = HAND.get_or_init(|| {
+        RobotModel::panda(EndEffector::Hand, LimitProfile::Paper)
+            .and_then(|r| r.with_position_limits(&MBM_JOINT_LIMITS))
+            .expect("the shipped robot")
+    });
+    let scene = flashplan_scene::Scene { boxes: vec![], obstacles, floor_z: flashplan_scene::NO_FLOOR };
+    if let Ok(checker) = CollisionChecker::new(robot, &scene) {
+        let _ = checker.is_valid(&q_init);
+        let _ = checker.is_motion_valid(&q_init, &q_goal);
+    }
+}
+
 /// A fuzz target: any bytes in, never a panic.
 pub type Target = fn(&[u8]);
 
 /// The targets by name, as `src/bin` and the regression tests call them.
-pub const TARGETS: [(&str, Target); 6] = [
+pub const TARGETS: [(&str, Target); 7] = [
     ("query_file", query_file),
     ("results_file", results_file),
     ("robot_description", robot_description),
     ("model_dir", model_dir),
     ("states_file", states_file),
     ("poses_file", poses_file),
+    ("mbm_problem", mbm_problem),
 ];

@@ -293,11 +293,15 @@ pub enum ImportError {
     Collision(String),
 }
 
-fn read_yaml(path: &Path) -> Result<yaml_rust2::Yaml, ImportError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ImportError::Io { path: path.display().to_string(), problem: e.to_string() })?;
-    let format = |problem: String| ImportError::Format { path: path.display().to_string(), problem };
-    let mut docs = yaml_rust2::YamlLoader::load_from_str(&text).map_err(|e| format(e.to_string()))?;
+fn read_text(path: &Path) -> Result<String, ImportError> {
+    std::fs::read_to_string(path)
+        .map_err(|e| ImportError::Io { path: path.display().to_string(), problem: e.to_string() })
+}
+
+/// The first YAML document of `text` (read from `path`, named in errors).
+fn parse_yaml(text: &str, path: &str) -> Result<yaml_rust2::Yaml, ImportError> {
+    let format = |problem: String| ImportError::Format { path: path.to_string(), problem };
+    let mut docs = yaml_rust2::YamlLoader::load_from_str(text).map_err(|e| format(e.to_string()))?;
     if docs.is_empty() {
         return Err(format("no YAML document".into()));
     }
@@ -309,9 +313,8 @@ fn number(y: &yaml_rust2::Yaml) -> Option<f64> {
     y.as_f64().or_else(|| y.as_i64().map(|i| i as f64))
 }
 
-fn numbers<const N: usize>(y: &yaml_rust2::Yaml, what: &str, path: &Path) -> Result<[f64; N], ImportError> {
-    let bad =
-        || ImportError::Format { path: path.display().to_string(), problem: format!("{what}: expected {N} numbers") };
+fn numbers<const N: usize>(y: &yaml_rust2::Yaml, what: &str, path: &str) -> Result<[f64; N], ImportError> {
+    let bad = || ImportError::Format { path: path.to_string(), problem: format!("{what}: expected {N} numbers") };
     let v = y.as_vec().ok_or_else(bad)?;
     let nums: Vec<f64> = v.iter().map(number).collect::<Option<_>>().ok_or_else(bad)?;
     nums.try_into().map_err(|_| bad())
@@ -323,9 +326,18 @@ fn numbers<const N: usize>(y: &yaml_rust2::Yaml, what: &str, path: &Path) -> Res
 /// Quaternions keep MoveIt's values, their sign flipped where w < 0. In VAMP's order: the
 /// cylinders' shapes first, then the boxes, then the spheres, each in the file's order.
 pub fn scene_obstacles(path: &Path, family: &str) -> Result<Vec<flashplan_scene::Obstacle>, ImportError> {
+    scene_obstacles_from_yaml(&read_text(path)?, &path.display().to_string(), family)
+}
+
+/// [`scene_obstacles`] of a planning-scene file's text (`path` names it in errors).
+pub fn scene_obstacles_from_yaml(
+    text: &str,
+    path: &str,
+    family: &str,
+) -> Result<Vec<flashplan_scene::Obstacle>, ImportError> {
     use flashplan_scene::Obstacle;
-    let doc = read_yaml(path)?;
-    let format = |problem: String| ImportError::Format { path: path.display().to_string(), problem };
+    let doc = parse_yaml(text, path)?;
+    let format = |problem: String| ImportError::Format { path: path.to_string(), problem };
     let objects =
         doc["world"]["collision_objects"].as_vec().ok_or_else(|| format("world.collision_objects: missing".into()))?;
     let (mut cylinders, mut boxes, mut spheres) = (Vec::new(), Vec::new(), Vec::new());
@@ -376,8 +388,16 @@ pub fn scene_obstacles(path: &Path, family: &str) -> Result<Vec<flashplan_scene:
 pub fn request_configurations(
     path: &Path,
 ) -> Result<(flashplan_robot::JointVector, flashplan_robot::JointVector), ImportError> {
-    let doc = read_yaml(path)?;
-    let format = |problem: String| ImportError::Format { path: path.display().to_string(), problem };
+    request_configurations_from_yaml(&read_text(path)?, &path.display().to_string())
+}
+
+/// [`request_configurations`] of a request file's text (`path` names it in errors).
+pub fn request_configurations_from_yaml(
+    text: &str,
+    path: &str,
+) -> Result<(flashplan_robot::JointVector, flashplan_robot::JointVector), ImportError> {
+    let doc = parse_yaml(text, path)?;
+    let format = |problem: String| ImportError::Format { path: path.to_string(), problem };
     let joint = |i: usize| format!("panda_joint{}", i + 1);
     let names = doc["start_state"]["joint_state"]["name"]
         .as_vec()

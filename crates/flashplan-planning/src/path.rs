@@ -384,9 +384,9 @@ impl ExecutedCurve {
         match self.kind {
             CurveKind::Polyline => {
                 let u = (s - s0) / h;
-                let (p, dp, ddp) = quintic(u);
+                let (_, dp, ddp) = quintic(u);
                 (
-                    std::array::from_fn(|j| a[j] + (b[j] - a[j]) * p),
+                    std::array::from_fn(|j| self.joint_in(i, j, s)),
                     std::array::from_fn(|j| (b[j] - a[j]) * dp / h),
                     std::array::from_fn(|j| (b[j] - a[j]) * ddp / (h * h)),
                 )
@@ -394,12 +394,7 @@ impl ExecutedCurve {
             CurveKind::Spline => {
                 let (ma, mb) = (&self.m[i], &self.m[i + 1]);
                 let (t0, t1) = (s1 - s, s - s0);
-                let q = std::array::from_fn(|j| {
-                    ma[j] * t0.powi(3) / (6.0 * h)
-                        + mb[j] * t1.powi(3) / (6.0 * h)
-                        + (a[j] / h - ma[j] * h / 6.0) * t0
-                        + (b[j] / h - mb[j] * h / 6.0) * t1
-                });
+                let q = std::array::from_fn(|j| self.joint_in(i, j, s));
                 let dq = std::array::from_fn(|j| {
                     -ma[j] * t0 * t0 / (2.0 * h) + mb[j] * t1 * t1 / (2.0 * h) - (a[j] / h - ma[j] * h / 6.0)
                         + (b[j] / h - mb[j] * h / 6.0)
@@ -410,9 +405,29 @@ impl ExecutedCurve {
         }
     }
 
-    /// q(s).
+    /// q(s) (without the derivatives: the checks' hot path).
     pub fn position(&self, s: f64) -> JointVector {
-        self.evaluate(s).0
+        let s = s.clamp(0.0, 1.0);
+        let i = self.segment(s);
+        std::array::from_fn(|j| self.joint_in(i, j, s))
+    }
+
+    /// q_j(s) by segment `i`'s formula.
+    #[inline(always)]
+    fn joint_in(&self, i: usize, j: usize, s: f64) -> f64 {
+        let (s0, s1) = (self.s[i], self.s[i + 1]);
+        let h = s1 - s0;
+        let (a, b) = (self.q[i][j], self.q[i + 1][j]);
+        match self.kind {
+            CurveKind::Polyline => a + (b - a) * quintic_position((s - s0) / h),
+            CurveKind::Spline => {
+                let (ma, mb) = (self.m[i][j], self.m[i + 1][j]);
+                let (t0, t1) = (s1 - s, s - s0);
+                (ma * t0 * t0 * t0 + mb * t1 * t1 * t1) / (6.0 * h)
+                    + (a / h - ma * h / 6.0) * t0
+                    + (b / h - mb * h / 6.0) * t1
+            }
+        }
     }
 
     /// Sample parameters such that consecutive configurations differ by at most `resolution`
@@ -524,8 +539,8 @@ impl ExecutedCurve {
     /// Certified validation: the whole curve collision-free and within the joint limits in
     /// continuous time, not only at samples (`flashplan_scene::collision::certified`). A
     /// polyline's segments are straight, so each is a certified motion; a spline's limits are
-    /// checked at each segment's exact extrema, and its collisions certified with the joints'
-    /// variation bounded by the exact peak speed over each interval.
+    /// checked at each segment's exact extrema, and its collisions certified with each joint's
+    /// exact total variation over each interval.
     pub fn is_certified(&self, checker: &CollisionChecker) -> bool {
         self.certify(checker).is_some()
     }
@@ -587,41 +602,10 @@ impl ExecutedCurve {
         }
         true
     }
-
-    /// Per joint, max |q_j'| over [u0, u1] within segment i: the ends and the root of q_j''
-    /// (a spline's q_j' is quadratic on a segment), or the quintic law's peak (a polyline).
-    fn peak_speeds(&self, i: usize, u0: f64, u1: f64) -> JointVector {
-        let (s0, s1) = (self.s[i], self.s[i + 1]);
-        let h = s1 - s0;
-        let (a, b) = (&self.q[i], &self.q[i + 1]);
-        if self.kind == CurveKind::Polyline {
-            // q_j' = (b_j - a_j) p'(u) / h, p' = 30 u^2 (1 - u)^2 peaks at u = 1/2 (15/8).
-            let peak = |u: f64| 30.0 * u * u * (1.0 - u) * (1.0 - u);
-            let (w0, w1) = ((u0 - s0) / h, (u1 - s0) / h);
-            let p = if w0 <= 0.5 && w1 >= 0.5 { 1.875 } else { peak(w0).max(peak(w1)) };
-            return std::array::from_fn(|j| (b[j] - a[j]).abs() * p / h);
-        }
-        let (ma, mb) = (&self.m[i], &self.m[i + 1]);
-        std::array::from_fn(|j| {
-            let c = (b[j] - a[j]) / h - (mb[j] - ma[j]) * h / 6.0;
-            let dq = |s: f64| {
-                let (t0, t1) = (s1 - s, s - s0);
-                (-ma[j] * t0 * t0 + mb[j] * t1 * t1) / (2.0 * h) + c
-            };
-            let mut peak = dq(u0).abs().max(dq(u1).abs());
-            if (mb[j] - ma[j]).abs() > 1e-15 {
-                let s = (ma[j] * s1 - mb[j] * s0) / (ma[j] - mb[j]);
-                if s > u0 && s < u1 {
-                    peak = peak.max(dq(s).abs());
-                }
-            }
-            peak
-        })
-    }
 }
 
-/// The spline as a path to certify: q(s), and each joint's variation over [s0, s1] bounded by
-/// its peak speed times the length, segment by segment.
+/// The executed curve as a path to certify: q(s), and each joint's exact total variation over
+/// [s0, s1], segment by segment.
 impl flashplan_scene::CertifiedPath for ExecutedCurve {
     fn at(&self, s: f64) -> JointVector {
         self.position(s)
@@ -633,9 +617,9 @@ impl flashplan_scene::CertifiedPath for ExecutedCurve {
         let mut u0 = s0;
         loop {
             let u1 = s1.min(self.s[i + 1]);
-            let peak = self.peak_speeds(i, u0, u1);
+            let piece = self.piece_variation(i, u0, u1);
             for j in 0..DOF {
-                total[j] += peak[j] * (u1 - u0);
+                total[j] += piece[j];
             }
             if u1 >= s1 || i + 2 >= self.s.len() {
                 break;
@@ -643,7 +627,55 @@ impl flashplan_scene::CertifiedPath for ExecutedCurve {
             i += 1;
             u0 = u1;
         }
-        total
+        // Rounding in the differences above (relative 1e-16) must not shrink a bound.
+        total.map(|v| v * (1.0 + 1e-12) + 1e-15)
+    }
+}
+
+impl ExecutedCurve {
+    /// Per joint, the exact total variation of q_j over [u0, u1] within segment i: the sum of
+    /// |Δq| between the ends and the stationary points inside (a spline's q_j' is quadratic
+    /// on a segment, so at most two; a polyline's quintic law is monotone). Tighter than peak
+    /// speed times length, which overestimates a rest-to-rest piece by up to 1.875x.
+    fn piece_variation(&self, i: usize, u0: f64, u1: f64) -> JointVector {
+        let (s0, s1) = (self.s[i], self.s[i + 1]);
+        let h = s1 - s0;
+        let (a, b) = (&self.q[i], &self.q[i + 1]);
+        if self.kind == CurveKind::Polyline {
+            let dp = (quintic_position((u1 - s0) / h) - quintic_position((u0 - s0) / h)).abs();
+            return std::array::from_fn(|j| (b[j] - a[j]).abs() * dp);
+        }
+        let (ma, mb) = (&self.m[i], &self.m[i + 1]);
+        std::array::from_fn(|j| {
+            let q = |s: f64| self.joint_in(i, j, s);
+            // q'(s0 + t) = A t^2 + B t + C, as in `within_limits_exactly`.
+            let (qa, qb, qc) =
+                ((mb[j] - ma[j]) / (2.0 * h), ma[j], -ma[j] * h / 2.0 + (b[j] - a[j]) / h - (mb[j] - ma[j]) * h / 6.0);
+            let mut roots = [f64::NAN; 2];
+            if qa.abs() < 1e-300 {
+                if qb != 0.0 {
+                    roots[0] = -qc / qb;
+                }
+            } else {
+                let disc = qb * qb - 4.0 * qa * qc;
+                if disc > 0.0 {
+                    let r = disc.sqrt();
+                    let (x, y) = ((-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa));
+                    roots = [x.min(y), x.max(y)];
+                }
+            }
+            let (mut last, mut qlast, mut tv) = (u0, q(u0), 0.0);
+            for t in roots {
+                let x = s0 + t;
+                // NaN (no root) fails both comparisons.
+                if x > last && x < u1 {
+                    let qx = q(x);
+                    tv += (qx - qlast).abs();
+                    (last, qlast) = (x, qx);
+                }
+            }
+            tv + (q(u1) - qlast).abs()
+        })
     }
 }
 
@@ -659,8 +691,14 @@ pub fn certify_executed_curve(checker: &CollisionChecker, path: &[JointVector]) 
 /// Quintic rest-to-rest law p(u) = 10u^3 - 15u^4 + 6u^5 with its derivatives.
 fn quintic(u: f64) -> (f64, f64, f64) {
     let u = u.clamp(0.0, 1.0);
-    let (u2, u3) = (u * u, u * u * u);
-    (u3 * (10.0 - 15.0 * u + 6.0 * u2), 30.0 * u2 * (1.0 - 2.0 * u + u2), 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2))
+    let u2 = u * u;
+    (quintic_position(u), 30.0 * u2 * (1.0 - 2.0 * u + u2), 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2))
+}
+
+/// [`quintic`]'s p(u) alone.
+fn quintic_position(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
 }
 
 /// Second derivatives of the clamped cubic spline (zero end slopes), per joint, by the

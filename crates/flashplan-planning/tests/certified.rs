@@ -120,3 +120,41 @@ fn the_certified_mode_checks_motions_by_certification() {
     assert!(both > 0, "some straight lines are free");
     assert!(sampled_only <= 3, "{sampled_only} lines pass the sampled check only");
 }
+
+/// The variation a certification bounds each joint's motion by is the curve's exact total
+/// variation: never below the sum of |Δq| over 20,000 samples of the interval, and within
+/// 0.1 % of it (peak speed times length, the looser bound, is up to 1.875x above it).
+#[test]
+fn a_curves_variation_is_its_exact_total_variation() {
+    use flashplan_scene::CertifiedPath;
+    use rand_chacha::rand_core::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut u = |lo: f64, hi: f64| lo + (hi - lo) * (rng.next_u64() as f64 / u64::MAX as f64);
+    for case in 0..60 {
+        let n = 2 + case % 7;
+        let points: Vec<JointVector> = (0..n).map(|_| std::array::from_fn(|_| u(-2.0, 2.0))).collect();
+        let kind = if case % 3 == 0 { CurveKind::Polyline } else { CurveKind::Spline };
+        let curve = ExecutedCurve::through(kind, &points).unwrap();
+        let (a, b) = (u(0.0, 1.0), u(0.0, 1.0));
+        let (s0, s1) = if case % 5 == 0 { (0.0, 1.0) } else { (a.min(b), a.max(b)) };
+        let bound = curve.variation(s0, s1);
+        let mut sampled = [0.0; 7];
+        let mut last = curve.position(s0);
+        for k in 1..=20_000 {
+            let q = curve.position(s0 + (s1 - s0) * k as f64 / 20_000.0);
+            for j in 0..7 {
+                sampled[j] += (q[j] - last[j]).abs();
+            }
+            last = q;
+        }
+        for j in 0..7 {
+            assert!(bound[j] >= sampled[j] - 1e-12, "case {case} joint {j}: {} below {}", bound[j], sampled[j]);
+            assert!(
+                bound[j] <= sampled[j] * 1.001 + 1e-9,
+                "case {case} joint {j}: {} far above {}",
+                bound[j],
+                sampled[j]
+            );
+        }
+    }
+}
