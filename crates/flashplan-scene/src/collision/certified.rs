@@ -412,14 +412,14 @@ impl CollisionChecker {
     fn environment_clearance(&self, floor: bool, p: [f64; 3], r: f64) -> f64 {
         let mut nearest_box = f64::INFINITY;
         for b in 0..self.box_min[0].len() {
-            nearest_box = nearest_box.min(self.box_distance_squared(b, p[0], p[1], p[2]));
+            nearest_box = lesser(nearest_box, self.box_distance_squared(b, p[0], p[1], p[2]));
         }
         let mut best = nearest_box.sqrt() - r;
         if floor {
-            best = best.min(p[2] - r - self.floor_z);
+            best = lesser(best, p[2] - r - self.floor_z);
         }
         for core in &self.cores {
-            best = best.min(core.clearance(p, r));
+            best = lesser(best, core.clearance(p, r));
         }
         best
     }
@@ -468,8 +468,8 @@ impl CollisionChecker {
         let mut moved = [0.0; MAX_GROUPS];
         for j in (0..DOF).rev() {
             for g in 0..MAX_GROUPS {
-                let axis = r0.axis[j][g].min(r1.axis[j][g]);
-                moved[g] += v[j] * reach[j][g].min(axis + moved[g]);
+                let axis = lesser(r0.axis[j][g], r1.axis[j][g]);
+                moved[g] += v[j] * lesser(reach[j][g], axis + moved[g]);
             }
             t.group[j] = moved;
         }
@@ -488,12 +488,12 @@ impl CollisionChecker {
         for j in (0..DOF).rev() {
             // Beyond the group's frame its reach is 0: the rows stay 0 (no motion relative to
             // its own frame).
-            let centre_axis = r0.axis[j][g].min(r1.axis[j][g]) - self.reach.centre_spread[g];
+            let centre_axis = lesser(r0.axis[j][g], r1.axis[j][g]) - self.reach.centre_spread[g];
             for k in spheres.clone() {
                 // The group centre's distance to the axis, plus this sphere's offset from it.
                 // (Past the group's frame the reach is 0 and so is the term.)
-                let axis = (centre_axis + self.reach.sphere_spread[k]).max(0.0);
-                moved[k] += v[j] * reach[j][k].min(axis + moved[k]);
+                let axis = greater(centre_axis + self.reach.sphere_spread[k], 0.0);
+                moved[k] += v[j] * lesser(reach[j][k], axis + moved[k]);
                 t.sphere[j][k] = moved[k];
             }
         }
@@ -548,7 +548,7 @@ impl CollisionChecker {
             for ca in ga.clusters.0..ga.clusters.1 {
                 for cb in gb.clusters.0..gb.clusters.1 {
                     let far = if distal == b { &self.clusters[cb] } else { &self.clusters[ca] };
-                    let most = (far.start..far.end).map(|k| t.sphere[lo][k]).fold(0.0, f64::max);
+                    let most = (far.start..far.end).map(|k| t.sphere[lo][k]).fold(0.0, greater);
                     if cluster_gap(r0, ca, cb) + cluster_gap(r1, ca, cb) > most {
                         continue;
                     }

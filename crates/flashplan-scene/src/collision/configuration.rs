@@ -172,7 +172,7 @@ impl CollisionChecker {
         let d = |axis: usize, v: f64| {
             let lo = self.box_min[axis][b] - v;
             let hi = v - self.box_max[axis][b];
-            lo.max(hi).max(0.0)
+            greater(greater(lo, hi), 0.0)
         };
         let (dx, dy, dz) = (d(0, x), d(1, y), d(2, z));
         dx * dx + dy * dy + dz * dz

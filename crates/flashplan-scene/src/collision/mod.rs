@@ -442,6 +442,28 @@ fn transform(poses: &FramePoses, frame: usize, p: [f64; 3]) -> [f64; 3] {
     std::array::from_fn(|i| r[(i, 0)] * p[0] + r[(i, 1)] * p[1] + r[(i, 2)] * p[2] + t[i])
 }
 
+/// The smaller of two numbers that are not NaN: one `minsd`/`minps`, where `f64::min`'s NaN
+/// handling adds a compare and a blend (~9 % of a certification in its travel loops). The
+/// checks' inputs are finite: configurations are checked finite first.
+#[inline(always)]
+fn lesser<T: PartialOrd>(a: T, b: T) -> T {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The larger of two numbers that are not NaN ([`lesser`]).
+#[inline(always)]
+fn greater<T: PartialOrd>(a: T, b: T) -> T {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
 #[inline(always)]
 fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
     let (dx, dy, dz) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);

@@ -12,7 +12,7 @@ use std::mem::MaybeUninit;
 use flashplan_robot::kinematics::{forward_kinematics, forward_kinematics_lanes_into, FramePoses, LanePosesOf};
 use flashplan_robot::JointVector;
 
-use super::{Cache, CollisionChecker, MAX_GROUPS};
+use super::{greater, Cache, CollisionChecker, MAX_GROUPS};
 
 /// Configurations checked together by [`CollisionChecker::any_collision`].
 pub const LANES: usize = 8;
@@ -152,7 +152,7 @@ impl WideTables {
 
     #[inline(always)]
     fn box_distance_squared(&self, b: usize, x: f32, y: f32, z: f32) -> f32 {
-        let d = |axis: usize, v: f32| (self.box_min[axis][b] - v).max(v - self.box_max[axis][b]).max(0.0);
+        let d = |axis: usize, v: f32| greater(greater(self.box_min[axis][b] - v, v - self.box_max[axis][b]), 0.0);
         let (dx, dy, dz) = (d(0, x), d(1, y), d(2, z));
         dx * dx + dy * dy + dz * dz
     }
