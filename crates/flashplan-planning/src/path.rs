@@ -646,35 +646,38 @@ impl ExecutedCurve {
             return std::array::from_fn(|j| (b[j] - a[j]).abs() * dp);
         }
         let (ma, mb) = (&self.m[i], &self.m[i + 1]);
+        let inv_h = 1.0 / h;
+        let (t0, t1) = (u0 - s0, u1 - s0);
         std::array::from_fn(|j| {
-            let q = |s: f64| self.joint_in(i, j, s);
-            // q'(s0 + t) = A t^2 + B t + C, as in `within_limits_exactly`.
-            let (qa, qb, qc) =
-                ((mb[j] - ma[j]) / (2.0 * h), ma[j], -ma[j] * h / 2.0 + (b[j] - a[j]) / h - (mb[j] - ma[j]) * h / 6.0);
+            // q(s0 + t) = a + c1 t + c2 t^2 + c3 t^3 (the segment's formula expanded).
+            let (c1, c2, c3) =
+                ((b[j] - a[j]) * inv_h - h * (2.0 * ma[j] + mb[j]) / 6.0, 0.5 * ma[j], (mb[j] - ma[j]) * inv_h / 6.0);
+            let q = |t: f64| t * (c1 + t * (c2 + t * c3));
+            // The roots of q'(t) = 3 c3 t^2 + 2 c2 t + c1.
+            let (qa, qb) = (3.0 * c3, 2.0 * c2);
             let mut roots = [f64::NAN; 2];
             if qa.abs() < 1e-300 {
                 if qb != 0.0 {
-                    roots[0] = -qc / qb;
+                    roots[0] = -c1 / qb;
                 }
             } else {
-                let disc = qb * qb - 4.0 * qa * qc;
+                let disc = qb * qb - 4.0 * qa * c1;
                 if disc > 0.0 {
-                    let r = disc.sqrt();
-                    let (x, y) = ((-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa));
-                    roots = [x.min(y), x.max(y)];
+                    let (r, inv) = (disc.sqrt(), 0.5 / qa);
+                    let (x, y) = ((-qb - r) * inv, (-qb + r) * inv);
+                    roots = if x < y { [x, y] } else { [y, x] };
                 }
             }
-            let (mut last, mut qlast, mut tv) = (u0, q(u0), 0.0);
+            let (mut last, mut qlast, mut tv) = (t0, q(t0), 0.0);
             for t in roots {
-                let x = s0 + t;
                 // NaN (no root) fails both comparisons.
-                if x > last && x < u1 {
-                    let qx = q(x);
-                    tv += (qx - qlast).abs();
-                    (last, qlast) = (x, qx);
+                if t > last && t < t1 {
+                    let qt = q(t);
+                    tv += (qt - qlast).abs();
+                    (last, qlast) = (t, qt);
                 }
             }
-            tv + (q(u1) - qlast).abs()
+            tv + (q(t1) - qlast).abs()
         })
     }
 }

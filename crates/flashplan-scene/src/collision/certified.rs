@@ -222,6 +222,8 @@ struct Workspace {
     records: Vec<Record>,
     travel: Box<Travel>,
     queue: std::collections::VecDeque<(f64, f64, usize, usize)>,
+    /// The verdict pairs whose link bounds overlap at the configuration being recorded.
+    overlapping: Vec<(usize, usize)>,
 }
 
 thread_local! {
@@ -306,6 +308,7 @@ impl CollisionChecker {
                 spheres_done: 0,
             }),
             queue: std::collections::VecDeque::new(),
+            overlapping: Vec::with_capacity(MAX_PAIRS),
         });
         let answer = self.certify_with(path, knots, until, &mut workspace);
         // A path that passes within a hair of an obstacle can take thousands of records
@@ -324,17 +327,17 @@ impl CollisionChecker {
         path: &impl CertifiedPath,
         knots: &[f64],
         until: Option<Instant>,
-        Workspace { records, travel, queue }: &mut Workspace,
+        Workspace { records, travel, queue, overlapping }: &mut Workspace,
     ) -> Option<usize> {
         // Slots are reused: a record's every field is written before it is read (the lazy
         // ones behind their bits), so a reused one needs no clearing.
         let mut n = 0;
-        let evaluate = |records: &mut Vec<Record>, n: &mut usize, s: f64| {
+        let mut evaluate = |records: &mut Vec<Record>, n: &mut usize, s: f64| {
             if *n == records.len() {
                 records.push(Record::empty());
             }
             *n += 1;
-            self.record(&path.at(s), &mut records[*n - 1]).then_some(*n - 1)
+            self.record(&path.at(s), &mut records[*n - 1], overlapping).then_some(*n - 1)
         };
         for &s in knots {
             evaluate(records, &mut n, s)?;
@@ -365,7 +368,7 @@ impl CollisionChecker {
     /// Writes the record of `q` into `r`; false when `q` is not valid. Where every link bound
     /// clears the environment, those bounds prove its part of the verdict, and only the pairs
     /// whose bounds overlap go to the configuration check.
-    fn record(&self, q: &JointVector, r: &mut Record) -> bool {
+    fn record(&self, q: &JointVector, r: &mut Record, overlapping: &mut Vec<(usize, usize)>) -> bool {
         if !self.admissible(q) {
             return false;
         }
@@ -389,17 +392,15 @@ impl CollisionChecker {
                 r.axis[j][g] = off_axis + self.reach.centre_spread[g];
             }
         }
-        let mut overlapping = [(0, 0); MAX_PAIRS];
-        let mut n_overlapping = 0;
+        overlapping.clear();
         for (p, &(a, b)) in self.verdict_pairs.iter().enumerate() {
             let gap = dist2(bounds[a], bounds[b]).sqrt() - self.groups[a].bound_radius - self.groups[b].bound_radius;
             r.pair_bound[p] = gap;
             if gap <= BOUND_SLACK {
-                overlapping[n_overlapping] = (a, b);
-                n_overlapping += 1;
+                overlapping.push((a, b));
             }
         }
-        let pairs = &overlapping[..n_overlapping];
+        let pairs = overlapping.as_slice();
         if settled {
             self.self_collision_free(&r.poses, pairs)
         } else {
@@ -594,8 +595,9 @@ mod tests {
             let b: JointVector =
                 std::array::from_fn(|j| (a[j] + u(-step, step)).clamp(robot.joints[j].lower, robot.joints[j].upper));
             // The records' bounds only; validity does not matter for the tables.
-            checker.record(&a, &mut r0);
-            checker.record(&b, &mut r1);
+            let mut pairs = Vec::new();
+            checker.record(&a, &mut r0, &mut pairs);
+            checker.record(&b, &mut r1, &mut pairs);
             let v: JointVector = std::array::from_fn(|j| (b[j] - a[j]).abs());
             checker.group_travel(&r0, &r1, &v, &mut t);
             let mut moved = vec![[0.0f64; DOF]; checker.sr.len()];
