@@ -648,37 +648,55 @@ impl ExecutedCurve {
         let (ma, mb) = (&self.m[i], &self.m[i + 1]);
         let inv_h = 1.0 / h;
         let (t0, t1) = (u0 - s0, u1 - s0);
+        const SIXTH: f64 = 1.0 / 6.0;
         std::array::from_fn(|j| {
             // q(s0 + t) = a + c1 t + c2 t^2 + c3 t^3 (the segment's formula expanded).
-            let (c1, c2, c3) =
-                ((b[j] - a[j]) * inv_h - h * (2.0 * ma[j] + mb[j]) / 6.0, 0.5 * ma[j], (mb[j] - ma[j]) * inv_h / 6.0);
+            let (c1, c2, c3) = (
+                (b[j] - a[j]) * inv_h - h * (2.0 * ma[j] + mb[j]) * SIXTH,
+                0.5 * ma[j],
+                (mb[j] - ma[j]) * inv_h * SIXTH,
+            );
             let q = |t: f64| t * (c1 + t * (c2 + t * c3));
-            // The roots of q'(t) = 3 c3 t^2 + 2 c2 t + c1.
+            // q'(t) = qa t^2 + qb t + c1, q''(t) = 2 qa t + qb.
             let (qa, qb) = (3.0 * c3, 2.0 * c2);
-            let mut roots = [f64::NAN; 2];
-            if qa.abs() < 1e-300 {
-                if qb != 0.0 {
-                    roots[0] = -c1 / qb;
-                }
-            } else {
-                let disc = qb * qb - 4.0 * qa * c1;
-                if disc > 0.0 {
-                    let (r, inv) = (disc.sqrt(), 0.5 / qa);
-                    let (x, y) = ((-qb - r) * inv, (-qb + r) * inv);
-                    roots = if x < y { [x, y] } else { [y, x] };
-                }
+            let dq = |t: f64| c1 + t * (qb + t * qa);
+            let ddq = |t: f64| qb + 2.0 * qa * t;
+            // Monotone on [t0, t1] (the common case on short intervals) when q' has one sign at
+            // both ends and its vertex, where q'' changes sign, is not inside.
+            if dq(t0) * dq(t1) > 0.0 && ddq(t0) * ddq(t1) > 0.0 {
+                return (q(t1) - q(t0)).abs();
             }
-            let (mut last, mut qlast, mut tv) = (t0, q(t0), 0.0);
-            for t in roots {
-                // NaN (no root) fails both comparisons.
-                if t > last && t < t1 {
-                    let qt = q(t);
-                    tv += (qt - qlast).abs();
-                    (last, qlast) = (t, qt);
-                }
-            }
-            tv + (q(t1) - qlast).abs()
+            // Otherwise the roots of q' (in the cancellation-free form) clamped into [t0, t1]
+            // are the breakpoints: a spurious one (no real root: the vertex; one outside: an
+            // end) leaves the sum exact, as |Δq| adds up within a monotone stretch.
+            let disc = greater(qb * qb - 4.0 * qa * c1, 0.0);
+            let k = -0.5 * (qb + disc.sqrt().copysign(qb));
+            let clamp = |x: f64| greater(lesser(x, t1), t0);
+            let (x, y) = (clamp(k / qa), clamp(c1 / k));
+            let (lo, hi) = (lesser(x, y), greater(x, y));
+            let (q0, ql, qh, q1) = (q(t0), q(lo), q(hi), q(t1));
+            (ql - q0).abs() + (qh - ql).abs() + (q1 - qh).abs()
         })
+    }
+}
+
+/// The smaller of two numbers; NaN gives `b` (a comparison, no NaN handling: one `minsd`).
+#[inline(always)]
+fn lesser(a: f64, b: f64) -> f64 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The larger of two numbers; NaN gives `b`.
+#[inline(always)]
+fn greater(a: f64, b: f64) -> f64 {
+    if a > b {
+        a
+    } else {
+        b
     }
 }
 
