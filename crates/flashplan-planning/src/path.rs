@@ -669,34 +669,15 @@ impl ExecutedCurve {
             // Otherwise the roots of q' (in the cancellation-free form) clamped into [t0, t1]
             // are the breakpoints: a spurious one (no real root: the vertex; one outside: an
             // end) leaves the sum exact, as |Δq| adds up within a monotone stretch.
-            let disc = greater(qb * qb - 4.0 * qa * c1, 0.0);
+            let disc = (qb * qb - 4.0 * qa * c1).max(0.0);
             let k = -0.5 * (qb + disc.sqrt().copysign(qb));
-            let clamp = |x: f64| greater(lesser(x, t1), t0);
+            // (NaN, from a zero k or qa, becomes t1.)
+            let clamp = |x: f64| x.min(t1).max(t0);
             let (x, y) = (clamp(k / qa), clamp(c1 / k));
-            let (lo, hi) = (lesser(x, y), greater(x, y));
+            let (lo, hi) = (x.min(y), x.max(y));
             let (q0, ql, qh, q1) = (q(t0), q(lo), q(hi), q(t1));
             (ql - q0).abs() + (qh - ql).abs() + (q1 - qh).abs()
         })
-    }
-}
-
-/// The smaller of two numbers; NaN gives `b` (a comparison, no NaN handling: one `minsd`).
-#[inline(always)]
-fn lesser(a: f64, b: f64) -> f64 {
-    if a < b {
-        a
-    } else {
-        b
-    }
-}
-
-/// The larger of two numbers; NaN gives `b`.
-#[inline(always)]
-fn greater(a: f64, b: f64) -> f64 {
-    if a > b {
-        a
-    } else {
-        b
     }
 }
 
