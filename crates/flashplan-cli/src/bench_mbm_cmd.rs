@@ -52,12 +52,14 @@ pub fn run(args: MbmBenchArgs) -> CliResult<()> {
     for r in &bench.results {
         let (l, v) = (&r.latency, r.vamp);
         eprintln!(
-            "{:>16} {:>12}: {}/{} solved (VAMP {}), median {:.0} us (VAMP {:.0}), p99 {:.0} (VAMP {:.0}), max {:.0}",
+            "{:>16} {:>12}: {}/{} solved (VAMP {}; {} invalid, {} certified), median {:.0} us (VAMP {:.0}), p99 {:.0} (VAMP {:.0}), max {:.0}",
             r.family,
             r.planner,
             r.solved,
             r.problems,
             v.map_or(0, |v| v.solved),
+            r.invalid,
+            r.certified,
             l.median_us,
             v.map_or(f64::NAN, |v| v.median_us),
             l.p99_us,

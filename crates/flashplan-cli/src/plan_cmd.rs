@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use flashplan_learned::{planner_names, LearnedOptions, ModelSource};
+use flashplan_planning::planners::rrt_connect::RrtConnect;
 use flashplan_planning::results::{plan_queries, ResultRecord, ResultsFile, RunSummary};
 use flashplan_planning::{PlanRequest, QueryPlanner, Termination};
 use flashplan_robot::RobotModel;
@@ -15,8 +16,8 @@ use crate::{write_output, RobotArgs};
 #[derive(Args)]
 pub struct PlanArgs {
     /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect (balanced trees, as VAMP's),
-    /// rrtconnect-alternating (OMPL's; the dataset's expert), rrtconnect-vamp (range 1 and
-    /// dynamic-domain sampling, VAMP's other settings), trrt, bitrrt, pdst, est,
+    /// rrtconnect-alternating (OMPL's; the dataset's expert), rrtconnect-vamp (VAMP's
+    /// RRT-Connect: range 1, dynamic-domain sampling, its connect step and Halton samples), trrt, bitrrt, pdst, est,
     /// flashplan (the learned planner: success = predicted feasible, path and times = the
     /// network's trajectory as predicted) or flashplan-verified (validated and repaired within
     /// --deadline; never an invalid plan).
@@ -102,6 +103,11 @@ pub struct LearnedArgs {
     /// instead of certifying them collision-free in continuous time (faster: docs/NETWORK.md)
     #[arg(long)]
     pub sampled: bool,
+    /// flashplan-verified: the RRT-Connect of its repair and fallback: rrtconnect, or
+    /// rrtconnect-vamp (VAMP's: range 1, dynamic domain; for cluttered scenes such as
+    /// MotionBenchMaker's).
+    #[arg(long, default_value = "rrtconnect", value_parser = ["rrtconnect", "rrtconnect-vamp"])]
+    pub search: String,
 }
 
 impl LearnedArgs {
@@ -117,6 +123,10 @@ impl LearnedArgs {
             guide_bias: self.guide_bias,
             guide_radius: self.guide_radius,
             certified: !self.sampled,
+            search: match self.search.as_str() {
+                "rrtconnect-vamp" => RrtConnect::vamp(),
+                _ => RrtConnect::default(),
+            },
         }
     }
 }

@@ -129,6 +129,10 @@ pub struct FamilyResult {
     pub problems: usize,
     /// Of those, solved.
     pub solved: usize,
+    /// Solved answers whose executed curve fails the dense check at the checker's resolution.
+    pub invalid: usize,
+    /// Solved answers whose executed curve is certified collision-free in continuous time.
+    pub certified: usize,
     /// Planning time over the solved ones (us, nearest rank).
     pub latency: Distribution,
     /// VAMP's figures on the family (None where the summary lacks it).
@@ -204,6 +208,8 @@ pub fn run_mbm_bench(
         for (name, planner) in planners.iter_mut() {
             let answers = plan_queries(planner.as_mut(), robot, &file, request, false, progress)
                 .map_err(|source| MbmError::Plan { family: family.into(), source })?;
+            let (invalid, certified) =
+                audit(robot, &file, &answers).map_err(|source| MbmError::Plan { family: family.into(), source })?;
             let times: Vec<f64> = answers.iter().filter(|(_, r)| r.success).map(|(_, r)| r.planning_time_us).collect();
             let latency = Distribution::of(&times);
             let v = vamp.get(family).copied();
@@ -212,6 +218,8 @@ pub fn run_mbm_bench(
                 planner: name.clone(),
                 problems: answers.len(),
                 solved: times.len(),
+                invalid,
+                certified,
                 latency,
                 vamp: v,
                 median_over_vamp: v.map(|v| latency.median_us / v.median_us),
@@ -224,21 +232,47 @@ pub fn run_mbm_bench(
     Ok(MbmBench { end_effector: robot.end_effector.name(), time_limit_s, seed: request.seed, results, vamp_times_us })
 }
 
+/// Of the solved `answers` to `file`'s queries: how many executed curves fail the dense check
+/// (invalid) and how many are certified in continuous time.
+fn audit(
+    robot: &RobotModel,
+    file: &QueryFile,
+    answers: &[(u64, flashplan_planning::PlanResult)],
+) -> Result<(usize, usize), PlanFileError> {
+    let scene_error = |id: u64| move |source| PlanFileError::Scene { id, source };
+    let mut checker = flashplan_scene::CollisionChecker::for_file(robot, file)
+        .map_err(scene_error(file.queries.first().map_or(0, |q| q.id)))?;
+    let (mut invalid, mut certified) = (0, 0);
+    for (q, (_, r)) in file.queries.iter().zip(answers).filter(|(_, (_, r))| r.success) {
+        checker.set_scene(&q.scene(file.floor_z));
+        match r.executed() {
+            Ok(curve) => {
+                invalid += !curve.is_valid(&checker) as usize;
+                certified += curve.is_certified(&checker) as usize;
+            }
+            Err(_) => invalid += 1,
+        }
+    }
+    Ok((invalid, certified))
+}
+
 impl MbmBench {
     /// One line per family and planner (mbm.csv).
     pub fn csv(&self) -> String {
         let mut out = String::from(
-            "family,planner,problems,solved,median_us,p90_us,p99_us,max_us,vamp_solved,vamp_median_us,vamp_p99_us,vamp_max_us,median_over_vamp,p99_over_vamp\n",
+            "family,planner,problems,solved,invalid,certified,median_us,p90_us,p99_us,max_us,vamp_solved,vamp_median_us,vamp_p99_us,vamp_max_us,median_over_vamp,p99_over_vamp\n",
         );
         let opt = |v: Option<f64>| v.map(|x| format!("{x:.3}")).unwrap_or_default();
         for r in &self.results {
             let l = &r.latency;
             out.push_str(&format!(
-                "{},{},{},{},{:.1},{:.1},{:.1},{:.1},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{:.1},{:.1},{:.1},{:.1},{},{},{},{},{},{}\n",
                 r.family,
                 r.planner,
                 r.problems,
                 r.solved,
+                r.invalid,
+                r.certified,
                 l.median_us,
                 l.p90_us,
                 l.p99_us,

@@ -224,3 +224,40 @@ fn moveit_problems_become_v2_queries_with_vamps_shapes() {
     assert!(scene_obstacles(&bad, "cage").is_err());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `rrtconnect-vamp` is VAMP's RRT-Connect (its Halton samples, range, dynamic domain, balance
+/// and connect step): on MotionBenchMaker it makes VAMP's recorded iteration count on nearly
+/// every problem. The rest differ where a motion's verdict does (VAMP samples at 1/32 rad in
+/// float32, this checker at 0.02 rad in f64), after which the searches part.
+#[test]
+#[ignore = "reads ../shared/reference/mbm (not in the repository)"]
+fn rrtconnect_vamp_makes_vamps_iterations_on_motionbenchmaker() {
+    use flashplan_planning::planners::rrt_connect::RrtConnect;
+    use flashplan_planning::{plan_uncertified, Termination};
+    let dir = reference_dir();
+    let csv = std::fs::read_to_string(dir.join("vamp_rrtc_mbm.csv")).unwrap();
+    let mut vamp = std::collections::HashMap::new();
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        if f[5] == "default" && f[6] == "1" {
+            vamp.insert((f[0].to_string(), f[1].parse::<u64>().unwrap()), f[9].parse::<u64>().unwrap());
+        }
+    }
+    let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
+    let (mut same, mut total) = (0, 0);
+    for family in FAMILIES {
+        let file = flashplan_scene::QueryFile::from_path(&dir.join(format!("{family}.json"))).unwrap();
+        let robot = file.robot_for(&robot).unwrap();
+        for q in &file.queries {
+            let checker = flashplan_scene::CollisionChecker::new(&robot, &q.scene(file.floor_z)).unwrap();
+            let req = PlanRequest { termination: Termination::iterations(200_000), seed: 0, simplify: false };
+            let r = plan_uncertified(&mut RrtConnect::vamp(), &checker, &q.q_init, &q.q_goal, &req).unwrap();
+            assert!(r.success, "{family} problem {}", q.id);
+            total += 1;
+            same += (r.iterations == vamp[&(family.to_string(), q.id)]) as usize;
+        }
+    }
+    eprintln!("{same} of {total} problems in VAMP's iteration count");
+    assert_eq!(total, 699);
+    assert!(same >= 690, "{same} of {total} problems in VAMP's iteration count");
+}

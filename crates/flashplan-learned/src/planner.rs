@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use flashplan_dataset::encoding::{denormalize, encode_context, encode_map_into, Context, Shapes};
 use flashplan_planning::path::{length, CurveKind};
+use flashplan_planning::planners::rrt_connect::RrtConnect;
 use flashplan_planning::space::StateSpace;
 use flashplan_planning::verified::invalid_endpoint;
 use flashplan_planning::{PlanError, PlanRequest, PlanResult, PlanStatus, QueryPlanner};
@@ -746,6 +747,9 @@ pub struct LearnedOptions {
     /// `flashplan-verified` certifies its plans in continuous time (true, the default) or
     /// checks them at the resolution only (false).
     pub certified: bool,
+    /// `flashplan-verified`'s RRT-Connect (repair, search-first slice, fallback):
+    /// [`RrtConnect::default`], or [`RrtConnect::vamp`] for cluttered scenes.
+    pub search: RrtConnect,
 }
 
 impl Default for LearnedOptions {
@@ -761,6 +765,7 @@ impl Default for LearnedOptions {
             guide_radius: crate::verified::GUIDE_RADIUS,
             probe_schedule: ProbeSchedule::default(),
             certified: true,
+            search: RrtConnect::default(),
         }
     }
 }
@@ -785,6 +790,7 @@ pub fn planner_by_name(
             planner.set_search_first(options.search_first_s)?;
             planner.set_fallback_guide(options.guide_bias, options.guide_radius)?;
             planner.set_certified(options.certified);
+            planner.set_search(options.search.clone());
             return Ok(Box::new(planner));
         }
         _ => {}

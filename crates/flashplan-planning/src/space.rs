@@ -77,6 +77,70 @@ impl StateSpace {
     }
 }
 
+/// The Halton sequence over a limit box, bases 3, 5, 7, ..., 19 (VAMP's sampler's): a
+/// low-discrepancy stream whose first n points cover the box more evenly than n uniform draws.
+/// The same stream for every query, so a search with it is repeatable without a seed.
+///
+/// Each coordinate is a counter in its base whose digits are mirrored about the radix point,
+/// kept as the integer `mirrored / base^digits` (exact below 2^53): the next point adds one with
+/// carries, amortized one digit per point, where the radical inverse from scratch costs a
+/// division per digit (43 % of RRT-Connect's time on a search of 43k samples).
+#[derive(Debug, Clone)]
+pub struct Halton {
+    /// Base-b digits of the index, least significant first.
+    digits: [[u8; HALTON_DIGITS]; DOF],
+    /// The digits mirrored: sum of digit k * base^(len - 1 - k).
+    mirrored: [u64; DOF],
+    /// base^(len - 1 - k) for each digit k.
+    place: [[u64; HALTON_DIGITS]; DOF],
+    /// 1 / base^len.
+    scale: [f64; DOF],
+}
+
+/// Digits per coordinate: enough for base 3 below 2^53 (3^33).
+const HALTON_DIGITS: usize = 33;
+
+impl Default for Halton {
+    /// The sequence before its first point (index 0).
+    fn default() -> Self {
+        let mut place = [[0; HALTON_DIGITS]; DOF];
+        let mut scale = [0.0; DOF];
+        for (j, &b) in Self::BASES.iter().enumerate() {
+            // The most digits whose base^len stays below 2^53, so the quotient is exact.
+            let len = (1..=HALTON_DIGITS as u32).take_while(|&n| b.checked_pow(n).is_some_and(|p| p < 1 << 53)).count();
+            for (k, p) in place[j].iter_mut().enumerate().take(len) {
+                *p = b.pow((len - 1 - k) as u32);
+            }
+            scale[j] = 1.0 / b.pow(len as u32) as f64;
+        }
+        Halton { digits: [[0; HALTON_DIGITS]; DOF], mirrored: [0; DOF], place, scale }
+    }
+}
+
+impl Halton {
+    /// One prime base per joint.
+    pub const BASES: [u64; DOF] = [3, 5, 7, 11, 13, 17, 19];
+
+    /// The next point of the sequence (the first is index 1), scaled to `space`'s box.
+    pub fn next(&mut self, space: &StateSpace) -> JointVector {
+        std::array::from_fn(|j| {
+            let b = Self::BASES[j];
+            let (digits, mirrored, place) = (&mut self.digits[j], &mut self.mirrored[j], &self.place[j]);
+            for k in 0..HALTON_DIGITS {
+                if u64::from(digits[k]) + 1 < b {
+                    digits[k] += 1;
+                    *mirrored += place[k];
+                    break;
+                }
+                // Digit k wraps to 0 and carries into k + 1.
+                *mirrored -= (b - 1) * place[k];
+                digits[k] = 0;
+            }
+            space.lower[j] + (space.upper[j] - space.lower[j]) * (*mirrored as f64 * self.scale[j])
+        })
+    }
+}
+
 /// Uniform in [0, 1) from the top 53 bits of one word.
 #[inline]
 pub fn unit(rng: &mut ChaCha8Rng) -> f64 {

@@ -59,12 +59,15 @@ impl Termination {
     /// every 16 iterations let a 2 ms deadline overrun by up to ~0.6 ms.
     #[inline]
     pub fn should_stop(&self, iterations: u64) -> bool {
-        if let Some(n) = self.max_iterations {
-            if iterations >= n {
-                return true;
-            }
-        }
-        self.out_of_time()
+        self.iterations_spent(iterations) || self.out_of_time()
+    }
+
+    /// True when the iteration limit (if any) is reached, whatever the time: with
+    /// [`Self::out_of_time`], [`Self::should_stop`] in two parts, for a loop that reads the clock
+    /// less often than it counts.
+    #[inline]
+    pub fn iterations_spent(&self, iterations: u64) -> bool {
+        self.max_iterations.is_some_and(|n| iterations >= n)
     }
 
     /// True when the time limit (if any) has passed, whatever the iteration count: for loops

@@ -210,6 +210,9 @@ pub struct Verified<P> {
     stages: StageSet,
     /// Plans are certified in continuous time (the module doc).
     certified: bool,
+    /// The searches' RRT-Connect settings (range, balance, dynamic domain, connect step,
+    /// sampler); their chains and guide are the answer's own.
+    search: RrtConnect,
 }
 
 /// The stages after the straight line that one `plan` call runs.
@@ -247,6 +250,7 @@ impl<P: Proposer> Verified<P> {
             pending: None,
             stages: StageSet::All,
             certified: true,
+            search: RrtConnect::default(),
         };
         planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
         planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS)?;
@@ -348,6 +352,25 @@ impl<P: Proposer> Verified<P> {
         self.certified
     }
 
+    /// The RRT-Connect settings of the local repair, the search-first slice and the fallback
+    /// ([`RrtConnect::default`] unless set; [`RrtConnect::vamp`] suits cluttered scenes such as
+    /// MotionBenchMaker's). Their start and goal chains, guide and direct check are ignored:
+    /// each answer sets its own.
+    pub fn set_search(&mut self, settings: RrtConnect) {
+        self.search = RrtConnect {
+            check_direct: false,
+            start_chain: Vec::new(),
+            goal_chain: Vec::new(),
+            guide: None,
+            ..settings
+        };
+    }
+
+    /// See [`Self::set_search`].
+    pub fn search(&self) -> &RrtConnect {
+        &self.search
+    }
+
     /// Sets the longest local repair (s; 0 goes straight from the network to the fallback).
     pub fn set_repair_budget(&mut self, seconds: f64) -> Result<(), PlanError> {
         if !(seconds.is_finite() && seconds >= 0.0) {
@@ -391,6 +414,7 @@ fn stage_termination(time: Duration, request: &PlanRequest) -> Termination {
 /// [`RrtConnect::start_chain`]), for at most `time` (and the request's iteration budget, if
 /// any), segments checked, no certification.
 fn rrt_connect(
+    settings: &RrtConnect,
     checker: &CollisionChecker,
     a: &JointVector,
     b: &JointVector,
@@ -401,7 +425,7 @@ fn rrt_connect(
     let req = PlanRequest { termination: stage_termination(time, request), seed: request.seed, simplify: false };
     // The straight line was the first stage.
     let mut planner =
-        RrtConnect { check_direct: false, start_chain: chains.0, goal_chain: chains.1, ..Default::default() };
+        RrtConnect { check_direct: false, start_chain: chains.0, goal_chain: chains.1, ..settings.clone() };
     let r = plan_uncertified(&mut planner, checker, a, b, &req).ok()?;
     r.success.then_some(r.path)
 }
@@ -422,6 +446,7 @@ impl<'c> Search<'c> {
     /// A search that stops `time_left` from now (and at the request's iteration limit, if any),
     /// its goal tree rooted at `q_goal` and every one of `other_goals`.
     fn new(
+        settings: &RrtConnect,
         checker: &'c CollisionChecker,
         q_init: &JointVector,
         q_goal: &JointVector,
@@ -434,10 +459,10 @@ impl<'c> Search<'c> {
         deadline.start();
         // The straight line was the first stage.
         let search = if other_goals.is_empty() {
-            RrtConnectSearch::new(&RrtConnect::default(), &ctx, q_init, q_goal)
+            RrtConnectSearch::new(settings, &ctx, q_init, q_goal)
         } else {
             let goals: Vec<JointVector> = std::iter::once(*q_goal).chain(other_goals.iter().copied()).collect();
-            RrtConnectSearch::with_goals(&RrtConnect::default(), &ctx, q_init, &goals)
+            RrtConnectSearch::with_goals(settings, &ctx, q_init, &goals)
         };
         Search { ctx, rng: ChaCha8Rng::seed_from_u64(request.seed), deadline, search, searched: Duration::ZERO }
     }
@@ -547,7 +572,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 return Ok(invalid_query(PlanResult::empty(self.name, status), stages));
             }
             if let Some(left) = stages.remaining() {
-                let mut first = Search::new(checker, q_init, q_goal, other_goals, left, request);
+                let mut first = Search::new(&self.search, checker, q_init, q_goal, other_goals, left, request);
                 let path = first.run(Some(self.search_first));
                 stages.lap(Stage::SearchFirst);
                 if let Some(path) = path {
@@ -577,7 +602,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 return Ok(invalid_query(result, stages));
             }
             let ends = (q_init, q_goal, other_goals);
-            return Ok(fallback_only(result, stages, search, checker, ends, request, certify));
+            return Ok(fallback_only(result, stages, (search, &self.search), checker, ends, request, certify));
         }
         // Start/goal checks and the proposal (a network that cannot encode the scene, e.g.
         // more than 6 boxes, proposes nothing: straight to the fallback).
@@ -603,7 +628,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             None if self.stages == StageSet::NetworkOnly => return Ok(no_plan(result, stages)),
             None => {
                 let ends = (q_init, q_goal, other_goals);
-                return Ok(fallback_only(result, stages, search, checker, ends, request, certify));
+                return Ok(fallback_only(result, stages, (search, &self.search), checker, ends, request, certify));
             }
         };
         result.feasibility = Some(proposal.feasibility);
@@ -659,7 +684,9 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             let chains = valid_chains(checker, knots.as_deref().unwrap_or(&[*q_init, *q_goal]));
             let repaired = stages
                 .remaining()
-                .and_then(|t| rrt_connect(checker, q_init, q_goal, chains, t.min(self.repair_budget), request))
+                .and_then(|t| {
+                    rrt_connect(&self.search, checker, q_init, q_goal, chains, t.min(self.repair_budget), request)
+                })
                 .map(|p| planned(checker, p));
             stages.lap(Stage::LocalRepair);
             if let Some(path) = repaired {
@@ -680,8 +707,9 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             let path = if budget.is_some_and(|b| b.is_zero()) {
                 None
             } else {
-                let search =
-                    search.get_or_insert_with(|| Search::new(checker, q_init, q_goal, other_goals, time, request));
+                let search = search.get_or_insert_with(|| {
+                    Search::new(&self.search, checker, q_init, q_goal, other_goals, time, request)
+                });
                 search.search.set_guide(guide);
                 search.run(budget)
             };
@@ -785,11 +813,11 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
 
 /// RRT-Connect for the time that is left (the search-first one resumed, if any), the only
 /// stage after the straight line.
-/// `ends`: q_init, q_goal and the other goals.
+/// `ends`: q_init, q_goal and the other goals; `settings`: a new search's, where there is none.
 fn fallback_only(
     result: PlanResult,
     mut stages: Stages,
-    search: Option<Search>,
+    (search, settings): (Option<Search>, &RrtConnect),
     checker: &CollisionChecker,
     ends: (&JointVector, &JointVector, &[JointVector]),
     request: &PlanRequest,
@@ -799,7 +827,8 @@ fn fallback_only(
         return no_plan(result, stages);
     };
     let (q_init, q_goal, other_goals) = ends;
-    let path = search.unwrap_or_else(|| Search::new(checker, q_init, q_goal, other_goals, time, request)).run(None);
+    let path =
+        search.unwrap_or_else(|| Search::new(settings, checker, q_init, q_goal, other_goals, time, request)).run(None);
     stages.lap(Stage::Fallback);
     match path {
         Some(path) => finish_planned(result, stages, Stage::Fallback, path, checker, request, certify),

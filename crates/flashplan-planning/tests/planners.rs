@@ -536,19 +536,73 @@ fn dynamic_domain_sampling_changes_the_search_and_keeps_it_valid() {
     let (mut plain, mut domain) = (0u64, 0u64);
     for seed in 0..12 {
         let mut without = RrtConnect { range: 1.0, ..Default::default() };
-        let mut with = RrtConnect::vamp();
-        assert_eq!(with.dynamic_domain, Some(DynamicDomain::default()));
+        let mut with = RrtConnect { dynamic_domain: Some(DynamicDomain::default()), ..without.clone() };
         let (r0, r1) = (
             plan_uncertified(&mut without, &narrow, &a, &b, &req(seed)).unwrap(),
             plan_uncertified(&mut with, &narrow, &a, &b, &req(seed)).unwrap(),
         );
         assert!(r1.success && path::is_polyline_valid(&narrow, &r1.path), "seed {seed}");
-        assert_eq!(r1.planner, "rrtconnect-vamp");
         plain += r0.iterations;
         domain += r1.iterations;
     }
     eprintln!("iterations over 12 seeds, range 1 without / with dynamic domain: {plain} / {domain}");
     assert_ne!(plain, domain, "skipped samples change the search");
+}
+
+#[test]
+fn halton_points_are_radical_inverses_spread_one_per_cell() {
+    use flashplan_planning::space::{Halton, StateSpace};
+    let m = robot();
+    let space = StateSpace::new(&m);
+    let unit = |q: &JointVector, j: usize| (q[j] - space.lower[j]) / (space.upper[j] - space.lower[j]);
+    let mut h = Halton::default();
+    let first: Vec<JointVector> = (0..243).map(|_| h.next(&space)).collect();
+    // Index 1 in every base b is 1/b; index 2 in base 3 is 2/3, index 4 is 1/9 + 1/3.
+    for (j, b) in Halton::BASES.iter().enumerate() {
+        assert!((unit(&first[0], j) - 1.0 / *b as f64).abs() < 1e-12, "joint {j}");
+    }
+    assert!((unit(&first[1], 0) - 2.0 / 3.0).abs() < 1e-12);
+    assert!((unit(&first[3], 0) - (1.0 / 3.0 + 1.0 / 9.0)).abs() < 1e-12);
+    // Points 0..3^5 of base 3 are the multiples of 1/243, each once (point 0 is the origin).
+    let mut cells = vec![0; 243];
+    cells[0] += 1;
+    for q in &first[..242] {
+        cells[(unit(q, 0) * 243.0).round() as usize] += 1;
+    }
+    assert!(cells.iter().all(|&c| c == 1), "{cells:?}");
+    assert!(first.iter().all(|q| m.within_limits(q)));
+}
+
+#[test]
+fn vamps_connect_and_halton_samples_solve_the_same_way_for_every_seed() {
+    use flashplan_planning::plan_uncertified;
+    use flashplan_planning::planners::rrt_connect::{Connect, RrtConnect};
+    let (_, narrow, a, b) = scenes().swap_remove(2);
+    let req = |seed| PlanRequest { termination: Termination::iterations(50_000), seed, simplify: false };
+    let vamp = RrtConnect::vamp();
+    assert_eq!((vamp.connect, vamp.halton, vamp.range), (Connect::FromNew, true, 1.0));
+    let first = plan_uncertified(&mut vamp.clone(), &narrow, &a, &b, &req(0)).unwrap();
+    assert!(first.success && path::is_polyline_valid(&narrow, &first.path));
+    assert_eq!(first.planner, "rrtconnect-vamp");
+    for seed in 1..4 {
+        let r = plan_uncertified(&mut vamp.clone(), &narrow, &a, &b, &req(seed)).unwrap();
+        assert_eq!(
+            (r.iterations, &r.path),
+            (first.iterations, &first.path),
+            "seed {seed}: the Halton stream is seedless"
+        );
+    }
+    // The extending tree's connect, with random samples: valid paths, another search.
+    let mut differ = 0;
+    for seed in 0..8 {
+        let mut p = RrtConnect { connect: Connect::FromNew, ..RrtConnect::default() };
+        let r = plan_uncertified(&mut p, &narrow, &a, &b, &req(seed)).unwrap();
+        assert!(r.success && path::is_polyline_valid(&narrow, &r.path), "seed {seed}");
+        assert_eq!((r.path[0], *r.path.last().unwrap()), (a, b));
+        let other = plan_uncertified(&mut RrtConnect::default(), &narrow, &a, &b, &req(seed)).unwrap();
+        differ += (r.path != other.path) as u32;
+    }
+    assert!(differ > 0, "the connect step changes the search");
 }
 
 /// PDST's path runs through each motion's start, a point inside its parent's motion: the

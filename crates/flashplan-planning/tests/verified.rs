@@ -155,6 +155,30 @@ fn without_a_proposal_the_fallback_answers() {
 }
 
 #[test]
+fn the_searches_run_with_the_rrt_connect_settings_they_are_given() {
+    use flashplan_planning::planners::rrt_connect::{Connect, RrtConnect};
+    let checker = blocked_scene();
+    let (mut planner, _) = verified(None);
+    assert_eq!(planner.search().range, 0.0, "RRT-Connect's defaults unless set");
+    let plain = planner.plan(&checker, &A, &B, &request(100_000)).unwrap();
+    assert_valid(&plain, &checker);
+    // An answer's own chains and direct check replace the settings' ones.
+    planner.set_search(RrtConnect { start_chain: vec![MID], ..RrtConnect::vamp() });
+    let s = planner.search();
+    assert_eq!((s.range, s.connect, s.halton, s.start_chain.len(), s.check_direct), (1.0, Connect::FromNew, true, 0, false));
+    let (mut seeds, mut paths) = (Vec::new(), Vec::new());
+    for seed in 1..4 {
+        let r = planner.plan(&checker, &A, &B, &PlanRequest { seed, ..request(100_000) }).unwrap();
+        assert_valid(&r, &checker);
+        assert_eq!(r.stage, Some(Stage::Fallback));
+        seeds.push(seed);
+        paths.push(r.path);
+    }
+    assert_ne!(paths[0], plain.path, "VAMP's search finds another path");
+    assert!(paths.iter().all(|p| *p == paths[0]), "and the same one for seeds {seeds:?}: its samples are Halton's");
+}
+
+#[test]
 fn below_the_infeasible_score_no_candidate_is_checked() {
     let checker = blocked_scene();
     let valid = valid_path(&checker);

@@ -15,6 +15,12 @@
 //! near (the verified planner's fallback: the network's candidates, which collided), the rest
 //! staying uniform; without one the random stream and the search are RRT-Connect's own.
 //!
+//! [`RrtConnect::vamp`] is VAMP's `rrtc.hh` step for step: range 1 rad, dynamic-domain
+//! sampling, the extending tree's own connect step ([`Connect::FromNew`]) and the Halton
+//! sequence for samples; on MotionBenchMaker it makes VAMP's recorded iteration count on 690 of
+//! the 699 problems (the others part where a motion's verdict differs: VAMP samples at 1/32 rad
+//! in float32, this checker at 0.02 rad).
+//!
 //! With a goal set ([`Planner::solve_goals`]) the straight line to each goal is tried in order,
 //! then the goal tree grows from every goal at once (VAMP's multi-goal RRT-Connect).
 //!
@@ -25,7 +31,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::{resolve_range, Outcome, Planner};
 use crate::context::PlanningContext;
-use crate::space::{unit, StateSpace};
+use crate::space::{unit, Halton, StateSpace};
 use crate::termination::Termination;
 use crate::tree::{join_trees, Tree};
 
@@ -49,6 +55,23 @@ pub struct RrtConnect {
     pub guide: Option<Guide>,
     /// Dynamic-domain sampling of the extending tree (None: every sample extends).
     pub dynamic_domain: Option<DynamicDomain>,
+    /// How the trees try to meet after an extension.
+    pub connect: Connect,
+    /// Uniform samples (a guide's uniform share too) from the Halton sequence (VAMP's) instead
+    /// of the random stream.
+    pub halton: bool,
+}
+
+/// The connect step after the extending tree added a state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Connect {
+    /// The other tree extends towards the new state in steps of the range until it reaches it
+    /// or is trapped (Kuffner & LaValle's CONNECT, OMPL's).
+    #[default]
+    OtherTree,
+    /// The extending tree goes on from its new state towards the other tree's nearest state in
+    /// equal steps no longer than the range, keeping every valid step (VAMP's `rrtc.hh`).
+    FromNew,
 }
 
 /// Dynamic-domain sampling (Yershova et al. 2005, as VAMP's RRT-Connect has it): a node whose
@@ -74,9 +97,16 @@ impl Default for DynamicDomain {
 }
 
 impl RrtConnect {
-    /// VAMP's RRT-Connect settings: balanced trees, range 1 rad, dynamic-domain sampling.
+    /// VAMP's RRT-Connect: balanced trees, range 1 rad, dynamic-domain sampling, the extending
+    /// tree's connect step and Halton samples (the same search for every seed).
     pub fn vamp() -> RrtConnect {
-        RrtConnect { range: 1.0, dynamic_domain: Some(DynamicDomain::default()), ..Default::default() }
+        RrtConnect {
+            range: 1.0,
+            dynamic_domain: Some(DynamicDomain::default()),
+            connect: Connect::FromNew,
+            halton: true,
+            ..Default::default()
+        }
     }
 }
 
@@ -90,6 +120,8 @@ impl Default for RrtConnect {
             balance: true,
             guide: None,
             dynamic_domain: None,
+            connect: Connect::OtherTree,
+            halton: false,
         }
     }
 }
@@ -113,17 +145,22 @@ pub struct Guide {
 impl Guide {
     /// One sample (see the type's docs); uniform where no path has a segment.
     pub fn sample(&self, space: &StateSpace, rng: &mut ChaCha8Rng) -> JointVector {
+        self.sample_near_paths(space, rng).unwrap_or_else(|| space.sample_uniform(rng))
+    }
+
+    /// A sample near the paths, or None for the uniform share (drawn by the caller).
+    pub fn sample_near_paths(&self, space: &StateSpace, rng: &mut ChaCha8Rng) -> Option<JointVector> {
         if self.paths.is_empty() || unit(rng) >= self.bias {
-            return space.sample_uniform(rng);
+            return None;
         }
         let path = &self.paths[((unit(rng) * self.paths.len() as f64) as usize).min(self.paths.len() - 1)];
         let segments = path.len().saturating_sub(1);
         if segments == 0 {
-            return space.sample_uniform(rng);
+            return None;
         }
         let k = ((unit(rng) * segments as f64) as usize).min(segments - 1);
         let centre = StateSpace::interpolate(&path[k], &path[k + 1], unit(rng));
-        space.sample_near(&centre, self.radius, rng)
+        Some(space.sample_near(&centre, self.radius, rng))
     }
 }
 
@@ -185,6 +222,55 @@ fn extend_in_domain(
     Some(id)
 }
 
+/// [`Connect::OtherTree`]: `b` extends towards `a`'s state `new_a`; the meeting nodes if it
+/// reaches it.
+fn connect_other(
+    ctx: &mut PlanningContext,
+    a: &Tree,
+    new_a: usize,
+    b: &mut Tree,
+    range: f64,
+    deadline: &Termination,
+) -> Option<(usize, usize)> {
+    let target = *a.state(new_a);
+    loop {
+        match extend(ctx, b, &target, range) {
+            Extend::Advanced(_) if !deadline.out_of_time() => continue,
+            Extend::Advanced(_) | Extend::Trapped => return None,
+            Extend::Reached(new_b) => return Some((new_a, new_b)),
+        }
+    }
+}
+
+/// [`Connect::FromNew`]: `a` goes on from `new_a` towards `b`'s nearest state in
+/// ceil(distance / range) equal steps, each valid step added to `a`; the meeting nodes if the
+/// last step reaches it.
+fn connect_from_new(
+    ctx: &mut PlanningContext,
+    a: &mut Tree,
+    new_a: usize,
+    b: &Tree,
+    range: f64,
+    deadline: &Termination,
+) -> Option<(usize, usize)> {
+    let from = *a.state(new_a);
+    let near_b = b.nearest(&from);
+    let target = *b.state(near_b);
+    let steps = (StateSpace::distance(&from, &target) / range).ceil() as usize;
+    let mut prior = new_a;
+    for k in 1..=steps {
+        let next = if k == steps { target } else { StateSpace::interpolate(&from, &target, k as f64 / steps as f64) };
+        if !ctx.is_extension_valid(a.state(prior), &next) {
+            return None;
+        }
+        prior = a.add(next, prior);
+        if k < steps && deadline.out_of_time() {
+            return None;
+        }
+    }
+    Some((prior, near_b))
+}
+
 /// An RRT-Connect search that can stop and go on later where it stopped: the trees, the side
 /// that extends next and the iteration count are kept between [`RrtConnectSearch::run`]s. Run
 /// with the same random stream, searching in slices gives the same iterations as one
@@ -200,6 +286,9 @@ pub struct RrtConnectSearch {
     balance: bool,
     guide: Option<Guide>,
     dynamic_domain: Option<DynamicDomain>,
+    connect: Connect,
+    /// The sample stream when `params.halton` (None: the random stream).
+    halton: Option<Halton>,
     /// Each node's domain per tree (start, goal), infinite until its first failed extension.
     domains: [Vec<f64>; 2],
 }
@@ -217,6 +306,8 @@ impl RrtConnectSearch {
             balance: params.balance,
             guide: params.guide.clone(),
             dynamic_domain: params.dynamic_domain,
+            connect: params.connect,
+            halton: params.halton.then(Halton::default),
             domains: [Vec::new(), Vec::new()],
         }
     }
@@ -237,6 +328,8 @@ impl RrtConnectSearch {
             balance: params.balance,
             guide: params.guide.clone(),
             dynamic_domain: params.dynamic_domain,
+            connect: params.connect,
+            halton: params.halton.then(Halton::default),
             domains: [Vec::new(), Vec::new()],
         }
     }
@@ -263,12 +356,27 @@ impl RrtConnectSearch {
         rng: &mut ChaCha8Rng,
     ) -> Option<Vec<JointVector>> {
         let mut it = 0;
-        while !budget.should_stop(it) && !deadline.should_stop(self.iterations) {
+        // Iterations in a row whose sample the dynamic domain skipped (no motion checked). Such
+        // an iteration costs ~0.2 us, against ~25 ns for reading the clock (13 % of a search of
+        // 43k samples, 40k of them skipped), so after one the clock is read every 16th only:
+        // ~3 us late at most.
+        let mut skipped = 0u32;
+        loop {
+            let clock_due = skipped.is_multiple_of(16);
+            if budget.should_stop(it)
+                || deadline.iterations_spent(self.iterations)
+                || (clock_due && deadline.out_of_time())
+            {
+                break;
+            }
             it += 1;
+            let checks_before = ctx.motion_checks;
             self.iterations += 1;
-            let q_rand = match &self.guide {
-                Some(guide) => guide.sample(&ctx.space, rng),
-                None => ctx.space.sample_uniform(rng),
+            let near_paths = self.guide.as_ref().and_then(|g| g.sample_near_paths(&ctx.space, rng));
+            let q_rand = match (near_paths, &mut self.halton) {
+                (Some(q), _) => q,
+                (None, Some(halton)) => halton.next(&ctx.space),
+                (None, None) => ctx.space.sample_uniform(rng),
             };
             let from_start = self.from_start;
             let (a, b) = if from_start {
@@ -287,13 +395,12 @@ impl RrtConnectSearch {
                 }
             };
             if let Some(new_a) = new_a {
-                let target = *a.state(new_a);
-                loop {
-                    match extend(ctx, b, &target, self.range) {
-                        Extend::Advanced(_) if !deadline.out_of_time() => continue,
-                        Extend::Advanced(_) | Extend::Trapped => break,
-                        Extend::Reached(new_b) => return Some(join_trees(a, new_a, b, new_b, from_start)),
-                    }
+                let met = match self.connect {
+                    Connect::OtherTree => connect_other(ctx, a, new_a, b, self.range, deadline),
+                    Connect::FromNew => connect_from_new(ctx, a, new_a, b, self.range, deadline),
+                };
+                if let Some((node_a, node_b)) = met {
+                    return Some(join_trees(a, node_a, b, node_b, from_start));
                 }
             }
             let (extended, other) =
@@ -301,6 +408,7 @@ impl RrtConnectSearch {
             if !(self.balance && other.len() >= 2 * extended.len()) {
                 self.from_start = !from_start;
             }
+            skipped = if ctx.motion_checks == checks_before { skipped + 1 } else { 0 };
         }
         None
     }
