@@ -84,6 +84,9 @@ pub enum Stage {
     Simplify,
     /// Certifying a searched path in continuous time (timed apart).
     Certify,
+    /// A search whose every motion is certified, after a searched path failed its
+    /// certification (a contact between the samples).
+    CertifiedSearch,
 }
 
 impl Stage {
@@ -102,6 +105,7 @@ impl Stage {
             Stage::Fallback => "fallback",
             Stage::Simplify => "simplify",
             Stage::Certify => "certify",
+            Stage::CertifiedSearch => "certified_search",
         }
     }
 }

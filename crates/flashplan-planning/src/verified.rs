@@ -577,7 +577,15 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 stages.lap(Stage::SearchFirst);
                 if let Some(path) = path {
                     let result = PlanResult::empty(self.name, PlanStatus::Solved);
-                    return Ok(finish_planned(result, stages, Stage::SearchFirst, path, checker, request, certify));
+                    return Ok(finish_planned(
+                        result,
+                        stages,
+                        Stage::SearchFirst,
+                        path,
+                        (checker, &self.search),
+                        request,
+                        certify,
+                    ));
                 }
                 search = Some(first);
             }
@@ -690,7 +698,15 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 .map(|p| planned(checker, p));
             stages.lap(Stage::LocalRepair);
             if let Some(path) = repaired {
-                return Ok(finish_planned(result, stages, Stage::LocalRepair, path, checker, request, certify));
+                return Ok(finish_planned(
+                    result,
+                    stages,
+                    Stage::LocalRepair,
+                    path,
+                    (checker, &self.search),
+                    request,
+                    certify,
+                ));
             }
         }
         if let Some(time) = stages.remaining() {
@@ -715,7 +731,15 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             };
             stages.lap(Stage::Fallback);
             if let Some(path) = path {
-                return Ok(finish_planned(result, stages, Stage::Fallback, path, checker, request, certify));
+                return Ok(finish_planned(
+                    result,
+                    stages,
+                    Stage::Fallback,
+                    path,
+                    (checker, &self.search),
+                    request,
+                    certify,
+                ));
             }
         }
         let mut result = no_plan(result, stages);
@@ -831,7 +855,7 @@ fn fallback_only(
         search.unwrap_or_else(|| Search::new(settings, checker, q_init, q_goal, other_goals, time, request)).run(None);
     stages.lap(Stage::Fallback);
     match path {
-        Some(path) => finish_planned(result, stages, Stage::Fallback, path, checker, request, certify),
+        Some(path) => finish_planned(result, stages, Stage::Fallback, path, (checker, settings), request, certify),
         None => no_plan(result, stages),
     }
 }
@@ -852,26 +876,64 @@ fn simplified(
 }
 
 /// [`finish_solved`] for a searched path: a polyline with no predicted times. With `certify`
-/// (the answer's deadline) its segments are certified first; a path that is not (a contact
-/// between its samples, or not proved by the deadline) is not returned.
+/// (the answer's deadline) its segments are certified first; each segment that is not (a
+/// contact between its samples) is replaced by a [`certified_search`]'s path between its ends
+/// for the time that is left (stage [`Stage::CertifiedSearch`]); without one by the deadline,
+/// there is no plan.
 #[allow(clippy::too_many_arguments)]
 fn finish_planned(
     result: PlanResult,
     mut stages: Stages,
     stage: Stage,
     path: Vec<JointVector>,
-    checker: &CollisionChecker,
+    (checker, settings): (&CollisionChecker, &RrtConnect),
     request: &PlanRequest,
     certify: Option<Instant>,
 ) -> PlanResult {
+    let mut answer = (stage, path);
     if certify.is_some() {
-        let proved = checker.certify_polyline_until(&path, certify).is_some();
+        let proved = checker.certify_polyline_until(&answer.1, certify).is_some();
         stages.lap(Stage::Certify);
         if !proved {
-            return no_plan(result, stages);
+            let mut repaired = vec![answer.1[0]];
+            for w in answer.1.windows(2) {
+                if checker.certify_motion_until(&w[0], &w[1], certify).is_some() {
+                    repaired.push(w[1]);
+                    continue;
+                }
+                let piece =
+                    stages.remaining().and_then(|t| certified_search(settings, checker, &w[0], &w[1], t, request));
+                let Some(piece) = piece else {
+                    stages.lap(Stage::CertifiedSearch);
+                    return no_plan(result, stages);
+                };
+                repaired.extend_from_slice(&piece[1..]);
+            }
+            stages.lap(Stage::CertifiedSearch);
+            answer = (Stage::CertifiedSearch, repaired);
         }
     }
-    finish_solved(result, stages, stage, (path, None, CurveKind::Polyline), checker, request, certify)
+    finish_solved(result, stages, answer.0, (answer.1, None, CurveKind::Polyline), checker, request, certify)
+}
+
+/// RRT-Connect with `settings` from `a` to `b` (both valid) for at most `time` whose every
+/// motion is certified in continuous time instead of sampled, so that its path is certified
+/// by construction: for a searched segment that failed its certification (a contact between
+/// the samples, which a sampled search would take again). Each motion costs about twice a
+/// sampled one.
+pub fn certified_search(
+    settings: &RrtConnect,
+    checker: &CollisionChecker,
+    a: &JointVector,
+    b: &JointVector,
+    time: Duration,
+    request: &PlanRequest,
+) -> Option<Vec<JointVector>> {
+    let mut certifying = checker.clone();
+    certifying.set_certified_motions(true);
+    let path = rrt_connect(settings, &certifying, a, b, (Vec::new(), Vec::new()), time, request)?;
+    debug_assert!(checker.certify_polyline(&path).is_some(), "a certified search's path failed its certification");
+    Some(path)
 }
 
 /// The answer `(path, times, kind)`, simplified when the request asks (the shortcuts kept

@@ -518,6 +518,7 @@ fn stages_serialize_as_their_names() {
         Stage::Fallback,
         Stage::Simplify,
         Stage::Certify,
+        Stage::CertifiedSearch,
     ];
     for s in all {
         assert_eq!(serde_json::to_string(&s).unwrap(), format!("\"{}\"", s.name()));

@@ -165,7 +165,10 @@ fn the_searches_run_with_the_rrt_connect_settings_they_are_given() {
     // An answer's own chains and direct check replace the settings' ones.
     planner.set_search(RrtConnect { start_chain: vec![MID], ..RrtConnect::vamp() });
     let s = planner.search();
-    assert_eq!((s.range, s.connect, s.halton, s.start_chain.len(), s.check_direct), (1.0, Connect::FromNew, true, 0, false));
+    assert_eq!(
+        (s.range, s.connect, s.halton, s.start_chain.len(), s.check_direct),
+        (1.0, Connect::FromNew, true, 0, false)
+    );
     let (mut seeds, mut paths) = (Vec::new(), Vec::new());
     for seed in 1..4 {
         let r = planner.plan(&checker, &A, &B, &PlanRequest { seed, ..request(100_000) }).unwrap();
@@ -284,6 +287,24 @@ fn thin_contact_scene() -> CollisionChecker {
         }
     }
     panic!("no thin contact found on A -> B");
+}
+
+#[test]
+fn a_certified_search_goes_around_a_contact_between_the_samples() {
+    use flashplan_planning::planners::rrt_connect::RrtConnect;
+    use flashplan_planning::verified::certified_search;
+    let checker = thin_contact_scene();
+    assert!(checker.is_motion_valid(&A, &B) && !checker.is_motion_certified(&A, &B));
+    let time = std::time::Duration::from_secs(30);
+    for settings in [RrtConnect::default(), RrtConnect::vamp()] {
+        let path = certified_search(&settings, &checker, &A, &B, time, &request(100_000)).unwrap();
+        assert_eq!((path[0], *path.last().unwrap()), (A, B));
+        assert!(path.len() > 2, "not the straight segment through the contact");
+        assert!(checker.is_polyline_certified(&path), "certified by construction");
+    }
+    // No time: no path.
+    assert!(certified_search(&RrtConnect::default(), &checker, &A, &B, std::time::Duration::ZERO, &request(100_000))
+        .is_none());
 }
 
 #[test]

@@ -41,6 +41,8 @@ use std::time::Instant;
 const MIN_INTERVAL: f64 = 1e-9;
 /// Most configurations one certification evaluates before it gives up (not certified).
 const MAX_EVALUATIONS: usize = 200_000;
+/// Segments left to prove above which the bisection goes depth first ([`CollisionChecker::certify`]).
+const BREADTH_FIRST: usize = 64;
 /// Records a thread keeps between certifications (~1.5 MB; most certifications need < 100).
 const KEPT_RECORDS: usize = 256;
 /// Most verdict pairs (every pair of groups).
@@ -183,6 +185,12 @@ struct Record {
     poses: FramePoses,
     /// Per group: the bounding sphere's clearance to the floor and every obstacle.
     group_env: [f64; MAX_GROUPS],
+    /// Per group, the same to each obstacle apart ([`CollisionChecker::obstacle_slots`] per
+    /// group: boxes, then the other obstacles, then the floor), and the nearest one's slot: a
+    /// lower bound on each of the group's spheres' clearance to that obstacle, so a sphere's
+    /// clearance skips every obstacle whose bound is past the nearest found.
+    group_rows: Vec<f64>,
+    group_nearest: [usize; MAX_GROUPS],
     /// Per joint and group: an upper bound on the group's sphere centres' distance to the
     /// joint's axis (0 for the joints after the group's frame, which do not move it).
     axis: [[f64; MAX_GROUPS]; DOF],
@@ -204,6 +212,8 @@ impl Record {
         Record {
             poses: FramePoses::default(),
             group_env: [0.0; MAX_GROUPS],
+            group_rows: Vec::new(),
+            group_nearest: [0; MAX_GROUPS],
             axis: [[0.0; MAX_GROUPS]; DOF],
             pair_bound: [0.0; MAX_PAIRS],
             centres: [[0.0; 3]; MAX_SPHERES],
@@ -220,6 +230,10 @@ impl Record {
 /// segments left to prove (start, end, and their records).
 struct Workspace {
     records: Vec<Record>,
+    /// Per record slot: the segments left to prove that end at it (0: the slot is free).
+    refs: Vec<u8>,
+    /// Free slots.
+    free: Vec<usize>,
     travel: Box<Travel>,
     queue: std::collections::VecDeque<(f64, f64, usize, usize)>,
     /// The verdict pairs whose link bounds overlap at the configuration being recorded.
@@ -302,6 +316,8 @@ impl CollisionChecker {
     fn certify_from(&self, path: &impl CertifiedPath, knots: &[f64], until: Option<Instant>) -> Option<usize> {
         let mut workspace = WORKSPACE.with(|w| w.borrow_mut().take()).unwrap_or_else(|| Workspace {
             records: Vec::new(),
+            refs: Vec::new(),
+            free: Vec::new(),
             travel: Box::new(Travel {
                 group: [[0.0; MAX_GROUPS]; DOF],
                 sphere: [[0.0; MAX_SPHERES]; DOF],
@@ -327,42 +343,76 @@ impl CollisionChecker {
         path: &impl CertifiedPath,
         knots: &[f64],
         until: Option<Instant>,
-        Workspace { records, travel, queue, overlapping }: &mut Workspace,
+        Workspace { records, refs, free, travel, queue, overlapping }: &mut Workspace,
     ) -> Option<usize> {
-        // Slots are reused: a record's every field is written before it is read (the lazy
-        // ones behind their bits), so a reused one needs no clearing.
+        // A record lives while a segment left to prove ends at it (`refs` counts them), then
+        // its slot takes the next configuration: the live records are the queue's ends, not
+        // every configuration evaluated (a path within a hair of an obstacle evaluates
+        // thousands, ~6 KB each: growing that store was most of such a certification's time).
+        // Slots are reused: a record's every field is written before it is read (the lazy ones
+        // behind their bits), so a reused one needs no clearing.
+        refs.clear();
+        refs.resize(records.len(), 0);
+        free.clear();
+        free.extend((0..records.len()).rev());
         let mut n = 0;
-        let mut evaluate = |records: &mut Vec<Record>, n: &mut usize, s: f64| {
-            if *n == records.len() {
+        let mut evaluate = |records: &mut Vec<Record>, refs: &mut Vec<u8>, free: &mut Vec<usize>, s: f64, uses: u8| {
+            let slot = free.pop().unwrap_or_else(|| {
                 records.push(Record::empty());
+                refs.push(0);
+                records.len() - 1
+            });
+            n += 1;
+            refs[slot] = uses;
+            if self.record(&path.at(s), &mut records[slot], overlapping) {
+                Some((slot, n))
+            } else {
+                None
             }
-            *n += 1;
-            self.record(&path.at(s), &mut records[*n - 1], overlapping).then_some(*n - 1)
         };
-        for &s in knots {
-            evaluate(records, &mut n, s)?;
+        let mut slots = Vec::with_capacity(knots.len());
+        for (k, &s) in knots.iter().enumerate() {
+            let uses = if k == 0 || k == knots.len() - 1 { 1 } else { 2 };
+            slots.push(evaluate(records, refs, free, s, uses)?.0);
         }
+        let release = |refs: &mut Vec<u8>, free: &mut Vec<usize>, slot: usize| {
+            refs[slot] -= 1;
+            if refs[slot] == 0 {
+                free.push(slot);
+            }
+        };
         // Breadth first, as the sampled check's bisection order: a colliding path meets an
-        // invalid midpoint at a coarse level, not after its first half is certified.
+        // invalid midpoint at a coarse level, not after its first half is certified. Past
+        // BREADTH_FIRST segments left, depth first: every segment must be settled either way
+        // (the same configurations), and the live records stay ~BREADTH_FIRST + the depth
+        // instead of the frontier (1,128 of 2,239 on a MotionBenchMaker path that grazes a
+        // shelf).
         queue.clear();
-        queue.extend(knots.windows(2).enumerate().map(|(i, w)| (w[0], w[1], i, i + 1)));
-        while let Some((s0, s1, i0, i1)) = queue.pop_front() {
+        queue.extend(knots.windows(2).enumerate().map(|(i, w)| (w[0], w[1], slots[i], slots[i + 1])));
+        let mut evaluated = knots.len();
+        while let Some((s0, s1, i0, i1)) =
+            if queue.len() > BREADTH_FIRST { queue.pop_back() } else { queue.pop_front() }
+        {
             if self.segment_free(records, (i0, i1), &path.variation(s0, s1), travel) {
+                release(refs, free, i0);
+                release(refs, free, i1);
                 continue;
             }
-            if s1 - s0 < MIN_INTERVAL || n >= MAX_EVALUATIONS {
+            if s1 - s0 < MIN_INTERVAL || evaluated >= MAX_EVALUATIONS {
                 return None;
             }
             // The clock every 4 configurations (~10 us; reading it costs ~1 % of them).
-            if n % 4 == 0 && until.is_some_and(|t| Instant::now() >= t) {
+            if evaluated.is_multiple_of(4) && until.is_some_and(|t| Instant::now() >= t) {
                 return None;
             }
+            // The halves take over the segment's ends; the midpoint ends both.
             let sm = 0.5 * (s0 + s1);
-            let im = evaluate(records, &mut n, sm)?;
+            let (im, count) = evaluate(records, refs, free, sm, 2)?;
+            evaluated = count;
             queue.push_back((s0, sm, i0, im));
             queue.push_back((sm, s1, im, i1));
         }
-        Some(n)
+        Some(evaluated)
     }
 
     /// Writes the record of `q` into `r`; false when `q` is not valid. Where every link bound
@@ -378,10 +428,14 @@ impl CollisionChecker {
         forward_kinematics(&self.robot, q, &mut r.poses);
         let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
         let mut settled = true;
+        let slots = self.obstacle_slots();
+        r.group_rows.resize(self.groups.len() * slots, 0.0);
         for (g, group) in self.groups.iter().enumerate() {
             let c = transform(&r.poses, group.frame, group.bound_center);
             bounds[g] = c;
-            r.group_env[g] = self.environment_clearance(group.check_floor, c, group.bound_radius);
+            let row = &mut r.group_rows[g * slots..(g + 1) * slots];
+            (r.group_env[g], r.group_nearest[g]) =
+                self.obstacle_clearances(group.check_floor, c, group.bound_radius, row);
             settled &= r.group_env[g] > BOUND_SLACK;
             for j in 0..group.frame {
                 // Joint j + 1 turns about frame j + 1's z axis through its origin.
@@ -408,19 +462,50 @@ impl CollisionChecker {
         }
     }
 
-    /// The signed clearance of a sphere at `p` of radius r to the floor (when `floor`) and
-    /// every obstacle.
-    fn environment_clearance(&self, floor: bool, p: [f64; 3], r: f64) -> f64 {
-        let mut nearest_box = f64::INFINITY;
-        for b in 0..self.box_min[0].len() {
-            nearest_box = lesser(nearest_box, self.box_distance_squared(b, p[0], p[1], p[2]));
+    /// Obstacles of the environment, one slot each: the boxes, the other obstacles, the floor.
+    fn obstacle_slots(&self) -> usize {
+        self.box_min[0].len() + self.cores.len() + 1
+    }
+
+    /// The signed clearance of a sphere at `p` of radius r to obstacle `slot` (the floor's
+    /// only when `floor`; +inf otherwise).
+    #[inline(always)]
+    fn slot_clearance(&self, floor: bool, p: [f64; 3], r: f64, slot: usize) -> f64 {
+        let boxes = self.box_min[0].len();
+        if slot < boxes {
+            self.box_distance_squared(slot, p[0], p[1], p[2]).sqrt() - r
+        } else if slot < boxes + self.cores.len() {
+            self.cores[slot - boxes].clearance(p, r)
+        } else if floor {
+            p[2] - r - self.floor_z
+        } else {
+            f64::INFINITY
         }
-        let mut best = nearest_box.sqrt() - r;
-        if floor {
-            best = lesser(best, p[2] - r - self.floor_z);
+    }
+
+    /// A sphere's clearance to each obstacle written into `row`
+    /// ([`Self::obstacle_slots`] long): the least and its slot.
+    fn obstacle_clearances(&self, floor: bool, p: [f64; 3], r: f64, row: &mut [f64]) -> (f64, usize) {
+        let (mut best, mut nearest) = (f64::INFINITY, 0);
+        for (slot, d) in row.iter_mut().enumerate() {
+            *d = self.slot_clearance(floor, p, r, slot);
+            if *d < best {
+                (best, nearest) = (*d, slot);
+            }
         }
-        for core in &self.cores {
-            best = lesser(best, core.clearance(p, r));
+        (best, nearest)
+    }
+
+    /// The clearance of a sphere at `p` of radius r inside a bounding sphere whose clearance
+    /// to each obstacle is `row` (nearest at slot `nearest`): the nearest obstacle's first, then
+    /// only the obstacles whose bound is not already past it (a contained sphere is no nearer
+    /// to an obstacle than its bounding sphere: distances are 1-Lipschitz).
+    fn pruned_clearance(&self, floor: bool, p: [f64; 3], r: f64, row: &[f64], nearest: usize) -> f64 {
+        let mut best = self.slot_clearance(floor, p, r, nearest);
+        for (slot, &bound) in row.iter().enumerate() {
+            if slot != nearest && bound < best {
+                best = lesser(best, self.slot_clearance(floor, p, r, slot));
+            }
         }
         best
     }
@@ -443,7 +528,10 @@ impl CollisionChecker {
         if r.cleared & (1 << k) == 0 {
             r.cleared |= 1 << k;
             self.centre_group(r, g);
-            r.sphere_env[k] = self.environment_clearance(self.groups[g].check_floor, r.centres[k], self.sr[k]);
+            let slots = self.obstacle_slots();
+            let row = &r.group_rows[g * slots..(g + 1) * slots];
+            r.sphere_env[k] =
+                self.pruned_clearance(self.groups[g].check_floor, r.centres[k], self.sr[k], row, r.group_nearest[g]);
         }
         r.sphere_env[k]
     }
