@@ -83,7 +83,7 @@ pub fn run(args: MbmBenchArgs) -> CliResult<()> {
             (f.to_string(), groups)
         })
         .collect();
-    crate::plot::latency_boxplot_panels(&args.out.join("latency.png"), &panels, (520, 480), 4)?;
+    crate::plot::latency_boxplot_panels(&args.out.join("latency.png"), &panels, (640, 480), 4)?;
     eprintln!("wrote {0}/summary.json, {0}/mbm.csv, {0}/latency.png", args.out.display());
     Ok(())
 }
