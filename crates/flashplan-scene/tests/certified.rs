@@ -75,6 +75,26 @@ fn certified_motions_are_valid_under_very_fine_sampling_and_most_valid_ones_cert
     assert_eq!(certified + refused_valid, valid);
 }
 
+/// A motion of length zero is certified exactly when its configuration is valid: a valid one's
+/// record (its environment verdict taken from the per-obstacle link clearances) accepts it.
+#[test]
+fn a_certified_configuration_is_exactly_a_valid_one() {
+    let robot = robot();
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let (mut valid, mut total) = (0, 0);
+    for _ in 0..40 {
+        let checker = CollisionChecker::new(&robot, &scene(&mut rng, robot.default_floor_z)).unwrap();
+        for _ in 0..50 {
+            let q = random_q(&mut rng, &robot);
+            let ok = checker.is_valid(&q);
+            assert_eq!(checker.certify_motion(&q, &q).is_some(), ok, "{q:?}");
+            valid += ok as usize;
+            total += 1;
+        }
+    }
+    assert!(valid > total / 5 && valid < total * 4 / 5, "{valid} of {total} valid: both verdicts are exercised");
+}
+
 #[test]
 fn no_sphere_travels_farther_than_its_bound() {
     // The bound itself, against the sampled trajectory of every sphere centre: with an empty

@@ -455,11 +455,49 @@ impl CollisionChecker {
             }
         }
         let pairs = overlapping.as_slice();
-        if settled {
-            self.self_collision_free(&r.poses, pairs)
-        } else {
-            self.collision_free_with(&r.poses, pairs)
+        (settled || self.environment_free_near(&r.poses, &r.group_rows, slots))
+            && self.self_collision_free(&r.poses, pairs)
+    }
+
+    /// The environment part of a configuration's verdict from its record's per-obstacle link
+    /// clearances `rows`: only the (link, obstacle) pairs whose link bound does not clear go
+    /// down to the clusters and spheres, with [`Self::collision_free_with`]'s exact tests (that
+    /// check's own link pass over every obstacle is what these rows already hold; it was ~a
+    /// quarter of a record on MotionBenchMaker's 7-21 obstacles).
+    fn environment_free_near(&self, poses: &FramePoses, rows: &[f64], slots: usize) -> bool {
+        let boxes = self.box_min[0].len();
+        // Whether a sphere (or cluster bound) at p of radius r reaches obstacle `slot`.
+        let reaches = |slot: usize, [x, y, z]: [f64; 3], r: f64| {
+            if slot < boxes {
+                self.box_distance_squared(slot, x, y, z) < r * r
+            } else if slot < boxes + self.cores.len() {
+                self.cores[slot - boxes].hits([x, y, z], r)
+            } else {
+                z - r < self.floor_z
+            }
+        };
+        let mut cache = SphereCache::new();
+        for &g in &self.env_order {
+            let group = &self.groups[g];
+            for (slot, &clear) in rows[g * slots..(g + 1) * slots].iter().enumerate() {
+                // The floor's slot holds +inf for a link that does not check it.
+                if clear > BOUND_SLACK {
+                    continue;
+                }
+                self.fill_clusters(poses, g, &mut cache);
+                for c in group.clusters.0..group.clusters.1 {
+                    let cl = &self.clusters[c];
+                    if !reaches(slot, cache.cluster(c), cl.radius) {
+                        continue;
+                    }
+                    self.fill_spheres(poses, g, c, &mut cache);
+                    if (cl.start..cl.end).any(|k| reaches(slot, cache.sphere(k), self.sr[k])) {
+                        return false;
+                    }
+                }
+            }
         }
+        true
     }
 
     /// Obstacles of the environment, one slot each: the boxes, the other obstacles, the floor.
