@@ -91,10 +91,6 @@ pub struct Halton {
     digits: [[u8; HALTON_DIGITS]; DOF],
     /// The digits mirrored: sum of digit k * base^(len - 1 - k).
     mirrored: [u64; DOF],
-    /// base^(len - 1 - k) for each digit k.
-    place: [[u64; HALTON_DIGITS]; DOF],
-    /// 1 / base^len.
-    scale: [f64; DOF],
 }
 
 /// Digits per coordinate: enough for base 3 below 2^53 (3^33).
@@ -103,19 +99,47 @@ const HALTON_DIGITS: usize = 33;
 impl Default for Halton {
     /// The sequence before its first point (index 0).
     fn default() -> Self {
-        let mut place = [[0; HALTON_DIGITS]; DOF];
-        let mut scale = [0.0; DOF];
-        for (j, &b) in Self::BASES.iter().enumerate() {
-            // The most digits whose base^len stays below 2^53, so the quotient is exact.
-            let len = (1..=HALTON_DIGITS as u32).take_while(|&n| b.checked_pow(n).is_some_and(|p| p < 1 << 53)).count();
-            for (k, p) in place[j].iter_mut().enumerate().take(len) {
-                *p = b.pow((len - 1 - k) as u32);
-            }
-            scale[j] = 1.0 / b.pow(len as u32) as f64;
-        }
-        Halton { digits: [[0; HALTON_DIGITS]; DOF], mirrored: [0; DOF], place, scale }
+        Halton { digits: [[0; HALTON_DIGITS]; DOF], mirrored: [0; DOF] }
     }
 }
+
+/// The most digits of base `b` whose b^len stays below 2^53 (so the quotient is exact).
+const fn halton_len(b: u64) -> usize {
+    let (mut n, mut p) = (0, 1u64);
+    while n < HALTON_DIGITS && p * b < 1 << 53 {
+        p *= b;
+        n += 1;
+    }
+    n
+}
+
+/// Per coordinate, base^(len - 1 - k) for each digit k.
+const HALTON_PLACE: [[u64; HALTON_DIGITS]; DOF] = {
+    let mut place = [[0; HALTON_DIGITS]; DOF];
+    let mut j = 0;
+    while j < DOF {
+        let (b, len) = (Halton::BASES[j], halton_len(Halton::BASES[j]));
+        let mut k = 0;
+        while k < len {
+            place[j][k] = b.pow((len - 1 - k) as u32);
+            k += 1;
+        }
+        j += 1;
+    }
+    place
+};
+
+/// Per coordinate, 1 / base^len.
+const HALTON_SCALE: [f64; DOF] = {
+    let mut scale = [0.0; DOF];
+    let mut j = 0;
+    while j < DOF {
+        let b = Halton::BASES[j];
+        scale[j] = 1.0 / b.pow(halton_len(b) as u32) as f64;
+        j += 1;
+    }
+    scale
+};
 
 impl Halton {
     /// One prime base per joint.
@@ -125,7 +149,7 @@ impl Halton {
     pub fn next(&mut self, space: &StateSpace) -> JointVector {
         std::array::from_fn(|j| {
             let b = Self::BASES[j];
-            let (digits, mirrored, place) = (&mut self.digits[j], &mut self.mirrored[j], &self.place[j]);
+            let (digits, mirrored, place) = (&mut self.digits[j], &mut self.mirrored[j], &HALTON_PLACE[j]);
             for k in 0..HALTON_DIGITS {
                 if u64::from(digits[k]) + 1 < b {
                     digits[k] += 1;
@@ -136,7 +160,7 @@ impl Halton {
                 *mirrored -= (b - 1) * place[k];
                 digits[k] = 0;
             }
-            space.lower[j] + (space.upper[j] - space.lower[j]) * (*mirrored as f64 * self.scale[j])
+            space.lower[j] + (space.upper[j] - space.lower[j]) * (*mirrored as f64 * HALTON_SCALE[j])
         })
     }
 }
