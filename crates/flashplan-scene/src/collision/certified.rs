@@ -355,25 +355,19 @@ impl CollisionChecker {
         refs.resize(records.len(), 0);
         free.clear();
         free.extend((0..records.len()).rev());
-        let mut n = 0;
         let mut evaluate = |records: &mut Vec<Record>, refs: &mut Vec<u8>, free: &mut Vec<usize>, s: f64, uses: u8| {
             let slot = free.pop().unwrap_or_else(|| {
                 records.push(Record::empty());
                 refs.push(0);
                 records.len() - 1
             });
-            n += 1;
             refs[slot] = uses;
-            if self.record(&path.at(s), &mut records[slot], overlapping) {
-                Some((slot, n))
-            } else {
-                None
-            }
+            self.record(&path.at(s), &mut records[slot], overlapping).then_some(slot)
         };
         let mut slots = Vec::with_capacity(knots.len());
         for (k, &s) in knots.iter().enumerate() {
             let uses = if k == 0 || k == knots.len() - 1 { 1 } else { 2 };
-            slots.push(evaluate(records, refs, free, s, uses)?.0);
+            slots.push(evaluate(records, refs, free, s, uses)?);
         }
         let release = |refs: &mut Vec<u8>, free: &mut Vec<usize>, slot: usize| {
             refs[slot] -= 1;
@@ -407,8 +401,8 @@ impl CollisionChecker {
             }
             // The halves take over the segment's ends; the midpoint ends both.
             let sm = 0.5 * (s0 + s1);
-            let (im, count) = evaluate(records, refs, free, sm, 2)?;
-            evaluated = count;
+            let im = evaluate(records, refs, free, sm, 2)?;
+            evaluated += 1;
             queue.push_back((s0, sm, i0, im));
             queue.push_back((sm, s1, im, i1));
         }
