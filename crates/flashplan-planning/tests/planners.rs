@@ -536,7 +536,7 @@ fn dynamic_domain_sampling_changes_the_search_and_keeps_it_valid() {
     let req = |seed| PlanRequest { termination: Termination::iterations(50_000), seed, simplify: false };
     let (mut plain, mut domain) = (0u64, 0u64);
     for seed in 0..12 {
-        let mut without = RrtConnect { range: 1.0, ..Default::default() };
+        let mut without = RrtConnect { range: 1.0, dynamic_domain: None, ..Default::default() };
         let mut with = RrtConnect { dynamic_domain: Some(DynamicDomain::default()), ..without.clone() };
         let (r0, r1) = (
             plan_uncertified(&mut without, &narrow, &a, &b, &req(seed)).unwrap(),

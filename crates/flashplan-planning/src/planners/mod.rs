@@ -88,7 +88,9 @@ pub fn planner_by_name(name: &str) -> Option<Box<dyn Planner>> {
         "rrtstar" => Box::new(rrt_star::RrtStar::default()),
         "rrtstar-anytime" => Box::new(rrt_star::RrtStar { anytime: true, ..Default::default() }),
         "rrtconnect" => Box::new(rrt_connect::RrtConnect::default()),
-        "rrtconnect-alternating" => Box::new(rrt_connect::RrtConnect { balance: false, ..Default::default() }),
+        "rrtconnect-alternating" => {
+            Box::new(rrt_connect::RrtConnect { balance: false, dynamic_domain: None, ..Default::default() })
+        }
         "rrtconnect-vamp" => Box::new(rrt_connect::RrtConnect::vamp()),
         "trrt" => Box::new(trrt::Trrt::default()),
         "bitrrt" => Box::new(bitrrt::BiTrrt::default()),

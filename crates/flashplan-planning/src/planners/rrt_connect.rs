@@ -53,7 +53,9 @@ pub struct RrtConnect {
     pub balance: bool,
     /// Samples drawn near these polylines with its probability (None: uniform samples only).
     pub guide: Option<Guide>,
-    /// Dynamic-domain sampling of the extending tree (None: every sample extends).
+    /// Dynamic-domain sampling of the extending tree (None: every sample extends, as OMPL
+    /// does). On by default with VAMP's settings: it stops the rare searches whose unrestricted
+    /// extensions keep growing into obstacles (docs/decisions.md).
     pub dynamic_domain: Option<DynamicDomain>,
     /// How the trees try to meet after an extension.
     pub connect: Connect,
@@ -119,7 +121,7 @@ impl Default for RrtConnect {
             goal_chain: Vec::new(),
             balance: true,
             guide: None,
-            dynamic_domain: None,
+            dynamic_domain: Some(DynamicDomain::default()),
             connect: Connect::OtherTree,
             halton: false,
         }
@@ -416,10 +418,10 @@ impl RrtConnectSearch {
 
 impl Planner for RrtConnect {
     fn name(&self) -> &'static str {
-        match (self.balance, self.dynamic_domain) {
-            (_, Some(_)) => "rrtconnect-vamp",
-            (true, None) => "rrtconnect",
-            (false, None) => "rrtconnect-alternating",
+        match (self.balance, self.connect, self.halton) {
+            (_, Connect::FromNew, _) | (_, _, true) => "rrtconnect-vamp",
+            (true, ..) => "rrtconnect",
+            (false, ..) => "rrtconnect-alternating",
         }
     }
 
