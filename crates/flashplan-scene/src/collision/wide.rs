@@ -63,6 +63,10 @@ struct CoreF32 {
     half: [f32; 3],
     inflation: f32,
     cylinder: bool,
+    /// The core's bounding-sphere radius about its centre: a point farther than this plus a
+    /// reach from the centre is farther than the reach from the core (one distance instead of
+    /// the rotated one; most link bounds are far from most obstacles).
+    bound_radius: f32,
 }
 
 impl CoreF32 {
@@ -73,6 +77,7 @@ impl CoreF32 {
             half: f32x3(c.half),
             inflation: c.inflation as f32,
             cylinder: c.cylinder,
+            bound_radius: (c.half.iter().map(|h| h * h).sum::<f64>().sqrt() + 1e-6) as f32,
         }
     }
 
@@ -380,6 +385,16 @@ impl CollisionChecker {
                 let near = w.group_radius[g] + BAND as f32;
                 for core in &w.cores {
                     let reach = near + core.inflation;
+                    let far = reach + core.bound_radius;
+                    let c = core.center;
+                    if lanes_below!(
+                        m,
+                        |l| (cx[l] - c[0]).powi(2) + (cy[l] - c[1]).powi(2) + (cz[l] - c[2]).powi(2),
+                        far * far
+                    ) == 0
+                    {
+                        continue;
+                    }
                     if m.below(&core.lanes_distance_squared(cx, cy, cz), reach * reach) == 0 {
                         continue;
                     }
