@@ -638,3 +638,36 @@ fn pdst_returns_only_paths_whose_segments_pass_the_motion_check() {
     }
     assert!(solved >= 4, "{solved} of 6 solved");
 }
+
+#[test]
+fn named_rrt_connects_run_their_documented_settings() {
+    // `rrtconnect` samples in VAMP's dynamic domain; the dataset's expert keeps OMPL's search
+    // (no dynamic domain, alternating trees), so the shipped model's data stays reproducible.
+    use flashplan_planning::plan_with;
+    use flashplan_planning::planners::rrt_connect::{DynamicDomain, RrtConnect};
+    use flashplan_scene::generator::{generate_queries, RandomBoxesV1};
+    let m = robot();
+    let file = generate_queries(&RandomBoxesV1::default(), &m, m.default_floor_z, 200, 5, &|| {}).unwrap();
+    let with_domain = RrtConnect { dynamic_domain: Some(DynamicDomain::default()), ..Default::default() };
+    let expert = RrtConnect { balance: false, dynamic_domain: None, ..Default::default() };
+    let (mut searched, mut differs) = (0, false);
+    for (k, q) in file.queries.iter().enumerate() {
+        let c = CollisionChecker::new(&m, &q.scene(file.floor_z)).unwrap();
+        if !(c.is_valid(&q.q_init) && c.is_valid(&q.q_goal)) || c.is_motion_valid(&q.q_init, &q.q_goal) {
+            continue;
+        }
+        searched += 1;
+        let req = PlanRequest { termination: Termination::iterations(2_000), seed: k as u64, simplify: false };
+        let named = plan("rrtconnect", &c, &q.q_init, &q.q_goal, &req).unwrap();
+        let own = plan_with(&mut with_domain.clone(), &c, &q.q_init, &q.q_goal, &req).unwrap();
+        assert_eq!((&named.path, named.iterations), (&own.path, own.iterations), "query {k}: rrtconnect");
+        let mut plain = RrtConnect { dynamic_domain: None, ..Default::default() };
+        let without = plan_with(&mut plain, &c, &q.q_init, &q.q_goal, &req).unwrap();
+        differs |= without.iterations != own.iterations;
+        let named = plan("rrtconnect-alternating", &c, &q.q_init, &q.q_goal, &req).unwrap();
+        let own = plan_with(&mut expert.clone(), &c, &q.q_init, &q.q_goal, &req).unwrap();
+        assert_eq!((&named.path, named.iterations), (&own.path, own.iterations), "query {k}: the expert");
+    }
+    assert!(searched > 20, "{searched} queries needed a search");
+    assert!(differs, "the dynamic domain changes some search");
+}
