@@ -455,9 +455,9 @@ impl CollisionChecker {
 
     /// The environment part of a configuration's verdict from its record's per-obstacle link
     /// clearances `rows`: only the (link, obstacle) pairs whose link bound does not clear go
-    /// down to the clusters and spheres, with [`Self::collision_free_with`]'s exact tests (that
-    /// check's own link pass over every obstacle is what these rows already hold; it was ~a
-    /// quarter of a record on MotionBenchMaker's 7-21 obstacles).
+    /// down to the clusters and spheres ([`Self::spheres_reach`], as in
+    /// [`Self::collision_free_with`], whose own link pass over every obstacle is what these rows
+    /// already hold: it was ~a quarter of a record on MotionBenchMaker's 7-21 obstacles).
     fn environment_free_near(&self, poses: &FramePoses, rows: &[f64], slots: usize) -> bool {
         let boxes = self.box_min[0].len();
         // Whether a sphere (or cluster bound) at p of radius r reaches obstacle `slot`.
@@ -472,22 +472,10 @@ impl CollisionChecker {
         };
         let mut cache = SphereCache::new();
         for &g in &self.env_order {
-            let group = &self.groups[g];
             for (slot, &clear) in rows[g * slots..(g + 1) * slots].iter().enumerate() {
                 // The floor's slot holds +inf for a link that does not check it.
-                if clear > BOUND_SLACK {
-                    continue;
-                }
-                self.fill_clusters(poses, g, &mut cache);
-                for c in group.clusters.0..group.clusters.1 {
-                    let cl = &self.clusters[c];
-                    if !reaches(slot, cache.cluster(c), cl.radius) {
-                        continue;
-                    }
-                    self.fill_spheres(poses, g, c, &mut cache);
-                    if (cl.start..cl.end).any(|k| reaches(slot, cache.sphere(k), self.sr[k])) {
-                        return false;
-                    }
+                if clear <= BOUND_SLACK && self.spheres_reach(poses, g, &mut cache, |p, r| reaches(slot, p, r)) {
+                    return false;
                 }
             }
         }

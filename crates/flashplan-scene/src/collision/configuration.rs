@@ -36,43 +36,17 @@ impl CollisionChecker {
             bounds[g] = transform(poses, group.frame, group.bound_center);
         }
         let n_boxes = self.box_min[0].len();
+        let floor = |[_, _, z]: [f64; 3], r: f64| z - r < self.floor_z;
         for &g in &self.env_order {
-            let group = &self.groups[g];
-            let [cx, cy, cz] = bounds[g];
+            let (group, bound) = (&self.groups[g], bounds[g]);
             let br = group.bound_radius;
-            if group.check_floor && cz - br < self.floor_z {
-                self.fill_clusters(poses, g, &mut cache);
-                for c in group.clusters.0..group.clusters.1 {
-                    let cl = &self.clusters[c];
-                    if cache.cluster(c)[2] - cl.radius < self.floor_z {
-                        self.fill_spheres(poses, g, c, &mut cache);
-                        for k in cl.start..cl.end {
-                            if cache.sphere(k)[2] - self.sr[k] < self.floor_z {
-                                return false;
-                            }
-                        }
-                    }
-                }
+            if group.check_floor && floor(bound, br) && self.spheres_reach(poses, g, &mut cache, floor) {
+                return false;
             }
             for b in 0..n_boxes {
-                if self.box_distance_squared(b, cx, cy, cz) >= br * br {
-                    continue;
-                }
-                self.fill_clusters(poses, g, &mut cache);
-                for c in group.clusters.0..group.clusters.1 {
-                    let cl = &self.clusters[c];
-                    let [x, y, z] = cache.cluster(c);
-                    if self.box_distance_squared(b, x, y, z) >= cl.radius * cl.radius {
-                        continue;
-                    }
-                    self.fill_spheres(poses, g, c, &mut cache);
-                    for k in cl.start..cl.end {
-                        let r = self.sr[k];
-                        let [x, y, z] = cache.sphere(k);
-                        if self.box_distance_squared(b, x, y, z) < r * r {
-                            return false;
-                        }
-                    }
+                let hits = |[x, y, z]: [f64; 3], r: f64| self.box_distance_squared(b, x, y, z) < r * r;
+                if hits(bound, br) && self.spheres_reach(poses, g, &mut cache, hits) {
+                    return false;
                 }
             }
         }
@@ -141,30 +115,38 @@ impl CollisionChecker {
     /// boxes runs the same code as without it.
     #[inline(never)]
     fn cores_free(&self, poses: &FramePoses, g: usize, bound: [f64; 3], cache: &mut SphereCache) -> bool {
+        let br = self.groups[g].bound_radius;
+        !self
+            .cores
+            .iter()
+            .any(|core| core.hits(bound, br) && self.spheres_reach(poses, g, cache, |p, r| core.hits(p, r)))
+    }
+
+    /// Whether a sphere of group `g` touches an obstacle, given `touches(centre, radius)` for
+    /// a sphere: each cluster's bounding sphere first, then the spheres of the clusters that
+    /// touch. The caller has tested the link's bound. The link -> cluster -> sphere descent of
+    /// every environment test (floor, boxes, the other obstacles, the certified records').
+    #[inline(always)]
+    pub(super) fn spheres_reach(
+        &self,
+        poses: &FramePoses,
+        g: usize,
+        cache: &mut SphereCache,
+        touches: impl Fn([f64; 3], f64) -> bool,
+    ) -> bool {
         let group = &self.groups[g];
-        let [cx, cy, cz] = bound;
-        let br = group.bound_radius;
-        for core in &self.cores {
-            let reach = br + core.inflation;
-            if core.distance_squared([cx, cy, cz]) >= reach * reach {
+        self.fill_clusters(poses, g, cache);
+        for c in group.clusters.0..group.clusters.1 {
+            let cl = &self.clusters[c];
+            if !touches(cache.cluster(c), cl.radius) {
                 continue;
             }
-            self.fill_clusters(poses, g, cache);
-            for c in group.clusters.0..group.clusters.1 {
-                let cl = &self.clusters[c];
-                let reach = cl.radius + core.inflation;
-                if core.distance_squared(cache.cluster(c)) >= reach * reach {
-                    continue;
-                }
-                self.fill_spheres(poses, g, c, cache);
-                for k in cl.start..cl.end {
-                    if core.hits(cache.sphere(k), self.sr[k]) {
-                        return false;
-                    }
-                }
+            self.fill_spheres(poses, g, c, cache);
+            if (cl.start..cl.end).any(|k| touches(cache.sphere(k), self.sr[k])) {
+                return true;
             }
         }
-        true
+        false
     }
 
     #[inline(always)]
