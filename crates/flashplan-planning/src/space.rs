@@ -160,7 +160,9 @@ impl Halton {
                 *mirrored -= (b - 1) * place[k];
                 digits[k] = 0;
             }
-            space.lower[j] + (space.upper[j] - space.lower[j]) * (*mirrored as f64 * HALTON_SCALE[j])
+            // Below 2^53, so exact through i64, whose conversion is one instruction (u64's is a
+            // sequence on baseline x86-64: 13 % of this function's instructions).
+            space.lower[j] + (space.upper[j] - space.lower[j]) * (*mirrored as i64 as f64 * HALTON_SCALE[j])
         })
     }
 }
