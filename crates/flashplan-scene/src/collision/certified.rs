@@ -531,10 +531,17 @@ impl CollisionChecker {
     }
 
     /// Group g's sphere centres in `r`.
+    #[inline(always)]
     fn centre_group(&self, r: &mut Record, g: usize) {
-        if r.centred & (1 << g) != 0 {
-            return;
+        if r.centred & (1 << g) == 0 {
+            self.fill_centres(r, g);
         }
+    }
+
+    /// [`Self::centre_group`]'s first call for a group (out of line: the check above runs once
+    /// per sphere clearance, the fill once per group).
+    #[inline(never)]
+    fn fill_centres(&self, r: &mut Record, g: usize) {
         r.centred |= 1 << g;
         let group = &self.groups[g];
         for k in group.start..group.end {
@@ -621,12 +628,20 @@ impl CollisionChecker {
         };
         self.group_travel(r0, r1, v, t);
         for (g, group) in self.groups.iter().enumerate() {
-            if r0.group_env[g] + r1.group_env[g] > t.group[0][g] {
+            let group_travel = t.group[0][g];
+            if r0.group_env[g] + r1.group_env[g] > group_travel {
                 continue;
             }
-            self.sphere_travel(r0, r1, v, g, t);
+            // A sphere travels no farther than its group's bound says (its reach is at most the
+            // group's, its axis distance at most the group centre's plus the spread): most of
+            // them clear that, and their own travel table is not needed.
             for k in group.start..group.end {
-                if self.sphere_clearance(r0, g, k) + self.sphere_clearance(r1, g, k) <= t.sphere[0][k] {
+                let clear = self.sphere_clearance(r0, g, k) + self.sphere_clearance(r1, g, k);
+                if clear > group_travel {
+                    continue;
+                }
+                self.sphere_travel(r0, r1, v, g, t);
+                if clear <= t.sphere[0][k] {
                     return false;
                 }
             }
