@@ -15,9 +15,10 @@ use crate::{write_output, RobotArgs};
 
 #[derive(Args)]
 pub struct PlanArgs {
-    /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect (balanced trees, as VAMP's),
-    /// rrtconnect-alternating (OMPL's; the dataset's expert), rrtconnect-vamp (VAMP's
-    /// RRT-Connect: range 1, dynamic-domain sampling, its connect step and Halton samples), trrt, bitrrt, pdst, est,
+    /// Planner: rrt, prm, rrtstar, rrtstar-anytime, rrtconnect (balanced trees and
+    /// dynamic-domain sampling, as VAMP's), rrtconnect-alternating (OMPL's; the dataset's
+    /// expert), rrtconnect-vamp (VAMP's RRT-Connect: range 1, dynamic-domain sampling, its
+    /// connect step and Halton samples), trrt, bitrrt, pdst, est,
     /// flashplan (the learned planner: success = predicted feasible, path and times = the
     /// network's trajectory as predicted) or flashplan-verified (validated and repaired within
     /// --deadline; never an invalid plan).

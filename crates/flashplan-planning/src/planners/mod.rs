@@ -59,8 +59,8 @@ pub trait Planner: Send {
 
 /// Names accepted by [`planner_by_name`] (`rrtstar` stops at the first solution;
 /// `rrtstar-anytime` keeps improving until the termination condition; `rrtconnect` balances
-/// its trees as VAMP does, `rrtconnect-alternating` swaps them every iteration as OMPL does and
-/// is the dataset's expert, `rrtconnect-vamp` is VAMP's RRT-Connect: range 1 rad,
+/// its trees and samples in its dynamic domain as VAMP does, `rrtconnect-alternating` swaps
+/// them every iteration and extends every sample as OMPL does and is the dataset's expert, `rrtconnect-vamp` is VAMP's RRT-Connect: range 1 rad,
 /// dynamic-domain sampling, its connect step and its Halton samples, so it makes VAMP's
 /// iterations, problem by problem).
 pub const PLANNER_NAMES: [&str; 11] = [
