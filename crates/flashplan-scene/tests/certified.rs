@@ -24,6 +24,11 @@ fn nearby(rng: &mut ChaCha8Rng, robot: &RobotModel, q: &JointVector, step: f64) 
     std::array::from_fn(|j| (q[j] + uniform(rng, -step, step)).clamp(robot.joints[j].lower, robot.joints[j].upper))
 }
 
+/// A checker for a random scene of [`scene`] on the robot's default floor.
+fn random_checker(rng: &mut ChaCha8Rng, robot: &RobotModel) -> CollisionChecker {
+    CollisionChecker::new(robot, &scene(rng, robot.default_floor_z)).unwrap()
+}
+
 fn scene(rng: &mut ChaCha8Rng, floor: f64) -> Scene {
     let boxes = (0..3)
         .map(|_| AlignedBox {
@@ -57,7 +62,7 @@ fn certified_motions_are_valid_under_very_fine_sampling_and_most_valid_ones_cert
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let (mut certified, mut valid, mut refused_valid) = (0, 0, 0);
     for _ in 0..40 {
-        let checker = CollisionChecker::new(&robot, &scene(&mut rng, robot.default_floor_z)).unwrap();
+        let checker = random_checker(&mut rng, &robot);
         for _ in 0..10 {
             let a = random_q(&mut rng, &robot);
             let b = nearby(&mut rng, &robot, &a, 0.4);
@@ -83,7 +88,7 @@ fn a_certified_configuration_is_exactly_a_valid_one() {
     let mut rng = ChaCha8Rng::seed_from_u64(23);
     let (mut valid, mut total) = (0, 0);
     for _ in 0..40 {
-        let checker = CollisionChecker::new(&robot, &scene(&mut rng, robot.default_floor_z)).unwrap();
+        let checker = random_checker(&mut rng, &robot);
         for _ in 0..50 {
             let q = random_q(&mut rng, &robot);
             let ok = checker.is_valid(&q);
@@ -170,7 +175,7 @@ fn a_polyline_certifies_as_its_segments_do_and_is_valid_under_very_fine_sampling
     let mut rng = ChaCha8Rng::seed_from_u64(17);
     let (mut certified, mut refused) = (0, 0);
     for _ in 0..30 {
-        let checker = CollisionChecker::new(&robot, &scene(&mut rng, robot.default_floor_z)).unwrap();
+        let checker = random_checker(&mut rng, &robot);
         for _ in 0..8 {
             let mut path = vec![random_q(&mut rng, &robot)];
             for _ in 0..3 {
@@ -201,7 +206,7 @@ fn a_certification_gives_up_at_its_deadline() {
     let mut rng = ChaCha8Rng::seed_from_u64(23);
     let mut long = 0;
     for _ in 0..200 {
-        let checker = CollisionChecker::new(&robot, &scene(&mut rng, robot.default_floor_z)).unwrap();
+        let checker = random_checker(&mut rng, &robot);
         let a = random_q(&mut rng, &robot);
         let b = nearby(&mut rng, &robot, &a, 1.5);
         let Some(n) = checker.certify_motion(&a, &b) else { continue };
