@@ -8,23 +8,16 @@ use flashplan_robot::dynamics::{rnea, DynamicsWorkspace};
 use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
 use proptest::prelude::*;
 
+#[path = "../../../tests/support/fixed_cases.rs"]
+mod support;
+use support::fixed_cases;
+
 fn config(robot: &RobotModel, u: &[f64]) -> JointVector {
     // The middle 60 % of each joint's range, where gravity stays within the torque limits.
     std::array::from_fn(|j| {
         let (lo, hi) = (robot.joints[j].lower, robot.joints[j].upper);
         lo + (hi - lo) * (0.2 + 0.6 * u[j])
     })
-}
-
-/// `cases` random cases from a fixed seed (the same inputs on every run; a failing case is
-/// reproduced by the seed, and shrunk, rather than stored).
-fn fixed_cases(cases: u32) -> ProptestConfig {
-    ProptestConfig {
-        cases,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20261224),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
 }
 
 proptest! {

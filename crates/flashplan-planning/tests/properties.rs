@@ -5,16 +5,9 @@ use flashplan_planning::path::{CurveKind, ExecutedCurve};
 use flashplan_robot::JointVector;
 use proptest::prelude::*;
 
-/// `cases` random cases from a fixed seed (the same inputs on every run; a failing case is
-/// reproduced by the seed, and shrunk, rather than stored).
-fn fixed_cases(cases: u32) -> ProptestConfig {
-    ProptestConfig {
-        cases,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20261224),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
-}
+#[path = "../../../tests/support/fixed_cases.rs"]
+mod support;
+use support::fixed_cases;
 
 proptest! {
     #![proptest_config(fixed_cases(256))]

@@ -5,22 +5,15 @@ use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
 use nalgebra::Matrix3;
 use proptest::prelude::*;
 
+#[path = "../../../tests/support/fixed_cases.rs"]
+mod support;
+use support::fixed_cases;
+
 fn pose(robot: &RobotModel, q: &JointVector) -> (nalgebra::Vector3<f64>, Matrix3<f64>) {
     let mut poses = FramePoses::default();
     forward_kinematics(robot, q, &mut poses);
     let p = end_effector_pose(robot, &poses);
     (p.position, p.rotation)
-}
-
-/// `cases` random cases from a fixed seed (the same inputs on every run; a failing case is
-/// reproduced by the seed, and shrunk, rather than stored).
-fn fixed_cases(cases: u32) -> ProptestConfig {
-    ProptestConfig {
-        cases,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20261224),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
 }
 
 proptest! {

@@ -5,6 +5,10 @@ use flashplan_robot::{EndEffector, JointVector, LimitProfile, RobotModel};
 use flashplan_scene::{AlignedBox, CollisionChecker, Obstacle, Scene, LANES};
 use proptest::prelude::*;
 
+#[path = "../../../tests/support/fixed_cases.rs"]
+mod support;
+use support::fixed_cases;
+
 fn robot() -> RobotModel {
     RobotModel::panda(EndEffector::Catcher, LimitProfile::Paper).unwrap()
 }
@@ -26,17 +30,6 @@ fn scene(robot: &RobotModel, b: &[(f64, f64, f64, f64)], sphere: (f64, f64, f64,
 
 fn placement() -> impl Strategy<Value = (f64, f64, f64, f64)> {
     (-0.8..0.8f64, -0.8..0.8f64, 0.0..1.0f64, 0.05..0.4f64)
-}
-
-/// `cases` random cases from a fixed seed (the same inputs on every run; a failing case is
-/// reproduced by the seed, and shrunk, rather than stored).
-fn fixed_cases(cases: u32) -> ProptestConfig {
-    ProptestConfig {
-        cases,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20261224),
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
 }
 
 proptest! {
