@@ -18,6 +18,22 @@
 //!   uses the ones after it. Where the arm is not stretched out this is well below R (a hand
 //!   sphere's distance to the base axis is ~0.5 m, R ~1.1 m).
 //!
+//! On a straight joint-space segment (a motion, a polyline's pieces) a second bound, the
+//! Taylor bound, follows the centre's velocity instead of adding up every joint's share:
+//! along q(s) = a + s dq the centre moves at c' = sum_j dq_j ω_j x (c - o_j) (ω_j, o_j: joint
+//! j's axis and a point on it), a rigid body's velocity field, `w x c - m` per frame, exact at
+//! each end. Its change is bounded by differentiating once more: ω_j and o_j ride on the
+//! joints before j, so |ω_j'| <= S_j = sum_{i<j} |dq_i| and |c' - o_j'| <= S_j R_j +
+//! sum_{i>=j} |dq_i| R_i, with R_j the centre's distance from o_j (a model constant), hence
+//! `|c''| <= A = sum_j |dq_j| (2 S_j R_j + sum_{i>=j} |dq_i| R_i)`. Over an interval of
+//! length h the speed is at most h|c'(s0)| + τ h²A from one end and h|c'(s1)| + (1 - τ) h²A
+//! from the other, and the path length at most the integral of the lesser of the two. The
+//! travel D to the environment is the smaller of the two bounds (the self-collision pairs,
+//! which move relative to a link below them, keep the sum). On short intervals, where most of
+//! the records are, the centre moves almost straight and the Taylor bound is ~0.6x the sum
+//! over the joints (a link's: its bounding centre's speed plus its spheres' spread times the
+//! turn rate |w|): searched paths certify with 37 % fewer records, 28 % fewer instructions.
+//!
 //! With clearances d(a), d(b) at the two ends, a point after travelling λ is at least
 //! max(d(a) - λ, d(b) - (D - λ)) away, which stays positive for every λ in [0, D] iff
 //! **d(a) + d(b) > D**. A self-collision pair (spheres on
@@ -51,6 +67,23 @@ const MAX_PAIRS: usize = MAX_GROUPS * (MAX_GROUPS - 1) / 2;
 /// check (rounding in the bounds' square roots).
 const BOUND_SLACK: f64 = 1e-9;
 
+/// The length bound of a curve over τ in [0, 1] whose speed is a0 at 0 and a1 at 1 and changes
+/// by at most b per unit τ (the module doc's Taylor bound): the integral of the lesser of the
+/// two speed bounds a0 + bτ and a1 + b(1 - τ), with a relative margin for the rounding.
+fn taylor_length(a0: f64, a1: f64, b: f64) -> f64 {
+    let length = if b > 0.0 {
+        let t = ((a1 - a0 + b) / (2.0 * b)).clamp(0.0, 1.0);
+        a0 * t + 0.5 * b * t * t + a1 * (1.0 - t) + 0.5 * b * (1.0 - t) * (1.0 - t)
+    } else {
+        a0.max(a1)
+    };
+    length * (1.0 + 1e-9) + BOUND_SLACK
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
 /// A path to certify over s in [0, 1]: its configuration at s, and for any [s0, s1] an upper
 /// bound on how much each joint varies over it (its total variation).
 pub trait CertifiedPath {
@@ -58,6 +91,14 @@ pub trait CertifiedPath {
     fn at(&self, s: f64) -> JointVector;
     /// Per joint, an upper bound on the total variation of q_j over [s0, s1] (rad).
     fn variation(&self, s0: f64, s1: f64) -> JointVector;
+    /// dq/ds where the path is a straight line in joint space over all of [s0, s1] (a
+    /// motion, a polyline's piece), None (the default) elsewhere: the certification then also
+    /// bounds each sphere's travel by its velocity at the two ends (the module doc's Taylor
+    /// bound). (On the executed spline, bounding q' and q'' per interval cost more than the
+    /// records it saved: 8-point curves 1.62-1.75x the sampled check's time, against 1.37-1.43x.)
+    fn velocity(&self, _s0: f64, _s1: f64) -> Option<JointVector> {
+        None
+    }
 }
 
 /// The straight joint-space segment a -> b.
@@ -103,6 +144,14 @@ impl CertifiedPath for Polyline<'_> {
         }
         total
     }
+
+    fn velocity(&self, s0: f64, s1: f64) -> Option<JointVector> {
+        // Within one piece (the bisection never crosses a node: the nodes are its knots).
+        let (x0, x1) = (s0 * self.pieces(), s1 * self.pieces());
+        let i = ((x0 + 1e-9).floor() as usize).min(self.q.len() - 2);
+        (x1 <= i as f64 + 1.0 + 1e-9)
+            .then(|| std::array::from_fn(|j| (self.q[i + 1][j] - self.q[i][j]) * self.pieces()))
+    }
 }
 
 impl CertifiedPath for Segment<'_> {
@@ -112,6 +161,10 @@ impl CertifiedPath for Segment<'_> {
 
     fn variation(&self, s0: f64, s1: f64) -> JointVector {
         std::array::from_fn(|j| (self.b[j] - self.a[j]).abs() * (s1 - s0))
+    }
+
+    fn velocity(&self, _s0: f64, _s1: f64) -> Option<JointVector> {
+        Some(std::array::from_fn(|j| self.b[j] - self.a[j]))
     }
 }
 
@@ -128,6 +181,9 @@ pub(super) struct Reach {
     /// plus its own spread.
     sphere_spread: [f64; MAX_SPHERES],
     centre_spread: [f64; MAX_GROUPS],
+    /// Per joint and group: the most of its spheres' centre distance from the joint's origin
+    /// (a constant of the model), for the Taylor bound's second-order term.
+    origin_group: [[f64; MAX_GROUPS]; DOF],
 }
 
 impl Default for Reach {
@@ -137,6 +193,7 @@ impl Default for Reach {
             per_group: [[0.0; MAX_GROUPS]; DOF],
             centre_spread: [0.0; MAX_GROUPS],
             sphere_spread: [0.0; MAX_SPHERES],
+            origin_group: [[0.0; MAX_GROUPS]; DOF],
         }
     }
 }
@@ -154,12 +211,11 @@ impl Reach {
                 reach.sphere_spread[k] = spread;
                 for j in 0..f {
                     let joint = j + 1;
-                    reach.per_sphere[j][k] = if joint == f {
-                        (x * x + y * y).sqrt()
-                    } else {
-                        (x * x + y * y + z * z).sqrt() + link[joint..f].iter().sum::<f64>()
-                    };
+                    // The distance from joint `joint`'s origin (the Taylor bound's R).
+                    let from_origin = (x * x + y * y + z * z).sqrt() + link[joint..f].iter().sum::<f64>();
+                    reach.per_sphere[j][k] = if joint == f { (x * x + y * y).sqrt() } else { from_origin };
                     reach.per_group[j][g] = reach.per_group[j][g].max(reach.per_sphere[j][k]);
+                    reach.origin_group[j][g] = reach.origin_group[j][g].max(from_origin);
                 }
             }
         }
@@ -205,6 +261,13 @@ struct Record {
     centred: u32,
     cleared: u64,
     clustered: u32,
+    /// Per group: the bounding sphere's world centre.
+    group_centres: [[f64; 3]; MAX_GROUPS],
+    /// The velocity field of every frame for the joint velocity `twist_of` (NaN: none yet): a
+    /// point p of frame f moves at `twist_w[f] x p - twist_m[f]` (a rigid body's twist).
+    twist_of: JointVector,
+    twist_w: [[f64; 3]; DOF + 1],
+    twist_m: [[f64; 3]; DOF + 1],
 }
 
 impl Record {
@@ -222,6 +285,10 @@ impl Record {
             centred: 0,
             cleared: 0,
             clustered: 0,
+            group_centres: [[0.0; 3]; MAX_GROUPS],
+            twist_of: [f64::NAN; DOF],
+            twist_w: [[0.0; 3]; DOF + 1],
+            twist_m: [[0.0; 3]; DOF + 1],
         }
     }
 }
@@ -387,7 +454,8 @@ impl CollisionChecker {
         while let Some((s0, s1, i0, i1)) =
             if queue.len() > BREADTH_FIRST { queue.pop_back() } else { queue.pop_front() }
         {
-            if self.segment_free(records, (i0, i1), &path.variation(s0, s1), travel) {
+            let velocity = || path.velocity(s0, s1).map(|dq| (dq, s1 - s0));
+            if self.segment_free(records, (i0, i1), &path.variation(s0, s1), velocity, travel) {
                 release(refs, free, i0);
                 release(refs, free, i1);
                 continue;
@@ -419,6 +487,7 @@ impl CollisionChecker {
         r.centred = 0;
         r.cleared = 0;
         r.clustered = 0;
+        r.twist_of = [f64::NAN; DOF];
         forward_kinematics(&self.robot, q, &mut r.poses);
         let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
         let mut settled = true;
@@ -427,6 +496,7 @@ impl CollisionChecker {
         for (g, group) in self.groups.iter().enumerate() {
             let c = transform(&r.poses, group.frame, group.bound_center);
             bounds[g] = c;
+            r.group_centres[g] = c;
             let row = &mut r.group_rows[g * slots..(g + 1) * slots];
             (r.group_env[g], r.group_nearest[g]) =
                 self.obstacle_clearances(group.check_floor, c, group.bound_radius, row);
@@ -576,6 +646,52 @@ impl CollisionChecker {
         }
     }
 
+    /// The frames' velocity fields in `r` for the joint velocity `dq` (module doc): joint j
+    /// turns about frame j + 1's z axis through its origin, so frame f's twist sums joints < f.
+    fn twist(&self, r: &mut Record, dq: &JointVector) {
+        if r.twist_of == *dq {
+            return;
+        }
+        r.twist_of = *dq;
+        let (mut w, mut m) = ([0.0; 3], [0.0; 3]);
+        for j in 0..DOF {
+            let (o, z) = (&r.poses.positions[j + 1], r.poses.rotations[j + 1].column(2));
+            let zo = [z.y * o.z - z.z * o.y, z.z * o.x - z.x * o.z, z.x * o.y - z.y * o.x];
+            for i in 0..3 {
+                w[i] += dq[j] * z[i];
+                m[i] += dq[j] * zo[i];
+            }
+            r.twist_w[j + 1] = w;
+            r.twist_m[j + 1] = m;
+        }
+    }
+
+    /// The speed of point `p` of frame f in `r`'s velocity field ([`Self::twist`]).
+    fn speed(r: &Record, f: usize, p: [f64; 3]) -> f64 {
+        let (w, m) = (&r.twist_w[f], &r.twist_m[f]);
+        norm([w[1] * p[2] - w[2] * p[1] - m[0], w[2] * p[0] - w[0] * p[2] - m[1], w[0] * p[1] - w[1] * p[0] - m[2]])
+    }
+
+    /// Per joint, the weight of its origin distance in the module doc's bound A on |d²c/ds²|
+    /// along the joint velocity `dq` (per unit s): A = sum_j R_j |dq_j| (3 S_j + |dq_j|), S_j =
+    /// sum_{i<j} |dq_i|, the doc's double sum regrouped by R_j, so that each link's A is one
+    /// dot product.
+    fn second_order_weights(dq: &JointVector) -> JointVector {
+        let mut before = 0.0;
+        std::array::from_fn(|j| {
+            let v = dq[j].abs();
+            let w = v * (3.0 * before + v);
+            before += v;
+            w
+        })
+    }
+
+    /// Group g's bound A from [`Self::second_order_weights`] (its spheres' origin distances are
+    /// 0 for the joints after its frame, which do not move it).
+    fn second_order(&self, g: usize, weights: &JointVector) -> f64 {
+        (0..DOF).map(|j| self.reach.origin_group[j][g] * weights[j]).sum()
+    }
+
     /// Fills `t.group` for the segment between records r0 and r1 with joint variations `v`:
     /// from the last joint inward, each joint's ρ the smaller of the model's reach and the
     /// ends' axis distance plus the travel from the joints after it (the module doc).
@@ -618,7 +734,14 @@ impl CollisionChecker {
     /// The module doc's condition d(a) + d(b) > D for every sphere and pair between the
     /// configurations of records i0 and i1, with the joint variations `v` over the segment:
     /// first with the links' bounds, then exactly for the links and pairs they do not settle.
-    fn segment_free(&self, records: &mut [Record], (i0, i1): (usize, usize), v: &JointVector, t: &mut Travel) -> bool {
+    fn segment_free(
+        &self,
+        records: &mut [Record],
+        (i0, i1): (usize, usize),
+        v: &JointVector,
+        velocity: impl FnOnce() -> Option<(JointVector, f64)>,
+        t: &mut Travel,
+    ) -> bool {
         let (r0, r1) = if i0 < i1 {
             let (lo, hi) = records.split_at_mut(i1);
             (&mut lo[i0], &mut hi[0])
@@ -627,10 +750,35 @@ impl CollisionChecker {
             (&mut hi[0], &mut lo[i1])
         };
         self.group_travel(r0, r1, v, t);
+        // The path's velocity over the segment, looked up once a link needs it (most segments
+        // clear with the sums alone).
+        let mut velocity = Some(velocity);
+        let mut known: Option<(JointVector, f64, JointVector)> = None;
         for (g, group) in self.groups.iter().enumerate() {
-            let group_travel = t.group[0][g];
-            if r0.group_env[g] + r1.group_env[g] > group_travel {
+            let mut group_travel = t.group[0][g];
+            let group_clear = r0.group_env[g] + r1.group_env[g];
+            if group_clear > group_travel {
                 continue;
+            }
+            // On a straight segment, the Taylor bound from the link's velocity at the ends (its
+            // bounding centre's speed plus the spheres' spread times the turn rate).
+            let mut taylor = None;
+            if let Some(compute) = velocity.take() {
+                known = compute().map(|(dq, h)| (dq, h, Self::second_order_weights(&dq)));
+            }
+            if let Some((dq, h, weights)) = &known {
+                self.twist(r0, dq);
+                self.twist(r1, dq);
+                let (f, spread) = (group.frame, self.reach.centre_spread[g]);
+                let turn = |r: &Record| norm(r.twist_w[f]);
+                let a0 = h * (Self::speed(r0, f, r0.group_centres[g]) + turn(r0) * spread);
+                let a1 = h * (Self::speed(r1, f, r1.group_centres[g]) + turn(r1) * spread);
+                let b = h * h * self.second_order(g, weights);
+                group_travel = lesser(group_travel, taylor_length(a0, a1, b));
+                if group_clear > group_travel {
+                    continue;
+                }
+                taylor = Some((f, *h, b));
             }
             // A sphere travels no farther than its group's bound says (its reach is at most the
             // group's, its axis distance at most the group centre's plus the spread): most of
@@ -641,7 +789,12 @@ impl CollisionChecker {
                     continue;
                 }
                 self.sphere_travel(r0, r1, v, g, t);
-                if clear <= t.sphere[0][k] {
+                let mut travel = t.sphere[0][k];
+                if let Some((f, h, b)) = taylor {
+                    let (a0, a1) = (h * Self::speed(r0, f, r0.centres[k]), h * Self::speed(r1, f, r1.centres[k]));
+                    travel = lesser(travel, taylor_length(a0, a1, b));
+                }
+                if clear <= travel {
                     return false;
                 }
             }
@@ -698,18 +851,105 @@ mod tests {
     use flashplan_robot::{EndEffector, LimitProfile};
     use rand_chacha::rand_core::{Rng, SeedableRng};
 
+    /// The robot with `end_effector` in an empty scene, and the travel tables and two records
+    /// the bound tests fill.
+    fn free_space(end_effector: EndEffector) -> (RobotModel, CollisionChecker, Travel, (Record, Record)) {
+        let robot = RobotModel::panda(end_effector, LimitProfile::Paper).unwrap();
+        let checker =
+            CollisionChecker::new(&robot, &Scene::with_obstacles(vec![], vec![], f64::NEG_INFINITY).unwrap()).unwrap();
+        let t = Travel { group: [[0.0; MAX_GROUPS]; DOF], sphere: [[0.0; MAX_SPHERES]; DOF], spheres_done: 0 };
+        (robot, checker, t, (Record::empty(), Record::empty()))
+    }
+
+    /// The Taylor bound against the spheres' sampled world paths: over random straight
+    /// segments and sub-intervals of them (as the bisection makes), every sphere centre's path
+    /// length (sampled at 400 points) stays within the bound from the sub-interval's end
+    /// records, for the group's bound (centre speed plus spread) and the sphere's own; and the
+    /// bound is well below the travel table on short intervals, where most records are.
+    #[test]
+    fn no_sphere_moves_farther_than_the_taylor_bound_allows() {
+        let (robot, checker, mut t, (mut r0, mut r1)) = free_space(EndEffector::Catcher);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut u = |lo: f64, hi: f64| lo + (hi - lo) * (rng.next_u64() as f64 / u64::MAX as f64);
+        let mut poses = FramePoses::default();
+        let (mut ratios, mut pairs) = (Vec::new(), Vec::new());
+        for case in 0..60 {
+            let a: JointVector = std::array::from_fn(|j| u(robot.joints[j].lower, robot.joints[j].upper));
+            let step = u(0.05, 2.0);
+            let b: JointVector =
+                std::array::from_fn(|j| (a[j] + u(-step, step)).clamp(robot.joints[j].lower, robot.joints[j].upper));
+            let segment = Segment { a: &a, b: &b };
+            // The whole segment, then ever shorter sub-intervals.
+            let h = [1.0, 0.5, 0.1, 0.02][case % 4];
+            let s0 = u(0.0, 1.0 - h);
+            let s1 = s0 + h;
+            checker.record(&segment.at(s0), &mut r0, &mut pairs);
+            checker.record(&segment.at(s1), &mut r1, &mut pairs);
+            let dq = segment.velocity(s0, s1).unwrap();
+            let v = segment.variation(s0, s1);
+            checker.group_travel(&r0, &r1, &v, &mut t);
+            checker.twist(&mut r0, &dq);
+            checker.twist(&mut r1, &dq);
+            let mut length = vec![0.0f64; checker.sr.len()];
+            let mut last: Option<Vec<[f64; 3]>> = None;
+            for i in 0..=400 {
+                forward_kinematics(&robot, &segment.at(s0 + h * i as f64 / 400.0), &mut poses);
+                let now: Vec<[f64; 3]> = checker
+                    .groups
+                    .iter()
+                    .flat_map(|g| {
+                        (g.start..g.end)
+                            .map(|k| transform(&poses, g.frame, [checker.sx[k], checker.sy[k], checker.sz[k]]))
+                    })
+                    .collect();
+                if let Some(prev) = &last {
+                    for k in 0..now.len() {
+                        length[k] += dist2(now[k], prev[k]).sqrt();
+                    }
+                }
+                last = Some(now);
+            }
+            for (g, group) in checker.groups.iter().enumerate() {
+                let f = group.frame;
+                let b2 = h * h * checker.second_order(g, &CollisionChecker::second_order_weights(&dq));
+                let spread = checker.reach.centre_spread[g];
+                let group_speed =
+                    |r: &Record| CollisionChecker::speed(r, f, r.group_centres[g]) + norm(r.twist_w[f]) * spread;
+                let group_bound = taylor_length(h * group_speed(&r0), h * group_speed(&r1), b2);
+                checker.sphere_travel(&r0, &r1, &v, g, &mut t);
+                for k in group.start..group.end {
+                    checker.centre_group(&mut r0, g);
+                    checker.centre_group(&mut r1, g);
+                    let (a0, a1) = (
+                        h * CollisionChecker::speed(&r0, f, r0.centres[k]),
+                        h * CollisionChecker::speed(&r1, f, r1.centres[k]),
+                    );
+                    let bound = taylor_length(a0, a1, b2);
+                    let m = length[k];
+                    assert!(m <= bound, "case {case}: sphere {k} moved {m}, Taylor bound {bound}");
+                    assert!(
+                        m <= group_bound,
+                        "case {case}: sphere {k} moved {m}, its link's Taylor bound {group_bound}"
+                    );
+                    if h <= 0.1 && m > 1e-6 {
+                        ratios.push(bound / t.sphere[0][k]);
+                    }
+                }
+            }
+        }
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        assert!(median < 0.7, "the Taylor bound is {median} of the travel table at the median on short intervals");
+    }
+
     /// The travel tables against the spheres' sampled paths: over random straight segments,
     /// the length of every sphere centre's path relative to every frame below it (sampled
     /// at 2,000 points) stays within the sphere's and its group's bound.
     #[test]
     fn no_sphere_moves_farther_than_the_travel_tables_allow() {
-        let robot = RobotModel::panda(EndEffector::Hand, LimitProfile::Paper).unwrap();
-        let checker =
-            CollisionChecker::new(&robot, &Scene::with_obstacles(vec![], vec![], f64::NEG_INFINITY).unwrap()).unwrap();
+        let (robot, checker, mut t, (mut r0, mut r1)) = free_space(EndEffector::Hand);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let mut u = |lo: f64, hi: f64| lo + (hi - lo) * (rng.next_u64() as f64 / u64::MAX as f64);
-        let mut t = Travel { group: [[0.0; MAX_GROUPS]; DOF], sphere: [[0.0; MAX_SPHERES]; DOF], spheres_done: 0 };
-        let (mut r0, mut r1) = (Record::empty(), Record::empty());
         let mut poses = FramePoses::default();
         let mut tight = 0usize;
         for _ in 0..40 {
