@@ -94,8 +94,7 @@ pub trait CertifiedPath {
     /// dq/ds where the path is a straight line in joint space over all of [s0, s1] (a
     /// motion, a polyline's piece), None (the default) elsewhere: the certification then also
     /// bounds each sphere's travel by its velocity at the two ends (the module doc's Taylor
-    /// bound). (On the executed spline, bounding q' and q'' per interval cost more than the
-    /// records it saved: 8-point curves 1.62-1.75x the sampled check's time, against 1.37-1.43x.)
+    /// bound; docs/COLLISION.md says why curves keep the sum bound).
     fn velocity(&self, _s0: f64, _s1: f64) -> Option<JointVector> {
         None
     }
