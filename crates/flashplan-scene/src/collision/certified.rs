@@ -488,13 +488,11 @@ impl CollisionChecker {
         r.clustered = 0;
         r.twist_of = [f64::NAN; DOF];
         forward_kinematics(&self.robot, q, &mut r.poses);
-        let mut bounds = [[0.0f64; 3]; MAX_GROUPS];
         let mut settled = true;
         let slots = self.obstacle_slots();
         r.group_rows.resize(self.groups.len() * slots, 0.0);
         for (g, group) in self.groups.iter().enumerate() {
             let c = transform(&r.poses, group.frame, group.bound_center);
-            bounds[g] = c;
             r.group_centres[g] = c;
             let row = &mut r.group_rows[g * slots..(g + 1) * slots];
             (r.group_env[g], r.group_nearest[g]) =
@@ -511,7 +509,9 @@ impl CollisionChecker {
         }
         overlapping.clear();
         for (p, &(a, b)) in self.verdict_pairs.iter().enumerate() {
-            let gap = dist2(bounds[a], bounds[b]).sqrt() - self.groups[a].bound_radius - self.groups[b].bound_radius;
+            let gap = dist2(r.group_centres[a], r.group_centres[b]).sqrt()
+                - self.groups[a].bound_radius
+                - self.groups[b].bound_radius;
             r.pair_bound[p] = gap;
             if gap <= BOUND_SLACK {
                 overlapping.push((a, b));
