@@ -57,6 +57,51 @@ pub fn shortcut(
     p
 }
 
+/// Greedy shortcutting (as VAMP simplifies): from each waypoint, straight to the farthest later
+/// one whose motion `valid` accepts, after dropping the waypoints that continue a segment in
+/// the same direction (a connect step's, which need no check). Where `valid` accepts no
+/// shortcut the path's own next segment is kept, checked too: the second list holds the
+/// indices of the kept segments `valid` refused (none for a path valid by the same test).
+/// Deterministic; never lengthens the path (each new segment replaces the polyline between its
+/// ends); at most n(n - 1)/2 checks for n waypoints, most of which a collision ends early.
+pub fn reduce(
+    path: &[JointVector],
+    mut valid: impl FnMut(&JointVector, &JointVector) -> bool,
+) -> (Vec<JointVector>, Vec<usize>) {
+    let mut straight: Vec<JointVector> = Vec::with_capacity(path.len());
+    for q in path {
+        if let [.., a, b] = straight[..] {
+            if same_direction(&a, &b, q) {
+                straight.pop();
+            }
+        }
+        straight.push(*q);
+    }
+    let (mut out, mut refused) = (Vec::with_capacity(straight.len()), Vec::new());
+    let mut i = 0;
+    while i + 1 < straight.len() {
+        out.push(straight[i]);
+        i = match (i + 1..straight.len()).rev().find(|&j| valid(&straight[i], &straight[j])) {
+            Some(j) => j,
+            None => {
+                refused.push(out.len() - 1);
+                i + 1
+            }
+        };
+    }
+    out.extend(straight.last());
+    (out, refused)
+}
+
+/// Whether b -> c goes on from a -> b in the same direction (to rounding).
+fn same_direction(a: &JointVector, b: &JointVector, c: &JointVector) -> bool {
+    let (u, v): (JointVector, JointVector) =
+        (std::array::from_fn(|i| b[i] - a[i]), std::array::from_fn(|i| c[i] - b[i]));
+    let dot: f64 = (0..DOF).map(|i| u[i] * v[i]).sum();
+    let (nu, nv) = (StateSpace::distance(a, b), StateSpace::distance(b, c));
+    nu > 0.0 && nv > 0.0 && dot >= nu * nv * (1.0 - 1e-12)
+}
+
 /// Distance of `p` from the segment a-b in joint space (L2).
 pub fn point_segment_distance(p: &JointVector, a: &JointVector, b: &JointVector) -> f64 {
     let ab: JointVector = std::array::from_fn(|i| b[i] - a[i]);

@@ -876,8 +876,9 @@ fn simplified(
     (p, kind)
 }
 
-/// [`finish_solved`] for a searched path: a polyline with no predicted times. With `certify`
-/// (the answer's deadline) its segments are certified first; each segment that is not (a
+/// [`finish_solved`] for a searched path: a polyline with no predicted times, first reduced
+/// ([`crate::path::reduce`]) with every motion checked as the answer's plans are, certified
+/// when `certify` (the answer's deadline) is set. A kept segment the certification refuses (a
 /// contact between its samples) is replaced by a [`certified_search`]'s path between its ends
 /// for the time that is left (stage [`Stage::CertifiedSearch`]); without one by the deadline,
 /// there is no plan.
@@ -891,28 +892,39 @@ fn finish_planned(
     request: &PlanRequest,
     certify: Option<Instant>,
 ) -> PlanResult {
+    // Reduced to fewer, shorter segments (and so certified in ~0.75x the time: docs/decisions.md),
+    // each one checked as the answer's plans are.
+    let (path, refused) = match certify {
+        Some(deadline) => {
+            crate::path::reduce(&path, |a, b| checker.certify_motion_until(a, b, Some(deadline)).is_some())
+        }
+        None => crate::path::reduce(&path, |a, b| checker.is_motion_valid(a, b)),
+    };
     let mut answer = (stage, path);
     if certify.is_some() {
-        let proved = checker.certify_polyline_until(&answer.1, certify).is_some();
         stages.lap(Stage::Certify);
-        if !proved {
-            let mut repaired = vec![answer.1[0]];
-            for w in answer.1.windows(2) {
-                if checker.certify_motion_until(&w[0], &w[1], certify).is_some() {
-                    repaired.push(w[1]);
-                    continue;
-                }
-                let piece =
-                    stages.remaining().and_then(|t| certified_search(settings, checker, &w[0], &w[1], t, request));
+    }
+    if !refused.is_empty() {
+        // A segment the certification refuses (a contact between the samples): re-planned
+        // with every motion certified. (A sampled check cannot refuse a searched segment.)
+        let mut repaired = vec![answer.1[0]];
+        for (k, w) in answer.1.windows(2).enumerate() {
+            if refused.contains(&k) {
+                let piece = stages
+                    .remaining()
+                    .filter(|_| certify.is_some())
+                    .and_then(|t| certified_search(settings, checker, &w[0], &w[1], t, request));
                 let Some(piece) = piece else {
                     stages.lap(Stage::CertifiedSearch);
                     return no_plan(result, stages);
                 };
                 repaired.extend_from_slice(&piece[1..]);
+            } else {
+                repaired.push(w[1]);
             }
-            stages.lap(Stage::CertifiedSearch);
-            answer = (Stage::CertifiedSearch, repaired);
         }
+        stages.lap(Stage::CertifiedSearch);
+        answer = (Stage::CertifiedSearch, repaired);
     }
     finish_solved(result, stages, answer.0, (answer.1, None, CurveKind::Polyline), checker, request, certify)
 }

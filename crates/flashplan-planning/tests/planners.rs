@@ -254,6 +254,39 @@ fn rdp_and_shortcut_reduce_paths() {
 }
 
 #[test]
+fn greedy_reduction_checks_what_it_keeps_and_reports_what_it_refuses() {
+    let interpolate = flashplan_planning::space::StateSpace::interpolate;
+    let mut corner = MID;
+    corner[1] += 0.5;
+    // Two legs of collinear points: the connect steps drop without a check.
+    let bent = vec![A, interpolate(&A, &corner, 0.5), corner, interpolate(&corner, &B, 0.5), B];
+    let mut asked = Vec::new();
+    let (out, refused) = path::reduce(&bent, |a, b| {
+        asked.push((*a, *b));
+        *a != A || *b != B
+    });
+    assert_eq!(out, vec![A, corner, B], "the corner stays where the straight line is refused");
+    assert!(refused.is_empty());
+    assert_eq!(asked, vec![(A, B), (A, corner), (corner, B)], "farthest first, only the legs' ends");
+    // Everything accepted: the straight line.
+    assert_eq!(path::reduce(&bent, |_, _| true), (vec![A, B], vec![]));
+    // Nothing accepted: the legs are kept and both reported refused.
+    assert_eq!(path::reduce(&bent, |_, _| false), (vec![A, corner, B], vec![0, 1]));
+    // A path around a box: reduced with the sampled check, valid, never longer, deterministic.
+    for (name, checker, a, b) in scenes() {
+        let r = plan("rrtconnect", &checker, &a, &b, &PlanRequest { seed: 3, simplify: false, ..Default::default() })
+            .unwrap();
+        assert!(r.success, "{name}");
+        let (out, refused) = path::reduce(&r.path, |p, q| checker.is_motion_valid(p, q));
+        assert!(refused.is_empty(), "{name}: a searched path's segments are valid");
+        assert!(checker.is_polyline_valid(&out), "{name}");
+        assert!(path::length(&out) <= path::length(&r.path) + 1e-12, "{name}");
+        assert_eq!((out.first(), out.last()), (r.path.first(), r.path.last()), "{name}");
+        assert_eq!(path::reduce(&r.path, |p, q| checker.is_motion_valid(p, q)).0, out, "{name}");
+    }
+}
+
+#[test]
 fn subdivision_keeps_the_polyline_and_spreads_points_by_length() {
     // Two points: evenly spaced on the straight line.
     let line = path::subdivide_to_count(&[A, B], 8);

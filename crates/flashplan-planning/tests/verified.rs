@@ -320,6 +320,8 @@ fn certified_plans_refuse_contacts_between_samples_and_the_sampled_mode_does_not
     assert_eq!(r.stage, Some(Stage::Fallback));
     assert!(r.executed().unwrap().is_certified(&checker));
     assert!(r.stage_us.iter().any(|(s, _)| *s == Stage::Certify), "the searched path's certification is timed");
+    let reduced = flashplan_planning::path::reduce(&r.path, |a, b| checker.is_motion_certified(a, b));
+    assert_eq!(reduced, (r.path.clone(), vec![]), "the searched path is returned reduced, every segment certified");
     assert!(r.certified, "the result says it is certified");
     // Sampled (as the classical planners check): the straight line passes.
     let (mut sampled, _) = verified(proposal(0.9, vec![path(vec![A, B])]));

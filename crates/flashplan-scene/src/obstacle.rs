@@ -113,6 +113,24 @@ impl Core {
         self.distance_squared(p).sqrt() - r - self.inflation
     }
 
+    /// The vector from the core's nearest point to `p`, in world coordinates (zero inside):
+    /// normalized, the gradient of the distance to the core, whose tangent plane at `p` a
+    /// convex core lies wholly behind (the certified check's directional bound).
+    pub fn outward(&self, p: [f64; 3]) -> [f64; 3] {
+        let d = [p[0] - self.center[0], p[1] - self.center[1], p[2] - self.center[2]];
+        let l = self.axes.map(|a| a[0] * d[0] + a[1] * d[1] + a[2] * d[2]);
+        let excess = |v: f64, half: f64| v.signum() * (v.abs() - half).max(0.0);
+        let e = if self.cylinder {
+            let radial = (l[0] * l[0] + l[1] * l[1]).sqrt();
+            let scale = if radial > 0.0 { (radial - self.half[0]).max(0.0) / radial } else { 0.0 };
+            [l[0] * scale, l[1] * scale, excess(l[2], self.half[2])]
+        } else {
+            std::array::from_fn(|i| excess(l[i], self.half[i]))
+        };
+        // Local to world: the rows of `axes` are the local axes in world coordinates.
+        std::array::from_fn(|i| self.axes[0][i] * e[0] + self.axes[1][i] * e[1] + self.axes[2][i] * e[2])
+    }
+
     /// Half side lengths of the world-axis-aligned box bounding the obstacle (centred at
     /// `center`).
     pub fn aabb_half_extents(&self) -> [f64; 3] {

@@ -200,24 +200,25 @@ fn a_polyline_certifies_as_its_segments_do_and_is_valid_under_very_fine_sampling
 
 #[test]
 fn a_certification_gives_up_at_its_deadline() {
-    // Long valid motions that need many configurations: certified without a deadline, not
-    // certified with one that has passed; a far deadline changes nothing.
+    // Long valid motions that need bisecting (the clock is read every 4 configurations):
+    // certified without a deadline, not certified with one that has passed; a far deadline
+    // changes nothing.
     let robot = robot();
     let mut rng = ChaCha8Rng::seed_from_u64(23);
     let mut long = 0;
-    for _ in 0..200 {
+    for _ in 0..300 {
         let checker = random_checker(&mut rng, &robot);
         let a = random_q(&mut rng, &robot);
         let b = nearby(&mut rng, &robot, &a, 1.5);
         let Some(n) = checker.certify_motion(&a, &b) else { continue };
         let far = std::time::Instant::now() + std::time::Duration::from_secs(3600);
         assert_eq!(checker.certify_motion_until(&a, &b, Some(far)), Some(n));
-        if n > 8 {
+        if n > 4 {
             long += 1;
             assert_eq!(checker.certify_motion_until(&a, &b, Some(std::time::Instant::now())), None);
             let path = [a, b];
             assert_eq!(checker.certify_polyline_until(&path, Some(std::time::Instant::now())), None);
         }
     }
-    assert!(long >= 10, "only {long} motions needing more than 8 configurations");
+    assert!(long >= 10, "only {long} motions needing more than 4 configurations");
 }

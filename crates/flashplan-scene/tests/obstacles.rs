@@ -234,6 +234,48 @@ fn random_primitives_v1_draws_every_shape_deterministically_with_valid_ends() {
     assert_eq!(boxes.queries[0].boxes, RandomBoxesV1::default().scene(8, 0).0);
 }
 
+/// `Core::outward` (the certified check's supporting planes): the vector from the nearest core
+/// point, so its length is the distance and its direction the distance's gradient (central
+/// differences), and the core lies behind the plane through p it is normal to (no surface
+/// sample in front of it by more than the distance).
+#[test]
+fn outward_vectors_are_the_distance_and_its_gradient() {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let mut outside = 0;
+    for _ in 0..5 {
+        for o in random_obstacles(&mut rng) {
+            let core = o.core();
+            let surface = o.surface_points(40);
+            for _ in 0..200 {
+                let p: [f64; 3] = std::array::from_fn(|i| o.center()[i] + uniform(&mut rng, -0.4, 0.4));
+                let d = core.distance_squared(p).sqrt();
+                let v = core.outward(p);
+                let length = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+                assert!((length - d).abs() < 1e-9, "{o:?} at {p:?}: outward {length}, distance {d}");
+                if d < 1e-3 {
+                    continue;
+                }
+                outside += 1;
+                let n = v.map(|x| x / length);
+                let e = 1e-6;
+                for i in 0..3 {
+                    let (mut lo, mut hi) = (p, p);
+                    lo[i] -= e;
+                    hi[i] += e;
+                    let slope = (core.distance_squared(hi).sqrt() - core.distance_squared(lo).sqrt()) / (2.0 * e);
+                    assert!((slope - n[i]).abs() < 1e-4, "{o:?} at {p:?}: axis {i} slope {slope}, normal {}", n[i]);
+                }
+                // Surface samples lie on the inflated surface, `inflation` beyond the core.
+                for s in &surface {
+                    let ahead = (0..3).map(|i| (s[i] - p[i]) * n[i]).sum::<f64>();
+                    assert!(ahead <= -d + core.inflation + 1e-9, "{o:?}: a surface point {ahead} in front of {p:?}");
+                }
+            }
+        }
+    }
+    assert!(outside > 1500, "only {outside} points outside");
+}
+
 /// The exact top-down footprint (what the network's occupancy grid marks) against a dense
 /// search along the vertical line, and the world bounding box against the surface samples.
 #[test]

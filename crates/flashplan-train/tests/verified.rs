@@ -340,7 +340,8 @@ fn the_fallback_is_guided_by_the_failed_candidates_and_stays_deterministic() {
     assert_valid(&uniform, &checker, &q_init, &q_goal);
     assert_ne!(uniform.path, guided.path, "the guide changed the search");
     let alone = flashplan_planning::plan("rrtconnect", &checker, &q_init, &q_goal, &request(20_000, 4)).unwrap();
-    assert_eq!(uniform.path, alone.path, "unguided, the fallback is RRT-Connect's own search");
+    let reduced = flashplan_planning::path::reduce(&alone.path, |a, b| checker.is_motion_certified(a, b)).0;
+    assert_eq!(uniform.path, reduced, "unguided, the fallback is RRT-Connect's own search, reduced");
     // A search begun before the network (search-first; 1 ns ends the slice before its first
     // iteration) is guided from the fallback on: a valid, deterministic answer, not the
     // unguided resumed search's.
