@@ -29,10 +29,11 @@
 //! collision-free in continuous time, not only at 0.02 rad samples
 //! (`flashplan_scene::collision::certified`): the straight line and the candidates pass the
 //! certified check instead of the sampled one (it implies every sample valid, and its coarse
-//! screen rejects colliding motions about as fast), a searched path is certified before it is
-//! returned (stage `certify`; a segment that is not, a contact thinner than the samples, is
-//! re-planned by [`certified_search`] for the time left, stage `certified_search`, or the
-//! answer is "no plan"), and a simplified plan keeps its shortcuts only when their executed
+//! screen rejects colliding motions about as fast), a searched path is reduced with certified
+//! checks before it is returned (stage `certify`, [`crate::path::reduce`]; a kept segment the
+//! certification refuses, a contact thinner than the samples, is re-planned by
+//! [`certified_search`] for the time left, stage `certified_search`, or the answer is "no
+//! plan"), and a simplified plan keeps its shortcuts only when their executed
 //! curve is certified. Every certification gives up at the answer's deadline.
 //! What it costs, against sampling only (`set_certified(false)`), on 10,000 fresh queries at
 //! 2 ms: docs/decisions.md.
