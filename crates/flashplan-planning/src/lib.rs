@@ -82,7 +82,7 @@ pub enum Stage {
     Fallback,
     /// Shortcutting a valid plan.
     Simplify,
-    /// Certifying a searched path in continuous time (timed apart).
+    /// Reducing a searched path and certifying it in continuous time (timed apart).
     Certify,
     /// A search whose every motion is certified, after a searched path failed its
     /// certification (a contact between the samples).

@@ -893,7 +893,7 @@ fn finish_planned(
     request: &PlanRequest,
     certify: Option<Instant>,
 ) -> PlanResult {
-    // Reduced to fewer, shorter segments (and so certified in ~0.75x the time: docs/decisions.md),
+    // Reduced to fewer, shorter segments (and so certified in ~0.83x the time: docs/decisions.md),
     // each one checked as the answer's plans are.
     let (path, refused) = match certify {
         Some(deadline) => {
