@@ -29,7 +29,8 @@
 //! collision-free in continuous time, not only at 0.02 rad samples
 //! (`flashplan_scene::collision::certified`): the straight line and the candidates pass the
 //! certified check instead of the sampled one (it implies every sample valid, and its coarse
-//! screen rejects colliding motions about as fast), a searched path is reduced with certified
+//! screen rejects colliding motions about as fast; a candidate passes the sampled check
+//! first, which finds its thin collisions sooner), a searched path is reduced with certified
 //! checks before it is returned (stage `certify`, [`crate::path::reduce`]; a kept segment the
 //! certification refuses, a contact thinner than the samples, is re-planned by
 //! [`certified_search`] for the time left, stage `certified_search`, or the answer is "no
@@ -492,10 +493,14 @@ fn motion_passes(checker: &CollisionChecker, a: &JointVector, b: &JointVector, c
     }
 }
 
-/// [`motion_passes`] for an executed curve.
+/// [`motion_passes`] for an executed curve (a candidate), sampled first when certifying: where
+/// a candidate collides over less than the certification's coarse screen steps, the
+/// certification bisects down to the contact record by record (~3 us each) while the sampled
+/// check finds it in a few batches; a valid candidate pays one sampled check more. The straight
+/// line, valid for most queries, goes to the certification directly (docs/decisions.md).
 fn curve_passes(checker: &CollisionChecker, curve: &ExecutedCurve, certify: Option<Instant>) -> bool {
     match certify {
-        Some(deadline) => curve.certify_until(checker, Some(deadline)).is_some(),
+        Some(deadline) => curve.is_valid(checker) && curve.certify_until(checker, Some(deadline)).is_some(),
         None => curve.is_valid(checker),
     }
 }
