@@ -109,6 +109,11 @@ pub struct LearnedArgs {
     /// MotionBenchMaker's).
     #[arg(long, default_value = "rrtconnect", value_parser = ["rrtconnect", "rrtconnect-vamp"])]
     pub search: String,
+    /// flashplan-verified: plan on one core, without the second search that otherwise runs on
+    /// another core from the moment the straight line fails (the default where the machine
+    /// has two cores or more).
+    #[arg(long)]
+    pub one_core: bool,
 }
 
 impl LearnedArgs {
@@ -128,6 +133,7 @@ impl LearnedArgs {
                 "rrtconnect-vamp" => RrtConnect::vamp(),
                 _ => RrtConnect::default(),
             },
+            second_search: !self.one_core && LearnedOptions::default().second_search,
         }
     }
 }

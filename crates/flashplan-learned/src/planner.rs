@@ -750,6 +750,9 @@ pub struct LearnedOptions {
     /// `flashplan-verified`'s RRT-Connect (repair, search-first slice, fallback):
     /// [`RrtConnect::default`], or [`RrtConnect::vamp`] for cluttered scenes.
     pub search: RrtConnect,
+    /// `flashplan-verified` races a second search on another core
+    /// (`flashplan_planning::second_search`; default: where there are two cores or more).
+    pub second_search: bool,
 }
 
 impl Default for LearnedOptions {
@@ -766,6 +769,7 @@ impl Default for LearnedOptions {
             probe_schedule: ProbeSchedule::default(),
             certified: true,
             search: RrtConnect::default(),
+            second_search: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
         }
     }
 }
@@ -791,6 +795,7 @@ pub fn planner_by_name(
             planner.set_fallback_guide(options.guide_bias, options.guide_radius)?;
             planner.set_certified(options.certified);
             planner.set_search(options.search.clone());
+            planner.set_second_search(options.second_search);
             return Ok(Box::new(planner));
         }
         _ => {}

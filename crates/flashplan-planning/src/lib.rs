@@ -26,6 +26,7 @@ pub mod path;
 pub mod planners;
 pub mod progress;
 pub mod results;
+pub mod second_search;
 pub mod space;
 pub mod termination;
 pub mod tree;
@@ -80,6 +81,8 @@ pub enum Stage {
     LocalRepair,
     /// The search after the network.
     Fallback,
+    /// The second search, on another core, found the path first.
+    SecondSearch,
     /// Shortcutting a valid plan.
     Simplify,
     /// Reducing a searched path and certifying it in continuous time (timed apart).
@@ -103,6 +106,7 @@ impl Stage {
             Stage::NetworkSkipped => "network_skipped",
             Stage::LocalRepair => "local_repair",
             Stage::Fallback => "fallback",
+            Stage::SecondSearch => "second_search",
             Stage::Simplify => "simplify",
             Stage::Certify => "certify",
             Stage::CertifiedSearch => "certified_search",

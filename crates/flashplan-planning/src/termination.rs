@@ -1,6 +1,10 @@
 //! Termination conditions (OMPL's PlannerTerminationCondition): a time limit, an iteration
 //! limit, or both (whichever comes first). Planners stop at the first exact solution unless
-//! they run in an anytime mode, which then uses the whole budget.
+//! they run in an anytime mode, which then uses the whole budget. A stop flag
+//! ([`Termination::or_stopped`], OMPL's `plannerOrTerminationCondition` with a flag) ends a
+//! search that another one has beaten.
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone)]
@@ -14,6 +18,8 @@ pub struct Termination {
     /// after one; with `false` they use the whole budget to improve it.
     pub first_solution: bool,
     started: Option<Instant>,
+    /// Set by another thread to stop the planner as if its time were up.
+    stop: Option<Arc<AtomicBool>>,
 }
 
 impl Termination {
@@ -24,17 +30,18 @@ impl Termination {
             max_iterations: None,
             first_solution: true,
             started: None,
+            stop: None,
         }
     }
 
     /// No limit at all (a planner under it runs until it solves).
     pub fn unlimited() -> Self {
-        Termination { time_limit: None, max_iterations: None, first_solution: true, started: None }
+        Termination { time_limit: None, max_iterations: None, first_solution: true, started: None, stop: None }
     }
 
     /// An iteration limit of `n`.
     pub fn iterations(n: u64) -> Self {
-        Termination { time_limit: None, max_iterations: Some(n), first_solution: true, started: None }
+        Termination { time_limit: None, max_iterations: Some(n), first_solution: true, started: None, stop: None }
     }
 
     /// Both limits; the first reached stops the planner.
@@ -45,6 +52,12 @@ impl Termination {
     /// Keep optimizing after the first solution until a limit is reached.
     pub fn anytime(mut self) -> Self {
         self.first_solution = false;
+        self
+    }
+
+    /// The same condition that also stops once `stop` is set (by another thread).
+    pub fn or_stopped(mut self, stop: Arc<AtomicBool>) -> Self {
+        self.stop = Some(stop);
         self
     }
 
@@ -74,8 +87,12 @@ impl Termination {
     /// inside one iteration (RRT-Connect's connect step can take dozens of motion checks, and
     /// checked only between iterations it let a 0.5 ms deadline overrun by ~30 us median,
     /// ~80 us p90, and sometimes return a plan found after the deadline).
+    /// A set stop flag ([`Self::or_stopped`]) counts as time up.
     #[inline]
     pub fn out_of_time(&self) -> bool {
+        if self.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return true;
+        }
         match (self.time_limit, self.started) {
             (Some(limit), Some(t0)) => t0.elapsed() >= limit,
             _ => false,
@@ -105,5 +122,17 @@ mod tests {
         unlimited.start();
         assert!(!unlimited.out_of_time());
         assert!(!Termination::time_limit_s(0.0).out_of_time());
+    }
+
+    #[test]
+    fn a_set_stop_flag_stops_an_unlimited_search_and_a_clear_one_does_not() {
+        let flag = Arc::new(AtomicBool::new(false));
+        let mut t = Termination::unlimited().or_stopped(flag.clone());
+        t.start();
+        assert!(!t.should_stop(1_000_000));
+        flag.store(true, Ordering::Relaxed);
+        assert!(t.out_of_time() && t.should_stop(0));
+        // Clones share the flag.
+        assert!(t.clone().out_of_time());
     }
 }

@@ -19,6 +19,12 @@
 //!    skipped and the fallback gets at most [`INFEASIBLE_BUDGET_S`], then the answer is
 //!    "predicted infeasible" (no plan).
 //!
+//! Beside them, from the moment the straight line fails: `second_search`
+//! ([`crate::second_search`], [`Verified::set_second_search`]), an unguided RRT-Connect on
+//! another core that searches while the network stage runs and then races the fallback; the
+//! first to find a path stops the other, and a searched path is reduced and certified in two
+//! halves, one per thread ([`crate::second_search`] says how neither thread waits on the other).
+//!
 //! With `request.simplify` (ball catching) a valid plan is then shortcut and executed on the
 //! certified spline when that is valid, as the classical planners' plans are. A goal set
 //! ([`QueryPlanner::plan_goals`]) checks every goal's line, asks the proposer for the best
@@ -44,6 +50,8 @@
 //! less time is left than [`NETWORK_HEADROOM`] times the running estimate of its duration (an
 //! outlier counts at most twice; an estimate older than [`ESTIMATE_LIFETIME`] is re-measured).
 //! Why each default is what it is, with its number: docs/decisions.md.
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use flashplan_robot::JointVector;
@@ -53,6 +61,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::path::{CurveKind, ExecutedCurve};
 use crate::planners::rrt_connect::{Guide, RrtConnect, RrtConnectSearch};
+use crate::second_search::{Race, SecondSearch};
 use crate::{
     plan_uncertified, PlanError, PlanRequest, PlanResult, PlanStatus, PlanningContext, QueryPlanner, Stage, Termination,
 };
@@ -216,6 +225,10 @@ pub struct Verified<P> {
     /// The searches' RRT-Connect settings (range, balance, dynamic domain, connect step,
     /// sampler); their chains and guide are the answer's own.
     search: RrtConnect,
+    /// A second search on another core ([`crate::second_search`]; [`Verified::set_second_search`]).
+    second_search: bool,
+    /// Its thread, started on first use.
+    second: Option<SecondSearch>,
 }
 
 /// The stages after the straight line that one `plan` call runs.
@@ -254,6 +267,8 @@ impl<P: Proposer> Verified<P> {
             stages: StageSet::All,
             certified: true,
             search: RrtConnect::default(),
+            second_search: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
+            second: None,
         };
         planner.set_infeasible_cutoff(INFEASIBLE_SCORE, INFEASIBLE_BUDGET_S)?;
         planner.set_fallback_guide(GUIDE_BIAS, GUIDE_RADIUS)?;
@@ -341,6 +356,48 @@ impl<P: Proposer> Verified<P> {
     /// How long RRT-Connect searches before the network.
     pub fn search_first(&self) -> Duration {
         self.search_first
+    }
+
+    /// Whether a second RRT-Connect search runs on another core from the moment the straight
+    /// line fails ([`crate::second_search`]; on by default where the machine has two cores or
+    /// more). Requests with an iteration limit (machine-independent budgets) never race one.
+    pub fn set_second_search(&mut self, on: bool) {
+        self.second_search = on;
+        if !on {
+            self.second = None;
+        }
+    }
+
+    /// Whether the second search runs ([`Verified::set_second_search`]).
+    pub fn second_search(&self) -> bool {
+        self.second_search
+    }
+
+    /// A second search for this answer (`ends`: q_init, q_goal, the other goals) until
+    /// `deadline`, where it is on, the request has no iteration limit, a fallback may follow
+    /// and the ends are valid.
+    fn race(
+        &mut self,
+        checker: &CollisionChecker,
+        (q_init, q_goal, other_goals): (&JointVector, &JointVector, &[JointVector]),
+        request: &PlanRequest,
+        deadline: Instant,
+    ) -> Option<Race> {
+        if !self.second_search
+            || self.stages == StageSet::NetworkOnly
+            || request.termination.max_iterations.is_some()
+            || invalid_endpoint(checker, q_init, q_goal).is_some()
+        {
+            return None;
+        }
+        if self.second.is_none() {
+            self.second = SecondSearch::start();
+        }
+        let goals = std::iter::once(*q_goal).chain(other_goals.iter().copied()).collect();
+        // Its own random stream, apart from the fallback's.
+        let seed = request.seed ^ 0x9e37_79b9_7f4a_7c15;
+        let certify = self.certified.then_some(deadline);
+        self.second.as_mut()?.race(checker, &self.search, (q_init, goals), seed, (deadline, certify))
     }
 
     /// Whether plans are certified collision-free in continuous time (true, the default) or
@@ -436,7 +493,7 @@ fn rrt_connect(
 /// The answer's own RRT-Connect search (the search-first slice and the fallback): its context,
 /// random stream (`request.seed`, as RRT-Connect alone seeds it) and deadline last for the whole
 /// answer, so the fallback goes on where the slice stopped.
-struct Search<'c> {
+pub(crate) struct Search<'c> {
     ctx: PlanningContext<'c>,
     rng: ChaCha8Rng,
     deadline: Termination,
@@ -446,9 +503,10 @@ struct Search<'c> {
 }
 
 impl<'c> Search<'c> {
-    /// A search that stops `time_left` from now (and at the request's iteration limit, if any),
-    /// its goal tree rooted at `q_goal` and every one of `other_goals`.
-    fn new(
+    /// A search that stops `time_left` from now (and at the request's iteration limit, if any,
+    /// or once `stop` is set), its goal tree rooted at `q_goal` and every one of `other_goals`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
         settings: &RrtConnect,
         checker: &'c CollisionChecker,
         q_init: &JointVector,
@@ -456,9 +514,13 @@ impl<'c> Search<'c> {
         other_goals: &[JointVector],
         time_left: Duration,
         request: &PlanRequest,
+        stop: Option<Arc<AtomicBool>>,
     ) -> Search<'c> {
         let ctx = PlanningContext::new(checker);
         let mut deadline = stage_termination(time_left, request);
+        if let Some(stop) = stop {
+            deadline = deadline.or_stopped(stop);
+        }
         deadline.start();
         // The straight line was the first stage.
         let search = if other_goals.is_empty() {
@@ -472,7 +534,7 @@ impl<'c> Search<'c> {
 
     /// Searches for at most `budget` more (None: until the deadline), stopping between
     /// iterations; a found path is valid by construction ([`planned`]).
-    fn run(&mut self, budget: Option<Duration>) -> Option<Vec<JointVector>> {
+    pub(crate) fn run(&mut self, budget: Option<Duration>) -> Option<Vec<JointVector>> {
         let mut slice = budget.map_or_else(Termination::unlimited, |b| Termination::time_limit_s(b.as_secs_f64()));
         slice.start();
         let started = Instant::now();
@@ -571,6 +633,9 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             let answer = (path, None, CurveKind::Polyline);
             return Ok(finish_solved(result, stages, Stage::StraightLine, answer, checker, request, certify));
         }
+        // The second search, on another core from now on (stopped when this answer ends).
+        let race = self.race(checker, (q_init, q_goal, other_goals), request, now + deadline);
+        let flag = || race.as_ref().map(Race::found_flag);
         // RRT-Connect first, for `search_first` (the fallback resumes this search).
         let mut search = None;
         if !self.search_first.is_zero() {
@@ -579,7 +644,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 return Ok(invalid_query(PlanResult::empty(self.name, status), stages));
             }
             if let Some(left) = stages.remaining() {
-                let mut first = Search::new(&self.search, checker, q_init, q_goal, other_goals, left, request);
+                let mut first = Search::new(&self.search, checker, q_init, q_goal, other_goals, left, request, flag());
                 let path = first.run(Some(self.search_first));
                 stages.lap(Stage::SearchFirst);
                 if let Some(path) = path {
@@ -589,7 +654,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                         stages,
                         Stage::SearchFirst,
                         path,
-                        (checker, &self.search),
+                        (checker, &self.search, race.as_ref()),
                         request,
                         certify,
                     ));
@@ -617,7 +682,8 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 return Ok(invalid_query(result, stages));
             }
             let ends = (q_init, q_goal, other_goals);
-            return Ok(fallback_only(result, stages, (search, &self.search), checker, ends, request, certify));
+            let search = (search, &self.search, race.as_ref());
+            return Ok(fallback_only(result, stages, search, checker, ends, request, certify));
         }
         // Start/goal checks and the proposal (a network that cannot encode the scene, e.g.
         // more than 6 boxes, proposes nothing: straight to the fallback).
@@ -643,7 +709,8 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             None if self.stages == StageSet::NetworkOnly => return Ok(no_plan(result, stages)),
             None => {
                 let ends = (q_init, q_goal, other_goals);
-                return Ok(fallback_only(result, stages, (search, &self.search), checker, ends, request, certify));
+                let search = (search, &self.search, race.as_ref());
+                return Ok(fallback_only(result, stages, search, checker, ends, request, certify));
             }
         };
         result.feasibility = Some(proposal.feasibility);
@@ -710,7 +777,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                     stages,
                     Stage::LocalRepair,
                     path,
-                    (checker, &self.search),
+                    (checker, &self.search, race.as_ref()),
                     request,
                     certify,
                 ));
@@ -731,19 +798,19 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
                 None
             } else {
                 let search = search.get_or_insert_with(|| {
-                    Search::new(&self.search, checker, q_init, q_goal, other_goals, time, request)
+                    Search::new(&self.search, checker, q_init, q_goal, other_goals, time, request, flag())
                 });
                 search.search.set_guide(guide);
                 search.run(budget)
             };
             stages.lap(Stage::Fallback);
-            if let Some(path) = path {
+            if let Some((stage, path)) = raced(path, race.as_ref()) {
                 return Ok(finish_planned(
                     result,
                     stages,
-                    Stage::Fallback,
+                    stage,
                     path,
-                    (checker, &self.search),
+                    (checker, &self.search, race.as_ref()),
                     request,
                     certify,
                 ));
@@ -848,7 +915,7 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
 fn fallback_only(
     result: PlanResult,
     mut stages: Stages,
-    (search, settings): (Option<Search>, &RrtConnect),
+    (search, settings, race): (Option<Search>, &RrtConnect, Option<&Race>),
     checker: &CollisionChecker,
     ends: (&JointVector, &JointVector, &[JointVector]),
     request: &PlanRequest,
@@ -858,13 +925,21 @@ fn fallback_only(
         return no_plan(result, stages);
     };
     let (q_init, q_goal, other_goals) = ends;
-    let path =
-        search.unwrap_or_else(|| Search::new(settings, checker, q_init, q_goal, other_goals, time, request)).run(None);
+    let flag = race.map(Race::found_flag);
+    let path = search
+        .unwrap_or_else(|| Search::new(settings, checker, q_init, q_goal, other_goals, time, request, flag))
+        .run(None);
     stages.lap(Stage::Fallback);
-    match path {
-        Some(path) => finish_planned(result, stages, Stage::Fallback, path, (checker, settings), request, certify),
+    match raced(path, race) {
+        Some((stage, path)) => finish_planned(result, stages, stage, path, (checker, settings, race), request, certify),
         None => no_plan(result, stages),
     }
+}
+
+/// The fallback's own path, or else the second search's if it found one (which stopped the
+/// fallback's), with the stage that found it.
+fn raced(own: Option<Vec<JointVector>>, race: Option<&Race>) -> Option<(Stage, Vec<JointVector>)> {
+    own.map(|p| (Stage::Fallback, p)).or_else(|| race?.path().map(|p| (Stage::SecondSearch, p)))
 }
 
 /// For execution quality (`request.simplify`, as ball catching asks): the valid path is
@@ -894,17 +969,14 @@ fn finish_planned(
     mut stages: Stages,
     stage: Stage,
     path: Vec<JointVector>,
-    (checker, settings): (&CollisionChecker, &RrtConnect),
+    (checker, settings, race): (&CollisionChecker, &RrtConnect, Option<&Race>),
     request: &PlanRequest,
     certify: Option<Instant>,
 ) -> PlanResult {
-    // Reduced to fewer, shorter segments (and so certified in ~0.83x the time: docs/decisions.md),
-    // each one checked as the answer's plans are.
-    let (path, refused) = match certify {
-        Some(deadline) => {
-            crate::path::reduce(&path, |a, b| checker.certify_motion_until(a, b, Some(deadline)).is_some())
-        }
-        None => crate::path::reduce(&path, |a, b| checker.is_motion_valid(a, b)),
+    // Certified, in two halves on two threads where a second search ran.
+    let (path, refused) = match race.filter(|_| certify.is_some()) {
+        Some(race) => race.reduce(checker, &path, certify),
+        None => reduced(checker, &path, certify, &|| false),
     };
     let mut answer = (stage, path);
     if certify.is_some() {
@@ -933,6 +1005,24 @@ fn finish_planned(
         answer = (Stage::CertifiedSearch, repaired);
     }
     finish_solved(result, stages, answer.0, (answer.1, None, CurveKind::Polyline), checker, request, certify)
+}
+
+/// `path` reduced to fewer, shorter segments (and so certified in ~0.83x the time:
+/// docs/decisions.md), each one checked as the answer's plans are (certified until `certify`,
+/// the answer's deadline, when set), and the segments that failed ([`crate::path::reduce`]);
+/// once `stop` says so, every motion left counts as failed.
+pub(crate) fn reduced(
+    checker: &CollisionChecker,
+    path: &[JointVector],
+    certify: Option<Instant>,
+    stop: &dyn Fn() -> bool,
+) -> (Vec<JointVector>, Vec<usize>) {
+    match certify {
+        Some(deadline) => {
+            crate::path::reduce(path, |a, b| !stop() && checker.certify_motion_until(a, b, Some(deadline)).is_some())
+        }
+        None => crate::path::reduce(path, |a, b| !stop() && checker.is_motion_valid(a, b)),
+    }
 }
 
 /// RRT-Connect with `settings` from `a` to `b` (both valid) for at most `time` whose every

@@ -331,3 +331,57 @@ fn certified_plans_refuse_contacts_between_samples_and_the_sampled_mode_does_not
     assert!(!r.executed().unwrap().is_certified(&checker));
     assert!(!r.certified);
 }
+
+/// [`Fixed`] that takes `delay` to propose (a slow network).
+struct Slow {
+    fixed: Fixed,
+    delay: std::time::Duration,
+}
+
+impl Proposer for Slow {
+    fn propose(&mut self, checker: &CollisionChecker, a: &JointVector, b: &JointVector) -> Option<Proposal> {
+        std::thread::sleep(self.delay);
+        self.fixed.propose(checker, a, b)
+    }
+}
+
+fn slow(second_search: bool) -> Verified<Slow> {
+    let fixed = Fixed { proposal: proposal(0.9, vec![colliding_path()]), calls: Arc::default() };
+    let mut planner =
+        Verified::new("verified", Slow { fixed, delay: std::time::Duration::from_millis(200) }, 30.0).unwrap();
+    planner.set_second_search(second_search);
+    planner
+}
+
+/// A time budget only (the second search does not race requests with an iteration limit).
+fn timed(seed: u64) -> PlanRequest {
+    PlanRequest { termination: Termination::time_limit_s(30.0), seed, simplify: false }
+}
+
+#[test]
+fn the_second_search_answers_when_it_finds_a_path_while_the_network_is_slow() {
+    let checker = blocked_scene();
+    // While the proposer takes 200 ms, the second search (another thread, the lowest priority:
+    // a busy test machine can hold it back, so a few tries) finds a path; the candidate
+    // collides, the fallback finds the race over and the answer is the second search's path,
+    // reduced and certified as the fallback's would be.
+    let mut planner = slow(true);
+    assert!(planner.second_search());
+    let mut stages = vec![];
+    for seed in 0..10 {
+        let r = planner.plan(&checker, &A, &B, &timed(seed)).unwrap();
+        assert_valid(&r, &checker);
+        assert!(r.certified && r.executed().unwrap().is_certified(&checker));
+        assert_eq!((r.path[0], *r.path.last().unwrap()), (A, B));
+        stages.push(r.stage.unwrap());
+        if r.stage == Some(Stage::SecondSearch) {
+            assert!(r.stage_us.iter().any(|(s, _)| *s == Stage::Certify), "certified by the planner's thread");
+            break;
+        }
+    }
+    assert_eq!(stages.last(), Some(&Stage::SecondSearch), "stages {stages:?}");
+    // Off, or with an iteration budget (machine-independent answers), the fallback answers.
+    let mut one_core = slow(false);
+    assert_eq!(one_core.plan(&checker, &A, &B, &timed(0)).unwrap().stage, Some(Stage::Fallback));
+    assert_eq!(planner.plan(&checker, &A, &B, &request(100_000)).unwrap().stage, Some(Stage::Fallback));
+}
