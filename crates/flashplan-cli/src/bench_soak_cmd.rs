@@ -72,6 +72,9 @@ struct PlannerSoak {
     rss_start_mib: f64,
     rss_end_mib: f64,
     rss_peak_mib: f64,
+    /// Resident memory after each chunk that completes a tenth of the queries (a high-water
+    /// mark that then stays is one large allocation the allocator keeps; a leak keeps climbing).
+    rss_tenths_mib: Vec<f64>,
     seconds: f64,
 }
 
@@ -166,7 +169,11 @@ fn soak(args: &SoakArgs, robot: &RobotModel, name: &str, count: usize) -> CliRes
             }
             bar.inc(1);
         }
-        s.rss_peak_mib = s.rss_peak_mib.max(rss_mib());
+        let rss = rss_mib();
+        s.rss_peak_mib = s.rss_peak_mib.max(rss);
+        if (first + n) * 10 / count > first * 10 / count {
+            s.rss_tenths_mib.push(rss);
+        }
     }
     bar.finish_and_clear();
     s.rss_end_mib = rss_mib();
@@ -175,5 +182,7 @@ fn soak(args: &SoakArgs, robot: &RobotModel, name: &str, count: usize) -> CliRes
         "{name}: {} queries, {} solved, {} invalid at 0.02 rad, {} not certified ({} fail the 1e-4 rad audit), {} errors, {} panics; RSS {:.1} -> {:.1} MiB (peak {:.1})",
         s.queries, s.solved, s.invalid_sampled, s.not_certified, s.audit_failures, s.errors, s.panics, s.rss_start_mib, s.rss_end_mib, s.rss_peak_mib
     );
+    let tenths: Vec<String> = s.rss_tenths_mib.iter().map(|r| format!("{r:.1}")).collect();
+    eprintln!("{name}: RSS after each tenth of the queries (MiB): {}", tenths.join(", "));
     Ok(s)
 }

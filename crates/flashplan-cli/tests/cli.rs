@@ -1319,6 +1319,11 @@ fn a_short_soak_checks_every_answer() {
             row["rss_start_mib"].as_f64().unwrap() > 0.0
                 && row["rss_peak_mib"].as_f64().unwrap() >= row["rss_start_mib"].as_f64().unwrap()
         );
+        // One reading per chunk that completes a tenth of the run (chunks of 25: 40 queries
+        // cross tenths after 25 and 40, 60 after 25, 50 and 60), none above the peak.
+        let tenths: Vec<f64> = row["rss_tenths_mib"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+        assert_eq!(tenths.len(), if queries == 40 { 2 } else { 3 }, "{row}");
+        assert!(tenths.iter().all(|&r| r > 0.0 && r <= row["rss_peak_mib"].as_f64().unwrap()), "{row}");
     }
     assert_clear_error(&flashplan(&["bench", "soak", "--chunk", "0"]), &["--chunk must be at least 1"]);
 }

@@ -12,10 +12,10 @@
 //! scheduling priority (Linux `SCHED_IDLE`), so that whatever else the machine runs preempts it
 //! and not the planner's thread, and the planner never waits for it: a search it no longer
 //! needs is stopped by a flag. After a search it spins for [`SPIN`] before it sleeps, so that
-//! the next answer's job costs the planner's thread ~0.5 us to hand over instead of a wake-up
-//! (~18 us on a 2-core VM).
+//! a planner called back to back hands the next job over in ~0.5 us instead of a wake-up (~18 us
+//! on a 2-core VM), while one called at 100 Hz keeps the other core busy ~2 % of the time.
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{channel, Receiver, Sender, TryRecvError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -26,8 +26,9 @@ use crate::planners::rrt_connect::RrtConnect;
 use crate::verified::{reduced, Search};
 use crate::{PlanRequest, Termination};
 
-/// How long the thread spins for the next job after a search before it sleeps.
-pub const SPIN: Duration = Duration::from_millis(2);
+/// How long the thread spins for the next job after a search before it sleeps (2 ms and no spin
+/// at all measured the same p99 on fresh queries: docs/decisions.md).
+pub const SPIN: Duration = Duration::from_micros(200);
 
 /// One search to run: its own copy of the scene, ends and settings, and its answer's deadline.
 struct Job {
@@ -64,7 +65,9 @@ const SPLIT_POINTS: usize = 4;
 
 /// The thread that runs second searches, one at a time.
 pub(crate) struct SecondSearch {
-    jobs: Sender<Job>,
+    /// At most one job waits: where the thread lags behind (something else holds its core),
+    /// an answer runs without a second search rather than queueing copies of its scene.
+    jobs: SyncSender<Job>,
 }
 
 /// A running second search; dropped, it stops.
@@ -73,7 +76,7 @@ pub(crate) struct Race(Arc<Shared>);
 impl SecondSearch {
     /// Starts the thread; None where it cannot be started.
     pub(crate) fn start() -> Option<SecondSearch> {
-        let (jobs, inbox) = channel();
+        let (jobs, inbox) = sync_channel(1);
         std::thread::Builder::new().name("flashplan-second-search".into()).spawn(move || serve(inbox)).ok()?;
         Some(SecondSearch { jobs })
     }
@@ -99,7 +102,7 @@ impl SecondSearch {
             certify,
             race: race.clone(),
         };
-        self.jobs.send(job).ok()?;
+        self.jobs.try_send(job).ok()?;
         Some(Race(race))
     }
 }
@@ -301,12 +304,36 @@ mod tests {
         drop(race);
         // A race whose search never ran (its deadline had passed): the planner's thread does
         // both halves, and the answer is the same.
+        // (The thread takes a job when it gets its core: until then the one queued job, the
+        // dropped race's, leaves no room for another.)
         let past = Instant::now();
-        let idle = second.race(&checker, &RrtConnect::default(), (&A, vec![B]), 1, (past, certify)).unwrap();
+        let idle = std::iter::repeat_with(|| {
+            std::thread::sleep(Duration::from_millis(1));
+            second.race(&checker, &RrtConnect::default(), (&A, vec![B]), 1, (past, certify))
+        })
+        .take(10_000)
+        .flatten()
+        .next()
+        .expect("the thread took the queued job within 10 s");
         let alone = idle.reduce(&checker, &path, certify);
         assert_eq!(alone, split, "the same halves whichever thread reduced them");
         // Short paths are not split.
         let short = idle.reduce(&checker, &path[..3], certify);
         assert_eq!(short, reduced(&checker, &path[..3], certify, &|| false));
+        drop(idle);
+        // A live race holds the thread until it is dropped; at most one more job waits, and an
+        // answer beyond that runs without a second search (no copies of the scene pile up).
+        let mut start = || second.race(&checker, &RrtConnect::default(), (&A, vec![B]), 1, (deadline, certify));
+        let live = std::iter::repeat_with(|| {
+            std::thread::sleep(Duration::from_millis(1));
+            start()
+        })
+        .take(10_000)
+        .flatten()
+        .next()
+        .expect("the thread took the queued job within 10 s");
+        let (waiting, beyond) = (start(), start());
+        assert!(waiting.is_none() || beyond.is_none(), "a busy thread takes no more than one job in wait");
+        drop(live);
     }
 }
