@@ -2,11 +2,13 @@
 //! straight line fails, so that it searches while the network infers and its candidates are
 //! checked, and then beside the fallback's own search (guided by the failed candidates, which
 //! the second search cannot wait for); the first of the two to find a path stops the other.
-//! The path is then reduced and certified in two halves, the planner's thread the first and
-//! this thread the second ([`Race::reduce`]); where this thread has not finished when the
-//! planner's has, the planner's does the second half too, and whichever finishes it first
-//! gives it. (The second search certifying its own path at once, while the network stage
-//! still ran, slowed that stage by ~25 us and gained the p99 half as much: docs/decisions.md.)
+//! The path is then reduced and certified in two halves, this thread the first and the
+//! planner's thread the second ([`Race::reduce`]); where this thread has not finished when the
+//! planner's has, the planner's does the first half too, and whichever finishes it first gives
+//! it. At most one job waits for the thread: an answer beyond that (the thread lagging while
+//! something else holds its core) runs without a second search. (The second search certifying
+//! its own path at once, while the network stage still ran, slowed that stage by ~25 us and
+//! gained the p99 half as much: docs/decisions.md.)
 //!
 //! The thread is started on first use and lives as long as its planner. It runs at the lowest
 //! scheduling priority (Linux `SCHED_IDLE`), so that whatever else the machine runs preempts it
@@ -123,9 +125,9 @@ impl Race {
     }
 
     /// `path` (a searched one) reduced and checked as [`reduced`] does, certified until
-    /// `certify` when set, in two halves where it is long enough: the second half by the other
-    /// thread (its search stopped first), unless this thread finishes its own half first and
-    /// then the other's before it does. The point between the halves stays.
+    /// `certify` when set, in two halves where it is long enough: the first half by the second
+    /// search's thread (its search stopped first), unless this thread finishes the second half
+    /// and then the first before it does. The point between the halves stays.
     pub(crate) fn reduce(
         &self,
         checker: &CollisionChecker,
