@@ -332,7 +332,8 @@ pub fn plan_many(
         return Err(PyValueError::new_err(format!("q_inits has {} rows, q_goals {}", a.len(), b.len())));
     }
     check_name(planner)?;
-    let opts = options(deadline)?;
+    // The batch uses every core already: no second search per planner.
+    let opts = LearnedOptions { second_search: false, ..options(deadline)? };
     let checkers: Vec<Arc<CollisionChecker>> = if scenes.cast::<Scene>().is_ok() || scenes.cast::<Checker>().is_ok() {
         vec![resolve(robot, scenes)?.1; a.len()]
     } else {

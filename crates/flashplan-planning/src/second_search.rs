@@ -3,7 +3,7 @@
 //! checked, and then beside the fallback's own search (guided by the failed candidates, which
 //! the second search cannot wait for); the first of the two to find a path stops the other.
 //! The path is then reduced and certified in two halves, this thread the first and the
-//! planner's thread the second ([`Race::reduce`]); where this thread has not finished when the
+//! planner's thread the second (`Race::reduce`); where this thread has not finished when the
 //! planner's has, the planner's does the first half too, and whichever finishes it first gives
 //! it. At most one job waits for the thread: an answer beyond that (the thread lagging while
 //! something else holds its core) runs without a second search. (The second search certifying
