@@ -373,9 +373,9 @@ impl<P: Proposer> Verified<P> {
         self.second_search
     }
 
-    /// A second search for this answer (`ends`: q_init, q_goal, the other goals) until
-    /// `deadline`, where it is on, the request has no iteration limit, a fallback may follow
-    /// and the ends are valid.
+    /// A second search for this answer (`ends`: q_init, q_goal, the other goals, both valid)
+    /// until `deadline`, where it is on, the request has no iteration limit and a fallback may
+    /// follow.
     fn race(
         &mut self,
         checker: &CollisionChecker,
@@ -383,11 +383,7 @@ impl<P: Proposer> Verified<P> {
         request: &PlanRequest,
         deadline: Instant,
     ) -> Option<Race> {
-        if !self.second_search
-            || self.stages == StageSet::NetworkOnly
-            || request.termination.max_iterations.is_some()
-            || invalid_endpoint(checker, q_init, q_goal).is_some()
-        {
+        if !self.second_search || self.stages == StageSet::NetworkOnly || request.termination.max_iterations.is_some() {
             return None;
         }
         if self.second.is_none() {
@@ -633,13 +629,18 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             let answer = (path, None, CurveKind::Polyline);
             return Ok(finish_solved(result, stages, Stage::StraightLine, answer, checker, request, certify));
         }
+        // Checked once for every stage below (the learned planner reports which end is invalid).
+        let invalid = invalid_endpoint(checker, q_init, q_goal);
         // The second search, on another core from now on (stopped when this answer ends).
-        let race = self.race(checker, (q_init, q_goal, other_goals), request, now + deadline);
+        let race = invalid
+            .is_none()
+            .then(|| self.race(checker, (q_init, q_goal, other_goals), request, now + deadline))
+            .flatten();
         let flag = || race.as_ref().map(Race::found_flag);
         // RRT-Connect first, for `search_first` (the fallback resumes this search).
         let mut search = None;
         if !self.search_first.is_zero() {
-            if let Some(status) = invalid_endpoint(checker, q_init, q_goal) {
+            if let Some(status) = invalid {
                 stages.lap(Stage::SearchFirst);
                 return Ok(invalid_query(PlanResult::empty(self.name, status), stages));
             }
@@ -673,7 +674,6 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
             }
             // Too late for the network stage to leave the fallback its share: the fallback
             // gets the time.
-            let invalid = invalid_endpoint(checker, q_init, q_goal);
             let result = PlanResult::empty(self.name, invalid.unwrap_or(PlanStatus::Timeout));
             if self.stages != StageSet::FallbackOnly {
                 stages.lap(Stage::NetworkSkipped);
@@ -689,7 +689,6 @@ impl<P: Proposer> QueryPlanner for Verified<P> {
         // more than 6 boxes, proposes nothing: straight to the fallback).
         let inference_start = Instant::now();
         let batched = pending.is_some();
-        let invalid = invalid_endpoint(checker, q_init, q_goal);
         let proposal = match (invalid, pending) {
             (Some(_), _) => None,
             // Proposed in `plan_goals`' batch.
